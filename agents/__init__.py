@@ -1,0 +1,1 @@
+"""agents: controllers for the smahc flutter-suppression environment (baselines, RL)."""

@@ -1,0 +1,141 @@
+"""The ``smahc`` command line.
+
+``smahc [--version] COMMAND [args] [--json]``
+
+Every subcommand prints human-readable text, or with ``--json`` exactly one JSON object on
+stdout (NaN and inf as ``null``). Bad input (a configuration error, a bad argument, a missing
+file) prints one line on stderr and exits with status 2, without a traceback; a solver that
+could not deliver a required converged value (:class:`~solver.errors.ConvergenceError`)
+exits with status 1 the same way.
+
+Adding a command (one line here)
+--------------------------------
+1. Write a module ``smahc_env/commands/<name>.py`` with::
+
+       from smahc_env.commands import (
+           add_command, add_config_argument, config_from_args, temperature_spec_arg,
+       )
+
+       def _run(args) -> dict:             # the command: args -> JSON-able dict
+           cfg = config_from_args(args)
+           return {"name": cfg.name}
+
+       def _human(result: dict) -> str:    # optional: text output without --json
+           return f"panel {result['name']}"
+
+       def register(subparsers) -> None:
+           p = add_command(subparsers, "mycmd", func=_run, human=_human, help="one line")
+           add_config_argument(p)
+           p.add_argument("--T", type=temperature_spec_arg("--T"), default=(21.0,))
+
+2. Add ``"smahc_env.commands.<name>"`` to :data:`COMMAND_MODULES` below.
+
+``add_command`` adds ``--json``; a module that calls ``subparsers.add_parser`` directly gets
+``--json`` added by :func:`build_parser` and must ``set_defaults(func=...)`` itself. Keep
+commands thin: parse, call the library, return plain data (:func:`solver.io.to_jsonable` is
+applied to the result). Raise :class:`~solver.errors.SmahcInputError` /
+:class:`~solver.errors.ConfigError` for bad input; report solver non-convergence in the
+result (``"converged": false, "status": ...``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from solver import __version__
+from solver.errors import ConfigError, ConvergenceError, SmahcInputError
+
+__all__ = ["COMMAND_MODULES", "build_parser", "main"]
+
+#: Command modules, each with ``register(subparsers)``. Add one line per module.
+COMMAND_MODULES: tuple[str, ...] = ("smahc_env.commands.info", "smahc_env.commands.fe",
+                                       "smahc_env.commands.flutter")
+
+
+class _UsageError(Exception):
+    """An argparse usage error, turned into one stderr line and exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        raise _UsageError(f"{self.prog}: error: {message}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``smahc`` parser with every module of :data:`COMMAND_MODULES` registered."""
+    parser = _Parser(
+        prog="smahc",
+        description="Thermal buckling and supersonic flutter of SMA hybrid composite panels.",
+    )
+    parser.add_argument("--version", action="version", version=f"smahc {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for modname in COMMAND_MODULES:
+        importlib.import_module(modname).register(sub)
+    for p in set(sub.choices.values()):
+        if "--json" not in p._option_string_actions:
+            p.add_argument("--json", action="store_true", help="print one JSON object")
+    return parser
+
+
+def _one_line(msg: str) -> str:
+    return " ".join(str(msg).split())
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments without the program name (``sys.argv[1:]`` by default).
+
+    Returns
+    -------
+    int
+        0 on success, 2 for bad input, 1 for a required value that did not converge.
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(None if argv is None else list(argv))
+    except _UsageError as exc:
+        print(_one_line(str(exc)), file=sys.stderr)
+        return 2
+    except SystemExit as exc:  # --help, --version
+        return exc.code if isinstance(exc.code, int) else 0
+    prog = f"smahc {args.command}"
+    try:
+        result = args.func(args)
+    except (ConfigError, SmahcInputError) as exc:
+        print(_one_line(f"{prog}: error: {exc}"), file=sys.stderr)
+        return 2
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as exc:
+        where = f" '{exc.filename}'" if getattr(exc, "filename", None) else ""
+        print(_one_line(f"{prog}: error: {exc.strerror or exc}{where}"), file=sys.stderr)
+        return 2
+    except ConvergenceError as exc:
+        print(_one_line(f"{prog}: error: {exc}"), file=sys.stderr)
+        return 1
+    from solver.io import dumps_json
+
+    try:
+        if getattr(args, "json", False):
+            sys.stdout.write(dumps_json(result) + "\n")
+        else:
+            human = getattr(args, "human", None)
+            if human is None:
+                from smahc_env.commands import format_human
+
+                human = format_human
+            sys.stdout.write(human(result).rstrip("\n") + "\n")
+        sys.stdout.flush()
+    except BrokenPipeError:  # e.g. `smahc presets | head -1`
+        return 0
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,217 @@
+"""Subcommands of the ``smahc`` CLI and the helpers they share.
+
+A command module has one function ``register(subparsers)`` that adds its subcommands with
+:func:`add_command` and is listed in :data:`smahc_env.cli.COMMAND_MODULES`. See the
+:mod:`smahc_env.cli` docstring for the pattern.
+
+Helpers
+-------
+``add_command(subparsers, name, func=..., help=..., human=...)``
+    A subparser with ``--json`` and the ``func`` / ``human`` defaults set.
+``add_config_argument(parser)`` / ``config_from_args(args)``
+    The ``CONFIG`` positional (a preset name or a TOML path) and its loading.
+``finite_float``
+    ``argparse`` type: a finite float, with a clear error.
+``parse_temperature_spec(text, field)`` / ``temperature_spec_arg(field)``
+    ``"0:150:5"`` (start:stop:step, stop included when it lands on it), ``"0,10,20"`` or
+    ``"40"`` -> tuple of floats; the second form is an ``argparse`` type.
+``format_human(result)``
+    Default human-readable rendering of a result dict.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from solver.errors import SmahcInputError
+
+__all__ = [
+    "add_command",
+    "add_config_argument",
+    "config_from_args",
+    "finite_float",
+    "parse_temperature_spec",
+    "temperature_spec_arg",
+    "format_human",
+    "MAX_TEMPERATURES",
+]
+
+#: Largest number of temperatures a spec may expand to.
+MAX_TEMPERATURES = 100_000
+
+
+def add_command(
+    subparsers: argparse._SubParsersAction,
+    name: str,
+    *,
+    func: Callable[[argparse.Namespace], dict],
+    help: str,
+    human: Callable[[dict], str] | None = None,
+    description: str | None = None,
+) -> argparse.ArgumentParser:
+    """Add subcommand `name` with a ``--json`` flag.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        What :func:`smahc_env.cli.build_parser` passes to ``register``.
+    name : str
+        Subcommand name.
+    func : callable
+        ``args -> dict``: the command; returns the JSON-able result.
+    help : str
+        One-line help.
+    human : callable, optional
+        ``result -> str`` for the non-JSON output (default :func:`format_human`).
+    description : str, optional
+        Longer help text.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The subparser, to add the command's own arguments to.
+    """
+    p = subparsers.add_parser(name, help=help, description=description or help)
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    p.set_defaults(func=func, human=human)
+    return p
+
+
+def add_config_argument(parser: argparse.ArgumentParser, dest: str = "config") -> None:
+    """Add the ``CONFIG`` positional: a preset name (``smahc presets``) or a TOML path."""
+    parser.add_argument(
+        dest, metavar="CONFIG", help="preset name (see `smahc presets`) or path to a TOML file"
+    )
+
+
+def config_from_args(args: argparse.Namespace, dest: str = "config"):
+    """Load the :class:`~solver.config.PanelConfig` named by ``args.<dest>``.
+
+    Raises
+    ------
+    solver.errors.ConfigError
+        Unknown preset, missing file, invalid content (the CLI exits with status 2).
+    """
+    from solver.config import load_config
+
+    return load_config(getattr(args, dest))
+
+
+def finite_float(text: str) -> float:
+    """``argparse`` type for a finite float (``nan``, ``inf`` and non-numbers refused)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number (got {text!r})") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be a finite number (got {text!r})")
+    return v
+
+
+def _num(tok: str, field: str, what: str) -> float:
+    try:
+        v = float(tok)
+    except ValueError:
+        raise SmahcInputError(field, f"{what} {tok.strip()!r} is not a number") from None
+    if not math.isfinite(v):
+        raise SmahcInputError(field, f"{what} {tok.strip()!r} is not finite")
+    return v
+
+
+def parse_temperature_spec(text: str, field: str = "T") -> tuple[float, ...]:
+    """Parse a temperature list.
+
+    Parameters
+    ----------
+    text : str
+        ``"start:stop:step"`` (inclusive of ``stop`` when it lands on the grid, within
+        ``1e-9 step``; ``step`` may be negative for a descending range), ``"a,b,c"`` or a
+        single number.
+    field : str
+        Name of the input in error messages (e.g. ``"--dT"``).
+
+    Returns
+    -------
+    tuple of float
+        At least one value, at most :data:`MAX_TEMPERATURES`.
+
+    Raises
+    ------
+    SmahcInputError
+        Empty text, non-numbers, non-finite values, a zero step, a step pointing away from
+        ``stop``, or too many values.
+    """
+    if not isinstance(text, str) or not text.strip():
+        raise SmahcInputError(field, "empty temperature specification")
+    s = text.strip()
+    if ":" in s:
+        parts = s.split(":")
+        if len(parts) != 3:
+            raise SmahcInputError(field, f"range must be start:stop:step (got {s!r})")
+        start = _num(parts[0], field, "start")
+        stop = _num(parts[1], field, "stop")
+        step = _num(parts[2], field, "step")
+        if step == 0.0:
+            raise SmahcInputError(field, f"step must be non-zero (got {s!r})")
+        span = (stop - start) / step
+        if span < -1e-9:
+            raise SmahcInputError(
+                field, f"step {step:g} does not lead from {start:g} to {stop:g} (got {s!r})"
+            )
+        n = int(math.floor(span + 1e-9)) + 1
+        if n > MAX_TEMPERATURES:
+            raise SmahcInputError(field, f"{s!r} gives {n} values (at most {MAX_TEMPERATURES})")
+        vals = [start + i * step for i in range(n)]
+        if abs(vals[-1] - stop) <= 1e-9 * abs(step):
+            vals[-1] = stop
+        return tuple(vals)
+    toks = s.split(",")
+    if len(toks) > MAX_TEMPERATURES:
+        raise SmahcInputError(field, f"too many values (at most {MAX_TEMPERATURES})")
+    if any(not t.strip() for t in toks):
+        raise SmahcInputError(field, f"empty item in list {s!r}")
+    return tuple(_num(t, field, "value") for t in toks)
+
+
+def temperature_spec_arg(field: str) -> Callable[[str], tuple[float, ...]]:
+    """``argparse`` type wrapping :func:`parse_temperature_spec` (errors keep their reason)."""
+
+    def parse(text: str) -> tuple[float, ...]:
+        try:
+            return parse_temperature_spec(text, field)
+        except SmahcInputError as exc:
+            raise argparse.ArgumentTypeError(exc.reason) from None
+
+    parse.__name__ = "temperature specification"
+    return parse
+
+
+def _fmt_scalar(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if v is None:
+        return "null"
+    return str(v)
+
+
+def format_human(result: Any, indent: int = 0) -> str:
+    """Default human rendering: ``key: value`` lines, nested mappings indented."""
+    pad = "  " * indent
+    if isinstance(result, Mapping):
+        lines = []
+        for k, v in result.items():
+            if isinstance(v, Mapping):
+                lines.append(f"{pad}{k}:")
+                lines.append(format_human(v, indent + 1))
+            elif isinstance(v, list | tuple) and v and isinstance(v[0], Mapping):
+                lines.append(f"{pad}{k}:")
+                lines.extend(format_human(x, indent + 1) for x in v)
+            elif isinstance(v, list | tuple):
+                lines.append(f"{pad}{k}: [" + ", ".join(_fmt_scalar(x) for x in v) + "]")
+            else:
+                lines.append(f"{pad}{k}: {_fmt_scalar(v)}")
+        return "\n".join(lines)
+    return pad + _fmt_scalar(result)
