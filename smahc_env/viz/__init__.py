@@ -1,0 +1,40 @@
+"""Optional visualisation of panel motion with the rerun viewer.
+
+``rerun-sdk`` is an optional dependency (``pip install 'smahc[viz]'``). Importing this
+package does **not** import :mod:`rerun`; only creating a :class:`PanelRecorder` does, and
+it raises :class:`ImportError` with an installation hint when the SDK is missing.
+
+Public API
+----------
+PanelRecorder
+    Headless ``.rrd`` writer (atomic) or live viewer for panel deflection, time series,
+    flutter eigenvalue curves and phase portraits.
+PanelGrid, RecordingSummary
+    Frozen data passed in and out of the recorder.
+grid_triangles, diverging_rgba, pack_rgba, default_z_per_h, rerun_available
+    Small numpy-only helpers (no rerun needed).
+"""
+
+from smahc_env.viz.rerun_logger import (
+    RERUN_MISSING_MESSAGE,
+    PanelGrid,
+    PanelRecorder,
+    RecordingSummary,
+    default_z_per_h,
+    diverging_rgba,
+    grid_triangles,
+    pack_rgba,
+    rerun_available,
+)
+
+__all__ = [
+    "RERUN_MISSING_MESSAGE",
+    "PanelGrid",
+    "PanelRecorder",
+    "RecordingSummary",
+    "default_z_per_h",
+    "diverging_rgba",
+    "grid_triangles",
+    "pack_rgba",
+    "rerun_available",
+]

@@ -1,0 +1,1511 @@
+r"""Rerun (rerun-sdk 0.41) logging of SMAHC panel motion, time series and flutter curves.
+
+The recorder works on plain numpy arrays, so the simulation CLI (``smahc simulate --rrd``),
+the evaluation CLI (``smahc evaluate --rrd``) and a Gymnasium wrapper can all feed it.
+``rerun`` is imported lazily, only when a :class:`PanelRecorder` is created; importing this
+module needs numpy only.
+
+Symbols (paper / ``spec/formulation.md``)
+-----------------------------------------
+============  =====================================================  ===========
+symbol        meaning                                                unit
+============  =====================================================  ===========
+``a, b, h``   panel length (streamwise ``x``), width (``y``),        m
+              thickness
+``x, y``      node coordinates on ``[0, a] x [0, b]``                m
+``w_o``       initial shape (cylindrical rise, Eq. 4), on the nodes  m
+``w``         transverse deflection measured from ``w_o``            m
+``w_s``       static aerothermal deflection ``W_s(T, lambda)``       m
+``lambda``    nondimensional dynamic pressure                        --
+``T``         temperature                                            degC
+``omega_0``   reference frequency ``sqrt(D110 / (rho h a^4))``       rad/s
+============  =====================================================  ===========
+
+Display conventions
+-------------------
+* Geometry: structured grid of ``(nx+1) x (ny+1)`` nodes; node ``(j, i)`` (``y`` index
+  ``j``, ``x`` index ``i``) is vertex ``k = j (nx+1) + i``, i.e. arrays of shape
+  ``(ny+1, nx+1)`` flattened in C order. Two counter-clockwise triangles per cell.
+* Exaggeration: a deflection of one thickness ``h`` is drawn ``z_per_h`` metres high
+  (default :func:`default_z_per_h`: 5 % of ``max(a, b)``, so a 1-``h`` limit cycle is
+  about 19 mm on the 0.381 m panel). Vertex ``z = (z_per_h / h) * (w_o + w)`` (or
+  ``(z_per_h / h) * w`` with ``include_initial_shape=False``); ``x, y`` are true metres.
+* Colour: the deflection ``w`` (not ``w_o + w``) through a blue-white-red diverging map
+  with symmetric limits ``[-c, +c]`` fixed for the whole recording (``color_limit``
+  given, or set once from the first mesh data logged); values beyond are clipped.
+
+Entity paths and timelines
+--------------------------
+``panel/deformed`` (Mesh3D: static ``triangle_indices``, temporal ``vertex_positions`` and
+``vertex_colors``), ``panel/initial_shape`` and ``panel/static_shape`` (wireframes),
+``series/<name>`` (Scalars), ``flutter/frequency/mode_<k>``, ``flutter/damping/mode_<k>``,
+``flutter/frequency/coalescence``, ``flutter/lambda`` (Scalars on the ``lambda`` timeline),
+``phase/<name>`` (LineStrips2D) and ``phase/<name>/state`` (Points2D).
+Timelines: ``time`` (duration, seconds), ``step`` and ``episode`` (sequences, incremental
+API), ``lambda`` (sequence, ``round(lambda / lambda_resolution)``).
+
+How mesh frames are sent
+------------------------
+In 0.41 ``Mesh3D.columns(...)`` with ``ComponentColumnList.partition`` works with
+``send_columns``: all frames of a call (split in ~1 MiB chunks) go in one columnar call
+with a ``time`` column, and ``triangle_indices`` is logged once as static data on the same
+entity, so the topology is never re-sent. This is the default (``mesh_mode="columns"``);
+``mesh_mode="rows"`` (one ``Mesh3D.from_fields`` partial update per frame) is kept for
+comparison (see ``scripts/bench_rerun_logging.py``).
+
+Reading back
+------------
+rerun 0.41 no longer ships ``rerun.dataframe`` (``load_recording`` was deprecated in 0.32
+and removed); use ``rerun.chunk.RrdReader(path).store()`` / ``.stream()`` and
+``Chunk.to_record_batch()`` (pyarrow). ``ChunkStore.reader`` additionally needs the
+``datafusion`` package.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import re
+import tempfile
+import weakref
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover - typing only, never imports rerun at run time
+    from types import ModuleType
+
+__all__ = [
+    "DEFAULT_DISPLAY_FRACTION",
+    "RERUN_MISSING_MESSAGE",
+    "PanelGrid",
+    "PanelRecorder",
+    "RecordingSummary",
+    "default_z_per_h",
+    "diverging_rgba",
+    "grid_triangles",
+    "pack_rgba",
+    "rerun_available",
+]
+
+RERUN_MISSING_MESSAGE = "rerun-sdk is not installed: pip install 'smahc[viz]'"
+"""Message of the :class:`ImportError` raised when ``rerun`` cannot be imported."""
+
+MIN_RERUN_VERSION = (0, 41)
+"""Oldest rerun-sdk (major, minor) whose API this module is written against."""
+
+DEFAULT_DISPLAY_FRACTION = 0.05
+"""Default display height of a 1-``h`` deflection, as a fraction of ``max(a, b)``."""
+
+TIME_TIMELINE = "time"
+STEP_TIMELINE = "step"
+EPISODE_TIMELINE = "episode"
+LAMBDA_TIMELINE = "lambda"
+
+PANEL_ROOT = "panel"
+DEFORMED_PATH = "panel/deformed"
+INITIAL_SHAPE_PATH = "panel/initial_shape"
+STATIC_SHAPE_PATH = "panel/static_shape"
+LEGEND_PATH = "panel/legend"
+FLUTTER_ROOT = "flutter"
+PHASE_ROOT = "phase"
+
+_CHUNK_BYTES = 1 << 20  # target payload of one mesh send_columns call (bytes)
+_BYTES_PER_VERTEX = 16  # 3 float32 positions + 1 packed uint32 colour
+_NAME_PART = re.compile(r"^[A-Za-z0-9_.\-]+$")
+_TIMELINES = (TIME_TIMELINE, STEP_TIMELINE, EPISODE_TIMELINE, LAMBDA_TIMELINE)
+
+# Blue-white-red diverging map: the "cool to warm" map of K. Moreland, "Diverging Color
+# Maps for Scientific Visualization" (ISVC 2009), i.e. matplotlib's "coolwarm", as its 33
+# evenly spaced samples in 8-bit sRGB; linear interpolation in between.
+_CMAP_S = np.linspace(0.0, 1.0, 33)
+_CMAP_RGB = np.array(
+    [
+        [59, 76, 192],
+        [68, 90, 204],
+        [77, 104, 215],
+        [87, 117, 225],
+        [98, 130, 234],
+        [108, 142, 241],
+        [119, 154, 247],
+        [130, 165, 251],
+        [141, 176, 254],
+        [152, 185, 255],
+        [163, 194, 255],
+        [174, 201, 253],
+        [184, 208, 249],
+        [194, 213, 244],
+        [204, 217, 238],
+        [213, 219, 230],
+        [221, 221, 221],
+        [229, 216, 209],
+        [236, 211, 197],
+        [241, 204, 185],
+        [245, 196, 173],
+        [247, 187, 160],
+        [247, 177, 148],
+        [247, 166, 135],
+        [244, 154, 123],
+        [241, 141, 111],
+        [236, 127, 99],
+        [229, 112, 88],
+        [222, 96, 77],
+        [213, 80, 66],
+        [203, 62, 56],
+        [192, 40, 47],
+        [180, 4, 38],
+    ],
+    dtype=np.float64,
+)
+_INITIAL_SHAPE_RGBA = np.array([150, 150, 150, 255], dtype=np.uint8)
+_STATIC_SHAPE_RGBA = np.array([255, 140, 0, 255], dtype=np.uint8)
+_WIRE_RADIUS_UI = -0.75  # negative radii are UI points in rerun
+
+
+# ----------------------------------------------------------------------------------------
+# rerun import
+# ----------------------------------------------------------------------------------------
+def rerun_available() -> bool:
+    """Whether ``rerun-sdk`` can be imported, checked without importing it.
+
+    Returns
+    -------
+    bool
+        ``True`` if a ``rerun`` package is on the import path.
+    """
+    return importlib.util.find_spec("rerun") is not None
+
+
+def _import_rerun() -> ModuleType:
+    """Import ``rerun`` (lazily) and check its version.
+
+    Raises
+    ------
+    ImportError
+        With :data:`RERUN_MISSING_MESSAGE` when the SDK is absent, or when it is older than
+        :data:`MIN_RERUN_VERSION`.
+    """
+    try:
+        import rerun as rr
+    except ImportError as exc:
+        raise ImportError(RERUN_MISSING_MESSAGE) from exc
+    version = tuple(getattr(rr, "__version_info__", (0, 0))[:2])
+    if version < MIN_RERUN_VERSION:
+        raise ImportError(
+            f"rerun-sdk {getattr(rr, '__version__', '?')} is too old: smahc's logger needs "
+            f">= {MIN_RERUN_VERSION[0]}.{MIN_RERUN_VERSION[1]} (pip install 'smahc[viz]')"
+        )
+    return rr
+
+
+# ----------------------------------------------------------------------------------------
+# numpy-only helpers
+# ----------------------------------------------------------------------------------------
+def default_z_per_h(a: float, b: float) -> float:
+    """Default display height of a deflection of one thickness ``h``.
+
+    Parameters
+    ----------
+    a, b : float
+        Panel length and width (m).
+
+    Returns
+    -------
+    float
+        ``DEFAULT_DISPLAY_FRACTION * max(a, b)`` (m of display per ``h`` of deflection):
+        0.01905 m for the paper's 0.381 m x 0.305 m panel.
+    """
+    return DEFAULT_DISPLAY_FRACTION * max(float(a), float(b))
+
+
+def grid_triangles(nx: int, ny: int) -> np.ndarray:
+    """Triangle indices of a structured ``nx`` by ``ny`` cell grid, two per cell.
+
+    Parameters
+    ----------
+    nx, ny : int
+        Number of cells along ``x`` and ``y`` (>= 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(2 nx ny, 3)`` uint32. Vertex of node ``(j, i)`` is ``j (nx+1) + i``. Cell
+        ``(j, i)`` gives triangles ``(n00, n10, n11)`` and ``(n00, n11, n01)``, both
+        counter-clockwise seen from ``+z``; cells are ordered row-major (``i`` fastest).
+    """
+    for name, value in (("nx", nx), ("ny", ny)):
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+            raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
+    nx, ny = int(nx), int(ny)
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny))  # (ny, nx), i fastest
+    n00 = (j * (nx + 1) + i).ravel()
+    n10 = n00 + 1
+    n01 = n00 + (nx + 1)
+    n11 = n01 + 1
+    tri = np.empty((2 * nx * ny, 3), dtype=np.uint32)
+    tri[0::2] = np.stack([n00, n10, n11], axis=1)
+    tri[1::2] = np.stack([n00, n11, n01], axis=1)
+    return tri
+
+
+def diverging_rgba(values: np.ndarray, limit: float) -> np.ndarray:
+    """Map values to colours of a blue-white-red diverging map with symmetric limits.
+
+    Parameters
+    ----------
+    values : array_like
+        Any shape ``S`` (any unit, the same as ``limit``).
+    limit : float
+        Symmetric colour limit ``c > 0``: ``-c`` is blue (59, 76, 192), ``0`` is grey-white
+        (221, 221, 221), ``+c`` is red (180, 4, 38); values beyond are clipped.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``S + (4,)`` uint8 RGBA, alpha 255. Non-finite values are black.
+    """
+    limit = float(limit)
+    if not (math.isfinite(limit) and limit > 0.0):
+        raise ValueError(f"limit: must be a finite positive number, got {limit!r}")
+    v = np.asarray(values, dtype=np.float64)
+    s = np.clip(0.5 + 0.5 * v / limit, 0.0, 1.0)
+    finite = np.isfinite(s)
+    s_flat = np.where(finite, s, 0.5).ravel()
+    out = np.empty(s_flat.shape + (4,), dtype=np.uint8)
+    for ch in range(3):
+        out[:, ch] = np.rint(np.interp(s_flat, _CMAP_S, _CMAP_RGB[:, ch])).astype(np.uint8)
+    out[:, 3] = 255
+    out = out.reshape(v.shape + (4,))
+    if not finite.all():
+        out[~finite, :3] = 0
+    return out
+
+
+def pack_rgba(rgba: np.ndarray) -> np.ndarray:
+    """Pack 8-bit RGBA into rerun's ``0xRRGGBBAA`` uint32 colours.
+
+    Parameters
+    ----------
+    rgba : array_like
+        ``S + (4,)`` integers in ``[0, 255]``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``S`` uint32.
+    """
+    c = np.asarray(rgba)
+    if c.shape[-1:] != (4,):
+        raise ValueError(f"rgba: last axis must have length 4, got shape {c.shape}")
+    c = c.astype(np.uint32)
+    return (c[..., 0] << 24) | (c[..., 1] << 16) | (c[..., 2] << 8) | c[..., 3]
+
+
+_LUT_SIZE = 4097  # odd: w = 0 maps exactly onto the centre entry
+
+
+def _packed_lut() -> np.ndarray:
+    """``(_LUT_SIZE,)`` packed colours of :func:`diverging_rgba` on ``[-1, 1]`` (cached)."""
+    global _PACKED_LUT
+    if _PACKED_LUT is None:
+        _PACKED_LUT = pack_rgba(diverging_rgba(np.linspace(-1.0, 1.0, _LUT_SIZE), 1.0))
+        _PACKED_LUT.flags.writeable = False
+    return _PACKED_LUT
+
+
+_PACKED_LUT: np.ndarray | None = None
+
+
+def _deflection_colors(w: np.ndarray, limit: float) -> np.ndarray:
+    """Packed colours of finite ``w`` with limit ``c``: a table look-up of :func:`diverging_rgba`.
+
+    The table has 4097 entries (ends and centre exact); it differs from the direct map by at
+    most one 8-bit level and costs one pass over ``w`` instead of three interpolations.
+    """
+    s = np.clip(w * (0.5 * (_LUT_SIZE - 1) / limit) + 0.5 * (_LUT_SIZE - 1), 0.0, _LUT_SIZE - 1)
+    return _packed_lut()[np.rint(s).astype(np.intp)]
+
+
+def _as_float_array(name: str, value: Any, ndim: int, *, finite: bool = True) -> np.ndarray:
+    """Convert to a float64 array of the given ndim; raise naming ``name`` otherwise."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: cannot be converted to a float array ({exc})") from exc
+    if arr.ndim != ndim:
+        raise ValueError(f"{name}: must be {ndim}-D, got shape {arr.shape}")
+    if finite and not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: contains NaN or infinite values")
+    return arr
+
+
+def _positive(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: must be a number, got {value!r}") from exc
+    if not (math.isfinite(v) and v > 0.0):
+        raise ValueError(f"{name}: must be finite and > 0, got {value!r}")
+    return v
+
+
+def _positive_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def _entity_path(field: str, prefix: str, name: str) -> str:
+    """Build ``prefix/name`` after checking every part is a plain identifier."""
+    if not isinstance(name, str) or not name.strip("/"):
+        raise ValueError(f"{field}: entity name must be a non-empty string, got {name!r}")
+    parts = [p for p in f"{prefix}/{name}".split("/") if p]
+    for part in parts:
+        if not _NAME_PART.match(part):
+            raise ValueError(
+                f"{field}: entity name {name!r} has part {part!r}; "
+                "use letters, digits, '_', '.', '-'"
+            )
+    return "/".join(parts)
+
+
+def _ns(t: np.ndarray) -> np.ndarray:
+    """Seconds to ``timedelta64[ns]`` (rounded, not truncated)."""
+    return np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
+# ----------------------------------------------------------------------------------------
+# frozen data
+# ----------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class PanelGrid:
+    """Panel node grid and display scaling, fixed for a recording.
+
+    Attributes
+    ----------
+    x_nodes : numpy.ndarray
+        ``(nx+1,)`` node ``x`` coordinates (m), strictly increasing from 0 to ``a``.
+    y_nodes : numpy.ndarray
+        ``(ny+1,)`` node ``y`` coordinates (m), strictly increasing from 0 to ``b``.
+    w0 : numpy.ndarray
+        ``(ny+1, nx+1)`` initial shape ``w_o`` on the nodes (m).
+    a, b, h : float
+        Panel length, width and thickness (m).
+    z_per_h : float
+        Display height (m) of a deflection of one ``h``.
+    include_initial_shape : bool
+        Whether vertex ``z`` includes ``w_o`` (``z = g (w_o + w)``) or not (``z = g w``).
+    triangles : numpy.ndarray
+        ``(2 nx ny, 3)`` uint32, see :func:`grid_triangles`.
+
+    All arrays are read-only copies.
+    """
+
+    x_nodes: np.ndarray
+    y_nodes: np.ndarray
+    w0: np.ndarray
+    a: float
+    b: float
+    h: float
+    z_per_h: float
+    include_initial_shape: bool
+    triangles: np.ndarray
+
+    @classmethod
+    def from_nodes(
+        cls,
+        x_nodes: Any,
+        y_nodes: Any,
+        w0: Any,
+        a: float,
+        b: float,
+        h: float,
+        *,
+        z_per_h: float | None = None,
+        include_initial_shape: bool = True,
+    ) -> PanelGrid:
+        """Validate node arrays and build the grid (see the class attributes)."""
+        a, b, h = _positive("a", a), _positive("b", b), _positive("h", h)
+        x = _as_float_array("x_nodes", x_nodes, 1)
+        y = _as_float_array("y_nodes", y_nodes, 1)
+        for name, arr, length in (("x_nodes", x, a), ("y_nodes", y, b)):
+            if arr.size < 2:
+                raise ValueError(f"{name}: needs at least 2 nodes, got {arr.size}")
+            if np.any(np.diff(arr) <= 0.0):
+                raise ValueError(f"{name}: must be strictly increasing")
+            tol = 1e-9 * length
+            if abs(arr[0]) > tol or abs(arr[-1] - length) > tol:
+                raise ValueError(
+                    f"{name}: must span [0, {length:g}] m, got [{arr[0]:g}, {arr[-1]:g}]"
+                )
+        w0a = _as_float_array("w0", w0, 2)
+        if w0a.shape != (y.size, x.size):
+            raise ValueError(
+                f"w0: must have shape (ny+1, nx+1) = {(y.size, x.size)}, got {w0a.shape}"
+            )
+        zph = default_z_per_h(a, b) if z_per_h is None else _positive("z_per_h", z_per_h)
+        tri = grid_triangles(x.size - 1, y.size - 1)
+        arrays = [x.copy(), y.copy(), w0a.copy(), tri]
+        for arr in arrays:
+            arr.flags.writeable = False
+        return cls(arrays[0], arrays[1], arrays[2], a, b, h, zph, bool(include_initial_shape), tri)
+
+    @property
+    def nx(self) -> int:
+        """Number of cells along ``x``."""
+        return self.x_nodes.size - 1
+
+    @property
+    def ny(self) -> int:
+        """Number of cells along ``y``."""
+        return self.y_nodes.size - 1
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Node-array shape ``(ny+1, nx+1)``."""
+        return (self.y_nodes.size, self.x_nodes.size)
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of nodes ``(nx+1)(ny+1)``."""
+        return self.x_nodes.size * self.y_nodes.size
+
+    @property
+    def gain(self) -> float:
+        """Display exaggeration ``g = z_per_h / h`` (display m per m of deflection)."""
+        return self.z_per_h / self.h
+
+    def positions(self, w: np.ndarray) -> np.ndarray:
+        """Display vertex positions of deflection fields.
+
+        Parameters
+        ----------
+        w : numpy.ndarray
+            ``(..., ny+1, nx+1)`` deflection from ``w_o`` (m).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(..., n_nodes, 3)`` float32: true ``x, y`` (m) and
+            ``z = gain * (w_o + w)`` (or ``gain * w``), computed in float64 then rounded.
+        """
+        w = np.asarray(w, dtype=np.float64)
+        lead = w.shape[:-2]
+        out = np.empty(lead + (self.n_nodes, 3), dtype=np.float32)
+        xx, yy = np.meshgrid(self.x_nodes, self.y_nodes)  # (ny+1, nx+1)
+        out[..., 0] = xx.ravel()
+        out[..., 1] = yy.ravel()
+        z = w + self.w0 if self.include_initial_shape else w
+        out[..., 2] = (self.gain * z).reshape(lead + (self.n_nodes,))
+        return out
+
+    def wire_strips(self, w: np.ndarray) -> list[np.ndarray]:
+        """Grid lines (``ny+1`` along ``x``, ``nx+1`` along ``y``) of the shape ``w_o + w``.
+
+        Parameters
+        ----------
+        w : numpy.ndarray
+            ``(ny+1, nx+1)`` deflection from ``w_o`` (m).
+
+        Returns
+        -------
+        list of numpy.ndarray
+            Line strips of shape ``(nx+1, 3)`` and ``(ny+1, 3)``, display coordinates.
+        """
+        p = self.positions(w).reshape(self.shape + (3,))
+        return [p[j] for j in range(p.shape[0])] + [p[:, i] for i in range(p.shape[1])]
+
+
+@dataclass(frozen=True)
+class RecordingSummary:
+    """What a :class:`PanelRecorder` wrote, returned by ``close()`` / ``abort()``.
+
+    Attributes
+    ----------
+    path : str or None
+        Final ``.rrd`` path (``None`` for a live viewer only).
+    status : {"written", "aborted", "live"}
+        ``written``: the file was completed and renamed to ``path``; ``aborted``: nothing
+        was left at ``path`` (an exception, or ``abort()``); ``live``: viewer only.
+    application_id, recording_id : str
+        rerun identifiers of the recording.
+    n_mesh_frames : int
+        Mesh frames sent on ``panel/deformed``.
+    series_rows : tuple of (str, int)
+        Rows sent per scalar entity path, sorted by path.
+    entity_paths : tuple of str
+        Every entity path logged, sorted.
+    size_bytes : int or None
+        Size of the written file.
+    mesh_mode : {"columns", "rows"}
+        How mesh frames were sent.
+    """
+
+    path: str | None
+    status: Literal["written", "aborted", "live"]
+    application_id: str
+    recording_id: str
+    n_mesh_frames: int
+    series_rows: tuple[tuple[str, int], ...]
+    entity_paths: tuple[str, ...]
+    size_bytes: int | None
+    mesh_mode: str
+
+
+def _remove_quietly(path: str) -> None:
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+
+
+# ----------------------------------------------------------------------------------------
+# recorder
+# ----------------------------------------------------------------------------------------
+class PanelRecorder:
+    """Record panel motion and diagnostics to an ``.rrd`` file or a live rerun viewer.
+
+    Parameters
+    ----------
+    path : str or os.PathLike, optional
+        Output ``.rrd``. Data go to a hidden temporary file in the same directory, renamed
+        atomically onto ``path`` by :meth:`close`; an exception inside the ``with`` block
+        (or :meth:`abort`) deletes it and leaves ``path`` untouched.
+    spawn : bool, default False
+        Open a live viewer (``rerun`` binary) and stream to it; with ``path`` too, both.
+    application_id : str, default "smahc"
+        rerun application id (blueprints are per application).
+    recording_id : str, optional
+        rerun recording id; a fresh UUID4 when ``None``.
+    mesh_every : int, default 1
+        Incremental API (:meth:`log_step`): a mesh frame every ``mesh_every`` steps
+        (steps with ``step % mesh_every == 0``).
+    flush_every : int, default 1000
+        Incremental API: buffered steps are sent in columns every ``flush_every`` steps,
+        on :meth:`flush`, :meth:`start_episode` and :meth:`close`.
+    series_prefix : str, default "series"
+        Entity prefix of scalar series.
+    mesh_mode : {"columns", "rows"}, default "columns"
+        ``columns``: mesh frames via ``send_columns`` (cheapest); ``rows``: one
+        ``Mesh3D.from_fields`` partial update per frame (for comparison).
+
+    Raises
+    ------
+    ImportError
+        rerun-sdk missing (:data:`RERUN_MISSING_MESSAGE`) or too old.
+    ValueError
+        Bad argument (the message names it).
+    RuntimeError
+        rerun logging disabled by the environment (``RERUN=off``).
+
+    Examples
+    --------
+    >>> with PanelRecorder("run.rrd") as rec:                       # doctest: +SKIP
+    ...     rec.log_panel_topology(x, y, w0, a, b, h)
+    ...     rec.log_deflection_frames(t, w, every=10)
+    ...     rec.log_time_series(t, {"T": T, "lambda": lam})
+    ...     rec.send_default_blueprint()
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str] | None = None,
+        *,
+        spawn: bool = False,
+        application_id: str = "smahc",
+        recording_id: str | None = None,
+        mesh_every: int = 1,
+        flush_every: int = 1000,
+        series_prefix: str = "series",
+        mesh_mode: Literal["columns", "rows"] = "columns",
+    ) -> None:
+        if path is None and not spawn:
+            raise ValueError("path: give an output .rrd path, or spawn=True for a live viewer")
+        if not isinstance(application_id, str) or not application_id:
+            raise ValueError(f"application_id: must be a non-empty string, got {application_id!r}")
+        if recording_id is not None and (not isinstance(recording_id, str) or not recording_id):
+            raise ValueError(
+                f"recording_id: must be a non-empty string or None, got {recording_id!r}"
+            )
+        if mesh_mode not in ("columns", "rows"):
+            raise ValueError(f"mesh_mode: must be 'columns' or 'rows', got {mesh_mode!r}")
+        self._mesh_every = _positive_int("mesh_every", mesh_every)
+        self._flush_every = _positive_int("flush_every", flush_every)
+        self._prefix = _entity_path("series_prefix", "", series_prefix)
+        self._mesh_mode = mesh_mode
+
+        final: Path | None = None
+        if path is not None:
+            final = Path(os.fspath(path)).expanduser().resolve()
+            if final.is_dir():
+                raise ValueError(f"path: {final} is a directory, expected a file name")
+            if not final.parent.is_dir():
+                raise ValueError(f"path: directory {final.parent} does not exist")
+
+        rr = _import_rerun()
+        self._rr = rr
+        self._rec = rr.RecordingStream(application_id, recording_id=recording_id)
+        if not self._rec.is_enabled():
+            raise RuntimeError(
+                "rerun logging is disabled in this environment (RERUN=off?): unset it to record"
+            )
+        self._application_id = application_id
+        self._recording_id = self._rec.get_recording_id()
+        self._path = final
+        self._tmp: str | None = None
+        self._finalizer: weakref.finalize | None = None
+        if final is not None:
+            fd, tmp = tempfile.mkstemp(
+                prefix=f".{final.name}.", suffix=".partial", dir=final.parent
+            )
+            os.close(fd)
+            self._tmp = tmp
+            # A recorder dropped without close() must not leave a partial file behind.
+            self._finalizer = weakref.finalize(self, _remove_quietly, tmp)
+        try:
+            if spawn and final is not None:
+                self._rec.spawn(connect=False)
+                self._rec.set_sinks(rr.GrpcSink(), rr.FileSink(self._tmp))
+            elif spawn:
+                self._rec.spawn()
+            else:
+                self._rec.save(self._tmp)
+        except Exception:
+            if self._tmp is not None:
+                _remove_quietly(self._tmp)
+            raise
+
+        self._closed = False
+        self._summary: RecordingSummary | None = None
+        self._grid: PanelGrid | None = None
+        self._color_limit: float | None = None
+        self._n_mesh_frames = 0
+        self._series_rows: dict[str, int] = {}
+        self._entities: set[str] = set()
+        self._styled: set[str] = set()
+        self._static_shape_mode: str | None = None
+        # incremental buffers
+        self._step = 0
+        self._episode = 0
+        self._pending = 0
+        self._sbuf: dict[str, tuple[list[float], list[int], list[int], list[float], str]] = {}
+        self._mbuf: list[tuple[float, int, int, np.ndarray]] = []
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def grid(self) -> PanelGrid | None:
+        """The panel grid logged by :meth:`log_panel_topology` (``None`` before)."""
+        return self._grid
+
+    @property
+    def color_limit(self) -> float | None:
+        """Symmetric colour limit of the deflection (m), ``None`` until fixed."""
+        return self._color_limit
+
+    @property
+    def path(self) -> Path | None:
+        """Final ``.rrd`` path (``None`` for a live viewer only)."""
+        return self._path
+
+    @property
+    def recording(self) -> Any:
+        """The underlying ``rerun.RecordingStream`` (for extra, custom logging)."""
+        return self._rec
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` or :meth:`abort` has run."""
+        return self._closed
+
+    # ------------------------------------------------------------------ internals
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("PanelRecorder: already closed")
+
+    def _strict(self) -> Any:
+        """Context in which rerun raises instead of warning on bad data."""
+        from rerun.error_utils import catch_and_log_exceptions
+
+        return catch_and_log_exceptions(context="smahc PanelRecorder", strict=True)
+
+    def _require_grid(self, what: str) -> PanelGrid:
+        if self._grid is None:
+            raise RuntimeError(f"{what}: call log_panel_topology() first")
+        return self._grid
+
+    def _indexes(
+        self,
+        t: np.ndarray | None,
+        steps: np.ndarray | None = None,
+        episodes: np.ndarray | None = None,
+    ) -> list[Any]:
+        rr = self._rr
+        idx = []
+        if t is not None:
+            idx.append(rr.TimeColumn(TIME_TIMELINE, duration=_ns(t)))
+        if steps is not None:
+            idx.append(rr.TimeColumn(STEP_TIMELINE, sequence=np.asarray(steps, dtype=np.int64)))
+        if episodes is not None:
+            idx.append(
+                rr.TimeColumn(EPISODE_TIMELINE, sequence=np.asarray(episodes, dtype=np.int64))
+            )
+        return idx
+
+    def _style_series(self, path: str, label: str) -> None:
+        if path not in self._styled:
+            self._rec.log(path, self._rr.SeriesLines(names=label), static=True)
+            self._styled.add(path)
+
+    def _send_scalars(self, path: str, label: str, indexes: list[Any], values: np.ndarray) -> None:
+        with self._strict():
+            self._style_series(path, label)
+            self._rec.send_columns(
+                path, indexes=indexes, columns=self._rr.Scalars.columns(scalars=values)
+            )
+        self._series_rows[path] = self._series_rows.get(path, 0) + int(values.size)
+        self._entities.add(path)
+
+    def _fix_color_limit(self, w: np.ndarray) -> float:
+        if self._color_limit is None:
+            grid = self._require_grid("color limit")
+            peak = float(np.max(np.abs(w))) if w.size else 0.0
+            self._color_limit = peak if peak > 0.0 else grid.h
+            self._log_legend()
+        return self._color_limit
+
+    def _log_legend(self) -> None:
+        grid = self._grid
+        if grid is None or self._color_limit is None:
+            return
+        c = self._color_limit
+        text = (
+            "### Panel display\n"
+            f"- grid: {grid.nx} x {grid.ny} cells on [0, {grid.a:g}] x [0, {grid.b:g}] m, "
+            f"h = {grid.h:g} m\n"
+            f"- z = {grid.gain:.6g} x ({'w_o + w' if grid.include_initial_shape else 'w'}): "
+            f"1 h of deflection drawn {grid.z_per_h:g} m high\n"
+            f"- colour: w in [-{c:.6g}, +{c:.6g}] m = [-{c / grid.h:.4g}, +{c / grid.h:.4g}] h, "
+            "blue - white - red (coolwarm), clipped beyond\n"
+            "- grey wireframe: initial shape w_o; orange wireframe: static state w_s\n"
+        )
+        with self._strict():
+            self._rec.log(
+                LEGEND_PATH, self._rr.TextDocument(text, media_type="text/markdown"), static=True
+            )
+        self._entities.add(LEGEND_PATH)
+
+    def _send_mesh_frames(
+        self,
+        t: np.ndarray,
+        w: np.ndarray,
+        steps: np.ndarray | None = None,
+        episodes: np.ndarray | None = None,
+    ) -> int:
+        """Send ``(nf, ny+1, nx+1)`` deflection frames; return the number sent."""
+        grid = self._require_grid("mesh frames")
+        nf = w.shape[0]
+        if nf == 0:
+            return 0
+        limit = self._fix_color_limit(w)
+        rr, rec, n_nodes = self._rr, self._rec, grid.n_nodes
+        block = max(1, _CHUNK_BYTES // (n_nodes * _BYTES_PER_VERTEX))
+        with self._strict():
+            for lo in range(0, nf, block):
+                hi = min(nf, lo + block)
+                pos = grid.positions(w[lo:hi])  # (nb, N, 3) float32
+                col = _deflection_colors(w[lo:hi], limit).reshape(hi - lo, n_nodes)
+                sl = slice(lo, hi)
+                if self._mesh_mode == "columns":
+                    cols = rr.Mesh3D.columns(
+                        vertex_positions=pos.reshape(-1, 3), vertex_colors=col.reshape(-1)
+                    ).partition(np.full(hi - lo, n_nodes, dtype=np.int64))
+                    idx = self._indexes(
+                        t[sl],
+                        None if steps is None else steps[sl],
+                        None if episodes is None else episodes[sl],
+                    )
+                    rec.send_columns(DEFORMED_PATH, indexes=idx, columns=cols)
+                else:
+                    for k in range(lo, hi):
+                        rec.set_time(TIME_TIMELINE, duration=_ns(t[k : k + 1])[0])
+                        if steps is not None:
+                            rec.set_time(STEP_TIMELINE, sequence=int(steps[k]))
+                        if episodes is not None:
+                            rec.set_time(EPISODE_TIMELINE, sequence=int(episodes[k]))
+                        rec.log(
+                            DEFORMED_PATH,
+                            rr.Mesh3D.from_fields(
+                                vertex_positions=pos[k - lo], vertex_colors=col[k - lo]
+                            ),
+                        )
+                    rec.reset_time()
+        self._n_mesh_frames += nf
+        self._entities.add(DEFORMED_PATH)
+        return nf
+
+    # ------------------------------------------------------------------ panel
+    def log_panel_topology(
+        self,
+        x_nodes: Any,
+        y_nodes: Any,
+        w0: Any,
+        a: float,
+        b: float,
+        h: float,
+        *,
+        z_per_h: float | None = None,
+        color_limit: float | None = None,
+        include_initial_shape: bool = True,
+    ) -> PanelGrid:
+        """Log the mesh topology and the initial shape once, as static data.
+
+        Parameters
+        ----------
+        x_nodes : array_like
+            ``(nx+1,)`` node ``x`` (m), strictly increasing over ``[0, a]``.
+        y_nodes : array_like
+            ``(ny+1,)`` node ``y`` (m), strictly increasing over ``[0, b]``.
+        w0 : array_like
+            ``(ny+1, nx+1)`` initial shape ``w_o`` on the nodes (m).
+        a, b, h : float
+            Panel length, width, thickness (m).
+        z_per_h : float, optional
+            Display height (m) of a 1-``h`` deflection; default :func:`default_z_per_h`.
+        color_limit : float, optional
+            Symmetric colour limit of ``w`` (m); default: ``max |w|`` of the first mesh
+            data logged (``h`` if that is zero), then fixed.
+        include_initial_shape : bool, default True
+            Draw ``w_o + w`` (True) or ``w`` alone.
+
+        Returns
+        -------
+        PanelGrid
+            The validated grid.
+
+        Notes
+        -----
+        Static entities: ``panel`` (z-up view coordinates), ``panel/deformed``
+        (``triangle_indices`` only; vertex data are temporal), ``panel/initial_shape``
+        (grey wireframe of ``w_o``) and ``panel/legend`` (scaling and colour limits).
+        """
+        self._check_open()
+        if self._grid is not None:
+            raise RuntimeError("log_panel_topology: topology already logged for this recording")
+        grid = PanelGrid.from_nodes(
+            x_nodes,
+            y_nodes,
+            w0,
+            a,
+            b,
+            h,
+            z_per_h=z_per_h,
+            include_initial_shape=include_initial_shape,
+        )
+        if color_limit is not None:
+            self._color_limit = _positive("color_limit", color_limit)
+        rr, rec = self._rr, self._rec
+        with self._strict():
+            rec.log(PANEL_ROOT, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+            rec.log(
+                DEFORMED_PATH, rr.Mesh3D.from_fields(triangle_indices=grid.triangles), static=True
+            )
+            zero = np.zeros(grid.shape)
+            rec.log(
+                INITIAL_SHAPE_PATH,
+                rr.LineStrips3D(
+                    grid.wire_strips(zero), colors=_INITIAL_SHAPE_RGBA, radii=_WIRE_RADIUS_UI
+                ),
+                static=True,
+            )
+        self._grid = grid
+        self._entities.update((PANEL_ROOT, DEFORMED_PATH, INITIAL_SHAPE_PATH))
+        self._log_legend()
+        return grid
+
+    def log_deflection_frames(
+        self,
+        t: Any,
+        w: Any,
+        *,
+        every: int = 1,
+        steps: Any = None,
+    ) -> int:
+        """Log deflection frames as temporal mesh vertex positions and colours.
+
+        Parameters
+        ----------
+        t : array_like
+            ``(n,)`` simulation time (s), on the ``time`` timeline.
+        w : array_like
+            ``(n, ny+1, nx+1)`` deflection from ``w_o`` (m).
+        every : int, default 1
+            Decimation: frames ``0, every, 2 every, ...`` are sent
+            (``ceil(n / every)`` frames).
+        steps : array_like of int, optional
+            ``(n,)`` values of the ``step`` timeline for these frames.
+
+        Returns
+        -------
+        int
+            Number of frames sent.
+        """
+        self._check_open()
+        grid = self._require_grid("log_deflection_frames")
+        every = _positive_int("every", every)
+        ta = _as_float_array("t", t, 1)
+        wa = _as_float_array("w", w, 3)
+        if wa.shape != (ta.size,) + grid.shape:
+            raise ValueError(
+                f"w: must have shape (n, ny+1, nx+1) = {(ta.size,) + grid.shape}, got {wa.shape}"
+            )
+        sa = None
+        if steps is not None:
+            sa = np.asarray(steps)
+            if sa.shape != ta.shape or not np.issubdtype(sa.dtype, np.integer):
+                raise ValueError(f"steps: must be {ta.shape} integers, got {sa.shape} {sa.dtype}")
+            sa = sa[::every]
+        if self._color_limit is None and wa.size:
+            self._fix_color_limit(wa)  # limit from all frames, not only the decimated ones
+        return self._send_mesh_frames(ta[::every], wa[::every], sa)
+
+    def log_static_shape(self, w_s: Any, *, t: float | None = None) -> None:
+        """Log the static aerothermal state as an orange wireframe.
+
+        Parameters
+        ----------
+        w_s : array_like
+            ``(ny+1, nx+1)`` static deflection ``W_s`` from ``w_o`` (m), same display
+            scaling as the mesh.
+        t : float, optional
+            If given, log it at this time (s) on the ``time`` timeline (the static state
+            changes with ``T`` and ``lambda``); otherwise as static data. Keep one mode per
+            recording (rerun's static data would hide the temporal ones).
+        """
+        self._check_open()
+        grid = self._require_grid("log_static_shape")
+        ws = _as_float_array("w_s", w_s, 2)
+        if ws.shape != grid.shape:
+            raise ValueError(f"w_s: must have shape (ny+1, nx+1) = {grid.shape}, got {ws.shape}")
+        mode = "static" if t is None else "temporal"
+        if self._static_shape_mode not in (None, mode):
+            raise ValueError(
+                f"t: the static shape was first logged as {self._static_shape_mode} data; rerun's "
+                "static data shadow temporal data of an entity, so keep one mode per recording"
+            )
+        self._static_shape_mode = mode
+        strips = grid.wire_strips(ws)
+        rr, rec = self._rr, self._rec
+        with self._strict():
+            if t is None:
+                rec.log(
+                    STATIC_SHAPE_PATH,
+                    rr.LineStrips3D(strips, colors=_STATIC_SHAPE_RGBA, radii=_WIRE_RADIUS_UI),
+                    static=True,
+                )
+            else:
+                tt = _as_float_array("t", [t], 1)
+                self._style_static_shape()
+                rec.send_columns(
+                    STATIC_SHAPE_PATH,
+                    indexes=self._indexes(tt),
+                    columns=rr.LineStrips3D.columns(strips=strips).partition([len(strips)]),
+                )
+        self._entities.add(STATIC_SHAPE_PATH)
+
+    def _style_static_shape(self) -> None:
+        if STATIC_SHAPE_PATH not in self._styled:
+            self._rec.log(
+                STATIC_SHAPE_PATH,
+                self._rr.LineStrips3D.from_fields(colors=_STATIC_SHAPE_RGBA, radii=_WIRE_RADIUS_UI),
+                static=True,
+            )
+            self._styled.add(STATIC_SHAPE_PATH)
+
+    # ------------------------------------------------------------------ series
+    def log_time_series(
+        self,
+        t: Any,
+        series: Mapping[str, Any],
+        *,
+        prefix: str | None = None,
+        steps: Any = None,
+    ) -> None:
+        """Log long scalar series in columns, one ``send_columns`` call per series.
+
+        Parameters
+        ----------
+        t : array_like
+            ``(n,)`` time (s), the ``time`` timeline.
+        series : mapping of str to array_like
+            ``name -> (n,)`` values (any unit; float32 values are stored exactly as
+            float64). Names may hold ``/`` (``"reward/tracking"``); each part uses
+            letters, digits, ``_ . -``. NaN is allowed (a gap).
+        prefix : str, optional
+            Entity prefix; default the recorder's ``series_prefix`` (``"series"``), giving
+            e.g. ``series/T``, ``series/lambda_cr``, ``series/reward/total``.
+        steps : array_like of int, optional
+            ``(n,)`` values of the ``step`` timeline.
+        """
+        self._check_open()
+        if not isinstance(series, Mapping):
+            raise ValueError(
+                f"series: must be a mapping name -> (n,) array, got {type(series).__name__}"
+            )
+        pre = self._prefix if prefix is None else _entity_path("prefix", "", prefix)
+        ta = _as_float_array("t", t, 1)
+        sa = None
+        if steps is not None:
+            sa = np.asarray(steps)
+            if sa.shape != ta.shape or not np.issubdtype(sa.dtype, np.integer):
+                raise ValueError(f"steps: must be {ta.shape} integers, got {sa.shape} {sa.dtype}")
+        prepared = []
+        for name, values in series.items():
+            path = _entity_path(f"series[{name!r}]", pre, name)
+            v = _as_float_array(f"series[{name!r}]", values, 1, finite=False)
+            if v.shape != ta.shape:
+                raise ValueError(
+                    f"series[{name!r}]: must have shape {ta.shape} like t, got {v.shape}"
+                )
+            prepared.append((path, name, v))
+        if not prepared or ta.size == 0:
+            return
+        idx = self._indexes(ta, sa)
+        for path, name, v in prepared:
+            self._send_scalars(path, name, idx, v)
+
+    # ------------------------------------------------------------------ flutter
+    def log_flutter_eigenvalues(
+        self,
+        lams: Any,
+        freq: Any,
+        damping: Any = None,
+        *,
+        coalescence: tuple[float, float] | None = None,
+        lambda_resolution: float = 1.0,
+        prefix: str = FLUTTER_ROOT,
+    ) -> None:
+        """Log tracked-mode frequency (and damping) against ``lambda``.
+
+        Each mode is a series on the ``lambda`` sequence timeline, whose value is
+        ``round(lambda / lambda_resolution)`` (select the ``lambda`` timeline in the viewer
+        to see these plots). The exact ``lambda`` values go to ``<prefix>/lambda``.
+
+        Parameters
+        ----------
+        lams : array_like
+            ``(m,)`` nondimensional dynamic pressures ``lambda``; distinct after
+            quantisation by ``lambda_resolution``.
+        freq : array_like
+            ``(m, k)`` frequency of each tracked mode (e.g. ``omega / omega_0`` or Hz, as
+            the caller chooses); NaN where a mode is not tracked (skipped).
+        damping : array_like, optional
+            ``(m, k)`` damping of each mode (e.g. ``Re(s) / omega_0`` or a damping ratio).
+        coalescence : (float, float), optional
+            ``(lambda_cr, freq_cr)``: a diamond marker at the coalescence point.
+        lambda_resolution : float, default 1.0
+            ``lambda`` per tick of the ``lambda`` timeline.
+        prefix : str, default "flutter"
+            Entity prefix: ``<prefix>/frequency/mode_<j>``, ``<prefix>/damping/mode_<j>``,
+            ``<prefix>/frequency/coalescence``.
+        """
+        self._check_open()
+        pre = _entity_path("prefix", "", prefix)
+        res = _positive("lambda_resolution", lambda_resolution)
+        lam = _as_float_array("lams", lams, 1)
+        fr = _as_float_array("freq", freq, 2, finite=False)
+        if fr.shape[0] != lam.size:
+            raise ValueError(f"freq: must have shape (m, k) with m = {lam.size}, got {fr.shape}")
+        dm = None
+        if damping is not None:
+            dm = _as_float_array("damping", damping, 2, finite=False)
+            if dm.shape != fr.shape:
+                raise ValueError(f"damping: must have the shape of freq {fr.shape}, got {dm.shape}")
+        ticks = np.rint(lam / res).astype(np.int64)
+        if np.unique(ticks).size != ticks.size:
+            raise ValueError(
+                f"lams: two values share a 'lambda' timeline tick at lambda_resolution={res:g}; "
+                "pass distinct values or a smaller lambda_resolution"
+            )
+        order = np.argsort(ticks, kind="stable")
+        ticks, lam, fr = ticks[order], lam[order], fr[order]
+        dm = None if dm is None else dm[order]
+        rr = self._rr
+
+        def lam_index(sel: np.ndarray) -> list[Any]:
+            return [rr.TimeColumn(LAMBDA_TIMELINE, sequence=ticks[sel])]
+
+        self._send_scalars(f"{pre}/lambda", "lambda", lam_index(np.ones(lam.size, bool)), lam)
+        for name, arr in (("frequency", fr), ("damping", dm)):
+            if arr is None:
+                continue
+            for j in range(arr.shape[1]):
+                ok = np.isfinite(arr[:, j])
+                if ok.any():
+                    self._send_scalars(
+                        f"{pre}/{name}/mode_{j}", f"{name} mode {j}", lam_index(ok), arr[ok, j]
+                    )
+        if coalescence is not None:
+            try:
+                lam_cr, f_cr = (float(v) for v in coalescence)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(
+                    f"coalescence: must be (lambda_cr, freq_cr), got {coalescence!r}"
+                ) from exc
+            if not (math.isfinite(lam_cr) and math.isfinite(f_cr)):
+                raise ValueError(f"coalescence: must be finite, got {coalescence!r}")
+            path = f"{pre}/frequency/coalescence"
+            with self._strict():
+                if path not in self._styled:
+                    self._rec.log(
+                        path,
+                        rr.SeriesPoints(markers="diamond", marker_sizes=8.0, names="coalescence"),
+                        static=True,
+                    )
+                    self._styled.add(path)
+                self._rec.send_columns(
+                    path,
+                    indexes=[rr.TimeColumn(LAMBDA_TIMELINE, sequence=[int(round(lam_cr / res))])],
+                    columns=rr.Scalars.columns(scalars=np.array([f_cr])),
+                )
+            self._series_rows[path] = self._series_rows.get(path, 0) + 1
+            self._entities.add(path)
+
+    # ------------------------------------------------------------------ phase
+    def log_phase_portrait(
+        self,
+        w: Any,
+        wdot: Any,
+        *,
+        t: Any = None,
+        name: str = "w",
+        h: float | None = None,
+        omega_ref: float | None = None,
+        y_up: bool = True,
+    ) -> float:
+        """Log a phase portrait (limit cycle) as a 2-D line strip.
+
+        Coordinates are ``x = w / h`` and ``y = wdot / (h omega_ref)`` (dimensionless).
+
+        Parameters
+        ----------
+        w : array_like
+            ``(n,)`` deflection at a point (m).
+        wdot : array_like
+            ``(n,)`` its velocity (m/s).
+        t : array_like, optional
+            ``(n,)`` time (s): also logs the current state as a moving point
+            ``phase/<name>/state`` on the ``time`` timeline.
+        name : str, default "w"
+            Entity name under ``phase/``.
+        h : float, optional
+            Length scale (m); default the grid's ``h`` (required if no topology).
+        omega_ref : float, optional
+            Velocity scale (rad/s); default ``std(wdot) / std(w)`` (a round cycle), or 1
+            if either is zero.
+        y_up : bool, default True
+            rerun's 2-D view draws ``y`` downward; a static ``Transform3D`` with scale
+            ``(1, -1, 1)`` on ``phase/<name>`` flips it so ``wdot > 0`` is up. The logged
+            coordinates themselves are not flipped.
+
+        Returns
+        -------
+        float
+            The ``omega_ref`` used (rad/s).
+        """
+        self._check_open()
+        path = _entity_path("name", PHASE_ROOT, name)
+        wa = _as_float_array("w", w, 1)
+        va = _as_float_array("wdot", wdot, 1)
+        if va.shape != wa.shape:
+            raise ValueError(f"wdot: must have the shape of w {wa.shape}, got {va.shape}")
+        if h is None:
+            if self._grid is None:
+                raise ValueError("h: unknown; call log_panel_topology() first or pass h")
+            hh = self._grid.h
+        else:
+            hh = _positive("h", h)
+        if omega_ref is None:
+            sw, sv = float(np.std(wa)), float(np.std(va))
+            om = sv / sw if sw > 0.0 and sv > 0.0 else 1.0
+        else:
+            om = _positive("omega_ref", omega_ref)
+        xy = np.stack([wa / hh, va / (hh * om)], axis=1)
+        ta = None
+        if t is not None:
+            ta = _as_float_array("t", t, 1)
+            if ta.shape != wa.shape:
+                raise ValueError(f"t: must have the shape of w {wa.shape}, got {ta.shape}")
+        rr, rec = self._rr, self._rec
+        label = f"{name}: x = w/h, y = wdot/(h omega_ref), omega_ref = {om:.6g} rad/s"
+        with self._strict():
+            if y_up:
+                rec.log(path, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+            rec.log(path, rr.LineStrips2D([xy], labels=label, radii=_WIRE_RADIUS_UI), static=True)
+            if ta is not None and ta.size:
+                rec.send_columns(
+                    f"{path}/state",
+                    indexes=self._indexes(ta),
+                    columns=rr.Points2D.columns(
+                        positions=xy, radii=np.full(ta.size, -4.0, np.float32)
+                    ),
+                )
+        self._entities.add(path)
+        if ta is not None:
+            self._entities.add(f"{path}/state")
+        return om
+
+    # ------------------------------------------------------------------ blueprint
+    def send_default_blueprint(self, *, timeline: str = TIME_TIMELINE) -> None:
+        """Send a blueprint: 3-D panel | time series / flutter / phase portrait.
+
+        Parameters
+        ----------
+        timeline : {"time", "step", "episode", "lambda"}, default "time"
+            Timeline the time panel opens on ("step" for env episodes).
+        """
+        self._check_open()
+        if timeline not in _TIMELINES:
+            raise ValueError(f"timeline: must be one of {_TIMELINES}, got {timeline!r}")
+        import rerun.blueprint as rrb
+
+        blueprint = rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Spatial3DView(origin=PANEL_ROOT, name="Panel (deflection exaggerated)"),
+                rrb.Vertical(
+                    rrb.TimeSeriesView(origin=self._prefix, name="Time series"),
+                    rrb.Horizontal(
+                        rrb.Vertical(
+                            rrb.TimeSeriesView(
+                                origin=f"{FLUTTER_ROOT}/frequency",
+                                name="Flutter frequency (lambda timeline)",
+                            ),
+                            rrb.TimeSeriesView(
+                                origin=f"{FLUTTER_ROOT}/damping",
+                                name="Flutter damping (lambda timeline)",
+                            ),
+                        ),
+                        rrb.Spatial2DView(origin=PHASE_ROOT, name="Phase portrait"),
+                    ),
+                ),
+                column_shares=[3, 2],
+            ),
+            rrb.TimePanel(timeline=timeline),
+        )
+        with self._strict():
+            self._rec.send_blueprint(blueprint, make_active=True, make_default=True)
+
+    # ------------------------------------------------------------------ incremental
+    def log_step(
+        self,
+        t: float,
+        w_nodes: Any = None,
+        scalars: Mapping[str, float] | None = None,
+        *,
+        step: int | None = None,
+    ) -> None:
+        """Buffer one step (for an env wrapper); sent in columns every ``flush_every`` steps.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        w_nodes : array_like, optional
+            ``(ny+1, nx+1)`` deflection from ``w_o`` (m); kept (copied) only on steps with
+            ``step % mesh_every == 0``.
+        scalars : mapping of str to float, optional
+            Scalar values at this step, e.g. ``{"T": 55.0, "reward/total": -0.1}``; logged
+            as ``<series_prefix>/<name>``. A series may skip steps.
+        step : int, optional
+            Step index (``step`` timeline); default one more than the previous step
+            (0 first). Rows also carry the ``episode`` timeline.
+        """
+        self._check_open()
+        tf = float(t)
+        if not math.isfinite(tf):
+            raise ValueError(f"t: must be finite, got {t!r}")
+        if step is None:
+            k = self._step
+        else:
+            if isinstance(step, bool) or not isinstance(step, (int, np.integer)):
+                raise ValueError(f"step: must be an integer, got {step!r}")
+            k = int(step)
+        self._step = k + 1
+        ep = self._episode
+        if scalars:
+            for name, value in scalars.items():
+                buf = self._sbuf.get(name)
+                if buf is None:
+                    path = _entity_path(f"scalars[{name!r}]", self._prefix, name)
+                    buf = self._sbuf[name] = ([], [], [], [], path)
+                try:
+                    v = float(value)
+                except (TypeError, ValueError) as exc:
+                    raise ValueError(f"scalars[{name!r}]: must be a number, got {value!r}") from exc
+                buf[0].append(tf)
+                buf[1].append(k)
+                buf[2].append(ep)
+                buf[3].append(v)
+        if w_nodes is not None and k % self._mesh_every == 0:
+            grid = self._require_grid("log_step(w_nodes=...)")
+            wa = np.array(w_nodes, dtype=np.float64)  # copy: callers reuse buffers
+            if wa.shape != grid.shape:
+                raise ValueError(
+                    f"w_nodes: must have shape (ny+1, nx+1) = {grid.shape}, got {wa.shape}"
+                )
+            if not np.all(np.isfinite(wa)):
+                raise ValueError("w_nodes: contains NaN or infinite values")
+            self._mbuf.append((tf, k, ep, wa))
+        self._pending += 1
+        if self._pending >= self._flush_every:
+            self._flush_buffers()
+
+    def start_episode(self, episode: int | None = None) -> int:
+        """Flush buffered steps and start a new episode on the ``episode`` timeline.
+
+        Parameters
+        ----------
+        episode : int, optional
+            Episode index; default previous + 1. The ``step`` counter keeps running so
+            that episodes do not overlap on the ``step`` timeline.
+
+        Returns
+        -------
+        int
+            The new episode index.
+        """
+        self._check_open()
+        self._flush_buffers()
+        if episode is None:
+            self._episode += 1
+        else:
+            if (
+                isinstance(episode, bool)
+                or not isinstance(episode, (int, np.integer))
+                or episode < 0
+            ):
+                raise ValueError(f"episode: must be an integer >= 0, got {episode!r}")
+            self._episode = int(episode)
+        return self._episode
+
+    def _flush_buffers(self) -> None:
+        for buf in self._sbuf.values():
+            ts, ks, eps, vs, path = buf
+            if not ts:
+                continue
+            idx = self._indexes(
+                np.array(ts), np.array(ks, dtype=np.int64), np.array(eps, dtype=np.int64)
+            )
+            self._send_scalars(
+                path, path[len(self._prefix) + 1 :], idx, np.array(vs, dtype=np.float64)
+            )
+            for lst in (ts, ks, eps, vs):
+                lst.clear()
+        if self._mbuf:
+            ts = np.array([m[0] for m in self._mbuf])
+            ks = np.array([m[1] for m in self._mbuf], dtype=np.int64)
+            eps = np.array([m[2] for m in self._mbuf], dtype=np.int64)
+            ws = np.stack([m[3] for m in self._mbuf])
+            self._mbuf.clear()
+            self._send_mesh_frames(ts, ws, ks, eps)
+        self._pending = 0
+
+    def flush(self) -> None:
+        """Send buffered steps and wait until rerun has written everything so far."""
+        self._check_open()
+        self._flush_buffers()
+        self._rec.flush()
+
+    # ------------------------------------------------------------------ lifecycle
+    def _make_summary(self, status: Literal["written", "aborted", "live"]) -> RecordingSummary:
+        size = None
+        if status == "written" and self._path is not None:
+            size = self._path.stat().st_size
+        return RecordingSummary(
+            path=None if self._path is None else str(self._path),
+            status=status,
+            application_id=self._application_id,
+            recording_id=self._recording_id,
+            n_mesh_frames=self._n_mesh_frames,
+            series_rows=tuple(sorted(self._series_rows.items())),
+            entity_paths=tuple(sorted(self._entities)),
+            size_bytes=size,
+            mesh_mode=self._mesh_mode,
+        )
+
+    def close(self) -> RecordingSummary:
+        """Flush, finalise the file (footer) and rename it atomically onto ``path``.
+
+        Returns
+        -------
+        RecordingSummary
+            ``status="written"`` (or ``"live"`` without a path). Calling again returns
+            the same summary.
+        """
+        if self._closed:
+            assert self._summary is not None
+            return self._summary
+        try:
+            self._flush_buffers()
+            self._rec.flush()
+        except BaseException:
+            self.abort()
+            raise
+        self._rec.disconnect()  # closes the file sink and writes the footer
+        self._closed = True
+        if self._tmp is not None and self._path is not None:
+            if not os.path.exists(self._tmp) or os.path.getsize(self._tmp) == 0:
+                _remove_quietly(self._tmp)
+                self._summary = self._make_summary("aborted")
+                raise RuntimeError(
+                    f"path: rerun wrote nothing to {self._tmp}; {self._path} not created"
+                )
+            os.replace(self._tmp, self._path)
+            if self._finalizer is not None:
+                self._finalizer.detach()
+            self._summary = self._make_summary("written")
+        else:
+            self._summary = self._make_summary("live")
+        return self._summary
+
+    def abort(self) -> RecordingSummary:
+        """Drop buffered data, close the stream and delete the temporary file.
+
+        Nothing is written at ``path`` (an existing file there is left as it was).
+
+        Returns
+        -------
+        RecordingSummary
+            ``status="aborted"``.
+        """
+        if self._closed:
+            assert self._summary is not None
+            return self._summary
+        self._closed = True
+        self._sbuf.clear()
+        self._mbuf.clear()
+        try:
+            self._rec.disconnect()
+        finally:
+            if self._tmp is not None:
+                _remove_quietly(self._tmp)
+                if self._finalizer is not None:
+                    self._finalizer.detach()
+            self._summary = self._make_summary("aborted")
+        return self._summary
+
+    def __enter__(self) -> PanelRecorder:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    def __repr__(self) -> str:
+        state = "closed" if self._closed else "open"
+        return f"PanelRecorder(path={None if self._path is None else str(self._path)!r}, {state})"
