@@ -261,10 +261,11 @@ def _seed_postbuckled(model, state, log, amplitude, sign):
     trial = solve_static(model, state.dT, state.lam, state.pressure,
                          state.W + sign * amplitude * model.h * phi)
     if trial.converged and np.max(np.abs(model.nodal_deflection(trial.W))) > 1e-3 * model.h:
-        log.append(f"dT={state.dT:g}: trivial state unstable (k_min={k:.3g}); "
-                   f"seeded the postbuckled branch with {sign * amplitude:+g} h of the buckling mode")
+        log.append(f"dT={state.dT:g}: trivial state unstable (k_min={k:.3g}); seeded the "
+                   f"postbuckled branch with {sign * amplitude:+g} h of the buckling mode")
         return trial
-    log.append(f"dT={state.dT:g}: trivial state unstable but the buckled-branch seed did not converge")
+    log.append(f"dT={state.dT:g}: trivial state unstable but the buckled-branch seed "
+               "did not converge")
     return state
 
 
@@ -443,7 +444,8 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
     if not start.converged:
         raise ValueError("arc_length_path: the starting state must be converged")
     if p_scale is None:
-        p_scale = {"dT": 10.0, "lam": 100.0, "pressure": model.D110 * model.h / model.a**4}[parameter]
+        p_scale = {"dT": 10.0, "lam": 100.0,
+                   "pressure": model.D110 * model.h / model.a**4}[parameter]
     fixed = {"dT": start.dT, "lam": start.lam, "pressure": start.pressure}
     s = model.dof_scale
     n = model.n
@@ -481,7 +483,9 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
         x0 = np.concatenate([W / s, [p / p_scale]])
         x = x0 + ds * t
         converged = False
-        for it in range(1, max_iter + 1):
+        it = 0
+        while it < max_iter:
+            it += 1
             Wc, pc = x[:n] * s, x[n] * p_scale
             Psi, J, g = psi_jac(Wc, pc)
             Jb = np.zeros((n + 1, n + 1))

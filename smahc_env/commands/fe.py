@@ -83,7 +83,7 @@ def _modes_human(r: dict) -> str:
         return f"static state at dT={r['dT']:g} did not converge ({r['static_status']})"
     lines = [f"dT = {r['dT']:g} C, w_max/h = {r['wmax_over_h']:.4g}",
              " mode   omega a^2 sqrt(rho h/D110)   f (Hz)"]
-    for i, (wn, hz) in enumerate(zip(r["omega_nondim"], r["omega_hz"]), 1):
+    for i, (wn, hz) in enumerate(zip(r["omega_nondim"], r["omega_hz"], strict=True), 1):
         lines.append(f"{i:5d}   {wn:26.4f}   {hz:8.2f}")
     return "\n".join(lines)
 
@@ -131,7 +131,8 @@ def _static(args) -> dict:
 
 def _static_human(r: dict) -> str:
     lines = ["   dT    w_max/h   w_centre/h  converged"]
-    for d, w, c, ok in zip(r["dT"], r["wmax_over_h"], r["w_center_over_h"], r["converged"]):
+    for d, w, c, ok in zip(r["dT"], r["wmax_over_h"], r["w_center_over_h"], r["converged"],
+                             strict=True):
         lines.append(f"{d:6.1f}  {w:9.4f}  {c:10.4f}  {ok}")
     lines += [f"note: {m}" for m in r["log"]]
     return "\n".join(lines)

@@ -97,7 +97,7 @@ def _human(r: dict) -> str:
     lines = [f"criterion: {r['criterion']} (tol {r['tol']:g}), lowest {r['n_modes']} modes",
              "   dT    lambda_cr  lambda_cr_damped  omega_cr  status"]
     for d, a, b, w, s in zip(r["dT"], r["lambda_cr"], r["lambda_cr_damped"], r["omega_cr"],
-                             r["status"]):
+                             r["status"], strict=True):
         f = lambda v: "      -" if not np.isfinite(v) else f"{v:9.2f}"  # noqa: E731
         lines.append(f"{d:6.1f}  {f(a)}  {f(b):>16}  {f(w):>8}  {s}")
     return "\n".join(lines)
