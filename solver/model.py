@@ -23,6 +23,7 @@ Symbols
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
 import numpy as np
 import scipy.sparse as sp
 

@@ -19,7 +19,12 @@ under CI (``CI`` set), derandomized so that a run is reproducible.
 from __future__ import annotations
 
 import os
-from pathlib import Path
+
+# One BLAS thread: the suite's matrices are small, and on 2 cores a threaded OpenBLAS
+# (oversubscribed by numba's threads and other processes) runs up to 10x slower.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from pathlib import Path  # noqa: E402
 
 import pytest
 

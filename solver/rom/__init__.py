@@ -1,0 +1,49 @@
+"""Exact cubic reduced-order model (ROM) of the FE panel (formulation sec. 7).
+
+Modules
+-------
+``solver.rom.reduce``
+    :func:`reduce_model` -> :class:`ReducedModel`: modal basis, exact membrane
+    condensation, the cubic coefficients ``r0, K1, K2, K3`` on a temperature grid.
+``solver.rom.static``
+    :func:`rom_static_state`, :func:`rom_static_path`, :func:`rom_static_state_at`:
+    Newton and continuation on the ROM's static equations.
+``solver.rom.cache``
+    On-disk cache of reduced models (validated ``.npz``).
+``solver.rom.newmark``, ``solver.rom.integrator``
+    Numba Newmark kernels and their wrappers (time integration).
+
+This package stays light: importing it imports nothing (no numba); the names below
+are resolved lazily on first access.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__all__ = [
+    "ReducedModel",
+    "reduce_model",
+    "rom_static_state",
+    "rom_static_path",
+    "rom_static_state_at",
+]
+
+_LAZY = {
+    "ReducedModel": "solver.rom.reduce",
+    "reduce_model": "solver.rom.reduce",
+    "rom_static_state": "solver.rom.static",
+    "rom_static_path": "solver.rom.static",
+    "rom_static_state_at": "solver.rom.static",
+}
+
+
+def __getattr__(name: str):
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'solver.rom' has no attribute {name!r}")
+    return getattr(importlib.import_module(mod), name)
+
+
+def __dir__():
+    return sorted(list(globals()) + list(_LAZY))

@@ -1,0 +1,1241 @@
+r"""The exact cubic reduced-order model of the FE panel (formulation sec. 7, paper Eq. 15).
+
+Reduction
+---------
+Basis ``Phi`` (``n_b x N``): the ``n_modes`` lowest in-vacuo modes of the panel
+(:func:`solver.buckling.natural_modes` about the membrane state ``W_b = 0``,
+``f_m = 0`` at the basis temperature ``basis_dT``; for a flat panel that is the
+prebuckling state, at ``dT = 0`` the undeformed panel), optionally followed by
+static-deflection shapes (FE static states ``W_b`` at given ``(dT, lambda)`` or
+given vectors), Gram-Schmidt orthogonalised in the ``M_b`` inner product against
+the modes. Every column is scaled so that its largest nodal ``|w|`` is ``h``, with
+that node's ``w`` positive: ``q_i`` reads as an amplitude over ``h``.
+
+With ``W_b = Phi q`` the generalised strain ``e = [eps0; kappa]`` at every
+quadrature point is (sec. 1, Marguerre + von Karman)
+
+    eps0 = B_m W_m + (Theta_o + 1/2 Theta(w)) G W_b,     kappa = B_b W_b,
+
+i.e. ``e_b1 q + e_b2(q, q)`` plus the membrane part ``B_m W_m``. The membrane
+equation ``f_m = int B_m' N dA = 0`` is linear in ``W_m``:
+
+    K_mm W_m = -(G0 + G1 q + G2(q, q)),   K_mm = int B_m' A B_m dA,
+    G0 = -int B_m' (N_T - N_r) dA,  G1 = int B_m' (A e_b1,m + B e_b1,k) dA,
+    G2 = int B_m' A e_b2 dA,
+
+so the condensation is exact: ``W_m(q) = u0 + U1 q + U2(q, q)``, and
+``e(q) = e0 + E1 q + E2(q, q)`` exactly (``E2`` has membrane rows only). The
+condensed potential ``V(q) = U(Phi q, W_m(q)) = sum_p w_p [1/2 e'C e - e's0]``
+is then an exact quartic, and, because ``f_m = 0``, its gradient is the
+projected FE force ``r(q) = Phi' f_b(Phi q, W_m(q))``. With
+``s_0 = C e0 - s0`` (resultants at ``q = 0``):
+
+    r0       = sum_p w_p E1' s_0
+    K1       = sum_p w_p [E1' C E1 + 2 s_0,m . E2]                       (symmetric)
+    K2_ijk   = T3_i|jk + T3_j|ik + T3_k|ij,      T3_i|jk = sum_p w_p (C E1_i)_m . E2_jk
+    K3_ijkl  = 4/3 (T4_ij|kl + T4_ik|jl + T4_il|jk),  T4_ij|kl = 1/2 sum_p w_p E2_ij' A E2_kl
+
+    r(q) = r0 + K1 q + K2(q, q) + K3(q, q, q),
+    V(q) - V(0) = r0 q + 1/2 q'K1 q + 1/3 K2(q,q,q) + 1/4 K3(q,q,q,q).
+
+``K2`` and ``K3`` are evaluated at the sorted index tuple of every entry, so they
+are *bitwise* fully symmetric (the Newmark kernel's packing relies on it). All
+sums over the ``P = n_elements x n_gauss^2`` points are batched matrix products
+(``(3P, N(N+1)/2)`` blocks over the unique index pairs); nothing is fitted.
+
+Nondimensional form
+-------------------
+Time ``tau = omega0 t`` (``omega0 = sqrt(D110 / (rho h a^4))``); every term is
+divided by ``m_ref omega0^2`` with the reference modal mass
+``m_ref = rho_h a b h^2`` (kg m^2; ``rho_h`` at ``T_ref``):
+
+    Mq q'' + g_a Mq q' + r(q; dT) + lambda (Aq q + pq) = 0,   g_a = sqrt(lambda C_a)
+
+    Mq = Phi' M_b Phi / m_ref,  Aq = Phi' A_a Phi / (m_ref omega0^2),
+    pq = Phi' P_sal / (m_ref omega0^2),  r = Phi' f_b / (m_ref omega0^2).
+
+The linearised ROM's frequencies ``sqrt(eig(K1, Mq))`` are ``omega / omega0``, the
+FE ``natural_modes(...).omega_nondim`` (exactly, for the basis modes at the basis
+temperature).
+
+Temperature
+-----------
+``C(dT)`` and ``s0(dT)`` (``A, B, D, N_T, N_r``) enter ``u0, U1, U2`` and every
+coefficient, so the coefficients are computed exactly on a grid of temperature
+rises ``dT_grid`` and interpolated linearly in between (:meth:`ReducedModel.coefficients`).
+The default grid (:func:`default_dT_grid`) is ``-20 .. 200 C`` every ``2.5 C`` plus
+the knots of the Nitinol PCHIP tables (``T_knot - T_ref``) and, when ``A_s`` lies in the
+range, the pair ``A_s - T_ref - 1e-3`` / ``A_s - T_ref`` bracketing the jump of ``N_T``
+at ``A_s`` (martensite below, austenite at and above), so that the interpolation never
+differences across the jump except inside that 1e-3 C interval.
+
+Measured interpolation error (:func:`interpolation_error`: max over the grid's
+mid-points and 4 random ``q`` with ``|q_i| <= 1`` of ``|r_interp - r_exact| / |r_exact|``
+(2-norms), default grid, paper's 8 x 8 bilinear mesh):
+
+=====================  ===========  ===========  ==============================
+preset                 N = 12       N = 16       where (N = 12)
+=====================  ===========  ===========  ==============================
+paper-plate            2.6e-6       1.4e-6       dT = 198.75 C
+paper-shell-1          4.1e-6       1.2e-6       dT = 198.75 C
+paper-smahc-plate      2.9e-4       1.5e-4       dT = 1.25 C (1.1e-4 elsewhere)
+paper-smahc-shell-1    2.4e-4       1.5e-4       dT = 1.25 C (9.1e-5 elsewhere)
+=====================  ===========  ===========  ==============================
+
+The SMAHC panels' error peaks just above ``A_s = T_ref = 21 C``, where the hybrid
+lamina's regime changes (a kink in ``dT``) and the recovery stress rises steeply (0 to
+30 MPa over 4 C); elsewhere it stays below 1.1e-4. Stated bound: 3e-4 (SMAHC), 5e-6
+(composite) for these presets at N = 12 on the default grid (reproduce with
+``scripts/rom_convergence.py --interp``). Refine ``dT_grid`` where a
+smaller error is needed.
+
+Convergence in N (``scripts/rom_convergence.py``, 8 x 8 mesh, default grid): error of the
+static ``w_max/h`` against the FE static path, modes only:
+
+===================  ========  ========  ========  ========
+case                 N = 4     N = 8     N = 12    N = 16
+===================  ========  ========  ========  ========
+paper-plate, 40 C    -0.44 %   +0.75 %   +0.49 %   -0.04 %
+paper-plate, 60 C    +0.85 %   +0.91 %   +0.42 %   +0.01 %
+paper-shell-1, 20 C  +2.71 %   -0.37 %   -0.04 %   -0.04 %
+paper-shell-1, 60 C  +2.63 %   +0.02 %   +0.16 %   -0.15 %
+===================  ========  ========  ========  ========
+
+The default ``n_modes = 12`` is within 1 % (0.5 %) on both panels without static shapes;
+N = 8 is the smallest that stays within 1 % for both. Adding two static shapes (FE states
+at 30 and 90 C, not the test temperatures) brings N = 4 + 2 within 0.14 %.
+
+Cost (measured, paper-smahc-plate, 8 x 8, default grid of 106 temperatures, one BLAS
+thread): 1.5 s CPU to build at N = 12, 2.9 s at N = 16 (about 10-20 ms per temperature).
+With a multi-threaded OpenBLAS on a loaded 2-core machine the small products ran 10x
+slower (thread contention): ``OPENBLAS_NUM_THREADS=1`` is recommended. The cache
+(:mod:`solver.rom.cache`) makes later builds a file read.
+
+Symbols
+-------
+=============  ========================================================  ==========
+``Phi``        basis, columns scaled to max nodal ``|w| = h``            m
+``q``          modal amplitudes (``w / h`` per unit ``q_i``)              -
+``W_m(q)``     condensed membrane DOFs ``u0 + U1 q + U2(q, q)``           m
+``e, s0, C``   generalised strain, ``[N_T - N_r; M_T - M_r]``, ``[[A,B],[B,D]]``
+``m_ref``      ``rho_h a b h^2``                                          kg m^2
+``omega0``     ``sqrt(D110 / (rho_h a^4))``                               rad/s
+``C_a``        aerodynamic damping parameter (``mu/M`` for ``M >> 1``)   -
+=============  ========================================================  ==========
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from solver.errors import ConvergenceError, SmahcInputError
+
+__all__ = [
+    "ALGORITHM_VERSION",
+    "Basis",
+    "Coefficients",
+    "ExactCoefficients",
+    "ReducedModel",
+    "ReductionOperators",
+    "coefficients_at",
+    "default_dT_grid",
+    "interpolation_error",
+    "membrane_condensation",
+    "modal_basis",
+    "reduce_model",
+    "reduction_operators",
+]
+
+#: Version of the reduction algorithm (part of the cache key).
+ALGORITHM_VERSION = 2
+
+#: Width (deg C) of the grid interval placed just below ``A_s`` (the ``N_T`` jump).
+JUMP_WIDTH = 1e-3
+
+#: Array fields of :class:`ReducedModel` (the cache stores exactly these).
+ARRAY_FIELDS = ("dT_grid", "Mq", "Aq", "pq", "K1", "K2", "K3", "r0", "w_nodes", "w_center",
+                "basis")
+FLOAT_FIELDS = ("omega0", "mu_over_M", "a", "b", "h", "H", "T_ref", "rho_h", "D110")
+STR_FIELDS = ("config_hash", "key", "config_name")
+INT_FIELDS = ("n_modes",)
+
+
+class Coefficients(NamedTuple):
+    """Cubic coefficients at one temperature (nondimensional, see module docstring).
+
+    Attributes
+    ----------
+    K1 : ndarray, shape (N, N)
+    K2 : ndarray, shape (N, N, N)
+    K3 : ndarray, shape (N, N, N, N)
+    r0 : ndarray, shape (N,)
+    """
+
+    K1: np.ndarray
+    K2: np.ndarray
+    K3: np.ndarray
+    r0: np.ndarray
+
+
+# ----------------------------------------------------------------------------- the ROM
+@dataclass(frozen=True, eq=False)
+class ReducedModel:
+    r"""The exact cubic ROM of one panel on a temperature grid (arrays read-only).
+
+    Motion (``tau = omega0 t``, primes ``d/dtau``)::
+
+        Mq q'' + g_a Mq q' + r(q; dT) + lam (Aq q + pq) = 0,
+        r(q; dT) = r0 + K1 q + K2(q, q) + K3(q, q, q),   g_a = sqrt(lam * mu_over_M)
+
+    Attributes
+    ----------
+    config_hash : str
+        :func:`solver.config.config_hash` of the panel configuration.
+    key : str
+        Cache key (sha256 hex) of the inputs (config, ``n_modes``, grid, basis options).
+    config_name : str
+        The configuration's name (label only).
+    n_modes : int
+        Number of in-vacuo modes in the basis; ``N`` (= ``basis.shape[1]``) also counts
+        the static shapes.
+    dT_grid : ndarray, shape (nT,)
+        Temperature rises above ``T_ref`` (deg C), strictly increasing.
+    Mq : ndarray, shape (N, N)
+        ``Phi' M_b Phi / m_ref``, symmetric positive definite.
+    Aq : ndarray, shape (N, N)
+        ``Phi' A_a Phi / (m_ref omega0^2)`` (not symmetric).
+    pq : ndarray, shape (N,)
+        ``Phi' P_sal / (m_ref omega0^2)``.
+    K1 : ndarray, shape (nT, N, N)
+        Linear stiffness, symmetric.
+    K2 : ndarray, shape (nT, N, N, N)
+        Quadratic stiffness, fully symmetric: ``K2(q,q)_i = sum_jk K2[i,j,k] q_j q_k``.
+    K3 : ndarray, shape (nT, N, N, N, N)
+        Cubic stiffness, fully symmetric.
+    r0 : ndarray, shape (nT, N)
+        Load at ``q = 0`` (thermal and recovery resultants acting through the
+        initial curvature and the laminate coupling).
+    omega0 : float
+        ``sqrt(D110 / (rho_h a^4))`` (rad/s).
+    mu_over_M : float
+        Aerodynamic damping parameter ``C_a`` of ``config.aero`` (``= mu/M`` when
+        ``aero.mach == 0``, the ``M >> 1`` form), so that ``g_a = sqrt(lam * mu_over_M)``.
+    a, b, h, H : float
+        Panel length, width, thickness and initial rise (m).
+    T_ref : float
+        Reference temperature (deg C); ``T = T_ref + dT``.
+    rho_h : float
+        Mass per area at ``T_ref`` (kg/m^2).
+    D110 : float
+        Reference stiffness (N m).
+    w_nodes : ndarray, shape (ny + 1, nx + 1, N)
+        ``w / h`` at the FE nodes per unit ``q_i``.
+    w_center : ndarray, shape (N,)
+        ``w / h`` at the panel centre ``(a/2, b/2)`` per unit ``q_i``.
+    basis : ndarray, shape (n_b, N)
+        ``Phi`` (free bending DOFs, m per unit ``q``).
+    basis_info : dict
+        ``kind`` ("modes" or "modes+static"), ``dT_basis``, ``n_modes``,
+        ``omega_nondim`` of the basis modes, ``static_shapes`` (descriptions of the
+        kept shapes), ``dropped`` (shapes already in the span), ``mesh``.
+    """
+
+    config_hash: str
+    key: str
+    config_name: str
+    n_modes: int
+    dT_grid: np.ndarray
+    Mq: np.ndarray
+    Aq: np.ndarray
+    pq: np.ndarray
+    K1: np.ndarray
+    K2: np.ndarray
+    K3: np.ndarray
+    r0: np.ndarray
+    omega0: float
+    mu_over_M: float
+    a: float
+    b: float
+    h: float
+    H: float
+    T_ref: float
+    rho_h: float
+    D110: float
+    w_nodes: np.ndarray
+    w_center: np.ndarray
+    basis: np.ndarray
+    basis_info: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name in ARRAY_FIELDS:
+            arr = np.array(getattr(self, name), dtype=np.float64, order="C", copy=True)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        for name in FLOAT_FIELDS:
+            object.__setattr__(self, name, float(getattr(self, name)))
+        object.__setattr__(self, "n_modes", int(self.n_modes))
+        object.__setattr__(self, "basis_info", json.loads(json.dumps(self.basis_info)))
+        n, nT = self.Mq.shape[0], self.dT_grid.shape[0]
+        expected = {
+            "dT_grid": (nT,), "Mq": (n, n), "Aq": (n, n), "pq": (n,), "K1": (nT, n, n),
+            "K2": (nT, n, n, n), "K3": (nT, n, n, n, n), "r0": (nT, n), "w_center": (n,),
+        }
+        for name, shape in expected.items():
+            if getattr(self, name).shape != shape:
+                raise ValueError(f"ReducedModel.{name}: expected shape {shape}, "
+                                 f"got {getattr(self, name).shape}")
+        if self.w_nodes.ndim != 3 or self.w_nodes.shape[2] != n:
+            raise ValueError(f"ReducedModel.w_nodes: expected (ny+1, nx+1, {n}), "
+                             f"got {self.w_nodes.shape}")
+        if self.basis.ndim != 2 or self.basis.shape[1] != n:
+            raise ValueError(f"ReducedModel.basis: expected (n_b, {n}), got {self.basis.shape}")
+        if nT < 1 or (nT > 1 and not np.all(np.diff(self.dT_grid) > 0)):
+            raise ValueError("ReducedModel.dT_grid: must be non-empty and strictly increasing")
+
+    # ---- sizes and scales ------------------------------------------------------------
+    @property
+    def N(self) -> int:
+        """Number of generalised coordinates (modes + static shapes)."""
+        return int(self.Mq.shape[0])
+
+    @property
+    def nT(self) -> int:
+        return int(self.dT_grid.shape[0])
+
+    @property
+    def m_ref(self) -> float:
+        """Reference modal mass ``rho_h a b h^2`` (kg m^2)."""
+        return self.rho_h * self.a * self.b * self.h**2
+
+    @property
+    def force_scale(self) -> float:
+        """``m_ref omega0^2`` (J): divides every FE force projected on ``Phi``."""
+        return self.m_ref * self.omega0**2
+
+    @property
+    def is_flat(self) -> bool:
+        return self.H == 0.0
+
+    # ---- coefficients ----------------------------------------------------------------
+    def locate(self, dT: float) -> tuple[int, float]:
+        """Interval ``i`` and weight ``t`` of ``dT``: value ``(1 - t) X[i] + t X[i + 1]``.
+
+        Raises
+        ------
+        SmahcInputError
+            ``dT`` not finite or outside ``[dT_grid[0], dT_grid[-1]]`` (no extrapolation).
+        """
+        try:
+            x = float(dT)
+        except (TypeError, ValueError):
+            raise SmahcInputError("dT", f"must be a real number (got {dT!r})") from None
+        g = self.dT_grid
+        if not np.isfinite(x):
+            raise SmahcInputError("dT", f"must be finite (got {x})")
+        if x < g[0] or x > g[-1]:
+            raise SmahcInputError(
+                "dT", f"{x:g} C is outside the ROM's temperature grid [{g[0]:g}, {g[-1]:g}] C "
+                "(build the ROM with a wider dT_grid)")
+        if self.nT == 1:
+            return 0, 0.0
+        i = int(np.clip(np.searchsorted(g, x, side="right") - 1, 0, self.nT - 2))
+        t = (x - g[i]) / (g[i + 1] - g[i])
+        return i, float(t)
+
+    def coefficients(self, dT: float) -> Coefficients:
+        """``(K1, K2, K3, r0)`` at ``dT``, linearly interpolated in ``dT_grid``.
+
+        Exact (the stored grid values) at a grid point.
+        """
+        i, t = self.locate(dT)
+
+        def interp(X):
+            if t == 0.0:
+                return X[i]
+            if t == 1.0:
+                return X[i + 1]
+            return (1.0 - t) * X[i] + t * X[i + 1]
+
+        return Coefficients(interp(self.K1), interp(self.K2), interp(self.K3), interp(self.r0))
+
+    def _q(self, q) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        if q.ndim not in (1, 2) or q.shape[-1] != self.N:
+            raise SmahcInputError("q", f"expected shape ({self.N},) or (B, {self.N}), "
+                                  f"got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise SmahcInputError("q", "must be finite")
+        return q
+
+    def force(self, q, dT: float, lam: float = 0.0) -> np.ndarray:
+        """Restoring force ``r(q; dT) + lam (Aq q + pq)`` (nondimensional).
+
+        Parameters
+        ----------
+        q : array_like, shape (N,) or (B, N)
+        dT : float
+            Temperature rise (deg C).
+        lam : float
+            Nondimensional dynamic pressure.
+
+        Returns
+        -------
+        ndarray, shape of ``q``
+        """
+        q = self._q(q)
+        K1, K2, K3, r0 = self.coefficients(dT)
+        n = self.N
+        lead = q.shape[:-1]
+        qq = (q[..., :, None] * q[..., None, :]).reshape(lead + (n * n,))
+        k3qq = (qq @ K3.reshape(n * n, n * n).T).reshape(lead + (n, n))
+        out = (r0 + q @ K1.T + qq @ K2.reshape(n, n * n).T
+               + np.einsum("...ij,...j->...i", k3qq, q))
+        if lam != 0.0:
+            out = out + float(lam) * (q @ self.Aq.T + self.pq)
+        return out
+
+    def tangent(self, q, dT: float, lam: float = 0.0) -> np.ndarray:
+        """Jacobian ``dr/dq = K1 + 2 K2(q, .) + 3 K3(q, q, .) + lam Aq``.
+
+        Parameters
+        ----------
+        q : array_like, shape (N,) or (B, N)
+        dT, lam : float
+
+        Returns
+        -------
+        ndarray, shape (N, N) or (B, N, N)
+        """
+        q = self._q(q)
+        K1, K2, K3, _ = self.coefficients(dT)
+        J = (K1 + 2.0 * np.einsum("ijk,...k->...ij", K2, q)
+             + 3.0 * np.einsum("ijkl,...k,...l->...ij", K3, q, q, optimize=True))
+        if lam != 0.0:
+            J = J + float(lam) * self.Aq
+        return J
+
+    def potential(self, q, dT: float):
+        """Condensed strain energy ``V(q) - V(0)`` over ``m_ref omega0^2`` (no aero terms).
+
+        ``V(q) - V(0) = r0 q + 1/2 q'K1 q + 1/3 K2(q,q,q) + 1/4 K3(q,q,q,q)``; its
+        gradient is :meth:`force` at ``lam = 0``.
+
+        Returns
+        -------
+        float or ndarray (B,)
+        """
+        q = self._q(q)
+        K1, K2, K3, r0 = self.coefficients(dT)
+        V = (q @ r0 + 0.5 * np.einsum("...i,ij,...j->...", q, K1, q)
+             + np.einsum("ijk,...i,...j,...k->...", K2, q, q, q, optimize=True) / 3.0
+             + np.einsum("ijkl,...i,...j,...k,...l->...", K3, q, q, q, q, optimize=True) / 4.0)
+        return float(V) if np.ndim(V) == 0 else V
+
+    # ---- deflections -----------------------------------------------------------------
+    def bending_dofs(self, q) -> np.ndarray:
+        """Physical FE bending DOFs ``W_b = Phi q`` (m), shape (n_b,) or (B, n_b)."""
+        return self._q(q) @ self.basis.T
+
+    def deflection_over_h(self, q) -> np.ndarray:
+        """``w / h`` at the FE nodes, shape (ny + 1, nx + 1) (or (B, ny + 1, nx + 1))."""
+        q = self._q(q)
+        return np.moveaxis(self.w_nodes @ q.T, -1, 0) if q.ndim == 2 else self.w_nodes @ q
+
+    def wmax_over_h(self, q) -> float:
+        """Signed largest nodal ``|w| / h`` (formulation sec. 7 "Reported amplitudes")."""
+        w = self.deflection_over_h(q).ravel() if np.ndim(q) == 1 else None
+        if w is None:
+            raise SmahcInputError("q", "wmax_over_h takes one state, shape (N,)")
+        return float(w[np.argmax(np.abs(w))])
+
+    def w_center_over_h(self, q) -> float | np.ndarray:
+        """``w / h`` at the panel centre."""
+        out = self._q(q) @ self.w_center
+        return float(out) if np.ndim(out) == 0 else out
+
+    def sensor_matrix(self, points) -> np.ndarray:
+        """Matrix ``S`` (n_points, N) with ``w/h`` at nodal points ``= S @ q``.
+
+        Parameters
+        ----------
+        points : array_like, shape (n_points, 2)
+            ``(x, y)`` in metres; each must be an FE node (to 1e-9 of the spacing).
+
+        Raises
+        ------
+        SmahcInputError
+            Wrong shape, or a point off the panel or not on a node.
+        """
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim == 1 and pts.shape == (2,):
+            pts = pts[None, :]
+        if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 1:
+            raise SmahcInputError("points", f"expected shape (n_points, 2), got {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise SmahcInputError("points", "must be finite")
+        ny1, nx1, _ = self.w_nodes.shape
+        dx, dy = self.a / (nx1 - 1), self.b / (ny1 - 1)
+        fi, fj = pts[:, 0] / dx, pts[:, 1] / dy
+        i, j = np.rint(fi).astype(int), np.rint(fj).astype(int)
+        bad = ((np.abs(fi - i) > 1e-9) | (np.abs(fj - j) > 1e-9) | (i < 0) | (i >= nx1)
+               | (j < 0) | (j >= ny1))
+        if np.any(bad):
+            k = int(np.flatnonzero(bad)[0])
+            raise SmahcInputError(
+                "points", f"point {k} ({pts[k, 0]:g}, {pts[k, 1]:g}) m is not an FE node "
+                f"(nodes every dx = {dx:g} m, dy = {dy:g} m on [0, {self.a:g}] x [0, {self.b:g}])")
+        return np.ascontiguousarray(self.w_nodes[j, i, :])
+
+    # ---- interop ---------------------------------------------------------------------
+    def cubic_system(self):
+        """The :class:`solver.rom.integrator.CubicSystem` of this ROM (imports numba).
+
+        Its temperature argument ``T`` is this ROM's temperature *rise* ``dT``
+        (``T_grid = dT_grid``).
+        """
+        from solver.rom.integrator import CubicSystem
+
+        return CubicSystem(self.Mq, self.Aq, self.pq, self.dT_grid, self.K1, self.K2, self.K3,
+                           self.r0, mu_over_M=self.mu_over_M)
+
+    def arrays(self) -> dict:
+        """All array fields (read-only views), by name."""
+        return {name: getattr(self, name) for name in ARRAY_FIELDS}
+
+    def same_as(self, other: ReducedModel) -> bool:
+        """True when every field of ``other`` is bit-identical to this one's."""
+        for f in dataclasses.fields(self):
+            x, y = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(x, np.ndarray):
+                if x.shape != y.shape or x.dtype != y.dtype or x.tobytes() != y.tobytes():
+                    return False
+            elif x != y:
+                return False
+        return True
+
+
+# ----------------------------------------------------------------------------- temperature grid
+def _sma_knots(config) -> list[float]:
+    sma = getattr(config, "sma", None)
+    if sma is None:
+        return []
+    return [float(t) for t in sma.modulus.T] + [float(t) for t in sma.recovery.T]
+
+
+def default_dT_grid(config, lo: float = -20.0, hi: float = 200.0, step: float = 2.5
+                    ) -> np.ndarray:
+    """Default temperature-rise grid of the ROM coefficients (deg C).
+
+    ``lo .. hi`` every ``step``, plus the Nitinol table knots ``T_knot - T_ref`` and
+    the pair ``A_s - T_ref - JUMP_WIDTH``, ``A_s - T_ref`` (the ``N_T`` jump) when they
+    lie inside ``(lo, hi)`` and ``A_s != T_ref`` (at ``A_s = T_ref`` both regimes give
+    ``N_T = N_r = 0`` at ``dT = 0``: a kink, not a jump, and ``0`` is a grid point).
+
+    Parameters
+    ----------
+    config : PanelConfig
+    lo, hi, step : float
+        Range and spacing (deg C).
+
+    Returns
+    -------
+    ndarray, shape (nT,)
+        Strictly increasing.
+    """
+    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+        raise SmahcInputError("dT_grid", f"need finite lo < hi (got {lo}, {hi})")
+    if not (np.isfinite(step) and step > 0):
+        raise SmahcInputError("dT_grid", f"step must be positive (got {step})")
+    n = int(np.floor((hi - lo) / step + 1e-9))
+    pts = list(lo + step * np.arange(n + 1))
+    if pts[-1] < hi - 1e-9:
+        pts.append(hi)
+    T_ref = float(config.T_ref)
+    pts += [t - T_ref for t in _sma_knots(config) if lo < t - T_ref < hi]
+    pts = np.unique(np.round(np.asarray(pts, dtype=float), 9))
+    sma = getattr(config, "sma", None)
+    if (sma is not None and sma.A_s != T_ref
+            and lo < sma.A_s - T_ref - JUMP_WIDTH and sma.A_s - T_ref < hi):
+        # the austenite side: smallest dT with T_ref + dT >= A_s (laminate's test)
+        d_hi = float(sma.A_s - T_ref)
+        while T_ref + d_hi < sma.A_s:
+            d_hi = float(np.nextafter(d_hi, np.inf))
+        d_lo = d_hi - JUMP_WIDTH
+        pts = pts[np.abs(pts - d_hi) > 2 * JUMP_WIDTH]
+        pts = np.unique(np.concatenate([pts, [d_lo, d_hi]]))
+    return pts
+
+
+def _check_grid(dT_grid) -> np.ndarray:
+    try:
+        g = np.array(dT_grid, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise SmahcInputError("dT_grid", "must be an array of numbers") from None
+    if g.size < 1:
+        raise SmahcInputError("dT_grid", "needs at least one temperature")
+    if not np.all(np.isfinite(g)):
+        raise SmahcInputError("dT_grid", "must be finite")
+    if g.size > 1 and not np.all(np.diff(g) > 0):
+        raise SmahcInputError("dT_grid", "must be strictly increasing")
+    return g
+
+
+# ----------------------------------------------------------------------------- basis
+@dataclass(frozen=True)
+class Basis:
+    """Reduction basis ``Phi`` and where it came from.
+
+    Attributes
+    ----------
+    Phi : ndarray, shape (n_b, N)
+        Columns scaled to max nodal ``|w| = h`` (largest-magnitude node positive).
+    n_modes : int
+        The first ``n_modes`` columns are in-vacuo modes.
+    info : dict
+        See :attr:`ReducedModel.basis_info`.
+    """
+
+    Phi: np.ndarray
+    n_modes: int
+    info: dict
+
+
+def _membrane_state(model, dT: float) -> np.ndarray:
+    """Free vector with ``W_b = 0`` and ``f_m = 0`` solved at ``dT`` (exact: linear in W_m)."""
+    from solver.buckling import prebuckling_state
+
+    return prebuckling_state(model, dT)
+
+
+def _nodal_w(model, Wb: np.ndarray) -> np.ndarray:
+    return model.nodal_deflection(np.concatenate([Wb, np.zeros(model.n_m)]))
+
+
+def _scale_to_h(model, v: np.ndarray) -> np.ndarray:
+    w = _nodal_w(model, v).ravel()
+    k = int(np.argmax(np.abs(w)))
+    if w[k] == 0.0:
+        raise ValueError("basis vector with zero nodal deflection")
+    return v * (model.h / w[k])
+
+
+def _static_shape_specs(static_shapes, n_b: int, n: int) -> list[tuple[dict, object]]:
+    """Parse ``static_shapes``: ``(descriptor (JSON-able), payload)`` per entry."""
+    out = []
+    if static_shapes is None:
+        return out
+    for k, s in enumerate(static_shapes):
+        if isinstance(s, np.ndarray) and s.ndim == 1:
+            arr = np.asarray(s, dtype=float)
+            if arr.shape not in ((n_b,), (n,)):
+                raise SmahcInputError(f"static_shapes[{k}]", f"a vector must have shape ({n_b},) "
+                                      f"(W_b) or ({n},) (W), got {arr.shape}")
+            arr = np.ascontiguousarray(arr[:n_b])
+            if not np.all(np.isfinite(arr)) or not np.any(arr):
+                raise SmahcInputError(f"static_shapes[{k}]", "must be finite and nonzero")
+            out.append(({"vector_sha256": hashlib.sha256(arr.tobytes()).hexdigest()}, arr))
+            continue
+        if isinstance(s, tuple | list) and len(s) == 2 and s[0] == "flutter":
+            try:
+                dT = float(s[1])
+            except (TypeError, ValueError):
+                dT = float("nan")
+            if not np.isfinite(dT):
+                raise SmahcInputError(f"static_shapes[{k}]", "('flutter', dT) needs a finite dT")
+            out.append(({"flutter_dT": dT}, ("flutter", dT)))
+            continue
+        try:
+            dT, lam = (float(x) for x in s)
+        except (TypeError, ValueError):
+            raise SmahcInputError(f"static_shapes[{k}]", "expected a (dT, lambda) pair, "
+                                  "('flutter', dT) or a W_b vector, "
+                                  f"got {s!r}") from None
+        if not (np.isfinite(dT) and np.isfinite(lam)):
+            raise SmahcInputError(f"static_shapes[{k}]", "dT and lambda must be finite")
+        out.append(({"dT": dT, "lam": lam}, (dT, lam)))
+    return out
+
+
+def _fe_static_Wb(model, dT: float, lam: float, what: str) -> np.ndarray:
+    """FE static ``W_b`` at ``(dT, lam)`` by continuation from ``dT = 0`` (steps <= 5 C, 50)."""
+    from solver.static import static_path
+
+    n = max(1, int(np.ceil(abs(dT) / 5.0)))
+    path = static_path(model, np.linspace(0.0, dT, n + 1), "dT")
+    st = path.states[-1]
+    if st.converged and lam != 0.0:
+        n_l = max(1, int(np.ceil(abs(lam) / 50.0)))
+        st = static_path(model, np.linspace(0.0, lam, n_l + 1), "lam", dT=dT, W0=st.W,
+                         seed=False).states[-1]
+    if not st.converged:
+        raise ConvergenceError(f"{what}: FE static state at dT = {dT:g} C, lambda = {lam:g}",
+                               f"did not converge (status {st.status})",
+                               {"status": st.status, "iterations": st.iterations})
+    return np.array(st.W[: model.n_b])
+
+
+def _fe_flutter_shapes(model, dT: float, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """Real and imaginary parts of the FE critical flutter eigenvector at ``dT``.
+
+    The damped frequency-domain boundary ``lambda_cr`` at ``dT`` is found with
+    :func:`solver.flutter.flutter_boundary`; at ``W_s(dT, lambda_cr)`` the eigenvector
+    of the least stable of the lowest eigenvalues is the flutter mode. A basis of
+    in-vacuo modes converges slowly to the flutter boundary (the Ritz approximation of
+    the merging pair is poor: N = 12 lowest modes of paper-plate give -1.3 %, N = 24
+    +0.2 %); these two shapes make the ROM's boundary at ``dT`` exact in the limit and
+    within ~0.3 % for any N >= 8 (measured on paper-plate and paper-shell-1).
+    """
+    from solver.flutter import aeroelastic_eigs, flutter_boundary, growth_rates
+
+    fr = flutter_boundary(model, dT, criterion="damped")
+    lam = fr.lambda_cr_damped if np.isfinite(fr.lambda_cr_damped) else fr.lambda_cr
+    if not np.isfinite(lam):
+        raise ConvergenceError(f"{what}: flutter shapes at dT = {dT:g} C",
+                               f"no flutter boundary there (status {fr.status})",
+                               {"status": fr.status})
+    W = _fe_static_W(model, dT, lam, what)
+    k, phi = aeroelastic_eigs(model, W, dT, lam, vectors=True)
+    n = min(len(k), 8)
+    re, _ = growth_rates(k[:n], float(np.sqrt(lam * model.config.aero.C_a)))
+    i = int(np.argmax(re + 1e-9 * np.abs(k[:n].imag)))
+    v = phi[:, i]
+    v = v / v[np.argmax(np.abs(v))]  # fix the complex phase: largest entry real
+    return np.ascontiguousarray(v.real), np.ascontiguousarray(v.imag)
+
+
+def _fe_static_W(model, dT: float, lam: float, what: str) -> np.ndarray:
+    from solver.static import static_path
+
+    n = max(1, int(np.ceil(abs(dT) / 5.0)))
+    st = static_path(model, np.linspace(0.0, dT, n + 1), "dT").states[-1]
+    if st.converged and lam != 0.0:
+        n_l = max(1, int(np.ceil(abs(lam) / 50.0)))
+        st = static_path(model, np.linspace(0.0, lam, n_l + 1), "lam", dT=dT, W0=st.W,
+                         seed=False).states[-1]
+    if not st.converged:
+        raise ConvergenceError(f"{what}: FE static state at dT = {dT:g} C, lambda = {lam:g}",
+                               f"did not converge (status {st.status})",
+                               {"status": st.status})
+    return np.array(st.W)
+
+
+def modal_basis(model, n_modes: int = 12, basis_dT: float = 0.0, static_shapes=()) -> Basis:
+    """In-vacuo modes about the membrane state at ``basis_dT``, plus static shapes.
+
+    Parameters
+    ----------
+    model : PanelModel
+    n_modes : int
+        Number of lowest modes, ``1 <= n_modes <= n_b``.
+    basis_dT : float
+        Temperature rise (deg C) of the modal analysis (``W_b = 0``, ``f_m = 0``).
+    static_shapes : sequence
+        Each a ``(dT, lambda)`` pair (the FE static ``W_b`` there, by continuation from
+        ``dT = 0`` with the postbuckled seed), a ``("flutter", dT)`` pair (the real and
+        imaginary parts of the FE critical flutter mode at ``dT``: see
+        :func:`_fe_flutter_shapes`), or a vector ``W_b`` (n_b,) / ``W`` (n,).
+        Orthogonalised (twice, modified Gram-Schmidt) in the ``M_b`` inner product
+        against the previous columns; a shape whose remainder is below 1e-8 of its
+        ``M_b`` norm is dropped and listed in ``info["dropped"]``.
+
+    Returns
+    -------
+    Basis
+    """
+    from solver.buckling import natural_modes
+
+    try:
+        n_modes = int(n_modes)
+    except (TypeError, ValueError):
+        raise SmahcInputError("n_modes", f"must be an integer (got {n_modes!r})") from None
+    if not 1 <= n_modes <= model.n_b:
+        raise SmahcInputError("n_modes", f"must be in [1, n_b = {model.n_b}] (got {n_modes})")
+    basis_dT = float(basis_dT)
+    if not np.isfinite(basis_dT):
+        raise SmahcInputError("basis_dT", "must be finite")
+    specs = _static_shape_specs(static_shapes, model.n_b, model.n)
+    W0 = _membrane_state(model, basis_dT)
+    mr = natural_modes(model, basis_dT, W0, n_modes)
+    cols = [_scale_to_h(model, mr.shapes[:, i]) for i in range(n_modes)]
+    M = model.M_b
+    kept, dropped = [], []
+    vectors = []
+    for k, (desc, payload) in enumerate(specs):
+        if isinstance(payload, np.ndarray):
+            vectors.append((desc, payload))
+        elif payload[0] == "flutter":
+            re, im = _fe_flutter_shapes(model, payload[1], f"static_shapes[{k}]")
+            vectors += [({**desc, "part": "real"}, re), ({**desc, "part": "imag"}, im)]
+        else:
+            vectors.append((desc, _fe_static_Wb(model, payload[0], payload[1],
+                                                f"static_shapes[{k}]")))
+    for desc, v in vectors:
+        v = np.array(v, dtype=float)
+        norm0 = np.sqrt(v @ (M @ v))
+        for _ in range(2):
+            for c in cols:
+                v = v - ((c @ (M @ v)) / (c @ (M @ c))) * c
+        if norm0 == 0.0 or np.sqrt(v @ (M @ v)) <= 1e-8 * norm0:
+            dropped.append(desc)
+            continue
+        cols.append(_scale_to_h(model, v))
+        kept.append(desc)
+    Phi = np.ascontiguousarray(np.column_stack(cols))
+    info = {
+        "kind": "modes+static" if kept else "modes",
+        "dT_basis": basis_dT,
+        "n_modes": n_modes,
+        "omega_nondim": [None if not np.isfinite(x) else float(x) for x in mr.omega_nondim],
+        "static_shapes": kept,
+        "dropped": dropped,
+        "mesh": {"nx": model.mesh.nx, "ny": model.mesh.ny, "membrane": model.membrane},
+    }
+    return Basis(Phi, n_modes, info)
+
+
+# ----------------------------------------------------------------------------- operators
+@dataclass(frozen=True, eq=False)
+class ReductionOperators:
+    """Temperature-independent fields of the basis at the ``P`` quadrature points.
+
+    Points are ordered ``p = element * n_gauss^2 + gauss point``; strain arrays are
+    component-major (``[component, point, ...]``) so that every product with the
+    laminate matrices is one BLAS call.
+
+    Attributes
+    ----------
+    Phi : ndarray, shape (n_b, N)
+    weights : ndarray, shape (P,)
+        Quadrature weight times element area (m^2).
+    X, Y : ndarray, shape (P, N)
+        ``w,x`` and ``w,y`` per unit ``q_i`` (1/m times m).
+    e1 : ndarray, shape (6, P, N)
+        Strain linear in ``W_b = Phi q`` without the membrane DOFs:
+        ``[w_o,x w,x; w_o,y w,y; w_o,x w,y + w_o,y w,x; kappa]`` per unit ``q_i``.
+    e2 : ndarray, shape (3, P, n_pairs)
+        ``[1/2 w,x^2; 1/2 w,y^2; w,x w,y]`` symmetric bilinear form per unique pair
+        ``(i <= j)`` (``pair_i, pair_j``): ``E2_ij = E2_ji = e2[:, :, pair(i, j)]``.
+    Bm : scipy.sparse.csr_matrix, shape (3P, n_m)
+        Free membrane DOFs -> ``{u,x, v,y, u,y + v,x}`` at the points (row
+        ``c P + p`` for component ``c`` at point ``p``).
+    BmT : scipy.sparse.csr_matrix, shape (n_m, 3P)
+        Its transpose.
+    Kmm_parts : tuple of tuple of scipy.sparse.csc_matrix, (3, 3) of shape (n_m, n_m)
+        ``sum_p w_p B_m,c' B_m,d`` so that ``K_mm = sum_cd A_cd Kmm_parts[c][d]``.
+    pair_i, pair_j : ndarray of int, shape (n_pairs,)
+        ``np.triu_indices(N)``.
+    pair_index : ndarray of int, shape (N, N)
+        Pair number of ``(i, j)`` (symmetric).
+    """
+
+    Phi: np.ndarray
+    weights: np.ndarray
+    X: np.ndarray
+    Y: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    Bm: sp.csr_matrix
+    BmT: sp.csr_matrix
+    Kmm_parts: tuple
+    pair_i: np.ndarray
+    pair_j: np.ndarray
+    pair_index: np.ndarray
+
+    @property
+    def N(self) -> int:
+        return int(self.Phi.shape[1])
+
+    @property
+    def P(self) -> int:
+        return int(self.weights.shape[0])
+
+
+def membrane_operator(model) -> sp.csr_matrix:
+    """``B_m`` of all points as a sparse matrix (3P, n_m) over the free membrane DOFs.
+
+    Row ``c P + p``: strain component ``c`` (``u,x``, ``v,y``, ``u,y + v,x``) at point ``p``.
+    """
+    from solver.mesh import full_dof_count
+
+    ops = model.ops
+    nb_full, nm_full = full_dof_count(model.mesh, model.membrane)
+    index = np.full(nb_full + nm_full, -1, dtype=np.int64)
+    index[model.free] = np.arange(model.n)
+    mcols = index[model.edofs[:, 16:]]  # (ne, nmd)
+    ne, nmd = mcols.shape
+    ng = ops.membrane.shape[0]
+    P = ne * ng
+    rows = (np.arange(ne)[:, None, None, None] * ng + np.arange(ng)[None, :, None, None]
+            + P * np.arange(3)[None, None, :, None])
+    rows = np.broadcast_to(rows, (ne, ng, 3, nmd))
+    cols = np.broadcast_to(mcols[:, None, None, :] - model.n_b, (ne, ng, 3, nmd))
+    vals = np.broadcast_to(ops.membrane[None], (ne, ng, 3, nmd))
+    mask = (np.broadcast_to(mcols[:, None, None, :], (ne, ng, 3, nmd)) >= model.n_b) & (vals != 0)
+    return sp.csr_matrix((vals[mask], (rows[mask], cols[mask])), shape=(3 * ne * ng, model.n_m))
+
+
+def reduction_operators(model, Phi: np.ndarray) -> ReductionOperators:
+    """Tabulate :class:`ReductionOperators` of the basis ``Phi`` (n_b, N) on ``model``."""
+    from solver.mesh import full_dof_count
+
+    Phi = np.ascontiguousarray(np.asarray(Phi, dtype=float))
+    if Phi.ndim != 2 or Phi.shape[0] != model.n_b:
+        raise SmahcInputError("Phi", f"expected shape ({model.n_b}, N), got {Phi.shape}")
+    N = Phi.shape[1]
+    ops = model.ops
+    nb_full, nm_full = full_dof_count(model.mesh, model.membrane)
+    full = np.zeros((nb_full + nm_full, N))
+    full[model.free[: model.n_b]] = Phi
+    wb = full[model.edofs[:, :16]]  # (ne, 16, N)
+    ne = wb.shape[0]
+    ng = ops.Nx.shape[0]
+    P = ne * ng
+    X = np.einsum("ga,ean->egn", ops.Nx, wb).reshape(P, N)
+    Y = np.einsum("ga,ean->egn", ops.Ny, wb).reshape(P, N)
+    kap = np.einsum("gca,ean->egcn", ops.kappa, wb).reshape(P, 3, N)
+    wo_x = ops.wo_x.reshape(P)
+    wo_y = ops.wo_y.reshape(P)
+    e1 = np.empty((6, P, N))
+    e1[0] = wo_x[:, None] * X
+    e1[1] = wo_y[:, None] * Y
+    e1[2] = wo_x[:, None] * Y + wo_y[:, None] * X
+    e1[3:] = kap.transpose(1, 0, 2)
+    pi, pj = np.triu_indices(N)
+    e2 = np.empty((3, P, pi.size))
+    e2[0] = 0.5 * X[:, pi] * X[:, pj]
+    e2[1] = 0.5 * Y[:, pi] * Y[:, pj]
+    e2[2] = 0.5 * (X[:, pi] * Y[:, pj] + Y[:, pi] * X[:, pj])
+    pidx = np.empty((N, N), dtype=np.int64)
+    pidx[pi, pj] = np.arange(pi.size)
+    pidx[pj, pi] = np.arange(pi.size)
+    weights = np.tile(ops.weights, ne)
+    Bm = membrane_operator(model)
+    BmT = Bm.T.tocsr()
+    rows = [Bm[c * P : (c + 1) * P] for c in range(3)]  # (P, n_m): component c
+    Wd = sp.diags(weights)
+    parts = tuple(tuple((rows[c].T @ Wd @ rows[d]).tocsc() for d in range(3)) for c in range(3))
+    return ReductionOperators(Phi, weights, X, Y, e1, e2, Bm, BmT, parts, pi, pj, pidx)
+
+
+# ----------------------------------------------------------------------------- coefficients
+@dataclass(frozen=True, eq=False)
+class ExactCoefficients:
+    """Coefficients computed exactly at one temperature (no interpolation).
+
+    Attributes
+    ----------
+    dT : float
+        Temperature rise (deg C).
+    K1, K2, K3, r0 : ndarray
+        Nondimensional (divided by ``m_ref omega0^2``), shapes (N, N), (N, N, N),
+        (N, N, N, N), (N,).
+    u0 : ndarray, shape (n_m,)
+        Membrane DOFs at ``q = 0`` (m).
+    U1 : ndarray, shape (n_m, N)
+        Linear membrane response per unit ``q`` (m).
+    U2 : ndarray, shape (n_m, n_pairs)
+        Quadratic membrane response per unique pair ``(i <= j)``:
+        ``W_m(q) = u0 + U1 q + sum_ij U2[:, pair(i, j)] q_i q_j``.
+    """
+
+    dT: float
+    K1: np.ndarray
+    K2: np.ndarray
+    K3: np.ndarray
+    r0: np.ndarray
+    u0: np.ndarray
+    U1: np.ndarray
+    U2: np.ndarray
+
+
+_SORTED_CACHE: dict = {}
+
+
+def _sorted_indices(N: int, order: int) -> np.ndarray:
+    """Sorted index tuple of every entry of an ``N^order`` tensor, shape (order, N^order)."""
+    key = (N, order)
+    s = _SORTED_CACHE.get(key)
+    if s is None:
+        s = np.sort(np.indices((N,) * order).reshape(order, -1), axis=0)
+        s.setflags(write=False)
+        _SORTED_CACHE[key] = s
+    return s
+
+
+def _solve_spd(K: sp.spmatrix, rhs: np.ndarray) -> np.ndarray:
+    """Solve ``K x = rhs`` for the SPD membrane stiffness (dense Cholesky when small)."""
+    import scipy.linalg as sla
+
+    n = K.shape[0]
+    try:
+        if n <= 1500:
+            return sla.cho_solve(sla.cho_factor(K.toarray(), check_finite=False), rhs,
+                                 check_finite=False)
+        return spla.splu(K.tocsc()).solve(rhs)
+    except (sla.LinAlgError, RuntimeError) as exc:
+        raise SmahcInputError("model", f"membrane stiffness K_mm is singular or not positive "
+                              f"definite ({exc}): the in-plane boundary conditions leave a "
+                              "rigid-body motion") from None
+
+
+def membrane_condensation(ops: ReductionOperators, C: np.ndarray, s0: np.ndarray):
+    """Exact condensation ``W_m(q) = u0 + U1 q + U2(q, q)`` at one temperature.
+
+    Solves ``K_mm [u0, U1, U2] = -[G0, G1, G2]`` (module docstring) with one sparse LU.
+
+    Parameters
+    ----------
+    ops : ReductionOperators
+    C : ndarray, shape (6, 6)
+        ``[[A, B], [B, D]]`` (N/m, N, N m).
+    s0 : ndarray, shape (6,)
+        ``[N_T - N_r; M_T - M_r]`` (N/m, N).
+
+    Returns
+    -------
+    u0 : ndarray (n_m,)
+    U1 : ndarray (n_m, N)
+    U2 : ndarray (n_m, n_pairs)
+    """
+    A, B = C[:3, :3], C[:3, 3:]
+    w = ops.weights
+    P, N = ops.P, ops.N
+    Bm = ops.Bm
+    n_m = Bm.shape[1]
+    if n_m == 0:
+        return np.zeros(0), np.zeros((0, N)), np.zeros((0, ops.pair_i.size))
+    BmT = ops.BmT
+    Kmm = ops.Kmm_parts[0][0] * A[0, 0]
+    for c in range(3):
+        for d in range(3):
+            if (c, d) != (0, 0) and A[c, d] != 0.0:
+                Kmm = Kmm + ops.Kmm_parts[c][d] * A[c, d]
+    Kmm = Kmm.tocsc()
+    npair = ops.pair_i.size
+    ce1 = A @ ops.e1[:3].reshape(3, P * N) + B @ ops.e1[3:].reshape(3, P * N)
+    ae2 = A @ ops.e2.reshape(3, P * npair)
+    rhs = np.empty((n_m, 1 + N + npair))
+    rhs[:, 0] = BmT @ (-s0[:3, None] * w[None, :]).reshape(3 * P)
+    rhs[:, 1 : 1 + N] = BmT @ (ce1.reshape(3, P, N) * w[None, :, None]).reshape(3 * P, N)
+    rhs[:, 1 + N :] = BmT @ (ae2.reshape(3, P, npair) * w[None, :, None]).reshape(3 * P, npair)
+    sol = -_solve_spd(Kmm, rhs)
+    return sol[:, 0], sol[:, 1 : 1 + N], sol[:, 1 + N :]
+
+
+def coefficients_at(ops: ReductionOperators, model, dT: float) -> ExactCoefficients:
+    """The exact cubic coefficients at one temperature rise ``dT`` (deg C).
+
+    Parameters
+    ----------
+    ops : ReductionOperators
+        From :func:`reduction_operators` for the basis.
+    model : PanelModel
+        Supplies ``C(dT)``, ``s0(dT)`` (``model.section``) and the scales.
+    dT : float
+
+    Returns
+    -------
+    ExactCoefficients
+    """
+    sec = model.section(float(dT))
+    C, s0 = np.asarray(sec.C), np.asarray(sec.s0)
+    A = C[:3, :3]
+    w = ops.weights
+    P, N = ops.P, ops.N
+    pi, pidx = ops.pair_i, ops.pair_index
+    u0, U1, U2 = membrane_condensation(ops, C, s0)
+    Bm = ops.Bm
+    if Bm.shape[1]:
+        E1 = ops.e1.copy()
+        E1[:3] += (Bm @ U1).reshape(3, P, N)
+        E2 = ops.e2 + (Bm @ U2).reshape(3, P, pi.size)
+        e0m = (Bm @ u0).reshape(3, P)
+    else:
+        E1, E2 = ops.e1, ops.e2
+        e0m = np.zeros((3, P))
+    s_0 = np.empty((6, P))  # resultants at q = 0
+    s_0[:3] = A @ e0m - s0[:3, None]
+    s_0[3:] = C[3:, :3] @ e0m - s0[3:, None]
+    CE1 = (C @ E1.reshape(6, P * N)).reshape(6, P, N)
+    scale = 1.0 / (model.rho_h * model.a * model.b * model.h**2 * model.omega0**2)
+
+    ws_0 = s_0 * w[None, :]
+    r0 = ws_0.reshape(6 * P) @ E1.reshape(6 * P, N)
+    K1 = (E1 * w[None, :, None]).reshape(6 * P, N).T @ CE1.reshape(6 * P, N)
+    geo = ws_0[:3].reshape(3 * P) @ E2.reshape(3 * P, -1)  # (n_pairs,)
+    K1 = K1 + 2.0 * geo[pidx]
+    K1 = 0.5 * (K1 + K1.T)
+
+    E2w = (E2 * w[None, :, None]).reshape(3 * P, -1)
+    T3 = CE1[:3].reshape(3 * P, N).T @ E2w  # (N, n_pairs): T3[i, p(jk)]
+    AE2 = (A @ E2.reshape(3, -1)).reshape(3 * P, -1)
+    T4 = 0.5 * (E2w.T @ AE2)  # (n_pairs, n_pairs): T4[p(ij), p(kl)]
+
+    s3 = _sorted_indices(N, 3)
+    a, b_, c = s3
+    K2 = (T3[a, pidx[b_, c]] + T3[b_, pidx[a, c]] + T3[c, pidx[a, b_]]).reshape(N, N, N)
+    s4 = _sorted_indices(N, 4)
+    a, b_, c, d = s4
+    K3 = (T4[pidx[a, b_], pidx[c, d]] + T4[pidx[a, c], pidx[b_, d]]
+          + T4[pidx[a, d], pidx[b_, c]]).reshape(N, N, N, N) * (4.0 / 3.0)
+    return ExactCoefficients(float(dT), K1 * scale, K2 * scale, K3 * scale, r0 * scale,
+                             u0, U1, U2)
+
+
+# ----------------------------------------------------------------------------- builder
+def _as_model(config_or_model):
+    from solver.model import PanelModel, build_model
+
+    if isinstance(config_or_model, PanelModel):
+        return config_or_model
+    return build_model(config_or_model)
+
+
+def basis_options(n_modes: int, basis_dT: float, static_shapes, model) -> dict:
+    """The JSON-able basis options that enter the cache key."""
+    specs = _static_shape_specs(static_shapes, model.n_b, model.n)
+    return {"n_modes": int(n_modes), "basis_dT": float(basis_dT),
+            "static_shapes": [d for d, _ in specs]}
+
+
+def build_reduced_model(model, n_modes: int = 12, dT_grid=None, basis_dT: float = 0.0,
+                        static_shapes=(), key: str = "", progress=None) -> ReducedModel:
+    """Build a :class:`ReducedModel` (no cache): basis, operators, coefficients on the grid.
+
+    Parameters as :func:`reduce_model`; ``model`` is a PanelModel; ``progress`` is called
+    with the number of grid temperatures done.
+    """
+    from solver.config import config_hash
+
+    grid = default_dT_grid(model.config) if dT_grid is None else _check_grid(dT_grid)
+    basis = modal_basis(model, n_modes, basis_dT, static_shapes)
+    Phi = basis.Phi
+    ops = reduction_operators(model, Phi)
+    N, nT = Phi.shape[1], grid.size
+    K1 = np.empty((nT, N, N))
+    K2 = np.empty((nT, N, N, N))
+    K3 = np.empty((nT, N, N, N, N))
+    r0 = np.empty((nT, N))
+    for t, dT in enumerate(grid):
+        co = coefficients_at(ops, model, float(dT))
+        K1[t], K2[t], K3[t], r0[t] = co.K1, co.K2, co.K3, co.r0
+        if progress is not None:
+            progress(t + 1)
+    m_ref = model.rho_h * model.a * model.b * model.h**2
+    fs = m_ref * model.omega0**2
+    Mq = Phi.T @ (model.M_b @ Phi) / m_ref
+    Mq = 0.5 * (Mq + Mq.T)
+    Aq = Phi.T @ (model.A_a @ Phi) / fs
+    pq = Phi.T @ model.P_sal / fs
+    w_nodes = np.stack([_nodal_w(model, Phi[:, i]) for i in range(N)], axis=-1) / model.h
+    S = model.deflection_matrix(model.a / 2, model.b / 2)
+    nbf = 4 * model.mesh.n_nodes
+    full = np.zeros((model.full_vector(model.zeros()).size, N))
+    full[model.free[: model.n_b]] = Phi
+    w_center = (S @ full[:nbf])[0] / model.h
+    cfg = model.config
+    return ReducedModel(
+        config_hash=config_hash(cfg), key=key, config_name=str(getattr(cfg, "name", "")),
+        n_modes=basis.n_modes, dT_grid=grid, Mq=Mq, Aq=Aq, pq=pq, K1=K1, K2=K2, K3=K3, r0=r0,
+        omega0=model.omega0, mu_over_M=float(cfg.aero.C_a), a=model.a, b=model.b, h=model.h,
+        H=model.H, T_ref=float(cfg.T_ref), rho_h=model.rho_h, D110=model.D110,
+        w_nodes=w_nodes, w_center=w_center, basis=Phi, basis_info=basis.info,
+    )
+
+
+def reduce_model(config_or_model, n_modes: int = 12, dT_grid=None, basis_dT: float = 0.0,
+                 static_shapes=(), cache=True) -> ReducedModel:
+    """The exact cubic ROM of a panel (formulation sec. 7), from the cache when valid.
+
+    Parameters
+    ----------
+    config_or_model : PanelConfig, str, dict or PanelModel
+        A configuration (anything :func:`solver.config.load_config` accepts) or a
+        built FE model (its ``config`` sets the hash, so mesh overrides count).
+    n_modes : int
+        Number of in-vacuo modes in the basis.
+    dT_grid : array_like (nT,), optional
+        Temperature rises (deg C), strictly increasing (default :func:`default_dT_grid`).
+    basis_dT : float
+        Temperature rise of the modal analysis (deg C).
+    static_shapes : sequence
+        ``(dT, lambda)`` pairs and/or ``W_b`` vectors appended to the basis
+        (:func:`modal_basis`).
+    cache : bool or str or Path
+        True: the default cache directory (``$SMAHC_CACHE_DIR`` or ``~/.cache/smahc/rom``);
+        a path: that directory; False: build without reading or writing a cache.
+
+    Returns
+    -------
+    ReducedModel
+    """
+    from solver.config import config_hash
+
+    from . import cache as _cache
+
+    model = _as_model(config_or_model)
+    grid = default_dT_grid(model.config) if dT_grid is None else _check_grid(dT_grid)
+    opts = basis_options(n_modes, basis_dT, static_shapes, model)
+    key = _cache.cache_key(config_hash(model.config), int(n_modes), grid, opts)
+
+    def build():
+        return build_reduced_model(model, n_modes, grid, basis_dT, static_shapes, key=key)
+
+    if cache is False or cache is None:
+        return build()
+    directory = None if cache is True else cache
+    return _cache.load_or_build(key, build, directory)
+
+
+# ----------------------------------------------------------------------------- diagnostics
+def interpolation_error(rom: ReducedModel, model=None, *, q_amplitude: float = 1.0,
+                        n_q: int = 4, rng=None, points=None) -> dict:
+    """Error of the linear interpolation in ``dT`` of the restoring force.
+
+    At the mid-point of every grid interval (or at ``points``), compares
+    ``r_interp(q)`` with ``r_exact(q)`` from coefficients computed exactly there, for
+    ``n_q`` random ``q`` with entries uniform in ``[-q_amplitude, q_amplitude]``.
+
+    Parameters
+    ----------
+    rom : ReducedModel
+    model : PanelModel
+        The FE model ``rom`` was reduced from (a ROM holds no configuration); required.
+    q_amplitude : float
+    n_q : int
+    rng : numpy.random.Generator, optional
+        Default ``np.random.default_rng(0)``.
+    points : array_like, optional
+        Temperatures to test instead of the mid-points.
+
+    Returns
+    -------
+    dict
+        ``max_rel_error`` (2-norm relative), ``at_dT`` (where it occurs), ``per_point``
+        (array of the max relative error at each tested temperature), ``dT`` (tested).
+    """
+    if model is None:
+        raise SmahcInputError("model", "interpolation_error needs the ROM's FE model")
+    rng = np.random.default_rng(0) if rng is None else rng
+    g = rom.dT_grid
+    pts = 0.5 * (g[1:] + g[:-1]) if points is None else np.asarray(points, float).ravel()
+    ops = reduction_operators(model, rom.basis)
+    qs = rng.uniform(-q_amplitude, q_amplitude, size=(n_q, rom.N))
+    per = np.empty(pts.size)
+    for k, dT in enumerate(pts):
+        co = coefficients_at(ops, model, float(dT))
+        ex = (co.r0 + qs @ co.K1.T + np.einsum("ijk,bj,bk->bi", co.K2, qs, qs)
+              + np.einsum("ijkl,bj,bk,bl->bi", co.K3, qs, qs, qs, optimize=True))
+        ip = rom.force(qs, float(dT))
+        per[k] = float(np.max(np.linalg.norm(ip - ex, axis=1) / np.linalg.norm(ex, axis=1)))
+    k = int(np.argmax(per))
+    return {"max_rel_error": float(per[k]), "at_dT": float(pts[k]), "per_point": per,
+            "dT": pts}

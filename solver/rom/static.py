@@ -1,0 +1,348 @@
+"""Static aerothermal state of the reduced-order model (formulation secs. 5 and 7).
+
+The ROM's static equations are the cubic system
+
+    R(q) = r(q; dT) + lam (Aq q + pq) = 0,    J(q) = dr/dq + lam Aq,
+
+(:class:`~solver.rom.reduce.ReducedModel`), solved by Newton-Raphson. Contract as
+:mod:`solver.static`: every result carries ``converged``, ``iterations``, ``residual``,
+``step`` and ``status``; a state that did not converge has ``q`` all NaN (the last
+iterate is kept in ``last_iterate``), so a failure is never mistaken for a number.
+
+* :func:`rom_static_state`: Newton at one ``(dT, lam)``; converged when the step
+  ``max|dq_i| <= tol`` (``q`` is in units of ``h``, so ``tol`` is a deflection over
+  ``h``) and the scaled residual ``max|R_i| / max_i K1_ii <= rtol`` (a force over a
+  stiffness: again a deflection over ``h``).
+* :func:`rom_static_path`: continuation in ``dT`` or ``lam`` from the previous state
+  (secant predictor, step bisection), with the seed onto the postbuckled branch of a
+  flat panel when the trivial state is unstable: if ``max|w|/h < 1e-6`` and the lowest
+  eigenvalue of ``J`` (symmetrised, against ``Mq``) is negative, add
+  ``seed_sign * seed_amplitude`` (default ``+0.5``) ``h`` of that eigenvector
+  (scaled so that its largest nodal ``|w|`` is ``h``, that node positive: the FE
+  seed's convention) and re-solve.
+* :func:`rom_static_state_at`: the state at ``(dT, lam)`` by continuation from
+  ``dT = 0`` (steps <= 5 C, then ``lam`` steps <= 50), like
+  :func:`smahc_env.commands.fe.static_state_at`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from solver.errors import SmahcInputError
+
+__all__ = [
+    "RomStaticPath",
+    "RomStaticState",
+    "lowest_mode",
+    "rom_static_path",
+    "rom_static_state",
+    "rom_static_state_at",
+]
+
+DEFAULT_TOL = 1e-10
+DEFAULT_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class RomStaticState:
+    """One ROM static equilibrium (or a failed attempt at one).
+
+    Attributes
+    ----------
+    q : ndarray, shape (N,)
+        Modal amplitudes (``w/h`` per unit ``q_i``); all NaN when not converged.
+    dT, lam : float
+        Temperature rise (deg C) and nondimensional dynamic pressure.
+    converged : bool
+    iterations : int
+    residual : float
+        ``max|R_i| / max_i K1_ii`` at the last iterate.
+    step : float
+        Last Newton step ``max|dq_i|``.
+    status : str
+        ``"converged"``, ``"max_iterations"``, ``"nonfinite"`` or ``"singular"``.
+    wmax_over_h : float
+        Signed largest nodal ``|w|/h`` (NaN when not converged).
+    w_center_over_h : float
+        ``w/h`` at the panel centre (NaN when not converged).
+    last_iterate : ndarray, shape (N,)
+        For diagnosis only.
+    """
+
+    q: np.ndarray
+    dT: float
+    lam: float
+    converged: bool
+    iterations: int
+    residual: float
+    step: float
+    status: str
+    wmax_over_h: float
+    w_center_over_h: float
+    last_iterate: np.ndarray = field(repr=False)
+
+
+def _make_state(rom, q, dT, lam, converged, it, res, step, status) -> RomStaticState:
+    q = np.asarray(q, dtype=float)
+    if converged:
+        qo = q.copy()
+        wmax, wc = rom.wmax_over_h(q), float(rom.w_center_over_h(q))
+    else:
+        qo = np.full_like(q, np.nan)
+        wmax = wc = float("nan")
+    qo.setflags(write=False)
+    last = q.copy()
+    last.setflags(write=False)
+    return RomStaticState(qo, float(dT), float(lam), bool(converged), int(it), float(res),
+                          float(step), status, float(wmax), float(wc), last)
+
+
+def _residual_scale(rom, dT) -> float:
+    K1 = rom.coefficients(dT).K1
+    s = float(np.max(np.abs(np.diag(K1))))
+    return s if s > 0 else 1.0
+
+
+def rom_static_state(rom, dT: float, lam: float = 0.0, q0=None, tol: float = DEFAULT_TOL, *,
+                     rtol: float = DEFAULT_RTOL, max_iter: int = 50,
+                     max_step: float = 2.0) -> RomStaticState:
+    """Newton-Raphson for the ROM's static state at ``(dT, lam)``.
+
+    Parameters
+    ----------
+    rom : ReducedModel
+    dT : float
+        Temperature rise (deg C), inside ``rom.dT_grid``.
+    lam : float
+        Nondimensional dynamic pressure.
+    q0 : array_like (N,), optional
+        Initial guess (default zero: the undeformed initial shape).
+    tol : float
+        Step tolerance on ``max|dq_i|`` (``q`` in units of ``h``).
+    rtol : float
+        Tolerance on ``max|R_i| / max_i K1_ii``.
+    max_iter : int
+    max_step : float
+        Largest accepted Newton step ``max|dq_i|`` (longer steps are shortened to it:
+        a cubic's Newton iteration can otherwise overshoot far from the solution).
+
+    Returns
+    -------
+    RomStaticState
+    """
+    rom.locate(dT)  # validates dT
+    lam = float(lam)
+    if not np.isfinite(lam):
+        raise SmahcInputError("lam", f"must be finite (got {lam})")
+    q = np.zeros(rom.N) if q0 is None else np.array(q0, dtype=float)
+    if q.shape != (rom.N,) or not np.all(np.isfinite(q)):
+        raise SmahcInputError("q0", f"must be a finite vector of shape ({rom.N},) "
+                              f"(got shape {q.shape})")
+    scale = _residual_scale(rom, dT)
+    step, res = np.inf, np.inf
+    for it in range(1, max_iter + 1):
+        R = rom.force(q, dT, lam)
+        res = float(np.max(np.abs(R))) / scale
+        if not np.isfinite(res):
+            return _make_state(rom, q, dT, lam, False, it, res, step, "nonfinite")
+        J = rom.tangent(q, dT, lam)
+        try:
+            dq = sla.solve(J, -R, check_finite=False)
+        except (sla.LinAlgError, ValueError):
+            return _make_state(rom, q, dT, lam, False, it, res, step, "singular")
+        if not np.all(np.isfinite(dq)):
+            return _make_state(rom, q, dT, lam, False, it, res, step, "singular")
+        step = float(np.max(np.abs(dq)))
+        if step > max_step:
+            dq *= max_step / step
+        q = q + dq
+        if step <= tol:
+            res = float(np.max(np.abs(rom.force(q, dT, lam)))) / scale
+            if res <= rtol:
+                return _make_state(rom, q, dT, lam, True, it, res, step, "converged")
+    return _make_state(rom, q, dT, lam, False, max_iter, res, step, "max_iterations")
+
+
+def lowest_mode(rom, q, dT: float, lam: float = 0.0):
+    """Lowest eigenpair of the symmetrised tangent against ``Mq``.
+
+    Returns
+    -------
+    k : float
+        Lowest eigenvalue of ``sym(J) phi = k Mq phi`` (``(omega/omega0)^2``); negative
+        means the state is unstable.
+    phi : ndarray (N,)
+        Eigenvector scaled so that its largest nodal ``|w|/h`` is 1, that node positive.
+    """
+    J = rom.tangent(q, dT, lam)
+    J = 0.5 * (J + J.T)
+    k, v = sla.eigh(J, rom.Mq, subset_by_index=[0, 0], check_finite=False)
+    phi = v[:, 0]
+    w = rom.deflection_over_h(phi).ravel()
+    phi = phi / w[np.argmax(np.abs(w))]
+    return float(k[0]), phi
+
+
+@dataclass(frozen=True)
+class RomStaticPath:
+    """ROM static states along a continuation parameter.
+
+    Attributes
+    ----------
+    parameter : str
+        ``"dT"`` or ``"lam"``.
+    values : ndarray (m,)
+    states : tuple of RomStaticState
+    log : tuple of str
+        What the continuation did (seeds, bisections, failures).
+    """
+
+    parameter: str
+    values: np.ndarray
+    states: tuple
+    log: tuple
+
+    @property
+    def converged(self) -> np.ndarray:
+        return np.array([s.converged for s in self.states])
+
+    @property
+    def wmax_over_h(self) -> np.ndarray:
+        return np.array([s.wmax_over_h for s in self.states])
+
+    @property
+    def w_center_over_h(self) -> np.ndarray:
+        return np.array([s.w_center_over_h for s in self.states])
+
+    @property
+    def q(self) -> np.ndarray:
+        """States, shape (m, N) (NaN rows where not converged)."""
+        return np.array([s.q for s in self.states])
+
+
+def _seed(rom, st, log, amplitude, sign, tol):
+    if not (rom.is_flat and st.converged):
+        return st
+    if np.max(np.abs(rom.deflection_over_h(st.q))) > 1e-6:
+        return st
+    k, phi = lowest_mode(rom, st.q, st.dT, st.lam)
+    if k >= 0:
+        return st
+    trial = rom_static_state(rom, st.dT, st.lam, st.q + sign * amplitude * phi, tol)
+    if trial.converged and np.max(np.abs(rom.deflection_over_h(trial.q))) > 1e-3:
+        log.append(f"dT={st.dT:g}: trivial state unstable (k_min={k:.3g}); seeded the "
+                   f"postbuckled branch with {sign * amplitude:+g} h of the lowest mode")
+        return trial
+    log.append(f"dT={st.dT:g}: trivial state unstable but the buckled-branch seed did not "
+               "converge")
+    return st
+
+
+def rom_static_path(rom, values, parameter: str = "dT", *, dT: float = 0.0, lam: float = 0.0,
+                    seed: bool = True, seed_amplitude: float = 0.5, seed_sign: float = 1.0,
+                    q0=None, max_bisections: int = 6, tol: float = DEFAULT_TOL) -> RomStaticPath:
+    """Continuation of the ROM's static state over ``dT`` or ``lam``.
+
+    Parameters
+    ----------
+    rom : ReducedModel
+    values : array_like (m,)
+        Parameter values in path order.
+    parameter : {"dT", "lam"}
+    dT, lam : float
+        The fixed value of the other parameter.
+    seed : bool
+        Seed the postbuckled branch of a flat panel (``dT`` paths only).
+    seed_amplitude, seed_sign : float
+        Amplitude (in ``h``) and sign of the seed.
+    q0 : array_like (N,), optional
+        Starting guess for the first value.
+    max_bisections : int
+        Halvings of a failed increment before the point is reported failed.
+    tol : float
+
+    Returns
+    -------
+    RomStaticPath
+    """
+    if parameter not in ("dT", "lam"):
+        raise SmahcInputError("parameter", f"must be 'dT' or 'lam' (got {parameter!r})")
+    values = np.asarray(values, dtype=float).ravel()
+    if not np.all(np.isfinite(values)):
+        raise SmahcInputError("values", "must be finite")
+
+    def solve_at(p, guess):
+        args = {"dT": dT, "lam": lam, parameter: p}
+        return rom_static_state(rom, args["dT"], args["lam"], guess, tol)
+
+    log: list[str] = []
+    states = []
+    q_last = np.zeros(rom.N) if q0 is None else np.asarray(q0, dtype=float)
+    p_last = None
+    hist: list[tuple[float, np.ndarray]] = []
+    for p in values:
+        guess = q_last
+        if len(hist) >= 2 and hist[-1][0] != hist[-2][0]:
+            (pa, qa), (pb, qb) = hist[-2], hist[-1]
+            guess = qb + (qb - qa) * (p - pb) / (pb - pa)
+        st = solve_at(p, guess)
+        if not st.converged and p_last is not None:
+            st, halvings = _march(solve_at, q_last, p_last, p, max_bisections)
+            if st.converged:
+                log.append(f"{parameter}={p:g}: converged after {halvings} step bisection(s)")
+            else:
+                log.append(f"{parameter}={p:g}: Newton did not converge (status {st.status}) "
+                           f"with up to {max_bisections} bisections")
+        if seed and parameter == "dT" and st.converged:
+            st = _seed(rom, st, log, seed_amplitude, seed_sign, tol)
+        states.append(st)
+        if st.converged:
+            q_last, p_last = st.q, p
+            hist.append((p, st.q))
+    return RomStaticPath(parameter, values, tuple(states), tuple(log))
+
+
+def _march(solve_at, q_start, p_start, p_target, max_bisections):
+    step = p_target - p_start
+    p_cur, q = p_start, q_start
+    halvings = 0
+    while True:
+        last = abs(p_target - p_cur) <= abs(step) * (1 + 1e-12)
+        p_next = p_target if last else p_cur + step
+        st = solve_at(p_next, q)
+        if st.converged:
+            if last:
+                return st, halvings
+            p_cur, q = p_next, st.q
+        else:
+            step /= 2
+            halvings += 1
+            if halvings > max_bisections:
+                return solve_at(p_target, q), halvings
+
+
+def rom_static_state_at(rom, dT: float, lam: float = 0.0, max_step: float = 5.0):
+    """ROM static state at ``(dT, lam)`` by continuation from ``dT = 0``.
+
+    ``dT`` in steps of at most ``max_step`` (deg C) with the postbuckled seed, then
+    ``lam`` in steps of at most 50 (no seed): the ROM twin of
+    :func:`smahc_env.commands.fe.static_state_at`.
+
+    Returns
+    -------
+    state : RomStaticState
+    log : tuple of str
+    """
+    n = max(1, int(np.ceil(abs(dT) / max_step)))
+    path = rom_static_path(rom, np.linspace(0.0, dT, n + 1), "dT")
+    st = path.states[-1]
+    if lam != 0.0 and st.converged:
+        n_l = max(1, int(np.ceil(abs(lam) / 50.0)))
+        pl = rom_static_path(rom, np.linspace(0.0, lam, n_l + 1), "lam", dT=dT, q0=st.q,
+                             seed=False)
+        return pl.states[-1], path.log + pl.log
+    return st, path.log
