@@ -10,10 +10,10 @@ Transverse (every edge alike):
 In-plane:
 
 * ``immovable`` (the paper's case): ``u = v = 0`` on every edge.
-* ``movable``: each edge moves freely along its normal and is held tangentially:
-  ``v = 0`` on ``x = const`` edges, ``u = 0`` on ``y = const`` edges. This removes
-  the in-plane rigid-body motions while leaving the normal stress resultant at
-  the edges free (no restraint of thermal expansion).
+* ``movable``: the edges are free in-plane (no normal or shear traction restrained,
+  so thermal expansion is free); only the three in-plane rigid-body motions are
+  removed, statically determinately: ``u = v = 0`` at the corner ``(0, 0)`` and
+  ``v = 0`` at the corner ``(a, 0)``.
 
 For the bicubic Hermite membrane, a displacement held along an edge also has its
 tangential derivative held (``u = 0`` on ``x = 0`` implies ``u,y = 0`` there).
@@ -61,14 +61,18 @@ def membrane_constraints(mesh: Mesh, inplane: str, membrane: str) -> np.ndarray:
     fu = np.zeros((mesh.n_nodes, k), dtype=bool)
     fv = np.zeros((mesh.n_nodes, k), dtype=bool)
     # component indices: value, and the derivative tangential to each edge kind
+    if inplane == "movable":
+        corner0 = 0  # node (0, 0)
+        corner1 = mesh.nx  # node (a, 0)
+        fu[corner0, 0] = fv[corner0, 0] = True
+        fv[corner1, 0] = True
+        return np.concatenate([fu.ravel(), fv.ravel()])
     tan_x_edge = [0] if k == 1 else [0, 2]  # along x = const the tangent is y
     tan_y_edge = [0] if k == 1 else [0, 1]
     for comp in tan_x_edge:
         fv[on_x, comp] = True
-        if inplane == "immovable":
-            fu[on_x, comp] = True
+        fu[on_x, comp] = True
     for comp in tan_y_edge:
         fu[on_y, comp] = True
-        if inplane == "immovable":
-            fv[on_y, comp] = True
+        fv[on_y, comp] = True
     return np.concatenate([fu.ravel(), fv.ravel()])

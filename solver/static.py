@@ -334,6 +334,8 @@ def static_path(model: PanelModel, values, parameter: str = "dT", *, dT: float =
                            f"with up to {max_bisections} bisections of the increment")
         if seed and st.converged and parameter == "dT":
             st = _seed_postbuckled(model, st, log, seed_amplitude, seed_sign)
+        if st.converged and len(history) >= 2:
+            _flag_jump(model, history, p, st.W, parameter, log)
         states.append(st)
         if st.converged:
             W_last, p_last = st.W, p
@@ -341,6 +343,24 @@ def static_path(model: PanelModel, values, parameter: str = "dT", *, dT: float =
         if progress is not None:
             progress(k + 1)
     return StaticPath(parameter, values, tuple(states), tuple(log))
+
+
+def _flag_jump(model, history, p, W, parameter, log):
+    """Log a suspected jump across a limit point (snap-through) between path points.
+
+    Newton continuation can converge on another branch after a limit point without
+    failing; a deflection change much larger than the previous increment's (more than
+    four times it, and more than ``0.2 h``) marks it, so that the user can trace the
+    path with :func:`arc_length_path` instead.
+    """
+    (p0, W0), (p1, W1) = history[-2], history[-1]
+    w0, w1, w2 = (model.nodal_deflection(x) for x in (W0, W1, W))
+    d_prev = np.max(np.abs(w1 - w0)) * abs((p - p1) / (p1 - p0)) if p1 != p0 else 0.0
+    d_now = np.max(np.abs(w2 - w1))
+    if d_now > 0.2 * model.h and d_now > 4.0 * d_prev:
+        log.append(f"{parameter}={p:g}: the deflection jumped by {d_now / model.h:.3g} h from "
+                   f"{parameter}={p1:g} (previous increment {d_prev / model.h:.3g} h): probably "
+                   "a jump across a limit point (snap-through); trace it with arc_length_path")
 
 
 def _march(solve_at, W_start, p_start, p_target, max_bisections):
@@ -444,8 +464,9 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
     if not start.converged:
         raise ValueError("arc_length_path: the starting state must be converged")
     if p_scale is None:
+        # pressure: of the order that deflects a plate by ~h (w = 0.00126 p a^4 / D, clamped)
         p_scale = {"dT": 10.0, "lam": 100.0,
-                   "pressure": model.D110 * model.h / model.a**4}[parameter]
+                   "pressure": 500.0 * model.D110 * model.h / model.a**4}[parameter]
     fixed = {"dT": start.dT, "lam": start.lam, "pressure": start.pressure}
     s = model.dof_scale
     n = model.n
@@ -471,21 +492,9 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
             t = -t
         return t
 
-    W = start.W.copy()
-    p = getattr(start, parameter)
-    t = tangent_at(W, p, None)
-    if t[-1] * direction < 0:
-        t = -t
-    Ps, Ws, its = [p], [W.copy()], [0]
-    message = "completed"
-    ok = True
-    for _ in range(n_steps):
-        x0 = np.concatenate([W / s, [p / p_scale]])
-        x = x0 + ds * t
-        converged = False
-        it = 0
-        while it < max_iter:
-            it += 1
+    def _corrector(x0, x, t, ds):
+        """Newton on the bordered system from the predictor ``x``: (converged, x, iterations)."""
+        for it in range(1, max_iter + 1):
             Wc, pc = x[:n] * s, x[n] * p_scale
             Psi, J, g = psi_jac(Wc, pc)
             Jb = np.zeros((n + 1, n + 1))
@@ -496,19 +505,39 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
             try:
                 dx = sla.solve(Jb, rhs)
             except sla.LinAlgError:
-                break
+                return False, x, it
+            if not np.all(np.isfinite(dx)):
+                return False, x, it
             x = x + dx
             if np.max(np.abs(dx)) <= tol:
-                Psi, _ = residual(model, x[:n] * s, *(
-                    {**fixed, parameter: x[n] * p_scale}[k] for k in ("dT", "lam", "pressure")
-                ), tangent=False)
+                args = {**fixed, parameter: x[n] * p_scale}
+                Psi, _ = residual(model, x[:n] * s, args["dT"], args["lam"], args["pressure"],
+                                  tangent=False)
                 if _scaled_residual(model, Psi) <= DEFAULT_RTOL:
-                    converged = True
-                    break
+                    return True, x, it
+        return False, x, max_iter
+
+    W = start.W.copy()
+    p = getattr(start, parameter)
+    t = tangent_at(W, p, None)
+    if t[-1] * direction < 0:
+        t = -t
+    Ps, Ws, its = [p], [W.copy()], [0]
+    message = "completed"
+    ok = True
+    ds_full = ds
+    for _ in range(n_steps):
+        x0 = np.concatenate([W / s, [p / p_scale]])
+        for _halving in range(6):  # a failed corrector halves the step (up to 5 times)
+            converged, x, it = _corrector(x0, x0 + ds * t, t, ds)
+            if converged:
+                break
+            ds *= 0.5
         if not converged:
             ok = False
-            message = f"corrector did not converge after {len(Ps) - 1} steps"
+            message = f"corrector did not converge after {len(Ps) - 1} steps (ds down to {ds:.3g})"
             break
+        ds = min(2.0 * ds, ds_full)
         W, p = x[:n] * s, x[n] * p_scale
         t = tangent_at(W, p, t)
         Ps.append(p)
@@ -517,6 +546,10 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
         if p_stop is not None and (p - p_stop) * direction >= 0:
             message = f"reached {parameter} = {p_stop:g}"
             break
+    return _arc_result(model, parameter, Ps, Ws, its, ok, message)
+
+
+def _arc_result(model, parameter, Ps, Ws, its, ok, message) -> ArcLengthPath:
     Ps = np.array(Ps)
     Ws = np.array(Ws)
     dp = np.diff(Ps)
