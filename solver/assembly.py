@@ -261,6 +261,53 @@ def section_tensors(ops: StrainOperators, C: np.ndarray) -> SectionTensors:
                           bm_const, mm)
 
 
+@dataclass(frozen=True)
+class SectionTensorBasis:
+    """:class:`SectionTensors` of the 18 unit laminate matrices (one per model).
+
+    ``section_tensors`` is linear in ``A``, ``B`` and ``D``, so the tensors of any
+    section are a weighted sum of these, with the 18 independent entries of the
+    three symmetric 3 x 3 blocks as weights (one small matrix product instead of
+    re-forming the quadratic forms at every temperature).
+    """
+
+    index: tuple  # (block row, block col, i, j) of each unit matrix
+    stacked: np.ndarray  # (18, size) flattened tensors, less the C-independent part
+    offset: np.ndarray  # (size,) the C-independent part (geometric-stiffness matrices)
+    shapes: tuple  # shapes of (bb, bb_const, bm, bm_const, mm)
+
+    def tensors(self, C: np.ndarray) -> SectionTensors:
+        w = np.array([C[3 * r + i, 3 * c + j] for r, c, i, j in self.index])
+        flat = self.offset + w @ self.stacked
+        parts, k = [], 0
+        for shape in self.shapes:
+            size = int(np.prod(shape))
+            parts.append(flat[k : k + size].reshape(shape))
+            k += size
+        return SectionTensors(*parts)
+
+
+def section_tensor_basis(ops: StrainOperators) -> SectionTensorBasis:
+    """Tabulate :class:`SectionTensorBasis` for the strain operators ``ops``."""
+    def flat(t):
+        return np.concatenate([x.ravel() for x in (t.bb, t.bb_const, t.bm, t.bm_const, t.mm)])
+
+    t0 = section_tensors(ops, np.zeros((6, 6)))
+    offset = flat(t0)
+    shapes = tuple(x.shape for x in (t0.bb, t0.bb_const, t0.bm, t0.bm_const, t0.mm))
+    index = []
+    rows = []
+    for r, c in ((0, 0), (0, 1), (1, 1)):  # A, B, D blocks
+        for i in range(3):
+            for j in range(i, 3):
+                E = np.zeros((6, 6))
+                E[3 * r + i, 3 * c + j] = E[3 * r + j, 3 * c + i] = 1.0
+                E[3 * c + i, 3 * r + j] = E[3 * c + j, 3 * r + i] = 1.0
+                rows.append(flat(section_tensors(ops, E)) - offset)
+                index.append((r, c, i, j))
+    return SectionTensorBasis(tuple(index), np.array(rows), offset, shapes)
+
+
 def element_force_tangent(
     ops: StrainOperators, We: np.ndarray, C: np.ndarray, s0: np.ndarray, tangent: bool = True,
     tensors: SectionTensors | None = None,

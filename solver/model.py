@@ -321,7 +321,10 @@ def internal_force(model: PanelModel, W: np.ndarray, dT: float, tangent: bool = 
         key = ("tensors", sec.dT)
         tensors = model.cache.get(key)
         if tensors is None:
-            tensors = model.cache[key] = assembly.section_tensors(model.ops, sec.C)
+            basis = model.cache.get("tensor_basis")
+            if basis is None:
+                basis = model.cache["tensor_basis"] = assembly.section_tensor_basis(model.ops)
+            tensors = model.cache[key] = basis.tensors(sec.C)
     fe, Ke, _ = assembly.element_force_tangent(model.ops, We, sec.C, sec.s0, tangent, tensors)
     f = model.scatter.vector(fe)
     K = model.scatter.matrix(Ke) if tangent else None
@@ -399,6 +402,15 @@ def banded_solver(model: PanelModel):
 
         def solve(self, K, rhs):
             x = sla.solve_banded((lower, upper), self.band(K), rhs[perm], check_finite=False)
+            return x[inv]
+
+        def solve_spd(self, K, rhs):
+            """Banded Cholesky solve of a symmetric K; None when K is not positive definite."""
+            try:
+                x = sla.solveh_banded(self.band(K)[: upper + 1], rhs[perm], lower=False,
+                                      check_finite=False)
+            except sla.LinAlgError:
+                return None
             return x[inv]
 
         def is_positive_definite(self, K) -> bool:

@@ -93,10 +93,20 @@ def _scaled_residual(model: PanelModel, Psi: np.ndarray) -> float:
     return float(np.max(np.abs(Psi * model.dof_scale)) / ref)
 
 
-def _solve(model, J, rhs):
-    """Solve ``J x = rhs`` for J on the tangent's pattern; None when J is singular."""
+def _solve(model, J, rhs, symmetric=False):
+    """Solve ``J x = rhs`` for J on the tangent's pattern; None when J is singular.
+
+    A symmetric ``J`` (``lambda = 0``) is tried with a banded Cholesky first (about
+    six times cheaper than the banded LU, and it succeeds whenever the state is
+    stable); an indefinite or unsymmetric one goes to the banded LU.
+    """
+    solver = banded_solver(model)
     try:
-        x = banded_solver(model).solve(J, rhs)
+        x = None
+        if symmetric:
+            x = solver.solve_spd(J, rhs)
+        if x is None:
+            x = solver.solve(J, rhs)
     except (RuntimeError, ValueError, sla.LinAlgError):
         return None
     if not np.all(np.isfinite(x)):
@@ -153,7 +163,7 @@ def solve_static(model: PanelModel, dT: float, lam: float = 0.0, pressure: float
         res = _scaled_residual(model, Psi)
         if not np.isfinite(res):
             return make_state(model, W, dT, lam, pressure, False, it, res, step, "nonfinite")
-        dW = _solve(model, J, -Psi)
+        dW = _solve(model, J, -Psi, symmetric=(lam == 0.0))
         if dW is None:
             return make_state(model, W, dT, lam, pressure, False, it, res, step, "singular")
         W = W + dW
