@@ -1,0 +1,730 @@
+r"""Numba kernels: Newmark average acceleration for the exact cubic reduced-order model.
+
+The reduced equation of motion of one panel (formulation sec. 7, Eq. 15 in modal
+coordinates), in nondimensional time :math:`\tau = \omega_0 t`, is
+
+.. math::
+
+    M q'' + c M q' + r(q) = 0, \qquad
+    r(q) = f_0 + K_l q + K_2(q, q) + K_3(q, q, q),
+
+with :math:`K_l = K_1(T) + \lambda A_q`, :math:`f_0 = r_0(T) + \lambda p_q` and
+:math:`c = g_a = \sqrt{\lambda \mu / M}` (or any :math:`c \ge 0`).
+
+Symbols
+-------
+==============  ===========================================================
+``q``           modal coordinates :math:`q` (N,), nondimensional
+``v``, ``a``    :math:`q' = dq/d\tau`, :math:`q'' = d^2q/d\tau^2` (N,)
+``M``           reduced mass matrix :math:`M_q` (N, N), symmetric positive definite
+``Aq``, ``pq``  aerodynamic stiffness :math:`A_q` (N, N, not symmetric) and load :math:`p_q`
+``K1``          structural stiffness :math:`K_1(T)` (N, N), symmetric
+``K2``, ``K3``  quadratic / cubic stiffness tensors, fully symmetric
+``r0``          structural load :math:`r_0(T)` (N,), thermal
+``lam``         nondimensional dynamic pressure :math:`\lambda`
+``c``           damping coefficient, :math:`g_a` (nondimensional)
+``h``           time step :math:`\Delta\tau` (nondimensional; :math:`\Delta t = h/\omega_0`)
+``T``           temperature (deg C), interpolated linearly in ``T_grid``
+==============  ===========================================================
+
+Packed form (the speed trick)
+-----------------------------
+Because :math:`K_2` and :math:`K_3` are fully symmetric, both the restoring force and its
+Jacobian follow from one symmetric N x N matrix per state,
+
+.. math::
+
+    E(q)_{il} = G_2(q)_{il} + G_3(q)_{il}, \quad
+    G_2(q)_{il} = \sum_j K_{2,ilj} q_j, \quad
+    G_3(q)_{il} = \sum_{jk} K_{3,iljk} q_j q_k,
+
+    K_2(q,q) + K_3(q,q,q) = E(q) q, \qquad
+    \partial r / \partial q = K_l + 2 G_2 + 3 G_3 = K_l + 3 E - G_2 .
+
+Only the :math:`P = N(N+1)/2` unique pairs :math:`(i \le l)` of ``E`` are computed, as one
+matrix-vector product ``E = Kst.T @ x`` with ``x = [q_j ; q_j q_k (j <= k)]`` (length
+``N + P``) and ``Kst`` (N + P, Pp) the packed, temperature-interpolated coefficients (the
+factor 2 of the off-diagonal pairs folded into ``Kst``; columns zero-padded to a multiple of 4,
+``Pp``, so the vector loop has no scalar remainder). The product is written as AXPY
+loops over contiguous rows, which LLVM vectorizes without reassociation, so results are
+bit-reproducible. This is exact algebra (no truncation); cost ``P (N + P)`` multiply-adds
+against ``N^4 + N^3`` for the dense tensors.
+
+Newmark average acceleration (beta = 1/4, gamma = 1/2)
+------------------------------------------------------
+The unknown of a step is the increment ``u = q_{n+1} - q_n``:
+
+.. math::
+
+    a_{n+1} = \frac{4}{h^2}(u - h v_n) - a_n, \qquad v_{n+1} = \frac{2}{h} u - v_n,
+
+    R(u) = a_0 M u + K_l q_n + f_0 - M\Big[(\tfrac{4}{h} + c) v_n + a_n\Big]
+           + K_l u + E(q) q = 0, \qquad a_0 = \frac{4}{h^2} + \frac{2c}{h},
+
+solved by Newton iterations from the constant-acceleration predictor
+``u = h v_n + h^2 a_n / 2`` with the Jacobian ``J = a_0 M + K_l + 3 E - G_2``.
+Convergence test (the residual measured through the iteration matrix):
+``||du||_inf <= tol * (q_scale + ||q_{n+1}||_inf)`` where ``du = -J~^{-1} R``.
+
+Jacobian policy (``mode``):
+
+* ``MODE_FULL`` (0): full Newton, Jacobian factorised at every iterate.
+* ``MODE_PREDICTOR`` (1): modified Newton, Jacobian factorised at the predictor of each
+  step; refreshed at the current iterate whenever the contraction ratio
+  ``||du_k|| / ||du_{k-1}||`` exceeds ``rho``.
+* ``MODE_REUSE`` (2): modified Newton, Jacobian factorised at the first predictor of the
+  call and kept across steps; refreshed (same rule) only when convergence slows. Within a
+  call T, lambda and c are constant, so the Jacobian changes only through ``q``.
+
+All modes stop on the same test, so the converged answers agree to the tolerance.
+
+Status codes (per panel): ``STATUS_OK`` (0), ``STATUS_NEWTON`` (1: no convergence in
+``max_iter`` iterations, or an exactly singular Jacobian), ``STATUS_NONFINITE`` (2: NaN/Inf
+in the iterate, the Jacobian or the updated velocity/acceleration). On failure the state
+arrays keep the last accepted step; ``steps_done`` says which.
+
+Every kernel takes arrays and scalars, writes into preallocated outputs and work arrays and
+never allocates inside the step loop.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = [
+    "INFO_CLAMPED",
+    "INFO_ITER_MAX",
+    "INFO_ITER_TOTAL",
+    "INFO_REFRESHES",
+    "INFO_SIZE",
+    "INFO_STATUS",
+    "INFO_STEPS",
+    "MODE_FULL",
+    "MODE_PREDICTOR",
+    "MODE_REUSE",
+    "PREDICTOR_CONSTANT",
+    "PREDICTOR_EXTRAPOLATED",
+    "STOP_CONTRACTION",
+    "STOP_PLAIN",
+    "N_VEC_N",
+    "N_VEC_X",
+    "STATUS_NEWTON",
+    "STATUS_NONFINITE",
+    "STATUS_OK",
+    "batch_run",
+    "locate",
+    "lu_factor",
+    "lu_solve",
+    "panel_coefficients",
+    "panel_run",
+    "packed_E",
+    "packed_residual_jacobian",
+]
+
+STATUS_OK = 0
+STATUS_NEWTON = 1
+STATUS_NONFINITE = 2
+
+MODE_FULL = 0
+MODE_PREDICTOR = 1
+MODE_REUSE = 2
+
+PREDICTOR_CONSTANT = 0  # a_{n+1} ~ a_n
+PREDICTOR_EXTRAPOLATED = 1  # a_{n+1} ~ 2 a_n - a_{n-1}
+
+STOP_PLAIN = 0  # ||du_k|| <= tol (q_scale + ||q||) only
+STOP_CONTRACTION = 1  # ... or the contraction estimate of the remaining error
+
+# layout of the per-panel integer info record (int64, INFO_SIZE,)
+INFO_STATUS = 0
+INFO_STEPS = 1
+INFO_ITER_MAX = 2
+INFO_ITER_TOTAL = 3
+INFO_REFRESHES = 4
+INFO_CLAMPED = 5
+INFO_SIZE = 6
+
+# number of rows in the (.., N) and (.., N + P) vector work arrays
+N_VEC_N = 8
+N_VEC_X = 3
+
+
+@njit(cache=True)
+def locate(T_grid, T):
+    """Interval and weight for linear interpolation in a temperature grid, clamped.
+
+    Parameters
+    ----------
+    T_grid : ndarray, shape (nT,)
+        Strictly increasing temperatures (deg C).
+    T : float
+        Temperature (deg C).
+
+    Returns
+    -------
+    idx : int
+        Lower node, ``0 <= idx <= nT - 2`` (0 when ``nT == 1``).
+    theta : float
+        Weight of node ``idx + 1`` in ``[0, 1]``: coefficient ``= (1 - theta) C[idx] +
+        theta C[idx + 1]`` (exactly ``C[idx]`` when ``theta == 0``).
+    clamped : int
+        1 when ``T`` lies outside ``[T_grid[0], T_grid[-1]]`` and was clamped, else 0.
+    """
+    nT = T_grid.shape[0]
+    if nT == 1:
+        return 0, 0.0, 0 if T == T_grid[0] else 1
+    if T <= T_grid[0]:
+        return 0, 0.0, 0 if T == T_grid[0] else 1
+    if T >= T_grid[nT - 1]:
+        return nT - 2, 1.0, 0 if T == T_grid[nT - 1] else 1
+    lo = 0
+    hi = nT - 1
+    while hi - lo > 1:  # bisection: T_grid[lo] <= T < T_grid[hi]
+        mid = (lo + hi) // 2
+        if T_grid[mid] <= T:
+            lo = mid
+        else:
+            hi = mid
+    theta = (T - T_grid[lo]) / (T_grid[lo + 1] - T_grid[lo])
+    return lo, theta, 0
+
+
+@njit(cache=True)
+def panel_coefficients(T, lam, c, h, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, A0T, KlT, f0):
+    """Interpolate and pack the coefficients of one panel for one call (once, not per step).
+
+    Parameters
+    ----------
+    T, lam, c, h : float
+        Temperature (deg C), dynamic pressure :math:`\\lambda`, damping :math:`c`, step
+        :math:`h = \\Delta\\tau` (``h > 0``; ``h`` and ``c`` only enter ``A0T``).
+    T_grid : ndarray (nT,)
+    K1g : ndarray (nT, N, N)
+    r0g : ndarray (nT, N)
+    Kstg : ndarray (nT, N + P, Pp)
+        Packed quadratic (rows ``0..N-1``) and cubic (rows ``N..``) coefficients, columns
+        zero-padded to ``Pp >= P``.
+    M, Aq : ndarray (N, N)
+    pq : ndarray (N,)
+    Kst : ndarray (N + P, Pp), out
+        Interpolated packed coefficients.
+    A0T : ndarray (N, N), out
+        Transpose of the linear iteration matrix ``a0 M + K_l``, ``a0 = 4/h^2 + 2c/h``.
+    KlT : ndarray (N, N), out
+        Transpose of :math:`K_l = K_1(T) + \\lambda A_q`.
+    f0 : ndarray (N,), out
+        :math:`r_0(T) + \\lambda p_q`.
+
+    Returns
+    -------
+    clamped : int
+        1 if ``T`` was outside the grid (clamped to the nearest end).
+    """
+    idx, theta, clamped = locate(T_grid, T)
+    n = M.shape[0]
+    nr = Kst.shape[0]
+    npair = Kst.shape[1]
+    if T_grid.shape[0] == 1 or theta == 0.0:
+        for r in range(nr):
+            for p in range(npair):
+                Kst[r, p] = Kstg[idx, r, p]
+        for i in range(n):
+            f0[i] = r0g[idx, i] + lam * pq[i]
+            for j in range(n):
+                KlT[j, i] = K1g[idx, i, j] + lam * Aq[i, j]
+    else:
+        w0 = 1.0 - theta
+        w1 = theta
+        for r in range(nr):
+            for p in range(npair):
+                Kst[r, p] = w0 * Kstg[idx, r, p] + w1 * Kstg[idx + 1, r, p]
+        for i in range(n):
+            f0[i] = (w0 * r0g[idx, i] + w1 * r0g[idx + 1, i]) + lam * pq[i]
+            for j in range(n):
+                KlT[j, i] = (w0 * K1g[idx, i, j] + w1 * K1g[idx + 1, i, j]) + lam * Aq[i, j]
+    a0 = 4.0 / (h * h) + 2.0 * c / h
+    for j in range(n):
+        for i in range(n):
+            A0T[j, i] = a0 * M[i, j] + KlT[j, i]
+    return clamped
+
+
+@njit(cache=True)
+def lu_factor(A, piv, dinv):
+    """In-place LU factorisation with partial pivoting (LAPACK ``getrf`` convention).
+
+    Parameters
+    ----------
+    A : ndarray (n, n), in/out
+        The matrix; on exit L (strict lower, unit diagonal) and U (upper).
+    piv : ndarray (n,) int64, out
+        Row swapped with row ``k`` at step ``k``.
+    dinv : ndarray (n,), out
+        ``1 / U[k, k]``.
+
+    Returns
+    -------
+    status : int
+        ``STATUS_OK``, ``STATUS_NEWTON`` (zero pivot: singular) or ``STATUS_NONFINITE``.
+    """
+    n = A.shape[0]
+    for k in range(n):
+        p = k
+        amax = abs(A[k, k])
+        for i in range(k + 1, n):
+            t = abs(A[i, k])
+            if t > amax:
+                amax = t
+                p = i
+        piv[k] = p
+        if not math.isfinite(amax):
+            return STATUS_NONFINITE
+        if amax == 0.0:
+            return STATUS_NEWTON
+        if p != k:
+            for j in range(n):
+                t = A[k, j]
+                A[k, j] = A[p, j]
+                A[p, j] = t
+        d = 1.0 / A[k, k]
+        dinv[k] = d
+        for i in range(k + 1, n):
+            lik = A[i, k] * d
+            A[i, k] = lik
+            for j in range(k + 1, n):
+                A[i, j] -= lik * A[k, j]
+    return STATUS_OK
+
+
+@njit(cache=True)
+def lu_solve(LU, piv, dinv, b):
+    """Solve ``A x = b`` in place from :func:`lu_factor` output.
+
+    Parameters
+    ----------
+    LU : ndarray (n, n)
+    piv : ndarray (n,) int64
+    dinv : ndarray (n,)
+    b : ndarray (n,), in/out
+        Right-hand side; the solution on exit.
+    """
+    n = LU.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            t = b[k]
+            b[k] = b[p]
+            b[p] = t
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= LU[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= LU[i, j] * b[j]
+        b[i] = s * dinv[i]
+
+
+@njit(cache=True)
+def _accumulate_rows(K, x, r0, r1, y):
+    """``y += K[r0:r1].T @ x[r0:r1]``, four rows per pass (fixed order: deterministic)."""
+    npair = K.shape[1]
+    r = r0
+    while r + 4 <= r1:
+        x0 = x[r]
+        x1 = x[r + 1]
+        x2 = x[r + 2]
+        x3 = x[r + 3]
+        k0 = K[r]
+        k1 = K[r + 1]
+        k2 = K[r + 2]
+        k3 = K[r + 3]
+        for p in range(npair):
+            y[p] += (k0[p] * x0 + k1[p] * x1) + (k2[p] * x2 + k3[p] * x3)
+        r += 4
+    while r < r1:
+        xr = x[r]
+        kr = K[r]
+        for p in range(npair):
+            y[p] += kr[p] * xr
+        r += 1
+
+
+@njit(cache=True)
+def packed_E(Kst, q, x, E, g2, want_g2):
+    """Packed :math:`E(q) = G_2(q) + G_3(q)` and optionally :math:`G_2(q)`, one pass.
+
+    Parameters
+    ----------
+    Kst : ndarray (N + P, Pp)
+        Interpolated packed coefficients (``Pp >= P`` padded columns).
+    q : ndarray (N,)
+    x : ndarray (>= N + P,), work
+        ``[q ; q_j q_k (j <= k)]``.
+    E : ndarray (>= Pp,), out
+        Unique entries ``(i <= l)`` of :math:`E(q)` (then zeros in the padding).
+    g2 : ndarray (>= Pp,), out
+        Unique entries of :math:`G_2(q) = K_2(q, .)` when ``want_g2``.
+    want_g2 : bool
+    """
+    n = q.shape[0]
+    nr = Kst.shape[0]
+    npair = Kst.shape[1]
+    for j in range(n):
+        x[j] = q[j]
+    m = n
+    for j in range(n):
+        qj = q[j]
+        for k in range(j, n):
+            x[m] = qj * q[k]
+            m += 1
+    for p in range(npair):
+        E[p] = 0.0
+    _accumulate_rows(Kst, x, 0, n, E)
+    if want_g2:
+        for p in range(npair):
+            g2[p] = E[p]
+    _accumulate_rows(Kst, x, n, nr, E)
+
+
+@njit(cache=True)
+def _assemble_jacobian(A0T, E, g2, J):
+    """``J = A0T.T + unpack(3 E - G2)`` (N, N): the Newton iteration matrix."""
+    n = A0T.shape[0]
+    for i in range(n):
+        for j in range(n):
+            J[i, j] = A0T[j, i]
+    p = 0
+    for i in range(n):
+        for l in range(i, n):
+            e = 3.0 * E[p] - g2[p]
+            J[i, l] += e
+            if l != i:
+                J[l, i] += e
+            p += 1
+
+
+@njit(cache=True)
+def _residual(A0T, d, E, u, q, R):
+    """``R = d + A0T.T u + unpack(E) q`` (N,)."""
+    n = A0T.shape[0]
+    for i in range(n):
+        R[i] = d[i]
+    for l in range(n):
+        ul = u[l]
+        row = A0T[l]
+        for i in range(n):
+            R[i] += row[i] * ul
+    p = 0
+    for i in range(n):
+        qi = q[i]
+        s = E[p] * qi
+        p += 1
+        for l in range(i + 1, n):
+            e = E[p]
+            s += e * q[l]
+            R[l] += e * qi
+            p += 1
+        R[i] += s
+
+
+@njit(cache=True)
+def panel_run(q, v, a, T, lam, c, h, n_steps,
+              T_grid, K1g, r0g, Kstg, M, Aq, pq,
+              tol, q_scale, max_iter, mode, rho, predictor, stop,
+              Kst, A0T, KlT, LU, piv, vecN, vecX,
+              record_every, rec_q, rec_v, info):
+    """Advance one panel ``n_steps`` Newmark steps in place (serial kernel).
+
+    Per step: predictor ``u = h v_n + h^2 (a_n + a*) / 4`` with ``a* = 2 a_n - a_{n-1}``
+    (``PREDICTOR_EXTRAPOLATED``; ``a_{n-1} = a_n`` at the first step of a call) or
+    ``a* = a_n`` (``PREDICTOR_CONSTANT``), then Newton iterations ``u <- u + du``,
+    ``du = -J~^{-1} R(u)``. A step is converged at iteration ``k`` when
+
+    * ``||du_k||_inf <= tol * (q_scale + ||q_k||_inf)``, or (``STOP_CONTRACTION``)
+    * ``k >= 2``, ``theta_k = ||du_k|| / ||du_{k-1}|| <= 1/2`` and
+      ``theta_k / (1 - theta_k) ||du_k||_inf <= tol * (q_scale + ||q_k||_inf)``:
+      the contraction estimate of the remaining error of the iterate (Hairer & Wanner,
+      *Solving ODEs II*, sec. IV.8), which saves the confirming iteration of the plain test.
+
+    The iteration matrix ``J~`` is refactorised per ``mode`` and whenever
+    ``theta_k > rho``.
+
+    Parameters
+    ----------
+    q, v, a : ndarray (N,), in/out
+        State :math:`q, q', q''` at the start; the last accepted step on exit.
+    T, lam, c, h : float
+        Temperature (deg C), :math:`\\lambda`, :math:`c \\ge 0`, step :math:`h > 0`, held
+        constant over the call.
+    n_steps : int
+    T_grid, K1g, r0g, Kstg, M, Aq, pq : ndarray
+        ROM coefficients, see :func:`panel_coefficients`.
+    tol, q_scale : float
+        Newton tolerance and absolute scale of ``q`` (see above).
+    max_iter : int
+        Newton iterations allowed per step.
+    mode : int
+        ``MODE_FULL``, ``MODE_PREDICTOR`` or ``MODE_REUSE``.
+    rho : float
+        Refresh threshold on the contraction ratio ``theta_k``.
+    predictor : int
+        ``PREDICTOR_EXTRAPOLATED`` or ``PREDICTOR_CONSTANT``.
+    stop : int
+        ``STOP_CONTRACTION`` or ``STOP_PLAIN``.
+    Kst : ndarray (N + P, Pp), work
+    A0T, KlT, LU : ndarray (N, N), work
+    piv : ndarray (N,) int64, work
+    vecN : ndarray (N_VEC_N, N), work
+    vecX : ndarray (N_VEC_X, max(N + P, Pp)), work
+    record_every : int
+        If > 0, after every ``record_every``-th step ``s`` (1-based) store ``q, v`` in row
+        ``s // record_every`` of ``rec_q, rec_v`` (row 0 is the caller's).
+    rec_q, rec_v : ndarray (n_rec, N), out
+    info : ndarray (INFO_SIZE,) int64, out
+        ``[status, steps_done, newton_iter_max, newton_iter_total, jacobian_refreshes,
+        T_clamped]``.
+
+    Returns
+    -------
+    status : int
+    """
+    n = q.shape[0]
+    clamped = panel_coefficients(T, lam, c, h, T_grid, K1g, r0g, Kstg, M, Aq, pq,
+                                 Kst, A0T, KlT, vecN[0])
+    f0 = vecN[0]
+    u = vecN[1]
+    qk = vecN[2]
+    R = vecN[3]
+    d = vecN[4]
+    tmp = vecN[5]
+    dinv = vecN[6]
+    a_prev = vecN[7]
+    x = vecX[0]
+    E = vecX[1]
+    g2 = vecX[2]
+    c4 = 4.0 / h + c
+    four_h2 = 4.0 / (h * h)
+    two_h = 2.0 / h
+    quarter_h2 = 0.25 * h * h
+    ext = 1.0 if predictor == PREDICTOR_EXTRAPOLATED else 0.0
+
+    for i in range(n):
+        a_prev[i] = a[i]
+    status = STATUS_OK
+    it_max = 0
+    it_total = 0
+    refreshes = 0
+    have_J = False
+    steps = 0
+    for _ in range(n_steps):
+        # step constants: d = K_l q_n + f0 - M[(4/h + c) v_n + a_n]
+        for j in range(n):
+            tmp[j] = c4 * v[j] + a[j]
+        for i in range(n):
+            d[i] = f0[i]
+        for j in range(n):
+            qj = q[j]
+            tj = tmp[j]
+            kl = KlT[j]
+            mj = M[j]  # M symmetric: row j = column j
+            for i in range(n):
+                d[i] += kl[i] * qj - mj[i] * tj
+        # predictor: a_{n+1} ~ a_n + ext (a_n - a_{n-1})
+        for i in range(n):
+            u[i] = h * v[i] + quarter_h2 * ((2.0 + ext) * a[i] - ext * a_prev[i])
+        need_J = (mode != MODE_REUSE) or (not have_J)
+        converged = False
+        dq_prev = 0.0
+        k = 0
+        while k < max_iter:
+            for i in range(n):
+                qk[i] = q[i] + u[i]
+            packed_E(Kst, qk, x, E, g2, need_J)
+            if need_J:
+                _assemble_jacobian(A0T, E, g2, LU)
+                st = lu_factor(LU, piv, dinv)
+                refreshes += 1
+                if st != STATUS_OK:
+                    status = st
+                    break
+                have_J = True
+            _residual(A0T, d, E, u, qk, R)
+            for i in range(n):
+                R[i] = -R[i]
+            lu_solve(LU, piv, dinv, R)
+            dqn = 0.0
+            qn = 0.0
+            for i in range(n):
+                u[i] += R[i]
+                t = abs(R[i])
+                if t > dqn:
+                    dqn = t
+                t = abs(q[i] + u[i])
+                if t > qn:
+                    qn = t
+            k += 1
+            if not (math.isfinite(dqn) and math.isfinite(qn)):
+                status = STATUS_NONFINITE
+                break
+            bound = tol * (q_scale + qn)
+            if dqn <= bound:
+                converged = True
+                break
+            theta = 1.0
+            if k >= 2 and dqn < dq_prev:  # contraction estimate
+                theta = dqn / dq_prev
+                if stop == STOP_CONTRACTION and theta <= 0.5 and \
+                        theta * dqn <= (1.0 - theta) * bound:
+                    converged = True
+                    break
+            need_J = (mode == MODE_FULL) or (k >= 2 and theta > rho)
+            dq_prev = dqn
+        if status != STATUS_OK:
+            break
+        if not converged:
+            status = STATUS_NEWTON
+            break
+        # accept: a_{n+1}, v_{n+1}, q_{n+1}
+        finite = True
+        for i in range(n):
+            an = four_h2 * (u[i] - h * v[i]) - a[i]
+            vn = two_h * u[i] - v[i]
+            if not (math.isfinite(an) and math.isfinite(vn)):
+                finite = False
+            tmp[i] = an
+            R[i] = vn
+        if not finite:
+            status = STATUS_NONFINITE
+            break
+        for i in range(n):
+            a_prev[i] = a[i]
+            a[i] = tmp[i]
+            v[i] = R[i]
+            q[i] += u[i]
+        steps += 1
+        it_total += k
+        if k > it_max:
+            it_max = k
+        if record_every > 0 and steps % record_every == 0:
+            row = steps // record_every
+            for i in range(n):
+                rec_q[row, i] = q[i]
+                rec_v[row, i] = v[i]
+    info[INFO_STATUS] = status
+    info[INFO_STEPS] = steps
+    info[INFO_ITER_MAX] = it_max
+    info[INFO_ITER_TOTAL] = it_total
+    info[INFO_REFRESHES] = refreshes
+    info[INFO_CLAMPED] = clamped
+    return status
+
+
+@njit(cache=True, parallel=True)
+def batch_run(Q, V, A, T, lam, c, h, n_steps,
+              T_grid, K1g, r0g, Kstg, M, Aq, pq,
+              tol, q_scale, max_iter, mode, rho, predictor, stop,
+              n_chunks, slot_stride, wKst, wA0T, wKlT, wLU, wpiv, wvecN, wvecX, rec_dummy, info):
+    """Advance B independent panels in place, in parallel over panels.
+
+    Panels are split into ``n_chunks`` contiguous chunks, one per ``prange`` iteration, each
+    with its own work slot. Every panel runs the same serial :func:`panel_run` on its own
+    data, so the result of a panel does not depend on the thread count, the chunking or the
+    other panels (bit for bit).
+
+    Parameters
+    ----------
+    Q, V, A : ndarray (B, N), in/out
+        States :math:`q, q', q''` per panel.
+    T, lam, c : ndarray (B,)
+        Per-panel temperature (deg C), :math:`\\lambda`, :math:`c`.
+    h : float
+        Step :math:`\\Delta\\tau`.
+    n_steps : int
+    T_grid, K1g, r0g, Kstg, M, Aq, pq : ndarray
+        ROM coefficients (shared, read only).
+    tol, q_scale, max_iter, mode, rho, predictor, stop :
+        See :func:`panel_run`.
+    n_chunks : int
+        ``1 <= n_chunks``, ``n_chunks * slot_stride <= n_slots``; normally the number of
+        threads. With 1 the panels run serially without a parallel region (whose launch
+        costs a thread wake-up: about 5 us idle, up to a scheduler tick when loaded).
+    slot_stride : int
+        Chunk ``s`` uses work slot ``s * slot_stride``; the unused slots in between keep
+        the hot work arrays of different threads at least a cache line apart (no false
+        sharing).
+    wKst : ndarray (n_slots, N + P, Pp), work
+    wA0T, wKlT, wLU : ndarray (n_slots, N, N), work
+    wpiv : ndarray (n_slots, N) int64, work
+    wvecN : ndarray (n_slots, N_VEC_N, N), work
+    wvecX : ndarray (n_slots, N_VEC_X, max(N + P, Pp)), work
+    rec_dummy : ndarray (1, N)
+        Unused recording target.
+    info : ndarray (B, INFO_SIZE) int64, out
+        Per-panel record, see :func:`panel_run`.
+    """
+    B = Q.shape[0]
+    S = n_chunks
+    no_rec = 0 * n_steps  # an int64 variable, not a literal: one specialization of panel_run
+    if S <= 1:  # serial: no parallel-region launch (a thread wake-up), same per-panel code
+        for b in range(B):
+            panel_run(Q[b], V[b], A[b], T[b], lam[b], c[b], h, n_steps,
+                      T_grid, K1g, r0g, Kstg, M, Aq, pq,
+                      tol, q_scale, max_iter, mode, rho, predictor, stop,
+                      wKst[0], wA0T[0], wKlT[0], wLU[0], wpiv[0], wvecN[0], wvecX[0],
+                      no_rec, rec_dummy, rec_dummy, info[b])
+        return
+    for s in prange(S):
+        w = s * slot_stride
+        b0 = (s * B) // S
+        b1 = ((s + 1) * B) // S
+        for b in range(b0, b1):
+            panel_run(Q[b], V[b], A[b], T[b], lam[b], c[b], h, n_steps,
+                      T_grid, K1g, r0g, Kstg, M, Aq, pq,
+                      tol, q_scale, max_iter, mode, rho, predictor, stop,
+                      wKst[w], wA0T[w], wKlT[w], wLU[w], wpiv[w], wvecN[w], wvecX[w],
+                      no_rec, rec_dummy, rec_dummy, info[b])
+
+
+@njit(cache=True)
+def packed_residual_jacobian(q, T, lam, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, r, J):
+    """Restoring force and tangent of the packed model at one state (diagnostics, tests).
+
+    Computes :math:`r(q) = f_0 + K_l q + K_2(q,q) + K_3(q,q,q)` and
+    :math:`\\partial r/\\partial q = K_l + 2 K_2(q,.) + 3 K_3(q,q,.)` with exactly the packed
+    arithmetic of the time-step kernel (aerodynamic terms included through ``lam``).
+
+    Parameters
+    ----------
+    q : ndarray (N,)
+    T, lam : float
+    T_grid, K1g, r0g, Kstg, M, Aq, pq : ndarray
+        As for :func:`panel_run` (``M`` only fixes the array types: one compilation).
+    Kst : ndarray (N + P, Pp), work
+    r : ndarray (N,), out
+    J : ndarray (N, N), out
+
+    Returns
+    -------
+    clamped : int
+    """
+    n = q.shape[0]
+    npair = Kst.shape[1]
+    KlT = np.empty((n, n))
+    A0T = np.empty((n, n))
+    f0 = np.empty(n)
+    # h = inf makes a0 = 4/h^2 + 2c/h = 0: A0T = K_l^T exactly (A0T is not used here)
+    clamped = panel_coefficients(T, lam, 0.0, np.inf, T_grid, K1g, r0g, Kstg, M, Aq, pq,
+                                 Kst, A0T, KlT, f0)
+    x = np.empty(Kst.shape[0])
+    E = np.empty(npair)
+    g2 = np.empty(npair)
+    packed_E(Kst, q, x, E, g2, True)
+    _residual(KlT, f0, E, q, q, r)
+    _assemble_jacobian(KlT, E, g2, J)
+    return clamped
