@@ -200,7 +200,6 @@ def _energy_run(h, n_periods=1000):
     return E, int(round(T1 / h)), s, q0
 
 
-@pytest.mark.slow
 def test_energy_conservation_nonlinear_conservative_system():
     """Random SPD M, K1, fully symmetric K2, PSD quartic K3, c = lam = 0, Newton tol 1e-13,
     1000 periods of the lowest mode at 314 steps a period. The average-acceleration rule is
@@ -395,6 +394,48 @@ def test_jacobian_policies_agree_to_tolerance():
         np.testing.assert_allclose(out[mode].v, out["full"].v, rtol=0, atol=1e-8)
     assert out["full"].jacobian_refreshes >= 300
     assert out["reuse"].jacobian_refreshes < out["predictor"].jacobian_refreshes
+
+
+@pytest.mark.parametrize("mode", ["full", "predictor"])
+def test_accepted_step_error_is_within_the_tolerance(mode):
+    """Per-step Newton error: from 150 states along a strongly nonlinear damped trajectory
+    (K3 x 20, h = 0.1: 3-5 iterations a step), one step with tol = 1e-10 against the same
+    step solved with tol = 1e-15 (converged to round-off). The stopping test accepts on the
+    bound tol (1 + ||q||_inf) or on a contraction estimate of the remaining error, which
+    is an estimate, not a bound (Hairer & Wanner, sec. IV.8): the error must stay below
+    5 x the bound (observed: 0.1 x for Newton, 1 x for modified Newton)."""
+    s = _random_system(6, seed=43, nT=2, aero=0.3, k3=20.0)
+    T, lam, c = 30.0, 0.5, 0.05
+    tight = NewmarkStepper(s, 0.1, tol=1e-15, jacobian="full", max_iter=50)
+    st = NewmarkStepper(s, 0.1, tol=1e-10, jacobian=mode)
+    q, v = np.linspace(0.8, -0.5, 6), np.linspace(0.2, -0.4, 6)
+    a = s.consistent_acceleration(q, v, T, lam, c)
+    worst = 0.0
+    for _ in range(150):
+        rt = tight.integrate(q, v, T, lam, c, 1, a0=a)
+        r = st.integrate(q, v, T, lam, c, 1, a0=a)
+        assert rt.converged and r.converged
+        worst = max(worst, np.max(np.abs(r.q - rt.q)) / (1e-10 * (1.0 + np.max(np.abs(rt.q)))))
+        q, v, a = rt.q, rt.v, rt.a
+    assert worst < 5.0
+
+
+def test_auto_policy_and_newton_step_counts():
+    """jacobian="auto" is "predictor" below N = 10 and "full" from N = 10
+    (AUTO_FULL_NEWTON_MIN_N). With full Newton and the quadratic estimate a mildly
+    nonlinear step needs exactly 2 iterations (one Newton step from the predictor, one
+    more whose theta^2 ||du|| estimate passes) and one LU per iteration."""
+    from solver.rom.integrator import AUTO_FULL_NEWTON_MIN_N
+
+    assert AUTO_FULL_NEWTON_MIN_N == 10
+    small = _random_system(4, seed=47)
+    big = _random_system(10, seed=47, omegas=np.linspace(1.0, 3.0, 10))
+    assert NewmarkStepper(small, 0.05).jacobian == "predictor"
+    assert NewmarkStepper(big, 0.05).jacobian == "full"
+    r = NewmarkStepper(big, 0.02).integrate(np.full(10, 0.05), np.zeros(10), 20.0, 0.0, 0.0,
+                                            200)
+    assert r.converged and r.newton_iterations_max == 2
+    assert r.jacobian_refreshes == 2 * r.steps_done
 
 
 # --------------------------------------------------------------------------- batch

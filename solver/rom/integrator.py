@@ -61,6 +61,7 @@ __all__ = [
     "CubicCoefficients",
     "CubicSystem",
     "IntegrationResult",
+    "AUTO_FULL_NEWTON_MIN_N",
     "JACOBIAN_MODES",
     "PREDICTORS",
     "NewmarkStepper",
@@ -86,9 +87,15 @@ _PAD = 4
 
 #: predictor name -> kernel code
 PREDICTORS = {
+    "adaptive": _nm.PREDICTOR_ADAPTIVE,
     "extrapolated": _nm.PREDICTOR_EXTRAPOLATED,
     "constant": _nm.PREDICTOR_CONSTANT,
 }
+
+#: ``jacobian="auto"`` uses full Newton from this N on (two LU factorisations and about
+#: two iterations a step beat one LU and more iterations once the matrix-vector product,
+#: not the LU, dominates; measured by scripts/bench_newmark.py), "predictor" below it.
+AUTO_FULL_NEWTON_MIN_N = 10
 
 JACOBIAN_MODES = {
     "full": _nm.MODE_FULL,
@@ -98,6 +105,11 @@ JACOBIAN_MODES = {
 
 
 # --------------------------------------------------------------------------- validation
+def _all_finite(arr):
+    """True when every entry is finite (fast path: a finite sum; exact check otherwise)."""
+    return math.isfinite(arr.sum()) or bool(np.isfinite(arr).all())
+
+
 def _float_array(name, value, shape=None, *, ndim=None):
     """Return ``value`` as a finite float64 C-contiguous array, else raise SmahcInputError."""
     try:
@@ -108,7 +120,7 @@ def _float_array(name, value, shape=None, *, ndim=None):
         raise SmahcInputError(name, f"expected {ndim} dimensions, got shape {arr.shape}")
     if shape is not None and arr.shape != tuple(shape):
         raise SmahcInputError(name, f"expected shape {tuple(shape)}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not _all_finite(arr):
         raise SmahcInputError(name, "contains NaN or Inf")
     return arr
 
@@ -469,7 +481,7 @@ class CubicSystem:
         q = _float_array(name, q)
         if q.ndim not in (1, 2) or q.shape[-1] != self.N:
             raise SmahcInputError(name, f"expected shape (N,) or (B, N) with N = {self.N}, "
-                             f"got {q.shape}")
+                                        f"got {q.shape}")
         return q
 
     def residual(self, q, T, lam=0.0):
@@ -590,14 +602,21 @@ class CubicSystem:
 
 def _broadcast(name, value, B, *, nonnegative=False):
     """Scalar or (B,) -> finite float64 (B,)."""
+    if isinstance(value, (float, int)) and not isinstance(value, bool):
+        x = float(value)
+        if not math.isfinite(x):
+            raise SmahcInputError(name, "contains NaN or Inf")
+        if nonnegative and x < 0.0:
+            raise SmahcInputError(name, "must be >= 0")
+        return np.full(B, x)
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim == 0:
         arr = np.full(B, float(arr))
     if arr.shape != (B,):
         raise SmahcInputError(name, f"expected a scalar or shape ({B},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not _all_finite(arr):
         raise SmahcInputError(name, "contains NaN or Inf")
-    if nonnegative and np.any(arr < 0.0):
+    if nonnegative and (arr < 0.0).any():
         raise SmahcInputError(name, "must be >= 0")
     arr = np.ascontiguousarray(arr)
     # the kernels are compiled for writeable arrays (a read-only one is another numba type)
@@ -625,22 +644,26 @@ class NewmarkStepper:
         Absolute scale of ``q`` in the test (> 0).
     max_iter : int
         Newton iterations per step before ``"newton_not_converged"``.
-    jacobian : {"predictor", "reuse", "full"}
+    jacobian : {"auto", "predictor", "full", "reuse"}
         Jacobian policy: factorise the iteration matrix at each step's predictor and keep it
-        for that step's iterations (``"predictor"``, default: modified Newton, fastest in
-        the benchmarks), keep it across steps (``"reuse"``: pays off only when the matrix is
-        dominated by ``4 M / dt^2``), or full Newton (``"full"``). All refresh the matrix
-        when the contraction ratio exceeds ``rho``; the converged states agree to the
-        tolerance.
+        for that step's iterations (``"predictor"``: modified Newton), refactorise it at
+        every iterate (``"full"``: Newton; with the quadratic error estimate it mostly
+        stops after 2 iterations, with errors far below ``tol``), or keep it across steps
+        (``"reuse"``: pays off only when the matrix is dominated by ``4 M / dt^2``).
+        ``"auto"`` (default) picks ``"full"`` for ``N >= AUTO_FULL_NEWTON_MIN_N`` and
+        ``"predictor"`` below (the faster one in scripts/bench_newmark.py). All refresh the
+        matrix when the contraction ratio exceeds ``rho``; all stop on the same tolerance.
     rho : float
         Refresh threshold on ``||du_k|| / ||du_{k-1}||``, in (0, 1).
-    predictor : {"extrapolated", "constant"}
-        Initial guess of each step from ``a_{n+1} ~ 2 a_n - a_{n-1}`` (default) or
-        ``a_{n+1} ~ a_n``. Affects the iteration count only.
+    predictor : {"extrapolated", "constant", "adaptive"}
+        Initial guess of each step from ``a_{n+1} ~ 2 a_n - a_{n-1}`` (default),
+        ``a_{n+1} ~ a_n``, or per coordinate whichever of the two was closer at the last
+        step. Affects the iteration count only.
     contraction_stop : bool
-        Also accept a step when the contraction estimate of the remaining error,
-        ``theta / (1 - theta) ||du||`` with ``theta = ||du_k|| / ||du_{k-1}|| <= 1/2``, is
-        below the tolerance (default True; saves the confirming iteration).
+        Also accept a step when the contraction estimate of the remaining error is below
+        the tolerance: ``theta / (1 - theta) ||du||`` (``theta = ||du_k|| / ||du_{k-1}||
+        <= 1/2``) after a modified-Newton iteration, ``4 theta^2 ||du||`` (``theta <=
+        0.1``) after two Newton steps (default True; saves the confirming iteration).
     n_slots : int, optional
         Parallel chunks (threads) provided for (default ``numba.config.NUMBA_NUM_THREADS``).
 
@@ -651,7 +674,7 @@ class NewmarkStepper:
     """
 
     def __init__(self, system, dt, *, tol=1e-10, q_scale=1.0, max_iter=20,
-                 jacobian="predictor", rho=0.25, predictor="extrapolated",
+                 jacobian="auto", rho=0.25, predictor="extrapolated",
                  contraction_stop=True, n_slots=None):
         if not isinstance(system, CubicSystem):
             raise SmahcInputError("system", f"expected a CubicSystem, got {type(system).__name__}")
@@ -660,9 +683,11 @@ class NewmarkStepper:
         self.tol = _finite_scalar("tol", tol, positive=True)
         self.q_scale = _finite_scalar("q_scale", q_scale, positive=True)
         self.max_iter = _int_scalar("max_iter", max_iter, 1)
-        if jacobian not in JACOBIAN_MODES:
-            raise SmahcInputError("jacobian", f"expected one of {sorted(JACOBIAN_MODES)}, "
-                             f"got {jacobian!r}")
+        if jacobian != "auto" and jacobian not in JACOBIAN_MODES:
+            raise SmahcInputError("jacobian", f"expected 'auto' or one of "
+                                  f"{sorted(JACOBIAN_MODES)}, got {jacobian!r}")
+        if jacobian == "auto":
+            jacobian = "full" if system.N >= AUTO_FULL_NEWTON_MIN_N else "predictor"
         self.jacobian = jacobian
         self._mode = JACOBIAN_MODES[jacobian]
         self.rho = _finite_scalar("rho", rho, positive=True)
@@ -705,12 +730,12 @@ class NewmarkStepper:
         n = self.system.N
         if not isinstance(arr, np.ndarray) or arr.dtype != np.float64 or arr.ndim != 2 \
                 or not arr.flags.c_contiguous or not arr.flags.writeable:
-            raise SmahcInputError(name, f"expected a writeable C-contiguous float64 array of shape "
-                             f"(B, {n}) (advanced in place)")
+            raise SmahcInputError(name, f"expected a writeable C-contiguous float64 array of "
+                                        f"shape (B, {n}) (advanced in place)")
         if arr.shape[1] != n or (B is not None and arr.shape[0] != B):
             raise SmahcInputError(name, f"expected shape ({'B' if B is None else B}, {n}), "
-                             f"got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
+                                        f"got {arr.shape}")
+        if not _all_finite(arr):
             raise SmahcInputError(name, "contains NaN or Inf")
         return arr
 
@@ -749,7 +774,7 @@ class NewmarkStepper:
         elif (not isinstance(info, np.ndarray) or info.dtype != np.int64
               or info.shape != (B, _nm.INFO_SIZE) or not info.flags.c_contiguous):
             raise SmahcInputError("info", f"expected a C-contiguous int64 array of shape "
-                             f"({B}, {_nm.INFO_SIZE})")
+                                          f"({B}, {_nm.INFO_SIZE})")
         if B > 0:
             n_chunks = min(B, self.n_slots, numba.get_num_threads())
             _nm.batch_run(q, v, a, T, lam, c, self.dt, n_steps, *self.system.kernel_arrays(),

@@ -61,22 +61,34 @@ The unknown of a step is the increment ``u = q_{n+1} - q_n``:
     R(u) = a_0 M u + K_l q_n + f_0 - M\Big[(\tfrac{4}{h} + c) v_n + a_n\Big]
            + K_l u + E(q) q = 0, \qquad a_0 = \frac{4}{h^2} + \frac{2c}{h},
 
-solved by Newton iterations from the constant-acceleration predictor
-``u = h v_n + h^2 a_n / 2`` with the Jacobian ``J = a_0 M + K_l + 3 E - G_2``.
-Convergence test (the residual measured through the iteration matrix):
-``||du||_inf <= tol * (q_scale + ||q_{n+1}||_inf)`` where ``du = -J~^{-1} R``.
+solved by Newton iterations ``u <- u + du``, ``du = -J~^{-1} R(u)``, with the Jacobian
+``J = a_0 M + K_l + 3 E - G_2``, from the predictor ``u = h v_n + h^2 (a_n + a*) / 4``,
+``a* = 2 a_n - a_{n-1}`` (extrapolated; default), ``a_n`` (constant), or per coordinate
+whichever of the two was closer at the last step (adaptive).
+
+Convergence test (see :func:`panel_run`): ``||du_k||_inf <= tol * (q_scale +
+||q_{n+1}||_inf)`` (the residual measured through the iteration matrix), or the same bound
+on the contraction estimate of the iterate's remaining error, ``theta/(1-theta) ||du_k||``
+(modified Newton, linear convergence) or ``4 theta^2 ||du_k||`` (two Newton steps,
+quadratic convergence), ``theta = ||du_k|| / ||du_{k-1}||``.
 
 Jacobian policy (``mode``):
 
-* ``MODE_FULL`` (0): full Newton, Jacobian factorised at every iterate.
+* ``MODE_FULL`` (0): Newton, Jacobian factorised at every iterate.
 * ``MODE_PREDICTOR`` (1): modified Newton, Jacobian factorised at the predictor of each
-  step; refreshed at the current iterate whenever the contraction ratio
-  ``||du_k|| / ||du_{k-1}||`` exceeds ``rho``.
+  step; refreshed at the current iterate whenever the contraction ratio ``theta``
+  exceeds ``rho``.
 * ``MODE_REUSE`` (2): modified Newton, Jacobian factorised at the first predictor of the
   call and kept across steps; refreshed (same rule) only when convergence slows. Within a
   call T, lambda and c are constant, so the Jacobian changes only through ``q``.
 
-All modes stop on the same test, so the converged answers agree to the tolerance.
+All modes stop on the same tolerance, so the converged answers agree to it.
+
+Batches (:func:`batch_run`): panels are split into contiguous chunks, one per thread,
+each with its own work slot (slots spaced so that two threads never write the same cache
+line); every panel runs the same serial :func:`panel_run`, hence batched == single bit for
+bit whatever the thread count. Not used: ``fastmath`` (reassociation and FMA contraction
+would tie the results to the vectorisation and inlining decisions of each call site).
 
 Status codes (per panel): ``STATUS_OK`` (0), ``STATUS_NEWTON`` (1: no convergence in
 ``max_iter`` iterations, or an exactly singular Jacobian), ``STATUS_NONFINITE`` (2: NaN/Inf
@@ -92,7 +104,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, uintp
 
 __all__ = [
     "INFO_CLAMPED",
@@ -106,6 +118,7 @@ __all__ = [
     "MODE_PREDICTOR",
     "MODE_REUSE",
     "PREDICTOR_CONSTANT",
+    "PREDICTOR_ADAPTIVE",
     "PREDICTOR_EXTRAPOLATED",
     "STOP_CONTRACTION",
     "STOP_PLAIN",
@@ -134,6 +147,7 @@ MODE_REUSE = 2
 
 PREDICTOR_CONSTANT = 0  # a_{n+1} ~ a_n
 PREDICTOR_EXTRAPOLATED = 1  # a_{n+1} ~ 2 a_n - a_{n-1}
+PREDICTOR_ADAPTIVE = 2  # per coordinate, whichever of the two was better at the last step
 
 STOP_PLAIN = 0  # ||du_k|| <= tol (q_scale + ||q||) only
 STOP_CONTRACTION = 1  # ... or the contraction estimate of the remaining error
@@ -148,7 +162,7 @@ INFO_CLAMPED = 5
 INFO_SIZE = 6
 
 # number of rows in the (.., N) and (.., N + P) vector work arrays
-N_VEC_N = 8
+N_VEC_N = 9
 N_VEC_X = 3
 
 
@@ -291,15 +305,18 @@ def lu_factor(A, piv, dinv):
                 A[p, j] = t
         d = 1.0 / A[k, k]
         dinv[k] = d
+        ku = uintp(k)  # unsigned indices: no negative-index wraparound code in the loop
         for i in range(k + 1, n):
-            lik = A[i, k] * d
-            A[i, k] = lik
+            iu = uintp(i)
+            lik = A[iu, ku] * d
+            A[iu, ku] = lik
             for j in range(k + 1, n):
-                A[i, j] -= lik * A[k, j]
+                ju = uintp(j)
+                A[iu, ju] -= lik * A[ku, ju]
     return STATUS_OK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lu_solve(LU, piv, dinv, b):
     """Solve ``A x = b`` in place from :func:`lu_factor` output.
 
@@ -319,18 +336,22 @@ def lu_solve(LU, piv, dinv, b):
             b[k] = b[p]
             b[p] = t
     for i in range(n):
-        s = b[i]
+        iu = uintp(i)
+        s = b[iu]
         for j in range(i):
-            s -= LU[i, j] * b[j]
-        b[i] = s
+            ju = uintp(j)
+            s -= LU[iu, ju] * b[ju]
+        b[iu] = s
     for i in range(n - 1, -1, -1):
-        s = b[i]
+        iu = uintp(i)
+        s = b[iu]
         for j in range(i + 1, n):
-            s -= LU[i, j] * b[j]
-        b[i] = s * dinv[i]
+            ju = uintp(j)
+            s -= LU[iu, ju] * b[ju]
+        b[iu] = s * dinv[iu]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _accumulate_rows(K, x, r0, r1, y):
     """``y += K[r0:r1].T @ x[r0:r1]``, four rows per pass (fixed order: deterministic)."""
     npair = K.shape[1]
@@ -355,7 +376,7 @@ def _accumulate_rows(K, x, r0, r1, y):
         r += 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def packed_E(Kst, q, x, E, g2, want_g2):
     """Packed :math:`E(q) = G_2(q) + G_3(q)` and optionally :math:`G_2(q)`, one pass.
 
@@ -409,7 +430,7 @@ def _assemble_jacobian(A0T, E, g2, J):
             p += 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _residual(A0T, d, E, u, q, R):
     """``R = d + A0T.T u + unpack(E) q`` (N,)."""
     n = A0T.shape[0]
@@ -420,17 +441,17 @@ def _residual(A0T, d, E, u, q, R):
         row = A0T[l]
         for i in range(n):
             R[i] += row[i] * ul
-    p = 0
+    p0 = 0
     for i in range(n):
         qi = q[i]
-        s = E[p] * qi
-        p += 1
+        s = E[p0] * qi
         for l in range(i + 1, n):
-            e = E[p]
-            s += e * q[l]
-            R[l] += e * qi
-            p += 1
+            lu = uintp(l)
+            e = E[uintp(p0 + l - i)]
+            s += e * q[lu]
+            R[lu] += e * qi
         R[i] += s
+        p0 += n - i
 
 
 @njit(cache=True)
@@ -447,10 +468,14 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     ``du = -J~^{-1} R(u)``. A step is converged at iteration ``k`` when
 
     * ``||du_k||_inf <= tol * (q_scale + ||q_k||_inf)``, or (``STOP_CONTRACTION``)
-    * ``k >= 2``, ``theta_k = ||du_k|| / ||du_{k-1}|| <= 1/2`` and
-      ``theta_k / (1 - theta_k) ||du_k||_inf <= tol * (q_scale + ||q_k||_inf)``:
-      the contraction estimate of the remaining error of the iterate (Hairer & Wanner,
-      *Solving ODEs II*, sec. IV.8), which saves the confirming iteration of the plain test.
+    * ``k >= 2``, ``theta_k = ||du_k|| / ||du_{k-1}||`` and the estimated remaining error
+      of the iterate is below the same bound: ``theta_k / (1 - theta_k) ||du_k||`` with
+      ``theta_k <= 1/2`` for a linearly converging (modified Newton) iteration (Hairer &
+      Wanner, *Solving ODEs II*, sec. IV.8), or ``4 theta_k^2 ||du_k||`` with
+      ``theta_k <= 0.1`` when iterations ``k-1`` and ``k`` were both Newton steps with a
+      freshly factorised Jacobian (quadratic convergence: ``e_k ~ C e_{k-1}^2``,
+      ``C ~ ||du_k|| / ||du_{k-1}||^2``; the factor 4 covers the change of ``C`` between
+      iterates, seen up to 2.5x). Either saves the confirming iteration of the plain test.
 
     The iteration matrix ``J~`` is refactorised per ``mode`` and whenever
     ``theta_k > rho``.
@@ -505,6 +530,7 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     tmp = vecN[5]
     dinv = vecN[6]
     a_prev = vecN[7]
+    beta = vecN[8]
     x = vecX[0]
     E = vecX[1]
     g2 = vecX[2]
@@ -512,10 +538,11 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     four_h2 = 4.0 / (h * h)
     two_h = 2.0 / h
     quarter_h2 = 0.25 * h * h
-    ext = 1.0 if predictor == PREDICTOR_EXTRAPOLATED else 0.0
+    ext = 0.0 if predictor == PREDICTOR_CONSTANT else 1.0
 
     for i in range(n):
         a_prev[i] = a[i]
+        beta[i] = ext
     status = STATUS_OK
     it_max = 0
     it_total = 0
@@ -537,12 +564,14 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
                 d[i] += kl[i] * qj - mj[i] * tj
         # predictor: a_{n+1} ~ a_n + ext (a_n - a_{n-1})
         for i in range(n):
-            u[i] = h * v[i] + quarter_h2 * ((2.0 + ext) * a[i] - ext * a_prev[i])
+            u[i] = h * v[i] + quarter_h2 * ((2.0 + beta[i]) * a[i] - beta[i] * a_prev[i])
         need_J = (mode != MODE_REUSE) or (not have_J)
         converged = False
         dq_prev = 0.0
         k = 0
+        fresh_prev = False
         while k < max_iter:
+            fresh = need_J
             for i in range(n):
                 qk[i] = q[i] + u[i]
             packed_E(Kst, qk, x, E, g2, need_J)
@@ -577,12 +606,18 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
                 converged = True
                 break
             theta = 1.0
-            if k >= 2 and dqn < dq_prev:  # contraction estimate
+            if k >= 2 and dqn < dq_prev:  # contraction estimate of the remaining error
                 theta = dqn / dq_prev
-                if stop == STOP_CONTRACTION and theta <= 0.5 and \
-                        theta * dqn <= (1.0 - theta) * bound:
-                    converged = True
-                    break
+                if stop == STOP_CONTRACTION:
+                    if fresh and fresh_prev:  # two Newton steps: quadratic convergence
+                        # safety factor 4: the Newton constant C varies between iterates
+                        if theta <= 0.1 and 4.0 * theta * theta * dqn <= bound:
+                            converged = True
+                            break
+                    elif theta <= 0.5 and theta * dqn <= (1.0 - theta) * bound:
+                        converged = True
+                        break
+            fresh_prev = fresh
             need_J = (mode == MODE_FULL) or (k >= 2 and theta > rho)
             dq_prev = dqn
         if status != STATUS_OK:
@@ -602,6 +637,11 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
         if not finite:
             status = STATUS_NONFINITE
             break
+        if predictor == PREDICTOR_ADAPTIVE:
+            for i in range(n):
+                e_ext = abs(tmp[i] - (2.0 * a[i] - a_prev[i]))
+                e_const = abs(tmp[i] - a[i])
+                beta[i] = 1.0 if e_ext < e_const else 0.0
         for i in range(n):
             a_prev[i] = a[i]
             a[i] = tmp[i]
