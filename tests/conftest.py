@@ -24,7 +24,7 @@ import os
 # (oversubscribed by numba's threads and other processes) runs up to 10x slower.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from pathlib import Path  # noqa: E402
+from pathlib import Path
 
 import pytest
 

@@ -1,0 +1,219 @@
+"""Tests of ``smahc reproduce`` and :mod:`solver.reproduce`.
+
+The pipeline smoke test runs a reduced subset (hidden ``--only fig4,fig9``, 3-5 s). The
+whole ``--quick`` run (about 25 s on 2 free cores, up to 3 minutes on a loaded machine) is
+marked slow and checks the classical rows against their published values. Trend checks and
+helpers are tested on analytic series.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+
+from smahc_env.cli import main
+from solver import reproduce as R
+
+
+def _targets_md_rows(shared_dir):
+    """Table rows (cells) of shared/reference/targets.md, header and rule lines excluded."""
+    rows = []
+    for line in (shared_dir / "reference" / "targets.md").read_text().splitlines():
+        if not line.startswith("|") or re.match(r"^\|[-| ]+\|$", line):
+            continue
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if cells[0] == "case":
+            continue
+        rows.append(cells)
+    return rows
+
+
+def test_targets_cover_every_row_of_targets_md(shared_dir):
+    """TARGETS holds every row of reference/targets.md, case / quantity / value verbatim,
+    and nothing else (the source is the file itself)."""
+    md = _targets_md_rows(shared_dir)
+    assert len(md) == len(R.TARGETS) == 17
+    mine = {(t.case, t.quantity, t.value) for t in R.TARGETS}
+    for cells in md:
+        assert (cells[0], cells[1], cells[2]) in mine, cells
+    assert len({t.id for t in R.TARGETS}) == len(R.TARGETS)
+    assert all(set(t.stages) <= set(R.STAGES) for t in R.TARGETS)
+
+
+def test_observed_order_recovers_analytic_rates():
+    """v(n) = L + C n^-p gives p exactly (to 1e-8) from three meshes of any ratio, and from
+    the errors when L is given; a non-monotone sequence gives NaN."""
+    n = np.array([4.0, 6.0, 8.0, 12.0])
+    for p in (2.0, 4.0):
+        v = 512.6 - 30.0 * n**-p
+        np.testing.assert_allclose(R.observed_order(n, v), p, rtol=1e-8)
+        np.testing.assert_allclose(R.observed_order(n, v, exact=512.6), p, rtol=1e-10)
+    assert np.isnan(R.observed_order([1, 2, 3], [1.0, 2.0, 1.5])[0])
+
+
+def test_crossing_is_exact_for_a_linear_function():
+    """The sign change of y = 2 (x - 103.3) on a 10-point grid is 103.3 (linear
+    interpolation is exact for a linear function; 1e-12)."""
+    x = np.arange(0.0, 200.0, 10.0)
+    assert R.crossing(x, 2 * (x - 103.3)) == pytest.approx(103.3, abs=1e-12)
+    assert math.isnan(R.crossing(x, x + 1.0))
+
+
+def test_closed_forms():
+    """ss_rect_buckling_exact is pi^2 h^2 (1 + (a/b)^2) / (12 (1 + nu) alpha a^2) and
+    biaxial_parameter inverts N = E h alpha dT / (1 - nu): for a square, dT_cr of the SS
+    formula gives N_cr a^2 / (pi^2 D) = 2 (the SS square's biaxial buckling load, exact)."""
+    a, h = 0.3, 1e-3
+    dT = R.ss_rect_buckling_exact(a, a, h)
+    nu, alpha = R.ISOTROPIC["nu12"], R.ISOTROPIC["alpha1"]
+    assert dT == pytest.approx(math.pi**2 * h**2 * 2 / (12 * (1 + nu) * alpha * a**2), rel=1e-14)
+    assert R.biaxial_parameter(dT, a, h) == pytest.approx(2.0, rel=1e-12)
+
+
+def test_classical_buckling_against_closed_form():
+    """Isotropic SS 0.4 x 0.3 plate, immovable edges, 8 x 8: dT_cr within 1 % of the closed
+    form (targets.md); clamped square N_cr a^2 / (pi^2 D) within 1 % of 5.30 (Timoshenko &
+    Gere)."""
+    r = R.classical_buckling()
+    assert r["ss_rect"]["dT_cr"] == pytest.approx(r["ss_rect"]["exact"], rel=0.01)
+    assert r["clamped_square"]["N_cr_param"] == pytest.approx(5.30, rel=0.01)
+
+
+def test_check_fig4_shape_accepts_a_postbuckling_curve_and_rejects_a_bifurcation():
+    """A sqrt-like monotone curve from 0 passes; the same curve delayed by a bifurcation
+    (zero up to 30 C) fails the no-bifurcation criterion."""
+    dT = np.arange(0.0, 101.0, 10.0)
+    ok = R.check_fig4_shape(dT, 0.25 * np.sqrt(dT))
+    assert ok.outcome == "pass"
+    w = np.where(dT > 30, 0.3 * np.sqrt(np.clip(dT - 30, 0, None)), 0.0)
+    bad = R.check_fig4_shape(dT, w)
+    assert bad.outcome == "fail" and not bad.values["no_bifurcation"]
+
+
+def test_check_smahc_crossover_logic():
+    """Synthetic inward-then-outward paths crossing at 103 C pass; a crossover at 120 C
+    (outside 5 %) fails; a shallower H/h = 3 path fails the 'deeper' criterion."""
+    dT = np.arange(0.0, 201.0, 10.0)
+    w1 = 0.002 * (dT - 103.0) * np.where(dT < 103, dT / 103.0, 1.0)
+    w3 = 1.6 * w1
+    assert R.check_smahc_crossover(dT, w1, w3, 103.0, 103.0).outcome == "pass"
+    assert R.check_smahc_crossover(dT, w1, w3, 120.0, 103.0).outcome == "fail"
+    c = R.check_smahc_crossover(dT, w1, 0.5 * w1, 103.0, 103.0)
+    assert c.outcome == "fail" and not c.values["H3_deeper_below"]
+
+
+def test_check_plate_boundary_trend():
+    """Decreasing below dT_cr with the first static failure at 45 C passes; the same with
+    the first failure at 30 C fails and says where."""
+    dT = [0.0, 10.0, 20.0, 30.0, 40.0, 45.0]
+    lam = [537.0, 430.0, 294.0, 150.0, 160.0, float("nan")]
+    st = ["flutter"] * 5 + ["static_not_converged"]
+    assert R.check_plate_boundary_trend(dT, lam, st, 22.4).outcome == "pass"
+    st2 = ["flutter"] * 3 + ["static_not_converged"] * 3
+    c = R.check_plate_boundary_trend(dT, lam[:3] + [float("nan")] * 3, st2, 22.4)
+    assert c.outcome == "fail" and c.values["first_static_failure"] == 30.0
+
+
+def test_unknown_stage_is_refused():
+    """--only with an unknown stage: exit 2, the message names --only (no traceback)."""
+    assert main(["reproduce", "--only", "fig99", "--out", "x"]) == 2
+
+
+def test_out_must_be_a_directory(tmp_path, capsys):
+    """--out naming an existing file: exit 2 and a one-line error naming --out."""
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    assert main(["reproduce", "--quick", "--only", "fig4", "--out", str(f)]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+def test_report_lists_every_row_even_when_nothing_was_computed(shared_dir):
+    """With no stage run, every row is 'not computed' and report.md still has a table line
+    for each row of targets.md (case text verbatim, pipes escaped)."""
+    rows = R.evaluate_rows({}, ())
+    assert [r.check.outcome for r in rows] == ["not computed"] * 17
+    res = R.ReproduceResult(R.ReproduceSettings.quick(), (), {}, tuple(rows), {"total": 0.0})
+    text = R.report_markdown(res)
+    table = [ln for ln in text.splitlines() if re.match(r"^\| \d+ \|", ln)]
+    assert len(table) == 17
+    for cells in _targets_md_rows(shared_dir):
+        assert cells[0] in text
+
+
+def test_reproduce_pipeline_subset(tmp_path, capsys, shared_dir):
+    """`smahc reproduce --quick --only fig4,fig9 --json`: the two figures, results.json and
+    report.md are written; the report has a row for every row of targets.md (the rows not
+    computed say so); results.json parses and holds the series; the JSON summary is one
+    object with the row outcomes."""
+    out = tmp_path / "rep"
+    rc = main(["reproduce", "--quick", "--only", "fig4,fig9", "--jobs", "1", "--out",
+               str(out), "--json"])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert (out / "fig04.png").stat().st_size > 1000
+    assert (out / "fig09.png").stat().st_size > 1000
+    assert not (out / "fig10.png").exists()
+    report = (out / "report.md").read_text()
+    for cells in _targets_md_rows(shared_dir):
+        assert cells[0] in report, cells[0]
+    table = [ln for ln in report.splitlines() if re.match(r"^\| \d+ \|", ln)]
+    assert len(table) == 17
+    res = json.loads((out / "results.json").read_text())
+    assert len(res["rows"]) == 17 and set(res["series"]) == {"fig4", "fig9"}
+    by_id = {r["id"]: r for r in summary["rows"]}
+    assert by_id["fig4-shape"]["outcome"] in ("pass", "fail")
+    assert by_id["ss-modes"]["outcome"] == "not computed"
+    # Fig. 9: the marked coalescence is the pair (0, 1) (the paper's aerostatic modes 1-2),
+    # and the tracked modes 1 and 2 are real and distinct at lambda = 0
+    f9 = res["series"]["fig9"]
+    assert f9["pair"] == [0, 1]
+    assert f9["freq"][0][0] < f9["freq"][0][1]
+    assert 0 < f9["lambda_cr"] < f9["lam"][-1]
+    # no partial files left behind by the atomic writes
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+
+
+@pytest.mark.slow
+def test_reproduce_quick_full_run(tmp_path, capsys):
+    """The README's main job, `smahc reproduce --quick` (2 processes, about 25-40 s):
+    every row is evaluated, all eight figures are written, and the classical rows pass
+    their published values and tolerances (targets.md: exact SS frequencies, Leissa,
+    closed-form buckling, Timoshenko & Gere 5.30, Dowell 512.6, ~850, Hedgepeth 343.3,
+    O(h^4) refinement, Newmark energy < 1e-6); the paper's buckling temperatures pass
+    (22.5 C +- 3 %, 137 C +- 5 %); the 563 row is compared, not matched, with the
+    bilinear (locking) value above the converged bicubic one."""
+    out = tmp_path / "q"
+    assert main(["reproduce", "--quick", "--jobs", "2", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    for k in range(4, 12):
+        assert (out / f"fig{k:02d}.png").exists()
+    rows = {r["id"]: r for r in summary["rows"]}
+    assert "not computed" not in {r["outcome"] for r in rows.values()}
+    for rid in ("ss-modes", "clamped-modes", "ss-rect-buckling", "clamped-biaxial",
+                "ss-flutter", "clamped-flutter", "2d-flutter", "refinement", "newmark",
+                "plate-buckling", "smahc-plate-buckling"):
+        assert rows[rid]["outcome"] == "pass", (rid, rows[rid])
+    assert rows["shell-563"]["outcome"] == "differs"
+    res = json.loads((out / "results.json").read_text())
+    s563 = res["series"]["shell563"]
+    assert s563["converged"]
+    assert s563["paper"]["lambda_cr"] > s563["lambda_converged"]
+
+
+def test_a_job_that_raises_is_reported_not_returned_as_numbers(monkeypatch):
+    """A stage whose job raises marks its rows 'error' with the message, keeps nothing of
+    it in the data, and the other jobs of the run still complete."""
+    def boom(**kw):
+        raise RuntimeError("synthetic failure")
+
+    monkeypatch.setattr(R, "classical_modes", boom)
+    res = R.run_reproduction(R.ReproduceSettings.quick(jobs=1), ["buckling", "classical"])
+    rows = {r.target.id: r.check for r in res.rows}
+    assert rows["ss-modes"].outcome == "error" and "synthetic failure" in rows["ss-modes"].note
+    assert "classical_modes" in res.errors and "classical_modes" not in res.data
+    assert rows["plate-buckling"].outcome == "pass"  # 22.41 C vs 22.5 C +- 3 % (paper)
+    assert rows["ss-flutter"].outcome == "pass"  # same stage, another job: 512.6 +- 1 %
