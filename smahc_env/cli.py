@@ -53,7 +53,24 @@ __all__ = ["COMMAND_MODULES", "build_parser", "main"]
 #: Command modules, each with ``register(subparsers)``. Add one line per module.
 COMMAND_MODULES: tuple[str, ...] = ("smahc_env.commands.info", "smahc_env.commands.fe",
                                        "smahc_env.commands.flutter",
-                                       "smahc_env.commands.rom")
+                                       "smahc_env.commands.rom", "smahc_env.commands.reproduce",
+                                       "smahc_env.commands.sweep",
+                                       "smahc_env.commands.agents")
+
+
+def _blas_threads():
+    """Limit BLAS to ``$SMAHC_BLAS_THREADS`` threads (default 1) while a command runs.
+
+    The panel matrices are small: a threaded OpenBLAS, oversubscribed by numba's
+    threads or other processes, runs them 10-30x slower (measured on 2 cores: a
+    196 x 196 eigen-solve 0.37 s threaded, 0.038 s with one thread).
+    """
+    import os
+
+    from threadpoolctl import threadpool_limits
+
+    n = os.environ.get("SMAHC_BLAS_THREADS", "1")
+    return threadpool_limits(limits=int(n) if n.isdigit() else 1, user_api="blas")
 
 
 class _UsageError(Exception):
@@ -109,7 +126,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else 0
     prog = f"smahc {args.command}"
     try:
-        result = args.func(args)
+        with _blas_threads():
+            result = args.func(args)
     except (ConfigError, SmahcInputError) as exc:
         print(_one_line(f"{prog}: error: {exc}"), file=sys.stderr)
         return 2
