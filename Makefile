@@ -26,8 +26,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 demo: $(STAMP)
-	$(SMAHC) laminate paper-smahc-plate --dT 50
-	$(SMAHC) show paper-shell-1
+	$(SMAHC) reproduce --quick --out smahc-reproduce
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
