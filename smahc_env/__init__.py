@@ -11,8 +11,22 @@ Modules
 __all__: list[str] = []
 
 # --- Gymnasium environment registration ------------------------------------------------
-# RESERVED: the environment's owner registers the Gymnasium ids here, e.g.
-#     from gymnasium.envs.registration import register
-#     register(id="smahc/PanelFlutter-v0", entry_point="smahc_env.env:PanelFlutterEnv")
-# Keep gymnasium imports inside this block so that the CLI stays fast to start.
+# ``smahc/PanelFlutter-v0`` (entry points are strings: nothing heavy is imported here; the
+# env modules, numba and the solver load on ``gym.make``). Registered only when gymnasium
+# is installed; ``max_episode_steps`` = the default episode (4 s at 10 ms).
+def _register_envs() -> None:
+    try:
+        from gymnasium.envs.registration import register, registry
+    except ImportError:  # pragma: no cover - gymnasium is a dependency of the env only
+        return
+    if "smahc/PanelFlutter-v0" not in registry:
+        register(
+            id="smahc/PanelFlutter-v0",
+            entry_point="smahc_env.env:PanelFlutterEnv",
+            vector_entry_point="smahc_env.vector_env:PanelFlutterVectorEnv",
+            max_episode_steps=400,
+        )
+
+
+_register_envs()
 # --- end of registration ----------------------------------------------------------------

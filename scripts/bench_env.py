@@ -1,0 +1,318 @@
+"""Benchmark ``smahc/PanelFlutter-v0`` against Gymnasium's CartPole measured in the same run.
+
+Cases (each the median of ``--repeats`` timed runs after a warm-up that compiles/loads):
+
+* ``single``: the raw environment (``PanelFlutterEnv``) and the ``gym.make`` one (with
+  Gymnasium's wrappers), env-steps/s and real-time factor (simulated s per wall s =
+  env-steps/s x control_dt); the Python overhead per step beyond the kernel (step wall
+  time minus the kernel call's wall time, measured around the call) and the kernel
+  call's own fixed cost (dispatch and argument unboxing: the call with the panel
+  skipped);
+* ``vector``: the native vector environment at ``--envs`` (default 1, 64, 1024)
+  sub-environments, env-steps/s (sub-environment steps per wall second) over steps
+  ``--warm .. --warm + --window`` after a seeded reset, aggregate real-time factor,
+  ratio to the single env timed over the same steps of its episodes (the cost of a step
+  depends on the phase: Newton iterations, flutter); and the largest batch on one thread (the
+  serial kernel), which separates the gain of batching from that of threading (on a
+  2-core machine threading gives at most 2x);
+* ``cartpole``: ``gym.make("CartPole-v1")`` and ``gym.make_vec("CartPole-v1", num_envs=N,
+  vectorization_mode="vector_entry_point")``, the yardstick; ratios panel / cartpole;
+* ``ppo``: a short stable-baselines3 PPO training on :class:`smahc_env.sb3.SB3VecEnv`;
+  fraction of the wall time spent stepping/resetting the environment.
+
+Targets (printed PASS/FAIL): single env >= 50x real time with <= 5 us Python overhead per
+step; vector env at 1024 envs >= 3x the single env's env-steps/s; env <= 20 % of PPO wall.
+The machine's load is printed: on a shared 2-core machine absolute numbers vary by 2-3x;
+ratios measured in the same run vary less.
+
+Run: ``python scripts/bench_env.py [--repeats 5] [--envs 1 64 1024] [--mesh 8] [--json]``
+(``--mesh 4`` for a quick run on a 4 x 4 panel).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+
+import numpy as np
+
+
+def _median_rate(fn, repeats: int) -> tuple[float, list[float]]:
+    """Median of ``fn()`` -> (count, seconds) rates over repeats."""
+    rates = []
+    for _ in range(repeats):
+        n, s = fn()
+        rates.append(n / s)
+    return statistics.median(rates), rates
+
+
+def bench_single(kwargs: dict, steps: int, repeats: int) -> dict:
+    import gymnasium as gym
+
+    import smahc_env  # noqa: F401
+    from smahc_env.env import PanelFlutterEnv
+    from smahc_env.vector_env import P_SKIP
+
+    env = PanelFlutterEnv(**kwargs)
+    env.reset(seed=0)
+    act = np.array([0.0], dtype=np.float32)
+    for _ in range(20):
+        env.step(act)
+    core = env.core
+    per_step, per_kernel = [], []
+    seed = [1]
+
+    def run():
+        env.reset(seed=seed[0])
+        seed[0] += 1
+        k0 = core.kernel_time
+        t0 = time.perf_counter()
+        n = 0
+        for _ in range(steps):
+            _, _, te, tr, _ = env.step(act)
+            n += 1
+            if te or tr:
+                env.reset()
+        s = time.perf_counter() - t0
+        per_step.append(s / n)
+        per_kernel.append((core.kernel_time - k0) / n)
+        return n, s
+
+    rate, _ = _median_rate(run, repeats)
+    overhead = statistics.median(a - b for a, b in zip(per_step, per_kernel, strict=True))
+    # fixed cost of the kernel call (dispatch/unboxing + an empty loop): panel skipped
+    core.pan[0, P_SKIP] = 1.0
+    calls = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(2000):
+            core._kernel(env._act, *core._args)
+        calls.append((time.perf_counter() - t0) / 2000)
+    core.pan[0, P_SKIP] = 0.0
+    wrapped = gym.make("smahc/PanelFlutter-v0", **kwargs)
+    wrapped.reset(seed=0)
+
+    def run_wrapped():
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            _, _, te, tr, _ = wrapped.step(act)
+            if te or tr:
+                wrapped.reset()
+        return steps, time.perf_counter() - t0
+
+    run_wrapped()
+    rate_w, _ = _median_rate(run_wrapped, repeats)
+    cdt = env.params.control_dt
+    return {
+        "steps_per_s": rate, "real_time_factor": rate * cdt,
+        "wrapped_steps_per_s": rate_w, "wrapped_real_time_factor": rate_w * cdt,
+        "step_us": statistics.median(per_step) * 1e6,
+        "kernel_call_us": statistics.median(per_kernel) * 1e6,
+        "python_overhead_us": overhead * 1e6,
+        "kernel_fixed_cost_us": statistics.median(calls) * 1e6,
+        "substeps": env.params.substeps, "n_modes": env.rom.N, "control_dt": cdt,
+    }
+
+
+def bench_window_single(kwargs: dict, warm: int, window: int, episodes: int,
+                        repeats: int) -> float:
+    """Single env steps/s over steps ``warm .. warm + window`` of ``episodes`` episodes
+    (the same phase of the episodes as :func:`bench_vector` times)."""
+    from smahc_env.env import PanelFlutterEnv
+
+    env = PanelFlutterEnv(**kwargs)
+    act = np.array([0.0], dtype=np.float32)
+    seed = [100]
+
+    def run():
+        total = 0.0
+        for _ in range(episodes):
+            env.reset(seed=seed[0])
+            seed[0] += 1
+            for _ in range(warm):
+                env.step(act)
+            t0 = time.perf_counter()
+            for _ in range(window):
+                env.step(act)
+            total += time.perf_counter() - t0
+        return episodes * window, total
+
+    return _median_rate(run, repeats)[0]
+
+
+def bench_vector(kwargs: dict, n_envs: int, warm: int, window: int, repeats: int,
+                 parallel: bool | None = None) -> dict:
+    """Vector env env-steps/s over steps ``warm .. warm + window`` after a seeded reset."""
+    from smahc_env.vector_env import PanelFlutterVectorEnv
+
+    venv = PanelFlutterVectorEnv(num_envs=n_envs, parallel=parallel, **kwargs)
+    acts = np.zeros((n_envs, 1), dtype=np.float32)
+    seed = [0]
+
+    def run():
+        venv.reset(seed=seed[0])
+        seed[0] += n_envs
+        for _ in range(warm):
+            venv.step(acts)
+        t0 = time.perf_counter()
+        for _ in range(window):
+            venv.step(acts)
+        return window * n_envs, time.perf_counter() - t0
+
+    rate, _ = _median_rate(run, repeats)
+    return {"num_envs": n_envs, "env_steps_per_s": rate, "threaded": venv.core.parallel,
+            "real_time_factor": rate * venv.params.control_dt}
+
+
+def bench_cartpole(n_envs_list, steps: int, repeats: int) -> dict:
+    import gymnasium as gym
+
+    env = gym.make("CartPole-v1")
+    env.reset(seed=0)
+    acts = np.random.default_rng(0).integers(0, 2, size=steps)
+
+    def run():
+        t0 = time.perf_counter()
+        for a in acts:
+            _, _, te, tr, _ = env.step(int(a))
+            if te or tr:
+                env.reset()
+        return steps, time.perf_counter() - t0
+
+    run()
+    single, _ = _median_rate(run, repeats)
+    out = {"single_steps_per_s": single, "vector": {}}
+    for n in n_envs_list:
+        venv = gym.make_vec("CartPole-v1", num_envs=n, vectorization_mode="vector_entry_point")
+        venv.reset(seed=0)
+        va = np.random.default_rng(0).integers(0, 2, size=(steps, n))
+        vs = max(20, steps // max(1, n // 16))
+
+        def run_v(venv=venv, va=va, vs=vs, n=n):
+            t0 = time.perf_counter()
+            for k in range(vs):
+                venv.step(va[k % steps])
+            return vs * n, time.perf_counter() - t0
+
+        run_v()
+        out["vector"][n], _ = _median_rate(run_v, repeats)
+    return out
+
+
+def bench_ppo(kwargs: dict, n_envs: int, n_steps: int, rollouts: int) -> dict:
+    from stable_baselines3 import PPO
+
+    from smahc_env.sb3 import SB3VecEnv
+
+    venv = SB3VecEnv(num_envs=n_envs, **kwargs)
+    model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=256, n_epochs=10, seed=0,
+                device="cpu", verbose=0)
+    venv.env_time = 0.0
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=n_envs * n_steps * rollouts)
+    wall = time.perf_counter() - t0
+    return {"num_envs": n_envs, "n_steps": n_steps, "rollouts": rollouts, "wall_s": wall,
+            "env_s": venv.env_time, "env_fraction": venv.env_time / wall,
+            "torch_threads": _torch_threads()}
+
+
+def _torch_threads():
+    try:
+        import torch
+
+        return torch.get_num_threads()
+    except ImportError:  # pragma: no cover
+        return None
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--steps", type=int, default=300, help="single-env steps per repeat")
+    ap.add_argument("--envs", type=int, nargs="+", default=[1, 64, 1024])
+    ap.add_argument("--mesh", type=int, default=8, help="FE mesh (nx = ny) of the panel")
+    ap.add_argument("--warm", type=int, default=40,
+                    help="untimed steps after reset before the timed window (vector cases)")
+    ap.add_argument("--window", type=int, default=10, help="timed steps (vector cases)")
+    ap.add_argument("--ppo-envs", type=int, default=64)
+    ap.add_argument("--ppo-steps", type=int, default=64)
+    ap.add_argument("--ppo-rollouts", type=int, default=3)
+    ap.add_argument("--no-ppo", action="store_true")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+
+    kwargs: dict = {}
+    if args.mesh != 8:
+        kwargs["config_overrides"] = {"mesh.nx": args.mesh, "mesh.ny": args.mesh}
+    res: dict = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
+                             "load_before": os.getloadavg()}, "mesh": args.mesh}
+    res["single"] = single = bench_single(kwargs, args.steps, args.repeats)
+    W, K = args.warm, args.window
+    single["window_steps_per_s"] = bench_window_single(kwargs, W, K, max(5, 300 // K),
+                                                       args.repeats)
+    res["vector"] = []
+    for n in args.envs:
+        res["vector"].append(bench_vector(kwargs, n, W, K, args.repeats))
+    nmax = max(args.envs)
+    if nmax > 1:  # the same batch on one thread: separates batching from threading
+        res["vector_serial"] = bench_vector(kwargs, nmax, W, K, args.repeats, parallel=False)
+    res["cartpole"] = cp = bench_cartpole(args.envs, 2000, args.repeats)
+    if not args.no_ppo:
+        res["ppo"] = bench_ppo(kwargs, args.ppo_envs, args.ppo_steps, args.ppo_rollouts)
+    res["machine"]["load_after"] = os.getloadavg()
+
+    for v in res["vector"] + ([res["vector_serial"]] if "vector_serial" in res else []):
+        v["ratio_to_single"] = v["env_steps_per_s"] / single["window_steps_per_s"]
+        v["ratio_to_cartpole_vector"] = v["env_steps_per_s"] / cp["vector"][v["num_envs"]]
+    single["ratio_to_cartpole"] = single["steps_per_s"] / cp["single_steps_per_s"]
+    big = max(res["vector"], key=lambda v: v["num_envs"])
+    res["targets"] = {
+        "single_rtf_ge_50": single["real_time_factor"] >= 50.0,
+        "single_overhead_le_5us": single["python_overhead_us"] <= 5.0,
+        f"vector_{big['num_envs']}_ge_3x_single": big["ratio_to_single"] >= 3.0,
+    }
+    if "ppo" in res:
+        res["targets"]["ppo_env_fraction_le_20pct"] = res["ppo"]["env_fraction"] <= 0.20
+
+    if args.json:
+        print(json.dumps(res, indent=1, default=float))
+        return 0
+    s = single
+    print(f"load average {res['machine']['load_before']} -> {res['machine']['load_after']}, "
+          f"mesh {args.mesh} x {args.mesh}, {s['n_modes']} modes, {s['substeps']} Newmark "
+          f"steps per {s['control_dt'] * 1e3:g} ms")
+    print(f"single env (raw)    {s['steps_per_s']:9.0f} steps/s  RTF {s['real_time_factor']:6.1f}"
+          f"  ({s['ratio_to_cartpole']:.4f} x CartPole {cp['single_steps_per_s']:.0f}/s)")
+    print(f"single env (make)   {s['wrapped_steps_per_s']:9.0f} steps/s  RTF "
+          f"{s['wrapped_real_time_factor']:6.1f}")
+    print(f"single env (raw), steps {args.warm}-{args.warm + args.window} of episodes: "
+          f"{s['window_steps_per_s']:.0f} steps/s (the vector cases' phase; ratios below)")
+    print(f"  step {s['step_us']:.1f} us = kernel call {s['kernel_call_us']:.1f} us + Python "
+          f"{s['python_overhead_us']:.2f} us; kernel call fixed cost (dispatch, empty) "
+          f"{s['kernel_fixed_cost_us']:.2f} us")
+    for v in res["vector"]:
+        print(f"vector {v['num_envs']:5d} envs  {v['env_steps_per_s']:9.0f} env-steps/s  RTF "
+              f"{v['real_time_factor']:7.1f}  {v['ratio_to_single']:5.2f} x single  "
+              f"({v['ratio_to_cartpole_vector']:.5f} x CartPole vector "
+              f"{cp['vector'][v['num_envs']]:.0f}/s)")
+    if "vector_serial" in res:
+        v = res["vector_serial"]
+        print(f"vector {v['num_envs']:5d} envs, one thread: {v['env_steps_per_s']:9.0f} "
+              f"env-steps/s ({v['ratio_to_single']:.2f} x single)")
+    if "ppo" in res:
+        p = res["ppo"]
+        print(f"PPO {p['num_envs']} envs x {p['n_steps']} steps x {p['rollouts']} rollouts: "
+              f"wall {p['wall_s']:.2f} s, env {p['env_s']:.2f} s = "
+              f"{100 * p['env_fraction']:.1f} % (torch threads {p['torch_threads']})")
+    for k, ok in res["targets"].items():
+        print(f"  target {k}: {'PASS' if ok else 'FAIL'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

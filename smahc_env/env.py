@@ -1,0 +1,269 @@
+r"""``smahc/PanelFlutter-v0``: supersonic panel flutter suppressed by SMA activation heating."""
+
+from __future__ import annotations
+
+import math
+from time import perf_counter
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from solver.errors import SmahcInputError
+
+from .params import make_params
+from .vector_env import (
+    INFO_NAMES,
+    O_MARGIN,
+    O_REWARD,
+    O_STATIC,
+    O_STATUS,
+    O_TAMB,
+    O_TERMINATED,
+    O_TRUNCATED,
+    STATUS_NAMES,
+    PanelBatch,
+    regime_of,
+)
+
+__all__ = ["PanelFlutterEnv"]
+
+
+class PanelFlutterEnv(gym.Env):
+    r"""
+    ## Description
+
+    A thin clamped shape-memory-alloy hybrid composite (SMAHC) panel in supersonic flow
+    (first-order piston theory) flutters when the nondimensional dynamic pressure
+    ``lambda = 2 q a^3 / (beta D110)`` exceeds the flutter boundary ``lambda_cr(T)``.
+    Heating the embedded pre-strained Nitinol fibres above their austenite start
+    temperature makes them pull (recovery stress) and raises the boundary, from about
+    545 unheated to about 1000 near ``T = 51-56 C`` for the default panel; hotter than
+    that the thermal compression wins and the boundary falls again (to zero at the
+    panel's buckling temperature, ``dT`` about 135 C). The agent commands the SMA activation
+    temperature; the panel follows it through a thermal lag of seconds while the flight
+    condition ``lambda(t)``, ``T_amb(t)`` changes, so it must heat *ahead* of a climb in
+    ``lambda``, and no more than needed.
+
+    The structure is the exact cubic reduced-order model of the FE panel (formulation
+    sec. 7; ``n_modes`` in-vacuo modes, von Karman membrane condensed exactly), in
+    nondimensional time ``tau = omega0 t``::
+
+        Mq q'' + g_a Mq q' + r(q; dT) + lambda (Aq q + pq) = 0,   g_a = sqrt(lambda mu/M),
+
+    integrated over each control interval by Newmark's average-acceleration rule with
+    Newton iterations, ``T`` and ``lambda`` held (zero-order hold). The integration
+    carries the total ``q``; the static state ``q_s(T, lambda)`` moves with ``T`` and the
+    reward measures the motion about it.
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float32)``: the commanded activation temperature
+    ``T_cmd = T_amb + (a + 1)/2 (T_max - T_amb)`` (``-1``: no heating beyond ambient,
+    ``+1``: ``T_max``). Out-of-range actions are clipped; NaN or inf raise
+    ``ValueError`` (:class:`solver.errors.SmahcInputError` naming ``action``).
+
+    ## Observation Space
+
+    ``Box(-obs_clip, obs_clip, (dim,), float32)`` (default ``obs_clip = 10``), groups
+    chosen by ``observation`` (:mod:`smahc_env.observations`):
+
+    | group         | size  | components                                               |
+    |---------------|-------|----------------------------------------------------------|
+    | `sensors`     | 2 n_s | `w/h` at the sensors, then `(dw/dtau)/h / velocity_scale` |
+    | `temperature` | 2     | `(T - T_ref)/(T_max - T_ref)`, same for `T_amb`           |
+    | `lambda`      | 1     | `lambda / lambda_ref`                                    |
+    | `lambda_rate` | 1     | `(d lambda/dt) / lambda_ref` (1/s), optional             |
+    | `modal`       | 2 N   | `q`, `q' / velocity_scale`, optional                     |
+
+    Default: sensors at ``(a/4, b/2)``, ``(a/2, b/2)``, ``(3a/4, b/2)`` (moved to the
+    nearest FE node), ``T``, ``T_amb``, ``lambda``: ``dim = 9``. ``lambda_ref`` is the
+    unheated boundary ``lambda_cr(T_ref)`` (about 547). Every component is clipped to
+    the box; observations are always finite (after a failed integration step, the last
+    finite state).
+
+    ## Rewards
+
+    ``r = -w_motion * motion - w_heating * heating - penalty`` (:mod:`smahc_env.rewards`):
+    ``motion`` is the mean square of the sensor deflections over ``h`` about the static
+    ones, averaged over the interval's time steps; ``heating = (T - T_amb)/(T_max -
+    T_amb)`` in ``[0, 1]``; on termination ``penalty = w_motion * amplitude_limit^2 *
+    remaining_steps`` (or the fixed ``termination_penalty``). Defaults ``w_motion = 10``,
+    ``w_heating = 0.1``: full heating costs as much as a sensor rms of 0.1 h, a flutter
+    limit cycle (rms 0.3-0.6 h) 10-35 times more. Every term is in ``info``.
+
+    ## Starting State
+
+    The scenario's ``lambda(0)``, ``T_amb(0)``; panel temperature ``T = T_amb(0)`` (or
+    ``T_init``); the ROM static state ``q_s`` there plus a random perturbation (standard
+    normal over the modes, scaled to a largest nodal ``|w|/h`` of ``perturbation``,
+    default 0.01), at rest. All draws come from ``self.np_random``.
+
+    ## Episode End
+
+    1. Termination: ``|w|/h`` exceeds ``amplitude_limit`` (default 3) at a sensor
+       during the interval or at an FE node at its end, or the integration fails
+       (Newton not converged / non-finite; ``info["regime"] == "diverged"``).
+    2. Truncation: only the time limit, ``episode_time`` (default 4 s: 400 steps, the
+       registered ``max_episode_steps``).
+
+    ## Arguments
+
+    Every physics knob is a keyword argument of ``gym.make("smahc/PanelFlutter-v0",
+    ...)`` (:class:`smahc_env.params.EnvParams`):
+
+    | parameter          | default               | meaning                                  |
+    |--------------------|-----------------------|------------------------------------------|
+    | `config`           | `"paper-smahc-plate"` | preset, TOML path, mapping or PanelConfig |
+    | `config_overrides` | `{}`                  | dotted keys, e.g. `{"mesh.nx": 4}`        |
+    | `scenario`         | `"default"`           | a kind (`"constant"`, `"ramp"`, `"random"`, |
+    |                    |                       | `"table"`), a mapping or a Scenario      |
+    | `control_dt`       | `0.01` s              | control interval                         |
+    | `dt`               | `2e-4` s              | Newmark step (`control_dt/dt` integer)    |
+    | `n_modes`          | `12`                  | ROM modes                                |
+    | `rom_basis_dT`     | `0.0` C               | temperature of the ROM's modal basis     |
+    | `thermal_tau`      | `2.0` s               | thermal lag time constant (0: none)      |
+    | `T_max`            | `55.0` C              | highest commanded temperature            |
+    | `T_init`           | `None`                | initial panel temperature (None: ambient)|
+    | `amplitude_limit`  | `3.0`                 | structural limit on `|w|/h`              |
+    | `episode_time`     | `4.0` s               | episode length                           |
+    | `reward`           | `{motion: 10, heating: 0.1, termination: None}` | weights |
+    | `observation`      | `("sensors", "temperature", "lambda")` | groups          |
+    | `sensors`          | `((.25,.5),(.5,.5),(.75,.5))` | `(x/a, y/b)`                      |
+    | `lambda_ref`       | `None`                | lambda scale (None: unheated boundary)   |
+    | `velocity_scale`   | `50`                  | velocity normalisation (`omega/omega0`)  |
+    | `obs_clip`         | `10`                  | observation bound                        |
+    | `perturbation`     | `0.01`                | initial `|w|/h`                          |
+    | `table`            | damped, `tol = 0.5`   | flutter-table options (`TableOptions`)   |
+    | `cache`            | `True`                | ROM/table disk cache (or a dir, False)   |
+    | `render_mode`      | `None`                | or `"rgb_array"`                         |
+
+    Why these defaults (accuracy against speed) is in :mod:`smahc_env.params`: 12 modes
+    (ROM damped boundary 1.3-6.5 % below the FE one over 21-56 C: the simulated panel
+    flutters slightly before ``flutter_margin`` reaches 1), ``dt = 0.2 ms`` (the
+    average-acceleration rule keeps the onset exact for any step; 20 steps per flutter
+    period), ``control_dt = 10 ms``. The flutter table (FE, damped criterion) is computed once per
+    configuration and cached (minutes at 8 x 8; :mod:`smahc_env.flutter_table`).
+
+    ``reset(options=...)`` accepts ``scenario``, ``T_init`` and ``perturbation`` for
+    one episode.
+
+    ``info`` (values at the end of the step; the step itself held the interval means of
+    ``lambda``, ``T_amb`` and ``T``): ``time``, ``lambda``, ``T``, ``T_cmd``, ``T_amb``,
+    ``lambda_cr``
+    (``lambda_cr(T)`` from the table, NaN where it has none), ``flutter_margin``
+    (``lambda_cr / lambda``), ``regime`` (``"stable"``/``"flutter"`` from the margin,
+    ``"diverged"``, ``"unknown"``), ``reward_motion``, ``reward_heating``,
+    ``reward_termination``, ``motion``, ``heating``, ``amplitude`` (largest ``|w|/h``),
+    ``newton_iterations`` (mean per Newmark step), ``integration_status``,
+    ``static_converged``.
+
+    ## Vectorized environment
+
+    ``gym.make_vec("smahc/PanelFlutter-v0", num_envs=N,
+    vectorization_mode="vector_entry_point")`` gives
+    :class:`smahc_env.vector_env.PanelFlutterVectorEnv` (batched numba kernel, next-step
+    autoreset by default); :class:`smahc_env.sb3.SB3VecEnv` lets stable-baselines3 train on
+    it directly.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
+
+    def __init__(self, render_mode: str | None = None, **kwargs):
+        if render_mode not in (None, "rgb_array"):
+            raise SmahcInputError("render_mode", f"must be None or 'rgb_array' (got "
+                                  f"{render_mode!r})")
+        self.params = make_params(**kwargs)
+        self.core = PanelBatch(self.params, 1, parallel=False)
+        self.render_mode = render_mode
+        self.metadata = {"render_modes": ["rgb_array"],
+                         "render_fps": int(round(1.0 / self.params.control_dt))}
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.observation_space = self.core.spec.space()
+        self._act = np.zeros(1)
+        self._obs = self.core.obs
+        self._obs0 = self.core.obs[0]
+        self._out = self.core.out[0]
+        self._renderer = None
+
+    # ---- convenience -----------------------------------------------------------------
+    @property
+    def rom(self):
+        """The :class:`solver.rom.reduce.ReducedModel`."""
+        return self.core.rom
+
+    @property
+    def flutter_table(self):
+        """The :class:`smahc_env.flutter_table.FlutterTable` of the panel."""
+        return self.core.physics.table
+
+    @property
+    def lambda_ref(self) -> float:
+        return self.core.lambda_ref
+
+    @property
+    def observation_labels(self) -> tuple:
+        return self.core.spec.labels
+
+    @property
+    def sensor_positions(self) -> np.ndarray:
+        """Sensor positions (m), shape (n_s, 2)."""
+        return self.core.spec.sensor_xy.copy()
+
+    def commanded_temperature(self, action) -> float:
+        """``T_cmd`` (deg C) that ``action`` would command now."""
+        x = min(max(float(np.asarray(action).reshape(-1)[0]), -1.0), 1.0)
+        ta = float(self._out[O_TAMB])
+        tmax = self.params.T_max
+        return ta + 0.5 * (x + 1.0) * (tmax - ta) if tmax > ta else ta
+
+    # ---- Gymnasium API -----------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.core.reset_panel(0, self.np_random, options)
+        return self._obs[0].copy(), self.core.info(0)
+
+    def step(self, action):
+        if type(action) is np.ndarray and action.shape == (1,):
+            x = action.item()
+        else:
+            try:
+                arr = np.asarray(action, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise SmahcInputError("action", f"must be a number or an array of shape (1,) "
+                                      f"(got {action!r})") from None
+            if arr.size != 1:
+                raise SmahcInputError("action", f"expected shape (1,), got {arr.shape}")
+            x = float(arr.reshape(-1)[0])
+        if not math.isfinite(x):
+            raise SmahcInputError("action", f"must be finite (got {x})")
+        self._act[0] = x
+        core = self.core
+        t0 = perf_counter()
+        core._kernel(self._act, *core._args)
+        core.kernel_time += perf_counter() - t0
+        o = self._out.tolist()
+        info = dict(zip(INFO_NAMES, o, strict=False))
+        st = o[O_STATUS]
+        info["regime"] = regime_of(st, o[O_MARGIN])
+        info["integration_status"] = STATUS_NAMES[int(st)]
+        info["static_converged"] = o[O_STATIC] == 0.0
+        return (self._obs0.copy(), o[O_REWARD], o[O_TERMINATED] != 0.0,
+                o[O_TRUNCATED] != 0.0, info)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from .render import PanelRenderer
+
+        if self._renderer is None:
+            self._renderer = PanelRenderer.for_rom(self.core.rom)
+        return self._renderer.draw_panel(self.core, 0)
+
+    def close(self):
+        self._renderer = None
+        super().close()

@@ -1,0 +1,1184 @@
+r"""The batched panel core and the native vector environment of ``PanelFlutter-v0``.
+
+:class:`PanelBatch` holds ``B`` independent panels of one configuration as arrays and
+advances them by one control interval with one numba kernel call (:func:`_step_serial`
+for one panel, :func:`_step_parallel` over threads for many); the single environment
+(:class:`smahc_env.env.PanelFlutterEnv`) is a batch of one, so both run the same
+arithmetic per panel and give bit-identical results.
+
+:class:`PanelFlutterVectorEnv` is a :class:`gymnasium.vector.VectorEnv` over a batch,
+with next-step (default), same-step or disabled autoreset
+(``metadata["autoreset_mode"]``). Sub-environment ``i`` owns its own generator, seeded
+``seed + i`` by ``reset(seed=seed)``, so the vector environment equals ``N`` single
+environments reset with those seeds, step for step.
+
+One control interval, per panel (formulation secs. 5-7; ``dT = T - T_ref``)
+---------------------------------------------------------------------------
+1. Action ``x`` clipped to ``[-1, 1]``; ``T_cmd = T_amb(t_k) + (x + 1)/2 (T_max -
+   T_amb(t_k))``.
+2. Thermal lag (exact exponential over ``Delta = control_dt``): ``T(t_k+1) = T_cmd +
+   (T(t_k) - T_cmd) e^{-Delta/tau}``; the integration holds its interval mean
+   ``T_cmd + (T(t_k) - T_cmd) (tau/Delta) (1 - e^{-Delta/tau})``; neither falls below
+   ``T_amb``.
+3. ``lambda`` and ``T_amb`` are held at their interval means (zero-order hold).
+4. Static state ``q_s(dT, lambda)``: Newton on ``r(q; dT) + lambda (Aq q + pq) = 0``
+   continued from the previous interval's ``q_s`` (skipped when ``dT`` and ``lambda``
+   did not change); at reset :func:`solver.rom.static.rom_static_state` from a memoised
+   anchor state (:meth:`PanelPhysics.static_state`).
+5. Newmark average acceleration over the interval (:func:`solver.rom.newmark.panel_run`,
+   ``substeps`` steps of ``Delta tau = omega0 dt``) on the total ``q``; damping
+   ``g_a = sqrt(lambda mu/M)``.
+6. Reward (:mod:`smahc_env.rewards`), termination (``|w|/h`` above the limit at a sensor
+   during the interval or at a node at its end, or a failed Newmark step),
+   truncation (the episode's last step), ``lambda_cr(T)`` from the table, observation
+   (:mod:`smahc_env.observations`).
+
+Kernel caching
+--------------
+The kernels are ``cache=True`` and call numba functions of other modules
+(:mod:`solver.rom.newmark`, :mod:`smahc_env.rewards`, :mod:`smahc_env.observations`).
+Numba keys a cache entry on the source of the calling file only, so on import the
+sha256 of those files is compared with a stamp next to the cache and, when it differs,
+the kernels' cache index is flushed (recompiled once).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from solver.errors import SmahcInputError
+from solver.rom import newmark as _nm
+
+from .observations import fill_observation
+from .rewards import heating_fraction, interval_motion, step_reward, termination_penalty
+
+__all__ = [
+    "INFO_KEYS",
+    "PanelBatch",
+    "PanelFlutterVectorEnv",
+    "PanelPhysics",
+    "load_physics",
+]
+
+# ----------------------------------------------------------------------------- layouts
+# per-panel float state `pan` (B, N_PAN)
+P_T, P_K, P_TCMD, P_SKIP, P_DONE, P_QS_DT, P_QS_LAM = range(7)
+N_PAN = 7
+# per-panel outputs `out` (B, N_OUT): the info numbers first, in INFO_KEYS order
+(O_TIME, O_LAM, O_T, O_TCMD, O_TAMB, O_LAMCR, O_MARGIN, O_R_MOTION, O_R_HEAT, O_R_TERM,
+ O_MOTION, O_HEATING, O_AMPLITUDE, O_NEWTON, O_REWARD, O_STATUS, O_TERMINATED, O_TRUNCATED,
+ O_STATIC) = range(19)
+N_OUT = 19
+
+#: numeric info keys, the columns ``0 .. N_INFO - 1`` of ``out`` (``regime``,
+#: ``integration_status`` and ``static_converged`` are derived)
+INFO_NAMES = ("time", "lambda", "T", "T_cmd", "T_amb", "lambda_cr", "flutter_margin",
+              "reward_motion", "reward_heating", "reward_termination", "motion", "heating",
+              "amplitude", "newton_iterations")
+N_INFO = len(INFO_NAMES)
+INFO_KEYS = tuple((k, c) for c, k in enumerate(INFO_NAMES))
+# kernel parameters `prm`
+(PRM_H, PRM_NSUB, PRM_TAU, PRM_CDT, PRM_TMAX, PRM_LIMIT, PRM_WM, PRM_WH, PRM_WTERM, PRM_NEP,
+ PRM_TREF, PRM_TOL, PRM_QSCALE, PRM_MAXIT, PRM_MODE, PRM_RHO, PRM_MU, PRM_STOL, PRM_SMAXIT,
+ PRM_NS, PRM_PRED, PRM_STOP, PRM_NCHUNK) = range(23)
+PRM_OFLAGS = 23  # 5 observation flags
+PRM_OSCALES = 28  # 5 observation scales
+N_PRM = 33
+STATUS_NAMES = ("ok", "newton_not_converged", "nonfinite")
+
+
+def regime_of(status: float, margin: float) -> str:
+    """``"diverged"`` (integration failed), else ``"stable"`` / ``"flutter"`` from the margin
+    ``lambda_cr(T) / lambda`` (``"unknown"`` when the table has no boundary there)."""
+    if status != 0.0:
+        return "diverged"
+    if margin != margin:
+        return "unknown"
+    return "stable" if margin >= 1.0 else "flutter"
+
+
+# ----------------------------------------------------------------------------- kernels
+@njit(cache=True)
+def _table_interp(tab, dT):
+    """Linear interpolation of ``tab[1](tab[0])`` at ``dT``; NaN off the grid or next to NaN."""
+    n = tab.shape[1]
+    x = tab[0]
+    y = tab[1]
+    if n == 1:
+        return y[0] if dT == x[0] else np.nan
+    if not (dT >= x[0] and dT <= x[n - 1]):
+        return np.nan
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if x[mid] <= dT:
+            lo = mid
+        else:
+            hi = mid
+    t = (dT - x[lo]) / (x[hi] - x[lo])
+    if t == 0.0:
+        return y[lo]
+    if t == 1.0:
+        return y[hi]
+    return (1.0 - t) * y[lo] + t * y[hi]
+
+
+@njit(cache=True)
+def _locate(grid, x):
+    """``(i, theta)``: ``x ~ (1 - theta) grid[i] + theta grid[i + 1]``, clamped to the grid."""
+    n = grid.shape[0]
+    if n == 1 or x <= grid[0]:
+        return 0, 0.0
+    if x >= grid[n - 1]:
+        return n - 2, 1.0
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if grid[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return lo, (x - grid[lo]) / (grid[lo + 1] - grid[lo])
+
+
+@njit(cache=True)
+def static_residual_jacobian(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, r, J):
+    """Static residual ``R = r(q; dT) + lam (Aq q + pq)`` and ``J = dR/dq`` (dense tensors).
+
+    ``r(q; dT) = r0 + K1 q + K2(q, q) + K3(q, q, q)`` with the coefficients linear in
+    ``dT`` between grid nodes (formulation sec. 7; :class:`ReducedModel`),
+    ``J = K1 + 2 K2(q, .) + 3 K3(q, q, .) + lam Aq``.
+
+    Parameters
+    ----------
+    q : ndarray (N,)
+    dT, lam : float
+    dT_grid, K1g, K2g, K3g, r0g : ndarray
+        :class:`solver.rom.reduce.ReducedModel` arrays (nT,), (nT, N, N), (nT, N, N, N),
+        (nT, N, N, N, N), (nT, N).
+    Aq : ndarray (N, N)
+    pq : ndarray (N,)
+    r : ndarray (N,), out
+    J : ndarray (N, N), out
+    """
+    n = q.shape[0]
+    i0, th = _locate(dT_grid, dT)
+    qmax = 0.0
+    for i in range(n):
+        qmax = max(qmax, abs(q[i]))
+    for i in range(n):
+        r[i] = lam * pq[i]
+        for j in range(n):
+            r[i] += lam * Aq[i, j] * q[j]
+            J[i, j] = lam * Aq[i, j]
+    for node in range(2):
+        t = i0 + node
+        w = (1.0 - th) if node == 0 else th
+        if w == 0.0 or t >= dT_grid.shape[0]:
+            continue
+        if qmax == 0.0:  # q = 0: r = r0, J = K1 (the tensors would multiply zeros)
+            for i in range(n):
+                r[i] += w * r0g[t, i]
+                for j in range(n):
+                    J[i, j] += w * K1g[t, i, j]
+            continue
+        for i in range(n):
+            ri = r0g[t, i]
+            for j in range(n):
+                t2 = 0.0
+                t3 = 0.0
+                for k in range(n):
+                    t2 += K2g[t, i, j, k] * q[k]
+                    s3 = 0.0
+                    for m in range(n):
+                        s3 += K3g[t, i, j, k, m] * q[m]
+                    t3 += s3 * q[k]
+                J[i, j] += w * (K1g[t, i, j] + 2.0 * t2 + 3.0 * t3)
+                ri += (K1g[t, i, j] + t2 + t3) * q[j]
+            r[i] += w * ri
+
+
+@njit(cache=True)
+def _solve_inplace(A, b):
+    """Solve ``A x = b`` by Gaussian elimination with partial pivoting (``A``, ``b`` overwritten).
+
+    Returns False when a pivot is zero or not finite.
+    """
+    n = b.shape[0]
+    for k in range(n):
+        p = k
+        amax = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > amax:
+                amax = abs(A[i, k])
+                p = i
+        if not (amax > 0.0 and math.isfinite(amax)):
+            return False
+        if p != k:
+            for j in range(n):
+                t = A[k, j]
+                A[k, j] = A[p, j]
+                A[p, j] = t
+            t = b[k]
+            b[k] = b[p]
+            b[p] = t
+        for i in range(k + 1, n):
+            f = A[i, k] / A[k, k]
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= f * A[k, j]
+                b[i] -= f * b[k]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= A[i, j] * b[j]
+        b[i] = s / A[i, i]
+    return True
+
+
+#: static Newton status codes
+STATIC_OK, STATIC_MAX_ITER, STATIC_SINGULAR = 0, 1, 2
+
+
+@njit(cache=True)
+def static_newton(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, tol, max_iter, r, J):
+    """Newton on ``r(q; dT) + lam (Aq q + pq) = 0`` from ``q`` (in place).
+
+    Converged when ``max|dq| <= tol (1 + max|q|)`` (``q`` in units of ``h``), or at once,
+    without a step, when ``max|R| <= 1e-14 max|J_ii|`` (round-off: e.g. the flat panel's
+    ``q_s = 0``, kept exactly zero); steps longer than 2 are shortened to 2 (a cubic's
+    Newton step can overshoot far).
+
+    Returns
+    -------
+    status : int
+        ``STATIC_OK``, ``STATIC_MAX_ITER`` or ``STATIC_SINGULAR`` (singular or non-finite).
+    iterations : int
+    """
+    n = q.shape[0]
+    for it in range(1, max_iter + 1):
+        static_residual_jacobian(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, r, J)
+        rmax = 0.0
+        jmax = 0.0
+        for i in range(n):
+            rmax = max(rmax, abs(r[i]))
+            jmax = max(jmax, abs(J[i, i]))
+        if rmax <= 1e-14 * jmax:
+            return STATIC_OK, it
+        for i in range(n):
+            r[i] = -r[i]
+        if not _solve_inplace(J, r):
+            return STATIC_SINGULAR, it
+        dmax = 0.0
+        for i in range(n):
+            dmax = max(dmax, abs(r[i]))
+        if not math.isfinite(dmax):
+            return STATIC_SINGULAR, it
+        s = 2.0 / dmax if dmax > 2.0 else 1.0
+        qmax = 0.0
+        for i in range(n):
+            q[i] += s * r[i]
+            qmax = max(qmax, abs(q[i]))
+        if dmax <= tol * (1.0 + qmax):
+            return STATIC_OK, it
+    return STATIC_MAX_ITER, max_iter
+
+
+def work_sizes(N, nr, ncol, nsub, dim) -> tuple[int, int]:
+    """Lengths of one thread's float64 and int64 work buffers (see :func:`_carve`)."""
+    nf = (nr * ncol + 3 * N * N + _nm.N_VEC_N * N + _nm.N_VEC_X * max(nr, ncol)
+          + 2 * (nsub + 1) * N + N + N * N + N + max(dim, 1))
+    return nf, N + _nm.INFO_SIZE
+
+
+@njit(cache=True)
+def _carve(wf, wi, N, nr, ncol, nsub, dim):
+    """Views of one thread's work arrays in its flat buffers (no allocation per call).
+
+    ``nr, ncol``: shape of one packed coefficient block ``Kstg[t]`` (``N + P`` rows,
+    padded pair columns).
+    """
+    o = 0
+    Kst = wf[o:o + nr * ncol].reshape(nr, ncol)
+    o += nr * ncol
+    A0T = wf[o:o + N * N].reshape(N, N)
+    o += N * N
+    KlT = wf[o:o + N * N].reshape(N, N)
+    o += N * N
+    LU = wf[o:o + N * N].reshape(N, N)
+    o += N * N
+    vecN = wf[o:o + _nm.N_VEC_N * N].reshape(_nm.N_VEC_N, N)
+    o += _nm.N_VEC_N * N
+    nx = max(nr, ncol)
+    vecX = wf[o:o + _nm.N_VEC_X * nx].reshape(_nm.N_VEC_X, nx)
+    o += _nm.N_VEC_X * nx
+    rec_q = wf[o:o + (nsub + 1) * N].reshape(nsub + 1, N)
+    o += (nsub + 1) * N
+    rec_v = wf[o:o + (nsub + 1) * N].reshape(nsub + 1, N)
+    o += (nsub + 1) * N
+    qtry = wf[o:o + N]
+    o += N
+    Js = wf[o:o + N * N].reshape(N, N)
+    o += N * N
+    dinv = wf[o:o + N]
+    o += N
+    buf = wf[o:o + max(dim, 1)]
+    piv = wi[0:N]
+    info = wi[N:N + _nm.INFO_SIZE]
+    return Kst, A0T, KlT, LU, piv, vecN, vecX, rec_q, rec_v, info, qtry, Js, dinv, buf
+
+
+@njit(cache=True)
+def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq, W, tab,
+                prm,
+                Kst, A0T, KlT, LU, piv, vecN, vecX, rec_q, rec_v, info, qtry, Js, dinv, buf):
+    """One control interval of panel ``b`` (see the module docstring)."""
+    if pan[b, P_SKIP] != 0.0:
+        return
+    n = X.shape[2]
+    q = X[b, 0]
+    v = X[b, 1]
+    a = X[b, 2]
+    qs = X[b, 3]
+    M = MA[0]
+    Aq = MA[1]
+    ns = int(prm[PRM_NS])
+    S = W[:ns]
+    nep = int(prm[PRM_NEP])
+    k = int(pan[b, P_K])
+    kk = min(k, SC.shape[2] - 2)
+    x = act[b]
+    if x > 1.0:
+        x = 1.0
+    elif x < -1.0:
+        x = -1.0
+    lam0 = SC[b, 0, kk]
+    lam1 = SC[b, 0, kk + 1]
+    ta0 = SC[b, 1, kk]
+    ta1 = SC[b, 1, kk + 1]
+    lam_h = 0.5 * (lam0 + lam1)
+    ta_h = 0.5 * (ta0 + ta1)
+    Tmax = prm[PRM_TMAX]
+    T_cmd = ta0
+    if Tmax > ta0:
+        T_cmd = ta0 + 0.5 * (x + 1.0) * (Tmax - ta0)
+    T0 = pan[b, P_T]
+    tau = prm[PRM_TAU]
+    cdt = prm[PRM_CDT]
+    if tau > 0.0:
+        e = math.exp(-cdt / tau)
+        T1 = T_cmd + (T0 - T_cmd) * e
+        Th = T_cmd + (T0 - T_cmd) * (tau / cdt) * (1.0 - e)
+    else:
+        T1 = T_cmd
+        Th = T_cmd
+    if Th < ta_h:
+        Th = ta_h
+    if T1 < ta1:
+        T1 = ta1
+    Tref = prm[PRM_TREF]
+    dTh = Th - Tref
+
+    # static state, continued from the previous interval's
+    sstat = 0
+    if dTh != pan[b, P_QS_DT] or lam_h != pan[b, P_QS_LAM]:
+        for i in range(n):
+            qtry[i] = qs[i]
+        st, _ = static_newton(qtry, dTh, lam_h, T_grid, K1g, K2d, K3d, r0g, Aq, pq,
+                              prm[PRM_STOL], int(prm[PRM_SMAXIT]), dinv, Js)
+        if st == STATIC_OK:
+            for i in range(n):
+                qs[i] = qtry[i]
+            pan[b, P_QS_DT] = dTh
+            pan[b, P_QS_LAM] = lam_h
+        else:
+            sstat = st
+
+    # Newmark over the interval (zero-order hold of dT, lambda)
+    c = math.sqrt(max(lam_h, 0.0) * prm[PRM_MU])
+    for j in range(n):
+        rec_q[0, j] = q[j]
+        rec_v[0, j] = v[j]
+    _nm.panel_run(q, v, a, dTh, lam_h, c, prm[PRM_H], int(prm[PRM_NSUB]),
+                  T_grid, K1g, r0g, Kstg, M, Aq, pq,
+                  prm[PRM_TOL], prm[PRM_QSCALE], int(prm[PRM_MAXIT]), int(prm[PRM_MODE]),
+                  prm[PRM_RHO], int(prm[PRM_PRED]), int(prm[PRM_STOP]),
+                  Kst, A0T, KlT, LU, piv, vecN, vecX, 1, rec_q, rec_v, info)
+    status = info[_nm.INFO_STATUS]
+    steps = info[_nm.INFO_STEPS]
+    motion, peak = interval_motion(rec_q, steps, qs, S)
+    amp = peak
+    for r in range(ns, W.shape[0]):
+        w = 0.0
+        for j in range(n):
+            w += W[r, j] * q[j]
+        w = abs(w)
+        if w > amp:
+            amp = w
+    if not math.isfinite(amp):
+        amp = np.inf
+    limit = prm[PRM_LIMIT]
+    terminated = status != _nm.STATUS_OK or amp > limit
+    truncated = (not terminated) and (k + 1 >= nep)
+    heat = heating_fraction(Th, ta_h, Tmax)
+    wm = prm[PRM_WM]
+    wh = prm[PRM_WH]
+    pen = termination_penalty(terminated, wm, limit, nep - (k + 1), prm[PRM_WTERM])
+    rew = step_reward(motion, heat, wm, wh, pen)
+
+    lcr = _table_interp(tab, T1 - Tref)
+    if lam1 > 0.0:
+        margin = lcr / lam1
+    else:
+        margin = np.inf if lcr == lcr else np.nan
+    rate = (lam1 - lam0) / cdt
+    fill_observation(obs[b], buf, q, v, S, T1, ta1, lam1, rate,
+                     prm[PRM_OFLAGS:PRM_OFLAGS + 5], prm[PRM_OSCALES:PRM_OSCALES + 5])
+
+    pan[b, P_T] = T1
+    pan[b, P_K] = k + 1
+    pan[b, P_TCMD] = T_cmd
+    pan[b, P_DONE] = 1.0 if (terminated or truncated) else 0.0
+    o = out[b]
+    o[O_REWARD] = rew
+    o[O_R_MOTION] = -wm * motion if math.isfinite(motion) else 0.0
+    o[O_R_HEAT] = -wh * heat
+    o[O_R_TERM] = -pen
+    o[O_MOTION] = motion if math.isfinite(motion) else np.inf
+    o[O_HEATING] = heat
+    o[O_AMPLITUDE] = amp
+    o[O_T] = T1
+    o[O_TCMD] = T_cmd
+    o[O_TAMB] = ta1
+    o[O_LAM] = lam1
+    o[O_LAMCR] = lcr
+    o[O_MARGIN] = margin
+    o[O_TIME] = (k + 1) * cdt
+    o[O_STATUS] = status
+    o[O_TERMINATED] = 1.0 if terminated else 0.0
+    o[O_TRUNCATED] = 1.0 if truncated else 0.0
+    o[O_NEWTON] = info[_nm.INFO_ITER_TOTAL] / steps if steps > 0 else 0.0
+    o[O_STATIC] = sstat
+
+
+@njit(cache=True)
+def _step_serial(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq, W, tab,
+                 prm, wf, wi):
+    """Advance every panel one control interval, serially (work slot 0)."""
+    B, _, n = X.shape
+    wk = _carve(wf[0], wi[0], n, Kstg.shape[1], Kstg.shape[2], int(prm[PRM_NSUB]),
+                obs.shape[1])
+    for b in range(B):
+        _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq, W,
+                    tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7], wk[8],
+                    wk[9], wk[10], wk[11], wk[12], wk[13])
+
+
+@njit(cache=True, parallel=True)
+def _step_parallel(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq, W, tab,
+                   prm, wf, wi):
+    """Advance every panel one control interval, in contiguous chunks over the threads.
+
+    Each panel's arithmetic is :func:`_panel_step`, independent of the chunking: the
+    results equal :func:`_step_serial`'s bit for bit. ``prm[PRM_NCHUNK]`` chunks (the
+    caller sets the thread count: ``numba.get_num_threads()`` inside the kernel would make
+    it uncacheable).
+    """
+    B, _, n = X.shape
+    nch = max(1, min(B, int(prm[PRM_NCHUNK]), wf.shape[0]))
+    for s in prange(nch):
+        b0 = (s * B) // nch
+        b1 = ((s + 1) * B) // nch
+        wk = _carve(wf[s], wi[s], n, Kstg.shape[1], Kstg.shape[2], int(prm[PRM_NSUB]),
+                    obs.shape[1])
+        for b in range(b0, b1):
+            _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq,
+                        W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7],
+                        wk[8], wk[9], wk[10], wk[11], wk[12], wk[13])
+
+
+@njit(cache=True)
+def _observe(row, q, v, S, T, T_amb, lam, lam_rate, prm):
+    """Observation of one panel (reset), see :func:`smahc_env.observations.fill_observation`."""
+    buf = np.zeros(max(row.shape[0], 1))
+    return fill_observation(row, buf, q, v, S, T, T_amb, lam, lam_rate,
+                            prm[PRM_OFLAGS:PRM_OFLAGS + 5], prm[PRM_OSCALES:PRM_OSCALES + 5])
+
+
+_KERNELS = (_table_interp, _locate, static_residual_jacobian, _solve_inplace, static_newton,
+            _carve, _panel_step, _step_serial, _step_parallel, _observe)
+
+#: The engine kernel this module calls, and the parameters it passes (checked at run time
+#: so that a change of the engine's signature gives a clear error, not a numba typing one).
+PANEL_RUN_PARAMETERS = (
+    "q", "v", "a", "T", "lam", "c", "h", "n_steps", "T_grid", "K1g", "r0g", "Kstg", "M", "Aq",
+    "pq", "tol", "q_scale", "max_iter", "mode", "rho", "predictor", "stop", "Kst", "A0T", "KlT",
+    "LU", "piv", "vecN", "vecX", "record_every", "rec_q", "rec_v", "info")
+
+
+def check_engine() -> None:
+    """Raise RuntimeError if :func:`solver.rom.newmark.panel_run` no longer takes
+    :data:`PANEL_RUN_PARAMETERS`."""
+    import inspect
+
+    got = tuple(inspect.signature(_nm.panel_run.py_func).parameters)
+    if got != PANEL_RUN_PARAMETERS:
+        raise RuntimeError("solver.rom.newmark.panel_run changed its parameters: smahc_env."
+                           f"vector_env passes {PANEL_RUN_PARAMETERS}, the engine takes {got}")
+_DEPENDENCIES = (Path(_nm.__file__),
+                 Path(__file__).with_name("rewards.py"),
+                 Path(__file__).with_name("observations.py"))
+
+
+def _refresh_stale_kernel_cache() -> None:
+    """Flush this module's numba cache when a called module's source changed (see above)."""
+    try:
+        h = hashlib.sha256()
+        for p in _DEPENDENCIES:
+            h.update(p.read_bytes())
+        digest = h.hexdigest()
+        cache = getattr(_step_serial, "_cache", None)
+        path = getattr(cache, "cache_path", None)
+        if cache is None or path is None:
+            return
+        stamp = Path(path) / "smahc_env_vector_env.deps"
+        if stamp.exists() and stamp.read_text().strip() == digest:
+            return
+        for k in _KERNELS:
+            c = getattr(k, "_cache", None)
+            if c is not None:
+                c.flush()
+        Path(path).mkdir(parents=True, exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # an unwritable cache: numba recompiles in memory anyway
+        pass
+
+
+_refresh_stale_kernel_cache()
+
+
+# ----------------------------------------------------------------------------- physics
+_PHYSICS: dict = {}
+
+
+@dataclass(frozen=True, eq=False)
+class PanelPhysics:
+    """The reduced-order model, its kernel arrays and the flutter table of one panel.
+
+    Shared (read-only) by every environment of the same configuration in a process.
+
+    Attributes
+    ----------
+    config : PanelConfig
+    rom : ReducedModel
+    system : CubicSystem
+    table : FlutterTable
+    T_ref : float
+        Reference temperature (deg C).
+    T_grid, K1g, r0g, Kstg, pq : ndarray
+        Kernel arrays (:meth:`CubicSystem.kernel_arrays`; ``T_grid`` holds ``dT``).
+    MA : ndarray, shape (2, N, N)
+        ``[Mq, Aq]``.
+    W_nodes : ndarray, shape (n_nodes, N)
+        ``w/h`` at every FE node per unit ``q``.
+    tab : ndarray, shape (2, n_tab)
+        Table ``(dT, lambda_cr)`` for the kernels.
+    """
+
+    config: object
+    rom: object
+    system: object
+    table: object
+    T_ref: float
+    T_grid: np.ndarray
+    K1g: np.ndarray
+    r0g: np.ndarray
+    Kstg: np.ndarray
+    pq: np.ndarray
+    MA: np.ndarray
+    W_nodes: np.ndarray
+    tab: np.ndarray
+    _anchors: dict
+
+    @property
+    def N(self) -> int:
+        return int(self.MA.shape[1])
+
+    def static_state(self, dT: float, lam: float) -> tuple[np.ndarray, bool]:
+        """ROM static state at ``(dT, lam)`` and whether it converged.
+
+        ``q = 0`` when the residual there is round-off (:func:`static_newton`'s test: the
+        flat panel below buckling, kept exactly zero). Otherwise
+        :func:`solver.rom.static.rom_static_state` from an anchor state at
+        ``(round(dT), 25 * round(lam / 25))``, itself computed once by
+        :func:`solver.rom.static.rom_static_state_at` (continuation from ``dT = 0`` with
+        the postbuckled seed) and memoised.
+        """
+        from solver.rom.static import rom_static_state, rom_static_state_at
+
+        n = self.N
+        q = np.zeros(n)
+        r, J = np.zeros(n), np.zeros((n, n))
+        st, it = static_newton(q, float(dT), float(lam), self.T_grid, self.K1g, self.rom.K2,
+                               self.rom.K3, self.r0g, self.MA[1], self.pq, 1e-10, 1, r, J)
+        if st == STATIC_OK and not np.any(q):
+            return q, True
+        key = (float(np.round(dT)), float(25.0 * np.round(lam / 25.0)))
+        q0 = self._anchors.get(key)
+        if q0 is None:
+            st, _ = rom_static_state_at(self.rom, key[0], key[1])
+            q0 = np.array(st.q) if st.converged else np.zeros(n)
+            self._anchors[key] = q0
+        st = rom_static_state(self.rom, float(dT), float(lam), q0=q0)
+        if st.converged:
+            return np.array(st.q, dtype=np.float64), True
+        st = rom_static_state(self.rom, float(dT), float(lam))
+        if st.converged:
+            return np.array(st.q, dtype=np.float64), True
+        return np.zeros(n), False
+
+
+def _resolve_config(params):
+    from solver.config import load_config, with_overrides
+
+    cfg = load_config(params.config)
+    if params.config_overrides:
+        cfg = with_overrides(cfg, dict(params.config_overrides))
+    return cfg
+
+
+def table_grid_for(params, T_ref: float) -> np.ndarray:
+    """Temperature rises of the flutter table the environment needs (deg C)."""
+    from .flutter_table import default_table_grid
+    from .scenarios import make_scenario
+
+    if params.table.dT is not None:
+        return np.asarray(params.table.dT, dtype=float)
+    lo, hi = make_scenario(params.scenario).T_amb_bounds()
+    T_lo = min(lo, T_ref)
+    T_hi = max(hi, params.T_max)
+    if params.T_init is not None:
+        T_lo, T_hi = min(T_lo, params.T_init), max(T_hi, params.T_init)
+    return default_table_grid(T_lo, T_hi, T_ref)
+
+
+def load_physics(params) -> PanelPhysics:
+    """The :class:`PanelPhysics` of ``params`` (memoised in the process; disk caches below).
+
+    Builds (or loads) the ROM (:func:`solver.rom.reduce.reduce_model`, ``n_modes``, the
+    default temperature grid) and the flutter table (:func:`smahc_env.flutter_table.
+    flutter_table`).
+    """
+    from solver.config import config_hash
+    from solver.rom.reduce import reduce_model
+
+    from .flutter_table import flutter_table
+
+    cfg = _resolve_config(params)
+    T_ref = float(cfg.T_ref)
+    grid = table_grid_for(params, T_ref)
+    tb = params.table
+    key = (config_hash(cfg), params.n_modes, params.rom_basis_dT, params.rom_flutter_shapes_dT,
+           tuple(float(x).hex() for x in grid), tb.criterion, tb.tol, tb.lam_step, tb.lam_max,
+           tb.n_modes, str(params.cache))
+    ph = _PHYSICS.get(key)
+    if ph is not None:
+        return ph
+    rom = reduce_model(cfg, n_modes=params.n_modes, basis_dT=params.rom_basis_dT,
+                       static_shapes=[("flutter", d) for d in params.rom_flutter_shapes_dT],
+                       cache=params.cache)
+    system = rom.cubic_system()
+    table = flutter_table(cfg, grid, criterion=tb.criterion, tol=tb.tol, lam_step=tb.lam_step,
+                          lam_max=tb.lam_max, n_modes=tb.n_modes, cache=params.cache)
+    T_grid, K1g, r0g, Kstg, M, Aq, pq = system.kernel_arrays()
+    MA = np.ascontiguousarray(np.stack([M, Aq]))
+    MA.setflags(write=False)
+    Wn = np.ascontiguousarray(rom.w_nodes.reshape(-1, rom.N))
+    tab = np.ascontiguousarray(np.stack([table.dT, table.lambda_cr]))
+    tab.setflags(write=False)
+    ph = PanelPhysics(cfg, rom, system, table, T_ref, T_grid, K1g, r0g, Kstg, pq, MA, Wn, tab,
+                      {})
+    _PHYSICS[key] = ph
+    return ph
+
+
+# ----------------------------------------------------------------------------- the batch
+class PanelBatch:
+    """``B`` panels of one configuration as arrays, stepped by one kernel call.
+
+    Parameters
+    ----------
+    params : EnvParams
+    num_envs : int
+    parallel : bool, optional
+        Use the threaded kernel (default: when ``num_envs > 1``).
+
+    Attributes
+    ----------
+    X : ndarray, shape (B, 4, N)
+        ``q, q', q'', q_s`` per panel.
+    SC : ndarray, shape (B, 2, n_ep + 1)
+        Scenario ``lambda`` and ``T_amb`` at the control instants.
+    pan : ndarray, shape (B, N_PAN)
+        Temperature, step count, last command, flags, cached static-state key.
+    out : ndarray, shape (B, N_OUT)
+        Last step's reward, terms and diagnostics (see :data:`INFO_KEYS`).
+    obs : ndarray, shape (B, dim), float32
+        Last observation.
+    """
+
+    def __init__(self, params, num_envs: int, parallel: bool | None = None):
+        from .observations import observation_spec
+        from .scenarios import make_scenario
+
+        check_engine()
+        self.params = params
+        self.num_envs = B = int(num_envs)
+        if B < 1:
+            raise SmahcInputError("num_envs", f"must be >= 1 (got {num_envs})")
+        self.physics = ph = load_physics(params)
+        self.rom = ph.rom
+        self.scenario = make_scenario(params.scenario)
+        self.T_ref = ph.T_ref
+        if params.lambda_ref is not None:
+            self.lambda_ref = float(params.lambda_ref)
+        else:
+            self.lambda_ref = float(ph.table.at_dT(0.0))
+            if not (math.isfinite(self.lambda_ref) and self.lambda_ref > 0):
+                raise SmahcInputError("lambda_ref", "the flutter table has no boundary at T_ref; "
+                                      "give lambda_ref explicitly")
+        if not params.T_max > self.T_ref:
+            raise SmahcInputError("T_max", f"must exceed T_ref = {self.T_ref:g} C "
+                                  f"(got {params.T_max:g})")
+        g = ph.rom.dT_grid
+        lo, hi = self.scenario.T_amb_bounds()
+        for name, T in (("T_max", params.T_max), ("scenario T_amb", lo), ("scenario T_amb", hi),
+                        ("T_init", params.T_init)):
+            if T is not None and not (g[0] <= T - self.T_ref <= g[-1]):
+                raise SmahcInputError(name, f"{T:g} C is outside the ROM's temperature range "
+                                      f"[{self.T_ref + g[0]:g}, {self.T_ref + g[-1]:g}] C")
+        self.spec = observation_spec(
+            ph.rom, params.observation, params.sensors, T_ref=self.T_ref, T_max=params.T_max,
+            lambda_ref=self.lambda_ref, velocity_scale=params.velocity_scale,
+            obs_clip=params.obs_clip)
+        n = ph.N
+        self.n_episode = params.episode_steps
+        self.W = np.ascontiguousarray(np.vstack([self.spec.S, ph.W_nodes]))
+        self.parallel = (B > 1) if parallel is None else bool(parallel)
+        self._kernel = _step_parallel if self.parallel else _step_serial
+        self.X = np.zeros((B, 4, n))
+        self.SC = np.zeros((B, 2, self.n_episode + 1))
+        self.pan = np.zeros((B, N_PAN))
+        self.out = np.zeros((B, N_OUT))
+        self.obs = np.zeros((B, self.spec.dim), dtype=np.float32)
+        self.act = np.zeros(B)
+        self.prm = self._kernel_params(params, ph)
+        n_slots = int(numba.config.NUMBA_NUM_THREADS) if self.parallel else 1
+        nf, ni = work_sizes(n, ph.Kstg.shape[1], ph.Kstg.shape[2], params.substeps,
+                            self.spec.dim)
+        self._wf = np.zeros((n_slots, nf))
+        self._wi = np.zeros((n_slots, ni), dtype=np.int64)
+        self._args = (self.X, self.SC, self.pan, self.out, self.obs, ph.T_grid, ph.K1g, ph.r0g,
+                      ph.Kstg, ph.rom.K2, ph.rom.K3, ph.MA, ph.pq, self.W, ph.tab, self.prm,
+                      self._wf, self._wi)
+        self._Wn_q = ph.W_nodes
+        self.kernel_time = 0.0
+
+    @staticmethod
+    def _stepper_defaults(ph) -> dict:
+        """Kernel codes of :class:`NewmarkStepper`'s default Newton policy (followed)."""
+        from solver.rom import integrator as _it
+
+        st = _it.NewmarkStepper(ph.system, 1.0, n_slots=1)
+        return {"mode": _it.JACOBIAN_MODES[st.jacobian], "rho": st.rho,
+                "predictor": _it.PREDICTORS[st.predictor],
+                "stop": _nm.STOP_CONTRACTION if st.contraction_stop else _nm.STOP_PLAIN}
+
+    def _kernel_params(self, p, ph) -> np.ndarray:
+        prm = np.zeros(N_PRM)
+        prm[PRM_H] = ph.rom.omega0 * p.dt
+        prm[PRM_NSUB] = p.substeps
+        prm[PRM_TAU] = p.thermal_tau
+        prm[PRM_CDT] = p.control_dt
+        prm[PRM_TMAX] = p.T_max
+        prm[PRM_LIMIT] = p.amplitude_limit
+        prm[PRM_WM] = p.reward.motion
+        prm[PRM_WH] = p.reward.heating
+        prm[PRM_WTERM] = -1.0 if p.reward.termination is None else p.reward.termination
+        prm[PRM_NEP] = self.n_episode
+        prm[PRM_TREF] = ph.T_ref
+        prm[PRM_TOL] = p.newton_tol
+        prm[PRM_QSCALE] = 1.0
+        prm[PRM_MAXIT] = p.newton_max_iter
+        stepper = self._stepper_defaults(ph)
+        prm[PRM_MODE] = stepper["mode"]
+        prm[PRM_RHO] = stepper["rho"]
+        prm[PRM_PRED] = stepper["predictor"]
+        prm[PRM_STOP] = stepper["stop"]
+        prm[PRM_MU] = ph.rom.mu_over_M
+        prm[PRM_STOL] = 1e-10
+        prm[PRM_SMAXIT] = 30
+        prm[PRM_NS] = self.spec.n_sensors
+        prm[PRM_OFLAGS:PRM_OFLAGS + 5] = self.spec.flags
+        prm[PRM_OSCALES:PRM_OSCALES + 5] = self.spec.scales
+        return prm
+
+    # ---- reset ---------------------------------------------------------------------
+    def reset_panel(self, b: int, rng: np.random.Generator, options: dict | None = None) -> None:
+        """Start a new episode of panel ``b`` from the generator ``rng``.
+
+        Draws, in this order: the scenario trace, then the perturbation direction
+        (standard normal over the modes, scaled so its largest nodal ``|w|/h`` is
+        ``perturbation``). ``options`` may hold ``scenario``, ``T_init``, ``perturbation``
+        for this episode.
+        """
+        from .scenarios import make_scenario
+
+        p = self.params
+        opts = options or {}
+        unknown = set(opts) - {"scenario", "T_init", "perturbation", "reset_mask"}
+        if unknown:
+            raise SmahcInputError("options", f"unknown reset option(s) {sorted(unknown)}; known: "
+                                  "scenario, T_init, perturbation")
+        scen = make_scenario(opts["scenario"]) if "scenario" in opts else self.scenario
+        trace = scen.sample(rng, self.n_episode, p.control_dt, self.lambda_ref)
+        self.SC[b, 0] = trace.lam
+        self.SC[b, 1] = trace.T_amb
+        ta0, lam0 = float(trace.T_amb[0]), float(trace.lam[0])
+        T_init = opts.get("T_init", p.T_init)
+        T0 = ta0 if T_init is None else max(float(T_init), ta0)
+        if not math.isfinite(T0):
+            raise SmahcInputError("T_init", f"must be finite (got {T_init})")
+        dT0 = T0 - self.T_ref
+        qs, ok = self.physics.static_state(dT0, lam0)
+        pert = float(opts.get("perturbation", p.perturbation))
+        if not (math.isfinite(pert) and pert >= 0):
+            raise SmahcInputError("perturbation", f"must be finite and >= 0 (got {pert})")
+        n = self.physics.N
+        u = rng.standard_normal(n)
+        wmax = float(np.max(np.abs(self._Wn_q @ u)))
+        q = qs + (pert / wmax) * u if (pert > 0 and wmax > 0) else qs.copy()
+        v = np.zeros(n)
+        R = self.rom.force(q, dT0, lam0)
+        acc = -np.linalg.solve(self.physics.MA[0], R)
+        self.X[b, 0] = q
+        self.X[b, 1] = v
+        self.X[b, 2] = acc
+        self.X[b, 3] = qs
+        self.pan[b] = (T0, 0.0, T0, 0.0, 0.0, dT0, lam0)
+        lcr = float(self.physics.table.at_dT(dT0))
+        margin = lcr / lam0 if lam0 > 0 else (math.inf if lcr == lcr else math.nan)
+        o = self.out[b]
+        o[:] = 0.0
+        o[O_T] = T0
+        o[O_TCMD] = T0
+        o[O_TAMB] = ta0
+        o[O_LAM] = lam0
+        o[O_LAMCR] = lcr
+        o[O_MARGIN] = margin
+        o[O_AMPLITUDE] = float(np.max(np.abs(self._Wn_q @ q)))
+        o[O_STATIC] = 0.0 if ok else 1.0
+        if not _observe(self.obs[b], q, v, self.W[:self.spec.n_sensors], T0, ta0, lam0, 0.0,
+                        self.prm):
+            raise SmahcInputError("reset", "the initial state is not finite")
+
+    # ---- step ----------------------------------------------------------------------
+    def step(self, actions: np.ndarray) -> None:
+        """Advance every panel (``pan[:, P_SKIP] == 0``) one control interval."""
+        t0 = time.perf_counter()
+        if self.parallel:
+            self.prm[PRM_NCHUNK] = numba.get_num_threads()
+        self._kernel(actions, *self._args)
+        self.kernel_time += time.perf_counter() - t0
+
+    # ---- info ----------------------------------------------------------------------
+    def info(self, b: int) -> dict:
+        """The info dict of panel ``b`` (new objects every call)."""
+        o = self.out[b].tolist()
+        d = dict(zip(INFO_NAMES, o, strict=False))
+        st = o[O_STATUS]
+        d["regime"] = regime_of(st, o[O_MARGIN])
+        d["integration_status"] = STATUS_NAMES[int(st)]
+        d["static_converged"] = o[O_STATIC] == 0.0
+        return d
+
+    def info_batch(self) -> dict:
+        """Vector info: ``{key: array (B,)}`` and Gymnasium's ``_key`` masks (new arrays)."""
+        out = self.out
+        B = out.shape[0]
+        cols = out[:, :N_INFO].T.copy()
+        masks = np.ones((N_INFO + 3, B), dtype=bool)
+        d: dict = {}
+        for c, k in enumerate(INFO_NAMES):
+            d[k] = cols[c]
+            d["_" + k] = masks[c]
+        st = out[:, O_STATUS]
+        mg = out[:, O_MARGIN]
+        reg = np.full(B, "flutter", dtype=object)
+        reg[mg >= 1.0] = "stable"
+        reg[np.isnan(mg)] = "unknown"
+        bad = st != 0.0
+        reg[bad] = "diverged"
+        d["regime"] = reg
+        d["_regime"] = masks[N_INFO]
+        names = np.full(B, "ok", dtype=object)
+        if bad.any():
+            names[bad] = np.array(STATUS_NAMES, dtype=object)[st[bad].astype(np.int64)]
+        d["integration_status"] = names
+        d["_integration_status"] = masks[N_INFO + 1]
+        d["static_converged"] = out[:, O_STATIC] == 0.0
+        d["_static_converged"] = masks[N_INFO + 2]
+        return d
+
+    def deflection(self, b: int) -> np.ndarray:
+        """``w/h`` at the FE nodes of panel ``b``, shape (ny + 1, nx + 1)."""
+        return self.rom.deflection_over_h(self.X[b, 0])
+
+
+# ----------------------------------------------------------------------------- vector env
+def _vector_env_base():
+    import gymnasium as gym  # noqa: F401  (keeps the import local to the env classes)
+    from gymnasium.vector import VectorEnv
+
+    return VectorEnv
+
+
+class PanelFlutterVectorEnv(_vector_env_base()):
+    """Native vector environment of ``smahc/PanelFlutter-v0`` (batched Newmark kernel).
+
+    Created by ``gym.make_vec("smahc/PanelFlutter-v0", num_envs=N,
+    vectorization_mode="vector_entry_point", **kwargs)`` or directly. Sub-environment
+    ``i`` is :class:`smahc_env.env.PanelFlutterEnv` with the same keyword arguments,
+    reset with seed ``seed + i``: observations, rewards, terminations, truncations and
+    infos agree bit for bit (the same kernel arithmetic per panel).
+
+    Parameters
+    ----------
+    num_envs : int
+    render_mode : {None, "rgb_array"}
+        ``render()`` returns a tuple of ``num_envs`` images.
+    autoreset_mode : gymnasium.vector.AutoresetMode or str
+        ``NEXT_STEP`` (default, Gymnasium's convention: the step after an episode ends
+        resets that sub-environment, with reward 0), ``SAME_STEP`` (reset at once; the
+        final observation and info are in ``info["final_obs"]`` / ``info["final_info"]``),
+        or ``DISABLED`` (reset with ``options={"reset_mask": mask}``).
+    max_episode_steps : int, optional
+        Truncate episodes after that many steps (at most the scenario's length,
+        ``episode_time / control_dt``); ``gym.make_vec`` passes the registered value.
+    parallel : bool, optional
+        Threaded kernel (default when ``num_envs > 1``).
+    **kwargs
+        Environment parameters (:func:`smahc_env.params.make_params`).
+
+    Attributes
+    ----------
+    num_envs, single_observation_space, single_action_space, observation_space,
+    action_space, metadata (``autoreset_mode``, ``render_modes``, ``render_fps``)
+    step_time : float
+        Wall time spent in :meth:`step` (s), for benchmarks.
+    """
+
+    def __init__(self, num_envs: int = 1, render_mode: str | None = None,
+                 autoreset_mode=None, max_episode_steps: int | None = None,
+                 parallel: bool | None = None, **kwargs):
+        from gymnasium import spaces
+        from gymnasium.vector import AutoresetMode
+        from gymnasium.vector.utils import batch_space
+
+        from .params import make_params
+
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
+                or num_envs < 1:
+            raise SmahcInputError("num_envs", f"must be a positive integer (got {num_envs!r})")
+        mode = AutoresetMode.NEXT_STEP if autoreset_mode is None else autoreset_mode
+        if isinstance(mode, str):
+            try:
+                mode = AutoresetMode(mode)
+            except ValueError:
+                try:
+                    mode = AutoresetMode[mode.upper()]
+                except KeyError:
+                    raise SmahcInputError("autoreset_mode", f"unknown mode {autoreset_mode!r}; "
+                                          "use NEXT_STEP, SAME_STEP or DISABLED") from None
+        if not isinstance(mode, AutoresetMode):
+            raise SmahcInputError("autoreset_mode", f"unknown mode {autoreset_mode!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise SmahcInputError("render_mode", f"must be None or 'rgb_array' (got "
+                                  f"{render_mode!r})")
+        self.params = make_params(**kwargs)
+        self.core = PanelBatch(self.params, int(num_envs), parallel)
+        self.num_envs = int(num_envs)
+        self.render_mode = render_mode
+        self.autoreset_mode = mode
+        self.metadata = {"render_modes": ["rgb_array"], "autoreset_mode": mode,
+                         "render_fps": int(round(1.0 / self.params.control_dt))}
+        self.max_episode_steps = self.core.n_episode
+        if max_episode_steps is not None:
+            m = int(max_episode_steps)
+            if m < 1:
+                raise SmahcInputError("max_episode_steps",
+                                      f"must be >= 1 (got {max_episode_steps})")
+            self.max_episode_steps = min(m, self.core.n_episode)
+        self.core.prm[PRM_NEP] = self.max_episode_steps
+        self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.single_observation_space = self.core.spec.space()
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._rngs: list = [None] * self.num_envs
+        self._seeds: list = [None] * self.num_envs
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._act = np.zeros(self.num_envs)
+        self._renderer = None
+        self._reset_called = False
+        self.step_time = 0.0
+
+    # ---- seeding -------------------------------------------------------------------
+    @property
+    def np_random(self) -> tuple:
+        """Generators of the sub-environments."""
+        return tuple(self._rng(i) for i in range(self.num_envs))
+
+    @property
+    def np_random_seed(self) -> tuple:
+        return tuple(self._seeds)
+
+    def _rng(self, i):
+        if self._rngs[i] is None:
+            from gymnasium.utils import seeding
+
+            self._rngs[i], self._seeds[i] = seeding.np_random()
+        return self._rngs[i]
+
+    def _seed(self, i, seed):
+        from gymnasium.utils import seeding
+
+        self._rngs[i], self._seeds[i] = seeding.np_random(seed)
+
+    # ---- API -----------------------------------------------------------------------
+    def reset(self, *, seed=None, options: dict | None = None):
+        """Reset sub-environments; ``seed`` an int (``seed + i``), a list, or None.
+
+        ``options["reset_mask"]`` (bool array) resets only those sub-environments; the
+        other options (``scenario``, ``T_init``, ``perturbation``) apply to each reset.
+        """
+        B = self.num_envs
+        if seed is None:
+            seeds = [None] * B
+        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(B)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != B:
+                raise SmahcInputError("seed", f"a list of seeds needs {B} entries (got "
+                                      f"{len(seeds)})")
+        opts = dict(options or {})
+        mask = opts.pop("reset_mask", None)
+        if mask is None:
+            mask = np.ones(B, dtype=bool)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (B,) or mask.dtype != np.bool_ or not mask.any():
+                raise SmahcInputError("options.reset_mask", f"must be a bool array of shape "
+                                      f"({B},) with at least one True")
+        for i in np.flatnonzero(mask):
+            if seeds[i] is not None:
+                self._seed(i, seeds[i])
+            self.core.reset_panel(int(i), self._rng(int(i)), opts)
+            self.core.pan[i, P_SKIP] = 0.0
+        self._autoreset[mask] = False
+        self._reset_called = True
+        info = self.core.info_batch()
+        if not mask.all():
+            for k in list(info):
+                if k.startswith("_"):
+                    info[k] = mask.copy()
+        return self.core.obs.copy(), info
+
+    def _actions(self, actions) -> np.ndarray:
+        a = np.asarray(actions, dtype=np.float64)
+        if a.size != self.num_envs:
+            raise SmahcInputError("actions", f"expected shape ({self.num_envs}, 1), got "
+                                  f"{np.shape(actions)}")
+        a = a.reshape(self.num_envs)
+        if not np.all(np.isfinite(a)):
+            i = int(np.flatnonzero(~np.isfinite(a))[0])
+            raise SmahcInputError("action", f"must be finite (sub-environment {i} got {a[i]})")
+        return np.clip(a, -1.0, 1.0, out=self._act)
+
+    def step(self, actions):
+        """Step every sub-environment (autoreset per ``metadata["autoreset_mode"]``)."""
+        from gymnasium.vector import AutoresetMode
+
+        t0 = time.perf_counter()
+        if not self._reset_called:
+            raise SmahcInputError("step", "call reset() before step()")
+        act = self._actions(actions)
+        core = self.core
+        mode = self.autoreset_mode
+        reset_now = None
+        if mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
+            reset_now = np.flatnonzero(self._autoreset)
+            for i in reset_now:
+                core.reset_panel(int(i), self._rng(int(i)))
+                core.pan[i, P_SKIP] = 1.0
+        elif mode == AutoresetMode.DISABLED and self._autoreset.any():
+            raise SmahcInputError("step", "autoreset is disabled and some sub-environments "
+                                  "have ended: reset them with options={'reset_mask': mask}")
+        core.step(act)
+        if reset_now is not None:
+            core.pan[reset_now, P_SKIP] = 0.0
+        out = core.out
+        rewards = out[:, O_REWARD].copy()
+        terminated = out[:, O_TERMINATED] != 0.0
+        truncated = out[:, O_TRUNCATED] != 0.0
+        if reset_now is not None:
+            rewards[reset_now] = 0.0
+            terminated[reset_now] = False
+            truncated[reset_now] = False
+        done = terminated | truncated
+        if mode == AutoresetMode.SAME_STEP and done.any():
+            idx = np.flatnonzero(done)
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for i in idx:
+                final_obs[i] = core.obs[i].copy()
+            final_info = core.info_batch()
+            for k in list(final_info):
+                if k.startswith("_"):
+                    final_info[k] = done.copy()
+            for i in idx:
+                core.reset_panel(int(i), self._rng(int(i)))
+            info = core.info_batch()
+            info["final_obs"] = final_obs
+            info["_final_obs"] = done.copy()
+            info["final_info"] = final_info
+            info["_final_info"] = done.copy()
+            self._autoreset[:] = False
+        else:
+            info = core.info_batch()
+            self._autoreset = done.copy()
+        obs = core.obs.copy()
+        self.step_time += time.perf_counter() - t0
+        return obs, rewards, terminated, truncated, info
+
+    def render(self):
+        """A tuple of ``num_envs`` images (``render_mode="rgb_array"``), else None."""
+        if self.render_mode != "rgb_array":
+            return None
+        from .render import PanelRenderer
+
+        if self._renderer is None:
+            self._renderer = PanelRenderer.for_rom(self.core.rom)
+        return tuple(self._renderer.draw_panel(self.core, i) for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs):
+        self._renderer = None

@@ -1,0 +1,301 @@
+"""The native vector environment and the stable-baselines3 adapter
+(:mod:`smahc_env.vector_env`, :mod:`smahc_env.sb3`).
+
+The central claim: the vector environment equals ``N`` single environments reset with
+seeds ``seed + i``, step for step and bit for bit, autoreset included. Small 4 x 4
+panels, short episodes (some end by the time limit, some by the structural limit).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import smahc_env  # noqa: F401
+from smahc_env.vector_env import INFO_KEYS, PanelFlutterVectorEnv
+from solver.errors import SmahcInputError
+
+ENV_ID = "smahc/PanelFlutter-v0"
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory):
+    d = tmp_path_factory.getbasetemp() / "smahc_env_cache"
+    d.mkdir(exist_ok=True)
+    return dict(config_overrides={"mesh.nx": 4, "mesh.ny": 4}, table={"dT": (0.0, 10.0, 20.0)},
+                T_max=41.0, episode_time=0.5, cache=str(d))
+
+
+@pytest.fixture(scope="session")
+def mixed(tiny):
+    """Episodes ending both ways: lambda at 0.9-1.6 lambda_ref (flutter grows past the
+    limit 0.5 within about 0.1 s, or not, depending on the level and the heating) and
+    0.15 s episodes."""
+    return dict(tiny, scenario={"kind": "random", "levels": (0.9, 1.6), "start": (0.9, 1.6),
+                                "first_hold": (0.05, 0.1)},
+                amplitude_limit=0.5, episode_time=0.15)
+
+
+def _actions(rng, n):
+    return rng.uniform(-1.3, 1.3, size=(n, 1)).astype(np.float32)
+
+
+def _single_info_equal(vinfo, i, sinfo):
+    for k, _ in INFO_KEYS:
+        a, b = vinfo[k][i], sinfo[k]
+        assert a == b or (math.isnan(a) and math.isnan(b)), k
+    for k in ("regime", "integration_status", "static_converged"):
+        assert vinfo[k][i] == sinfo[k], k
+
+
+# ----------------------------------------------------------------------------- equivalence
+def test_vector_equals_single_envs_next_step_autoreset(mixed):
+    """NEXT_STEP: for 3 sub-environments over 40 steps (several episodes each, both
+    terminations and truncations) observations, rewards, flags and infos equal those of
+    3 single environments (gym.make) reset with seeds 10, 11, 12, where a single env is
+    reset (no seed) on the step after its episode ended and reports reward 0."""
+    N = 3
+    venv = gym.make_vec(ENV_ID, num_envs=N, vectorization_mode="vector_entry_point", **mixed)
+    assert isinstance(venv, PanelFlutterVectorEnv)
+    assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    singles = [gym.make(ENV_ID, **mixed) for _ in range(N)]
+    vobs, vinfo = venv.reset(seed=10)
+    for i, env in enumerate(singles):
+        obs, info = env.reset(seed=10 + i)
+        assert obs.tobytes() == vobs[i].tobytes()
+        _single_info_equal(vinfo, i, info)
+    rng = np.random.default_rng(0)
+    pending = [False] * N
+    n_term = n_trunc = 0
+    for _ in range(40):
+        acts = _actions(rng, N)
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(acts)
+        for i, env in enumerate(singles):
+            if pending[i]:
+                obs, info = env.reset()
+                rew, term, trunc = 0.0, False, False
+                pending[i] = False
+            else:
+                obs, rew, term, trunc, info = env.step(acts[i])
+                pending[i] = term or trunc
+                n_term += term
+                n_trunc += trunc
+            assert obs.tobytes() == vobs[i].tobytes()
+            assert rew == vrew[i] and term == vterm[i] and trunc == vtrunc[i]
+            _single_info_equal(vinfo, i, info)
+    assert n_term > 0 and n_trunc > 0
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_native_vector_env_equals_gymnasium_sync_vector_env(mixed, mode):
+    """Cross-check of the autoreset semantics against Gymnasium's own SyncVectorEnv over
+    single environments (same seeds, same actions): identical observations, rewards,
+    flags and info arrays, in both modes."""
+    N = 3
+    native = PanelFlutterVectorEnv(num_envs=N, autoreset_mode=mode, **mixed)
+    sync = gym.make_vec(ENV_ID, num_envs=N, vectorization_mode="sync",
+                        vector_kwargs={"autoreset_mode": mode}, **mixed)
+    o1, _ = native.reset(seed=40)
+    o2, _ = sync.reset(seed=40)
+    assert o1.tobytes() == o2.tobytes()
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        acts = _actions(rng, N)
+        a, b = native.step(acts), sync.step(acts)
+        for x, y in zip(a[:4], b[:4], strict=True):
+            assert x.tobytes() == y.tobytes()
+        for k in ("lambda", "T", "reward_motion", "amplitude"):
+            assert a[4][k].tobytes() == b[4][k].tobytes()
+        if mode == AutoresetMode.SAME_STEP and "final_obs" in b[4]:
+            for i in np.flatnonzero(b[4]["_final_obs"]):
+                assert a[4]["final_obs"][i].tobytes() == b[4]["final_obs"][i].tobytes()
+
+
+def test_vector_equals_single_envs_same_step_autoreset(mixed):
+    """SAME_STEP: the step that ends an episode returns the reset observation; the final
+    observation and info are in info["final_obs"] / info["final_info"] and equal the single
+    environment's terminal step."""
+    N = 3
+    venv = PanelFlutterVectorEnv(num_envs=N, autoreset_mode=AutoresetMode.SAME_STEP, **mixed)
+    singles = [gym.make(ENV_ID, **mixed) for _ in range(N)]
+    venv.reset(seed=20)
+    for i, env in enumerate(singles):
+        env.reset(seed=20 + i)
+    rng = np.random.default_rng(1)
+    n_done = 0
+    for _ in range(40):
+        acts = _actions(rng, N)
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(acts)
+        for i, env in enumerate(singles):
+            obs, rew, term, trunc, info = env.step(acts[i])
+            assert rew == vrew[i] and term == vterm[i] and trunc == vtrunc[i]
+            if term or trunc:
+                n_done += 1
+                assert vinfo["_final_obs"][i]
+                assert vinfo["final_obs"][i].tobytes() == obs.tobytes()
+                _single_info_equal(vinfo["final_info"], i, info)
+                obs, info = env.reset()
+            else:
+                assert not vinfo["_final_obs"][i] if "_final_obs" in vinfo else True
+            assert obs.tobytes() == vobs[i].tobytes()
+            _single_info_equal(vinfo, i, info)
+    assert n_done >= 3
+
+
+def test_same_seed_vector_rollouts_are_bit_identical(mixed):
+    runs = []
+    for _ in range(2):
+        venv = PanelFlutterVectorEnv(num_envs=4, **mixed)
+        obs, _ = venv.reset(seed=5)
+        rng = np.random.default_rng(2)
+        traj = [obs]
+        for _ in range(25):
+            o, r, te, tr, _ = venv.step(_actions(rng, 4))
+            traj += [o, r, te, tr]
+        runs.append(traj)
+    for a, b in zip(*runs, strict=True):
+        assert a.tobytes() == b.tobytes()
+
+
+def test_parallel_kernel_equals_serial_kernel(mixed):
+    """The threaded kernel (chunks over threads) gives the serial kernel's bytes."""
+    outs = []
+    for parallel in (False, True):
+        venv = PanelFlutterVectorEnv(num_envs=5, parallel=parallel, **mixed)
+        venv.reset(seed=3)
+        rng = np.random.default_rng(4)
+        traj = []
+        for _ in range(15):
+            o, r, te, tr, _ = venv.step(_actions(rng, 5))
+            traj += [o, r, te, tr, venv.core.X.copy()]
+        outs.append(traj)
+    for a, b in zip(*outs, strict=True):
+        assert a.tobytes() == b.tobytes()
+
+
+# ----------------------------------------------------------------------------- API
+def test_vector_spaces_and_metadata(tiny):
+    venv = gym.make_vec(ENV_ID, num_envs=4, vectorization_mode="vector_entry_point", **tiny)
+    assert venv.num_envs == 4
+    assert venv.single_action_space == gym.spaces.Box(-1, 1, (1,), np.float32)
+    assert venv.action_space.shape == (4, 1)
+    assert venv.observation_space.shape == (4,) + venv.single_observation_space.shape
+    assert venv.max_episode_steps == 50  # min(registered 400, 0.5 s / 10 ms)
+    obs, info = venv.reset(seed=0)
+    assert venv.observation_space.contains(obs)
+    assert info["_lambda"].all() and info["lambda"].shape == (4,)
+    obs, r, te, tr, info = venv.step(venv.action_space.sample())
+    assert obs.dtype == np.float32 and r.shape == (4,) and te.dtype == np.bool_
+    assert venv.observation_space.contains(obs)
+
+
+def test_vector_bad_actions(tiny):
+    venv = PanelFlutterVectorEnv(num_envs=2, **tiny)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        venv.step(np.array([[0.0], [np.nan]], dtype=np.float32))
+    with pytest.raises(SmahcInputError):
+        venv.step(np.zeros((3, 1), dtype=np.float32))
+    with pytest.raises(SmahcInputError, match="autoreset_mode"):
+        PanelFlutterVectorEnv(num_envs=2, autoreset_mode="sometimes", **tiny)
+
+
+def test_disabled_autoreset_with_reset_mask(mixed):
+    """DISABLED: stepping an ended sub-environment is refused; reset_mask resets only it."""
+    venv = PanelFlutterVectorEnv(num_envs=2, autoreset_mode=AutoresetMode.DISABLED, **mixed)
+    venv.reset(seed=0)
+    done = np.zeros(2, dtype=bool)
+    for _ in range(20):
+        _, _, te, tr, _ = venv.step(np.zeros((2, 1), dtype=np.float32))
+        done = te | tr
+        if done.any():
+            break
+    assert done.any()
+    with pytest.raises(SmahcInputError, match="reset_mask"):
+        venv.step(np.zeros((2, 1), dtype=np.float32))
+    before = venv.core.X[~done].copy()
+    obs, info = venv.reset(options={"reset_mask": done})
+    np.testing.assert_array_equal(info["_lambda"], done)
+    np.testing.assert_array_equal(venv.core.X[~done], before)
+    venv.step(np.zeros((2, 1), dtype=np.float32))
+
+
+def test_vector_render_returns_one_frame_per_env(tiny):
+    venv = PanelFlutterVectorEnv(num_envs=3, render_mode="rgb_array", **tiny)
+    venv.reset(seed=0)
+    frames = venv.render()
+    assert len(frames) == 3 and all(f.dtype == np.uint8 and f.ndim == 3 for f in frames)
+
+
+# ----------------------------------------------------------------------------- SB3
+def test_sb3_adapter_follows_the_vecenv_api(mixed):
+    """reset -> obs only; step -> (obs, rewards, dones, infos) with TimeLimit.truncated,
+    terminal_observation (the single env's terminal observation) and episode stats; seeds
+    from seed() give the single envs' episodes."""
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from smahc_env.sb3 import SB3VecEnv
+
+    N = 2
+    venv = SB3VecEnv(num_envs=N, **mixed)
+    assert isinstance(venv, VecEnv) and venv.num_envs == N
+    assert venv.observation_space.shape == (9,) and venv.action_space.shape == (1,)
+    venv.seed(30)
+    obs = venv.reset()
+    singles = [gym.make(ENV_ID, **mixed) for _ in range(N)]
+    for i, env in enumerate(singles):
+        o, _ = env.reset(seed=30 + i)
+        assert o.tobytes() == obs[i].tobytes()
+    rng = np.random.default_rng(3)
+    ep_ret = np.zeros(N)
+    seen = 0
+    for _ in range(30):
+        acts = _actions(rng, N)
+        obs, rew, dones, infos = venv.step(acts)
+        assert rew.dtype == np.float32 and len(infos) == N
+        for i, env in enumerate(singles):
+            o, r, te, tr, _ = env.step(acts[i])
+            ep_ret[i] += r
+            assert np.float32(r) == rew[i] and dones[i] == (te or tr)
+            assert infos[i]["TimeLimit.truncated"] == (tr and not te)
+            if te or tr:
+                seen += 1
+                assert infos[i]["terminal_observation"].tobytes() == o.tobytes()
+                assert infos[i]["episode"]["r"] == pytest.approx(ep_ret[i], rel=1e-12)
+                ep_ret[i] = 0.0
+                o, _ = env.reset()
+            assert o.tobytes() == obs[i].tobytes()
+    assert seen > 0
+    assert venv.get_attr("render_mode") == [None, None]
+    assert venv.env_is_wrapped(gym.Wrapper) == [False, False]
+    venv.close()
+
+
+def test_sb3_adapter_needs_same_step_autoreset(tiny):
+    from smahc_env.sb3 import SB3VecEnv
+
+    with pytest.raises(SmahcInputError, match="same-step"):
+        SB3VecEnv(PanelFlutterVectorEnv(num_envs=2, **tiny))
+
+
+@pytest.mark.slow
+def test_ppo_trains_on_the_native_vector_env(tiny):
+    """A few PPO updates run on the adapter without warnings, and the rollout buffer holds
+    finite observations in the box."""
+    from stable_baselines3 import PPO
+
+    from smahc_env.sb3 import SB3VecEnv
+
+    venv = SB3VecEnv(num_envs=4, **tiny)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=2, seed=0,
+                    device="cpu")
+        model.learn(total_timesteps=256)
+    obs = model.rollout_buffer.observations
+    assert np.all(np.isfinite(obs)) and np.all(np.abs(obs) <= 10.0)
