@@ -1,11 +1,17 @@
-"""smahc_env: the ``smahc`` command line and (later) the Gymnasium flutter-suppression benchmark.
+"""smahc_env: the Gymnasium flutter-suppression benchmark and the ``smahc`` command line.
 
-Importing this package is light: it imports neither gymnasium nor the solver's FE modules.
+Importing this package registers ``smahc/PanelFlutter-v0`` with Gymnasium (it imports
+``gymnasium.envs.registration``, about 60 ms); numba, the solver, torch and
+stable-baselines3 load only on ``gym.make``.
 
 Modules
 -------
-``smahc_env.cli``        the ``smahc`` command (``main(argv) -> int``)
-``smahc_env.commands``   its subcommands and shared argument helpers
+``smahc_env.env``          ``PanelFlutterEnv`` (the env docstring has spaces, reward, versions)
+``smahc_env.vector_env``   the native vector env on the batched Newmark kernel
+``smahc_env.sb3``          a stable-baselines3 ``VecEnv`` over it
+``smahc_env.cli``          the ``smahc`` command (``main(argv) -> int``)
+``smahc_env.commands``     its subcommands and shared argument helpers
+``smahc_env.viz``          rerun recordings (optional ``rerun-sdk``)
 """
 
 __all__: list[str] = []
