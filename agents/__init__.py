@@ -1,1 +1,16 @@
-"""agents: controllers for the smahc flutter-suppression environment (baselines, RL)."""
+"""agents: controllers for the smahc flutter-suppression environment (baselines, RL).
+
+Importing this package imports nothing heavy (no gymnasium, torch or stable-baselines3).
+
+Modules
+-------
+``agents.base``       the :class:`~agents.base.Controller` protocol (``reset(seed, info)``,
+                      ``act(obs, info) -> action``) and action/temperature helpers
+``agents.baselines``  ``none``, ``max``, ``scheduled`` (boundary-table gain scheduling with
+                      lag anticipation), ``feedback`` (bang-bang on the sensor amplitude)
+``agents.evaluate``   fixed-seed evaluation (flutter-free fraction, amplitudes, heating
+                      energy, time beyond ``lambda_cr``) and the benchmark table / plots
+``agents.sb3``        PPO / SAC training on the native vector env, saved agents
+                      (``ppo-default``, ``sac-default`` in ``agents/models``)
+``agents.hyperparams``  default TOML hyperparameters (``ppo.toml``, ``sac.toml``)
+"""

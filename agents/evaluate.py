@@ -1,0 +1,601 @@
+r"""Evaluation of controllers on fixed seeds, against the analytic flutter boundary.
+
+Episode ``i`` of an evaluation with seed ``S`` is ``env.reset(seed=S + i)``: the same
+scenario trace ``lambda(t), T_amb(t)`` and the same initial perturbation for every
+controller (the observation groups a controller asks for do not change the draws), so
+the numbers of two controllers on the same seeds are paired, and the same seed gives the
+same numbers.
+
+Metrics (per episode, then over episodes)
+-----------------------------------------
+Let ``t_k = k dt`` (``dt = control_dt``), ``k = 1 .. n`` the control instants after each
+step, ``w_i(t)/h`` the deflection at sensor ``i`` and ``w_s,i/h`` its static value
+``S q_s(T, lambda)`` at the same instant.
+
+``A_k`` (amplitude about the static state)
+    ``max_i |w_i(t_k) - w_s,i| / h`` sampled at the control instants (two flutter periods
+    apart: the phases of a limit cycle drift past the samples, so the maximum over a few
+    tenths of a second is within a few per cent of its amplitude).
+flutter-free
+    The episode was not terminated (structural limit ``|w|/h > amplitude_limit`` or a
+    failed integration) **and** ``max_k A_k < amplitude_threshold`` (default ``0.1``) over
+    ``t_k >= transient`` (default 0.5 s; the initial perturbation is 0.01 ``h``).
+``mean_amplitude_over_h``
+    Mean of ``A_k`` over ``t_k >= transient`` (time average); the evaluation reports the
+    mean over episodes.
+``max_amplitude_over_h``
+    Largest ``A_k`` over ``t_k >= transient``; the evaluation reports the largest over
+    episodes.
+``heating_energy``
+    ``integral (T - T_amb) dt`` in deg C s, by the rectangle rule on the control instants:
+    ``sum_k (T(t_k) - T_amb(t_k)) dt`` (``T`` the panel/SMA temperature, ``T_amb`` the
+    ambient one; proportional to the electric energy of a resistive heater holding the
+    panel above ambient through a linear heat loss). Mean over episodes.
+``time_beyond_lambda_cr``
+    ``sum_k dt [lambda(t_k) > lambda_cr(T(t_k))]`` (s), with ``lambda_cr(T)`` the
+    frequency-domain (FE, damped criterion) boundary of the cached table; instants where
+    the table has no boundary (NaN) are counted in ``unknown_boundary_time``, not here.
+    Mean over episodes.
+
+Diagnostics: every episode carries its termination cause (``"truncated"``: ran to the
+time limit, ``"amplitude_limit"``, ``"diverged"``: Newton not converged or non-finite,
+from ``info["integration_status"]``) and the evaluation counts them; an episode that
+diverged is reported as such and never counted flutter-free.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from solver.errors import SmahcInputError
+
+from .base import Controller, check_env_overrides
+
+__all__ = [
+    "DEFAULT_EVAL_SEED",
+    "EpisodeResult",
+    "EvaluationResult",
+    "FlutterCriteria",
+    "benchmark",
+    "controller_names",
+    "default_benchmark_controllers",
+    "evaluate",
+    "make_env",
+    "markdown_table",
+    "resolve_controller",
+    "run_episode",
+]
+
+#: Default first seed of evaluations (episodes ``seed, seed + 1, ...``): held out from
+#: training, whose environments are reset with seeds ``0 .. n_envs - 1`` (+ offsets below
+#: 1000) and then continue their own streams.
+DEFAULT_EVAL_SEED = 1000
+
+
+@dataclass(frozen=True)
+class FlutterCriteria:
+    """What counts as flutter-free.
+
+    Attributes
+    ----------
+    amplitude_threshold : float
+        Largest allowed sensor amplitude about the static state, in units of the
+        thickness ``h`` (default 0.1).
+    transient : float
+        Initial time (s) not counted in the amplitude statistics (default 0.5).
+    """
+
+    amplitude_threshold: float = 0.1
+    transient: float = 0.5
+
+    def __post_init__(self):
+        a = float(self.amplitude_threshold)
+        if not (math.isfinite(a) and a > 0):
+            raise SmahcInputError("amplitude_threshold", f"must be finite and > 0 (got {a})")
+        t = float(self.transient)
+        if not (math.isfinite(t) and t >= 0):
+            raise SmahcInputError("transient", f"must be finite and >= 0 (got {t})")
+        object.__setattr__(self, "amplitude_threshold", a)
+        object.__setattr__(self, "transient", t)
+
+
+@dataclass(frozen=True, eq=False)
+class EpisodeResult:
+    """One evaluated episode.
+
+    Attributes
+    ----------
+    seed : int
+    steps : int
+        Control steps run.
+    end : str
+        ``"truncated"`` (time limit), ``"amplitude_limit"`` or ``"diverged"``.
+    integration_status : str
+        ``info["integration_status"]`` of the last step (``"ok"``, ...).
+    flutter_free : bool
+    max_amplitude_over_h, mean_amplitude_over_h : float
+        Over ``t >= transient`` (NaN if the episode ended before it).
+    heating_energy : float
+        ``integral (T - T_amb) dt`` (deg C s).
+    time_beyond_lambda_cr : float
+        Time (s) with ``lambda > lambda_cr(T)``.
+    unknown_boundary_time : float
+        Time (s) where the table had no boundary at ``T``.
+    total_reward : float
+    traces : dict or None
+        Per-step arrays (shape (steps,)): ``t`` (s), ``T``, ``T_cmd``, ``T_amb`` (deg C),
+        ``lambda``, ``lambda_cr``, ``amplitude`` (``A_k``), ``action``, ``reward``.
+    """
+
+    seed: int
+    steps: int
+    end: str
+    integration_status: str
+    flutter_free: bool
+    max_amplitude_over_h: float
+    mean_amplitude_over_h: float
+    heating_energy: float
+    time_beyond_lambda_cr: float
+    unknown_boundary_time: float
+    total_reward: float
+    traces: dict | None = None
+
+    def to_dict(self) -> dict:
+        """JSON-able summary (without the traces)."""
+        return {k: getattr(self, k) for k in (
+            "seed", "steps", "end", "integration_status", "flutter_free",
+            "max_amplitude_over_h", "mean_amplitude_over_h", "heating_energy",
+            "time_beyond_lambda_cr", "unknown_boundary_time", "total_reward")}
+
+
+@dataclass(frozen=True, eq=False)
+class EvaluationResult:
+    """A controller evaluated on episodes ``seed .. seed + episodes - 1``.
+
+    Attributes
+    ----------
+    controller : str
+    seed : int
+    episodes : tuple of EpisodeResult
+    criteria : FlutterCriteria
+    env_kwargs : dict
+        Environment keyword arguments used (with the controller's overrides).
+    wall_time : float
+        Seconds.
+    rrd : dict or None
+        :class:`smahc_env.viz.RecordingSummary` fields of the recorded first episode.
+    """
+
+    controller: str
+    seed: int
+    episodes: tuple
+    criteria: FlutterCriteria
+    env_kwargs: dict = field(default_factory=dict)
+    wall_time: float = 0.0
+    rrd: dict | None = None
+
+    @property
+    def n(self) -> int:
+        return len(self.episodes)
+
+    def _mean(self, name: str) -> float:
+        v = np.array([getattr(e, name) for e in self.episodes], dtype=float)
+        v = v[np.isfinite(v)]
+        return float(v.mean()) if v.size else math.nan
+
+    @property
+    def flutter_free_fraction(self) -> float:
+        return float(np.mean([e.flutter_free for e in self.episodes])) if self.n else math.nan
+
+    def summary(self) -> dict:
+        """The evaluation's JSON contract (see the module docstring for definitions)."""
+        amax = [e.max_amplitude_over_h for e in self.episodes
+                if not math.isnan(e.max_amplitude_over_h)]
+        ends: dict[str, int] = {}
+        for e in self.episodes:
+            ends[e.end] = ends.get(e.end, 0) + 1
+        return {
+            "flutter_free_fraction": self.flutter_free_fraction,
+            "mean_amplitude_over_h": self._mean("mean_amplitude_over_h"),
+            "max_amplitude_over_h": float(max(amax)) if amax else math.nan,
+            "heating_energy": self._mean("heating_energy"),
+            "time_beyond_lambda_cr": self._mean("time_beyond_lambda_cr"),
+            "episodes": self.n,
+            "controller": self.controller,
+            "seed": self.seed,
+            "ends": ends,
+            "unknown_boundary_time": self._mean("unknown_boundary_time"),
+            "mean_reward": self._mean("total_reward"),
+            "amplitude_threshold": self.criteria.amplitude_threshold,
+            "transient": self.criteria.transient,
+            "wall_time": self.wall_time,
+        }
+
+    def to_dict(self) -> dict:
+        d = self.summary()
+        d["per_episode"] = [e.to_dict() for e in self.episodes]
+        if self.rrd is not None:
+            d["rrd"] = self.rrd
+        return d
+
+
+# ----------------------------------------------------------------------------- env access
+def make_env(env_kwargs: Mapping | None = None, overrides: Mapping | None = None):
+    """A bare :class:`smahc_env.env.PanelFlutterEnv` (no Gymnasium wrappers).
+
+    ``overrides`` (a controller's ``env_overrides``, observation keys only) are applied on
+    top of ``env_kwargs``.
+    """
+    from smahc_env.env import PanelFlutterEnv
+
+    kw = dict(env_kwargs or {})
+    kw.update(check_env_overrides(overrides))
+    return PanelFlutterEnv(**kw)
+
+
+class _SensorProbe:
+    """Sensor deflection about the static state, read from the environment's panel core.
+
+    Adapter over :class:`smahc_env.vector_env.PanelBatch` (``core.spec.S``: ``w/h`` at the
+    sensors per unit ``q``; ``core.X[0, 0]``: ``q``; ``core.X[0, 3]``: ``q_s``). The
+    environment does not report this quantity itself (its ``info["amplitude"]`` is the
+    total ``|w|/h``, static part included).
+    """
+
+    def __init__(self, env):
+        base = env.unwrapped
+        try:
+            self._S = np.asarray(base.core.spec.S, dtype=float)
+            self._X = base.core.X
+        except AttributeError as exc:
+            raise RuntimeError("agents.evaluate: the environment no longer exposes core.spec.S "
+                               f"and core.X ({exc}); update _SensorProbe") from None
+
+    def amplitude(self) -> float:
+        d = self._S @ (self._X[0, 0] - self._X[0, 3])
+        a = float(np.max(np.abs(d))) if d.size else 0.0
+        return a if math.isfinite(a) else math.inf
+
+
+# ----------------------------------------------------------------------------- episodes
+_TRACE_KEYS = ("t", "T", "T_cmd", "T_amb", "lambda", "lambda_cr", "amplitude", "action",
+               "reward")
+
+
+def run_episode(env, controller: Controller, seed: int, *,
+                criteria: FlutterCriteria | None = None, keep_traces: bool = False
+                ) -> EpisodeResult:
+    """Run one episode of ``controller`` on ``env`` from ``env.reset(seed=seed)``.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        A ``PanelFlutterEnv``, possibly wrapped (e.g. by the rerun recorder).
+    controller : Controller
+    seed : int
+    criteria : FlutterCriteria, optional
+    keep_traces : bool
+        Keep the per-step arrays (for plots).
+
+    Returns
+    -------
+    EpisodeResult
+    """
+    crit = criteria or FlutterCriteria()
+    dt = float(env.unwrapped.params.control_dt)
+    probe = _SensorProbe(env)
+    obs, info = env.reset(seed=int(seed))
+    controller.reset(int(seed), info)
+    rec: dict[str, list] = {k: [] for k in _TRACE_KEYS} if keep_traces else {}
+    amps: list[float] = []
+    heat = beyond = unknown = total = 0.0
+    steps = 0
+    term = False
+    while True:
+        a = controller.act(obs, info)
+        obs, r, term, trunc, info = env.step(a)
+        steps += 1
+        total += float(r)
+        t = float(info["time"])
+        A = probe.amplitude()
+        if t >= crit.transient - 1e-9 * dt:
+            amps.append(A)
+        T, Ta, lam, lcr = float(info["T"]), float(info["T_amb"]), float(info["lambda"]), \
+            float(info["lambda_cr"])
+        heat += (T - Ta) * dt
+        if math.isnan(lcr):
+            unknown += dt
+        elif lam > lcr:
+            beyond += dt
+        if keep_traces:
+            for k, v in (("t", t), ("T", T), ("T_cmd", info["T_cmd"]), ("T_amb", Ta),
+                         ("lambda", lam), ("lambda_cr", lcr), ("amplitude", A),
+                         ("action", float(np.asarray(a).reshape(-1)[0])), ("reward", float(r))):
+                rec[k].append(float(v))
+        if term or trunc:
+            break
+    status = str(info.get("integration_status", "ok"))
+    end = ("diverged" if status != "ok" else "amplitude_limit") if term else "truncated"
+    amax = float(max(amps)) if amps else math.nan
+    amean = float(np.mean(amps)) if amps else math.nan
+    free = (not term) and bool(amps) and amax < crit.amplitude_threshold
+    traces = {k: np.array(v) for k, v in rec.items()} if keep_traces else None
+    return EpisodeResult(seed=int(seed), steps=steps, end=end, integration_status=status,
+                         flutter_free=bool(free), max_amplitude_over_h=amax,
+                         mean_amplitude_over_h=amean, heating_energy=heat,
+                         time_beyond_lambda_cr=beyond, unknown_boundary_time=unknown,
+                         total_reward=total, traces=traces)
+
+
+# ----------------------------------------------------------------------------- controllers
+def controller_names() -> tuple[str, ...]:
+    """Names accepted by :func:`resolve_controller` (shipped agents only when present)."""
+    from .baselines import BASELINES
+    from .sb3 import shipped_agents
+
+    return tuple(BASELINES) + tuple(shipped_agents())
+
+
+def resolve_controller(spec):
+    """``(factory, overrides, name)`` for a controller name, an agent path or a controller.
+
+    Parameters
+    ----------
+    spec : str or Path or Controller or callable
+        A baseline name (``none``, ``max``, ``scheduled``, ``scheduled-standby``,
+        ``feedback``), a shipped agent
+        (``ppo-default``, ``sac-default``), a trained agent (a directory written by
+        ``smahc train``, or its ``agent.json`` / model ``.zip``), a controller object, or
+        a factory ``env -> Controller`` (its ``env_overrides`` / ``name`` attributes read
+        if present).
+
+    Returns
+    -------
+    factory : callable
+        ``env -> Controller`` (model-based controllers read the env's table and lag).
+    overrides : dict
+        The controller's ``env_overrides``.
+    name : str
+    """
+    from .baselines import BASELINES, make_baseline
+
+    if not isinstance(spec, str | Path):
+        over = check_env_overrides(getattr(spec, "env_overrides", {}))
+        name = str(getattr(spec, "name", getattr(spec, "__name__", type(spec).__name__)))
+        if isinstance(spec, Controller) and not isinstance(spec, type):
+            return (lambda env: spec), over, name
+        if callable(spec):  # a factory env -> Controller (e.g. a class)
+            return spec, over, name
+        raise SmahcInputError("controller", f"expected a name, a path, a Controller or a "
+                              f"factory (got {type(spec).__name__})")
+    s = str(spec)
+    if s in BASELINES:
+        return (lambda env: make_baseline(s, env)), {}, s
+    from .sb3 import AgentSpec
+
+    agent = AgentSpec.locate(s)
+    return agent.controller, check_env_overrides(agent.env_overrides), agent.name
+
+
+def evaluate(controller, *, episodes: int = 20, seed: int = DEFAULT_EVAL_SEED,
+             env_kwargs: Mapping | None = None, criteria: FlutterCriteria | None = None,
+             rrd=None, keep_traces: bool = False, progress: bool = False) -> EvaluationResult:
+    """Evaluate a controller on episodes ``seed, seed + 1, ..., seed + episodes - 1``.
+
+    Parameters
+    ----------
+    controller : str or Path or Controller
+        See :func:`resolve_controller`.
+    episodes : int
+        >= 1.
+    seed : int
+        First seed.
+    env_kwargs : Mapping, optional
+        Environment keyword arguments (default: the benchmark's default environment).
+    criteria : FlutterCriteria, optional
+    rrd : str or Path, optional
+        Record the first episode to this ``.rrd`` file
+        (:class:`smahc_env.viz.gym_wrapper.RerunRecorderWrapper`).
+    keep_traces : bool
+        Keep per-step traces in every :class:`EpisodeResult`.
+    progress : bool
+        tqdm bar over episodes (stderr).
+
+    Returns
+    -------
+    EvaluationResult
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, int | np.integer) or episodes < 1:
+        raise SmahcInputError("episodes", f"must be an integer >= 1 (got {episodes!r})")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise SmahcInputError("seed", f"must be an integer >= 0 (got {seed!r})")
+    crit = criteria or FlutterCriteria()
+    factory, overrides, name = resolve_controller(controller)
+    kw = dict(env_kwargs or {})
+    t0 = time.perf_counter()
+    env = make_env(kw, overrides)
+    T_ep = env.unwrapped.params.episode_steps * env.unwrapped.params.control_dt
+    if crit.transient >= T_ep:
+        env.close()
+        raise SmahcInputError("transient", f"must be shorter than the episode ({crit.transient:g}"
+                              f" s >= episode_time {T_ep:g} s)")
+    ctrl = factory(env)
+    results = []
+    rrd_summary = None
+    it = range(int(episodes))
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, desc=f"evaluate {name}", unit="ep", leave=False)
+    try:
+        for i in it:
+            s = int(seed) + i
+            if i == 0 and rrd is not None:
+                from smahc_env.viz.gym_wrapper import RerunRecorderWrapper
+
+                wrapped = RerunRecorderWrapper(env, rrd, application_id="smahc-evaluate")
+                try:
+                    results.append(run_episode(wrapped, ctrl, s, criteria=crit,
+                                               keep_traces=keep_traces))
+                except BaseException:
+                    wrapped.abort()
+                    raise
+                summ = wrapped.finish()
+                rrd_summary = {"path": summ.path, "status": summ.status,
+                               "n_mesh_frames": summ.n_mesh_frames,
+                               "entity_paths": list(summ.entity_paths),
+                               "size_bytes": summ.size_bytes}
+            else:
+                results.append(run_episode(env, ctrl, s, criteria=crit, keep_traces=keep_traces))
+    finally:
+        env.close()
+    kw.update(overrides)
+    return EvaluationResult(controller=name, seed=int(seed), episodes=tuple(results),
+                            criteria=crit, env_kwargs=kw, wall_time=time.perf_counter() - t0,
+                            rrd=rrd_summary)
+
+
+# ----------------------------------------------------------------------------- benchmark
+_TABLE_COLUMNS = (
+    ("flutter_free_fraction", "flutter-free", "{:.2f}"),
+    ("mean_amplitude_over_h", "mean A/h", "{:.3g}"),
+    ("max_amplitude_over_h", "max A/h", "{:.3g}"),
+    ("heating_energy", "heating (C s)", "{:.1f}"),
+    ("time_beyond_lambda_cr", "beyond lambda_cr (s)", "{:.3f}"),
+)
+
+
+def default_benchmark_controllers() -> tuple[str, ...]:
+    """``none``, ``max``, ``scheduled``, ``feedback`` and the shipped agents present."""
+    return controller_names()
+
+
+def markdown_table(summaries: Mapping[str, dict]) -> str:
+    """A markdown table of evaluation summaries (one row per controller)."""
+    head = "| controller | " + " | ".join(c[1] for c in _TABLE_COLUMNS) + " | ends |"
+    sep = "|---|" + "---:|" * len(_TABLE_COLUMNS) + "---|"
+    rows = [head, sep]
+    for name, s in summaries.items():
+        cells = []
+        for key, _, fmt in _TABLE_COLUMNS:
+            v = s.get(key)
+            cells.append("n/a" if v is None or (isinstance(v, float) and math.isnan(v))
+                         else fmt.format(v))
+        ends = ", ".join(f"{k} {v}" for k, v in sorted(s.get("ends", {}).items()))
+        rows.append(f"| {name} | " + " | ".join(cells) + f" | {ends} |")
+    return "\n".join(rows)
+
+
+def _plots(results: Mapping[str, EvaluationResult], out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    first = {n: r.episodes[0].traces for n, r in results.items()
+             if r.episodes and r.episodes[0].traces is not None}
+    if not first:
+        return []
+    seed = next(iter(results.values())).seed
+    files = []
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    amb = None
+    for n, tr in first.items():
+        ax.plot(tr["t"], tr["T"], label=f"T, {n}")
+        amb = tr
+    if amb is not None:
+        ax.plot(amb["t"], amb["T_amb"], "k--", lw=1, label="T_amb")
+    ax.set(xlabel="t (s)", ylabel="temperature (C)",
+           title=f"Panel temperature, episode seed {seed}")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    files.append(str(out / "temperature.png"))
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    lam = next(iter(first.values()))
+    ax.plot(lam["t"], lam["lambda"], "k", lw=2, label="lambda (flight)")
+    for n, tr in first.items():
+        ax.plot(tr["t"], tr["lambda_cr"], label=f"lambda_cr(T), {n}")
+    ax.set(xlabel="t (s)", ylabel="nondimensional dynamic pressure",
+           title=f"lambda and the boundary lambda_cr(T(t)), episode seed {seed}")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    files.append(str(out / "lambda.png"))
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for n, tr in first.items():
+        ax.semilogy(tr["t"], np.maximum(tr["amplitude"], 1e-12), label=n)
+    thr = next(iter(results.values())).criteria.amplitude_threshold
+    ax.axhline(thr, color="k", ls="--", lw=1, label=f"threshold {thr:g} h")
+    ax.set(xlabel="t (s)", ylabel="sensor amplitude about static state, A/h",
+           title=f"Amplitude, episode seed {seed}", ylim=(1e-12, 10))
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    files.append(str(out / "amplitude.png"))
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+    return files
+
+
+def benchmark(controllers=None, *, out_dir, episodes: int = 20,
+              seed: int = DEFAULT_EVAL_SEED, env_kwargs: Mapping | None = None,
+              criteria: FlutterCriteria | None = None, progress: bool = False) -> dict:
+    """Evaluate several controllers on the same seeds; write a table, JSON and plots.
+
+    Parameters
+    ----------
+    controllers : sequence, optional
+        Names / paths / controllers; default :func:`default_benchmark_controllers`.
+    out_dir : str or Path
+        Receives ``benchmark.md``, ``benchmark.json``, ``temperature.png``,
+        ``lambda.png`` (``lambda`` and ``lambda_cr(T(t))``), ``amplitude.png`` (first
+        episode of each controller).
+    episodes, seed, env_kwargs, criteria, progress
+        As :func:`evaluate`.
+
+    Returns
+    -------
+    dict
+        ``{"controllers": {name: summary}, "table", "files", "episodes", "seed"}``.
+    """
+    from solver.io import dumps_json, write_atomic
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = list(controllers) if controllers else list(default_benchmark_controllers())
+    results: dict[str, EvaluationResult] = {}
+    for c in names:
+        r = evaluate(c, episodes=episodes, seed=seed, env_kwargs=env_kwargs, criteria=criteria,
+                     keep_traces=True, progress=progress)
+        results[r.controller] = r
+    summaries = {n: r.summary() for n, r in results.items()}
+    crit = criteria or FlutterCriteria()
+    table = markdown_table(summaries)
+    md = (f"# Flutter-suppression benchmark\n\n{episodes} episodes, seeds {seed}.."
+          f"{seed + episodes - 1}, environment {dict(env_kwargs or {}) or 'default'}.\n\n"
+          f"{table}\n\nflutter-free: not terminated and sensor amplitude about the static "
+          f"state below {crit.amplitude_threshold:g} h after {crit.transient:g} s; heating: "
+          "integral of (T - T_amb) dt (C s); beyond lambda_cr: time with lambda > "
+          "lambda_cr(T(t)) (s); means over episodes (max A/h: the largest).\n")
+    write_atomic(out / "benchmark.md", md)
+    files = [str(out / "benchmark.md"), str(out / "benchmark.json")] + _plots(results, out)
+    payload = {"controllers": summaries, "episodes": episodes, "seed": seed,
+               "env_kwargs": dict(env_kwargs or {}), "table": table, "files": files,
+               "per_episode": {n: [e.to_dict() for e in r.episodes]
+                               for n, r in results.items()}}
+    write_atomic(out / "benchmark.json", dumps_json(payload, indent=1))
+    payload.pop("per_episode")
+    return payload
