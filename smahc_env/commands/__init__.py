@@ -111,6 +111,31 @@ def finite_float(text: str) -> float:
     return v
 
 
+def int_at_least(lo: int, hi: int | None = None) -> Callable[[str], int]:
+    """``argparse`` type for an integer in ``[lo, hi]`` (``1_000`` accepted)."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text.replace("_", ""))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer (got {text!r})") from None
+        if v < lo or (hi is not None and v > hi):
+            rng = f">= {lo}" if hi is None else f"between {lo} and {hi}"
+            raise argparse.ArgumentTypeError(f"must be an integer {rng} (got {text!r})")
+        return v
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def positive_float(text: str) -> float:
+    """``argparse`` type for a finite float > 0."""
+    v = finite_float(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0 (got {text!r})")
+    return v
+
+
 def _num(tok: str, field: str, what: str) -> float:
     try:
         v = float(tok)

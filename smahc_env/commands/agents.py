@@ -32,30 +32,15 @@ import argparse
 import json
 from dataclasses import replace
 
-from smahc_env.commands import add_command, finite_float
+from smahc_env.commands import add_command, finite_float, int_at_least, positive_float
 
 __all__ = ["register"]
 
 
-def _int_ge(lo: int):
-    def parse(text: str) -> int:
-        try:
-            v = int(text.replace("_", ""))
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer (got {text!r})") from None
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {lo} (got {text!r})")
-        return v
-
-    parse.__name__ = "integer"
-    return parse
 
 
-def _positive(text: str) -> float:
-    v = finite_float(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0 (got {text!r})")
-    return v
+
+
 
 
 def _nonneg(text: str) -> float:
@@ -154,13 +139,13 @@ def _human_benchmark(r: dict) -> str:
 def _eval_args(p, default_episodes: int) -> None:
     from agents.evaluate import DEFAULT_EVAL_SEED
 
-    p.add_argument("--episodes", type=_int_ge(1), default=default_episodes,
+    p.add_argument("--episodes", type=int_at_least(1), default=default_episodes,
                    help=f"episodes (default {default_episodes})")
-    p.add_argument("--seed", type=_int_ge(0), default=DEFAULT_EVAL_SEED,
+    p.add_argument("--seed", type=int_at_least(0), default=DEFAULT_EVAL_SEED,
                    help=f"first seed (default {DEFAULT_EVAL_SEED})")
     p.add_argument("--env", type=_env_json, default=None, metavar="JSON",
                    help='environment parameters, e.g. \'{"episode_time": 1.0}\'')
-    p.add_argument("--threshold", type=_positive, default=0.1,
+    p.add_argument("--threshold", type=positive_float, default=0.1,
                    help="flutter-free amplitude threshold (units of h, default 0.1)")
     p.add_argument("--transient", type=_nonneg, default=0.5,
                    help="initial time not counted in the amplitude (s, default 0.5)")
@@ -171,12 +156,12 @@ def register(subparsers) -> None:
                     help="train a PPO/SAC agent (stable-baselines3) on the vector env")
     p.add_argument("--algo", choices=("ppo", "sac"), required=True)
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--timesteps", type=_int_ge(1), default=None,
+    p.add_argument("--timesteps", type=int_at_least(1), default=None,
                    help="environment control steps over all panels (default: the config's)")
-    p.add_argument("--seed", type=_int_ge(0), default=None)
+    p.add_argument("--seed", type=int_at_least(0), default=None)
     p.add_argument("--config", default=None, help="hyperparameter TOML (default: "
                    "agents/hyperparams/<algo>.toml)")
-    p.add_argument("--n-envs", type=_int_ge(1), default=None, dest="n_envs")
+    p.add_argument("--n-envs", type=int_at_least(1), default=None, dest="n_envs")
     p.add_argument("--time-limit", type=_nonneg, default=None, dest="time_limit",
                    help="wall-clock limit in minutes (0: none; default: the config's)")
     g = p.add_mutually_exclusive_group()

@@ -16,8 +16,6 @@
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 
 from smahc_env.commands import (
@@ -25,20 +23,14 @@ from smahc_env.commands import (
     add_config_argument,
     config_from_args,
     finite_float,
+    int_at_least,
     temperature_spec_arg,
 )
 
 __all__ = ["register", "static_state_at"]
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer (got {text!r})") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer (got {text!r})")
-    return v
+
 
 
 def static_state_at(model, dT: float, lam: float = 0.0, max_step: float = 5.0):
@@ -144,7 +136,7 @@ def register(subparsers) -> None:
     add_config_argument(p)
     p.add_argument("--dT", type=finite_float, default=0.0, help="temperature rise (C)")
     p.add_argument("--lam", type=finite_float, default=0.0, help="dynamic pressure lambda")
-    p.add_argument("--n", type=_positive_int, default=6, help="number of modes")
+    p.add_argument("--n", type=int_at_least(1), default=6, help="number of modes")
 
     p = add_command(subparsers, "buckle", func=_buckle,
                     help="linear thermal buckling temperature of a flat panel")

@@ -18,7 +18,8 @@ from smahc_env.commands import (
     add_command,
     add_config_argument,
     config_from_args,
-    finite_float,
+    int_at_least,
+    positive_float,
     temperature_spec_arg,
 )
 
@@ -103,25 +104,10 @@ def _human(r: dict) -> str:
     return "\n".join(lines)
 
 
-def _positive_int(text: str) -> int:
-    import argparse
-
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer (got {text!r})") from None
-    if v < 2:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 2 (got {text!r})")
-    return v
 
 
-def _positive_float(text: str) -> float:
-    import argparse
 
-    v = finite_float(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0 (got {text!r})")
-    return v
+
 
 
 def register(subparsers) -> None:
@@ -131,9 +117,9 @@ def register(subparsers) -> None:
     p.add_argument("--dT", type=temperature_spec_arg("--dT"), default=(0.0,),
                    help="temperature rises: '0,10,20', '0:60:10' or '40' (default 0)")
     p.add_argument("--criterion", choices=("coalescence", "damped"), default="coalescence")
-    p.add_argument("--tol", type=_positive_float, default=0.1, help="bisection tolerance in lambda")
-    p.add_argument("--lam-max", dest="lam_max", type=_positive_float, default=3000.0)
-    p.add_argument("--modes", type=_positive_int, default=6,
+    p.add_argument("--tol", type=positive_float, default=0.1, help="bisection tolerance in lambda")
+    p.add_argument("--lam-max", dest="lam_max", type=positive_float, default=3000.0)
+    p.add_argument("--modes", type=int_at_least(2), default=6,
                    help="lowest eigenvalues the criteria consider (default 6)")
     p.add_argument("--plot", default=None, help="PNG of the boundary against dT")
     p.add_argument("--csv", default=None, help="write the boundary as CSV")

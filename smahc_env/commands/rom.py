@@ -22,7 +22,9 @@ from smahc_env.commands import (
     add_config_argument,
     config_from_args,
     finite_float,
+    int_at_least,
     parse_temperature_spec,
+    positive_float,
 )
 
 __all__ = ["register", "load_rom"]
@@ -51,21 +53,10 @@ def load_rom(cfg, n_modes: int, flutter_dT: float | None = None):
     return reduce_model(cfg, n_modes=n_modes, cache=True)
 
 
-def _positive(text: str) -> float:
-    v = finite_float(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0 (got {text!r})")
-    return v
 
 
-def _modes_arg(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer (got {text!r})") from None
-    if not 1 <= v <= 48:
-        raise argparse.ArgumentTypeError(f"must be between 1 and 48 (got {text!r})")
-    return v
+
+
 
 
 def _simulate(args) -> dict:
@@ -165,11 +156,11 @@ def _lam_spec(text: str):
 def _common(p, *, t_end=1.0):
     add_config_argument(p)
     p.add_argument("--dT", type=finite_float, default=0.0, help="temperature rise (C)")
-    p.add_argument("--modes", type=_modes_arg, default=DEFAULT_MODES,
+    p.add_argument("--modes", type=int_at_least(1, 48), default=DEFAULT_MODES,
                    help=f"in-vacuo modes in the ROM basis (default {DEFAULT_MODES}; two flutter "
                    "shapes at dT are added)")
-    p.add_argument("--dt", type=_positive, default=1e-4, help="time step (s), default 1e-4")
-    p.add_argument("--t-end", dest="t_end", type=_positive, default=t_end,
+    p.add_argument("--dt", type=positive_float, default=1e-4, help="time step (s), default 1e-4")
+    p.add_argument("--t-end", dest="t_end", type=positive_float, default=t_end,
                    help=f"simulated time (s), default {t_end:g}")
 
 
@@ -178,7 +169,7 @@ def register(subparsers) -> None:
                     help="time integration of the reduced-order model at (dT, lambda)")
     _common(p)
     p.add_argument("--lam", type=finite_float, required=True, help="dynamic pressure lambda")
-    p.add_argument("--perturbation", type=_positive, default=1e-2,
+    p.add_argument("--perturbation", type=positive_float, default=1e-2,
                    help="initial perturbation about the static state (~w/h)")
     p.add_argument("--plot", default=None, help="PNG of w/h at (0.75a, 0.5b) against time")
     p.add_argument("--rrd", default=None, help="write a rerun recording (.rrd)")
@@ -186,7 +177,7 @@ def register(subparsers) -> None:
     p = add_command(subparsers, "validate", func=_validate,
                     help="time-domain flutter onset against the damped eigen boundary")
     _common(p)
-    p.add_argument("--rtol", type=_positive, default=1e-3, help="relative bisection tolerance")
+    p.add_argument("--rtol", type=positive_float, default=1e-3, help="relative bisection tolerance")
 
     p = add_command(subparsers, "lco", func=_lco, help="limit-cycle amplitude against lambda")
     _common(p)

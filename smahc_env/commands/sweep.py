@@ -16,38 +16,22 @@
 
 from __future__ import annotations
 
-import argparse
-
 from smahc_env.commands import (
     add_command,
     add_config_argument,
     config_from_args,
-    finite_float,
+    int_at_least,
+    positive_float,
     temperature_spec_arg,
 )
 
 __all__ = ["register"]
 
 
-def _int_ge(lo: int):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer (got {text!r})") from None
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {lo} (got {text!r})")
-        return v
-
-    parse.__name__ = "integer"
-    return parse
 
 
-def _positive(text: str) -> float:
-    v = finite_float(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0 (got {text!r})")
-    return v
+
+
 
 
 def _sweep(args) -> dict:
@@ -101,14 +85,14 @@ def register(subparsers) -> None:
     p.add_argument("--scheduler", default=None,
                    help="dask scheduler address (default: a LocalCluster; 'serial': in process)")
     p.add_argument("--serial", action="store_true", help="run in this process (no dask)")
-    p.add_argument("--workers", type=_int_ge(1), default=2,
+    p.add_argument("--workers", type=int_at_least(1), default=2,
                    help="LocalCluster worker processes (default 2)")
     p.add_argument("--criterion", choices=("damped", "coalescence"), default="damped",
                    help="criterion that sets each point's status (both boundaries are kept)")
-    p.add_argument("--n-modes", dest="n_modes", type=_int_ge(2), default=4,
+    p.add_argument("--n-modes", dest="n_modes", type=int_at_least(2), default=4,
                    help="lowest eigenvalues the criteria look at (default 4)")
-    p.add_argument("--tol", type=_positive, default=0.1, help="tolerance in lambda")
-    p.add_argument("--lam-step", dest="lam_step", type=_positive, default=50.0)
-    p.add_argument("--lam-max", dest="lam_max", type=_positive, default=3000.0)
+    p.add_argument("--tol", type=positive_float, default=0.1, help="tolerance in lambda")
+    p.add_argument("--lam-step", dest="lam_step", type=positive_float, default=50.0)
+    p.add_argument("--lam-max", dest="lam_max", type=positive_float, default=3000.0)
     p.add_argument("--no-resume", dest="no_resume", action="store_true",
                    help="ignore the journal and recompute every task")
