@@ -146,3 +146,21 @@ def test_cli_simulate_and_lco_contract(capsys, tmp_path, monkeypatch):
     assert r["lco_amplitude_over_h"][0] == 0.0 and r["lco_amplitude_over_h"][1] > 0.05
     code, out, err = _run(capsys, ["lco", "paper-plate", "--lam", "400:300:50", "--json"])
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+
+
+def test_cli_simulate_writes_a_rerun_recording(capsys, tmp_path, monkeypatch):
+    """``smahc simulate --rrd FILE`` writes a recording with the panel mesh, the static
+    shape, the sensor series and the phase portrait (entity paths read back with rerun's
+    own ``RrdReader``)."""
+    pytest.importorskip("rerun")
+    from rerun.chunk import RrdReader
+
+    monkeypatch.setenv("SMAHC_CACHE_DIR", str(tmp_path))
+    rrd = tmp_path / "sim.rrd"
+    code, out, _ = _run(capsys, ["simulate", "paper-plate", "--dT", "0", "--lam", "600",
+                                 "--t-end", "0.2", "--rrd", str(rrd), "--json"])
+    assert code == 0 and json.loads(out)["rrd"] == str(rrd)
+    paths = {c.entity_path.lstrip("/") for c in RrdReader(str(rrd)).store().stream()}
+    assert any(p.startswith("panel") for p in paths)
+    assert "series/w_075" in paths
+    assert any("phase" in p for p in paths)
