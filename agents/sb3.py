@@ -638,7 +638,8 @@ class TrainResult:
 
 
 def reproduce_command(cfg: TrainConfig, out_dir, timesteps: int | None = None) -> str:
-    """``smahc train ...`` that reruns ``cfg`` (with ``timesteps`` reached, if given)."""
+    """``smahc train ...`` that reruns ``cfg`` exactly: ``timesteps`` (default the config's;
+    the steps a time-limited run reached) and no wall-clock limit."""
     parts = ["smahc", "train", "--algo", cfg.algo, "--timesteps",
              str(timesteps if timesteps is not None else cfg.timesteps), "--seed", str(cfg.seed),
              "--n-envs", str(cfg.n_envs), "--out", str(out_dir)]
@@ -649,10 +650,7 @@ def reproduce_command(cfg: TrainConfig, out_dir, timesteps: int | None = None) -
         except ValueError:
             pass
         parts += ["--config", str(src)]
-    if timesteps is not None:
-        parts += ["--time-limit", "0"]  # the steps reached, without the wall-clock limit
-    elif cfg.time_limit_minutes is not None:
-        parts += ["--time-limit", f"{cfg.time_limit_minutes:g}"]
+    parts += ["--time-limit", "0"]  # exact: these steps, whatever the machine's speed
     if cfg.parallel is not None:
         parts += ["--parallel" if cfg.parallel else "--serial"]
     if cfg.structure != "direct":

@@ -34,6 +34,8 @@ if str(REPO) not in sys.path:
 
 def ship(run_dir: Path, algo: str, models_dir: Path, script_cmd: str) -> Path:
     """Copy ``run_dir/best`` (or ``final``) to ``models_dir/<algo>-default.*``; the json path."""
+    from agents.sb3 import TrainConfig, reproduce_command
+
     src = run_dir / "best" if (run_dir / "best" / "agent.json").is_file() else run_dir / "final"
     meta = json.loads((src / "agent.json").read_text())
     train_res = json.loads((run_dir / "train_result.json").read_text())
@@ -44,7 +46,13 @@ def ship(run_dir: Path, algo: str, models_dir: Path, script_cmd: str) -> Path:
     meta.update({
         "name": name, "model": f"{name}.zip", "obs_norm": f"{name}.norm.json",
         "selected": src.name, "reproduce_script": script_cmd,
-        "reproduce": train_res["reproduce"].replace(str(run_dir), f"out/default-agents/{algo}")
+        "reproduce_note": ("'reproduce' reruns the same steps without the wall-clock limit "
+                           "(deterministic on CPU with the same code: see git_commit, "
+                           "rom_key); 'reproduce_script' reruns the default 15-minute "
+                           "budget, whose step count depends on the machine"),
+        "reproduce": reproduce_command(
+            TrainConfig(**meta["config"]), f"out/default-agents/{algo}",
+            train_res["timesteps"] if train_res["stopped_by"] == "time_limit" else None)
         + f"  # then take {src.name}/",
         "run": {k: train_res[k] for k in ("timesteps", "requested_timesteps", "stopped_by",
                                           "wall_time", "best")},

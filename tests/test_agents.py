@@ -385,7 +385,8 @@ def test_cli_evaluate_and_benchmark_contract(tmp_path):
 
 
 @pytest.mark.slow
-def test_time_limited_run_is_reproduced_by_its_step_count(tmp_path):
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_time_limited_run_is_reproduced_by_its_step_count(algo, tmp_path):
     """A run stopped by the wall-clock limit records the steps of its last rollout
     boundary; ``timesteps = <that>`` without a limit gives the same model and statistics.
 
@@ -396,17 +397,19 @@ def test_time_limited_run_is_reproduced_by_its_step_count(tmp_path):
     from agents.sb3 import _algo_class, load_train_config
     from agents.sb3 import train as train_agent
 
-    cfg_path = tmp_path / "ppo.toml"
-    cfg_path.write_text(SMOKE_TOML.format(algo="ppo", algo_kwargs=SMOKE_ALGO["ppo"]))
+    cfg_path = tmp_path / f"{algo}.toml"
+    cfg_path.write_text(SMOKE_TOML.format(algo=algo, algo_kwargs=SMOKE_ALGO[algo]))
     base = load_train_config(cfg_path).replace(eval={"freq": 0}, checkpoint={"freq": 0})
-    a = train_agent(base.replace(timesteps=10**7, time_limit_minutes=0.02), tmp_path / "a",
+    a = train_agent(base.replace(timesteps=10**7, time_limit_minutes=0.04), tmp_path / "a",
                     progress=False)
-    assert a.stopped_by == "time_limit" and a.timesteps % (2 * 2 * 32) == 0
+    rollout = 2 * 2 * 32 if algo == "ppo" else 2 * 2  # env steps: n_envs x repeat (x n_steps)
+    assert a.stopped_by == "time_limit" and a.timesteps % rollout == 0
+    assert a.timesteps > 2 * 50  # past SAC's learning_starts (50 transitions): it trained
     assert "--time-limit 0" in a.reproduce and f"--timesteps {a.timesteps}" in a.reproduce
     b = train_agent(base.replace(timesteps=a.timesteps), tmp_path / "b", progress=False)
     assert b.timesteps == a.timesteps and b.stopped_by == "timesteps"
-    pa = _algo_class("ppo").load(str(tmp_path / "a/final/model.zip")).policy.state_dict()
-    pb = _algo_class("ppo").load(str(tmp_path / "b/final/model.zip")).policy.state_dict()
+    pa = _algo_class(algo).load(str(tmp_path / "a/final/model.zip")).policy.state_dict()
+    pb = _algo_class(algo).load(str(tmp_path / "b/final/model.zip")).policy.state_dict()
     for k in pa:
         assert torch.equal(pa[k], pb[k]), k
     assert (tmp_path / "a/final/obs_norm.json").read_text() == \
@@ -436,8 +439,14 @@ def test_cli_train_writes_a_loadable_agent(tmp_path, capsys):
 @pytest.mark.parametrize("name", ["ppo-default", "sac-default"])
 def test_shipped_agent_is_small_loadable_and_documented(name):
     """The shipped agents: model + statistics + JSON (< 1 MB each), a reproduce command,
-    and a controller whose observation size matches the environment it asks for."""
-    from agents.sb3 import AgentSpec, shipped_agents
+    and a controller whose observation size matches the environment it asks for.
+
+    The agent records the ROM / table keys it was trained on: loading it on the tiny
+    panel warns (:class:`AgentModelWarning`), on the default one it must not.
+    """
+    import warnings
+
+    from agents.sb3 import AgentModelWarning, AgentSpec, shipped_agents
 
     if name not in shipped_agents():
         pytest.skip(f"{name} is not shipped in agents/models")
@@ -446,8 +455,16 @@ def test_shipped_agent_is_small_loadable_and_documented(name):
     for f in (spec.path, base / spec.meta["model"], base / spec.meta["obs_norm"]):
         assert f.is_file() and f.stat().st_size < 1_000_000, f
     assert spec.meta["reproduce"].startswith(f"smahc train --algo {spec.algo} ")
+    default_env = make_env({}, spec.env_overrides)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", AgentModelWarning)
+        spec.controller(default_env)
+    default_env.close()
     env = make_env(TINY, spec.env_overrides)
-    ctrl = spec.controller(env)
+    with pytest.warns(AgentModelWarning) as rec:
+        ctrl = spec.controller(env)
+    assert {"rom_key", "table_key"} <= {k for w in rec for k in ("rom_key", "table_key")
+                                       if k in str(w.message)}
     obs, info = env.reset(seed=0)
     ctrl.reset(0, info)
     a = ctrl.act(obs, info)

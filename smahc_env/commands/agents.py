@@ -37,12 +37,6 @@ from smahc_env.commands import add_command, finite_float, int_at_least, positive
 __all__ = ["register"]
 
 
-
-
-
-
-
-
 def _nonneg(text: str) -> float:
     v = finite_float(text)
     if v < 0:

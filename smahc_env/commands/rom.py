@@ -89,12 +89,13 @@ def _write_rrd(path, rom, r) -> str:
     ny1, nx1, _ = rom.w_nodes.shape
     x = np.linspace(0, rom.a, nx1)
     y = np.linspace(0, rom.b, ny1)
-    w0 = np.broadcast_to(4 * rom.H * x * (rom.a - x) / rom.a**2 / rom.h, (ny1, nx1))
-    w = np.einsum("ijn,mn->mij", rom.w_nodes, r.q)
+    # PanelRecorder takes metres; the ROM's w_nodes are w/h per unit q
+    w0 = np.broadcast_to(4 * rom.H * x * (rom.a - x) / rom.a**2, (ny1, nx1))
+    w = np.einsum("ijn,mn->mij", rom.w_nodes, r.q) * rom.h
     with PanelRecorder(path) as rec:
         rec.log_panel_topology(x, y, w0, rom.a, rom.b, rom.h)
         rec.log_deflection_frames(r.t, w, every=max(1, len(r.t) // 2000))
-        rec.log_static_shape(np.einsum("ijn,n->ij", rom.w_nodes, r.q_static))
+        rec.log_static_shape(np.einsum("ijn,n->ij", rom.w_nodes, r.q_static) * rom.h)
         rec.log_time_series(r.t, {"w_075": r.w_075})
         wdot = np.gradient(r.w_075, r.t) if len(r.t) > 1 else np.zeros_like(r.w_075)
         rec.log_phase_portrait(r.w_075, wdot, h=1.0)
