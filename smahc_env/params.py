@@ -54,7 +54,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
-from solver.errors import SmahcInputError
+from solver.errors import SmahcInputError, real_number
 
 __all__ = [
     "OBSERVATION_ITEMS",
@@ -75,19 +75,7 @@ def _real(name: str, value: Any, *, positive: bool = False, nonnegative: bool = 
           allow_none: bool = False) -> float | None:
     if value is None and allow_none:
         return None
-    if isinstance(value, bool):
-        raise SmahcInputError(name, f"must be a real number, not a bool ({value!r})")
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise SmahcInputError(name, f"must be a real number (got {value!r})") from None
-    if not math.isfinite(x):
-        raise SmahcInputError(name, f"must be finite (got {x})")
-    if positive and not x > 0.0:
-        raise SmahcInputError(name, f"must be > 0 (got {x:g})")
-    if nonnegative and x < 0.0:
-        raise SmahcInputError(name, f"must be >= 0 (got {x:g})")
-    return x
+    return real_number(name, value, positive=positive, nonnegative=nonnegative)
 
 
 def _integer(name: str, value: Any, lo: int, hi: int | None = None) -> int:

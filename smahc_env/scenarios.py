@@ -43,13 +43,12 @@ constant half command in 5.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
 
-from solver.errors import SmahcInputError
+from solver.errors import SmahcInputError, real_number
 
 __all__ = [
     "DEFAULT_SCENARIO",
@@ -64,19 +63,7 @@ __all__ = [
 
 
 def _f(name: str, v, *, positive=False, nonnegative=False) -> float:
-    if isinstance(v, bool):
-        raise SmahcInputError(name, f"must be a real number, not a bool ({v!r})")
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise SmahcInputError(name, f"must be a real number (got {v!r})") from None
-    if not math.isfinite(x):
-        raise SmahcInputError(name, f"must be finite (got {x})")
-    if positive and not x > 0:
-        raise SmahcInputError(name, f"must be > 0 (got {x:g})")
-    if nonnegative and x < 0:
-        raise SmahcInputError(name, f"must be >= 0 (got {x:g})")
-    return x
+    return real_number(name, v, positive=positive, nonnegative=nonnegative)
 
 
 def _range(name: str, v, *, positive=False, nonnegative=False) -> tuple[float, float]:

@@ -109,3 +109,25 @@ class ConvergenceError(SmahcError, RuntimeError):
 
     def __str__(self) -> str:
         return f"{self.what}: {self.reason}"
+
+
+def real_number(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> float:
+    """``value`` as a finite float, else one :class:`SmahcInputError` naming ``name``.
+
+    ``bool`` is not a number; ``positive`` requires ``> 0``, ``nonnegative`` ``>= 0``.
+    """
+    import math
+
+    if isinstance(value, bool):
+        raise SmahcInputError(name, f"must be a real number, not a bool ({value!r})")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise SmahcInputError(name, f"must be a real number (got {value!r})") from None
+    if not math.isfinite(x):
+        raise SmahcInputError(name, f"must be finite (got {x})")
+    if positive and not x > 0.0:
+        raise SmahcInputError(name, f"must be > 0 (got {x:g})")
+    if nonnegative and x < 0.0:
+        raise SmahcInputError(name, f"must be >= 0 (got {x:g})")
+    return x

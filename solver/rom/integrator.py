@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from solver.errors import SmahcInputError
+from solver.errors import SmahcInputError, real_number
 from solver.rom import newmark as _nm
 
 __all__ = [
@@ -126,17 +126,7 @@ def _float_array(name, value, shape=None, *, ndim=None):
 
 
 def _finite_scalar(name, value, *, positive=False, nonnegative=False):
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise SmahcInputError(name, f"expected a real number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise SmahcInputError(name, f"must be finite, got {x}")
-    if positive and not x > 0.0:
-        raise SmahcInputError(name, f"must be > 0, got {x}")
-    if nonnegative and x < 0.0:
-        raise SmahcInputError(name, f"must be >= 0, got {x}")
-    return x
+    return real_number(name, value, positive=positive, nonnegative=nonnegative)
 
 
 def _int_scalar(name, value, minimum):

@@ -33,6 +33,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from solver.errors import SmahcInputError
+from solver.static import StaticPath
 
 __all__ = [
     "RomStaticPath",
@@ -188,7 +189,7 @@ def lowest_mode(rom, q, dT: float, lam: float = 0.0):
 
 
 @dataclass(frozen=True)
-class RomStaticPath:
+class RomStaticPath(StaticPath):
     """ROM static states along a continuation parameter.
 
     Attributes
@@ -200,23 +201,6 @@ class RomStaticPath:
     log : tuple of str
         What the continuation did (seeds, bisections, failures).
     """
-
-    parameter: str
-    values: np.ndarray
-    states: tuple
-    log: tuple
-
-    @property
-    def converged(self) -> np.ndarray:
-        return np.array([s.converged for s in self.states])
-
-    @property
-    def wmax_over_h(self) -> np.ndarray:
-        return np.array([s.wmax_over_h for s in self.states])
-
-    @property
-    def w_center_over_h(self) -> np.ndarray:
-        return np.array([s.w_center_over_h for s in self.states])
 
     @property
     def q(self) -> np.ndarray:
