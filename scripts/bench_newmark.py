@@ -15,9 +15,10 @@ oscillation with ``|q_1| ~ 1``, ``dt = 0.004`` i.e. ~40 steps per period of the 
     row adds one to the row above): ``packed`` (symmetric packed E(q), fused r and dr/dq,
     column padding; same Newton as ``dense``), ``+extrapolated predictor``,
     ``+contraction stop`` (stop on the estimated remaining error; with full Newton the
-    quadratic estimate), ``+modified Newton`` (Jacobian factorised once a step), the
-    alternative ``reuse across steps``, and the default (``jacobian="auto"``: modified
-    Newton for N < 10, full Newton from 10);
+    quadratic estimate), ``+modified Newton`` (Jacobian factorised once a step),
+    ``+predicted stop`` (accept after one Newton step on the Newton constant measured at a
+    recent step), the same with full Newton, the alternative ``reuse across steps``, and the
+    default (``jacobian="auto"``, ``stop="predicted"``);
 
 * batched throughput (B panels, 1 and 2 threads), per-call overhead of ``advance``;
 * numba compile time: cold (empty cache) and cached load, each in a fresh subprocess.
@@ -107,7 +108,8 @@ class NumpyNewmark:
     """Plain numpy implementation of the default kernel's algorithm (the same step):
     extrapolated predictor; iteration matrix factorised (scipy LU) at every iterate
     (``full=True``, quadratic error estimate) or at the predictor and refreshed when the
-    contraction ratio exceeds rho (``full=False``, linear estimate); residual and tangent
+    contraction ratio exceeds rho (``full=False``, linear estimate); the predicted
+    one-iteration stop (Newton constant re-measured every 8 steps); residual and tangent
     from the dense tensors with tensordot."""
 
     def __init__(self, system, dt, T, lam, c, *, full, tol=1e-10, max_iter=20, rho=0.25):
@@ -122,10 +124,11 @@ class NumpyNewmark:
         h, M = self.h, self.M
         a_prev = a.copy()
         iters = 0
+        c_newton, since = -1.0, 0
         for _ in range(n_steps):
             d = self.Kl @ q + self.f0 - M @ ((4.0 / h + self.c) * v + a)
             u = h * v + 0.25 * h * h * (3.0 * a - a_prev)
-            need_J, fresh_prev, dq_prev, ok = True, False, 0.0, False
+            need_J, fresh_prev, dq_prev, ok, dq1 = True, False, 0.0, False, 0.0
             for k in range(1, self.max_iter + 1):
                 fresh = need_J
                 x = q + u
@@ -138,7 +141,14 @@ class NumpyNewmark:
                 du = -sla.lu_solve(lu, R)
                 u = u + du
                 dqn, bound = np.max(np.abs(du)), self.tol * (1.0 + np.max(np.abs(q + u)))
+                if k == 1:
+                    dq1 = dqn
+                elif k == 2 and dq1 > 0.0:
+                    c_newton, since = max(dqn, 0.01 * bound) / dq1**2, 0
                 if dqn <= bound:
+                    ok = True
+                    break
+                if k == 1 and 0.0 <= c_newton and since < 8 and 4 * c_newton * dqn**2 <= bound:
                     ok = True
                     break
                 theta = dqn / dq_prev if (k >= 2 and dqn < dq_prev) else 1.0
@@ -155,6 +165,7 @@ class NumpyNewmark:
             if not ok:
                 raise RuntimeError("numpy Newmark: Newton did not converge")
             iters += k
+            since += 1
             a_new = 4.0 / h**2 * (u - h * v) - a
             v = 2.0 / h * u - v
             a_prev, a = a, a_new
@@ -263,15 +274,16 @@ def _cpu_median():
 
 VARIANTS = {
     # name: NewmarkStepper options; each row adds one optimisation to the previous one
-    "packed": dict(jacobian="full", predictor="constant", contraction_stop=False),
-    "+extrapolated predictor": dict(jacobian="full", predictor="extrapolated",
-                                    contraction_stop=False),
-    "+contraction stop": dict(jacobian="full", predictor="extrapolated",
-                              contraction_stop=True),
+    "packed": dict(jacobian="full", predictor="constant", stop="plain"),
+    "+extrapolated predictor": dict(jacobian="full", predictor="extrapolated", stop="plain"),
+    "+contraction stop": dict(jacobian="full", predictor="extrapolated", stop="contraction"),
     "+modified Newton": dict(jacobian="predictor", predictor="extrapolated",
-                             contraction_stop=True),
+                             stop="contraction"),
+    "+predicted stop": dict(jacobian="predictor", predictor="extrapolated", stop="predicted"),
+    "full Newton, predicted stop": dict(jacobian="full", predictor="extrapolated",
+                                        stop="predicted"),
     "reuse across steps": dict(jacobian="reuse", predictor="extrapolated",
-                               contraction_stop=True),
+                               stop="contraction"),
 }
 
 

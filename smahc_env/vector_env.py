@@ -802,7 +802,7 @@ class PanelBatch:
         st = _it.NewmarkStepper(ph.system, 1.0, n_slots=1)
         return {"mode": _it.JACOBIAN_MODES[st.jacobian], "rho": st.rho,
                 "predictor": _it.PREDICTORS[st.predictor],
-                "stop": _nm.STOP_CONTRACTION if st.contraction_stop else _nm.STOP_PLAIN}
+                "stop": _it.STOP_RULES[st.stop]}
 
     def _kernel_params(self, p, ph) -> np.ndarray:
         prm = np.zeros(N_PRM)

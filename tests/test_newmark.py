@@ -26,6 +26,7 @@ from solver.rom.integrator import (
     potential_energy,
     total_energy,
 )
+from solver.rom.newmark import REMEASURE_EVERY
 
 
 # --------------------------------------------------------------------------- helpers
@@ -432,10 +433,54 @@ def test_auto_policy_and_newton_step_counts():
     big = _random_system(10, seed=47, omegas=np.linspace(1.0, 3.0, 10))
     assert NewmarkStepper(small, 0.05).jacobian == "predictor"
     assert NewmarkStepper(big, 0.05).jacobian == "full"
-    r = NewmarkStepper(big, 0.02).integrate(np.full(10, 0.05), np.zeros(10), 20.0, 0.0, 0.0,
-                                            200)
+    args = (np.full(10, 0.05), np.zeros(10), 20.0, 0.0, 0.0, 200)
+    r = NewmarkStepper(big, 0.02, stop="contraction").integrate(*args)
     assert r.converged and r.newton_iterations_max == 2
     assert r.jacobian_refreshes == 2 * r.steps_done
+    # the predicted stop: one Newton iteration a step, except the first step of the call
+    # and one step in every REMEASURE_EVERY (they measure the Newton constant)
+    r = NewmarkStepper(big, 0.02).integrate(*args)
+    assert r.converged and r.newton_iterations_max == 2
+    assert REMEASURE_EVERY == 8
+    assert r.jacobian_refreshes == r.steps_done + r.steps_done // REMEASURE_EVERY
+
+
+def test_predicted_stop_keeps_each_step_within_the_tolerance():
+    """The one-iteration test (stop="predicted": accept after one Newton step when
+    4 C ||du_1||^2 is below the bound, C the Newton constant measured at a recent step;
+    the first-iteration test of Hairer & Wanner, sec. IV.8). A nonlinear damped aeroelastic
+    system, mildly (|q| ~ 0.1) and strongly (|q| ~ 0.8) nonlinear, 400 steps in one call:
+    every step, re-solved from the recorded state to round-off (tol 1e-15, plain test),
+    differs from the accepted one by less than the bound tol (1 + ||q||) (observed: 1e-7
+    and 0.01 of it), and the whole trajectory from the round-off one by less than 100 tol
+    (observed 17 tol at |q| ~ 0.8: per-step errors accumulate). It takes 1 + 1/8 iterations
+    a step (one measuring step in REMEASURE_EVERY = 8) against 2 for "contraction"."""
+    s = _random_system(6, seed=5, nT=2, aero=0.3, k3=2.0)
+    T, lam, c, h, tol = 30.0, 0.5, 0.05, 0.02, 1e-10
+    tight = NewmarkStepper(s, h, tol=1e-15, jacobian="full", stop="plain", max_iter=50)
+    for amp in (0.1, 0.8):
+        q0, v0 = amp * np.linspace(1.0, -0.6, 6), amp * np.linspace(-0.4, 0.7, 6)
+        ref = tight.integrate(q0, v0, T, lam, c, 400, record_every=1)
+        for mode in ("full", "predictor"):
+            r = NewmarkStepper(s, h, tol=tol, jacobian=mode).integrate(
+                q0, v0, T, lam, c, 400, record_every=1)
+            assert r.converged and r.newton_iterations_mean <= 1.13, (amp, mode)
+            contr = NewmarkStepper(s, h, tol=tol, jacobian=mode, stop="contraction").integrate(
+                q0, v0, T, lam, c, 400)
+            assert contr.newton_iterations_mean == 2.0
+            scale = 1.0 + np.max(np.abs(ref.q_recorded), axis=1)
+            glob = np.max(np.abs(r.q_recorded - ref.q_recorded), axis=1) / scale
+            assert glob.max() <= 100 * tol, (amp, mode, glob.max())
+            # local errors: Newmark acceleration from v_{n+1} - v_n = h (a_n + a_{n+1}) / 2
+            a = s.consistent_acceleration(q0, v0, T, lam, c)
+            worst = 0.0
+            for n in range(400):
+                qn, vn = r.q_recorded[n], r.v_recorded[n]
+                rt = tight.integrate(qn, vn, T, lam, c, 1, a0=a)
+                bound = tol * (1.0 + np.max(np.abs(rt.q)))
+                worst = max(worst, np.max(np.abs(rt.q - r.q_recorded[n + 1])) / bound)
+                a = 2.0 * (r.v_recorded[n + 1] - vn) / h - a
+            assert worst < 1.0, (amp, mode, worst)
 
 
 # --------------------------------------------------------------------------- batch

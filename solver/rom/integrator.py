@@ -63,6 +63,7 @@ __all__ = [
     "IntegrationResult",
     "AUTO_FULL_NEWTON_MIN_N",
     "JACOBIAN_MODES",
+    "STOP_RULES",
     "PREDICTORS",
     "NewmarkStepper",
     "STATUS_NAMES",
@@ -96,6 +97,13 @@ PREDICTORS = {
 #: two iterations a step beat one LU and more iterations once the matrix-vector product,
 #: not the LU, dominates; measured by scripts/bench_newmark.py), "predictor" below it.
 AUTO_FULL_NEWTON_MIN_N = 10
+
+#: stopping-test name -> kernel code
+STOP_RULES = {
+    "plain": _nm.STOP_PLAIN,
+    "contraction": _nm.STOP_CONTRACTION,
+    "predicted": _nm.STOP_PREDICTED,
+}
 
 JACOBIAN_MODES = {
     "full": _nm.MODE_FULL,
@@ -649,11 +657,16 @@ class NewmarkStepper:
         Initial guess of each step from ``a_{n+1} ~ 2 a_n - a_{n-1}`` (default),
         ``a_{n+1} ~ a_n``, or per coordinate whichever of the two was closer at the last
         step. Affects the iteration count only.
-    contraction_stop : bool
-        Also accept a step when the contraction estimate of the remaining error is below
-        the tolerance: ``theta / (1 - theta) ||du||`` (``theta = ||du_k|| / ||du_{k-1}||
-        <= 1/2``) after a modified-Newton iteration, ``4 theta^2 ||du||`` (``theta <=
-        0.1``) after two Newton steps (default True; saves the confirming iteration).
+    stop : {"predicted", "contraction", "plain"}
+        Stopping test of the Newton iterations. ``"plain"``: ``||du_k||`` below the bound.
+        ``"contraction"``: also when the contraction estimate of the remaining error is
+        below it, ``theta / (1 - theta) ||du||`` (``theta = ||du_k|| / ||du_{k-1}|| <=
+        1/2``) after a modified-Newton iteration, ``4 theta^2 ||du||`` (``theta <= 0.1``)
+        after two Newton steps (saves the confirming iteration). ``"predicted"`` (default):
+        also after the first iteration, when it was a Newton step, if ``4 C ||du_1||^2`` is
+        below the bound, ``C = ||du_2|| / ||du_1||^2`` being the Newton constant measured
+        at a recent step (re-measured at least every ``REMEASURE_EVERY`` = 8 steps; see
+        :func:`solver.rom.newmark.panel_run`). Mostly one iteration a step.
     n_slots : int, optional
         Parallel chunks (threads) provided for (default ``numba.config.NUMBA_NUM_THREADS``).
 
@@ -665,7 +678,7 @@ class NewmarkStepper:
 
     def __init__(self, system, dt, *, tol=1e-10, q_scale=1.0, max_iter=20,
                  jacobian="auto", rho=0.25, predictor="extrapolated",
-                 contraction_stop=True, n_slots=None):
+                 stop="predicted", n_slots=None):
         if not isinstance(system, CubicSystem):
             raise SmahcInputError("system", f"expected a CubicSystem, got {type(system).__name__}")
         self.system = system
@@ -691,10 +704,10 @@ class NewmarkStepper:
                                   f"got {predictor!r}")
         self.predictor = predictor
         self._predictor = PREDICTORS[predictor]
-        if not isinstance(contraction_stop, (bool, np.bool_)):
-            raise SmahcInputError("contraction_stop", f"expected a bool, got {contraction_stop!r}")
-        self.contraction_stop = bool(contraction_stop)
-        self._stop = _nm.STOP_CONTRACTION if contraction_stop else _nm.STOP_PLAIN
+        if stop not in STOP_RULES:
+            raise SmahcInputError("stop", f"expected one of {sorted(STOP_RULES)}, got {stop!r}")
+        self.stop = stop
+        self._stop = STOP_RULES[stop]
         n = system.N
         npair = system.n_pairs
         npad = system.n_pairs_padded

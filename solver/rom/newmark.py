@@ -70,7 +70,13 @@ Convergence test (see :func:`panel_run`): ``||du_k||_inf <= tol * (q_scale +
 ||q_{n+1}||_inf)`` (the residual measured through the iteration matrix), or the same bound
 on the contraction estimate of the iterate's remaining error, ``theta/(1-theta) ||du_k||``
 (modified Newton, linear convergence) or ``4 theta^2 ||du_k||`` (two Newton steps,
-quadratic convergence), ``theta = ||du_k|| / ||du_{k-1}||``.
+quadratic convergence), ``theta = ||du_k|| / ||du_{k-1}||``, or (``STOP_PREDICTED``)
+after the first iteration, when it was a Newton step (Jacobian factorised at the
+predictor), on ``4 C ||du_1||^2`` with ``C`` the Newton constant ``||du_2|| / ||du_1||^2``
+measured at the last step that took a second iteration (at least every ``REMEASURE_EVERY``
+steps; none at the first step of a call). This is the first-iteration test of implicit
+Runge-Kutta codes, which reuse the last convergence rate (Hairer & Wanner, *Solving ODEs
+II*, sec. IV.8, RADAU5), in its quadratic (Newton) form; it saves about one iteration a step.
 
 Jacobian policy (``mode``):
 
@@ -122,6 +128,8 @@ __all__ = [
     "PREDICTOR_EXTRAPOLATED",
     "STOP_CONTRACTION",
     "STOP_PLAIN",
+    "STOP_PREDICTED",
+    "REMEASURE_EVERY",
     "N_VEC_N",
     "N_VEC_X",
     "STATUS_NEWTON",
@@ -151,6 +159,14 @@ PREDICTOR_ADAPTIVE = 2  # per coordinate, whichever of the two was better at the
 
 STOP_PLAIN = 0  # ||du_k|| <= tol (q_scale + ||q||) only
 STOP_CONTRACTION = 1  # ... or the contraction estimate of the remaining error
+STOP_PREDICTED = 2  # ... or, after one Newton step, the Newton constant of a recent step
+
+#: with ``STOP_PREDICTED``, at least every this many steps one step takes a second
+#: iteration, which re-measures the Newton constant used for the one-iteration test
+REMEASURE_EVERY = 8
+#: the Newton constant is measured as max(||du_2||, NOISE_FLOOR * bound) / ||du_1||^2, so a
+#: second correction lost in round-off cannot make the estimate arbitrarily small
+NOISE_FLOOR = 0.01
 
 # layout of the per-panel integer info record (int64, INFO_SIZE,)
 INFO_STATUS = 0
@@ -476,6 +492,11 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
       freshly factorised Jacobian (quadratic convergence: ``e_k ~ C e_{k-1}^2``,
       ``C ~ ||du_k|| / ||du_{k-1}||^2``; the factor 4 covers the change of ``C`` between
       iterates, seen up to 2.5x). Either saves the confirming iteration of the plain test.
+    * (``STOP_PREDICTED``) ``k == 1``, the first iteration was a Newton step, and
+      ``4 C ||du_1||^2`` is below the bound, with ``C = max(||du_2||, 0.01 bound) /
+      ||du_1||^2`` measured at the last step of this call that took a second Newton-started
+      iteration, at most ``REMEASURE_EVERY - 1`` steps ago (so a step with two iterations
+      at least every ``REMEASURE_EVERY`` steps).
 
     The iteration matrix ``J~`` is refactorised per ``mode`` and whenever
     ``theta_k > rho``.
@@ -501,7 +522,7 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     predictor : int
         ``PREDICTOR_EXTRAPOLATED`` or ``PREDICTOR_CONSTANT``.
     stop : int
-        ``STOP_CONTRACTION`` or ``STOP_PLAIN``.
+        ``STOP_PREDICTED``, ``STOP_CONTRACTION`` or ``STOP_PLAIN``.
     Kst : ndarray (N + P, Pp), work
     A0T, KlT, LU : ndarray (N, N), work
     piv : ndarray (N,) int64, work
@@ -549,6 +570,8 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     refreshes = 0
     have_J = False
     steps = 0
+    c_newton = -1.0  # Newton constant C (e_1 ~ C ||du_1||^2) of a recent step; < 0: none
+    since = 0  # steps since C was measured
     for _ in range(n_steps):
         # step constants: d = K_l q_n + f0 - M[(4/h + c) v_n + a_n]
         for j in range(n):
@@ -568,6 +591,8 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
         need_J = (mode != MODE_REUSE) or (not have_J)
         converged = False
         dq_prev = 0.0
+        dq1 = 0.0
+        fresh1 = need_J
         k = 0
         fresh_prev = False
         while k < max_iter:
@@ -602,13 +627,22 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
                 status = STATUS_NONFINITE
                 break
             bound = tol * (q_scale + qn)
+            if k == 1:
+                dq1 = dqn
+            elif k == 2 and fresh1 and dq1 > 0.0:  # measure C: e_1 ~ du_2 = C du_1^2
+                c_newton = max(dqn, NOISE_FLOOR * bound) / (dq1 * dq1)
+                since = 0
             if dqn <= bound:
                 converged = True
+                break
+            if (k == 1 and fresh and stop == STOP_PREDICTED and c_newton >= 0.0
+                    and since < REMEASURE_EVERY and 4.0 * c_newton * dqn * dqn <= bound):
+                converged = True  # one Newton step; remaining error ~ C ||du_1||^2
                 break
             theta = 1.0
             if k >= 2 and dqn < dq_prev:  # contraction estimate of the remaining error
                 theta = dqn / dq_prev
-                if stop == STOP_CONTRACTION:
+                if stop != STOP_PLAIN:
                     if fresh and fresh_prev:  # two Newton steps: quadratic convergence
                         # safety factor 4: the Newton constant C varies between iterates
                         if theta <= 0.1 and 4.0 * theta * theta * dqn <= bound:
@@ -648,6 +682,7 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
             v[i] = R[i]
             q[i] += u[i]
         steps += 1
+        since += 1
         it_total += k
         if k > it_max:
             it_max = k
