@@ -13,9 +13,9 @@ step, ``w_i(t)/h`` the deflection at sensor ``i`` and ``w_s,i/h`` its static val
 ``S q_s(T, lambda)`` at the same instant.
 
 ``A_k`` (amplitude about the static state)
-    ``max_i |w_i(t_k) - w_s,i| / h`` sampled at the control instants (two flutter periods
-    apart: the phases of a limit cycle drift past the samples, so the maximum over a few
-    tenths of a second is within a few per cent of its amplitude).
+    ``max_i max_t |w_i(t) - w_s,i| / h`` over the Newmark steps of control interval ``k``
+    (the environment's ``info["motion_peak"]``; an interval holds two flutter periods, so
+    ``A_k`` is the limit-cycle amplitude to the sampling of 20 steps a period).
 flutter-free
     The episode was not terminated (structural limit ``|w|/h > amplitude_limit`` or a
     failed integration) **and** ``max_k A_k < amplitude_threshold`` (default ``0.1``) over
@@ -239,30 +239,6 @@ def make_env(env_kwargs: Mapping | None = None, overrides: Mapping | None = None
     return PanelFlutterEnv(**kw)
 
 
-class _SensorProbe:
-    """Sensor deflection about the static state, read from the environment's panel core.
-
-    Adapter over :class:`smahc_env.vector_env.PanelBatch` (``core.spec.S``: ``w/h`` at the
-    sensors per unit ``q``; ``core.X[0, 0]``: ``q``; ``core.X[0, 3]``: ``q_s``). The
-    environment does not report this quantity itself (its ``info["amplitude"]`` is the
-    total ``|w|/h``, static part included).
-    """
-
-    def __init__(self, env):
-        base = env.unwrapped
-        try:
-            self._S = np.asarray(base.core.spec.S, dtype=float)
-            self._X = base.core.X
-        except AttributeError as exc:
-            raise RuntimeError("agents.evaluate: the environment no longer exposes core.spec.S "
-                               f"and core.X ({exc}); update _SensorProbe") from None
-
-    def amplitude(self) -> float:
-        d = self._S @ (self._X[0, 0] - self._X[0, 3])
-        a = float(np.max(np.abs(d))) if d.size else 0.0
-        return a if math.isfinite(a) else math.inf
-
-
 # ----------------------------------------------------------------------------- episodes
 _TRACE_KEYS = ("t", "T", "T_cmd", "T_amb", "lambda", "lambda_cr", "amplitude", "action",
                "reward")
@@ -289,7 +265,6 @@ def run_episode(env, controller: Controller, seed: int, *,
     """
     crit = criteria or FlutterCriteria()
     dt = float(env.unwrapped.params.control_dt)
-    probe = _SensorProbe(env)
     obs, info = env.reset(seed=int(seed))
     controller.reset(int(seed), info)
     rec: dict[str, list] = {k: [] for k in _TRACE_KEYS} if keep_traces else {}
@@ -303,7 +278,9 @@ def run_episode(env, controller: Controller, seed: int, *,
         steps += 1
         total += float(r)
         t = float(info["time"])
-        A = probe.amplitude()
+        A = float(info["motion_peak"])  # sensor |w - w_s|/h, peak over the interval
+        if not math.isfinite(A):
+            A = math.inf
         if t >= crit.transient - 1e-9 * dt:
             amps.append(A)
         T, Ta, lam, lcr = float(info["T"]), float(info["T_amb"]), float(info["lambda"]), \

@@ -17,8 +17,11 @@ oscillation with ``|q_1| ~ 1``, ``dt = 0.004`` i.e. ~40 steps per period of the 
     ``+contraction stop`` (stop on the estimated remaining error; with full Newton the
     quadratic estimate), ``+modified Newton`` (Jacobian factorised once a step),
     ``+predicted stop`` (accept after one Newton step on the Newton constant measured at a
-    recent step), the same with full Newton, the alternative ``reuse across steps``, and the
-    default (``jacobian="auto"``, ``stop="predicted"``);
+    recent step), ``+linearised predictor`` (linear part of the step solved exactly, the
+    nonlinear force extrapolated), ``+adaptive Jacobian`` (matrix kept across steps while
+    they converge at once), the same with full Newton, the alternative ``reuse across
+    steps``, and the default (``jacobian="auto"`` = adaptive, ``predictor="linearised"``,
+    ``stop="predicted"``);
 
 * batched throughput (B panels, 1 and 2 threads), per-call overhead of ``advance``;
 * numba compile time: cold (empty cache) and cached load, each in a fresh subprocess.
@@ -106,7 +109,8 @@ def initial_state(n, seed=1):
 # --------------------------------------------------------------------------- numpy
 class NumpyNewmark:
     """Plain numpy implementation of the default kernel's algorithm (the same step):
-    extrapolated predictor; iteration matrix factorised (scipy LU) at every iterate
+    linearised predictor (``A0 u = -(d + 2 r_nl(q_n) - r_nl(q_{n-1}))``, A0 factorised once);
+    iteration matrix factorised (scipy LU) at every iterate
     (``full=True``, quadratic error estimate) or at the predictor and refreshed when the
     contraction ratio exceeds rho (``full=False``, linear estimate); the predicted
     one-iteration stop (Newton constant re-measured every 8 steps); residual and tangent
@@ -119,15 +123,22 @@ class NumpyNewmark:
         self.full = full
         self.a0 = 4.0 / dt**2 + 2.0 * c / dt
         self.A0 = self.a0 * self.M + self.Kl
+        self.A0_lu = sla.lu_factor(self.A0)
+
+    def nonlinear_force(self, q):
+        K3q = np.tensordot(self.K3, q, axes=([3], [0]))
+        return np.tensordot(self.K2, q, axes=([2], [0])) @ q + (K3q @ q) @ q
 
     def run(self, q, v, a, n_steps):
         h, M = self.h, self.M
-        a_prev = a.copy()
         iters = 0
         c_newton, since = -1.0, 0
+        rnl = self.nonlinear_force(q)
+        rnl_prev = None
         for _ in range(n_steps):
             d = self.Kl @ q + self.f0 - M @ ((4.0 / h + self.c) * v + a)
-            u = h * v + 0.25 * h * h * (3.0 * a - a_prev)
+            r_ext = rnl if rnl_prev is None else 2.0 * rnl - rnl_prev
+            u = -sla.lu_solve(self.A0_lu, d + r_ext)
             need_J, fresh_prev, dq_prev, ok, dq1 = True, False, 0.0, False, 0.0
             for k in range(1, self.max_iter + 1):
                 fresh = need_J
@@ -166,9 +177,10 @@ class NumpyNewmark:
                 raise RuntimeError("numpy Newmark: Newton did not converge")
             iters += k
             since += 1
+            rnl_prev, rnl = rnl, -(d + self.A0 @ u)
             a_new = 4.0 / h**2 * (u - h * v) - a
             v = 2.0 / h * u - v
-            a_prev, a = a, a_new
+            a = a_new
             q = q + u
         return q, v, a, iters / max(n_steps, 1)
 
@@ -280,50 +292,65 @@ VARIANTS = {
     "+modified Newton": dict(jacobian="predictor", predictor="extrapolated",
                              stop="contraction"),
     "+predicted stop": dict(jacobian="predictor", predictor="extrapolated", stop="predicted"),
-    "full Newton, predicted stop": dict(jacobian="full", predictor="extrapolated",
-                                        stop="predicted"),
+    "+linearised predictor": dict(jacobian="predictor", predictor="linearised",
+                                  stop="predicted"),
+    "+adaptive Jacobian": dict(jacobian="adaptive", predictor="linearised", stop="predicted"),
+    "full Newton, linearised, predicted": dict(jacobian="full", predictor="linearised",
+                                               stop="predicted"),
     "reuse across steps": dict(jacobian="reuse", predictor="extrapolated",
                                stop="contraction"),
 }
+
+
+def _interleaved(cases, repeats):
+    """Time several cases round-robin: repeat r runs every case once, in order, so a slow
+    phase of a shared machine slows every case alike (the ratios stay meaningful).
+
+    ``cases``: name -> (fn, n_steps). Returns name -> (median wall, min wall, median CPU,
+    last output), times per step (s)."""
+    wall = {k: [] for k in cases}
+    cpu = {k: [] for k in cases}
+    out = {}
+    for _ in range(repeats):
+        for name, (fn, n_steps) in cases.items():
+            c0 = time.process_time()
+            t0 = time.perf_counter()
+            out[name] = fn()
+            wall[name].append((time.perf_counter() - t0) / n_steps)
+            cpu[name].append((time.process_time() - c0) / n_steps)
+    return {k: (float(np.median(wall[k])), float(np.min(wall[k])), float(np.median(cpu[k])),
+                out[k]) for k in cases}
 
 
 def bench_single(n, steps, repeats, numpy_steps):
     s = make_system(n)
     q0, v0 = initial_state(n)
     a0 = s.consistent_acceleration(q0, v0, T_RUN, 0.0, 0.0)
-    rows = {}
-    # numpy baseline
-    default = NewmarkStepper(s, DT, n_slots=1)  # jacobian="auto"
+    default = NewmarkStepper(s, DT, n_slots=1)  # the defaults
     ref = NumpyNewmark(s, DT, T_RUN, 0.0, 0.0, full=default.jacobian == "full")
-    ref.run(q0, v0, a0, 2)
-    med, mn, out = _median_time(lambda: ref.run(q0, v0, a0, numpy_steps), max(2, repeats // 2))
-    rows["numpy"] = dict(us_per_step=med / numpy_steps * 1e6, min_us=mn / numpy_steps * 1e6,
-                         cpu_us=_cpu_median() / numpy_steps * 1e6, iterations=out[3])
-    q_np = out[0]
     dense = DenseNumba(s, DT, T_RUN, 0.0, 0.0)
-    dense.run(q0, v0, a0, 2)
-    med, mn, out = _median_time(lambda: dense.run(q0, v0, a0, steps), repeats)
-    rows["dense"] = dict(us_per_step=med / steps * 1e6, min_us=mn / steps * 1e6,
-                         cpu_us=_cpu_median() / steps * 1e6, iterations=out[3])
-    for name, opts in VARIANTS.items():
-        st = NewmarkStepper(s, DT, n_slots=1, **opts)
-        st.integrate(q0, v0, T_RUN, 0.0, 0.0, 2, a0=a0)
-        med, mn, r = _median_time(lambda st=st: st.integrate(q0, v0, T_RUN, 0.0, 0.0, steps,
-                                                             a0=a0), repeats)
-        if not r.converged:
-            raise RuntimeError(f"{name}: {r.status}")
-        rows[name] = dict(us_per_step=med / steps * 1e6, min_us=mn / steps * 1e6,
-                          cpu_us=_cpu_median() / steps * 1e6,
-                          iterations=r.newton_iterations_mean,
-                          refreshes_per_step=r.jacobian_refreshes / steps)
-    default.integrate(q0, v0, T_RUN, 0.0, 0.0, 2, a0=a0)
-    med, mn, r = _median_time(lambda: default.integrate(q0, v0, T_RUN, 0.0, 0.0, steps, a0=a0),
-                              repeats)
-    rows[f"default (auto: {default.jacobian})"] = dict(
-        us_per_step=med / steps * 1e6, min_us=mn / steps * 1e6,
-        cpu_us=_cpu_median() / steps * 1e6,
-        iterations=r.newton_iterations_mean, refreshes_per_step=r.jacobian_refreshes / steps)
+    cases = {"numpy": (lambda: ref.run(q0, v0, a0, numpy_steps), numpy_steps),
+             "dense": (lambda: dense.run(q0, v0, a0, steps), steps)}
+    steppers = {name: NewmarkStepper(s, DT, n_slots=1, **opts) for name, opts in VARIANTS.items()}
+    steppers[f"default (auto: {default.jacobian})"] = default
+    for name, st in steppers.items():
+        cases[name] = (lambda st=st: st.integrate(q0, v0, T_RUN, 0.0, 0.0, steps, a0=a0), steps)
+    for fn, _ in cases.values():  # warm-up (compilation, caches)
+        fn()
+    timed = _interleaved(cases, repeats)
+    rows = {}
+    for name, (med, mn, cpu, out) in timed.items():
+        row = dict(us_per_step=med * 1e6, min_us=mn * 1e6, cpu_us=cpu * 1e6)
+        if name in ("numpy", "dense"):
+            row["iterations"] = out[3]
+        else:
+            if not out.converged:
+                raise RuntimeError(f"{name}: {out.status}")
+            row["iterations"] = out.newton_iterations_mean
+            row["refreshes_per_step"] = out.jacobian_refreshes / steps
+        rows[name] = row
     # same algorithm check: numpy vs default kernel over numpy_steps
+    q_np = timed["numpy"][3][0]
     r = default.integrate(q0, v0, T_RUN, 0.0, 0.0, numpy_steps, a0=a0)
     agree = float(np.max(np.abs(r.q - q_np)))
     return rows, agree
@@ -342,19 +369,21 @@ def bench_batch(n, B, steps, repeats, threads):
     out = {}
     saved = numba.get_num_threads()
     try:
+        cases = {}
         for nt in threads:
-            numba.set_num_threads(min(nt, numba.config.NUMBA_NUM_THREADS))
             Q, V, A = Q0.copy(), V0.copy(), A0.copy()
-            st.advance(Q, V, A, T, 0.0, 0.0, 2, info=info)
 
-            def call(Q=Q, V=V, A=A):
+            def call(Q=Q, V=V, A=A, nt=nt):
+                numba.set_num_threads(min(nt, numba.config.NUMBA_NUM_THREADS))
                 return st.advance(Q, V, A, T, 0.0, 0.0, steps, info=info)
 
-            med, mn, res = _median_time(call, repeats)
+            call()  # warm-up
+            cases[nt] = (call, B * steps)
+        for nt, (med, mn, cpu, res) in _interleaved(cases, repeats).items():
             if not res.all_ok:
                 raise RuntimeError("batch: a panel failed")
-            out[nt] = dict(panel_steps_per_s=B * steps / med, best=B * steps / mn,
-                           cpu_us_per_panel_step=_cpu_median() / (B * steps) * 1e6,
+            out[nt] = dict(panel_steps_per_s=1.0 / med, best=1.0 / mn,
+                           cpu_us_per_panel_step=cpu * 1e6,
                            iterations=float(np.mean(res.newton_iterations_mean)))
         numba.set_num_threads(min(max(threads), numba.config.NUMBA_NUM_THREADS))
         Q, V, A = Q0[:1].copy(), V0[:1].copy(), A0[:1].copy()
@@ -365,6 +394,46 @@ def bench_batch(n, B, steps, repeats, threads):
     finally:
         numba.set_num_threads(saved)
     return out, dict(call_us_B1=med1 * 1e6, call_us_B=medB * 1e6)
+
+
+def bench_panel(steps, repeats, numpy_steps):
+    """The environment's own ROM (``smahc/PanelFlutter-v0`` defaults: paper-smahc-plate,
+    8 modes + 2 flutter shapes, N = 12, dt = 0.2 ms) at dT = 20 C in its two regimes:
+    a decaying perturbation at 0.8 lambda_cr and the limit cycle at 1.15 lambda_cr (after
+    20,000 untimed steps). Default kernel, "predictor" and the numpy baseline, interleaved."""
+    from smahc_env.params import make_params
+    from smahc_env.vector_env import load_physics
+
+    prm = make_params()
+    ph = load_physics(prm)
+    sysm, h = ph.system, ph.rom.omega0 * prm.dt
+    dT = 20.0
+    cases, start = {}, {}
+    for regime, factor, pert in (("stable", 0.8, 1e-3), ("limit cycle", 1.15, 1e-2)):
+        lam = factor * float(ph.table.at_dT(dT))
+        qs, _ = ph.static_state(dT, lam)
+        q0 = qs + pert * np.random.default_rng(0).standard_normal(sysm.N)
+        r = NewmarkStepper(sysm, h, n_slots=1).integrate(q0, np.zeros(sysm.N), dT, lam,
+                                                         None, 20000)
+        c = float(sysm.damping(lam, None))
+        start[regime] = (r.q, r.v, r.a, lam, c)
+        for name, opts in (("default", {}), ("predictor", dict(jacobian="predictor"))):
+            st = NewmarkStepper(sysm, h, n_slots=1, **opts)
+            cases[(regime, name)] = (lambda st=st, r=r, lam=lam, c=c: st.integrate(
+                r.q, r.v, dT, lam, c, steps, a0=r.a), steps)
+        ref = NumpyNewmark(sysm, h, dT, lam, c, full=False)
+        cases[(regime, "numpy")] = (lambda ref=ref, r=r: ref.run(r.q, r.v, r.a, numpy_steps),
+                                    numpy_steps)
+    for fn, _ in cases.values():
+        fn()
+    out = {}
+    for (regime, name), (med, mn, cpu, res) in _interleaved(cases, repeats).items():
+        it = res[3] if name == "numpy" else res.newton_iterations_mean
+        lu = None if name == "numpy" else res.jacobian_refreshes / steps
+        out.setdefault(regime, {})[name] = dict(us_per_step=med * 1e6, min_us=mn * 1e6,
+                                                cpu_us=cpu * 1e6, iterations=it,
+                                                refreshes_per_step=lu)
+    return dict(N=sysm.N, h=h, dT=dT, regimes=out)
 
 
 _COMPILE_SNIPPET = textwrap.dedent("""
@@ -414,18 +483,24 @@ def _fmt_table(rows, header):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--sizes", default="6,12", help="comma-separated N (default 6,12)")
-    ap.add_argument("--batch", type=int, default=1024, help="panels in the batch (1024)")
-    ap.add_argument("--steps", type=int, default=20000, help="steps per single timing")
+    ap.add_argument("--sizes", default="6,12,24", help="comma-separated N (default 6,12,24)")
+    ap.add_argument("--batch", default="64,1024", help="panels in the batch (default 64,1024)")
+    ap.add_argument("--batch-sizes", default="6,12", help="N of the batch cases (6,12)")
+    ap.add_argument("--steps", type=int, default=20000,
+                    help="steps per single timing at N = 6 (scaled by (6/N)^3 above)")
     ap.add_argument("--batch-steps", type=int, default=50, help="steps per batched call")
     ap.add_argument("--numpy-steps", type=int, default=400, help="steps per numpy timing")
     ap.add_argument("--repeats", type=int, default=7, help="repeats (median)")
     ap.add_argument("--threads", default="1,2", help="thread counts for the batch")
     ap.add_argument("--no-compile", action="store_true", help="skip the compile timing")
+    ap.add_argument("--panel", action="store_true",
+                    help="also time the environment's own N = 12 ROM (builds or loads it)")
     ap.add_argument("--json", nargs="?", const="-", metavar="PATH",
                     help="also write the results as JSON to PATH (stdout without PATH)")
     args = ap.parse_args(argv)
     sizes = [int(x) for x in args.sizes.split(",")]
+    batch_sizes = [int(x) for x in args.batch_sizes.split(",")]
+    batches = [int(x) for x in args.batch.split(",")]
     threads = [int(x) for x in args.threads.split(",")]
 
     results = dict(machine=dict(cpus=os.cpu_count(), load_before=os.getloadavg(),
@@ -435,7 +510,8 @@ def main(argv=None):
     print(f"# bench_newmark: dt = {DT}, tol = 1e-10, load average {os.getloadavg()}")
 
     for n in sizes:
-        rows, agree = bench_single(n, args.steps, args.repeats, args.numpy_steps)
+        n_steps = max(200, int(args.steps * min(1.0, (6.0 / n) ** 3)))
+        rows, agree = bench_single(n, n_steps, args.repeats, args.numpy_steps)
         results["single"][n] = dict(rows=rows, numpy_vs_kernel_max_dq=agree)
         base = rows["dense"]["us_per_step"]
         npy = rows["numpy"]["us_per_step"]
@@ -456,18 +532,32 @@ def main(argv=None):
                                  "Newton it/step", "LU/step", "vs numpy", "vs dense",
                                  "gain vs row above"]))
 
-    for n in sizes:
-        b, ov = bench_batch(n, args.batch, args.batch_steps, args.repeats, threads)
-        results["batch"][n] = b
-        results["overhead"][n] = ov
-        print(f"\n## batch, N = {n}, B = {args.batch}, {args.batch_steps} steps per call")
+    for n, B in itertools.product(batch_sizes, batches):
+        b, ov = bench_batch(n, B, args.batch_steps, args.repeats, threads)
+        results["batch"][f"N={n},B={B}"] = b
+        results["overhead"][f"N={n},B={B}"] = ov
+        print(f"\n## batch, N = {n}, B = {B}, {args.batch_steps} steps per call")
         print(_fmt_table([[nt, f"{r['panel_steps_per_s'] / 1e6:.3f}", f"{r['best'] / 1e6:.3f}",
                            f"{r['cpu_us_per_panel_step']:.3f}", f"{r['iterations']:.2f}"]
                           for nt, r in b.items()],
                          ["threads", "M panel-steps/s (median)", "best",
                           "cpu us/panel-step (all threads)", "Newton it/step"]))
         print(f"advance() per-call overhead (n_steps = 0): B = 1: {ov['call_us_B1']:.1f} us, "
-              f"B = {args.batch}: {ov['call_us_B']:.1f} us")
+              f"B = {B}: {ov['call_us_B']:.1f} us")
+    if args.panel:
+        pan = bench_panel(args.steps // 4, args.repeats, args.numpy_steps)
+        results["panel"] = pan
+        print(f"\n## the environment's ROM (N = {pan['N']}, h = {pan['h']:.2e}, "
+              f"dT = {pan['dT']:g} C)")
+        rows = []
+        for regime, d in pan["regimes"].items():
+            for name, r in d.items():
+                lu = "" if r["refreshes_per_step"] is None else f"{r['refreshes_per_step']:.2f}"
+                rows.append([regime, name, f"{r['us_per_step']:.3f}", f"{r['min_us']:.3f}",
+                             f"{r['iterations']:.2f}", lu,
+                             f"{d['numpy']['us_per_step'] / r['us_per_step']:.1f}x"])
+        print(_fmt_table(rows, ["regime", "kernel", "us/step (median)", "min",
+                                "Newton it/step", "LU/step", "vs numpy"]))
     try:
         results["machine"]["threading_layer"] = numba.threading_layer()
     except ValueError:

@@ -120,7 +120,8 @@ class PanelFlutterEnv(gym.Env):
     |                    |                       | `"table"`), a mapping or a Scenario      |
     | `control_dt`       | `0.01` s              | control interval                         |
     | `dt`               | `2e-4` s              | Newmark step (`control_dt/dt` integer)    |
-    | `n_modes`          | `12`                  | ROM modes                                |
+    | `n_modes`          | `8`                   | in-vacuo modes of the ROM basis          |
+    | `rom_flutter_shapes_dT` | `(0, 30)` C      | FE flutter modes added (re, im): N = 12   |
     | `rom_basis_dT`     | `0.0` C               | temperature of the ROM's modal basis     |
     | `thermal_tau`      | `2.0` s               | thermal lag time constant (0: none)      |
     | `T_max`            | `55.0` C              | highest commanded temperature            |
@@ -138,12 +139,14 @@ class PanelFlutterEnv(gym.Env):
     | `cache`            | `True`                | ROM/table disk cache (or a dir, False)   |
     | `render_mode`      | `None`                | or `"rgb_array"`                         |
 
-    Why these defaults (accuracy against speed) is in :mod:`smahc_env.params`: 12 modes
-    (ROM damped boundary 1.3-6.5 % below the FE one over 21-56 C: the simulated panel
-    flutters slightly before ``flutter_margin`` reaches 1), ``dt = 0.2 ms`` (the
-    average-acceleration rule keeps the onset exact for any step; 20 steps per flutter
-    period), ``control_dt = 10 ms``. The flutter table (FE, damped criterion) is computed once per
-    configuration and cached (minutes at 8 x 8; :mod:`smahc_env.flutter_table`).
+    Why these defaults (accuracy against speed) is in :mod:`smahc_env.params`: 8 modes
+    plus the real and imaginary parts of the FE critical flutter modes at ``dT = 0`` and
+    30 C (N = 12; the ROM's damped boundary is within 0.2 % of the FE one over dT = 0-40
+    C, so ``flutter_margin = 1`` is where the simulated panel starts to flutter),
+    ``dt = 0.2 ms`` (the average-acceleration rule keeps the onset exact for any step; 20
+    steps per flutter period), ``control_dt = 10 ms``. The flutter table (FE, damped
+    criterion) is computed once per configuration and cached (minutes at 8 x 8;
+    :mod:`smahc_env.flutter_table`).
 
     ``reset(options=...)`` accepts ``scenario``, ``T_init`` and ``perturbation`` for
     one episode.
@@ -155,8 +158,9 @@ class PanelFlutterEnv(gym.Env):
     (``lambda_cr / lambda``), ``regime`` (``"stable"``/``"flutter"`` from the margin,
     ``"diverged"``, ``"unknown"``), ``reward_motion``, ``reward_heating``,
     ``reward_termination``, ``motion``, ``heating``, ``amplitude`` (largest ``|w|/h``),
-    ``newton_iterations`` (mean per Newmark step), ``integration_status``,
-    ``static_converged``.
+    ``motion_peak`` (largest sensor ``|w - w_s|/h`` about the static state over the
+    interval: the flutter amplitude), ``newton_iterations`` (mean per Newmark step),
+    ``integration_status``, ``static_converged``.
 
     ## Vectorized environment
 

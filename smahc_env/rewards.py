@@ -81,6 +81,8 @@ def interval_motion(rec_q, n_rec, qs, S):
         ``(1/n_rec) sum_s (1/n_s) sum_i ((S (q_s_step - q_s))_i)^2`` (in ``h^2``).
     peak : float
         Largest ``|w_i| / h`` (total deflection) at the sensors over those rows.
+    motion_peak : float
+        Largest ``|w_i - w_s,i| / h`` (deflection about the static state) over those rows.
     """
     n_s, n = S.shape
     r0 = 1
@@ -90,6 +92,7 @@ def interval_motion(rec_q, n_rec, qs, S):
         r1 = 1
     acc = 0.0
     peak = 0.0
+    dpeak = 0.0
     for r in range(r0, r1):
         for i in range(n_s):
             w = 0.0
@@ -102,7 +105,10 @@ def interval_motion(rec_q, n_rec, qs, S):
             aw = abs(w)
             if aw > peak:
                 peak = aw
-    return acc / ((r1 - r0) * n_s), peak
+            ad = abs(d)
+            if ad > dpeak:
+                dpeak = ad
+    return acc / ((r1 - r0) * n_s), peak, dpeak
 
 
 @njit(cache=True)

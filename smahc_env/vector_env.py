@@ -74,15 +74,15 @@ P_T, P_K, P_TCMD, P_SKIP, P_DONE, P_QS_DT, P_QS_LAM = range(7)
 N_PAN = 7
 # per-panel outputs `out` (B, N_OUT): the info numbers first, in INFO_KEYS order
 (O_TIME, O_LAM, O_T, O_TCMD, O_TAMB, O_LAMCR, O_MARGIN, O_R_MOTION, O_R_HEAT, O_R_TERM,
- O_MOTION, O_HEATING, O_AMPLITUDE, O_NEWTON, O_REWARD, O_STATUS, O_TERMINATED, O_TRUNCATED,
- O_STATIC) = range(19)
-N_OUT = 19
+ O_MOTION, O_HEATING, O_AMPLITUDE, O_MOTION_PEAK, O_NEWTON, O_REWARD, O_STATUS, O_TERMINATED,
+ O_TRUNCATED, O_STATIC) = range(20)
+N_OUT = 20
 
 #: numeric info keys, the columns ``0 .. N_INFO - 1`` of ``out`` (``regime``,
 #: ``integration_status`` and ``static_converged`` are derived)
 INFO_NAMES = ("time", "lambda", "T", "T_cmd", "T_amb", "lambda_cr", "flutter_margin",
               "reward_motion", "reward_heating", "reward_termination", "motion", "heating",
-              "amplitude", "newton_iterations")
+              "amplitude", "motion_peak", "newton_iterations")
 N_INFO = len(INFO_NAMES)
 INFO_KEYS = tuple((k, c) for c, k in enumerate(INFO_NAMES))
 # kernel parameters `prm`
@@ -296,9 +296,9 @@ def static_newton(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, tol, max_iter
 
 def work_sizes(N, nr, ncol, nsub, dim) -> tuple[int, int]:
     """Lengths of one thread's float64 and int64 work buffers (see :func:`_carve`)."""
-    nf = (nr * ncol + 3 * N * N + _nm.N_VEC_N * N + _nm.N_VEC_X * max(nr, ncol)
+    nf = (nr * ncol + 4 * N * N + _nm.N_VEC_N * N + _nm.N_VEC_X * max(nr, ncol)
           + 2 * (nsub + 1) * N + N + N * N + N + max(dim, 1))
-    return nf, N + _nm.INFO_SIZE
+    return nf, 2 * N + _nm.INFO_SIZE
 
 
 @njit(cache=True)
@@ -317,6 +317,8 @@ def _carve(wf, wi, N, nr, ncol, nsub, dim):
     o += N * N
     LU = wf[o:o + N * N].reshape(N, N)
     o += N * N
+    LU0 = wf[o:o + N * N].reshape(N, N)
+    o += N * N
     vecN = wf[o:o + _nm.N_VEC_N * N].reshape(_nm.N_VEC_N, N)
     o += _nm.N_VEC_N * N
     nx = max(nr, ncol)
@@ -334,14 +336,16 @@ def _carve(wf, wi, N, nr, ncol, nsub, dim):
     o += N
     buf = wf[o:o + max(dim, 1)]
     piv = wi[0:N]
-    info = wi[N:N + _nm.INFO_SIZE]
-    return Kst, A0T, KlT, LU, piv, vecN, vecX, rec_q, rec_v, info, qtry, Js, dinv, buf
+    piv0 = wi[N:2 * N]
+    info = wi[2 * N:2 * N + _nm.INFO_SIZE]
+    return Kst, A0T, KlT, LU, piv, LU0, piv0, vecN, vecX, rec_q, rec_v, info, qtry, Js, dinv, buf
 
 
 @njit(cache=True)
 def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq, W, tab,
                 prm,
-                Kst, A0T, KlT, LU, piv, vecN, vecX, rec_q, rec_v, info, qtry, Js, dinv, buf):
+                Kst, A0T, KlT, LU, piv, LU0, piv0, vecN, vecX, rec_q, rec_v, info, qtry, Js, dinv,
+                buf):
     """One control interval of panel ``b`` (see the module docstring)."""
     if pan[b, P_SKIP] != 0.0:
         return
@@ -413,10 +417,10 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, 
                   T_grid, K1g, r0g, Kstg, M, Aq, pq,
                   prm[PRM_TOL], prm[PRM_QSCALE], int(prm[PRM_MAXIT]), int(prm[PRM_MODE]),
                   prm[PRM_RHO], int(prm[PRM_PRED]), int(prm[PRM_STOP]),
-                  Kst, A0T, KlT, LU, piv, vecN, vecX, 1, rec_q, rec_v, info)
+                  Kst, A0T, KlT, LU, piv, LU0, piv0, vecN, vecX, 1, rec_q, rec_v, info)
     status = info[_nm.INFO_STATUS]
     steps = info[_nm.INFO_STEPS]
-    motion, peak = interval_motion(rec_q, steps, qs, S)
+    motion, peak, motion_peak = interval_motion(rec_q, steps, qs, S)
     amp = peak
     for r in range(ns, W.shape[0]):
         w = 0.0
@@ -457,6 +461,7 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, 
     o[O_MOTION] = motion if math.isfinite(motion) else np.inf
     o[O_HEATING] = heat
     o[O_AMPLITUDE] = amp
+    o[O_MOTION_PEAK] = motion_peak if math.isfinite(motion_peak) else np.inf
     o[O_T] = T1
     o[O_TCMD] = T_cmd
     o[O_TAMB] = ta1
@@ -481,7 +486,7 @@ def _step_serial(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA
     for b in range(B):
         _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq, W,
                     tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7], wk[8],
-                    wk[9], wk[10], wk[11], wk[12], wk[13])
+                    wk[9], wk[10], wk[11], wk[12], wk[13], wk[14], wk[15])
 
 
 @njit(cache=True, parallel=True)
@@ -504,7 +509,7 @@ def _step_parallel(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, 
         for b in range(b0, b1):
             _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq,
                         W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7],
-                        wk[8], wk[9], wk[10], wk[11], wk[12], wk[13])
+                        wk[8], wk[9], wk[10], wk[11], wk[12], wk[13], wk[14], wk[15])
 
 
 @njit(cache=True)
@@ -523,7 +528,7 @@ _KERNELS = (_table_interp, _locate, static_residual_jacobian, _solve_inplace, st
 PANEL_RUN_PARAMETERS = (
     "q", "v", "a", "T", "lam", "c", "h", "n_steps", "T_grid", "K1g", "r0g", "Kstg", "M", "Aq",
     "pq", "tol", "q_scale", "max_iter", "mode", "rho", "predictor", "stop", "Kst", "A0T", "KlT",
-    "LU", "piv", "vecN", "vecX", "record_every", "rec_q", "rec_v", "info")
+    "LU", "piv", "LU0", "piv0", "vecN", "vecX", "record_every", "rec_q", "rec_v", "info")
 
 
 def check_engine() -> None:

@@ -267,6 +267,32 @@ def test_structural_limit_terminates_with_the_remaining_steps_penalty(tiny):
     assert info["reward_termination"] == pytest.approx(expected, rel=1e-12)
 
 
+def test_motion_peak_bounds_the_sensor_motion(tiny):
+    """info["motion_peak"] is the largest sensor |w - w_s|/h over the interval: at least the
+    interval's rms (sqrt(motion)) and at least the end-of-interval deflection about the
+    static state (the last substep is part of the interval), computed here from the panel
+    state. Flutter (lam = 1.5, unheated): it rises from the perturbation into a steady
+    limit cycle."""
+    kw = dict(tiny, scenario={"kind": "constant", "lam": 1.5, "T_amb": 21.0},
+              amplitude_limit=3.0)
+    env = PanelFlutterEnv(**kw)
+    env.reset(seed=0)
+    core = env.core
+    peaks = []
+    for _ in range(50):
+        _, _, te, _, info = env.step(np.array([-1.0], dtype=np.float32))
+        end = np.max(np.abs(core.spec.S @ (core.X[0, 0] - core.X[0, 3])))
+        assert info["motion_peak"] >= math.sqrt(info["motion"]) * (1 - 1e-12)
+        assert info["motion_peak"] >= end * (1 - 1e-12)
+        peaks.append(info["motion_peak"])
+        if te:
+            break
+    # grows from the perturbation (0.07 h in the first interval) into a limit cycle
+    # (observed 1.29 h, constant to 0.2 % over the last 20 intervals)
+    assert not te and peaks[0] < 0.1 and peaks[-1] > 10 * peaks[0]
+    assert max(peaks[-20:]) < 1.01 * min(peaks[-20:])
+
+
 def test_fixed_termination_penalty(tiny):
     kw = dict(tiny, scenario={"kind": "constant", "lam": 1.5, "T_amb": 21.0},
               amplitude_limit=0.3, reward={"termination": 7.5})
@@ -440,14 +466,16 @@ def test_ramp_and_table_scenarios_are_exact():
 
 # ----------------------------------------------------------------------------- reward terms
 def test_reward_functions_on_hand_computed_cases():
-    """interval_motion: rows 1.. of the record about q_s, through S; heating_fraction clips
+    """interval_motion: rows 1.. of the record about q_s, through S (mean square, peak total
+    and peak dynamic deflection); heating_fraction clips
     to [0, 1] and is 0 without available heating; the default termination penalty."""
     from smahc_env.rewards import heating_fraction, interval_motion, termination_penalty
 
     S = np.array([[1.0, 0.0], [0.0, 2.0]])
     rec = np.array([[9.0, 9.0], [1.0, 1.0], [3.0, 1.0]])  # row 0 (the start) is skipped
-    ms, peak = interval_motion(rec, 2, np.array([1.0, 0.0]), S)
-    assert ms == pytest.approx((0 + 4 + 4 + 4) / 4) and peak == 3.0
+    ms, peak, motion_peak = interval_motion(rec, 2, np.array([1.0, 0.0]), S)
+    # about q_s = (1, 0) the sensors read (0, 2) and (2, 2); in total (1, 2) and (3, 2)
+    assert ms == pytest.approx((0 + 4 + 4 + 4) / 4) and peak == 3.0 and motion_peak == 2.0
     assert heating_fraction(30.0, 20.0, 40.0) == 0.5
     assert heating_fraction(50.0, 20.0, 40.0) == 1.0 and heating_fraction(10.0, 20.0, 40.0) == 0
     assert heating_fraction(30.0, 40.0, 40.0) == 0.0

@@ -92,8 +92,10 @@ def test_linear_sdof_is_the_exact_discrete_rotation():
     by phi = 2 atan(w h / 2) per step (Hughes, FEM, sec. 9.1). Hence q_n = cos(n phi),
     v_n = -w sin(n phi) and the energy (v^2 + w^2 q^2)/2 is conserved exactly (unconditional
     stability). Tolerances: 1e-10 on q, v over 5000 steps (round-off and Newton tol 1e-13);
-    energy to 1e-11 (round-off accumulating over n steps: 20 n eps). Newton
-    on a linear residual converges in one step plus one confirming iteration: exactly 2."""
+    energy to 1e-11 (round-off accumulating over n steps: 20 n eps). The linearised
+    predictor (default) solves a linear step exactly, so the first Newton correction is
+    round-off and the step is accepted at once: exactly 1 iteration; from the extrapolated
+    predictor, Newton converges in one step plus one confirming iteration: exactly 2."""
     w, h, n = 2.0, 0.1, 5000
     st = NewmarkStepper(_sdof(w), h, tol=1e-13, jacobian="full")
     res = st.integrate([1.0], [0.0], 0.0, 0.0, 0.0, n, record_every=1)
@@ -104,7 +106,11 @@ def test_linear_sdof_is_the_exact_discrete_rotation():
     np.testing.assert_allclose(res.v_recorded[:, 0], -w * np.sin(k * phi), rtol=0, atol=1e-10)
     E = 0.5 * res.v_recorded[:, 0] ** 2 + 0.5 * w**2 * res.q_recorded[:, 0] ** 2
     assert np.max(np.abs(E / E[0] - 1.0)) < 1e-11
-    assert res.newton_iterations_max == 2
+    assert res.newton_iterations_max == 1
+    ext = NewmarkStepper(_sdof(w), h, tol=1e-13, jacobian="full", predictor="extrapolated")
+    res_ext = ext.integrate([1.0], [0.0], 0.0, 0.0, 0.0, n, record_every=1)
+    assert res_ext.newton_iterations_max == 2
+    np.testing.assert_allclose(res_ext.q_recorded, res.q_recorded, rtol=0, atol=1e-10)
     np.testing.assert_allclose(res.t_recorded, h * k, rtol=1e-15)
     assert res.t == pytest.approx(n * h, rel=1e-15)
 
@@ -380,21 +386,26 @@ def test_each_step_satisfies_newmark_relations_and_equation_of_motion():
 
 def test_jacobian_policies_agree_to_tolerance():
     """"full", "predictor" and "reuse" Newton policies stop on the same test, so over 300
-    steps of a nonlinear damped system (tol 1e-12) their states agree to 1e-9 (per-step
-    errors ~1e-12, accumulated over 300 steps with modest amplification)."""
+    steps of a nonlinear damped system (tol 1e-12) their states agree to 1.5e-8, with the
+    "contraction" and the default "predicted" stop: per-step errors up to about tol (the
+    contraction estimates of "reuse" and the one-iteration test of "predicted" are
+    estimates, not bounds), accumulated over 300 steps and amplified by the nonlinear flow.
+    Observed against a round-off solution: "full" and "predictor" 1e-14 (contraction) and
+    3.5e-10 (predicted), "reuse" 3.1e-9."""
     s = _random_system(5, seed=17, nT=2, aero=0.2, k3=2.0)
     q0, v0 = np.linspace(0.6, -0.4, 5), np.linspace(-0.3, 0.5, 5)
-    out = {}
-    for mode in ("full", "predictor", "reuse"):
-        r = NewmarkStepper(s, 0.03, tol=1e-12, jacobian=mode).integrate(
-            q0, v0, 35.0, 0.4, 0.1, 300)
-        assert r.converged
-        out[mode] = r
-    for mode in ("predictor", "reuse"):
-        np.testing.assert_allclose(out[mode].q, out["full"].q, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(out[mode].v, out["full"].v, rtol=0, atol=1e-8)
-    assert out["full"].jacobian_refreshes >= 300
-    assert out["reuse"].jacobian_refreshes < out["predictor"].jacobian_refreshes
+    for stop, atol in (("contraction", 1.5e-8), ("predicted", 1.5e-8)):
+        out = {}
+        for mode in ("full", "predictor", "reuse"):
+            r = NewmarkStepper(s, 0.03, tol=1e-12, jacobian=mode, stop=stop).integrate(
+                q0, v0, 35.0, 0.4, 0.1, 300)
+            assert r.converged
+            out[mode] = r
+        for mode in ("predictor", "reuse"):
+            np.testing.assert_allclose(out[mode].q, out["full"].q, rtol=0, atol=atol)
+            np.testing.assert_allclose(out[mode].v, out["full"].v, rtol=0, atol=10 * atol)
+        assert out["full"].jacobian_refreshes >= 300
+        assert out["reuse"].jacobian_refreshes < out["predictor"].jacobian_refreshes
 
 
 @pytest.mark.parametrize("mode", ["full", "predictor"])
@@ -422,27 +433,46 @@ def test_accepted_step_error_is_within_the_tolerance(mode):
 
 
 def test_auto_policy_and_newton_step_counts():
-    """jacobian="auto" is "predictor" below N = 10 and "full" from N = 10
-    (AUTO_FULL_NEWTON_MIN_N). With full Newton and the quadratic estimate a mildly
+    """jacobian="auto" is "adaptive" (AUTO_JACOBIAN) for any N. With full
+    Newton, the extrapolated predictor and the quadratic estimate ("contraction") a mildly
     nonlinear step needs exactly 2 iterations (one Newton step from the predictor, one
-    more whose theta^2 ||du|| estimate passes) and one LU per iteration."""
-    from solver.rom.integrator import AUTO_FULL_NEWTON_MIN_N
+    more whose theta^2 ||du|| estimate passes) and one LU per iteration; the predicted stop
+    (the defaults) takes one Newton step, except at one measuring step in every
+    REMEASURE_EVERY = 8 (and the first of the call), so it factorises steps + steps // 8
+    times with full Newton and once a step with modified Newton ("predictor"); "adaptive"
+    keeps its matrix across steps only while they are accepted at once."""
+    from solver.rom.integrator import AUTO_JACOBIAN
 
-    assert AUTO_FULL_NEWTON_MIN_N == 10
+    assert AUTO_JACOBIAN == "adaptive"
     small = _random_system(4, seed=47)
     big = _random_system(10, seed=47, omegas=np.linspace(1.0, 3.0, 10))
-    assert NewmarkStepper(small, 0.05).jacobian == "predictor"
-    assert NewmarkStepper(big, 0.05).jacobian == "full"
+    assert NewmarkStepper(small, 0.05).jacobian == "adaptive"
+    assert NewmarkStepper(big, 0.05).jacobian == "adaptive"
     args = (np.full(10, 0.05), np.zeros(10), 20.0, 0.0, 0.0, 200)
-    r = NewmarkStepper(big, 0.02, stop="contraction").integrate(*args)
+    r = NewmarkStepper(big, 0.02, jacobian="full", predictor="extrapolated",
+                       stop="contraction").integrate(*args)
     assert r.converged and r.newton_iterations_max == 2
     assert r.jacobian_refreshes == 2 * r.steps_done
-    # the predicted stop: one Newton iteration a step, except the first step of the call
-    # and one step in every REMEASURE_EVERY (they measure the Newton constant)
-    r = NewmarkStepper(big, 0.02).integrate(*args)
-    assert r.converged and r.newton_iterations_max == 2
     assert REMEASURE_EVERY == 8
-    assert r.jacobian_refreshes == r.steps_done + r.steps_done // REMEASURE_EVERY
+    for pred in ("extrapolated", "linearised"):
+        r = NewmarkStepper(big, 0.02, jacobian="full", predictor=pred).integrate(*args)
+        assert r.converged and r.newton_iterations_max == 2
+        assert r.jacobian_refreshes == r.steps_done + r.steps_done // REMEASURE_EVERY
+    r = NewmarkStepper(big, 0.02, jacobian="predictor").integrate(*args)
+    assert r.converged and r.newton_iterations_max == 2
+    assert r.jacobian_refreshes == r.steps_done
+    assert r.newton_iterations_mean == 1.0 + (r.steps_done // REMEASURE_EVERY) / r.steps_done
+    # "adaptive": here the same as "predictor" (no step is accepted on a negligible first
+    # correction); near-linear (|q| ~ 1e-5: the linearised predictor leaves a first
+    # correction below the bound) it keeps the first matrix: one factorisation in all
+    r2 = NewmarkStepper(big, 0.02).integrate(*args)
+    assert r2.jacobian_refreshes == r.jacobian_refreshes
+    assert r2.newton_iterations_mean == r.newton_iterations_mean
+    small_amp = (np.full(10, 1e-5), np.zeros(10), 20.0, 0.0, 0.0, 200)
+    r3 = NewmarkStepper(big, 0.02).integrate(*small_amp)
+    assert r3.converged and r3.newton_iterations_max == 1 and r3.jacobian_refreshes == 1
+    r4 = NewmarkStepper(big, 0.02, jacobian="predictor").integrate(*small_amp)
+    np.testing.assert_allclose(r3.q, r4.q, rtol=0, atol=1e-14)
 
 
 def test_predicted_stop_keeps_each_step_within_the_tolerance():

@@ -61,7 +61,7 @@ __all__ = [
     "CubicCoefficients",
     "CubicSystem",
     "IntegrationResult",
-    "AUTO_FULL_NEWTON_MIN_N",
+    "AUTO_JACOBIAN",
     "JACOBIAN_MODES",
     "STOP_RULES",
     "PREDICTORS",
@@ -88,15 +88,18 @@ _PAD = 4
 
 #: predictor name -> kernel code
 PREDICTORS = {
+    "linearised": _nm.PREDICTOR_LINEARISED,
     "adaptive": _nm.PREDICTOR_ADAPTIVE,
     "extrapolated": _nm.PREDICTOR_EXTRAPOLATED,
     "constant": _nm.PREDICTOR_CONSTANT,
 }
 
-#: ``jacobian="auto"`` uses full Newton from this N on (two LU factorisations and about
-#: two iterations a step beat one LU and more iterations once the matrix-vector product,
-#: not the LU, dominates; measured by scripts/bench_newmark.py), "predictor" below it.
-AUTO_FULL_NEWTON_MIN_N = 10
+#: the policy ``jacobian="auto"`` picks: with the linearised predictor and the predicted
+#: stop, modified Newton takes as many iterations as full Newton with one LU a step
+#: (faster at N = 6 and 12, scripts/bench_newmark.py), and "adaptive" skips that LU while
+#: steps converge at once (near-linear motion: 26 % less time a step on the environment's
+#: N = 12 panel), the same as "predictor" in a limit cycle
+AUTO_JACOBIAN = "adaptive"
 
 #: stopping-test name -> kernel code
 STOP_RULES = {
@@ -106,6 +109,7 @@ STOP_RULES = {
 }
 
 JACOBIAN_MODES = {
+    "adaptive": _nm.MODE_ADAPTIVE,
     "full": _nm.MODE_FULL,
     "predictor": _nm.MODE_PREDICTOR,
     "reuse": _nm.MODE_REUSE,
@@ -642,21 +646,23 @@ class NewmarkStepper:
         Absolute scale of ``q`` in the test (> 0).
     max_iter : int
         Newton iterations per step before ``"newton_not_converged"``.
-    jacobian : {"auto", "predictor", "full", "reuse"}
+    jacobian : {"auto", "adaptive", "predictor", "full", "reuse"}
         Jacobian policy: factorise the iteration matrix at each step's predictor and keep it
         for that step's iterations (``"predictor"``: modified Newton), refactorise it at
-        every iterate (``"full"``: Newton; with the quadratic error estimate it mostly
-        stops after 2 iterations, with errors far below ``tol``), or keep it across steps
-        (``"reuse"``: pays off only when the matrix is dominated by ``4 M / dt^2``).
-        ``"auto"`` (default) picks ``"full"`` for ``N >= AUTO_FULL_NEWTON_MIN_N`` and
-        ``"predictor"`` below (the faster one in scripts/bench_newmark.py). All refresh the
-        matrix when the contraction ratio exceeds ``rho``; all stop on the same tolerance.
+        every iterate (``"full"``: Newton), keep it across steps (``"reuse"``: pays off only
+        when the matrix is dominated by ``4 M / dt^2``), or keep it across steps but
+        refactorise at the predictor of every step that follows one needing two or more
+        iterations (``"adaptive"``). ``"auto"`` (default) picks :data:`AUTO_JACOBIAN`
+        (``"adaptive"``, the fastest in scripts/bench_newmark.py). All refresh the matrix
+        when the contraction ratio exceeds ``rho``; all stop on the same tolerance.
     rho : float
         Refresh threshold on ``||du_k|| / ||du_{k-1}||``, in (0, 1).
-    predictor : {"extrapolated", "constant", "adaptive"}
-        Initial guess of each step from ``a_{n+1} ~ 2 a_n - a_{n-1}`` (default),
-        ``a_{n+1} ~ a_n``, or per coordinate whichever of the two was closer at the last
-        step. Affects the iteration count only.
+    predictor : {"linearised", "extrapolated", "constant", "adaptive"}
+        Initial guess of each step: the linear part solved exactly and the nonlinear force
+        extrapolated (``"linearised"``, default: ``A_0 u = -(d + 2 r_nl(q_n) -
+        r_nl(q_{n-1}))``, see :mod:`solver.rom.newmark`), or from ``a_{n+1} ~ 2 a_n -
+        a_{n-1}``, ``a_{n+1} ~ a_n``, or per coordinate whichever of the two was closer at
+        the last step. Affects the iteration count only.
     stop : {"predicted", "contraction", "plain"}
         Stopping test of the Newton iterations. ``"plain"``: ``||du_k||`` below the bound.
         ``"contraction"``: also when the contraction estimate of the remaining error is
@@ -677,7 +683,7 @@ class NewmarkStepper:
     """
 
     def __init__(self, system, dt, *, tol=1e-10, q_scale=1.0, max_iter=20,
-                 jacobian="auto", rho=0.25, predictor="extrapolated",
+                 jacobian="auto", rho=0.25, predictor="linearised",
                  stop="predicted", n_slots=None):
         if not isinstance(system, CubicSystem):
             raise SmahcInputError("system", f"expected a CubicSystem, got {type(system).__name__}")
@@ -690,7 +696,7 @@ class NewmarkStepper:
             raise SmahcInputError("jacobian", f"expected 'auto' or one of "
                                   f"{sorted(JACOBIAN_MODES)}, got {jacobian!r}")
         if jacobian == "auto":
-            jacobian = "full" if system.N >= AUTO_FULL_NEWTON_MIN_N else "predictor"
+            jacobian = AUTO_JACOBIAN
         self.jacobian = jacobian
         self._mode = JACOBIAN_MODES[jacobian]
         self.rho = _finite_scalar("rho", rho, positive=True)
@@ -720,6 +726,8 @@ class NewmarkStepper:
         self._wKlT = np.zeros((S, n, n))
         self._wLU = np.zeros((S, n, n))
         self._wpiv = np.zeros((S, n), dtype=np.int64)
+        self._wLU0 = np.zeros((S, n, n))
+        self._wpiv0 = np.zeros((S, n), dtype=np.int64)
         self._wvecN = np.zeros((S, _nm.N_VEC_N, n))
         self._wvecX = np.zeros((S, _nm.N_VEC_X, max(n + npair, npad)))
         self._rec_dummy = np.zeros((1, n))
@@ -784,6 +792,7 @@ class NewmarkStepper:
                           self.tol, self.q_scale, self.max_iter, self._mode, self.rho,
                           self._predictor, self._stop, max(n_chunks, 1), self._slot_stride,
                           self._wKst, self._wA0T, self._wKlT, self._wLU, self._wpiv,
+                          self._wLU0, self._wpiv0,
                           self._wvecN, self._wvecX, self._rec_dummy, info)
         return BatchResult(
             status_code=info[:, _nm.INFO_STATUS],
@@ -846,6 +855,7 @@ class NewmarkStepper:
                       self.tol, self.q_scale, self.max_iter, self._mode, self.rho,
                       self._predictor, self._stop,
                       self._wKst[0], self._wA0T[0], self._wKlT[0], self._wLU[0], self._wpiv[0],
+                      self._wLU0[0], self._wpiv0[0],
                       self._wvecN[0], self._wvecX[0], record_every, rec_q, rec_v, info)
         steps = int(info[_nm.INFO_STEPS])
         if record_every > 0:

@@ -62,9 +62,17 @@ The unknown of a step is the increment ``u = q_{n+1} - q_n``:
            + K_l u + E(q) q = 0, \qquad a_0 = \frac{4}{h^2} + \frac{2c}{h},
 
 solved by Newton iterations ``u <- u + du``, ``du = -J~^{-1} R(u)``, with the Jacobian
-``J = a_0 M + K_l + 3 E - G_2``, from the predictor ``u = h v_n + h^2 (a_n + a*) / 4``,
-``a* = 2 a_n - a_{n-1}`` (extrapolated; default), ``a_n`` (constant), or per coordinate
-whichever of the two was closer at the last step (adaptive).
+``J = a_0 M + K_l + 3 E - G_2``. Writing ``R(u) = d + A_0 u + r_nl(q_n + u)`` with
+``A_0 = a_0 M + K_l`` and ``r_nl(q) = E(q) q = K_2(q,q) + K_3(q,q,q)``, the default
+predictor is *linearised*: the linear part is solved exactly and the nonlinear force
+extrapolated, ``A_0 u = -(d + 2 r_nl(q_n) - r_nl(q_{n-1}))``, with ``r_nl(q_{n+1}) =
+-(d + A_0 u)`` read off each accepted step (``R = 0``), ``A_0`` factorised once a call and
+``r_nl(q_0)`` evaluated once (constant extrapolation at the first step). Resolved or not,
+high modes then start at their linear response, so the first Newton correction is set by
+the smooth nonlinear force alone. The alternatives extrapolate the acceleration, ``u = h v_n
++ h^2 (a_n + a*) / 4`` with ``a* = 2 a_n - a_{n-1}`` (extrapolated), ``a_n`` (constant), or
+per coordinate whichever of the two was closer at the last step (adaptive). The predictor
+changes the iteration count only (all stop on the same test).
 
 Convergence test (see :func:`panel_run`): ``||du_k||_inf <= tol * (q_scale +
 ||q_{n+1}||_inf)`` (the residual measured through the iteration matrix), or the same bound
@@ -87,6 +95,11 @@ Jacobian policy (``mode``):
 * ``MODE_REUSE`` (2): modified Newton, Jacobian factorised at the first predictor of the
   call and kept across steps; refreshed (same rule) only when convergence slows. Within a
   call T, lambda and c are constant, so the Jacobian changes only through ``q``.
+* ``MODE_ADAPTIVE`` (3): as ``MODE_REUSE`` while steps are accepted at their first
+  iteration on the plain test or, with a kept matrix, on the predicted one (near-linear
+  motion: the linearised predictor leaves a negligible first correction, so no
+  factorisation at all); otherwise the next step is factorised at its predictor, like
+  ``MODE_PREDICTOR`` (nonlinear motion: one factorisation a step).
 
 All modes stop on the same tolerance, so the converged answers agree to it.
 
@@ -123,9 +136,11 @@ __all__ = [
     "MODE_FULL",
     "MODE_PREDICTOR",
     "MODE_REUSE",
+    "MODE_ADAPTIVE",
     "PREDICTOR_CONSTANT",
     "PREDICTOR_ADAPTIVE",
     "PREDICTOR_EXTRAPOLATED",
+    "PREDICTOR_LINEARISED",
     "STOP_CONTRACTION",
     "STOP_PLAIN",
     "STOP_PREDICTED",
@@ -152,10 +167,12 @@ STATUS_NONFINITE = 2
 MODE_FULL = 0
 MODE_PREDICTOR = 1
 MODE_REUSE = 2
+MODE_ADAPTIVE = 3
 
 PREDICTOR_CONSTANT = 0  # a_{n+1} ~ a_n
 PREDICTOR_EXTRAPOLATED = 1  # a_{n+1} ~ 2 a_n - a_{n-1}
 PREDICTOR_ADAPTIVE = 2  # per coordinate, whichever of the two was better at the last step
+PREDICTOR_LINEARISED = 3  # linear part solved exactly, nonlinear force extrapolated
 
 STOP_PLAIN = 0  # ||du_k|| <= tol (q_scale + ||q||) only
 STOP_CONTRACTION = 1  # ... or the contraction estimate of the remaining error
@@ -178,7 +195,7 @@ INFO_CLAMPED = 5
 INFO_SIZE = 6
 
 # number of rows in the (.., N) and (.., N + P) vector work arrays
-N_VEC_N = 9
+N_VEC_N = 13
 N_VEC_X = 3
 
 
@@ -474,12 +491,14 @@ def _residual(A0T, d, E, u, q, R):
 def panel_run(q, v, a, T, lam, c, h, n_steps,
               T_grid, K1g, r0g, Kstg, M, Aq, pq,
               tol, q_scale, max_iter, mode, rho, predictor, stop,
-              Kst, A0T, KlT, LU, piv, vecN, vecX,
+              Kst, A0T, KlT, LU, piv, LU0, piv0, vecN, vecX,
               record_every, rec_q, rec_v, info):
     """Advance one panel ``n_steps`` Newmark steps in place (serial kernel).
 
-    Per step: predictor ``u = h v_n + h^2 (a_n + a*) / 4`` with ``a* = 2 a_n - a_{n-1}``
-    (``PREDICTOR_EXTRAPOLATED``; ``a_{n-1} = a_n`` at the first step of a call) or
+    Per step: predictor ``A_0 u = -(d + 2 r_nl(q_n) - r_nl(q_{n-1}))``
+    (``PREDICTOR_LINEARISED``, see the module docstring; falls back to the extrapolated one
+    if ``A_0`` is singular) or ``u = h v_n + h^2 (a_n + a*) / 4`` with ``a* = 2 a_n -
+    a_{n-1}`` (``PREDICTOR_EXTRAPOLATED``; ``a_{n-1} = a_n`` at the first step of a call) or
     ``a* = a_n`` (``PREDICTOR_CONSTANT``), then Newton iterations ``u <- u + du``,
     ``du = -J~^{-1} R(u)``. A step is converged at iteration ``k`` when
 
@@ -516,16 +535,17 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     max_iter : int
         Newton iterations allowed per step.
     mode : int
-        ``MODE_FULL``, ``MODE_PREDICTOR`` or ``MODE_REUSE``.
+        ``MODE_FULL``, ``MODE_PREDICTOR``, ``MODE_REUSE`` or ``MODE_ADAPTIVE``.
     rho : float
         Refresh threshold on the contraction ratio ``theta_k``.
     predictor : int
-        ``PREDICTOR_EXTRAPOLATED`` or ``PREDICTOR_CONSTANT``.
+        ``PREDICTOR_LINEARISED``, ``PREDICTOR_EXTRAPOLATED``, ``PREDICTOR_CONSTANT`` or
+        ``PREDICTOR_ADAPTIVE`` (see the module docstring).
     stop : int
         ``STOP_PREDICTED``, ``STOP_CONTRACTION`` or ``STOP_PLAIN``.
     Kst : ndarray (N + P, Pp), work
-    A0T, KlT, LU : ndarray (N, N), work
-    piv : ndarray (N,) int64, work
+    A0T, KlT, LU, LU0 : ndarray (N, N), work
+    piv, piv0 : ndarray (N,) int64, work
     vecN : ndarray (N_VEC_N, N), work
     vecX : ndarray (N_VEC_X, max(N + P, Pp)), work
     record_every : int
@@ -552,6 +572,10 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     dinv = vecN[6]
     a_prev = vecN[7]
     beta = vecN[8]
+    rnl = vecN[9]  # nonlinear force r_nl = K2(q,q) + K3(q,q,q) at q_n
+    rnl_prev = vecN[10]  # ... at q_{n-1}
+    dinv0 = vecN[11]
+    qJ = vecN[12]  # the iterate at which the iteration matrix was last factorised
     x = vecX[0]
     E = vecX[1]
     g2 = vecX[2]
@@ -564,6 +588,19 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     for i in range(n):
         a_prev[i] = a[i]
         beta[i] = ext
+    n_rnl = 0  # nonlinear forces known (0: linearised predictor off)
+    if predictor == PREDICTOR_LINEARISED and n_steps > 0:
+        # LU of the linear iteration matrix A0 = a0 M + K_l (constant over the call) and
+        # r_nl(q_0) = E(q_0) q_0
+        for i in range(n):
+            for j in range(n):
+                LU0[i, j] = A0T[j, i]
+        if lu_factor(LU0, piv0, dinv0) == STATUS_OK:
+            packed_E(Kst, q, x, E, g2, False)
+            for i in range(n):
+                tmp[i] = 0.0
+            _residual(A0T, tmp, E, tmp, q, rnl)
+            n_rnl = 1
     status = STATUS_OK
     it_max = 0
     it_total = 0
@@ -571,6 +608,7 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     have_J = False
     steps = 0
     c_newton = -1.0  # Newton constant C (e_1 ~ C ||du_1||^2) of a recent step; < 0: none
+    keep_J = False  # MODE_ADAPTIVE: the last step was accepted at once without a new matrix
     since = 0  # steps since C was measured
     for _ in range(n_steps):
         # step constants: d = K_l q_n + f0 - M[(4/h + c) v_n + a_n]
@@ -585,10 +623,21 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
             mj = M[j]  # M symmetric: row j = column j
             for i in range(n):
                 d[i] += kl[i] * qj - mj[i] * tj
-        # predictor: a_{n+1} ~ a_n + ext (a_n - a_{n-1})
-        for i in range(n):
-            u[i] = h * v[i] + quarter_h2 * ((2.0 + beta[i]) * a[i] - beta[i] * a_prev[i])
-        need_J = (mode != MODE_REUSE) or (not have_J)
+        if n_rnl > 0:
+            # linearised predictor: A0 u = -(d + r~), r~ ~ r_nl(q_{n+1}) extrapolated
+            if n_rnl >= 2:
+                for i in range(n):
+                    u[i] = -(d[i] + (2.0 * rnl[i] - rnl_prev[i]))
+            else:
+                for i in range(n):
+                    u[i] = -(d[i] + rnl[i])
+            lu_solve(LU0, piv0, dinv0, u)
+        else:
+            # predictor: a_{n+1} ~ a_n + ext (a_n - a_{n-1})
+            for i in range(n):
+                u[i] = h * v[i] + quarter_h2 * ((2.0 + beta[i]) * a[i] - beta[i] * a_prev[i])
+        need_J = ((mode == MODE_FULL or mode == MODE_PREDICTOR) or (not have_J)
+                  or (mode == MODE_ADAPTIVE and not keep_J))
         converged = False
         dq_prev = 0.0
         dq1 = 0.0
@@ -608,6 +657,8 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
                     status = st
                     break
                 have_J = True
+                for i in range(n):
+                    qJ[i] = qk[i]
             _residual(A0T, d, E, u, qk, R)
             for i in range(n):
                 R[i] = -R[i]
@@ -634,11 +685,24 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
                 since = 0
             if dqn <= bound:
                 converged = True
+                keep_J = k == 1  # linear enough: the first correction was negligible
                 break
-            if (k == 1 and fresh and stop == STOP_PREDICTED and c_newton >= 0.0
-                    and since < REMEASURE_EVERY and 4.0 * c_newton * dqn * dqn <= bound):
-                converged = True  # one Newton step; remaining error ~ C ||du_1||^2
-                break
+            if k == 1 and stop == STOP_PREDICTED and c_newton >= 0.0 and since < REMEASURE_EVERY:
+                # remaining error ~ C ||du_1||^2 after a Newton step; after a step with a
+                # matrix factorised at q_J, up to 2 C ||q_1 - q_J|| ||du_1|| more
+                # (J(q_J) - J(q_1) ~ H (q_J - q_1), ||J^-1 H|| ~ 2 C)
+                lever = dqn
+                if not fresh:
+                    dist = 0.0
+                    for i in range(n):
+                        t = abs(q[i] + u[i] - qJ[i])
+                        if t > dist:
+                            dist = t
+                    lever += 2.0 * dist
+                if 4.0 * c_newton * lever * dqn <= bound:
+                    converged = True
+                    keep_J = not fresh
+                    break
             theta = 1.0
             if k >= 2 and dqn < dq_prev:  # contraction estimate of the remaining error
                 theta = dqn / dq_prev
@@ -671,6 +735,17 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
         if not finite:
             status = STATUS_NONFINITE
             break
+        if n_rnl > 0:
+            # r_nl(q_{n+1}) = -(d + A0 u) at the accepted step (R(u) = 0 to the tolerance)
+            for i in range(n):
+                rnl_prev[i] = rnl[i]
+                rnl[i] = -d[i]
+            for l in range(n):
+                ul = u[l]
+                row = A0T[l]
+                for i in range(n):
+                    rnl[i] -= row[i] * ul
+            n_rnl = 2
         if predictor == PREDICTOR_ADAPTIVE:
             for i in range(n):
                 e_ext = abs(tmp[i] - (2.0 * a[i] - a_prev[i]))
@@ -683,6 +758,8 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
             q[i] += u[i]
         steps += 1
         since += 1
+        if k > 1:
+            keep_J = False
         it_total += k
         if k > it_max:
             it_max = k
@@ -704,7 +781,8 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
 def batch_run(Q, V, A, T, lam, c, h, n_steps,
               T_grid, K1g, r0g, Kstg, M, Aq, pq,
               tol, q_scale, max_iter, mode, rho, predictor, stop,
-              n_chunks, slot_stride, wKst, wA0T, wKlT, wLU, wpiv, wvecN, wvecX, rec_dummy, info):
+              n_chunks, slot_stride, wKst, wA0T, wKlT, wLU, wpiv, wLU0, wpiv0, wvecN, wvecX,
+              rec_dummy, info):
     """Advance B independent panels in place, in parallel over panels.
 
     Panels are split into ``n_chunks`` contiguous chunks, one per ``prange`` iteration, each
@@ -734,8 +812,8 @@ def batch_run(Q, V, A, T, lam, c, h, n_steps,
         the hot work arrays of different threads at least a cache line apart (no false
         sharing).
     wKst : ndarray (n_slots, N + P, Pp), work
-    wA0T, wKlT, wLU : ndarray (n_slots, N, N), work
-    wpiv : ndarray (n_slots, N) int64, work
+    wA0T, wKlT, wLU, wLU0 : ndarray (n_slots, N, N), work
+    wpiv, wpiv0 : ndarray (n_slots, N) int64, work
     wvecN : ndarray (n_slots, N_VEC_N, N), work
     wvecX : ndarray (n_slots, N_VEC_X, max(N + P, Pp)), work
     rec_dummy : ndarray (1, N)
@@ -751,7 +829,8 @@ def batch_run(Q, V, A, T, lam, c, h, n_steps,
             panel_run(Q[b], V[b], A[b], T[b], lam[b], c[b], h, n_steps,
                       T_grid, K1g, r0g, Kstg, M, Aq, pq,
                       tol, q_scale, max_iter, mode, rho, predictor, stop,
-                      wKst[0], wA0T[0], wKlT[0], wLU[0], wpiv[0], wvecN[0], wvecX[0],
+                      wKst[0], wA0T[0], wKlT[0], wLU[0], wpiv[0], wLU0[0], wpiv0[0],
+                      wvecN[0], wvecX[0],
                       no_rec, rec_dummy, rec_dummy, info[b])
         return
     for s in prange(S):
@@ -762,7 +841,8 @@ def batch_run(Q, V, A, T, lam, c, h, n_steps,
             panel_run(Q[b], V[b], A[b], T[b], lam[b], c[b], h, n_steps,
                       T_grid, K1g, r0g, Kstg, M, Aq, pq,
                       tol, q_scale, max_iter, mode, rho, predictor, stop,
-                      wKst[w], wA0T[w], wKlT[w], wLU[w], wpiv[w], wvecN[w], wvecX[w],
+                      wKst[w], wA0T[w], wKlT[w], wLU[w], wpiv[w], wLU0[w], wpiv0[w],
+                      wvecN[w], wvecX[w],
                       no_rec, rec_dummy, rec_dummy, info[b])
 
 
