@@ -386,9 +386,31 @@ def lu_solve(LU, piv, dinv, b):
 
 @njit(cache=True, inline="always")
 def _accumulate_rows(K, x, r0, r1, y):
-    """``y += K[r0:r1].T @ x[r0:r1]``, four rows per pass (fixed order: deterministic)."""
+    """``y += K[r0:r1].T @ x[r0:r1]``, eight then four rows per pass (one load and store of
+    ``y`` per pass; fixed summation order: deterministic)."""
     npair = K.shape[1]
     r = r0
+    while r + 8 <= r1:
+        x0 = x[r]
+        x1 = x[r + 1]
+        x2 = x[r + 2]
+        x3 = x[r + 3]
+        x4 = x[r + 4]
+        x5 = x[r + 5]
+        x6 = x[r + 6]
+        x7 = x[r + 7]
+        k0 = K[r]
+        k1 = K[r + 1]
+        k2 = K[r + 2]
+        k3 = K[r + 3]
+        k4 = K[r + 4]
+        k5 = K[r + 5]
+        k6 = K[r + 6]
+        k7 = K[r + 7]
+        for p in range(npair):
+            y[p] += (((k0[p] * x0 + k1[p] * x1) + (k2[p] * x2 + k3[p] * x3))
+                     + ((k4[p] * x4 + k5[p] * x5) + (k6[p] * x6 + k7[p] * x7)))
+        r += 8
     while r + 4 <= r1:
         x0 = x[r]
         x1 = x[r + 1]
