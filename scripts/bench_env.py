@@ -17,8 +17,9 @@ Cases (each the median of ``--repeats`` timed runs after a warm-up that compiles
   2-core machine threading gives at most 2x);
 * ``cartpole``: ``gym.make("CartPole-v1")`` and ``gym.make_vec("CartPole-v1", num_envs=N,
   vectorization_mode="vector_entry_point")``, the yardstick; ratios panel / cartpole;
-* ``ppo``: a short stable-baselines3 PPO training on :class:`smahc_env.sb3.SB3VecEnv`;
-  fraction of the wall time spent stepping/resetting the environment.
+* ``ppo``: a short stable-baselines3 PPO training on :class:`smahc_env.sb3.SB3VecEnv`
+  (SB3's default hyperparameters, minibatch 64 for the target, and 256 as the shipped
+  agents use); fraction of the wall time spent stepping/resetting the environment.
 
 Targets (printed PASS/FAIL): single env >= 50x real time with <= 5 us Python overhead per
 step; vector env at 1024 envs >= 3x the single env's env-steps/s; env <= 20 % of PPO wall.
@@ -204,19 +205,24 @@ def bench_cartpole(n_envs_list, steps: int, repeats: int) -> dict:
     return out
 
 
-def bench_ppo(kwargs: dict, n_envs: int, n_steps: int, rollouts: int) -> dict:
+def bench_ppo(kwargs: dict, n_envs: int, n_steps: int, rollouts: int,
+              batch_size: int = 64) -> dict:
+    """PPO (stable-baselines3 defaults: MlpPolicy 64 x 64, n_epochs 10, ``batch_size`` 64
+    unless given) for ``rollouts`` rollouts of ``n_envs x n_steps`` transitions on the
+    native vector env; the env's share of the wall time."""
     from stable_baselines3 import PPO
 
     from smahc_env.sb3 import SB3VecEnv
 
     venv = SB3VecEnv(num_envs=n_envs, **kwargs)
-    model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=256, n_epochs=10, seed=0,
+    model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=batch_size, n_epochs=10, seed=0,
                 device="cpu", verbose=0)
     venv.env_time = 0.0
     t0 = time.perf_counter()
     model.learn(total_timesteps=n_envs * n_steps * rollouts)
     wall = time.perf_counter() - t0
-    return {"num_envs": n_envs, "n_steps": n_steps, "rollouts": rollouts, "wall_s": wall,
+    return {"num_envs": n_envs, "n_steps": n_steps, "rollouts": rollouts,
+            "batch_size": batch_size, "wall_s": wall,
             "env_s": venv.env_time, "env_fraction": venv.env_time / wall,
             "torch_threads": _torch_threads()}
 
@@ -242,6 +248,9 @@ def main(argv=None) -> int:
     ap.add_argument("--ppo-envs", type=int, default=64)
     ap.add_argument("--ppo-steps", type=int, default=64)
     ap.add_argument("--ppo-rollouts", type=int, default=3)
+    ap.add_argument("--ppo-batch-sizes", type=int, nargs="+", default=[64, 256],
+                    help="PPO minibatch sizes (64: stable-baselines3's default, the target "
+                         "case; 256: the shipped agents' setting)")
     ap.add_argument("--no-ppo", action="store_true")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
@@ -263,7 +272,8 @@ def main(argv=None) -> int:
         res["vector_serial"] = bench_vector(kwargs, nmax, W, K, args.repeats, parallel=False)
     res["cartpole"] = cp = bench_cartpole(args.envs, 2000, args.repeats)
     if not args.no_ppo:
-        res["ppo"] = bench_ppo(kwargs, args.ppo_envs, args.ppo_steps, args.ppo_rollouts)
+        res["ppo"] = [bench_ppo(kwargs, args.ppo_envs, args.ppo_steps, args.ppo_rollouts, bs)
+                      for bs in args.ppo_batch_sizes]
     res["machine"]["load_after"] = os.getloadavg()
 
     for v in res["vector"] + ([res["vector_serial"]] if "vector_serial" in res else []):
@@ -277,7 +287,7 @@ def main(argv=None) -> int:
         f"vector_{big['num_envs']}_ge_3x_single": big["ratio_to_single"] >= 3.0,
     }
     if "ppo" in res:
-        res["targets"]["ppo_env_fraction_le_20pct"] = res["ppo"]["env_fraction"] <= 0.20
+        res["targets"]["ppo_env_fraction_le_20pct"] = res["ppo"][0]["env_fraction"] <= 0.20
 
     if args.json:
         print(json.dumps(res, indent=1, default=float))
@@ -304,10 +314,9 @@ def main(argv=None) -> int:
         v = res["vector_serial"]
         print(f"vector {v['num_envs']:5d} envs, one thread: {v['env_steps_per_s']:9.0f} "
               f"env-steps/s ({v['ratio_to_single']:.2f} x single)")
-    if "ppo" in res:
-        p = res["ppo"]
-        print(f"PPO {p['num_envs']} envs x {p['n_steps']} steps x {p['rollouts']} rollouts: "
-              f"wall {p['wall_s']:.2f} s, env {p['env_s']:.2f} s = "
+    for p in res.get("ppo", []):
+        print(f"PPO {p['num_envs']} envs x {p['n_steps']} steps x {p['rollouts']} rollouts, "
+              f"batch {p['batch_size']}: wall {p['wall_s']:.2f} s, env {p['env_s']:.2f} s = "
               f"{100 * p['env_fraction']:.1f} % (torch threads {p['torch_threads']})")
     for k, ok in res["targets"].items():
         print(f"  target {k}: {'PASS' if ok else 'FAIL'}")
