@@ -433,7 +433,32 @@ def bench_panel(steps, repeats, numpy_steps):
         out.setdefault(regime, {})[name] = dict(us_per_step=med * 1e6, min_us=mn * 1e6,
                                                 cpu_us=cpu * 1e6, iterations=it,
                                                 refreshes_per_step=lu)
-    return dict(N=sysm.N, h=h, dT=dT, regimes=out)
+    # batched: B panels about each regime's state (perturbed), dT spread over 15-25 C,
+    # 50 steps a call (one control interval), all threads
+    batch = {}
+    B, n_call = 1024, 50
+    rng = np.random.default_rng(1)
+    st = NewmarkStepper(sysm, h)
+    bcases = {}
+    for regime, (q, v, _a, lam, c) in start.items():
+        Q = np.ascontiguousarray(q + 1e-4 * rng.standard_normal((B, sysm.N)))
+        V = np.tile(v, (B, 1))
+        T = dT + rng.uniform(-5.0, 5.0, B)
+        A = sysm.consistent_acceleration(Q, V, T, lam, c)
+        info = st.make_info(B)
+
+        def call(Q=Q, V=V, A=A, T=T, lam=lam, c=c, info=info):
+            return st.advance(Q, V, A, T, lam, c, n_call, info=info)
+
+        call()
+        bcases[regime] = (call, B * n_call)
+    for regime, (med, mn, _cpu, res) in _interleaved(bcases, repeats).items():
+        if not res.all_ok:
+            raise RuntimeError(f"panel batch ({regime}): a panel failed")
+        batch[regime] = dict(panel_steps_per_s=1.0 / med, best=1.0 / mn,
+                             iterations=float(np.mean(res.newton_iterations_mean)),
+                             threads=numba.get_num_threads(), B=B)
+    return dict(N=sysm.N, h=h, dT=dT, regimes=out, batch=batch)
 
 
 _COMPILE_SNIPPET = textwrap.dedent("""
@@ -558,6 +583,11 @@ def main(argv=None):
                              f"{d['numpy']['us_per_step'] / r['us_per_step']:.1f}x"])
         print(_fmt_table(rows, ["regime", "kernel", "us/step (median)", "min",
                                 "Newton it/step", "LU/step", "vs numpy"]))
+        print(_fmt_table([[regime, f"{b['B']}", f"{b['threads']}",
+                           f"{b['panel_steps_per_s'] / 1e6:.3f}", f"{b['best'] / 1e6:.3f}",
+                           f"{b['iterations']:.2f}"] for regime, b in pan["batch"].items()],
+                         ["regime", "B", "threads", "M panel-steps/s (median)", "best",
+                          "Newton it/step"]))
     try:
         results["machine"]["threading_layer"] = numba.threading_layer()
     except ValueError:
