@@ -24,7 +24,9 @@ is about ``h^2 f'' / 8 ~ 1`` in ``lambda`` (0.1 %).
 
 Cache
 -----
-One JSON file per key ``sha256(config_hash, grid bits, criterion, options, format)``
+One JSON file per key ``sha256(config_hash, grid bits, criterion, options, format, FE
+code fingerprint)`` (:func:`solver.rom.cache.fe_code_fingerprint`: an edit of the FE code
+invalidates the table)
 in ``$SMAHC_CACHE_DIR`` (or ``~/.cache/smahc/flutter``), named
 ``flutter-table-<key>.json``, written atomically (:func:`solver.io.write_atomic`). On
 load the format, key, lengths, statuses, values and a sha256 checksum of the content are
@@ -238,8 +240,11 @@ def default_table_grid(T_lo: float, T_hi: float, T_ref: float = 21.0, step: floa
 
 def table_key(config_hash: str, dT, criterion: str, options: dict) -> str:
     """sha256 (hex) of what a table depends on (grid keyed by its exact float bits)."""
+    from solver.rom.cache import fe_code_fingerprint
+
     grid = np.ascontiguousarray(np.asarray(dT, dtype=np.float64))
     payload = json.dumps({"format": FORMAT_VERSION, "config_hash": config_hash,
+                          "fe_code": fe_code_fingerprint(),
                           "grid": [float(x).hex() for x in grid], "criterion": criterion,
                           "options": options}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()

@@ -157,6 +157,47 @@ def test_key_depends_on_every_input(model):
     assert len(set(others + [base])) == len(others) + 1
 
 
+def test_fe_code_fingerprint_sees_fe_code_and_data_only(tmp_path, monkeypatch):
+    """The FE code fingerprint (part of the ROM and flutter-table keys) changes when an FE
+    source file, the reduction or a material table changes, and not when the ROM time
+    integration or the report code does (on a copy of the package)."""
+    import shutil
+    from pathlib import Path
+
+    import solver
+    from smahc_env.flutter_table import table_key
+
+    src = Path(solver.__file__).parent
+    root = tmp_path / "solver"
+    shutil.copytree(src, root, ignore=shutil.ignore_patterns("__pycache__"))
+    base = rc.fe_code_fingerprint(str(root))
+    assert base == rc.fe_code_fingerprint(str(src))  # content, not location
+
+    def touched(rel):
+        p = root / rel
+        old = p.read_bytes()
+        p.write_bytes(old + b"\n")
+        try:
+            rc.fe_code_fingerprint.cache_clear()
+            return rc.fe_code_fingerprint(str(root))
+        finally:
+            p.write_bytes(old)
+            rc.fe_code_fingerprint.cache_clear()
+
+    for rel in ("element.py", "assembly.py", "flutter.py", "rom/reduce.py",
+                "data/nitinol_recovery_stress.csv"):
+        assert touched(rel) != base, rel
+    for rel in ("rom/newmark.py", "rom/integrator.py", "reproduce.py"):
+        assert touched(rel) == base, rel
+    # both cache keys carry it
+    monkeypatch.setattr(rc, "fe_code_fingerprint", lambda root=None: "other")
+    key_rom = rc.cache_key("h", 2, GRID, {})
+    key_tab = table_key("h", [0.0], "damped", {})
+    monkeypatch.undo()
+    assert key_rom != rc.cache_key("h", 2, GRID, {})
+    assert key_tab != table_key("h", [0.0], "damped", {})
+
+
 def test_different_config_builds_its_own_file(model, tmp_path):
     """Two configurations in one directory get two files, neither read for the other."""
     a = build(model, tmp_path)

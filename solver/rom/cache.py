@@ -7,9 +7,10 @@ under ``$SMAHC_CACHE_DIR`` (or ``~/.cache/smahc/rom``) as ``rom-<key>.npz``, whe
 * the configuration hash (:func:`solver.config.config_hash`: physics and mesh),
 * ``n_modes``, the temperature grid (exact float bits), the basis options
   (``basis_dT``, static shapes: their ``(dT, lambda)`` or the sha256 of the vector),
-* :data:`FORMAT_VERSION`, the reduction's ``ALGORITHM_VERSION`` and ``solver.__version__``
-  (a change of the FE code that alters results must bump one of them: the configuration
-  hash does not see code).
+* :data:`FORMAT_VERSION`, the reduction's ``ALGORITHM_VERSION``, ``solver.__version__`` and
+  :func:`fe_code_fingerprint`, the sha256 of the FE model's source files and material
+  data: any edit of the code that computes a ROM invalidates the cached ones (an
+  installed release never changes them, so its caches persist).
 
 ``K2`` and ``K3`` are fully symmetric, so a file stores only their entries at sorted
 index tuples (``i <= j <= k (<= l)``: ``C(N + 3, 4)`` of the ``N^4`` entries of ``K3``,
@@ -26,6 +27,7 @@ it.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import io
 import json
@@ -78,6 +80,38 @@ def cache_dir(directory: str | os.PathLike | None = None) -> Path:
     return Path.home() / ".cache" / "smahc" / "rom"
 
 
+#: files (relative to the ``solver`` package) whose content determines FE results: the
+#: element, assembly, model, laminate and materials, static, buckling and flutter solvers,
+#: the reduction, and the material tables (not the ROM time integration or reporting)
+FE_SOURCE_PATTERNS = ("*.py", "data/*.csv", "rom/reduce.py")
+_FE_SOURCE_EXCLUDE = ("reproduce.py",)
+
+
+@functools.lru_cache(maxsize=4)
+def fe_code_fingerprint(root: str | None = None) -> str:
+    """sha256 (hex) over the names and bytes of the FE source files and material data.
+
+    Files matched by :data:`FE_SOURCE_PATTERNS` under the ``solver`` package (sorted by
+    path), except ``reproduce.py``. Part of every ROM and flutter-table cache key, so that
+    a cache never outlives the code that produced it.
+
+    Parameters
+    ----------
+    root : str, optional
+        Package directory (default: this ``solver`` package; tests pass a copy).
+    """
+    root = Path(root) if root is not None else Path(__file__).resolve().parents[1]
+    files = sorted({p for pat in FE_SOURCE_PATTERNS for p in root.glob(pat)
+                    if p.is_file() and p.name not in _FE_SOURCE_EXCLUDE})
+    h = hashlib.sha256()
+    for p in files:
+        h.update(p.relative_to(root).as_posix().encode("utf-8"))
+        h.update(b"\0")
+        h.update(p.read_bytes())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
 def cache_key(config_hash: str, n_modes: int, dT_grid, basis_options: dict) -> str:
     """sha256 (hex) of everything a ROM depends on (see module docstring).
 
@@ -100,6 +134,7 @@ def cache_key(config_hash: str, n_modes: int, dT_grid, basis_options: dict) -> s
         "format_version": FORMAT_VERSION,
         "algorithm_version": ALGORITHM_VERSION,
         "solver_version": str(getattr(solver, "__version__", "")),
+        "fe_code": fe_code_fingerprint(),
         "config_hash": str(config_hash),
         "n_modes": int(n_modes),
         "dT_grid_sha256": hashlib.sha256(grid.tobytes()).hexdigest(),
