@@ -320,39 +320,83 @@ def static_path(model: PanelModel, values, parameter: str = "dT", *, dT: float =
         args[parameter] = p
         return solve_static(model, args["dT"], args["lam"], args["pressure"], guess, tol=tol)
 
+    def seed_fn(st, log):
+        return _seed_postbuckled(model, st, log, seed_amplitude, seed_sign)
+
+    def jump_fn(history, p, W, log):
+        _flag_jump(model, history, p, W, parameter, log)
+
+    states, log = continuation(
+        solve_at, values, model.zeros() if W0 is None else np.asarray(W0, float),
+        vector=lambda st: st.W, parameter=parameter, max_bisections=max_bisections,
+        seed=seed_fn if (seed and parameter == "dT") else None, after=jump_fn,
+        progress=progress)
+    return StaticPath(parameter, values, states, log)
+
+
+def continuation(solve_at, values, x0, *, vector, parameter: str, max_bisections: int = 6,
+                 seed=None, after=None, progress=None):
+    """Newton continuation of a static state over parameter values (FE model or ROM).
+
+    Each value starts from the secant extrapolation of the last two converged states (the
+    last state before that, ``x0`` at first); a value that fails is reached again from
+    the last converged one with its increment halved up to ``max_bisections`` times.
+
+    Parameters
+    ----------
+    solve_at : callable
+        ``solve_at(p, guess) -> state``, a state with ``converged`` and ``status``.
+    values : ndarray, shape (m,)
+        Parameter values, in path order.
+    x0 : ndarray
+        Starting guess for the first value.
+    vector : callable
+        ``vector(state) -> ndarray``, the state's unknowns (``W`` or ``q``).
+    parameter : str
+        Name of the parameter (for the log).
+    max_bisections : int
+    seed : callable, optional
+        ``seed(state, log) -> state`` on every converged state (the postbuckled seed).
+    after : callable, optional
+        ``after(history, p, x, log)`` on every converged state once two are known, before
+        it joins ``history`` (the list of converged ``(p, x)``): the jump detector.
+    progress : callable, optional
+        Called with the number of values done.
+
+    Returns
+    -------
+    states : tuple
+    log : tuple of str
+    """
     log: list[str] = []
     states = []
-    W_last = model.zeros() if W0 is None else np.asarray(W0, float)
+    x_last = x0
     p_last = None
-    history: list[tuple[float, np.ndarray]] = []  # converged (p, W) for the secant predictor
-
-    def predict(p):
-        if len(history) >= 2:
-            (p0, W0_), (p1, W1_) = history[-2], history[-1]
-            if p1 != p0:
-                return W1_ + (W1_ - W0_) * (p - p1) / (p1 - p0)
-        return W_last
-
+    history: list[tuple[float, np.ndarray]] = []  # converged (p, x) for the secant predictor
     for k, p in enumerate(values):
-        st = solve_at(p, predict(p))
+        guess = x_last
+        if len(history) >= 2 and history[-1][0] != history[-2][0]:
+            (pa, xa), (pb, xb) = history[-2], history[-1]
+            guess = xb + (xb - xa) * (p - pb) / (pb - pa)
+        st = solve_at(p, guess)
         if not st.converged and p_last is not None:
-            st, halvings = _march(solve_at, W_last, p_last, p, max_bisections)
+            st, halvings = _march(solve_at, x_last, p_last, p, max_bisections, vector)
             if st.converged:
                 log.append(f"{parameter}={p:g}: converged after {halvings} step bisection(s)")
             else:
                 log.append(f"{parameter}={p:g}: Newton did not converge (status {st.status}) "
                            f"with up to {max_bisections} bisections of the increment")
-        if seed and st.converged and parameter == "dT":
-            st = _seed_postbuckled(model, st, log, seed_amplitude, seed_sign)
-        if st.converged and len(history) >= 2:
-            _flag_jump(model, history, p, st.W, parameter, log)
+        if seed is not None and st.converged:
+            st = seed(st, log)
+        if after is not None and st.converged and len(history) >= 2:
+            after(history, p, vector(st), log)
         states.append(st)
         if st.converged:
-            W_last, p_last = st.W, p
-            history.append((p, st.W))
+            x_last, p_last = vector(st), p
+            history.append((p, x_last))
         if progress is not None:
             progress(k + 1)
-    return StaticPath(parameter, values, tuple(states), tuple(log))
+    return tuple(states), tuple(log)
 
 
 def _flag_jump(model, history, p, W, parameter, log):
@@ -373,24 +417,24 @@ def _flag_jump(model, history, p, W, parameter, log):
                    "a jump across a limit point (snap-through); trace it with arc_length_path")
 
 
-def _march(solve_at, W_start, p_start, p_target, max_bisections):
-    """March from a converged ``(p_start, W_start)`` to ``p_target`` with halved steps."""
+def _march(solve_at, x_start, p_start, p_target, max_bisections, vector):
+    """March from a converged ``(p_start, x_start)`` to ``p_target`` with halved steps."""
     step = p_target - p_start
-    p_cur, W = p_start, W_start
+    p_cur, x = p_start, x_start
     halvings = 0
     while True:
         last = abs(p_target - p_cur) <= abs(step) * (1 + 1e-12)
         p_next = p_target if last else p_cur + step
-        st = solve_at(p_next, W)
+        st = solve_at(p_next, x)
         if st.converged:
             if last:
                 return st, halvings
-            p_cur, W = p_next, st.W
+            p_cur, x = p_next, vector(st)
         else:
             step /= 2
             halvings += 1
             if halvings > max_bisections:
-                return solve_at(p_target, W), halvings
+                return solve_at(p_target, x), halvings
 
 
 # ----------------------------------------------------------------------------- arc length

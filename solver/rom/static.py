@@ -33,7 +33,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from solver.errors import SmahcInputError
-from solver.static import StaticPath
+from solver.static import StaticPath, continuation
 
 __all__ = [
     "RomStaticPath",
@@ -263,50 +263,14 @@ def rom_static_path(rom, values, parameter: str = "dT", *, dT: float = 0.0, lam:
         args = {"dT": dT, "lam": lam, parameter: p}
         return rom_static_state(rom, args["dT"], args["lam"], guess, tol)
 
-    log: list[str] = []
-    states = []
-    q_last = np.zeros(rom.N) if q0 is None else np.asarray(q0, dtype=float)
-    p_last = None
-    hist: list[tuple[float, np.ndarray]] = []
-    for p in values:
-        guess = q_last
-        if len(hist) >= 2 and hist[-1][0] != hist[-2][0]:
-            (pa, qa), (pb, qb) = hist[-2], hist[-1]
-            guess = qb + (qb - qa) * (p - pb) / (pb - pa)
-        st = solve_at(p, guess)
-        if not st.converged and p_last is not None:
-            st, halvings = _march(solve_at, q_last, p_last, p, max_bisections)
-            if st.converged:
-                log.append(f"{parameter}={p:g}: converged after {halvings} step bisection(s)")
-            else:
-                log.append(f"{parameter}={p:g}: Newton did not converge (status {st.status}) "
-                           f"with up to {max_bisections} bisections")
-        if seed and parameter == "dT" and st.converged:
-            st = _seed(rom, st, log, seed_amplitude, seed_sign, tol)
-        states.append(st)
-        if st.converged:
-            q_last, p_last = st.q, p
-            hist.append((p, st.q))
-    return RomStaticPath(parameter, values, tuple(states), tuple(log))
+    def seed_fn(st, log):
+        return _seed(rom, st, log, seed_amplitude, seed_sign, tol)
 
-
-def _march(solve_at, q_start, p_start, p_target, max_bisections):
-    step = p_target - p_start
-    p_cur, q = p_start, q_start
-    halvings = 0
-    while True:
-        last = abs(p_target - p_cur) <= abs(step) * (1 + 1e-12)
-        p_next = p_target if last else p_cur + step
-        st = solve_at(p_next, q)
-        if st.converged:
-            if last:
-                return st, halvings
-            p_cur, q = p_next, st.q
-        else:
-            step /= 2
-            halvings += 1
-            if halvings > max_bisections:
-                return solve_at(p_target, q), halvings
+    states, log = continuation(
+        solve_at, values, np.zeros(rom.N) if q0 is None else np.asarray(q0, dtype=float),
+        vector=lambda st: st.q, parameter=parameter, max_bisections=max_bisections,
+        seed=seed_fn if (seed and parameter == "dT") else None)
+    return RomStaticPath(parameter, values, states, log)
 
 
 def rom_static_state_at(rom, dT: float, lam: float = 0.0, max_step: float = 5.0):
