@@ -15,6 +15,8 @@ import itertools
 import numba
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as hst
 from scipy.special import ellipk
 
 from solver.rom.integrator import (
@@ -475,6 +477,33 @@ def test_auto_policy_and_newton_step_counts():
     np.testing.assert_allclose(r3.q, r4.q, rtol=0, atol=1e-14)
 
 
+@given(seed=hst.integers(0, 10_000), amp=hst.floats(0.01, 0.8), h=hst.floats(0.005, 0.08))
+@settings(max_examples=25, deadline=None)
+def test_every_newton_variant_converges_to_the_same_trajectory(seed, amp, h):
+    """Predictor (linearised, extrapolated, constant, adaptive), Jacobian policy (adaptive,
+    predictor, full, reuse) and stopping test (predicted, contraction, plain) change the
+    iterations, not the answer: on random nonlinear damped aeroelastic systems (N = 4,
+    |q| up to 0.8, h up to 0.08), 100 steps of every combination agree with a round-off
+    solution (tol 1e-15) to 1e-7 (tol 1e-11: per-step errors below tol (1 + ||q||),
+    accumulated and amplified by the nonlinear flow)."""
+    s = _random_system(4, seed=seed, nT=2, aero=0.3, k3=2.0)
+    rng = np.random.default_rng(seed)
+    q0, v0 = amp * rng.uniform(-1, 1, 4), amp * rng.uniform(-1, 1, 4)
+    T, lam, c = 30.0, 0.5, 0.05
+    ref = NewmarkStepper(s, h, tol=1e-15, jacobian="full", stop="plain",
+                         max_iter=60).integrate(q0, v0, T, lam, c, 100)
+    assume(ref.converged)
+    for pred, jac, stop in itertools.product(("linearised", "extrapolated", "constant",
+                                              "adaptive"),
+                                             ("adaptive", "predictor", "full", "reuse"),
+                                             ("predicted", "contraction", "plain")):
+        r = NewmarkStepper(s, h, tol=1e-11, jacobian=jac, predictor=pred, stop=stop,
+                           max_iter=60).integrate(q0, v0, T, lam, c, 100)
+        assert r.converged, (pred, jac, stop)
+        err = np.max(np.abs(r.q - ref.q)) / (1.0 + np.max(np.abs(ref.q)))
+        assert err < 1e-7, (pred, jac, stop, err)
+
+
 def test_predicted_stop_keeps_each_step_within_the_tolerance():
     """The one-iteration test (stop="predicted": accept after one Newton step when
     4 C ||du_1||^2 is below the bound, C the Newton constant measured at a recent step;
@@ -527,7 +556,7 @@ def _batch_case():
     return s, q0, v0, a0, T, lam, c
 
 
-@pytest.mark.parametrize("mode", ["reuse", "predictor", "full"])
+@pytest.mark.parametrize("mode", ["adaptive", "reuse", "predictor", "full"])
 def test_batch_equals_single_bit_for_bit(mode, restore_threads):
     """Each panel of a batch (its own T, lam, c, state) runs the same serial kernel as the
     single-panel path, so batched and single results must be bit-identical (np.array_equal,
