@@ -286,6 +286,7 @@ def test_rrd_roundtrip_mesh_frames_series_and_topology(tmp_path):
     summary = rec.close()  # idempotent: the summary of the close done by the `with` exit
     assert summary.status == "written" and summary.n_mesh_frames == 10
     assert path.exists() and not list(tmp_path.glob("*.partial"))
+    assert path.stat().st_mode & 0o777 == 0o644  # as write_atomic (not mkstemp's 0600)
 
     paths = _entity_paths(path)
     for p in (

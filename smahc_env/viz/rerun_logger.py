@@ -1463,6 +1463,10 @@ class PanelRecorder:
                 raise RuntimeError(
                     f"path: rerun wrote nothing to {self._tmp}; {self._path} not created"
                 )
+            # mkstemp creates 0600; give the recording the mode write_atomic gives files
+            # (the existing file's, else 0644)
+            mode = (self._path.stat().st_mode & 0o777) if self._path.exists() else 0o644
+            os.chmod(self._tmp, mode)
             os.replace(self._tmp, self._path)
             if self._finalizer is not None:
                 self._finalizer.detach()
