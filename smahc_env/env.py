@@ -97,7 +97,10 @@ class PanelFlutterEnv(gym.Env):
     The scenario's ``lambda(0)``, ``T_amb(0)``; panel temperature ``T = T_amb(0)`` (or
     ``T_init``); the ROM static state ``q_s`` there plus a random perturbation (standard
     normal over the modes, scaled to a largest nodal ``|w|/h`` of ``perturbation``,
-    default 0.01), at rest. All draws come from ``self.np_random``.
+    default 0.01), at rest. With ``disturbance > 0`` the panel also receives a random
+    velocity kick at the start of every control interval (drawn at reset), so a stable
+    panel keeps moving instead of decaying to round-off. All draws come from
+    ``self.np_random``.
 
     ## Episode End
 
@@ -135,6 +138,7 @@ class PanelFlutterEnv(gym.Env):
     | `velocity_scale`   | `50`                  | velocity normalisation (`omega/omega0`)  |
     | `obs_clip`         | `10`                  | observation bound                        |
     | `perturbation`     | `0.01`                | initial `|w|/h`                          |
+    | `disturbance`      | `0`                   | velocity kick each interval (`(dw/dtau)/h`) |
     | `table`            | damped, `tol = 0.5`   | flutter-table options (`TableOptions`)   |
     | `cache`            | `True`                | ROM/table disk cache (or a dir, False)   |
     | `render_mode`      | `None`                | or `"rgb_array"`                         |
@@ -172,7 +176,9 @@ class PanelFlutterEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version (the optional ``disturbance``, off by default, and
+      ``info["motion_peak"]`` were added before the first release; with the defaults
+      the dynamics are unchanged).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}

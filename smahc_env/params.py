@@ -226,6 +226,12 @@ class EnvParams:
         Observation bound: every component is clipped to ``[-obs_clip, obs_clip]``.
     perturbation : float
         Largest nodal ``|w|/h`` of the random initial perturbation about the static state.
+    disturbance : float
+        Persistent random excitation (default 0: none): at the start of every control
+        interval the modal velocity receives a random kick (standard normal over the
+        modes) scaled so that its largest nodal ``(dw/dtau)/h`` is ``disturbance``
+        (``tau = omega0 t``): an impulsive gust. A stable panel then keeps moving at a
+        level set by ``disturbance`` instead of decaying to round-off.
     newton_tol : float
         Newmark Newton tolerance on the increment, relative to ``1 + max|q|`` (see
         :class:`solver.rom.integrator.NewmarkStepper`). Default 1e-8: five orders below
@@ -259,6 +265,7 @@ class EnvParams:
     velocity_scale: float = 50.0
     obs_clip: float = 10.0
     perturbation: float = 0.01
+    disturbance: float = 0.0
     newton_tol: float = 1e-8
     newton_max_iter: int = 20
     table: TableOptions = field(default_factory=TableOptions)
@@ -335,6 +342,7 @@ class EnvParams:
         s(self, "velocity_scale", _real("velocity_scale", self.velocity_scale, positive=True))
         s(self, "obs_clip", _real("obs_clip", self.obs_clip, positive=True))
         s(self, "perturbation", _real("perturbation", self.perturbation, nonnegative=True))
+        s(self, "disturbance", _real("disturbance", self.disturbance, nonnegative=True))
         s(self, "newton_tol", _real("newton_tol", self.newton_tol, positive=True))
         s(self, "newton_max_iter", _integer("newton_max_iter", self.newton_max_iter, 1))
         tb = self.table

@@ -25,10 +25,13 @@ One control interval, per panel (formulation secs. 5-7; ``dT = T - T_ref``)
    continued from the previous interval's ``q_s`` (skipped when ``dT`` and ``lambda``
    did not change); at reset :func:`solver.rom.static.rom_static_state` from a memoised
    anchor state (:meth:`PanelPhysics.static_state`).
-5. Newmark average acceleration over the interval (:func:`solver.rom.newmark.panel_run`,
+5. Optional disturbance (``disturbance > 0``): the modal velocity receives the interval's
+   kick ``Delta q'`` (drawn at reset, see :meth:`PanelBatch.reset_panel`) and the
+   acceleration ``-g_a Delta q'`` (the damping term stays consistent).
+6. Newmark average acceleration over the interval (:func:`solver.rom.newmark.panel_run`,
    ``substeps`` steps of ``Delta tau = omega0 dt``) on the total ``q``; damping
    ``g_a = sqrt(lambda mu/M)``.
-6. Reward (:mod:`smahc_env.rewards`), termination (``|w|/h`` above the limit at a sensor
+7. Reward (:mod:`smahc_env.rewards`), termination (``|w|/h`` above the limit at a sensor
    during the interval or at a node at its end, or a failed Newmark step),
    truncation (the episode's last step), ``lambda_cr(T)`` from the table, observation
    (:mod:`smahc_env.observations`).
@@ -91,7 +94,8 @@ INFO_KEYS = tuple((k, c) for c, k in enumerate(INFO_NAMES))
  PRM_NS, PRM_PRED, PRM_STOP, PRM_NCHUNK) = range(23)
 PRM_OFLAGS = 23  # 5 observation flags
 PRM_OSCALES = 28  # 5 observation scales
-N_PRM = 33
+PRM_DIST = 33  # disturbance on (> 0): rows 2.. of SC hold the velocity kicks
+N_PRM = 34
 STATUS_NAMES = ("ok", "newton_not_converged", "nonfinite")
 
 
@@ -410,6 +414,11 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, 
 
     # Newmark over the interval (zero-order hold of dT, lambda)
     c = math.sqrt(max(lam_h, 0.0) * prm[PRM_MU])
+    if prm[PRM_DIST] > 0.0:  # velocity kick; M a + c M v + r = 0 keeps holding
+        for j in range(n):
+            dv = SC[b, 2 + j, kk]
+            v[j] += dv
+            a[j] -= c * dv
     for j in range(n):
         rec_q[0, j] = q[j]
         rec_v[0, j] = v[j]
@@ -732,8 +741,9 @@ class PanelBatch:
     ----------
     X : ndarray, shape (B, 4, N)
         ``q, q', q'', q_s`` per panel.
-    SC : ndarray, shape (B, 2, n_ep + 1)
-        Scenario ``lambda`` and ``T_amb`` at the control instants.
+    SC : ndarray, shape (B, 2 [+ N], n_ep + 1)
+        Scenario ``lambda`` and ``T_amb`` at the control instants, then (``disturbance >
+        0``) the velocity kick of each interval.
     pan : ndarray, shape (B, N_PAN)
         Temperature, step count, last command, flags, cached static-state key.
     out : ndarray, shape (B, N_OUT)
@@ -782,7 +792,8 @@ class PanelBatch:
         self.parallel = (B > 1) if parallel is None else bool(parallel)
         self._kernel = _step_parallel if self.parallel else _step_serial
         self.X = np.zeros((B, 4, n))
-        self.SC = np.zeros((B, 2, self.n_episode + 1))
+        # exogenous inputs per control instant: lambda, T_amb, then the disturbance kicks
+        self.SC = np.zeros((B, 2 + (n if params.disturbance > 0 else 0), self.n_episode + 1))
         self.pan = np.zeros((B, N_PAN))
         self.out = np.zeros((B, N_OUT))
         self.obs = np.zeros((B, self.spec.dim), dtype=np.float32)
@@ -836,6 +847,7 @@ class PanelBatch:
         prm[PRM_NS] = self.spec.n_sensors
         prm[PRM_OFLAGS:PRM_OFLAGS + 5] = self.spec.flags
         prm[PRM_OSCALES:PRM_OSCALES + 5] = self.spec.scales
+        prm[PRM_DIST] = p.disturbance
         return prm
 
     # ---- reset ---------------------------------------------------------------------
@@ -844,8 +856,10 @@ class PanelBatch:
 
         Draws, in this order: the scenario trace, then the perturbation direction
         (standard normal over the modes, scaled so its largest nodal ``|w|/h`` is
-        ``perturbation``). ``options`` may hold ``scenario``, ``T_init``, ``perturbation``
-        for this episode.
+        ``perturbation``), then, if ``disturbance > 0``, one velocity kick per control
+        interval (standard normal over the modes, scaled so its largest nodal
+        ``(dw/dtau)/h`` is ``disturbance``). ``options`` may hold ``scenario``, ``T_init``,
+        ``perturbation`` for this episode.
         """
         from .scenarios import make_scenario
 
@@ -874,6 +888,13 @@ class PanelBatch:
         wmax = float(np.max(np.abs(self._Wn_q @ u)))
         q = qs + (pert / wmax) * u if (pert > 0 and wmax > 0) else qs.copy()
         v = np.zeros(n)
+        if p.disturbance > 0:
+            # kick k: standard normal over the modes, scaled to a largest nodal
+            # (dw/dtau)/h of `disturbance`
+            U = rng.standard_normal((self.n_episode, n))
+            vmax = np.max(np.abs(U @ self._Wn_q.T), axis=1)
+            vmax[vmax == 0.0] = 1.0
+            self.SC[b, 2:, :self.n_episode] = (U * (p.disturbance / vmax)[:, None]).T
         R = self.rom.force(q, dT0, lam0)
         acc = -np.linalg.solve(self.physics.MA[0], R)
         self.X[b, 0] = q

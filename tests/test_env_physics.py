@@ -31,6 +31,7 @@ from smahc_env.flutter_table import (
     flutter_table,
     rom_flutter_boundary,
 )
+from solver.errors import SmahcInputError
 
 
 @pytest.fixture(scope="session")
@@ -251,3 +252,37 @@ def test_default_scenario_design_claims(tmp_path_factory):
     assert count[-1.0] >= 8
     assert count[1.0] == 0
     assert count[0.0] < count[-1.0]
+
+
+# ----------------------------------------------------------------------------- disturbance
+def test_disturbance_keeps_a_stable_panel_moving_and_is_off_by_default(tiny):
+    """Below the boundary (lambda = 0.6 lambda_cr(T_ref), unheated), started exactly at its
+    static state (perturbation 0): without disturbance the panel never moves (motion 0 at
+    every step; disturbance = 0 is the default's rollout bit for bit); with velocity kicks
+    of 1e-3 (largest nodal (dw/dtau)/h) each interval it moves at a steady level (mean
+    square over the last 20 intervals within 5x of the 20 before; observed 2e-10 h^2, rms
+    1.4e-5 h: a kick of 1e-3 per unit tau moves modes of omega/omega0 ~ 30-50 by ~3e-5 h).
+    At this amplitude the panel is linear (cubic terms ~1e-10 relative), so 10x the kicks
+    give 100x the mean square (to 1e-4). Same seed, same kicks; another seed, others."""
+    lam = 0.6 * PanelFlutterEnv(**tiny).flutter_table.at_dT(0.0)
+    kw = dict(tiny, episode_time=1.0, perturbation=0.0)
+    m0, _, _, _ = _constant_run(kw, lam, 21.0, n=100)
+    m_off, _, _, _ = _constant_run(kw, lam, 21.0, n=100, disturbance=0.0)
+    assert np.array_equal(m0, m_off) and not np.any(m0)
+    m1, _, infos, _ = _constant_run(kw, lam, 21.0, n=100, disturbance=1e-3)
+    assert len(m1) == 100 and not any(i["regime"] == "diverged" for i in infos)
+    floor = m1[-20:].mean()
+    assert 1e-12 < floor < 1e-8, floor
+    assert 0.2 < floor / m1[-40:-20].mean() < 5.0
+    m10, _, _, _ = _constant_run(kw, lam, 21.0, n=100, disturbance=1e-2)
+    np.testing.assert_allclose(m10, 100.0 * m1, rtol=1e-4)
+    m2, _, _, _ = _constant_run(kw, lam, 21.0, n=100, disturbance=1e-3)
+    assert np.array_equal(m1, m2)
+    m3, _, _, _ = _constant_run(kw, lam, 21.0, n=100, seed=2, disturbance=1e-3)
+    assert not np.array_equal(m1, m3)
+
+
+def test_disturbance_rejects_bad_values(tiny):
+    for bad in (-1e-3, float("nan"), float("inf")):
+        with pytest.raises(SmahcInputError, match="disturbance"):
+            PanelFlutterEnv(**tiny, disturbance=bad)

@@ -299,3 +299,33 @@ def test_ppo_trains_on_the_native_vector_env(tiny):
         model.learn(total_timesteps=256)
     obs = model.rollout_buffer.observations
     assert np.all(np.isfinite(obs)) and np.all(np.abs(obs) <= 10.0)
+
+
+def test_vector_equals_single_envs_with_disturbance(mixed):
+    """With velocity kicks (disturbance 1e-3, drawn per sub-environment at each reset) the
+    vector env still equals 2 single envs reset with seeds 3, 4, step for step, across
+    autoresets (next-step mode)."""
+    kw = dict(mixed, disturbance=1e-3)
+    N = 2
+    venv = gym.make_vec(ENV_ID, num_envs=N, vectorization_mode="vector_entry_point", **kw)
+    singles = [gym.make(ENV_ID, **kw) for _ in range(N)]
+    vobs, _ = venv.reset(seed=3)
+    for i, env in enumerate(singles):
+        obs, _ = env.reset(seed=3 + i)
+        assert obs.tobytes() == vobs[i].tobytes()
+    rng = np.random.default_rng(1)
+    pending = [False] * N
+    for _ in range(30):
+        acts = _actions(rng, N)
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(acts)
+        for i, env in enumerate(singles):
+            if pending[i]:
+                obs, info = env.reset()
+                rew, term, trunc = 0.0, False, False
+                pending[i] = False
+            else:
+                obs, rew, term, trunc, info = env.step(acts[i])
+                pending[i] = term or trunc
+            assert obs.tobytes() == vobs[i].tobytes()
+            assert rew == vrew[i] and term == vterm[i] and trunc == vtrunc[i]
+            _single_info_equal(vinfo, i, info)
