@@ -24,13 +24,13 @@ is about ``h^2 f'' / 8 ~ 1`` in ``lambda`` (0.1 %).
 
 Cache
 -----
-One JSON file per key ``sha256(config_hash, grid bits, criterion, options, format, FE
-code fingerprint)`` (:func:`solver.rom.cache.fe_code_fingerprint`: an edit of the FE code
-invalidates the table)
+One JSON file per key ``sha256(config_hash, grid bits, criterion, options, format)``
 in ``$SMAHC_CACHE_DIR`` (or ``~/.cache/smahc/flutter``), named
-``flutter-table-<key>.json``, written atomically (:func:`solver.io.write_atomic`). On
-load the format, key, lengths, statuses, values and a sha256 checksum of the content are
-validated; a stale or corrupt file warns (:class:`FlutterTableWarning`) and is rebuilt.
+``flutter-table-<key>.json``, written atomically (:func:`solver.io.write_atomic`). The
+file also records :func:`solver.rom.cache.fe_code_fingerprint` (the FE source files and
+material data). On load the format, key, code fingerprint, lengths, statuses, values and a
+sha256 checksum of the content are validated; a stale (other FE code) or corrupt file
+warns (:class:`FlutterTableWarning`) and is rebuilt.
 Tables are also memoised in the process.
 """
 
@@ -240,11 +240,8 @@ def default_table_grid(T_lo: float, T_hi: float, T_ref: float = 21.0, step: floa
 
 def table_key(config_hash: str, dT, criterion: str, options: dict) -> str:
     """sha256 (hex) of what a table depends on (grid keyed by its exact float bits)."""
-    from solver.rom.cache import fe_code_fingerprint
-
     grid = np.ascontiguousarray(np.asarray(dT, dtype=np.float64))
     payload = json.dumps({"format": FORMAT_VERSION, "config_hash": config_hash,
-                          "fe_code": fe_code_fingerprint(),
                           "grid": [float(x).hex() for x in grid], "criterion": criterion,
                           "options": options}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()
@@ -352,6 +349,10 @@ def _load(path: Path, key: str) -> FlutterTable:
         raise ValueError("key mismatch")
     if checksum != _checksum(d):
         raise ValueError("checksum mismatch (corrupt or edited)")
+    from solver.rom.cache import fe_code_fingerprint
+
+    if d.get("fe_code") != fe_code_fingerprint():
+        raise ValueError("built by other FE code (stale)")
     n = len(d["dT"])
     for name in ("lambda_cr", "lambda_cr_damped", "lambda_cr_coalescence", "lambda_div",
                  "omega_cr", "status"):
@@ -372,8 +373,10 @@ def _load(path: Path, key: str) -> FlutterTable:
 
 def _save(path: Path, table: FlutterTable) -> None:
     from solver.io import write_atomic
+    from solver.rom.cache import fe_code_fingerprint
 
     d = table.to_dict()
+    d["fe_code"] = fe_code_fingerprint()
     d["checksum"] = _checksum(d)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(path, json.dumps(d, sort_keys=True, indent=1, allow_nan=False))

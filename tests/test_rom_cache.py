@@ -165,7 +165,6 @@ def test_fe_code_fingerprint_sees_fe_code_and_data_only(tmp_path, monkeypatch):
     from pathlib import Path
 
     import solver
-    from smahc_env.flutter_table import table_key
 
     src = Path(solver.__file__).parent
     root = tmp_path / "solver"
@@ -189,13 +188,32 @@ def test_fe_code_fingerprint_sees_fe_code_and_data_only(tmp_path, monkeypatch):
         assert touched(rel) != base, rel
     for rel in ("rom/newmark.py", "rom/integrator.py", "reproduce.py"):
         assert touched(rel) == base, rel
-    # both cache keys carry it
-    monkeypatch.setattr(rc, "fe_code_fingerprint", lambda root=None: "other")
-    key_rom = rc.cache_key("h", 2, GRID, {})
-    key_tab = table_key("h", [0.0], "damped", {})
+
+
+def test_files_from_other_fe_code_are_rebuilt_not_reused(model, tmp_path, monkeypatch):
+    """The cache key names the physics (unchanged by a code edit, so trained agents keep
+    matching it); the file records the FE code fingerprint, and a ROM or flutter table
+    written by other FE code is rejected with a warning and rebuilt (same key, new file)."""
+    from smahc_env import flutter_table as ft
+
+    rom1 = build(model, tmp_path)
+    path = only_file(tmp_path)
+    monkeypatch.setattr(rc, "fe_code_fingerprint", lambda root=None: "0" * 64)
+    with pytest.warns(rc.RomCacheWarning, match="other FE code"):
+        rom2 = build(model, tmp_path)
+    assert rom2.key == rom1.key and only_file(tmp_path) == path
+    assert json.loads(str(np.load(path)["__meta__"][()]))["fe_code"] == "0" * 64
     monkeypatch.undo()
-    assert key_rom != rc.cache_key("h", 2, GRID, {})
-    assert key_tab != table_key("h", [0.0], "damped", {})
+
+    kw = dict(dT=(0.0,), n_modes=2, lam_step=200.0, tol=5.0, cache=str(tmp_path / "tab"))
+    cfg = model.config
+    t1 = ft.flutter_table(cfg, **kw)
+    ft._MEMO.clear()
+    monkeypatch.setattr(rc, "fe_code_fingerprint", lambda root=None: "0" * 64)
+    with pytest.warns(ft.FlutterTableWarning, match="other FE code"):
+        t2 = ft.flutter_table(cfg, **kw)
+    ft._MEMO.clear()
+    assert t2.key == t1.key and t2.lambda_cr[0] == t1.lambda_cr[0]
 
 
 def test_different_config_builds_its_own_file(model, tmp_path):

@@ -7,10 +7,13 @@ under ``$SMAHC_CACHE_DIR`` (or ``~/.cache/smahc/rom``) as ``rom-<key>.npz``, whe
 * the configuration hash (:func:`solver.config.config_hash`: physics and mesh),
 * ``n_modes``, the temperature grid (exact float bits), the basis options
   (``basis_dT``, static shapes: their ``(dT, lambda)`` or the sha256 of the vector),
-* :data:`FORMAT_VERSION`, the reduction's ``ALGORITHM_VERSION``, ``solver.__version__`` and
-  :func:`fe_code_fingerprint`, the sha256 of the FE model's source files and material
-  data: any edit of the code that computes a ROM invalidates the cached ones (an
-  installed release never changes them, so its caches persist).
+* :data:`FORMAT_VERSION`, the reduction's ``ALGORITHM_VERSION`` and ``solver.__version__``.
+
+The key names the physics (a trained agent records it); the file also records
+:func:`fe_code_fingerprint`, the sha256 of the FE model's source files and material data,
+and :func:`load_or_build` rejects (and rebuilds) a file written by other FE code: a cache
+never outlives the code that produced it (an installed release never changes its code,
+so its caches persist).
 
 ``K2`` and ``K3`` are fully symmetric, so a file stores only their entries at sorted
 index tuples (``i <= j <= k (<= l)``: ``C(N + 3, 4)`` of the ``N^4`` entries of ``K3``,
@@ -134,7 +137,6 @@ def cache_key(config_hash: str, n_modes: int, dT_grid, basis_options: dict) -> s
         "format_version": FORMAT_VERSION,
         "algorithm_version": ALGORITHM_VERSION,
         "solver_version": str(getattr(solver, "__version__", "")),
-        "fe_code": fe_code_fingerprint(),
         "config_hash": str(config_hash),
         "n_modes": int(n_modes),
         "dT_grid_sha256": hashlib.sha256(grid.tobytes()).hexdigest(),
@@ -156,6 +158,7 @@ def _meta(rom) -> dict:
     meta = {name: getattr(rom, name) for name in FLOAT_FIELDS + STR_FIELDS + INT_FIELDS}
     meta["basis_info"] = rom.basis_info
     meta["format_version"] = FORMAT_VERSION
+    meta["fe_code"] = fe_code_fingerprint()
     return meta
 
 
@@ -244,7 +247,8 @@ def save_rom(rom, path: str | os.PathLike) -> Path:
     return write_atomic(path, _serialize(rom))
 
 
-def load_rom(path: str | os.PathLike, expected_key: str | None = None):
+def load_rom(path: str | os.PathLike, expected_key: str | None = None, *,
+             fe_code: str | None = None):
     """Read and validate a cached ROM.
 
     Parameters
@@ -252,6 +256,9 @@ def load_rom(path: str | os.PathLike, expected_key: str | None = None):
     path : str or PathLike
     expected_key : str, optional
         The key the file must carry.
+    fe_code : str, optional
+        The :func:`fe_code_fingerprint` the file must carry (the cache passes the current
+        one; a ROM saved explicitly loads under any code).
 
     Returns
     -------
@@ -296,6 +303,9 @@ def load_rom(path: str | os.PathLike, expected_key: str | None = None):
                             f"expected {FORMAT_VERSION} (stale)")
     if expected_key is not None and meta.get("key") != expected_key:
         raise RomCacheError(f"{path}: key {meta.get('key')!r} does not match {expected_key!r}")
+    if fe_code is not None and meta.get("fe_code") != fe_code:
+        raise RomCacheError(f"{path}: built by other FE code (fingerprint "
+                            f"{str(meta.get('fe_code'))[:12]}..., now {fe_code[:12]}...; stale)")
     for name, a in stored.items():
         if name.endswith("_shape"):
             continue
@@ -331,7 +341,7 @@ def load_or_build(key: str, build, directory: str | os.PathLike | None = None):
     path = cache_path(key, directory)
     if path.exists():
         try:
-            rom = load_rom(path, key)
+            rom = load_rom(path, key, fe_code=fe_code_fingerprint())
             _log.debug("ROM cache hit %s", path)
             return rom
         except RomCacheError as exc:
