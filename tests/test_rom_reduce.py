@@ -512,3 +512,45 @@ def test_cubic_system_interop(roms):
         assert np.max(np.abs(r - r_ref)) <= 1e-12 * np.max(np.abs(r_ref))
         assert np.max(np.abs(J - J_ref)) <= 1e-12 * np.max(np.abs(J_ref))
         assert cs.potential_energy(q, dT) == pytest.approx(rom.potential(q, dT), rel=1e-12)
+
+
+# ----------------------------------------------------------------------------- canonical basis
+def test_basis_normalisation_ignores_round_off_ties():
+    """The basis vectors are scaled so that a canonical nodal deflection is +h. An
+    antisymmetric mode has two extremes of equal magnitude and opposite sign; the plain
+    argmax lets round-off (1e-15 here, BLAS threads in practice) pick either and flips the
+    column's sign. The canonical index is the first entry within 1e-6 of the largest, so
+    both perturbed copies normalise to the same sign (and argmax would not)."""
+    from solver.rom.reduce import _canonical_index
+
+    w = np.array([0.2, 1.0, -0.5, -1.0, 0.3])
+    up, down = w.copy(), w.copy()
+    up[1] += 1e-15
+    down[3] -= 1e-15
+    assert np.argmax(np.abs(up)) != np.argmax(np.abs(down))
+    assert _canonical_index(up) == _canonical_index(down) == 1
+    assert np.sign(up[_canonical_index(up)]) == np.sign(down[_canonical_index(down)])
+    z = np.array([0.1 + 0.1j, -1j, 1.0, 0.5])  # complex: the first near-maximal entry
+    assert _canonical_index(z) == 1
+
+
+def test_rom_does_not_depend_on_blas_threads():
+    """Building the environment's ROM (SMAHC plate, 8 x 8, 8 modes + the flutter shapes at
+    dT = 0 and 30 C) with 1 and 2 BLAS threads gives the same model to round-off (1e-9
+    relative on every array but r0, which is round-off about zero on the flat panel): no
+    column's sign depends on the thread count (with the plain argmax, columns flipped sign)."""
+    from threadpoolctl import threadpool_limits
+
+    from solver.rom.reduce import reduce_model
+
+    roms = []
+    for t in (1, 2):
+        with threadpool_limits(t, user_api="blas"):
+            roms.append(reduce_model("paper-smahc-plate", n_modes=8, cache=False,
+                                     static_shapes=[("flutter", 0.0), ("flutter", 30.0)]))
+    a, b = (r.arrays() for r in roms)
+    for name in a:
+        if name == "r0":
+            continue
+        scale = max(float(np.max(np.abs(a[name]))), 1e-300)
+        assert np.max(np.abs(a[name] - b[name])) <= 1e-9 * scale, name

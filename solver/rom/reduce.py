@@ -619,9 +619,21 @@ def _nodal_w(model, Wb: np.ndarray) -> np.ndarray:
     return model.nodal_deflection(np.concatenate([Wb, np.zeros(model.n_m)]))
 
 
+def _canonical_index(x: np.ndarray) -> int:
+    """First index whose magnitude is within 1e-6 of the largest: the normalising entry.
+
+    The plain argmax is not canonical: antisymmetric modes have extremes of equal
+    magnitude and opposite sign, and round-off (BLAS threads, library version) decides
+    between them; the first of the near-maximal entries does not depend on it.
+    """
+    a = np.abs(x)
+    return int(np.flatnonzero(a >= (1.0 - 1e-6) * a.max())[0])
+
+
 def _scale_to_h(model, v: np.ndarray) -> np.ndarray:
+    """``v`` scaled so that its normalising nodal deflection is ``+h`` (sign canonical)."""
     w = _nodal_w(model, v).ravel()
-    k = int(np.argmax(np.abs(w)))
+    k = _canonical_index(w)
     if w[k] == 0.0:
         raise ValueError("basis vector with zero nodal deflection")
     return v * (model.h / w[k])
@@ -707,7 +719,9 @@ def _fe_flutter_shapes(model, dT: float, what: str) -> tuple[np.ndarray, np.ndar
     re, _ = growth_rates(k[:n], float(np.sqrt(lam * model.config.aero.C_a)))
     i = int(np.argmax(re + 1e-9 * np.abs(k[:n].imag)))
     v = phi[:, i]
-    v = v / v[np.argmax(np.abs(v))]  # fix the complex phase: largest entry real
+    if k[i].imag < 0:  # of the conjugate pair, the member with Im k > 0 (canonical)
+        v = v.conj()
+    v = v / v[_canonical_index(v)]  # fix the complex phase: the largest entry real
     return np.ascontiguousarray(v.real), np.ascontiguousarray(v.imag)
 
 
