@@ -79,12 +79,14 @@ Convergence test (see :func:`panel_run`): ``||du_k||_inf <= tol * (q_scale +
 on the contraction estimate of the iterate's remaining error, ``theta/(1-theta) ||du_k||``
 (modified Newton, linear convergence) or ``4 theta^2 ||du_k||`` (two Newton steps,
 quadratic convergence), ``theta = ||du_k|| / ||du_{k-1}||``, or (``STOP_PREDICTED``)
-after the first iteration, when it was a Newton step (Jacobian factorised at the
-predictor), on ``4 C ||du_1||^2`` with ``C`` the Newton constant ``||du_2|| / ||du_1||^2``
-measured at the last step that took a second iteration (at least every ``REMEASURE_EVERY``
+after the first iteration, on ``4 C ||du_1||^2`` when it was a Newton step (Jacobian
+factorised at the predictor), ``4 C (||du_1|| + 2 ||q_1 - q_J||) ||du_1||`` with a matrix
+kept from ``q_J``, ``C`` the Newton constant ``||du_2|| / ||du_1||^2`` measured at the last
+step that took a second Newton-started iteration (at least every ``REMEASURE_EVERY``
 steps; none at the first step of a call). This is the first-iteration test of implicit
 Runge-Kutta codes, which reuse the last convergence rate (Hairer & Wanner, *Solving ODEs
-II*, sec. IV.8, RADAU5), in its quadratic (Newton) form; it saves about one iteration a step.
+II*, sec. IV.8, RADAU5), in its quadratic (Newton) form; where the predictor is good it
+saves about one iteration a step.
 
 Jacobian policy (``mode``):
 
@@ -533,11 +535,13 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
       freshly factorised Jacobian (quadratic convergence: ``e_k ~ C e_{k-1}^2``,
       ``C ~ ||du_k|| / ||du_{k-1}||^2``; the factor 4 covers the change of ``C`` between
       iterates, seen up to 2.5x). Either saves the confirming iteration of the plain test.
-    * (``STOP_PREDICTED``) ``k == 1``, the first iteration was a Newton step, and
-      ``4 C ||du_1||^2`` is below the bound, with ``C = max(||du_2||, 0.01 bound) /
-      ||du_1||^2`` measured at the last step of this call that took a second Newton-started
-      iteration, at most ``REMEASURE_EVERY - 1`` steps ago (so a step with two iterations
-      at least every ``REMEASURE_EVERY`` steps).
+    * (``STOP_PREDICTED``) ``k == 1`` and ``4 C (||du_1|| + 2 ||q_1 - q_J||) ||du_1||`` is
+      below the bound, with ``C = max(||du_2||, 0.01 bound) / ||du_1||^2`` measured at the
+      last step of this call that took a second Newton-started iteration, at most
+      ``REMEASURE_EVERY - 1`` steps ago (so a step with two iterations at least every
+      ``REMEASURE_EVERY`` steps where the test is needed), and ``q_J`` the iterate at which
+      the matrix was factorised (the second term is 0 after a Newton step: ``q_J`` is the
+      predictor; with a kept matrix it bounds the extra error ``J~^-1 (J~ - J) e_0``).
 
     The iteration matrix ``J~`` is refactorised per ``mode`` and whenever
     ``theta_k > rho``.
