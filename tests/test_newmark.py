@@ -46,10 +46,12 @@ def _sdof(omega, *, k3=0.0, T_grid=(0.0,)):
     return CubicSystem(np.eye(1), None, None, np.asarray(T_grid, float), K1, None, K3, None)
 
 
-def _random_system(n, *, seed, nT=1, k2=0.1, k3=0.5, aero=0.0, omegas=None, mu_over_M=None):
+def _random_system(n, *, seed, nT=1, k2=0.1, k3=0.5, aero=0.0, omegas=None, mu_over_M=None,
+                   loads=True):
     """Random SPD M, SPD K1 (generalized frequencies `omegas`), fully symmetric K2 and a
     positive semidefinite quartic K3 (K3(q,q,q,q) = sum_s (q S_s q)^2 >= 0); K1, K2, K3
-    vary with T on a grid 20, 40, 60, ... deg C; Aq random nonsymmetric scaled by `aero`."""
+    vary with T on a grid 20, 40, 60, ... deg C; Aq random nonsymmetric scaled by `aero`;
+    random loads r0, pq unless `loads` is False (then q = 0 is an equilibrium)."""
     rng = np.random.default_rng(seed)
     A = rng.standard_normal((n, n)) * 0.3
     M = np.eye(n) + A @ A.T
@@ -69,8 +71,9 @@ def _random_system(n, *, seed, nT=1, k2=0.1, k3=0.5, aero=0.0, omegas=None, mu_o
         r0g.append(rng.standard_normal(n) * 0.01 * (t + 1))
     Aq = rng.standard_normal((n, n)) * aero
     pq = rng.standard_normal(n) * aero * 0.01
-    return CubicSystem(M, Aq, pq, T_grid, np.array(K1g), np.array(K2g), np.array(K3g),
-                       np.array(r0g), mu_over_M=mu_over_M)
+    r0g = np.array(r0g) if loads else np.zeros((nT, n))
+    return CubicSystem(M, Aq, pq if loads else np.zeros(n), T_grid, np.array(K1g),
+                       np.array(K2g), np.array(K3g), r0g, mu_over_M=mu_over_M)
 
 
 def _dense_residual(system, q, T, lam):
@@ -95,9 +98,10 @@ def test_linear_sdof_is_the_exact_discrete_rotation():
     v_n = -w sin(n phi) and the energy (v^2 + w^2 q^2)/2 is conserved exactly (unconditional
     stability). Tolerances: 1e-10 on q, v over 5000 steps (round-off and Newton tol 1e-13);
     energy to 1e-11 (round-off accumulating over n steps: 20 n eps). The linearised
-    predictor (default) solves a linear step exactly, so the first Newton correction is
-    round-off and the step is accepted at once: exactly 1 iteration; from the extrapolated
-    predictor, Newton converges in one step plus one confirming iteration: exactly 2."""
+    predictor (default) solves a linear step exactly: with the predicted stop the a-priori
+    bound on the nonlinear force (zero here) accepts it without any Newton iteration (0);
+    with the contraction stop the first correction is round-off: exactly 1 iteration; from
+    the extrapolated predictor, one Newton step plus one confirming iteration: exactly 2."""
     w, h, n = 2.0, 0.1, 5000
     st = NewmarkStepper(_sdof(w), h, tol=1e-13, jacobian="full")
     res = st.integrate([1.0], [0.0], 0.0, 0.0, 0.0, n, record_every=1)
@@ -108,11 +112,12 @@ def test_linear_sdof_is_the_exact_discrete_rotation():
     np.testing.assert_allclose(res.v_recorded[:, 0], -w * np.sin(k * phi), rtol=0, atol=1e-10)
     E = 0.5 * res.v_recorded[:, 0] ** 2 + 0.5 * w**2 * res.q_recorded[:, 0] ** 2
     assert np.max(np.abs(E / E[0] - 1.0)) < 1e-11
-    assert res.newton_iterations_max == 1
-    ext = NewmarkStepper(_sdof(w), h, tol=1e-13, jacobian="full", predictor="extrapolated")
-    res_ext = ext.integrate([1.0], [0.0], 0.0, 0.0, 0.0, n, record_every=1)
-    assert res_ext.newton_iterations_max == 2
-    np.testing.assert_allclose(res_ext.q_recorded, res.q_recorded, rtol=0, atol=1e-10)
+    assert res.newton_iterations_max == 0 and res.jacobian_refreshes == 0
+    for opts, iters in ((dict(stop="contraction"), 1), (dict(predictor="extrapolated"), 2)):
+        other = NewmarkStepper(_sdof(w), h, tol=1e-13, jacobian="full", **opts).integrate(
+            [1.0], [0.0], 0.0, 0.0, 0.0, n, record_every=1)
+        assert other.newton_iterations_max == iters
+        np.testing.assert_allclose(other.q_recorded, res.q_recorded, rtol=0, atol=1e-10)
     np.testing.assert_allclose(res.t_recorded, h * k, rtol=1e-15)
     assert res.t == pytest.approx(n * h, rel=1e-15)
 
@@ -432,6 +437,41 @@ def test_accepted_step_error_is_within_the_tolerance(mode):
         worst = max(worst, np.max(np.abs(r.q - rt.q)) / (1e-10 * (1.0 + np.max(np.abs(rt.q)))))
         q, v, a = rt.q, rt.v, rt.a
     assert worst < 5.0
+
+
+def test_linear_steps_are_within_the_tolerance():
+    """Zero-iteration (linear) steps: with the linearised predictor and the predicted stop,
+    a step is taken as u = -A0^-1 d, without a Newton iteration, when the a-priori bound
+    on its error ||A0^-1|| (c2 ||q||^2 + c3 ||q||^3) / (1 - ||A0^-1|| L) is below
+    tol ||q|| / 2 (relative to the motion). On a damped aeroelastic system without loads
+    (q = 0 an equilibrium): with cubic terms only (a flat plate: K2 = 0) the steps at
+    |q| ~ 1e-6 are linear (observed: no iteration in 300 steps), at |q| ~ 1e-3 not (the cubic
+    force is 1e-6 of the linear one there, more than tol); with K2 != 0, not even at 1e-6
+    (the quadratic force is 1e-6 of the linear one). Every step, re-solved from the
+    recorded state to round-off (tol 1e-15), differs from the accepted one by less than
+    tol (1 + ||q||) and, for linear steps, by less than tol ||q|| (relative); the
+    trajectory matches the round-off one to 20 tol ||q||."""
+    T, lam, c, h, tol = 30.0, 0.5, 0.05, 0.02, 1e-10
+    for k2, amp, linear in ((0.0, 1e-6, True), (0.0, 1e-3, False), (0.1, 1e-6, False)):
+        s = _random_system(6, seed=5, nT=2, aero=0.3, k2=k2, k3=2.0, loads=False)
+        tight = NewmarkStepper(s, h, tol=1e-15, jacobian="full", stop="plain", max_iter=50)
+        q0, v0 = amp * np.linspace(1.0, -0.6, 6), amp * np.linspace(-0.4, 0.7, 6)
+        r = NewmarkStepper(s, h, tol=tol).integrate(q0, v0, T, lam, c, 300, record_every=1)
+        assert r.converged
+        assert (r.newton_iterations_mean < 0.5) == linear, (k2, amp, r.newton_iterations_mean)
+        ref = tight.integrate(q0, v0, T, lam, c, 300, record_every=1)
+        scale = np.max(np.abs(ref.q_recorded), axis=1)
+        glob = np.max(np.abs(r.q_recorded - ref.q_recorded), axis=1)
+        assert np.all(glob <= 20 * tol * scale), (k2, amp, np.max(glob / scale))
+        a = s.consistent_acceleration(q0, v0, T, lam, c)
+        worst = 0.0
+        for n in range(300):
+            qn, vn = r.q_recorded[n], r.v_recorded[n]
+            rt = tight.integrate(qn, vn, T, lam, c, 1, a0=a)
+            bound = tol * (np.max(np.abs(rt.q)) if linear else 1.0 + np.max(np.abs(rt.q)))
+            worst = max(worst, np.max(np.abs(rt.q - r.q_recorded[n + 1])) / bound)
+            a = 2.0 * (r.v_recorded[n + 1] - vn) / h - a
+        assert worst < 1.0, (k2, amp, worst)
 
 
 def test_auto_policy_and_newton_step_counts():

@@ -672,7 +672,9 @@ class NewmarkStepper:
         also after the first iteration, when it was a Newton step, if ``4 C ||du_1||^2`` is
         below the bound, ``C = ||du_2|| / ||du_1||^2`` being the Newton constant measured
         at a recent step (re-measured at least every ``REMEASURE_EVERY`` = 8 steps; see
-        :func:`solver.rom.newmark.panel_run`). Mostly one iteration a step.
+        :func:`solver.rom.newmark.panel_run`). Mostly one iteration a step; with the
+        linearised predictor, none where an a-priori bound shows the nonlinear force
+        below ``tol`` relative to the motion (linear steps, see :mod:`solver.rom.newmark`).
     n_slots : int, optional
         Parallel chunks (threads) provided for (default ``numba.config.NUMBA_NUM_THREADS``).
 

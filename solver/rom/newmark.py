@@ -88,6 +88,18 @@ Runge-Kutta codes, which reuse the last convergence rate (Hairer & Wanner, *Solv
 II*, sec. IV.8, RADAU5), in its quadratic (Newton) form; where the predictor is good it
 saves about one iteration a step.
 
+Linear steps (``STOP_PREDICTED`` with the linearised predictor): where the motion is so
+small that the nonlinear force cannot matter, the step is the linear one, ``u = -A_0^{-1}
+d``, taken without any Newton iteration (no ``E(q)``, no factorisation). It is accepted on
+a rigorous a-priori bound of its error, ``||A_0^{-1}|| (c_2 ||q||^2 + c_3 ||q||^3) / (1 -
+||A_0^{-1}|| L) <= tol ||q|| / 2`` (``||r_nl(q)||_inf <= c_2 ||q||^2 + c_3 ||q||^3`` from
+the column sums of ``|Kst|``, ``L`` its Lipschitz constant, ``||A_0^{-1}||_inf`` from N
+solves; all once a call), *relative to the motion*: the neglected force acts coherently
+over many steps, so it must stay below the tolerance against the motion itself. On the
+environment's flat SMAHC plate (quadratic terms at round-off) at ``tol = 1e-8`` this covers
+motion below about ``2.6e-5 h`` (the decaying or controlled panel): its stable episodes
+cost about a third of what they did with Newton steps.
+
 Jacobian policy (``mode``):
 
 * ``MODE_FULL`` (0): Newton, Jacobian factorised at every iterate.
@@ -197,7 +209,7 @@ INFO_CLAMPED = 5
 INFO_SIZE = 6
 
 # number of rows in the (.., N) and (.., N + P) vector work arrays
-N_VEC_N = 13
+N_VEC_N = 14
 N_VEC_X = 3
 
 
@@ -512,6 +524,59 @@ def _residual(A0T, d, E, u, q, R):
 
 
 @njit(cache=True)
+def _linear_step_bounds(Kst, LU0, piv0, dinv0, n, col, rowsum, a_p, b_p):
+    """A-priori constants of the zero-iteration test: ``||A0^-1||_inf`` (from the LU of
+    ``A0``, N solves) and ``c2, c3`` with ``||r_nl(q)||_inf <= c2 ||q||^2 + c3 ||q||^3``:
+    ``|E_p| <= a_p ||q|| + b_p ||q||^2`` with ``a_p, b_p`` the column sums of ``|Kst|``
+    over its quadratic and cubic rows, and ``|r_nl,i| <= ||q|| sum over the pairs p
+    holding i of |E_p|``. ``col``, ``rowsum`` (N,) and ``a_p``, ``b_p`` (>= Pp,) are work.
+    """
+    for i in range(n):
+        rowsum[i] = 0.0
+    for j in range(n):
+        for i in range(n):
+            col[i] = 0.0
+        col[j] = 1.0
+        lu_solve(LU0, piv0, dinv0, col)
+        for i in range(n):
+            rowsum[i] += abs(col[i])
+    ainv = 0.0
+    for i in range(n):
+        ainv = max(ainv, rowsum[i])
+    nr = Kst.shape[0]
+    npair = Kst.shape[1]
+    for p in range(npair):
+        a_p[p] = 0.0
+        b_p[p] = 0.0
+    for r in range(n):
+        kr = Kst[r]
+        for p in range(npair):
+            a_p[p] += abs(kr[p])
+    for r in range(n, nr):
+        kr = Kst[r]
+        for p in range(npair):
+            b_p[p] += abs(kr[p])
+    for i in range(n):
+        rowsum[i] = 0.0
+        col[i] = 0.0
+    p = 0
+    for i in range(n):
+        for l in range(i, n):
+            rowsum[i] += a_p[p]
+            col[i] += b_p[p]
+            if l != i:
+                rowsum[l] += a_p[p]
+                col[l] += b_p[p]
+            p += 1
+    c2 = 0.0
+    c3 = 0.0
+    for i in range(n):
+        c2 = max(c2, rowsum[i])
+        c3 = max(c3, col[i])
+    return ainv, c2, c3
+
+
+@njit(cache=True)
 def panel_run(q, v, a, T, lam, c, h, n_steps,
               T_grid, K1g, r0g, Kstg, M, Aq, pq,
               tol, q_scale, max_iter, mode, rho, predictor, stop,
@@ -602,6 +667,7 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     rnl_prev = vecN[10]  # ... at q_{n-1}
     dinv0 = vecN[11]
     qJ = vecN[12]  # the iterate at which the iteration matrix was last factorised
+    rowsum = vecN[13]
     x = vecX[0]
     E = vecX[1]
     g2 = vecX[2]
@@ -615,6 +681,10 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
         a_prev[i] = a[i]
         beta[i] = ext
     n_rnl = 0  # nonlinear forces known (0: linearised predictor off)
+    lin_test = False  # a-priori bounds for the zero-iteration (linear step) test ready
+    ainv = 0.0
+    c2 = 0.0
+    c3 = 0.0
     if predictor == PREDICTOR_LINEARISED and n_steps > 0:
         # LU of the linear iteration matrix A0 = a0 M + K_l (constant over the call) and
         # r_nl(q_0) = E(q_0) q_0
@@ -622,6 +692,10 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
             for j in range(n):
                 LU0[i, j] = A0T[j, i]
         if lu_factor(LU0, piv0, dinv0) == STATUS_OK:
+            if stop == STOP_PREDICTED:
+                ainv, c2, c3 = _linear_step_bounds(Kst, LU0, piv0, dinv0, n, tmp, rowsum,
+                                                   E, g2)
+                lin_test = math.isfinite(ainv) and math.isfinite(c2) and math.isfinite(c3)
             packed_E(Kst, q, x, E, g2, False)
             for i in range(n):
                 tmp[i] = 0.0
@@ -649,13 +723,17 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
             mj = M[j]  # M symmetric: row j = column j
             for i in range(n):
                 d[i] += kl[i] * qj - mj[i] * tj
+        rt = 0.0  # ||r~||_inf
         if n_rnl > 0:
             # linearised predictor: A0 u = -(d + r~), r~ ~ r_nl(q_{n+1}) extrapolated
             if n_rnl >= 2:
                 for i in range(n):
-                    u[i] = -(d[i] + (2.0 * rnl[i] - rnl_prev[i]))
+                    t = 2.0 * rnl[i] - rnl_prev[i]
+                    rt = max(rt, abs(t))
+                    u[i] = -(d[i] + t)
             else:
                 for i in range(n):
+                    rt = max(rt, abs(rnl[i]))
                     u[i] = -(d[i] + rnl[i])
             lu_solve(LU0, piv0, dinv0, u)
         else:
@@ -665,12 +743,42 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
         need_J = ((mode == MODE_FULL or mode == MODE_PREDICTOR) or (not have_J)
                   or (mode == MODE_ADAPTIVE and not keep_J))
         converged = False
+        linear_step = False
+        if lin_test:
+            # Linear step: where the nonlinear force is negligible, u = -A0^-1 d. Its
+            # error is at most ||A0^-1|| (c2 ||q^||^2 + c3 ||q^||^3) / (1 - ||A0^-1|| L),
+            # ||r_nl(q)|| <= c2 ||q||^2 + c3 ||q||^3 and L = 2 c2 rho + 3 c3 rho^2 its
+            # Lipschitz constant on the ball ||q|| <= rho = ||q^|| + the allowed error.
+            # The allowed error is relative to the motion, tol ||q^|| / 2, not to q_scale:
+            # the neglected force acts coherently over many steps, so it must stay small
+            # against the motion however small that is (a Newton step's error is
+            # incoherent and far below its bound). Checked first at the linearised
+            # predictor (half the allowance), then at the linear step itself.
+            for attempt in range(2):
+                qh = 0.0
+                for i in range(n):
+                    qh = max(qh, abs(q[i] + u[i]))
+                allowed = (0.25 if attempt == 0 else 0.5) * tol * qh
+                rho_b = qh + allowed
+                kappa = ainv * (2.0 * c2 * rho_b + 3.0 * c3 * rho_b * rho_b)
+                if not kappa < 0.5:
+                    break
+                e_b = ainv * (c2 + c3 * qh) * qh * qh / (1.0 - kappa)
+                if not e_b <= allowed:
+                    break
+                if attempt == 1 or rt == 0.0:  # u is the linear step (r~ = 0): accept
+                    converged = True
+                    linear_step = True
+                    break
+                for i in range(n):
+                    u[i] = -d[i]
+                lu_solve(LU0, piv0, dinv0, u)
         dq_prev = 0.0
         dq1 = 0.0
         fresh1 = need_J
         k = 0
         fresh_prev = False
-        while k < max_iter:
+        while k < max_iter and not converged:
             fresh = need_J
             for i in range(n):
                 qk[i] = q[i] + u[i]
@@ -761,7 +869,13 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
         if not finite:
             status = STATUS_NONFINITE
             break
-        if n_rnl > 0:
+        if linear_step:
+            # the nonlinear force is below the tolerance: carry it as zero
+            for i in range(n):
+                rnl_prev[i] = 0.0
+                rnl[i] = 0.0
+            n_rnl = 2
+        elif n_rnl > 0:
             # r_nl(q_{n+1}) = -(d + A0 u) at the accepted step (R(u) = 0 to the tolerance)
             for i in range(n):
                 rnl_prev[i] = rnl[i]
