@@ -53,27 +53,21 @@ def _single_info_equal(vinfo, i, sinfo):
         assert vinfo[k][i] == sinfo[k], k
 
 
-# ----------------------------------------------------------------------------- equivalence
-def test_vector_equals_single_envs_next_step_autoreset(mixed):
-    """NEXT_STEP: for 3 sub-environments over 40 steps (several episodes each, both
-    terminations and truncations) observations, rewards, flags and infos equal those of
-    3 single environments (gym.make) reset with seeds 10, 11, 12, where a single env is
-    reset (no seed) on the step after its episode ended and reports reward 0."""
-    N = 3
-    venv = gym.make_vec(ENV_ID, num_envs=N, vectorization_mode="vector_entry_point", **mixed)
-    assert isinstance(venv, PanelFlutterVectorEnv)
-    assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-    singles = [gym.make(ENV_ID, **mixed) for _ in range(N)]
-    vobs, vinfo = venv.reset(seed=10)
+def _next_step_lockstep(venv, singles, seed, n_steps, action_seed):
+    """Reset ``venv`` with ``seed`` and ``singles[i]`` with ``seed + i``, then step them
+    together (next-step autoreset: a single env is reset, without a seed, on the step after
+    its episode ended and reports reward 0), asserting equal observations, rewards, flags
+    and infos throughout. Returns the numbers of terminations and truncations."""
+    vobs, vinfo = venv.reset(seed=seed)
     for i, env in enumerate(singles):
-        obs, info = env.reset(seed=10 + i)
+        obs, info = env.reset(seed=seed + i)
         assert obs.tobytes() == vobs[i].tobytes()
         _single_info_equal(vinfo, i, info)
-    rng = np.random.default_rng(0)
-    pending = [False] * N
+    rng = np.random.default_rng(action_seed)
+    pending = [False] * len(singles)
     n_term = n_trunc = 0
-    for _ in range(40):
-        acts = _actions(rng, N)
+    for _ in range(n_steps):
+        acts = _actions(rng, len(singles))
         vobs, vrew, vterm, vtrunc, vinfo = venv.step(acts)
         for i, env in enumerate(singles):
             if pending[i]:
@@ -88,6 +82,21 @@ def test_vector_equals_single_envs_next_step_autoreset(mixed):
             assert obs.tobytes() == vobs[i].tobytes()
             assert rew == vrew[i] and term == vterm[i] and trunc == vtrunc[i]
             _single_info_equal(vinfo, i, info)
+    return n_term, n_trunc
+
+
+# ----------------------------------------------------------------------------- equivalence
+def test_vector_equals_single_envs_next_step_autoreset(mixed):
+    """NEXT_STEP: for 3 sub-environments over 40 steps (several episodes each, both
+    terminations and truncations) observations, rewards, flags and infos equal those of
+    3 single environments (gym.make) reset with seeds 10, 11, 12, where a single env is
+    reset (no seed) on the step after its episode ended and reports reward 0."""
+    N = 3
+    venv = gym.make_vec(ENV_ID, num_envs=N, vectorization_mode="vector_entry_point", **mixed)
+    assert isinstance(venv, PanelFlutterVectorEnv)
+    assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    singles = [gym.make(ENV_ID, **mixed) for _ in range(N)]
+    n_term, n_trunc = _next_step_lockstep(venv, singles, 10, 40, 0)
     assert n_term > 0 and n_trunc > 0
 
 
@@ -309,23 +318,5 @@ def test_vector_equals_single_envs_with_disturbance(mixed):
     N = 2
     venv = gym.make_vec(ENV_ID, num_envs=N, vectorization_mode="vector_entry_point", **kw)
     singles = [gym.make(ENV_ID, **kw) for _ in range(N)]
-    vobs, _ = venv.reset(seed=3)
-    for i, env in enumerate(singles):
-        obs, _ = env.reset(seed=3 + i)
-        assert obs.tobytes() == vobs[i].tobytes()
-    rng = np.random.default_rng(1)
-    pending = [False] * N
-    for _ in range(30):
-        acts = _actions(rng, N)
-        vobs, vrew, vterm, vtrunc, vinfo = venv.step(acts)
-        for i, env in enumerate(singles):
-            if pending[i]:
-                obs, info = env.reset()
-                rew, term, trunc = 0.0, False, False
-                pending[i] = False
-            else:
-                obs, rew, term, trunc, info = env.step(acts[i])
-                pending[i] = term or trunc
-            assert obs.tobytes() == vobs[i].tobytes()
-            assert rew == vrew[i] and term == vterm[i] and trunc == vtrunc[i]
-            _single_info_equal(vinfo, i, info)
+    n_term, n_trunc = _next_step_lockstep(venv, singles, 3, 30, 1)
+    assert n_term + n_trunc > 0  # at least one autoreset was crossed
