@@ -120,39 +120,12 @@ def _table_interp(tab, dT):
         return y[0] if dT == x[0] else np.nan
     if not (dT >= x[0] and dT <= x[n - 1]):
         return np.nan
-    lo = 0
-    hi = n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if x[mid] <= dT:
-            lo = mid
-        else:
-            hi = mid
-    t = (dT - x[lo]) / (x[hi] - x[lo])
+    lo, t, _ = _nm.locate(x, dT)
     if t == 0.0:
         return y[lo]
     if t == 1.0:
-        return y[hi]
-    return (1.0 - t) * y[lo] + t * y[hi]
-
-
-@njit(cache=True)
-def _locate(grid, x):
-    """``(i, theta)``: ``x ~ (1 - theta) grid[i] + theta grid[i + 1]``, clamped to the grid."""
-    n = grid.shape[0]
-    if n == 1 or x <= grid[0]:
-        return 0, 0.0
-    if x >= grid[n - 1]:
-        return n - 2, 1.0
-    lo = 0
-    hi = n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if grid[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    return lo, (x - grid[lo]) / (grid[lo + 1] - grid[lo])
+        return y[lo + 1]
+    return (1.0 - t) * y[lo] + t * y[lo + 1]
 
 
 @njit(cache=True)
@@ -176,7 +149,7 @@ def static_residual_jacobian(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, r,
     J : ndarray (N, N), out
     """
     n = q.shape[0]
-    i0, th = _locate(dT_grid, dT)
+    i0, th, _ = _nm.locate(dT_grid, dT)
     qmax = 0.0
     for i in range(n):
         qmax = max(qmax, abs(q[i]))
@@ -212,50 +185,13 @@ def static_residual_jacobian(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, r,
             r[i] += w * ri
 
 
-@njit(cache=True)
-def _solve_inplace(A, b):
-    """Solve ``A x = b`` by Gaussian elimination with partial pivoting (``A``, ``b`` overwritten).
-
-    Returns False when a pivot is zero or not finite.
-    """
-    n = b.shape[0]
-    for k in range(n):
-        p = k
-        amax = abs(A[k, k])
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > amax:
-                amax = abs(A[i, k])
-                p = i
-        if not (amax > 0.0 and math.isfinite(amax)):
-            return False
-        if p != k:
-            for j in range(n):
-                t = A[k, j]
-                A[k, j] = A[p, j]
-                A[p, j] = t
-            t = b[k]
-            b[k] = b[p]
-            b[p] = t
-        for i in range(k + 1, n):
-            f = A[i, k] / A[k, k]
-            if f != 0.0:
-                for j in range(k + 1, n):
-                    A[i, j] -= f * A[k, j]
-                b[i] -= f * b[k]
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for j in range(i + 1, n):
-            s -= A[i, j] * b[j]
-        b[i] = s / A[i, i]
-    return True
-
-
 #: static Newton status codes
 STATIC_OK, STATIC_MAX_ITER, STATIC_SINGULAR = 0, 1, 2
 
 
 @njit(cache=True)
-def static_newton(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, tol, max_iter, r, J):
+def static_newton(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, tol, max_iter, r, J,
+                  piv, dinv):
     """Newton on ``r(q; dT) + lam (Aq q + pq) = 0`` from ``q`` (in place).
 
     Converged when ``max|dq| <= tol (1 + max|q|)`` (``q`` in units of ``h``), or at once,
@@ -268,6 +204,9 @@ def static_newton(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, tol, max_iter
     status : int
         ``STATIC_OK``, ``STATIC_MAX_ITER`` or ``STATIC_SINGULAR`` (singular or non-finite).
     iterations : int
+
+    ``r`` (N,), ``J`` (N, N), ``piv`` (N,) int64 and ``dinv`` (N,) are work arrays (the
+    Newton system is solved by :func:`solver.rom.newmark.lu_factor` / ``lu_solve``).
     """
     n = q.shape[0]
     for it in range(1, max_iter + 1):
@@ -281,8 +220,9 @@ def static_newton(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, tol, max_iter
             return STATIC_OK, it
         for i in range(n):
             r[i] = -r[i]
-        if not _solve_inplace(J, r):
+        if _nm.lu_factor(J, piv, dinv) != _nm.STATUS_OK:
             return STATIC_SINGULAR, it
+        _nm.lu_solve(J, piv, dinv, r)
         dmax = 0.0
         for i in range(n):
             dmax = max(dmax, abs(r[i]))
@@ -402,8 +342,9 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, 
     if dTh != pan[b, P_QS_DT] or lam_h != pan[b, P_QS_LAM]:
         for i in range(n):
             qtry[i] = qs[i]
+        # piv and vecN are panel_run's work, free until it runs below
         st, _ = static_newton(qtry, dTh, lam_h, T_grid, K1g, K2d, K3d, r0g, Aq, pq,
-                              prm[PRM_STOL], int(prm[PRM_SMAXIT]), dinv, Js)
+                              prm[PRM_STOL], int(prm[PRM_SMAXIT]), dinv, Js, piv, vecN[0])
         if st == STATIC_OK:
             for i in range(n):
                 qs[i] = qtry[i]
@@ -529,7 +470,7 @@ def _observe(row, q, v, S, T, T_amb, lam, lam_rate, prm):
                             prm[PRM_OFLAGS:PRM_OFLAGS + 5], prm[PRM_OSCALES:PRM_OSCALES + 5])
 
 
-_KERNELS = (_table_interp, _locate, static_residual_jacobian, _solve_inplace, static_newton,
+_KERNELS = (_table_interp, static_residual_jacobian, static_newton,
             _carve, _panel_step, _step_serial, _step_parallel, _observe)
 
 #: The engine kernel this module calls, and the parameters it passes (checked at run time
@@ -644,7 +585,8 @@ class PanelPhysics:
         q = np.zeros(n)
         r, J = np.zeros(n), np.zeros((n, n))
         st, it = static_newton(q, float(dT), float(lam), self.T_grid, self.K1g, self.rom.K2,
-                               self.rom.K3, self.r0g, self.MA[1], self.pq, 1e-10, 1, r, J)
+                               self.rom.K3, self.r0g, self.MA[1], self.pq, 1e-10, 1, r, J,
+                               np.zeros(n, dtype=np.int64), np.zeros(n))
         if st == STATIC_OK and not np.any(q):
             return q, True
         key = (float(np.round(dT)), float(25.0 * np.round(lam / 25.0)))
