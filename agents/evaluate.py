@@ -490,12 +490,7 @@ def _plots(results: Mapping[str, EvaluationResult], out: Path) -> list[str]:
         ax.plot(amb["t"], amb["T_amb"], "k--", lw=1, label="T_amb")
     ax.set(xlabel="t (s)", ylabel="temperature (C)",
            title=f"Panel temperature, episode seed {seed}")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    files.append(str(out / "temperature.png"))
-    fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
+    files.append(_save_figure(plt, fig, ax, out / "temperature.png"))
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     lam = next(iter(first.values()))
@@ -504,12 +499,7 @@ def _plots(results: Mapping[str, EvaluationResult], out: Path) -> list[str]:
         ax.plot(tr["t"], tr["lambda_cr"], label=f"lambda_cr(T), {n}")
     ax.set(xlabel="t (s)", ylabel="nondimensional dynamic pressure",
            title=f"lambda and the boundary lambda_cr(T(t)), episode seed {seed}")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    files.append(str(out / "lambda.png"))
-    fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
+    files.append(_save_figure(plt, fig, ax, out / "lambda.png"))
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for n, tr in first.items():
@@ -518,13 +508,18 @@ def _plots(results: Mapping[str, EvaluationResult], out: Path) -> list[str]:
     ax.axhline(thr, color="k", ls="--", lw=1, label=f"threshold {thr:g} h")
     ax.set(xlabel="t (s)", ylabel="sensor amplitude about static state, A/h",
            title=f"Amplitude, episode seed {seed}", ylim=(1e-12, 10))
+    files.append(_save_figure(plt, fig, ax, out / "amplitude.png"))
+    return files
+
+
+def _save_figure(plt, fig, ax, path) -> str:
+    """Legend, grid and layout of a benchmark figure; written to ``path`` and closed."""
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    files.append(str(out / "amplitude.png"))
-    fig.savefig(files[-1], dpi=110)
+    fig.savefig(str(path), dpi=110)
     plt.close(fig)
-    return files
+    return str(path)
 
 
 def benchmark(controllers=None, *, out_dir, episodes: int = 20,
