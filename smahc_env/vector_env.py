@@ -257,11 +257,11 @@ def _carve(wf, wi, N, nr, ncol, nsub, dim):
     o += nr * ncol
     A0T = wf[o:o + N * N].reshape(N, N)
     o += N * N
-    KlT = wf[o:o + N * N].reshape(N, N)
+    QT = wf[o:o + N * N].reshape(N, N)
     o += N * N
     LU = wf[o:o + N * N].reshape(N, N)
     o += N * N
-    LU0 = wf[o:o + N * N].reshape(N, N)
+    A0iT = wf[o:o + N * N].reshape(N, N)
     o += N * N
     vecN = wf[o:o + _nm.N_VEC_N * N].reshape(_nm.N_VEC_N, N)
     o += _nm.N_VEC_N * N
@@ -282,14 +282,14 @@ def _carve(wf, wi, N, nr, ncol, nsub, dim):
     piv = wi[0:N]
     piv0 = wi[N:2 * N]
     info = wi[2 * N:2 * N + _nm.INFO_SIZE]
-    return Kst, A0T, KlT, LU, piv, LU0, piv0, vecN, vecX, rec_q, rec_v, info, qtry, Js, dinv, buf
+    return Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, rec_q, rec_v, info, qtry, Js, dinv, buf
 
 
 @njit(cache=True)
-def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq, W, tab,
-                prm,
-                Kst, A0T, KlT, LU, piv, LU0, piv0, vecN, vecX, rec_q, rec_v, info, qtry, Js, dinv,
-                buf):
+def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq, W,
+                tab, prm,
+                Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, rec_q, rec_v, info, qtry, Js,
+                dinv, buf):
     """One control interval of panel ``b`` (see the module docstring)."""
     if pan[b, P_SKIP] != 0.0:
         return
@@ -364,10 +364,10 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, 
         rec_q[0, j] = q[j]
         rec_v[0, j] = v[j]
     _nm.panel_run(q, v, a, dTh, lam_h, c, prm[PRM_H], int(prm[PRM_NSUB]),
-                  T_grid, K1g, r0g, Kstg, M, Aq, pq,
+                  T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
                   prm[PRM_TOL], prm[PRM_QSCALE], int(prm[PRM_MAXIT]), int(prm[PRM_MODE]),
                   prm[PRM_RHO], int(prm[PRM_PRED]), int(prm[PRM_STOP]),
-                  Kst, A0T, KlT, LU, piv, LU0, piv0, vecN, vecX, 1, rec_q, rec_v, info)
+                  Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, 1, rec_q, rec_v, info)
     status = info[_nm.INFO_STATUS]
     steps = info[_nm.INFO_STEPS]
     motion, peak, motion_peak = interval_motion(rec_q, steps, qs, S)
@@ -427,21 +427,21 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, 
 
 
 @njit(cache=True)
-def _step_serial(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq, W, tab,
-                 prm, wf, wi):
+def _step_serial(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq, W,
+                 tab, prm, wf, wi):
     """Advance every panel one control interval, serially (work slot 0)."""
     B, _, n = X.shape
     wk = _carve(wf[0], wi[0], n, Kstg.shape[1], Kstg.shape[2], int(prm[PRM_NSUB]),
                 obs.shape[1])
     for b in range(B):
-        _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq, W,
-                    tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7], wk[8],
+        _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq,
+                    W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7], wk[8],
                     wk[9], wk[10], wk[11], wk[12], wk[13], wk[14], wk[15])
 
 
 @njit(cache=True, parallel=True)
-def _step_parallel(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq, W, tab,
-                   prm, wf, wi):
+def _step_parallel(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq,
+                   W, tab, prm, wf, wi):
     """Advance every panel one control interval, in contiguous chunks over the threads.
 
     Each panel's arithmetic is :func:`_panel_step`, independent of the chunking: the
@@ -457,8 +457,8 @@ def _step_parallel(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, 
         wk = _carve(wf[s], wi[s], n, Kstg.shape[1], Kstg.shape[2], int(prm[PRM_NSUB]),
                     obs.shape[1])
         for b in range(b0, b1):
-            _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, K2d, K3d, MA, pq,
-                        W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7],
+            _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA,
+                        pq, W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7],
                         wk[8], wk[9], wk[10], wk[11], wk[12], wk[13], wk[14], wk[15])
 
 
@@ -476,9 +476,9 @@ _KERNELS = (_table_interp, static_residual_jacobian, static_newton,
 #: The engine kernel this module calls, and the parameters it passes (checked at run time
 #: so that a change of the engine's signature gives a clear error, not a numba typing one).
 PANEL_RUN_PARAMETERS = (
-    "q", "v", "a", "T", "lam", "c", "h", "n_steps", "T_grid", "K1g", "r0g", "Kstg", "M", "Aq",
-    "pq", "tol", "q_scale", "max_iter", "mode", "rho", "predictor", "stop", "Kst", "A0T", "KlT",
-    "LU", "piv", "LU0", "piv0", "vecN", "vecX", "record_every", "rec_q", "rec_v", "info")
+    "q", "v", "a", "T", "lam", "c", "h", "n_steps", "T_grid", "K1g", "r0g", "Kstg", "Kbg", "M",
+    "Aq", "pq", "tol", "q_scale", "max_iter", "mode", "rho", "predictor", "stop", "Kst", "A0T",
+    "QT", "LU", "piv", "A0iT", "piv0", "vecN", "vecX", "record_every", "rec_q", "rec_v", "info")
 
 
 def check_engine() -> None:
@@ -540,7 +540,7 @@ class PanelPhysics:
     table : FlutterTable
     T_ref : float
         Reference temperature (deg C).
-    T_grid, K1g, r0g, Kstg, pq : ndarray
+    T_grid, K1g, r0g, Kstg, Kbg, pq : ndarray
         Kernel arrays (:meth:`CubicSystem.kernel_arrays`; ``T_grid`` holds ``dT``).
     MA : ndarray, shape (2, N, N)
         ``[Mq, Aq]``.
@@ -559,6 +559,7 @@ class PanelPhysics:
     K1g: np.ndarray
     r0g: np.ndarray
     Kstg: np.ndarray
+    Kbg: np.ndarray
     pq: np.ndarray
     MA: np.ndarray
     W_nodes: np.ndarray
@@ -656,14 +657,14 @@ def load_physics(params) -> PanelPhysics:
     system = rom.cubic_system()
     table = flutter_table(cfg, grid, criterion=tb.criterion, tol=tb.tol, lam_step=tb.lam_step,
                           lam_max=tb.lam_max, n_modes=tb.n_modes, cache=params.cache)
-    T_grid, K1g, r0g, Kstg, M, Aq, pq = system.kernel_arrays()
+    T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq = system.kernel_arrays()
     MA = np.ascontiguousarray(np.stack([M, Aq]))
     MA.setflags(write=False)
     Wn = np.ascontiguousarray(rom.w_nodes.reshape(-1, rom.N))
     tab = np.ascontiguousarray(np.stack([table.dT, table.lambda_cr]))
     tab.setflags(write=False)
-    ph = PanelPhysics(cfg, rom, system, table, T_ref, T_grid, K1g, r0g, Kstg, pq, MA, Wn, tab,
-                      {})
+    ph = PanelPhysics(cfg, rom, system, table, T_ref, T_grid, K1g, r0g, Kstg, Kbg, pq, MA, Wn,
+                      tab, {})
     _PHYSICS[key] = ph
     return ph
 
@@ -747,7 +748,7 @@ class PanelBatch:
         self._wf = np.zeros((n_slots, nf))
         self._wi = np.zeros((n_slots, ni), dtype=np.int64)
         self._args = (self.X, self.SC, self.pan, self.out, self.obs, ph.T_grid, ph.K1g, ph.r0g,
-                      ph.Kstg, ph.rom.K2, ph.rom.K3, ph.MA, ph.pq, self.W, ph.tab, self.prm,
+                      ph.Kstg, ph.Kbg, ph.rom.K2, ph.rom.K3, ph.MA, ph.pq, self.W, ph.tab, self.prm,
                       self._wf, self._wi)
         self._Wn_q = ph.W_nodes
         self.kernel_time = 0.0

@@ -787,3 +787,37 @@ def test_stepper_and_calls_reject_bad_input():
     with _err("stepper"):
         integrate_batch(s, Q.copy(), Q.copy(), Q.copy(), T=20.0, dt=0.2, n_steps=1,
                         c=0.0, stepper=st)
+
+
+def test_linear_step_constants_bound_the_nonlinear_force_between_grid_nodes():
+    """The linear-step test's constants (c2, c3 per grid node, interpolated linearly in T;
+    newmark.linear_step_constants): for every T, ||r_nl(q)||_inf <= c2(T) ||q||^2 +
+    c3(T) ||q||^3 with r_nl = K2(q,q) + K3(q,q,q) from the dense interpolated tensors
+    (einsum), because |w0 K0 + w1 K1| <= w0 |K0| + w1 |K1| entrywise. Checked for 30 random
+    q (scales 1e-4..10, five of them single-mode) at temperatures on, between and outside
+    the nodes (clamped), to round-off (1e-12). The bound is not vacuous: the largest
+    ratio reached is above 1/25 (1/N^2)."""
+    s = _random_system(5, seed=11, nT=3, k2=0.3, k3=1.5)
+    Kbg = s.linear_bound_grid
+    assert Kbg.shape == (3, 2) and np.all(Kbg > 0.0)
+    rng = np.random.default_rng(3)
+    tightest = 0.0
+    for T in (20.0, 27.5, 40.0, 51.0, 60.0, 75.0, 5.0):
+        w = np.clip((T - 20.0) / 20.0, 0.0, 2.0)
+        i0 = min(int(w), 1)
+        th = w - i0
+        c2 = (1 - th) * Kbg[i0, 0] + th * Kbg[i0 + 1, 0]
+        c3 = (1 - th) * Kbg[i0, 1] + th * Kbg[i0 + 1, 1]
+        co = s.coefficients(T, 0.0)
+        for k in range(30):
+            q = rng.standard_normal(5) * 10.0 ** rng.uniform(-4, 1)
+            if k < 5:
+                q = np.zeros(5)
+                q[k] = 10.0 ** rng.uniform(-3, 1)
+            rnl = (np.einsum("ijk,j,k->i", co.K2, q, q)
+                   + np.einsum("ijkl,j,k,l->i", co.K3, q, q, q))
+            qn = np.max(np.abs(q))
+            bound = c2 * qn**2 + c3 * qn**3
+            assert np.max(np.abs(rnl)) <= bound * (1 + 1e-12), (T, k)
+            tightest = max(tightest, np.max(np.abs(rnl)) / bound)
+    assert tightest > 1.0 / 25.0, tightest

@@ -373,6 +373,8 @@ class CubicSystem:
     ``Kst[j, p] = K2[i_p, l_p, j]`` and ``Kst[N + m, p] = w_m K3[i_p, l_p, j_m, k_m]`` with
     ``w_m = 1`` if ``j_m == k_m`` else 2; columns zero-padded to ``n_pairs_padded`` (a
     multiple of 4) so that the vectorized loop has no scalar remainder.
+    ``linear_bound_grid[t]`` holds the node's constants ``c2, c3`` of the kernel's
+    linear-step bound (:func:`solver.rom.newmark.linear_step_constants`).
     """
 
     def __init__(self, M, Aq, pq, T_grid, K1_grid, K2_grid, K3_grid, r0_grid, *,
@@ -430,14 +432,16 @@ class CubicSystem:
         self.K3_grid = _readonly(K3)
         self.r0_grid = _readonly(r0)
         self.Kst_grid = _readonly(np.ascontiguousarray(kst))
+        self.linear_bound_grid = _readonly(_nm.linear_step_constants(self.Kst_grid, n))
         self.pair_i = _readonly(pi)
         self.pair_l = _readonly(pl)
 
     # ---- helpers ---------------------------------------------------------------------
     def kernel_arrays(self):
-        """``(T_grid, K1_grid, r0_grid, Kst_grid, M, Aq, pq)`` as passed to the kernels."""
-        return (self.T_grid, self.K1_grid, self.r0_grid, self.Kst_grid, self.M, self.Aq,
-                self.pq)
+        """``(T_grid, K1_grid, r0_grid, Kst_grid, linear_bound_grid, M, Aq, pq)`` as passed
+        to the Newmark kernels."""
+        return (self.T_grid, self.K1_grid, self.r0_grid, self.Kst_grid,
+                self.linear_bound_grid, self.M, self.Aq, self.pq)
 
     def damping(self, lam, c=None):
         """Damping: ``c`` if given, else :math:`g_a = \\sqrt{\\lambda\\mu/M}` (0 at lam = 0)."""
@@ -516,7 +520,8 @@ class CubicSystem:
         kst = np.empty(self.Kst_grid.shape[1:])
         r = np.empty(self.N)
         J = np.empty((self.N, self.N))
-        _nm.packed_residual_jacobian(q, T, lam, *self.kernel_arrays(), kst, r, J)
+        _nm.packed_residual_jacobian(q, T, lam, self.T_grid, self.K1_grid, self.r0_grid,
+                                     self.Kst_grid, self.M, self.Aq, self.pq, kst, r, J)
         return r, J
 
     def residual_dense(self, q, T, lam=0.0):
@@ -725,10 +730,10 @@ class NewmarkStepper:
         S = self.n_slots * self._slot_stride
         self._wKst = np.zeros((S, n + npair, npad))
         self._wA0T = np.zeros((S, n, n))
-        self._wKlT = np.zeros((S, n, n))
+        self._wQT = np.zeros((S, n, n))
         self._wLU = np.zeros((S, n, n))
         self._wpiv = np.zeros((S, n), dtype=np.int64)
-        self._wLU0 = np.zeros((S, n, n))
+        self._wA0iT = np.zeros((S, n, n))
         self._wpiv0 = np.zeros((S, n), dtype=np.int64)
         self._wvecN = np.zeros((S, _nm.N_VEC_N, n))
         self._wvecX = np.zeros((S, _nm.N_VEC_X, max(n + npair, npad)))
@@ -793,8 +798,8 @@ class NewmarkStepper:
             _nm.batch_run(q, v, a, T, lam, c, self.dt, n_steps, *self.system.kernel_arrays(),
                           self.tol, self.q_scale, self.max_iter, self._mode, self.rho,
                           self._predictor, self._stop, max(n_chunks, 1), self._slot_stride,
-                          self._wKst, self._wA0T, self._wKlT, self._wLU, self._wpiv,
-                          self._wLU0, self._wpiv0,
+                          self._wKst, self._wA0T, self._wQT, self._wLU, self._wpiv,
+                          self._wA0iT, self._wpiv0,
                           self._wvecN, self._wvecX, self._rec_dummy, info)
         return BatchResult(
             status_code=info[:, _nm.INFO_STATUS],
@@ -856,8 +861,8 @@ class NewmarkStepper:
         _nm.panel_run(q, v, a, T, lam, c, self.dt, n_steps, *sysm.kernel_arrays(),
                       self.tol, self.q_scale, self.max_iter, self._mode, self.rho,
                       self._predictor, self._stop,
-                      self._wKst[0], self._wA0T[0], self._wKlT[0], self._wLU[0], self._wpiv[0],
-                      self._wLU0[0], self._wpiv0[0],
+                      self._wKst[0], self._wA0T[0], self._wQT[0], self._wLU[0], self._wpiv[0],
+                      self._wA0iT[0], self._wpiv0[0],
                       self._wvecN[0], self._wvecX[0], record_every, rec_q, rec_v, info)
         steps = int(info[_nm.INFO_STEPS])
         if record_every > 0:

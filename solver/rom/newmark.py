@@ -66,8 +66,10 @@ solved by Newton iterations ``u <- u + du``, ``du = -J~^{-1} R(u)``, with the Ja
 ``A_0 = a_0 M + K_l`` and ``r_nl(q) = E(q) q = K_2(q,q) + K_3(q,q,q)``, the default
 predictor is *linearised*: the linear part is solved exactly and the nonlinear force
 extrapolated, ``A_0 u = -(d + 2 r_nl(q_n) - r_nl(q_{n-1}))``, with ``r_nl(q_{n+1}) =
--(d + A_0 u)`` read off each accepted step (``R = 0``), ``A_0`` factorised once a call and
-``r_nl(q_0)`` evaluated once (constant extrapolation at the first step). Resolved or not,
+-(d + A_0 u)`` read off each accepted step (``R = 0``), ``A_0^{-1}`` formed once a call
+(from its LU factors, all N columns at once: :func:`lu_inverse_transposed`) and applied as
+N AXPYs, and ``r_nl(q_0)`` evaluated when first needed (constant extrapolation at the first
+step). Resolved or not,
 high modes then start at their linear response, so the first Newton correction is set by
 the smooth nonlinear force alone. The alternatives extrapolate the acceleration, ``u = h v_n
 + h^2 (a_n + a*) / 4`` with ``a* = 2 a_n - a_{n-1}`` (extrapolated), ``a_n`` (constant), or
@@ -90,15 +92,18 @@ saves about one iteration a step.
 
 Linear steps (``STOP_PREDICTED`` with the linearised predictor): where the motion is so
 small that the nonlinear force cannot matter, the step is the linear one, ``u = -A_0^{-1}
-d``, taken without any Newton iteration (no ``E(q)``, no factorisation). It is accepted on
-a rigorous a-priori bound of its error, ``||A_0^{-1}|| (c_2 ||q||^2 + c_3 ||q||^3) / (1 -
-||A_0^{-1}|| L) <= tol ||q|| / 2`` (``||r_nl(q)||_inf <= c_2 ||q||^2 + c_3 ||q||^3`` from
-the column sums of ``|Kst|``, ``L`` its Lipschitz constant, ``||A_0^{-1}||_inf`` from N
-solves; all once a call), *relative to the motion*: the neglected force acts coherently
-over many steps, so it must stay below the tolerance against the motion itself. On the
-environment's flat SMAHC plate (quadratic terms at round-off) at ``tol = 1e-8`` this covers
-motion below about ``2.6e-5 h`` (the decaying or controlled panel): its stable episodes
-cost about a third of what they did with Newton steps.
+d = Q w - q_n - A_0^{-1} f_0`` with ``Q = A_0^{-1} M`` and ``w = a_0 q_n + (4/h + c) v_n +
+a_n`` (one N x N product a step; ``K_l = A_0 - a_0 M``), taken without any Newton
+iteration (no ``d``, no ``E(q)``, no factorisation). It is accepted on a rigorous a-priori
+bound of its error, ``||A_0^{-1}|| (c_2 ||q||^2 + c_3 ||q||^3) / (1 - ||A_0^{-1}|| L) <=
+tol ||q|| / 2`` (``||r_nl(q)||_inf <= c_2 ||q||^2 + c_3 ||q||^3`` from the column sums of
+``|Kst|`` at the grid nodes, interpolated in ``T``: :func:`linear_step_constants`; ``L``
+its Lipschitz constant; ``||A_0^{-1}||_inf`` from the inverse), *relative to the motion*:
+the neglected force acts coherently over many steps, so it must stay below the tolerance
+against the motion itself. On the environment's flat SMAHC plate (quadratic terms at
+round-off) at ``tol = 1e-8`` this covers motion below about ``2.6e-5 h`` (the decaying or
+controlled panel). The packed cubic coefficients ``Kst`` are interpolated in ``T`` only
+when a call first needs ``E(q)``: a call of linear steps never touches them.
 
 Jacobian policy (``mode``):
 
@@ -165,7 +170,11 @@ __all__ = [
     "STATUS_NONFINITE",
     "STATUS_OK",
     "batch_run",
+    "linear_coefficients",
+    "linear_step_constants",
+    "interpolate_packed",
     "locate",
+    "lu_inverse_transposed",
     "lu_factor",
     "lu_solve",
     "panel_coefficients",
@@ -209,7 +218,7 @@ INFO_CLAMPED = 5
 INFO_SIZE = 6
 
 # number of rows in the (.., N) and (.., N + P) vector work arrays
-N_VEC_N = 14
+N_VEC_N = 16
 N_VEC_X = 3
 
 
@@ -254,8 +263,8 @@ def locate(T_grid, T):
 
 
 @njit(cache=True)
-def panel_coefficients(T, lam, c, h, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, A0T, KlT, f0):
-    """Interpolate and pack the coefficients of one panel for one call (once, not per step).
+def linear_coefficients(T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq, A0T, KlT, f0):
+    """Interpolate the linear coefficients of one panel for one call (not per step).
 
     Parameters
     ----------
@@ -265,13 +274,8 @@ def panel_coefficients(T, lam, c, h, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, A0T
     T_grid : ndarray (nT,)
     K1g : ndarray (nT, N, N)
     r0g : ndarray (nT, N)
-    Kstg : ndarray (nT, N + P, Pp)
-        Packed quadratic (rows ``0..N-1``) and cubic (rows ``N..``) coefficients, columns
-        zero-padded to ``Pp >= P``.
     M, Aq : ndarray (N, N)
     pq : ndarray (N,)
-    Kst : ndarray (N + P, Pp), out
-        Interpolated packed coefficients.
     A0T : ndarray (N, N), out
         Transpose of the linear iteration matrix ``a0 M + K_l``, ``a0 = 4/h^2 + 2c/h``.
     KlT : ndarray (N, N), out
@@ -281,17 +285,12 @@ def panel_coefficients(T, lam, c, h, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, A0T
 
     Returns
     -------
-    clamped : int
-        1 if ``T`` was outside the grid (clamped to the nearest end).
+    idx, theta, clamped :
+        As :func:`locate` returns them (for :func:`interpolate_packed`).
     """
     idx, theta, clamped = locate(T_grid, T)
     n = M.shape[0]
-    nr = Kst.shape[0]
-    npair = Kst.shape[1]
     if T_grid.shape[0] == 1 or theta == 0.0:
-        for r in range(nr):
-            for p in range(npair):
-                Kst[r, p] = Kstg[idx, r, p]
         for i in range(n):
             f0[i] = r0g[idx, i] + lam * pq[i]
             for j in range(n):
@@ -299,9 +298,6 @@ def panel_coefficients(T, lam, c, h, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, A0T
     else:
         w0 = 1.0 - theta
         w1 = theta
-        for r in range(nr):
-            for p in range(npair):
-                Kst[r, p] = w0 * Kstg[idx, r, p] + w1 * Kstg[idx + 1, r, p]
         for i in range(n):
             f0[i] = (w0 * r0g[idx, i] + w1 * r0g[idx + 1, i]) + lam * pq[i]
             for j in range(n):
@@ -310,6 +306,58 @@ def panel_coefficients(T, lam, c, h, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, A0T
     for j in range(n):
         for i in range(n):
             A0T[j, i] = a0 * M[i, j] + KlT[j, i]
+    return idx, theta, clamped
+
+
+@njit(cache=True)
+def interpolate_packed(idx, theta, Kstg, Kst):
+    """``Kst = (1 - theta) Kstg[idx] + theta Kstg[idx + 1]`` (exactly ``Kstg[idx]`` when
+    ``theta == 0``): the packed quadratic and cubic coefficients at one temperature.
+
+    Parameters
+    ----------
+    idx, theta :
+        From :func:`locate`.
+    Kstg : ndarray (nT, N + P, Pp)
+    Kst : ndarray (N + P, Pp), out
+    """
+    nr = Kst.shape[0]
+    npair = Kst.shape[1]
+    if Kstg.shape[0] == 1 or theta == 0.0:
+        for r in range(nr):
+            for p in range(npair):
+                Kst[r, p] = Kstg[idx, r, p]
+    else:
+        w0 = 1.0 - theta
+        w1 = theta
+        for r in range(nr):
+            for p in range(npair):
+                Kst[r, p] = w0 * Kstg[idx, r, p] + w1 * Kstg[idx + 1, r, p]
+
+
+@njit(cache=True)
+def panel_coefficients(T, lam, c, h, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, A0T, KlT, f0):
+    """Interpolate and pack all the coefficients of one panel at once
+    (:func:`linear_coefficients` and :func:`interpolate_packed`).
+
+    Parameters
+    ----------
+    T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq, A0T, KlT, f0 :
+        See :func:`linear_coefficients`.
+    Kstg : ndarray (nT, N + P, Pp)
+        Packed quadratic (rows ``0..N-1``) and cubic (rows ``N..``) coefficients, columns
+        zero-padded to ``Pp >= P``.
+    Kst : ndarray (N + P, Pp), out
+        Interpolated packed coefficients.
+
+    Returns
+    -------
+    clamped : int
+        1 if ``T`` was outside the grid (clamped to the nearest end).
+    """
+    idx, theta, clamped = linear_coefficients(T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq,
+                                              A0T, KlT, f0)
+    interpolate_packed(idx, theta, Kstg, Kst)
     return clamped
 
 
@@ -396,6 +444,67 @@ def lu_solve(LU, piv, dinv, b):
             ju = uintp(j)
             s -= LU[iu, ju] * b[ju]
         b[iu] = s * dinv[iu]
+
+
+@njit(cache=True)
+def lu_inverse_transposed(LU, piv, dinv, X, rowsum):
+    """``X = (A^-1)^T`` from :func:`lu_factor` output, and the absolute row sums of
+    ``A^-1`` (``max(rowsum) = ||A^-1||_inf``).
+
+    All N right-hand sides of ``A X = I`` are carried together, so each substitution step
+    is one AXPY over a row of ``X`` (vectorised). Every column of ``X`` sees exactly the
+    operations of :func:`lu_solve` on that column of the identity, in the same order: the
+    result equals N calls of it bit for bit, at a fraction of the latency.
+
+    Parameters
+    ----------
+    LU, piv, dinv :
+        From :func:`lu_factor` (n, n), (n,), (n,).
+    X : ndarray (n, n), out
+        ``(A^-1)^T`` (built as ``A^-1``, transposed in place at the end).
+    rowsum : ndarray (n,), out
+    """
+    n = LU.shape[0]
+    for i in range(n):
+        for j in range(n):
+            X[i, j] = 0.0
+        X[i, i] = 1.0
+    for k in range(n):  # the row swaps of P
+        p = piv[k]
+        if p != k:
+            for j in range(n):
+                t = X[k, j]
+                X[k, j] = X[p, j]
+                X[p, j] = t
+    for i in range(n):  # forward: L Y = P I
+        iu = uintp(i)
+        xi = X[iu]
+        for j in range(i):
+            ju = uintp(j)
+            lij = LU[iu, ju]
+            xj = X[ju]
+            for c in range(n):
+                xi[c] -= lij * xj[c]
+    for i in range(n - 1, -1, -1):  # back: U X = Y
+        iu = uintp(i)
+        xi = X[iu]
+        for j in range(i + 1, n):
+            ju = uintp(j)
+            uij = LU[iu, ju]
+            xj = X[ju]
+            for c in range(n):
+                xi[c] -= uij * xj[c]
+        d = dinv[iu]
+        s = 0.0
+        for c in range(n):
+            xi[c] *= d
+            s += abs(xi[c])
+        rowsum[iu] = s
+    for i in range(n):
+        for j in range(i + 1, n):
+            t = X[i, j]
+            X[i, j] = X[j, i]
+            X[j, i] = t
 
 
 @njit(cache=True, inline="always")
@@ -523,64 +632,100 @@ def _residual(A0T, d, E, u, q, R):
         p0 += n - i
 
 
-@njit(cache=True)
-def _linear_step_bounds(Kst, LU0, piv0, dinv0, n, col, rowsum, a_p, b_p):
-    """A-priori constants of the zero-iteration test: ``||A0^-1||_inf`` (from the LU of
-    ``A0``, N solves) and ``c2, c3`` with ``||r_nl(q)||_inf <= c2 ||q||^2 + c3 ||q||^3``:
-    ``|E_p| <= a_p ||q|| + b_p ||q||^2`` with ``a_p, b_p`` the column sums of ``|Kst|``
-    over its quadratic and cubic rows, and ``|r_nl,i| <= ||q|| sum over the pairs p
-    holding i of |E_p|``. ``col``, ``rowsum`` (N,) and ``a_p``, ``b_p`` (>= Pp,) are work.
+def linear_step_constants(Kstg, n):
+    """Per grid node, ``c2, c3`` with ``||r_nl(q)||_inf <= c2 ||q||^2 + c3 ||q||^3``.
+
+    ``|E_p(q)| <= a_p ||q|| + b_p ||q||^2`` with ``a_p, b_p`` the column sums of ``|Kst|``
+    over its quadratic and cubic rows, and ``|r_nl,i| <= ||q|| sum over the pairs p holding
+    i of |E_p|``: ``c2 = max_i sum_{p holding i} a_p`` and ``c3`` likewise from ``b_p``.
+    Linear interpolation of these constants between nodes bounds those of the interpolated
+    coefficients (``|w0 K0 + w1 K1| <= w0 |K0| + w1 |K1|``).
+
+    Parameters
+    ----------
+    Kstg : ndarray (nT, N + P, Pp)
+        Packed coefficients per grid node.
+    n : int
+        Number of modes N.
+
+    Returns
+    -------
+    Kbg : ndarray (nT, 2)
+        ``[c2, c3]`` per node (C-contiguous).
     """
+    Kstg = np.asarray(Kstg, dtype=np.float64)
+    nT, nr, npad = Kstg.shape
+    a_p = np.abs(Kstg[:, :n, :]).sum(axis=1)  # (nT, Pp)
+    b_p = np.abs(Kstg[:, n:, :]).sum(axis=1)
+    pi, pl = np.triu_indices(n)
+    holds = np.zeros((npad, n))  # pair p holds mode i (once for a diagonal pair)
+    holds[np.arange(pi.shape[0]), pi] = 1.0
+    holds[np.arange(pi.shape[0]), pl] = 1.0
+    out = np.empty((nT, 2))
+    out[:, 0] = (a_p @ holds).max(axis=1)
+    out[:, 1] = (b_p @ holds).max(axis=1)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _nonlinear_force(Kst, A0T, q, x, E, g2, zero, out):
+    """``out = r_nl(q) = E(q) q = K_2(q, q) + K_3(q, q, q)``; ``zero`` (N,) work, zeroed."""
+    packed_E(Kst, q, x, E, g2, False)
+    for i in range(zero.shape[0]):
+        zero[i] = 0.0
+    _residual(A0T, zero, E, zero, q, out)
+
+
+@njit(cache=True, inline="always")
+def _linear_step(QT, w, q, gneg, u):
+    """The linear step ``u = Q w - q - A0^-1 f0`` (``= -A0^-1 d``; ``gneg = -A0^-1 f0``)."""
+    n = u.shape[0]
     for i in range(n):
-        rowsum[i] = 0.0
+        u[i] = gneg[i] - q[i]
     for j in range(n):
+        wj = w[j]
+        row = QT[j]
         for i in range(n):
-            col[i] = 0.0
-        col[j] = 1.0
-        lu_solve(LU0, piv0, dinv0, col)
+            u[i] += row[i] * wj
+
+
+@njit(cache=True, inline="always")
+def _linear_step_ok(q, u, tol, share, ainv, c2, c3):
+    """A-priori test of the linear step from ``q`` to ``q^ = q + u``: its error bound
+    ``ainv (c2 + c3 ||q^||) ||q^||^2 / (1 - kappa)`` at most ``share tol ||q^||`` (see
+    :func:`panel_run`), with ``kappa = ainv L < 1/2`` on the ball of radius ``||q^||`` plus
+    the allowance."""
+    qh = 0.0
+    for i in range(q.shape[0]):
+        qh = max(qh, abs(q[i] + u[i]))
+    allowed = share * tol * qh
+    rho_b = qh + allowed
+    kappa = ainv * (2.0 * c2 * rho_b + 3.0 * c3 * rho_b * rho_b)
+    if not kappa < 0.5:
+        return False
+    e_b = ainv * (c2 + c3 * qh) * qh * qh / (1.0 - kappa)
+    return e_b <= allowed
+
+
+@njit(cache=True, inline="always")
+def _apply_inverse(A0iT, s, u):
+    """``u = -A0^-1 s`` from the stored transposed inverse (one AXPY per column: vectorised,
+    fixed order)."""
+    n = u.shape[0]
+    for i in range(n):
+        u[i] = 0.0
+    for j in range(n):
+        sj = -s[j]
+        row = A0iT[j]
         for i in range(n):
-            rowsum[i] += abs(col[i])
-    ainv = 0.0
-    for i in range(n):
-        ainv = max(ainv, rowsum[i])
-    nr = Kst.shape[0]
-    npair = Kst.shape[1]
-    for p in range(npair):
-        a_p[p] = 0.0
-        b_p[p] = 0.0
-    for r in range(n):
-        kr = Kst[r]
-        for p in range(npair):
-            a_p[p] += abs(kr[p])
-    for r in range(n, nr):
-        kr = Kst[r]
-        for p in range(npair):
-            b_p[p] += abs(kr[p])
-    for i in range(n):
-        rowsum[i] = 0.0
-        col[i] = 0.0
-    p = 0
-    for i in range(n):
-        for l in range(i, n):
-            rowsum[i] += a_p[p]
-            col[i] += b_p[p]
-            if l != i:
-                rowsum[l] += a_p[p]
-                col[l] += b_p[p]
-            p += 1
-    c2 = 0.0
-    c3 = 0.0
-    for i in range(n):
-        c2 = max(c2, rowsum[i])
-        c3 = max(c3, col[i])
-    return ainv, c2, c3
+            u[i] += row[i] * sj
 
 
 @njit(cache=True)
 def panel_run(q, v, a, T, lam, c, h, n_steps,
-              T_grid, K1g, r0g, Kstg, M, Aq, pq,
+              T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
               tol, q_scale, max_iter, mode, rho, predictor, stop,
-              Kst, A0T, KlT, LU, piv, LU0, piv0, vecN, vecX,
+              Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX,
               record_every, rec_q, rec_v, info):
     """Advance one panel ``n_steps`` Newmark steps in place (serial kernel).
 
@@ -621,6 +766,9 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     n_steps : int
     T_grid, K1g, r0g, Kstg, M, Aq, pq : ndarray
         ROM coefficients, see :func:`panel_coefficients`.
+    Kbg : ndarray (nT, 2)
+        Per grid node, the constants ``c2, c3`` of ``||r_nl(q)||_inf <= c2 ||q||^2 + c3
+        ||q||^3`` (:func:`linear_step_constants`).
     tol, q_scale : float
         Newton tolerance and absolute scale of ``q`` (see above).
     max_iter : int
@@ -635,8 +783,17 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     stop : int
         ``STOP_PREDICTED``, ``STOP_CONTRACTION`` or ``STOP_PLAIN``.
     Kst : ndarray (N + P, Pp), work
-    A0T, KlT, LU, LU0 : ndarray (N, N), work
-    piv, piv0 : ndarray (N,) int64, work
+        The packed coefficients at ``T``, interpolated only if a Newton iteration runs.
+    A0T, LU : ndarray (N, N), work
+    QT : ndarray (N, N), work
+        :math:`K_l^T` while the coefficients are set up; then, with the linearised
+        predictor, the transpose of ``Q = A_0^{-1} M`` (the linear step is ``u = Q w - q
+        - A_0^{-1} f_0``, ``w = a_0 q + (4/h + c) v + a``).
+    piv : ndarray (N,) int64, work
+    A0iT : ndarray (N, N), work
+        With the linearised predictor, the transposed inverse of ``A_0`` (from its LU
+        factors in ``LU``, ``piv0``, before any Newton iteration).
+    piv0 : ndarray (N,) int64, work
     vecN : ndarray (N_VEC_N, N), work
     vecX : ndarray (N_VEC_X, max(N + P, Pp)), work
     record_every : int
@@ -652,8 +809,9 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     status : int
     """
     n = q.shape[0]
-    clamped = panel_coefficients(T, lam, c, h, T_grid, K1g, r0g, Kstg, M, Aq, pq,
-                                 Kst, A0T, KlT, vecN[0])
+    idx, theta, clamped = linear_coefficients(T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq,
+                                              A0T, QT, vecN[0])
+    kst_ready = False  # Kst interpolated (only when E(q) is first needed)
     f0 = vecN[0]
     u = vecN[1]
     qk = vecN[2]
@@ -668,10 +826,13 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     dinv0 = vecN[11]
     qJ = vecN[12]  # the iterate at which the iteration matrix was last factorised
     rowsum = vecN[13]
+    w = vecN[14]  # a0 q_n + (4/h + c) v_n + a_n
+    gneg = vecN[15]  # -A0^-1 f0
     x = vecX[0]
     E = vecX[1]
     g2 = vecX[2]
     c4 = 4.0 / h + c
+    a0 = 4.0 / (h * h) + 2.0 * c / h  # as in A0 = a0 M + K_l (linear_coefficients)
     four_h2 = 4.0 / (h * h)
     two_h = 2.0 / h
     quarter_h2 = 0.25 * h * h
@@ -680,27 +841,46 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     for i in range(n):
         a_prev[i] = a[i]
         beta[i] = ext
-    n_rnl = 0  # nonlinear forces known (0: linearised predictor off)
+    lin_pred = False  # linearised predictor on (A0 invertible)
+    n_rnl = 0  # nonlinear forces r_nl known (r_nl(q_0) is computed when first needed)
     lin_test = False  # a-priori bounds for the zero-iteration (linear step) test ready
     ainv = 0.0
     c2 = 0.0
     c3 = 0.0
     if predictor == PREDICTOR_LINEARISED and n_steps > 0:
-        # LU of the linear iteration matrix A0 = a0 M + K_l (constant over the call) and
-        # r_nl(q_0) = E(q_0) q_0
+        # inverse of the linear iteration matrix A0 = a0 M + K_l (constant over the call),
+        # column by column from its LU factors (LU is free until the first Newton step)
         for i in range(n):
             for j in range(n):
-                LU0[i, j] = A0T[j, i]
-        if lu_factor(LU0, piv0, dinv0) == STATUS_OK:
+                LU[i, j] = A0T[j, i]
+        if lu_factor(LU, piv0, dinv0) == STATUS_OK:
+            lu_inverse_transposed(LU, piv0, dinv0, A0iT, rowsum)
+            lin_pred = True
+            # Q^T = (A0^-1 M)^T: row k = sum_j M[k, j] A0^-T[j] (M symmetric); K_l^T in QT
+            # is not needed any more (d is formed from A0 and M)
+            for k in range(n):
+                qk_row = QT[k]
+                for i in range(n):
+                    qk_row[i] = 0.0
+                mk = M[k]
+                for j in range(n):
+                    mkj = mk[j]
+                    row = A0iT[j]
+                    for i in range(n):
+                        qk_row[i] += mkj * row[i]
+            _apply_inverse(A0iT, f0, gneg)
             if stop == STOP_PREDICTED:
-                ainv, c2, c3 = _linear_step_bounds(Kst, LU0, piv0, dinv0, n, tmp, rowsum,
-                                                   E, g2)
+                # ||A0^-1||_inf, and c2, c3 at T: the interpolation of the grid nodes'
+                # constants bounds those of the interpolated coefficients (|w0 K0 + w1 K1|
+                # <= w0 |K0| + w1 |K1|, w0 + w1 = 1)
+                for i in range(n):
+                    ainv = max(ainv, rowsum[i])
+                c2 = Kbg[idx, 0]
+                c3 = Kbg[idx, 1]
+                if Kbg.shape[0] > 1 and theta != 0.0:
+                    c2 = (1.0 - theta) * c2 + theta * Kbg[idx + 1, 0]
+                    c3 = (1.0 - theta) * c3 + theta * Kbg[idx + 1, 1]
                 lin_test = math.isfinite(ainv) and math.isfinite(c2) and math.isfinite(c3)
-            packed_E(Kst, q, x, E, g2, False)
-            for i in range(n):
-                tmp[i] = 0.0
-            _residual(A0T, tmp, E, tmp, q, rnl)
-            n_rnl = 1
     status = STATUS_OK
     it_max = 0
     it_total = 0
@@ -710,69 +890,78 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     c_newton = -1.0  # Newton constant C (e_1 ~ C ||du_1||^2) of a recent step; < 0: none
     keep_J = False  # MODE_ADAPTIVE: the last step was accepted at once without a new matrix
     since = 0  # steps since C was measured
+    rt_zero = True  # the extrapolated nonlinear force is zero (none known or after linear steps)
     for _ in range(n_steps):
-        # step constants: d = K_l q_n + f0 - M[(4/h + c) v_n + a_n]
         for j in range(n):
-            tmp[j] = c4 * v[j] + a[j]
-        for i in range(n):
-            d[i] = f0[i]
-        for j in range(n):
-            qj = q[j]
-            tj = tmp[j]
-            kl = KlT[j]
-            mj = M[j]  # M symmetric: row j = column j
-            for i in range(n):
-                d[i] += kl[i] * qj - mj[i] * tj
-        rt = 0.0  # ||r~||_inf
-        if n_rnl > 0:
-            # linearised predictor: A0 u = -(d + r~), r~ ~ r_nl(q_{n+1}) extrapolated
-            if n_rnl >= 2:
-                for i in range(n):
-                    t = 2.0 * rnl[i] - rnl_prev[i]
-                    rt = max(rt, abs(t))
-                    u[i] = -(d[i] + t)
-            else:
-                for i in range(n):
-                    rt = max(rt, abs(rnl[i]))
-                    u[i] = -(d[i] + rnl[i])
-            lu_solve(LU0, piv0, dinv0, u)
-        else:
-            # predictor: a_{n+1} ~ a_n + ext (a_n - a_{n-1})
-            for i in range(n):
-                u[i] = h * v[i] + quarter_h2 * ((2.0 + beta[i]) * a[i] - beta[i] * a_prev[i])
+            w[j] = a0 * q[j] + c4 * v[j] + a[j]
         need_J = ((mode == MODE_FULL or mode == MODE_PREDICTOR) or (not have_J)
                   or (mode == MODE_ADAPTIVE and not keep_J))
         converged = False
         linear_step = False
-        if lin_test:
-            # Linear step: where the nonlinear force is negligible, u = -A0^-1 d. Its
-            # error is at most ||A0^-1|| (c2 ||q^||^2 + c3 ||q^||^3) / (1 - ||A0^-1|| L),
-            # ||r_nl(q)|| <= c2 ||q||^2 + c3 ||q||^3 and L = 2 c2 rho + 3 c3 rho^2 its
-            # Lipschitz constant on the ball ||q|| <= rho = ||q^|| + the allowed error.
-            # The allowed error is relative to the motion, tol ||q^|| / 2, not to q_scale:
-            # the neglected force acts coherently over many steps, so it must stay small
-            # against the motion however small that is (a Newton step's error is
-            # incoherent and far below its bound). Checked first at the linearised
-            # predictor (half the allowance), then at the linear step itself.
-            for attempt in range(2):
-                qh = 0.0
+        have_u = False  # u holds the predictor
+        # Linear step: where the nonlinear force is negligible, u = -A0^-1 d = Q w - q -
+        # A0^-1 f0. Its error is at most ||A0^-1|| (c2 ||q^||^2 + c3 ||q^||^3) / (1 -
+        # ||A0^-1|| L), ||r_nl(q)|| <= c2 ||q||^2 + c3 ||q||^3 and L = 2 c2 rho + 3 c3 rho^2
+        # its Lipschitz constant on the ball ||q|| <= rho = ||q^|| + the allowed error. The
+        # allowed error is relative to the motion, tol ||q^|| / 2, not to q_scale: the
+        # neglected force acts coherently over many steps, so it must stay small against
+        # the motion however small that is (a Newton step's error is incoherent and far
+        # below its bound). Where the extrapolated nonlinear force r~ is zero the linear
+        # step is the linearised predictor and is tested directly (no d needed); otherwise
+        # the predictor is tested first (half the allowance), which spares computing the
+        # linear step where it would fail.
+        if lin_test and rt_zero:
+            _linear_step(QT, w, q, gneg, u)
+            have_u = True
+            converged = _linear_step_ok(q, u, tol, 0.5, ainv, c2, c3)
+            linear_step = converged
+        if not converged:
+            # step constants: d = K_l q_n + f0 - M[(4/h + c) v_n + a_n] = f0 + A0 q_n - M w
+            for i in range(n):
+                d[i] = f0[i]
+            for j in range(n):
+                qj = q[j]
+                wj = w[j]
+                a0r = A0T[j]
+                mj = M[j]  # M symmetric: row j = column j
                 for i in range(n):
-                    qh = max(qh, abs(q[i] + u[i]))
-                allowed = (0.25 if attempt == 0 else 0.5) * tol * qh
-                rho_b = qh + allowed
-                kappa = ainv * (2.0 * c2 * rho_b + 3.0 * c3 * rho_b * rho_b)
-                if not kappa < 0.5:
-                    break
-                e_b = ainv * (c2 + c3 * qh) * qh * qh / (1.0 - kappa)
-                if not e_b <= allowed:
-                    break
-                if attempt == 1 or rt == 0.0:  # u is the linear step (r~ = 0): accept
-                    converged = True
-                    linear_step = True
-                    break
+                    d[i] += a0r[i] * qj - mj[i] * wj
+            if lin_pred:
+                if n_rnl == 0:
+                    # the first step of the call is not linear: the predictor needs r_nl(q_0)
+                    # (constant extrapolation)
+                    if not kst_ready:
+                        interpolate_packed(idx, theta, Kstg, Kst)
+                        kst_ready = True
+                    _nonlinear_force(Kst, A0T, q, x, E, g2, tmp, rnl)
+                    n_rnl = 1
+                    rt_zero = False
+                if not (rt_zero and have_u):
+                    # linearised predictor: A0 u = -(d + r~), r~ ~ r_nl(q_{n+1}) extrapolated
+                    if n_rnl >= 2:
+                        for i in range(n):
+                            R[i] = d[i] + (2.0 * rnl[i] - rnl_prev[i])
+                    else:
+                        for i in range(n):
+                            R[i] = d[i] + rnl[i]
+                    _apply_inverse(A0iT, R, u)
+                    if (lin_test and not have_u
+                            and _linear_step_ok(q, u, tol, 0.25, ainv, c2, c3)):
+                        _linear_step(QT, w, q, gneg, u)
+                        if _linear_step_ok(q, u, tol, 0.5, ainv, c2, c3):
+                            converged = True
+                            linear_step = True
+                        else:
+                            # back to the predictor
+                            _apply_inverse(A0iT, R, u)
+            else:
+                # predictor: a_{n+1} ~ a_n + ext (a_n - a_{n-1})
                 for i in range(n):
-                    u[i] = -d[i]
-                lu_solve(LU0, piv0, dinv0, u)
+                    u[i] = h * v[i] + quarter_h2 * ((2.0 + beta[i]) * a[i]
+                                                    - beta[i] * a_prev[i])
+            if not converged and not kst_ready:
+                interpolate_packed(idx, theta, Kstg, Kst)
+                kst_ready = True
         dq_prev = 0.0
         dq1 = 0.0
         fresh1 = need_J
@@ -871,11 +1060,14 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
             break
         if linear_step:
             # the nonlinear force is below the tolerance: carry it as zero
-            for i in range(n):
-                rnl_prev[i] = 0.0
-                rnl[i] = 0.0
+            if not rt_zero:
+                for i in range(n):
+                    rnl_prev[i] = 0.0
+                    rnl[i] = 0.0
+                rt_zero = True
             n_rnl = 2
         elif n_rnl > 0:
+            rt_zero = False
             # r_nl(q_{n+1}) = -(d + A0 u) at the accepted step (R(u) = 0 to the tolerance)
             for i in range(n):
                 rnl_prev[i] = rnl[i]
@@ -919,9 +1111,9 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
 
 @njit(cache=True, parallel=True)
 def batch_run(Q, V, A, T, lam, c, h, n_steps,
-              T_grid, K1g, r0g, Kstg, M, Aq, pq,
+              T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
               tol, q_scale, max_iter, mode, rho, predictor, stop,
-              n_chunks, slot_stride, wKst, wA0T, wKlT, wLU, wpiv, wLU0, wpiv0, wvecN, wvecX,
+              n_chunks, slot_stride, wKst, wA0T, wQT, wLU, wpiv, wA0iT, wpiv0, wvecN, wvecX,
               rec_dummy, info):
     """Advance B independent panels in place, in parallel over panels.
 
@@ -939,7 +1131,7 @@ def batch_run(Q, V, A, T, lam, c, h, n_steps,
     h : float
         Step :math:`\\Delta\\tau`.
     n_steps : int
-    T_grid, K1g, r0g, Kstg, M, Aq, pq : ndarray
+    T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq : ndarray
         ROM coefficients (shared, read only).
     tol, q_scale, max_iter, mode, rho, predictor, stop :
         See :func:`panel_run`.
@@ -952,7 +1144,7 @@ def batch_run(Q, V, A, T, lam, c, h, n_steps,
         the hot work arrays of different threads at least a cache line apart (no false
         sharing).
     wKst : ndarray (n_slots, N + P, Pp), work
-    wA0T, wKlT, wLU, wLU0 : ndarray (n_slots, N, N), work
+    wA0T, wQT, wLU, wA0iT : ndarray (n_slots, N, N), work
     wpiv, wpiv0 : ndarray (n_slots, N) int64, work
     wvecN : ndarray (n_slots, N_VEC_N, N), work
     wvecX : ndarray (n_slots, N_VEC_X, max(N + P, Pp)), work
@@ -967,9 +1159,9 @@ def batch_run(Q, V, A, T, lam, c, h, n_steps,
     if S <= 1:  # serial: no parallel-region launch (a thread wake-up), same per-panel code
         for b in range(B):
             panel_run(Q[b], V[b], A[b], T[b], lam[b], c[b], h, n_steps,
-                      T_grid, K1g, r0g, Kstg, M, Aq, pq,
+                      T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
                       tol, q_scale, max_iter, mode, rho, predictor, stop,
-                      wKst[0], wA0T[0], wKlT[0], wLU[0], wpiv[0], wLU0[0], wpiv0[0],
+                      wKst[0], wA0T[0], wQT[0], wLU[0], wpiv[0], wA0iT[0], wpiv0[0],
                       wvecN[0], wvecX[0],
                       no_rec, rec_dummy, rec_dummy, info[b])
         return
@@ -979,9 +1171,9 @@ def batch_run(Q, V, A, T, lam, c, h, n_steps,
         b1 = ((s + 1) * B) // S
         for b in range(b0, b1):
             panel_run(Q[b], V[b], A[b], T[b], lam[b], c[b], h, n_steps,
-                      T_grid, K1g, r0g, Kstg, M, Aq, pq,
+                      T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
                       tol, q_scale, max_iter, mode, rho, predictor, stop,
-                      wKst[w], wA0T[w], wKlT[w], wLU[w], wpiv[w], wLU0[w], wpiv0[w],
+                      wKst[w], wA0T[w], wQT[w], wLU[w], wpiv[w], wA0iT[w], wpiv0[w],
                       wvecN[w], wvecX[w],
                       no_rec, rec_dummy, rec_dummy, info[b])
 
