@@ -13,17 +13,12 @@ from solver.errors import SmahcInputError
 
 from .params import make_params
 from .vector_env import (
-    INFO_NAMES,
-    O_MARGIN,
     O_REWARD,
-    O_STATIC,
-    O_STATUS,
     O_TAMB,
     O_TERMINATED,
     O_TRUNCATED,
-    STATUS_NAMES,
     PanelBatch,
-    regime_of,
+    info_dict,
 )
 
 __all__ = ["PanelFlutterEnv"]
@@ -257,13 +252,8 @@ class PanelFlutterEnv(gym.Env):
         core._kernel(self._act, *core._args)
         core.kernel_time += perf_counter() - t0
         o = self._out.tolist()
-        info = dict(zip(INFO_NAMES, o, strict=False))
-        st = o[O_STATUS]
-        info["regime"] = regime_of(st, o[O_MARGIN])
-        info["integration_status"] = STATUS_NAMES[int(st)]
-        info["static_converged"] = o[O_STATIC] == 0.0
         return (self._obs0.copy(), o[O_REWARD], o[O_TERMINATED] != 0.0,
-                o[O_TRUNCATED] != 0.0, info)
+                o[O_TRUNCATED] != 0.0, info_dict(o))
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -99,14 +99,27 @@ N_PRM = 34
 STATUS_NAMES = ("ok", "newton_not_converged", "nonfinite")
 
 
-def regime_of(status: float, margin: float) -> str:
-    """``"diverged"`` (integration failed), else ``"stable"`` / ``"flutter"`` from the margin
-    ``lambda_cr(T) / lambda`` (``"unknown"`` when the table has no boundary there)."""
-    if status != 0.0:
-        return "diverged"
-    if margin != margin:
-        return "unknown"
-    return "stable" if margin >= 1.0 else "flutter"
+def info_dict(o: list) -> dict:
+    """The info dict of one panel from its ``out`` row as a list (``out[b].tolist()``).
+
+    The keys are :data:`INFO_NAMES` in order, then ``regime`` (``"diverged"`` when the
+    integration failed, else ``"stable"`` / ``"flutter"`` from the margin ``lambda_cr(T) /
+    lambda``, ``"unknown"`` where the table has no boundary), ``integration_status`` and
+    ``static_converged``. Written as one dict display (about
+    twice as fast as ``dict(zip(...))`` plus three insertions: this is most of the single
+    environment's Python time per step).
+    """
+    (t, lam, T, T_cmd, T_amb, lam_cr, margin, r_motion, r_heat, r_term, motion, heat, amp,
+     motion_peak, newton, _reward, status, _terminated, _truncated, static) = o
+    return {"time": t, "lambda": lam, "T": T, "T_cmd": T_cmd, "T_amb": T_amb,
+            "lambda_cr": lam_cr, "flutter_margin": margin, "reward_motion": r_motion,
+            "reward_heating": r_heat, "reward_termination": r_term, "motion": motion,
+            "heating": heat, "amplitude": amp, "motion_peak": motion_peak,
+            "newton_iterations": newton,
+            "regime": ("diverged" if status != 0.0 else "unknown" if margin != margin
+                       else "stable" if margin >= 1.0 else "flutter"),
+            "integration_status": STATUS_NAMES[int(status)],
+            "static_converged": static == 0.0}
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -873,13 +886,7 @@ class PanelBatch:
     # ---- info ----------------------------------------------------------------------
     def info(self, b: int) -> dict:
         """The info dict of panel ``b`` (new objects every call)."""
-        o = self.out[b].tolist()
-        d = dict(zip(INFO_NAMES, o, strict=False))
-        st = o[O_STATUS]
-        d["regime"] = regime_of(st, o[O_MARGIN])
-        d["integration_status"] = STATUS_NAMES[int(st)]
-        d["static_converged"] = o[O_STATIC] == 0.0
-        return d
+        return info_dict(self.out[b].tolist())
 
     def info_batch(self) -> dict:
         """Vector info: ``{key: array (B,)}`` and Gymnasium's ``_key`` masks (new arrays)."""

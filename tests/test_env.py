@@ -481,3 +481,30 @@ def test_reward_functions_on_hand_computed_cases():
     assert heating_fraction(30.0, 40.0, 40.0) == 0.0
     assert termination_penalty(True, 10.0, 3.0, 7, -1.0) == 630.0
     assert termination_penalty(False, 10.0, 3.0, 7, -1.0) == 0.0
+
+
+def test_info_dict_maps_every_out_column_to_its_key():
+    """info_dict (one dict display, for speed) against the out layout: key c of INFO_NAMES
+    holds column c of the row (distinct values per column, so a swapped name fails);
+    regime "diverged" on a failed integration, else from the margin lambda_cr / lambda
+    ("stable" >= 1, "flutter" < 1, "unknown" for NaN); static_converged when the static
+    status is 0."""
+    from smahc_env.vector_env import INFO_NAMES, N_OUT, O_MARGIN, O_STATIC, O_STATUS, info_dict
+
+    row = np.arange(N_OUT, dtype=float) + 0.5
+    row[O_STATUS] = 0.0
+    row[O_STATIC] = 0.0
+    d = info_dict(row.tolist())
+    assert list(d)[:len(INFO_NAMES)] == list(INFO_NAMES)
+    assert set(d) == set(INFO_NAMES) | {"regime", "integration_status", "static_converged"}
+    for c, k in enumerate(INFO_NAMES):
+        assert d[k] == row[c], k
+    assert d["integration_status"] == "ok" and d["static_converged"] is True
+    for status, margin, regime in ((0.0, 1.0, "stable"), (0.0, 0.99, "flutter"),
+                                   (0.0, np.nan, "unknown"), (2.0, 5.0, "diverged")):
+        row[O_STATUS] = status
+        row[O_MARGIN] = margin
+        row[O_STATIC] = 1.0
+        d = info_dict(row.tolist())
+        assert d["regime"] == regime and d["static_converged"] is False
+    assert d["integration_status"] == "nonfinite"
