@@ -97,6 +97,10 @@ PRM_OSCALES = 28  # 5 observation scales
 PRM_DIST = 33  # disturbance on (> 0): rows 2.. of SC hold the velocity kicks
 N_PRM = 34
 STATUS_NAMES = ("ok", "newton_not_converged", "nonfinite")
+_STATUS_OBJ = np.array(STATUS_NAMES, dtype=object)
+_REGIMES = np.array(["stable", "flutter", "unknown", "diverged"], dtype=object)
+#: info_batch's numeric keys then their masks, in the order of (*columns, *masks)
+_INFO_BATCH_KEYS = (*INFO_NAMES, *("_" + k for k in INFO_NAMES))
 
 
 def info_dict(o: list) -> dict:
@@ -894,23 +898,20 @@ class PanelBatch:
         B = out.shape[0]
         cols = out[:, :N_INFO].T.copy()
         masks = np.ones((N_INFO + 3, B), dtype=bool)
-        d: dict = {}
-        for c, k in enumerate(INFO_NAMES):
-            d[k] = cols[c]
-            d["_" + k] = masks[c]
+        d = dict(zip(_INFO_BATCH_KEYS, (*cols, *masks[:N_INFO]), strict=True))
         st = out[:, O_STATUS]
         mg = out[:, O_MARGIN]
-        reg = np.full(B, "flutter", dtype=object)
-        reg[mg >= 1.0] = "stable"
-        reg[np.isnan(mg)] = "unknown"
+        # regime code: 0 stable, 1 flutter, 2 unknown (NaN margin), 3 diverged
+        code = (mg < 1.0).view(np.int8)
+        code[np.isnan(mg)] = 2
         bad = st != 0.0
-        reg[bad] = "diverged"
-        d["regime"] = reg
+        code[bad] = 3
+        d["regime"] = _REGIMES[code]
         d["_regime"] = masks[N_INFO]
-        names = np.full(B, "ok", dtype=object)
         if bad.any():
-            names[bad] = np.array(STATUS_NAMES, dtype=object)[st[bad].astype(np.int64)]
-        d["integration_status"] = names
+            d["integration_status"] = _STATUS_OBJ[st.astype(np.int64)]
+        else:
+            d["integration_status"] = np.full(B, "ok", dtype=object)
         d["_integration_status"] = masks[N_INFO + 1]
         d["static_converged"] = out[:, O_STATIC] == 0.0
         d["_static_converged"] = masks[N_INFO + 2]
@@ -976,6 +977,7 @@ class PanelFlutterVectorEnv(_vector_env_base()):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
                 or num_envs < 1:
             raise SmahcInputError("num_envs", f"must be a positive integer (got {num_envs!r})")
+        self._autoreset_modes = AutoresetMode  # the enum, for step() (no import per step)
         mode = AutoresetMode.NEXT_STEP if autoreset_mode is None else autoreset_mode
         if isinstance(mode, str):
             try:
@@ -1093,8 +1095,7 @@ class PanelFlutterVectorEnv(_vector_env_base()):
 
     def step(self, actions):
         """Step every sub-environment (autoreset per ``metadata["autoreset_mode"]``)."""
-        from gymnasium.vector import AutoresetMode
-
+        AutoresetMode = self._autoreset_modes
         t0 = time.perf_counter()
         if not self._reset_called:
             raise SmahcInputError("step", "call reset() before step()")

@@ -320,3 +320,29 @@ def test_vector_equals_single_envs_with_disturbance(mixed):
     singles = [gym.make(ENV_ID, **kw) for _ in range(N)]
     n_term, n_trunc = _next_step_lockstep(venv, singles, 3, 30, 1)
     assert n_term + n_trunc > 0  # at least one autoreset was crossed
+
+
+def test_info_batch_regimes_and_status_names(tiny):
+    """info_batch per sub-environment equals the single env's info_dict of the same out
+    row: four rows set by hand to stable (margin >= 1), flutter (< 1), unknown (NaN
+    margin) and diverged (status 2, whatever the margin), every numeric column and every
+    _mask (all True)."""
+    from smahc_env.vector_env import N_INFO, O_MARGIN, O_STATIC, O_STATUS, info_dict
+
+    venv = PanelFlutterVectorEnv(num_envs=4, **tiny)
+    venv.reset(seed=0)
+    core = venv.core
+    rng = np.random.default_rng(0)
+    core.out[:, :N_INFO] = rng.standard_normal((4, N_INFO))
+    core.out[:, O_MARGIN] = [1.0, 0.5, np.nan, 3.0]
+    core.out[:, O_STATUS] = [0.0, 0.0, 0.0, 2.0]
+    core.out[:, O_STATIC] = [0.0, 1.0, 0.0, 0.0]
+    info = core.info_batch()
+    assert list(info["regime"]) == ["stable", "flutter", "unknown", "diverged"]
+    for b in range(4):
+        single = info_dict(core.out[b].tolist())
+        for k, val in single.items():
+            got = info[k][b]
+            assert (got == val) or (val != val and got != got), (b, k)
+            assert info["_" + k][b]
+    venv.close()
