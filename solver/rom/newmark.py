@@ -707,6 +707,51 @@ def _linear_step_ok(q, u, tol, share, ainv, c2, c3):
     return e_b <= allowed
 
 
+@njit(cache=True)
+def _linear_steps(q, v, a, QT, gneg, w, u, a0, c4, h, tol, ainv, c2, c3, n_max, steps0,
+                  record_every, rec_q, rec_v):
+    """Consecutive linear steps of :func:`panel_run` (the same arithmetic as its general
+    step takes for a linear step, in a tight loop), at most ``n_max``, stopping before the
+    first step that fails :func:`_linear_step_ok` or would make the state non-finite (the
+    general step then takes it, and reports it).
+
+    Returns
+    -------
+    done : int
+        Steps taken (``q, v, a`` updated in place, recorded per ``record_every`` counting
+        from ``steps0``). ``a_{n-1}`` is not kept: only the acceleration predictors use it,
+        and linear steps only occur with the linearised one.
+    """
+    n = q.shape[0]
+    four_h2 = 4.0 / (h * h)
+    two_h = 2.0 / h
+    for s in range(n_max):
+        for j in range(n):
+            w[j] = a0 * q[j] + c4 * v[j] + a[j]
+        _linear_step(QT, w, q, gneg, u)
+        if not _linear_step_ok(q, u, tol, 0.5, ainv, c2, c3):
+            return s
+        for i in range(n):  # w is free: it takes a_{n+1} until all are known finite
+            w[i] = four_h2 * (u[i] - h * v[i]) - a[i]
+        finite = True
+        for i in range(n):
+            if not (math.isfinite(w[i]) and math.isfinite(two_h * u[i] - v[i])):
+                finite = False
+        if not finite:
+            return s
+        for i in range(n):
+            v[i] = two_h * u[i] - v[i]
+            a[i] = w[i]
+            q[i] += u[i]
+        step = steps0 + s + 1
+        if record_every > 0 and step % record_every == 0:
+            row = step // record_every
+            for i in range(n):
+                rec_q[row, i] = q[i]
+                rec_v[row, i] = v[i]
+    return n_max
+
+
 @njit(cache=True, inline="always")
 def _apply_inverse(A0iT, s, u):
     """``u = -A0^-1 s`` from the stored transposed inverse (one AXPY per column: vectorised,
@@ -891,7 +936,22 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     keep_J = False  # MODE_ADAPTIVE: the last step was accepted at once without a new matrix
     since = 0  # steps since C was measured
     rt_zero = True  # the extrapolated nonlinear force is zero (none known or after linear steps)
-    for _ in range(n_steps):
+    while steps < n_steps:
+        if lin_test and rt_zero:
+            # a run of linear steps (tight loop; it stops before the first step that is not
+            # one, which the general step below then takes)
+            done = _linear_steps(q, v, a, QT, gneg, w, u, a0, c4, h, tol, ainv, c2, c3,
+                                 n_steps - steps, steps, record_every, rec_q, rec_v)
+            if done > 0:
+                if n_rnl != 2:  # r_nl(q_0) was never formed: carry the force as zero
+                    for i in range(n):
+                        rnl_prev[i] = 0.0
+                        rnl[i] = 0.0
+                    n_rnl = 2
+                steps += done
+                since += done
+                if steps >= n_steps:
+                    break
         for j in range(n):
             w[j] = a0 * q[j] + c4 * v[j] + a[j]
         need_J = ((mode == MODE_FULL or mode == MODE_PREDICTOR) or (not have_J)
@@ -1060,7 +1120,7 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
             break
         if linear_step:
             # the nonlinear force is below the tolerance: carry it as zero
-            if not rt_zero:
+            if not rt_zero or n_rnl != 2:
                 for i in range(n):
                     rnl_prev[i] = 0.0
                     rnl[i] = 0.0
