@@ -12,7 +12,8 @@ Cases (each the median of ``--repeats`` timed runs after a warm-up that compiles
   sub-environments, env-steps/s (sub-environment steps per wall second) over steps
   ``--warm .. --warm + --window`` after a seeded reset, aggregate real-time factor,
   ratio to the single env timed over the same steps of its episodes (the cost of a step
-  depends on the phase: Newton iterations, flutter); and the largest batch on one thread (the
+  depends on the phase: Newton iterations, flutter), the two timed round-robin and the ratio
+  the median of per-repeat ratios (with its range); and the largest batch on one thread (the
   serial kernel), which separates the gain of batching from that of threading (on a
   2-core machine threading gives at most 2x);
 * ``cartpole``: ``gym.make("CartPole-v1")`` and ``gym.make_vec("CartPole-v1", num_envs=N,
@@ -120,10 +121,21 @@ def bench_single(kwargs: dict, steps: int, repeats: int) -> dict:
     }
 
 
-def bench_window_single(kwargs: dict, warm: int, window: int, episodes: int,
-                        repeats: int) -> float:
-    """Single env steps/s over steps ``warm .. warm + window`` of ``episodes`` episodes
-    (the same phase of the episodes as :func:`bench_vector` times)."""
+def _interleaved_rates(cases: dict, repeats: int) -> dict:
+    """``cases``: name -> ``fn() -> (count, seconds)``. The cases run round-robin, once
+    each per repeat, so that a slow phase of the shared machine hits all of them alike.
+    Returns name -> list of rates (one per repeat)."""
+    rates: dict = {name: [] for name in cases}
+    for _ in range(repeats):
+        for name, fn in cases.items():
+            n, sec = fn()
+            rates[name].append(n / sec)
+    return rates
+
+
+def window_single_case(kwargs: dict, warm: int, window: int, episodes: int):
+    """A timed run: single env steps over steps ``warm .. warm + window`` of ``episodes``
+    episodes (the same phase of the episodes as :func:`vector_case` times)."""
     from smahc_env.env import PanelFlutterEnv
 
     env = PanelFlutterEnv(**kwargs)
@@ -143,12 +155,13 @@ def bench_window_single(kwargs: dict, warm: int, window: int, episodes: int,
             total += time.perf_counter() - t0
         return episodes * window, total
 
-    return _median_rate(run, repeats)[0]
+    return run
 
 
-def bench_vector(kwargs: dict, n_envs: int, warm: int, window: int, repeats: int,
-                 parallel: bool | None = None) -> dict:
-    """Vector env env-steps/s over steps ``warm .. warm + window`` after a seeded reset."""
+def vector_case(kwargs: dict, n_envs: int, warm: int, window: int,
+                parallel: bool | None = None):
+    """A timed run: vector env env-steps over steps ``warm .. warm + window`` after a
+    seeded reset; returns ``(run, venv)``."""
     from smahc_env.vector_env import PanelFlutterVectorEnv
 
     venv = PanelFlutterVectorEnv(num_envs=n_envs, parallel=parallel, **kwargs)
@@ -165,9 +178,7 @@ def bench_vector(kwargs: dict, n_envs: int, warm: int, window: int, repeats: int
             venv.step(acts)
         return window * n_envs, time.perf_counter() - t0
 
-    rate, _ = _median_rate(run, repeats)
-    return {"num_envs": n_envs, "env_steps_per_s": rate, "threaded": venv.core.parallel,
-            "real_time_factor": rate * venv.params.control_dt}
+    return run, venv
 
 
 def bench_cartpole(n_envs_list, steps: int, repeats: int) -> dict:
@@ -262,14 +273,32 @@ def main(argv=None) -> int:
                              "load_before": os.getloadavg()}, "mesh": args.mesh}
     res["single"] = single = bench_single(kwargs, args.steps, args.repeats)
     W, K = args.warm, args.window
-    single["window_steps_per_s"] = bench_window_single(kwargs, W, K, max(5, 300 // K),
-                                                       args.repeats)
-    res["vector"] = []
+    # the single env over the vector cases' window, and the vector cases, round-robin: the
+    # ratios are medians of per-repeat ratios (the machine's speed drifts by 2x)
+    cases = {"single": window_single_case(kwargs, W, K, max(5, 300 // K))}
+    venvs = {}
     for n in args.envs:
-        res["vector"].append(bench_vector(kwargs, n, W, K, args.repeats))
+        cases[n], venvs[n] = vector_case(kwargs, n, W, K)
     nmax = max(args.envs)
     if nmax > 1:  # the same batch on one thread: separates batching from threading
-        res["vector_serial"] = bench_vector(kwargs, nmax, W, K, args.repeats, parallel=False)
+        cases["serial"], venvs["serial"] = vector_case(kwargs, nmax, W, K, parallel=False)
+    for fn in cases.values():  # warm-up
+        fn()
+    rates = _interleaved_rates(cases, args.repeats)
+    single["window_steps_per_s"] = statistics.median(rates["single"])
+
+    def vector_result(name, n):
+        r = rates[name]
+        ratios = [a / b for a, b in zip(r, rates["single"], strict=True)]
+        rate = statistics.median(r)
+        return {"num_envs": n, "env_steps_per_s": rate, "threaded": venvs[name].core.parallel,
+                "real_time_factor": rate * venvs[name].params.control_dt,
+                "ratio_to_single": statistics.median(ratios),
+                "ratio_to_single_range": [min(ratios), max(ratios)]}
+
+    res["vector"] = [vector_result(n, n) for n in args.envs]
+    if "serial" in cases:
+        res["vector_serial"] = vector_result("serial", nmax)
     res["cartpole"] = cp = bench_cartpole(args.envs, 2000, args.repeats)
     if not args.no_ppo:
         res["ppo"] = [bench_ppo(kwargs, args.ppo_envs, args.ppo_steps, args.ppo_rollouts, bs)
@@ -277,7 +306,6 @@ def main(argv=None) -> int:
     res["machine"]["load_after"] = os.getloadavg()
 
     for v in res["vector"] + ([res["vector_serial"]] if "vector_serial" in res else []):
-        v["ratio_to_single"] = v["env_steps_per_s"] / single["window_steps_per_s"]
         v["ratio_to_cartpole_vector"] = v["env_steps_per_s"] / cp["vector"][v["num_envs"]]
     single["ratio_to_cartpole"] = single["steps_per_s"] / cp["single_steps_per_s"]
     big = max(res["vector"], key=lambda v: v["num_envs"])
@@ -307,13 +335,15 @@ def main(argv=None) -> int:
           f"{s['kernel_fixed_cost_us']:.2f} us")
     for v in res["vector"]:
         print(f"vector {v['num_envs']:5d} envs  {v['env_steps_per_s']:9.0f} env-steps/s  RTF "
-              f"{v['real_time_factor']:7.1f}  {v['ratio_to_single']:5.2f} x single  "
+              f"{v['real_time_factor']:7.1f}  {v['ratio_to_single']:5.2f} x single "
+              f"[{v['ratio_to_single_range'][0]:.2f}-{v['ratio_to_single_range'][1]:.2f}]  "
               f"({v['ratio_to_cartpole_vector']:.5f} x CartPole vector "
               f"{cp['vector'][v['num_envs']]:.0f}/s)")
     if "vector_serial" in res:
         v = res["vector_serial"]
         print(f"vector {v['num_envs']:5d} envs, one thread: {v['env_steps_per_s']:9.0f} "
-              f"env-steps/s ({v['ratio_to_single']:.2f} x single)")
+              f"env-steps/s ({v['ratio_to_single']:.2f} x single "
+              f"[{v['ratio_to_single_range'][0]:.2f}-{v['ratio_to_single_range'][1]:.2f}])")
     for p in res.get("ppo", []):
         print(f"PPO {p['num_envs']} envs x {p['n_steps']} steps x {p['rollouts']} rollouts, "
               f"batch {p['batch_size']}: wall {p['wall_s']:.2f} s, env {p['env_s']:.2f} s = "

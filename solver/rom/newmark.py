@@ -801,6 +801,10 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     The iteration matrix ``J~`` is refactorised per ``mode`` and whenever
     ``theta_k > rho``.
 
+    With ``STOP_PREDICTED`` and the linearised predictor a step may be a *linear step*, taken
+    with no iteration (``k = 0``) where the a-priori bound of the module docstring allows;
+    runs of them go through :func:`_linear_steps` (the same arithmetic in a tight loop).
+
     Parameters
     ----------
     q, v, a : ndarray (N,), in/out
