@@ -60,7 +60,7 @@ def heating_fraction(T, T_amb, T_max):
 
 
 @njit(cache=True)
-def interval_motion(rec_q, n_rec, qs, S):
+def interval_motion(rec_q, n_rec, qs, S, ws):
     """Mean square and peak of the sensor deflections about the static state over an interval.
 
     Parameters
@@ -74,6 +74,8 @@ def interval_motion(rec_q, n_rec, qs, S):
         Static state ``q_s(T, lambda)``.
     S : ndarray, shape (n_s, N)
         Sensor matrix (``w/h`` at the sensors per unit ``q``).
+    ws : ndarray, shape (>= n_s,), work
+        Receives the static sensor deflections ``S q_s``.
 
     Returns
     -------
@@ -90,17 +92,22 @@ def interval_motion(rec_q, n_rec, qs, S):
     if n_rec <= 0:
         r0 = 0
         r1 = 1
+    for i in range(n_s):  # the static deflections, once
+        t = 0.0
+        for j in range(n):
+            t += S[i, j] * qs[j]
+        ws[i] = t
     acc = 0.0
     peak = 0.0
     dpeak = 0.0
     for r in range(r0, r1):
+        qr = rec_q[r]
         for i in range(n_s):
             w = 0.0
-            ws = 0.0
+            si = S[i]
             for j in range(n):
-                w += S[i, j] * rec_q[r, j]
-                ws += S[i, j] * qs[j]
-            d = w - ws
+                w += si[j] * qr[j]
+            d = w - ws[i]
             acc += d * d
             aw = abs(w)
             if aw > peak:

@@ -128,6 +128,45 @@ def info_dict(o: list) -> dict:
 
 # ----------------------------------------------------------------------------- kernels
 @njit(cache=True)
+def _nodal_peak(W, r0, q):
+    """``max_r |W[r] . q|`` over rows ``r0..`` (four independent dot products per pass; each
+    summed in the order of ``j``; a NaN row is skipped, as by ``>``)."""
+    n = q.shape[0]
+    nr = W.shape[0]
+    amp = 0.0
+    r = r0
+    while r + 4 <= nr:
+        w0 = 0.0
+        w1 = 0.0
+        w2 = 0.0
+        w3 = 0.0
+        k0 = W[r]
+        k1 = W[r + 1]
+        k2 = W[r + 2]
+        k3 = W[r + 3]
+        for j in range(n):
+            qj = q[j]
+            w0 += k0[j] * qj
+            w1 += k1[j] * qj
+            w2 += k2[j] * qj
+            w3 += k3[j] * qj
+        for t in (abs(w0), abs(w1), abs(w2), abs(w3)):
+            if t > amp:
+                amp = t
+        r += 4
+    while r < nr:
+        w = 0.0
+        kr = W[r]
+        for j in range(n):
+            w += kr[j] * q[j]
+        t = abs(w)
+        if t > amp:
+            amp = t
+        r += 1
+    return amp
+
+
+@njit(cache=True)
 def _table_interp(tab, dT):
     """Linear interpolation of ``tab[1](tab[0])`` at ``dT``; NaN off the grid or next to NaN."""
     n = tab.shape[1]
@@ -387,15 +426,11 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, 
                   Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, 1, rec_q, rec_v, info)
     status = info[_nm.INFO_STATUS]
     steps = info[_nm.INFO_STEPS]
-    motion, peak, motion_peak = interval_motion(rec_q, steps, qs, S)
+    motion, peak, motion_peak = interval_motion(rec_q, steps, qs, S, buf)
     amp = peak
-    for r in range(ns, W.shape[0]):
-        w = 0.0
-        for j in range(n):
-            w += W[r, j] * q[j]
-        w = abs(w)
-        if w > amp:
-            amp = w
+    t = _nodal_peak(W, ns, q)
+    if t > amp:
+        amp = t
     if not math.isfinite(amp):
         amp = np.inf
     limit = prm[PRM_LIMIT]
@@ -449,7 +484,7 @@ def _step_serial(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3
     """Advance every panel one control interval, serially (work slot 0)."""
     B, _, n = X.shape
     wk = _carve(wf[0], wi[0], n, Kstg.shape[1], Kstg.shape[2], int(prm[PRM_NSUB]),
-                obs.shape[1])
+                max(obs.shape[1], int(prm[PRM_NS])))
     for b in range(B):
         _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq,
                     W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7], wk[8],
@@ -472,7 +507,7 @@ def _step_parallel(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, 
         b0 = (s * B) // nch
         b1 = ((s + 1) * B) // nch
         wk = _carve(wf[s], wi[s], n, Kstg.shape[1], Kstg.shape[2], int(prm[PRM_NSUB]),
-                    obs.shape[1])
+                    max(obs.shape[1], int(prm[PRM_NS])))
         for b in range(b0, b1):
             _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA,
                         pq, W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7],
@@ -761,7 +796,7 @@ class PanelBatch:
         self.prm = self._kernel_params(params, ph)
         n_slots = int(numba.config.NUMBA_NUM_THREADS) if self.parallel else 1
         nf, ni = work_sizes(n, ph.Kstg.shape[1], ph.Kstg.shape[2], params.substeps,
-                            self.spec.dim)
+                            max(self.spec.dim, self.spec.n_sensors))
         self._wf = np.zeros((n_slots, nf))
         self._wi = np.zeros((n_slots, ni), dtype=np.int64)
         self._args = (self.X, self.SC, self.pan, self.out, self.obs, ph.T_grid, ph.K1g, ph.r0g,

@@ -473,7 +473,7 @@ def test_reward_functions_on_hand_computed_cases():
 
     S = np.array([[1.0, 0.0], [0.0, 2.0]])
     rec = np.array([[9.0, 9.0], [1.0, 1.0], [3.0, 1.0]])  # row 0 (the start) is skipped
-    ms, peak, motion_peak = interval_motion(rec, 2, np.array([1.0, 0.0]), S)
+    ms, peak, motion_peak = interval_motion(rec, 2, np.array([1.0, 0.0]), S, np.empty(2))
     # about q_s = (1, 0) the sensors read (0, 2) and (2, 2); in total (1, 2) and (3, 2)
     assert ms == pytest.approx((0 + 4 + 4 + 4) / 4) and peak == 3.0 and motion_peak == 2.0
     assert heating_fraction(30.0, 20.0, 40.0) == 0.5
