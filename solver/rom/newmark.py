@@ -667,7 +667,7 @@ def linear_step_constants(Kstg, n):
     return out
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _nonlinear_force(Kst, A0T, q, x, E, g2, zero, out):
     """``out = r_nl(q) = E(q) q = K_2(q, q) + K_3(q, q, q)``; ``zero`` (N,) work, zeroed."""
     packed_E(Kst, q, x, E, g2, False)
