@@ -262,7 +262,7 @@ def locate(T_grid, T):
     return lo, theta, 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def linear_coefficients(T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq, A0T, KlT, f0):
     """Interpolate the linear coefficients of one panel for one call (not per step).
 
@@ -309,7 +309,7 @@ def linear_coefficients(T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq, A0T, KlT, f0)
     return idx, theta, clamped
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def interpolate_packed(idx, theta, Kstg, Kst):
     """``Kst = (1 - theta) Kstg[idx] + theta Kstg[idx + 1]`` (exactly ``Kstg[idx]`` when
     ``theta == 0``): the packed quadratic and cubic coefficients at one temperature.
@@ -446,7 +446,7 @@ def lu_solve(LU, piv, dinv, b):
         b[iu] = s * dinv[iu]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lu_inverse_transposed(LU, piv, dinv, X, rowsum):
     """``X = (A^-1)^T`` from :func:`lu_factor` output, and the absolute row sums of
     ``A^-1`` (``max(rowsum) = ||A^-1||_inf``).
@@ -554,7 +554,7 @@ def _accumulate_rows(K, x, r0, r1, y):
         r += 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def packed_E(Kst, q, x, E, g2, want_g2):
     """Packed :math:`E(q) = G_2(q) + G_3(q)` and optionally :math:`G_2(q)`, one pass.
 
@@ -707,20 +707,23 @@ def _linear_step_ok(q, u, tol, share, ainv, c2, c3):
     return e_b <= allowed
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _linear_steps(q, v, a, QT, gneg, w, u, a0, c4, h, tol, ainv, c2, c3, n_max, steps0,
                   record_every, rec_q, rec_v):
     """Consecutive linear steps of :func:`panel_run` (the same arithmetic as its general
     step takes for a linear step, in a tight loop), at most ``n_max``, stopping before the
-    first step that fails :func:`_linear_step_ok` or would make the state non-finite (the
-    general step then takes it, and reports it).
+    first step that fails :func:`_linear_step_ok` (the general step then takes it) or would
+    make the state non-finite (reported).
 
     Returns
     -------
     done : int
         Steps taken (``q, v, a`` updated in place, recorded per ``record_every`` counting
         from ``steps0``). ``a_{n-1}`` is not kept: only the acceleration predictors use it,
-        and linear steps only occur with the linearised one.
+        and linear steps only occur with the linearised one. When ``done < n_max``, ``u``
+        and ``w`` hold the refused step's linear step and ``w``.
+    nonfinite : bool
+        The step after the last one taken would make the state non-finite.
     """
     n = q.shape[0]
     four_h2 = 4.0 / (h * h)
@@ -730,7 +733,7 @@ def _linear_steps(q, v, a, QT, gneg, w, u, a0, c4, h, tol, ainv, c2, c3, n_max, 
             w[j] = a0 * q[j] + c4 * v[j] + a[j]
         _linear_step(QT, w, q, gneg, u)
         if not _linear_step_ok(q, u, tol, 0.5, ainv, c2, c3):
-            return s
+            return s, False
         for i in range(n):  # w is free: it takes a_{n+1} until all are known finite
             w[i] = four_h2 * (u[i] - h * v[i]) - a[i]
         finite = True
@@ -738,7 +741,7 @@ def _linear_steps(q, v, a, QT, gneg, w, u, a0, c4, h, tol, ainv, c2, c3, n_max, 
             if not (math.isfinite(w[i]) and math.isfinite(two_h * u[i] - v[i])):
                 finite = False
         if not finite:
-            return s
+            return s, True
         for i in range(n):
             v[i] = two_h * u[i] - v[i]
             a[i] = w[i]
@@ -749,7 +752,7 @@ def _linear_steps(q, v, a, QT, gneg, w, u, a0, c4, h, tol, ainv, c2, c3, n_max, 
             for i in range(n):
                 rec_q[row, i] = q[i]
                 rec_v[row, i] = v[i]
-    return n_max
+    return n_max, False
 
 
 @njit(cache=True, inline="always")
@@ -941,11 +944,15 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     since = 0  # steps since C was measured
     rt_zero = True  # the extrapolated nonlinear force is zero (none known or after linear steps)
     while steps < n_steps:
+        have_u = False  # u holds the predictor
         if lin_test and rt_zero:
-            # a run of linear steps (tight loop; it stops before the first step that is not
-            # one, which the general step below then takes)
-            done = _linear_steps(q, v, a, QT, gneg, w, u, a0, c4, h, tol, ainv, c2, c3,
-                                 n_steps - steps, steps, record_every, rec_q, rec_v)
+            # Where the extrapolated nonlinear force r~ is zero (none known yet, or after
+            # linear steps) the linear step is the linearised predictor: a run of them in
+            # a tight loop, which stops before the first step that is not one and leaves
+            # that step's linear step in u (the predictor of the Newton step below)
+            done, nonfinite = _linear_steps(q, v, a, QT, gneg, w, u, a0, c4, h, tol, ainv,
+                                            c2, c3, n_steps - steps, steps, record_every,
+                                            rec_q, rec_v)
             if done > 0:
                 if n_rnl != 2:  # r_nl(q_0) was never formed: carry the force as zero
                     for i in range(n):
@@ -954,15 +961,18 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
                     n_rnl = 2
                 steps += done
                 since += done
-                if steps >= n_steps:
-                    break
+            if nonfinite:
+                status = STATUS_NONFINITE
+                break
+            if steps >= n_steps:
+                break
+            have_u = True
         for j in range(n):
             w[j] = a0 * q[j] + c4 * v[j] + a[j]
         need_J = ((mode == MODE_FULL or mode == MODE_PREDICTOR) or (not have_J)
                   or (mode == MODE_ADAPTIVE and not keep_J))
         converged = False
         linear_step = False
-        have_u = False  # u holds the predictor
         # Linear step: where the nonlinear force is negligible, u = -A0^-1 d = Q w - q -
         # A0^-1 f0. Its error is at most ||A0^-1|| (c2 ||q^||^2 + c3 ||q^||^3) / (1 -
         # ||A0^-1|| L), ||r_nl(q)|| <= c2 ||q||^2 + c3 ||q||^3 and L = 2 c2 rho + 3 c3 rho^2
@@ -970,15 +980,9 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
         # allowed error is relative to the motion, tol ||q^|| / 2, not to q_scale: the
         # neglected force acts coherently over many steps, so it must stay small against
         # the motion however small that is (a Newton step's error is incoherent and far
-        # below its bound). Where the extrapolated nonlinear force r~ is zero the linear
-        # step is the linearised predictor and is tested directly (no d needed); otherwise
+        # below its bound). Where r~ is zero it was tested above (_linear_steps); otherwise
         # the predictor is tested first (half the allowance), which spares computing the
         # linear step where it would fail.
-        if lin_test and rt_zero:
-            _linear_step(QT, w, q, gneg, u)
-            have_u = True
-            converged = _linear_step_ok(q, u, tol, 0.5, ainv, c2, c3)
-            linear_step = converged
         if not converged:
             # step constants: d = K_l q_n + f0 - M[(4/h + c) v_n + a_n] = f0 + A0 q_n - M w
             for i in range(n):
@@ -1011,13 +1015,12 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
                     _apply_inverse(A0iT, R, u)
                     if (lin_test and not have_u
                             and _linear_step_ok(q, u, tol, 0.25, ainv, c2, c3)):
-                        _linear_step(QT, w, q, gneg, u)
-                        if _linear_step_ok(q, u, tol, 0.5, ainv, c2, c3):
+                        _linear_step(QT, w, q, gneg, qk)  # qk: free until Newton
+                        if _linear_step_ok(q, qk, tol, 0.5, ainv, c2, c3):
+                            for i in range(n):
+                                u[i] = qk[i]
                             converged = True
                             linear_step = True
-                        else:
-                            # back to the predictor
-                            _apply_inverse(A0iT, R, u)
             else:
                 # predictor: a_{n+1} ~ a_n + ext (a_n - a_{n-1})
                 for i in range(n):
