@@ -4,8 +4,9 @@ Cases (each the median of ``--repeats`` timed runs after a warm-up that compiles
 
 * ``single``: the raw environment (``PanelFlutterEnv``) and the ``gym.make`` one (with
   Gymnasium's wrappers), env-steps/s and real-time factor (simulated s per wall s =
-  env-steps/s x control_dt); the Python overhead per step beyond the kernel (step wall
-  time minus the kernel call's wall time, measured around the call) and the kernel
+  env-steps/s x control_dt); the Python overhead per step beyond the kernel (the steps'
+  wall time minus that of the same episodes replayed with the kernel called directly:
+  same seeds, resets and action, hence the same states) and the kernel
   call's own fixed cost (dispatch and argument unboxing: the call with the panel
   skipped);
 * ``vector``: the native vector environment at ``--envs`` (default 1, 64, 1024)
@@ -70,20 +71,32 @@ def bench_single(kwargs: dict, steps: int, repeats: int) -> dict:
     seed = [1]
 
     def run():
-        env.reset(seed=seed[0])
+        # env.step over `steps` steps, then the same episodes again with the kernel called
+        # directly (the same seeds, resets and action: the same panel states, bit for bit);
+        # the Python overhead is the difference
+        s0 = seed[0]
         seed[0] += 1
-        k0 = core.kernel_time
+        env.reset(seed=s0)
+        ends = []
         t0 = time.perf_counter()
-        n = 0
         for _ in range(steps):
             _, _, te, tr, _ = env.step(act)
-            n += 1
-            if te or tr:
+            e = te or tr
+            ends.append(e)
+            if e:
                 env.reset()
         s = time.perf_counter() - t0
-        per_step.append(s / n)
-        per_kernel.append((core.kernel_time - k0) / n)
-        return n, s
+        env.reset(seed=s0)
+        kernel, kargs = env._kernel, env._kernel_args
+        kargs[0][0] = float(act[0])
+        t0 = time.perf_counter()
+        for e in ends:
+            kernel(*kargs)
+            if e:
+                env.reset()
+        per_kernel.append((time.perf_counter() - t0) / steps)
+        per_step.append(s / steps)
+        return steps, s
 
     rate, _ = _median_rate(run, repeats)
     overhead = statistics.median(a - b for a, b in zip(per_step, per_kernel, strict=True))
@@ -93,7 +106,7 @@ def bench_single(kwargs: dict, steps: int, repeats: int) -> dict:
     for _ in range(repeats):
         t0 = time.perf_counter()
         for _ in range(2000):
-            core._kernel(env._act, *core._args)
+            env._kernel(*env._kernel_args)
         calls.append((time.perf_counter() - t0) / 2000)
     core.pan[0, P_SKIP] = 0.0
     wrapped = gym.make("smahc/PanelFlutter-v0", **kwargs)

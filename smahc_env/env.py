@@ -3,7 +3,6 @@ r"""``smahc/PanelFlutter-v0``: supersonic panel flutter suppressed by SMA activa
 from __future__ import annotations
 
 import math
-from time import perf_counter
 
 import gymnasium as gym
 import numpy as np
@@ -190,6 +189,9 @@ class PanelFlutterEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.observation_space = self.core.spec.space()
         self._act = np.zeros(1)
+        # the kernel and its whole argument tuple, bound once (no tuple built per step)
+        self._kernel = self.core._kernel
+        self._kernel_args = (self._act, *self.core._args)
         self._obs = self.core.obs
         self._obs0 = self.core.obs[0]
         self._out = self.core.out[0]
@@ -247,10 +249,7 @@ class PanelFlutterEnv(gym.Env):
         if not math.isfinite(x):
             raise SmahcInputError("action", f"must be finite (got {x})")
         self._act[0] = x
-        core = self.core
-        t0 = perf_counter()
-        core._kernel(self._act, *core._args)
-        core.kernel_time += perf_counter() - t0
+        self._kernel(*self._kernel_args)
         o = self._out.tolist()
         return (self._obs0.copy(), o[O_REWARD], o[O_TERMINATED] != 0.0,
                 o[O_TRUNCATED] != 0.0, info_dict(o))

@@ -803,7 +803,6 @@ class PanelBatch:
                       ph.Kstg, ph.Kbg, ph.rom.K2, ph.rom.K3, ph.MA, ph.pq, self.W, ph.tab, self.prm,
                       self._wf, self._wi)
         self._Wn_q = ph.W_nodes
-        self.kernel_time = 0.0
 
     @staticmethod
     def _stepper_defaults(ph) -> dict:
@@ -916,11 +915,9 @@ class PanelBatch:
     # ---- step ----------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> None:
         """Advance every panel (``pan[:, P_SKIP] == 0``) one control interval."""
-        t0 = time.perf_counter()
         if self.parallel:
             self.prm[PRM_NCHUNK] = numba.get_num_threads()
         self._kernel(actions, *self._args)
-        self.kernel_time += time.perf_counter() - t0
 
     # ---- info ----------------------------------------------------------------------
     def info(self, b: int) -> dict:
