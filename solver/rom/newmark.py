@@ -997,10 +997,9 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
             if lin_pred:
                 if n_rnl == 0:
                     # the first step of the call is not linear: the predictor needs r_nl(q_0)
-                    # (constant extrapolation)
-                    if not kst_ready:
-                        interpolate_packed(idx, theta, Kstg, Kst)
-                        kst_ready = True
+                    # (constant extrapolation; no step taken yet, so Kst is not interpolated)
+                    interpolate_packed(idx, theta, Kstg, Kst)
+                    kst_ready = True
                     _nonlinear_force(Kst, A0T, q, x, E, g2, tmp, rnl)
                     n_rnl = 1
                     rt_zero = False
@@ -1126,12 +1125,13 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
             status = STATUS_NONFINITE
             break
         if linear_step:
-            # the nonlinear force is below the tolerance: carry it as zero
-            if not rt_zero or n_rnl != 2:
-                for i in range(n):
-                    rnl_prev[i] = 0.0
-                    rnl[i] = 0.0
-                rt_zero = True
+            # the nonlinear force is below the tolerance: carry it as zero (a linear step
+            # is taken here only after the predictor test, i.e. when r~ was not zero; runs
+            # from r~ = 0 go through _linear_steps above)
+            for i in range(n):
+                rnl_prev[i] = 0.0
+                rnl[i] = 0.0
+            rt_zero = True
             n_rnl = 2
         elif n_rnl > 0:
             rt_zero = False
