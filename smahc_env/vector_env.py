@@ -28,7 +28,7 @@ One control interval, per panel (formulation secs. 5-7; ``dT = T - T_ref``)
 5. Optional disturbance (``disturbance > 0``): the modal velocity receives the interval's
    kick ``Delta q'`` (drawn at reset, see :meth:`PanelBatch.reset_panel`) and the
    acceleration ``-g_a Delta q'`` (the damping term stays consistent).
-6. Newmark average acceleration over the interval (:func:`solver.rom.newmark.panel_run`,
+6. Newmark average acceleration over the interval (:func:`solver.rom.newmark.panels_run`,
    ``substeps`` steps of ``Delta tau = omega0 dt``) on the total ``q``; damping
    ``g_a = sqrt(lambda mu/M)``.
 7. Reward (:mod:`smahc_env.rewards`), termination (``|w|/h`` above the limit at a sensor
@@ -297,7 +297,7 @@ def static_newton(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, tol, max_iter
 def work_sizes(N, nr, ncol, nsub, dim) -> tuple[int, int]:
     """Lengths of one thread's float64 and int64 work buffers (see :func:`_carve`)."""
     nf = (nr * ncol + 4 * N * N + _nm.N_VEC_N * N + _nm.N_VEC_X * max(nr, ncol)
-          + 2 * (nsub + 1) * N + N + N * N + N + max(dim, 1))
+          + 2 * (nsub + 1) * N + N + N * N + N + 3 + max(dim, 1))
     return nf, 2 * N + _nm.INFO_SIZE
 
 
@@ -334,18 +334,21 @@ def _carve(wf, wi, N, nr, ncol, nsub, dim):
     o += N * N
     dinv = wf[o:o + N]
     o += N
+    tlc = wf[o:o + 3]
+    o += 3
     buf = wf[o:o + max(dim, 1)]
     piv = wi[0:N]
     piv0 = wi[N:2 * N]
-    info = wi[2 * N:2 * N + _nm.INFO_SIZE]
-    return Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, rec_q, rec_v, info, qtry, Js, dinv, buf
+    info = wi[2 * N:2 * N + _nm.INFO_SIZE].reshape(1, _nm.INFO_SIZE)
+    return (Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, rec_q, rec_v, info, qtry, Js, dinv,
+            buf, tlc)
 
 
 @njit(cache=True)
 def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq, W,
                 tab, prm,
                 Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, rec_q, rec_v, info, qtry, Js,
-                dinv, buf):
+                dinv, buf, tlc):
     """One control interval of panel ``b`` (see the module docstring)."""
     if pan[b, P_SKIP] != 0.0:
         return
@@ -398,7 +401,7 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, 
     if dTh != pan[b, P_QS_DT] or lam_h != pan[b, P_QS_LAM]:
         for i in range(n):
             qtry[i] = qs[i]
-        # piv and vecN are panel_run's work, free until it runs below
+        # piv and vecN are panels_run's work, free until it runs below
         st, _ = static_newton(qtry, dTh, lam_h, T_grid, K1g, K2d, K3d, r0g, Aq, pq,
                               prm[PRM_STOL], int(prm[PRM_SMAXIT]), dinv, Js, piv, vecN[0])
         if st == STATIC_OK:
@@ -419,13 +422,16 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, 
     for j in range(n):
         rec_q[0, j] = q[j]
         rec_v[0, j] = v[j]
-    _nm.panel_run(q, v, a, dTh, lam_h, c, prm[PRM_H], int(prm[PRM_NSUB]),
-                  T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
-                  prm[PRM_TOL], prm[PRM_QSCALE], int(prm[PRM_MAXIT]), int(prm[PRM_MODE]),
-                  prm[PRM_RHO], int(prm[PRM_PRED]), int(prm[PRM_STOP]),
-                  Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, 1, rec_q, rec_v, info)
-    status = info[_nm.INFO_STATUS]
-    steps = info[_nm.INFO_STEPS]
+    tlc[0] = dTh
+    tlc[1] = lam_h
+    tlc[2] = c
+    _nm.panels_run(X[b, 0:1], X[b, 1:2], X[b, 2:3], tlc[0:1], tlc[1:2], tlc[2:3], prm[PRM_H],
+                   int(prm[PRM_NSUB]), T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
+                   prm[PRM_TOL], prm[PRM_QSCALE], int(prm[PRM_MAXIT]), int(prm[PRM_MODE]),
+                   prm[PRM_RHO], int(prm[PRM_PRED]), int(prm[PRM_STOP]), 0, 1,
+                   Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, 1, rec_q, rec_v, info)
+    status = info[0, _nm.INFO_STATUS]
+    steps = info[0, _nm.INFO_STEPS]
     motion, peak, motion_peak = interval_motion(rec_q, steps, qs, S, buf)
     amp = peak
     t = _nodal_peak(W, ns, q)
@@ -474,7 +480,7 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, 
     o[O_STATUS] = status
     o[O_TERMINATED] = 1.0 if terminated else 0.0
     o[O_TRUNCATED] = 1.0 if truncated else 0.0
-    o[O_NEWTON] = info[_nm.INFO_ITER_TOTAL] / steps if steps > 0 else 0.0
+    o[O_NEWTON] = info[0, _nm.INFO_ITER_TOTAL] / steps if steps > 0 else 0.0
     o[O_STATIC] = sstat
 
 
@@ -488,7 +494,7 @@ def _step_serial(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3
     for b in range(B):
         _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq,
                     W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7], wk[8],
-                    wk[9], wk[10], wk[11], wk[12], wk[13], wk[14], wk[15])
+                    wk[9], wk[10], wk[11], wk[12], wk[13], wk[14], wk[15], wk[16])
 
 
 @njit(cache=True, parallel=True)
@@ -511,7 +517,7 @@ def _step_parallel(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, 
         for b in range(b0, b1):
             _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA,
                         pq, W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7],
-                        wk[8], wk[9], wk[10], wk[11], wk[12], wk[13], wk[14], wk[15])
+                        wk[8], wk[9], wk[10], wk[11], wk[12], wk[13], wk[14], wk[15], wk[16])
 
 
 @njit(cache=True)
@@ -527,21 +533,22 @@ _KERNELS = (_table_interp, static_residual_jacobian, static_newton,
 
 #: The engine kernel this module calls, and the parameters it passes (checked at run time
 #: so that a change of the engine's signature gives a clear error, not a numba typing one).
-PANEL_RUN_PARAMETERS = (
-    "q", "v", "a", "T", "lam", "c", "h", "n_steps", "T_grid", "K1g", "r0g", "Kstg", "Kbg", "M",
-    "Aq", "pq", "tol", "q_scale", "max_iter", "mode", "rho", "predictor", "stop", "Kst", "A0T",
-    "QT", "LU", "piv", "A0iT", "piv0", "vecN", "vecX", "record_every", "rec_q", "rec_v", "info")
+PANELS_RUN_PARAMETERS = (
+    "Q", "V", "A", "T", "lam", "c", "h", "n_steps", "T_grid", "K1g", "r0g", "Kstg", "Kbg", "M",
+    "Aq", "pq", "tol", "q_scale", "max_iter", "mode", "rho", "predictor", "stop", "b0", "b1",
+    "Kst", "A0T", "QT", "LU", "piv", "A0iT", "piv0", "vecN", "vecX", "record_every", "rec_q",
+    "rec_v", "info")
 
 
 def check_engine() -> None:
-    """Raise RuntimeError if :func:`solver.rom.newmark.panel_run` no longer takes
-    :data:`PANEL_RUN_PARAMETERS`."""
+    """Raise RuntimeError if :func:`solver.rom.newmark.panels_run` no longer takes
+    :data:`PANELS_RUN_PARAMETERS`."""
     import inspect
 
-    got = tuple(inspect.signature(_nm.panel_run.py_func).parameters)
-    if got != PANEL_RUN_PARAMETERS:
-        raise RuntimeError("solver.rom.newmark.panel_run changed its parameters: smahc_env."
-                           f"vector_env passes {PANEL_RUN_PARAMETERS}, the engine takes {got}")
+    got = tuple(inspect.signature(_nm.panels_run.py_func).parameters)
+    if got != PANELS_RUN_PARAMETERS:
+        raise RuntimeError("solver.rom.newmark.panels_run changed its parameters: smahc_env."
+                           f"vector_env passes {PANELS_RUN_PARAMETERS}, the engine takes {got}")
 _DEPENDENCIES = (Path(_nm.__file__),
                  Path(__file__).with_name("rewards.py"),
                  Path(__file__).with_name("observations.py"))

@@ -48,6 +48,9 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numba
@@ -240,6 +243,39 @@ class CubicCoefficients:
     index: int
     theta: float
     clamped: bool
+
+
+# --------------------------------------------------------------------------- threads
+_pool: ThreadPoolExecutor | None = None
+_pool_pid = 0
+_pool_lock = threading.Lock()
+
+
+def _run_chunks(fn, n_chunks: int) -> None:
+    """``fn(s)`` for ``s = 0 .. n_chunks - 1``: chunk 0 in the calling thread, the others in
+    a shared pool of threads (the kernels release the GIL). Exceptions propagate; every
+    chunk has finished when this returns.
+
+    The pool is created on first use (and again in a forked child, which does not inherit
+    its threads).
+    """
+    if n_chunks <= 1:
+        fn(0)
+        return
+    global _pool, _pool_pid
+    with _pool_lock:
+        if _pool is None or _pool_pid != os.getpid() or _pool._max_workers < n_chunks - 1:
+            _pool = ThreadPoolExecutor(
+                max_workers=max(n_chunks - 1, int(numba.config.NUMBA_NUM_THREADS) - 1),
+                thread_name_prefix="smahc-newmark")
+            _pool_pid = os.getpid()
+        pool = _pool
+    futures = [pool.submit(fn, s) for s in range(1, n_chunks)]
+    try:
+        fn(0)
+    finally:
+        for f in futures:
+            f.result()
 
 
 @dataclass(frozen=True)
@@ -677,7 +713,7 @@ class NewmarkStepper:
         also after the first iteration, when it was a Newton step, if ``4 C ||du_1||^2`` is
         below the bound, ``C = ||du_2|| / ||du_1||^2`` being the Newton constant measured
         at a recent step (re-measured at least every ``REMEASURE_EVERY`` = 8 steps; see
-        :func:`solver.rom.newmark.panel_run`). Mostly one iteration a step; with the
+        :func:`solver.rom.newmark.panels_run`). Mostly one iteration a step; with the
         linearised predictor, none where an a-priori bound shows the nonlinear force
         below ``tol`` relative to the motion (linear steps, see :mod:`solver.rom.newmark`).
     n_slots : int, optional
@@ -738,7 +774,7 @@ class NewmarkStepper:
         self._wvecN = np.zeros((S, _nm.N_VEC_N, n))
         self._wvecX = np.zeros((S, _nm.N_VEC_X, max(n + npair, npad)))
         self._rec_dummy = np.zeros((1, n))
-        self._info1 = np.zeros(_nm.INFO_SIZE, dtype=np.int64)
+        self._info1 = np.zeros((1, _nm.INFO_SIZE), dtype=np.int64)
 
     def make_info(self, B):
         """Preallocated ``info`` (B, INFO_SIZE) int64 array for :meth:`advance`."""
@@ -794,13 +830,21 @@ class NewmarkStepper:
             raise SmahcInputError("info", f"expected a C-contiguous int64 array of shape "
                                           f"({B}, {_nm.INFO_SIZE})")
         if B > 0:
-            n_chunks = min(B, self.n_slots, numba.get_num_threads())
-            _nm.batch_run(q, v, a, T, lam, c, self.dt, n_steps, *self.system.kernel_arrays(),
-                          self.tol, self.q_scale, self.max_iter, self._mode, self.rho,
-                          self._predictor, self._stop, max(n_chunks, 1), self._slot_stride,
-                          self._wKst, self._wA0T, self._wQT, self._wLU, self._wpiv,
-                          self._wA0iT, self._wpiv0,
-                          self._wvecN, self._wvecX, self._rec_dummy, info)
+            n_chunks = max(1, min(B, self.n_slots, numba.get_num_threads()))
+            head = (q, v, a, T, lam, c, self.dt, n_steps, *self.system.kernel_arrays(),
+                    self.tol, self.q_scale, self.max_iter, self._mode, self.rho,
+                    self._predictor, self._stop)
+            st = self._slot_stride
+
+            def chunk(s):
+                w = s * st
+                _nm.panels_run(*head, (s * B) // n_chunks, ((s + 1) * B) // n_chunks,
+                               self._wKst[w], self._wA0T[w], self._wQT[w], self._wLU[w],
+                               self._wpiv[w], self._wA0iT[w], self._wpiv0[w],
+                               self._wvecN[w], self._wvecX[w], 0, self._rec_dummy,
+                               self._rec_dummy, info)
+
+            _run_chunks(chunk, n_chunks)
         return BatchResult(
             status_code=info[:, _nm.INFO_STATUS],
             steps_done=info[:, _nm.INFO_STEPS],
@@ -858,12 +902,14 @@ class NewmarkStepper:
         else:
             rec_q = rec_v = self._rec_dummy
         info = self._info1
-        _nm.panel_run(q, v, a, T, lam, c, self.dt, n_steps, *sysm.kernel_arrays(),
-                      self.tol, self.q_scale, self.max_iter, self._mode, self.rho,
-                      self._predictor, self._stop,
-                      self._wKst[0], self._wA0T[0], self._wQT[0], self._wLU[0], self._wpiv[0],
-                      self._wA0iT[0], self._wpiv0[0],
-                      self._wvecN[0], self._wvecX[0], record_every, rec_q, rec_v, info)
+        _nm.panels_run(q.reshape(1, n), v.reshape(1, n), a.reshape(1, n), np.array([T]),
+                       np.array([lam]), np.array([c]), self.dt, n_steps, *sysm.kernel_arrays(),
+                       self.tol, self.q_scale, self.max_iter, self._mode, self.rho,
+                       self._predictor, self._stop, 0, 1,
+                       self._wKst[0], self._wA0T[0], self._wQT[0], self._wLU[0],
+                       self._wpiv[0], self._wA0iT[0], self._wpiv0[0],
+                       self._wvecN[0], self._wvecX[0], record_every, rec_q, rec_v, info)
+        info = info[0]
         steps = int(info[_nm.INFO_STEPS])
         if record_every > 0:
             n_fill = steps // record_every + 1

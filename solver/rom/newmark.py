@@ -76,7 +76,7 @@ the smooth nonlinear force alone. The alternatives extrapolate the acceleration,
 per coordinate whichever of the two was closer at the last step (adaptive). The predictor
 changes the iteration count only (all stop on the same test).
 
-Convergence test (see :func:`panel_run`): ``||du_k||_inf <= tol * (q_scale +
+Convergence test (see :func:`panels_run`): ``||du_k||_inf <= tol * (q_scale +
 ||q_{n+1}||_inf)`` (the residual measured through the iteration matrix), or the same bound
 on the contraction estimate of the iterate's remaining error, ``theta/(1-theta) ||du_k||``
 (modified Newton, linear convergence) or ``4 theta^2 ||du_k||`` (two Newton steps,
@@ -122,11 +122,17 @@ Jacobian policy (``mode``):
 
 All modes stop on the same tolerance, so the converged answers agree to it.
 
-Batches (:func:`batch_run`): panels are split into contiguous chunks, one per thread,
-each with its own work slot (slots spaced so that two threads never write the same cache
-line); every panel runs the same serial :func:`panel_run`, hence batched == single bit for
-bit whatever the thread count. Not used: ``fastmath`` (reassociation and FMA contraction
-would tie the results to the vectorisation and inlining decisions of each call site).
+One kernel, :func:`panels_run`, advances a range of panels of a batch serially, with
+one work slot; it releases the GIL. A batch is split into contiguous chunks, one per
+thread, each with its own work slot (slots spaced so that two threads never write the same
+cache line), run in a pool of Python threads
+(:meth:`solver.rom.integrator.NewmarkStepper.advance`); a single panel is a batch of one.
+Every panel runs the same serial code on its own data, hence batched == single bit for bit
+whatever the thread count. One kernel and no ``parallel=True`` region also means one
+compilation: a numba function that calls another re-optimises the callee's code in its
+own library, which for this kernel costs as much as compiling it. Not used: ``fastmath``
+(reassociation and FMA contraction would tie the results to the vectorisation and inlining
+decisions of each call site).
 
 Status codes (per panel): ``STATUS_OK`` (0), ``STATUS_NEWTON`` (1: no convergence in
 ``max_iter`` iterations, or an exactly singular Jacobian), ``STATUS_NONFINITE`` (2: NaN/Inf
@@ -142,7 +148,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange, uintp
+from numba import njit, uintp
 
 __all__ = [
     "INFO_CLAMPED",
@@ -169,7 +175,6 @@ __all__ = [
     "STATUS_NEWTON",
     "STATUS_NONFINITE",
     "STATUS_OK",
-    "batch_run",
     "linear_coefficients",
     "linear_step_constants",
     "interpolate_packed",
@@ -178,7 +183,7 @@ __all__ = [
     "lu_factor",
     "lu_solve",
     "panel_coefficients",
-    "panel_run",
+    "panels_run",
     "packed_E",
     "packed_residual_jacobian",
 ]
@@ -693,7 +698,7 @@ def _linear_step(QT, w, q, gneg, u):
 def _linear_step_ok(q, u, tol, share, ainv, c2, c3):
     """A-priori test of the linear step from ``q`` to ``q^ = q + u``: its error bound
     ``ainv (c2 + c3 ||q^||) ||q^||^2 / (1 - kappa)`` at most ``share tol ||q^||`` (see
-    :func:`panel_run`), with ``kappa = ainv L < 1/2`` on the ball of radius ``||q^||`` plus
+    :func:`panels_run`), with ``kappa = ainv L < 1/2`` on the ball of radius ``||q^||`` plus
     the allowance."""
     qh = 0.0
     for i in range(q.shape[0]):
@@ -710,7 +715,7 @@ def _linear_step_ok(q, u, tol, share, ainv, c2, c3):
 @njit(cache=True, inline="always")
 def _linear_steps(q, v, a, QT, gneg, w, u, a0, c4, h, tol, ainv, c2, c3, n_max, steps0,
                   record_every, rec_q, rec_v):
-    """Consecutive linear steps of :func:`panel_run` (the same arithmetic as its general
+    """Consecutive linear steps of :func:`panels_run` (the same arithmetic as its general
     step takes for a linear step, in a tight loop), at most ``n_max``, stopping before the
     first step that fails :func:`_linear_step_ok` (the general step then takes it) or would
     make the state non-finite (reported).
@@ -769,13 +774,18 @@ def _apply_inverse(A0iT, s, u):
             u[i] += row[i] * sj
 
 
-@njit(cache=True)
-def panel_run(q, v, a, T, lam, c, h, n_steps,
-              T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
-              tol, q_scale, max_iter, mode, rho, predictor, stop,
-              Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX,
-              record_every, rec_q, rec_v, info):
-    """Advance one panel ``n_steps`` Newmark steps in place (serial kernel).
+@njit(cache=True, nogil=True)
+def panels_run(Q, V, A, T, lam, c, h, n_steps,
+               T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
+               tol, q_scale, max_iter, mode, rho, predictor, stop, b0, b1,
+               Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX,
+               record_every, rec_q, rec_v, info):
+    """Advance panels ``b0 .. b1 - 1`` of a batch ``n_steps`` Newmark steps each, in place,
+    one after the other with one work slot (serial kernel; it releases the GIL, so chunks
+    of a batch can run in parallel threads: :meth:`solver.rom.integrator.NewmarkStepper.advance`).
+
+    Each panel's result depends on its own data only, not on the chunking, the thread or
+    the other panels (bit for bit).
 
     Per step: predictor ``A_0 u = -(d + 2 r_nl(q_n) - r_nl(q_{n-1}))``
     (``PREDICTOR_LINEARISED``, see the module docstring; falls back to the extrapolated one
@@ -810,11 +820,14 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
 
     Parameters
     ----------
-    q, v, a : ndarray (N,), in/out
-        State :math:`q, q', q''` at the start; the last accepted step on exit.
-    T, lam, c, h : float
-        Temperature (deg C), :math:`\\lambda`, :math:`c \\ge 0`, step :math:`h > 0`, held
+    Q, V, A : ndarray (B, N), in/out
+        Per panel, the state :math:`q, q', q''` at the start; the last accepted step on
+        exit.
+    T, lam, c : ndarray (B,)
+        Per panel, temperature (deg C), :math:`\\lambda` and :math:`c \\ge 0`, held
         constant over the call.
+    h : float
+        Step :math:`h > 0`.
     n_steps : int
     T_grid, K1g, r0g, Kstg, M, Aq, pq : ndarray
         ROM coefficients, see :func:`panel_coefficients`.
@@ -834,6 +847,8 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
         ``PREDICTOR_ADAPTIVE`` (see the module docstring).
     stop : int
         ``STOP_PREDICTED``, ``STOP_CONTRACTION`` or ``STOP_PLAIN``.
+    b0, b1 : int
+        The panels advanced, ``0 <= b0 <= b1 <= B``.
     Kst : ndarray (N + P, Pp), work
         The packed coefficients at ``T``, interpolated only if a Newton iteration runs.
     A0T, LU : ndarray (N, N), work
@@ -849,400 +864,339 @@ def panel_run(q, v, a, T, lam, c, h, n_steps,
     vecN : ndarray (N_VEC_N, N), work
     vecX : ndarray (N_VEC_X, max(N + P, Pp)), work
     record_every : int
-        If > 0, after every ``record_every``-th step ``s`` (1-based) store ``q, v`` in row
-        ``s // record_every`` of ``rec_q, rec_v`` (row 0 is the caller's).
+        If > 0 (one panel only: ``b1 = b0 + 1``), after every ``record_every``-th step
+        ``s`` (1-based) store ``q, v`` in row ``s // record_every`` of ``rec_q, rec_v``
+        (row 0 is the caller's).
     rec_q, rec_v : ndarray (n_rec, N), out
-    info : ndarray (INFO_SIZE,) int64, out
-        ``[status, steps_done, newton_iter_max, newton_iter_total, jacobian_refreshes,
-        T_clamped]``.
-
-    Returns
-    -------
-    status : int
+    info : ndarray (B, INFO_SIZE) int64, out
+        Per panel ``[status, steps_done, newton_iter_max, newton_iter_total,
+        jacobian_refreshes, T_clamped]``.
     """
-    n = q.shape[0]
-    idx, theta, clamped = linear_coefficients(T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq,
-                                              A0T, QT, vecN[0])
-    kst_ready = False  # Kst interpolated (only when E(q) is first needed)
-    f0 = vecN[0]
-    u = vecN[1]
-    qk = vecN[2]
-    R = vecN[3]
-    d = vecN[4]
-    tmp = vecN[5]
-    dinv = vecN[6]
-    a_prev = vecN[7]
-    beta = vecN[8]
-    rnl = vecN[9]  # nonlinear force r_nl = K2(q,q) + K3(q,q,q) at q_n
-    rnl_prev = vecN[10]  # ... at q_{n-1}
-    dinv0 = vecN[11]
-    qJ = vecN[12]  # the iterate at which the iteration matrix was last factorised
-    rowsum = vecN[13]
-    w = vecN[14]  # a0 q_n + (4/h + c) v_n + a_n
-    gneg = vecN[15]  # -A0^-1 f0
-    x = vecX[0]
-    E = vecX[1]
-    g2 = vecX[2]
-    c4 = 4.0 / h + c
-    a0 = 4.0 / (h * h) + 2.0 * c / h  # as in A0 = a0 M + K_l (linear_coefficients)
-    four_h2 = 4.0 / (h * h)
-    two_h = 2.0 / h
-    quarter_h2 = 0.25 * h * h
-    ext = 0.0 if predictor == PREDICTOR_CONSTANT else 1.0
+    n = Q.shape[1]
+    for b in range(b0, b1):  # one panel at a time (the body is the serial kernel)
+        q = Q[b]
+        v = V[b]
+        a = A[b]
+        Tb = T[b]
+        lamb = lam[b]
+        cb = c[b]
+        info_b = info[b]
 
-    for i in range(n):
-        a_prev[i] = a[i]
-        beta[i] = ext
-    lin_pred = False  # linearised predictor on (A0 invertible)
-    n_rnl = 0  # nonlinear forces r_nl known (r_nl(q_0) is computed when first needed)
-    lin_test = False  # a-priori bounds for the zero-iteration (linear step) test ready
-    ainv = 0.0
-    c2 = 0.0
-    c3 = 0.0
-    if predictor == PREDICTOR_LINEARISED and n_steps > 0:
-        # inverse of the linear iteration matrix A0 = a0 M + K_l (constant over the call),
-        # column by column from its LU factors (LU is free until the first Newton step)
-        for i in range(n):
-            for j in range(n):
-                LU[i, j] = A0T[j, i]
-        if lu_factor(LU, piv0, dinv0) == STATUS_OK:
-            lu_inverse_transposed(LU, piv0, dinv0, A0iT, rowsum)
-            lin_pred = True
-            # Q^T = (A0^-1 M)^T: row k = sum_j M[k, j] A0^-T[j] (M symmetric); K_l^T in QT
-            # is not needed any more (d is formed from A0 and M)
-            for k in range(n):
-                qk_row = QT[k]
-                for i in range(n):
-                    qk_row[i] = 0.0
-                mk = M[k]
-                for j in range(n):
-                    mkj = mk[j]
-                    row = A0iT[j]
-                    for i in range(n):
-                        qk_row[i] += mkj * row[i]
-            _apply_inverse(A0iT, f0, gneg)
-            if stop == STOP_PREDICTED:
-                # ||A0^-1||_inf, and c2, c3 at T: the interpolation of the grid nodes'
-                # constants bounds those of the interpolated coefficients (|w0 K0 + w1 K1|
-                # <= w0 |K0| + w1 |K1|, w0 + w1 = 1)
-                for i in range(n):
-                    ainv = max(ainv, rowsum[i])
-                c2 = Kbg[idx, 0]
-                c3 = Kbg[idx, 1]
-                if Kbg.shape[0] > 1 and theta != 0.0:
-                    c2 = (1.0 - theta) * c2 + theta * Kbg[idx + 1, 0]
-                    c3 = (1.0 - theta) * c3 + theta * Kbg[idx + 1, 1]
-                lin_test = math.isfinite(ainv) and math.isfinite(c2) and math.isfinite(c3)
-    status = STATUS_OK
-    it_max = 0
-    it_total = 0
-    refreshes = 0
-    have_J = False
-    steps = 0
-    c_newton = -1.0  # Newton constant C (e_1 ~ C ||du_1||^2) of a recent step; < 0: none
-    keep_J = False  # MODE_ADAPTIVE: the last step was accepted at once without a new matrix
-    since = 0  # steps since C was measured
-    rt_zero = True  # the extrapolated nonlinear force is zero (none known or after linear steps)
-    while steps < n_steps:
-        have_u = False  # u holds the predictor
-        if lin_test and rt_zero:
-            # Where the extrapolated nonlinear force r~ is zero (none known yet, or after
-            # linear steps) the linear step is the linearised predictor: a run of them in
-            # a tight loop, which stops before the first step that is not one and leaves
-            # that step's linear step in u (the predictor of the Newton step below)
-            done, nonfinite = _linear_steps(q, v, a, QT, gneg, w, u, a0, c4, h, tol, ainv,
-                                            c2, c3, n_steps - steps, steps, record_every,
-                                            rec_q, rec_v)
-            if done > 0:
-                if n_rnl != 2:  # r_nl(q_0) was never formed: carry the force as zero
-                    for i in range(n):
-                        rnl_prev[i] = 0.0
-                        rnl[i] = 0.0
-                    n_rnl = 2
-                steps += done
-                since += done
-            if nonfinite:
-                status = STATUS_NONFINITE
-                break
-            if steps >= n_steps:
-                break
-            have_u = True
-        for j in range(n):
-            w[j] = a0 * q[j] + c4 * v[j] + a[j]
-        need_J = ((mode == MODE_FULL or mode == MODE_PREDICTOR) or (not have_J)
-                  or (mode == MODE_ADAPTIVE and not keep_J))
-        converged = False
-        linear_step = False
-        # Linear step: where the nonlinear force is negligible, u = -A0^-1 d = Q w - q -
-        # A0^-1 f0. Its error is at most ||A0^-1|| (c2 ||q^||^2 + c3 ||q^||^3) / (1 -
-        # ||A0^-1|| L), ||r_nl(q)|| <= c2 ||q||^2 + c3 ||q||^3 and L = 2 c2 rho + 3 c3 rho^2
-        # its Lipschitz constant on the ball ||q|| <= rho = ||q^|| + the allowed error. The
-        # allowed error is relative to the motion, tol ||q^|| / 2, not to q_scale: the
-        # neglected force acts coherently over many steps, so it must stay small against
-        # the motion however small that is (a Newton step's error is incoherent and far
-        # below its bound). Where r~ is zero it was tested above (_linear_steps); otherwise
-        # the predictor is tested first (half the allowance), which spares computing the
-        # linear step where it would fail.
-        if not converged:
-            # step constants: d = K_l q_n + f0 - M[(4/h + c) v_n + a_n] = f0 + A0 q_n - M w
-            for i in range(n):
-                d[i] = f0[i]
-            for j in range(n):
-                qj = q[j]
-                wj = w[j]
-                a0r = A0T[j]
-                mj = M[j]  # M symmetric: row j = column j
-                for i in range(n):
-                    d[i] += a0r[i] * qj - mj[i] * wj
-            if lin_pred:
-                if n_rnl == 0:
-                    # the first step of the call is not linear: the predictor needs r_nl(q_0)
-                    # (constant extrapolation; no step taken yet, so Kst is not interpolated)
-                    interpolate_packed(idx, theta, Kstg, Kst)
-                    kst_ready = True
-                    _nonlinear_force(Kst, A0T, q, x, E, g2, tmp, rnl)
-                    n_rnl = 1
-                    rt_zero = False
-                if not (rt_zero and have_u):
-                    # linearised predictor: A0 u = -(d + r~), r~ ~ r_nl(q_{n+1}) extrapolated
-                    if n_rnl >= 2:
-                        for i in range(n):
-                            R[i] = d[i] + (2.0 * rnl[i] - rnl_prev[i])
-                    else:
-                        for i in range(n):
-                            R[i] = d[i] + rnl[i]
-                    _apply_inverse(A0iT, R, u)
-                    if (lin_test and not have_u
-                            and _linear_step_ok(q, u, tol, 0.25, ainv, c2, c3)):
-                        _linear_step(QT, w, q, gneg, qk)  # qk: free until Newton
-                        if _linear_step_ok(q, qk, tol, 0.5, ainv, c2, c3):
-                            for i in range(n):
-                                u[i] = qk[i]
-                            converged = True
-                            linear_step = True
-            else:
-                # predictor: a_{n+1} ~ a_n + ext (a_n - a_{n-1})
-                for i in range(n):
-                    u[i] = h * v[i] + quarter_h2 * ((2.0 + beta[i]) * a[i]
-                                                    - beta[i] * a_prev[i])
-            if not converged and not kst_ready:
-                interpolate_packed(idx, theta, Kstg, Kst)
-                kst_ready = True
-        dq_prev = 0.0
-        dq1 = 0.0
-        fresh1 = need_J
-        k = 0
-        fresh_prev = False
-        while k < max_iter and not converged:
-            fresh = need_J
-            for i in range(n):
-                qk[i] = q[i] + u[i]
-            packed_E(Kst, qk, x, E, g2, need_J)
-            if need_J:
-                _assemble_jacobian(A0T, E, g2, LU)
-                st = lu_factor(LU, piv, dinv)
-                refreshes += 1
-                if st != STATUS_OK:
-                    status = st
-                    break
-                have_J = True
-                for i in range(n):
-                    qJ[i] = qk[i]
-            _residual(A0T, d, E, u, qk, R)
-            for i in range(n):
-                R[i] = -R[i]
-            lu_solve(LU, piv, dinv, R)
-            dqn = 0.0
-            qn = 0.0
-            for i in range(n):
-                u[i] += R[i]
-                t = abs(R[i])
-                if t > dqn:
-                    dqn = t
-                t = abs(q[i] + u[i])
-                if t > qn:
-                    qn = t
-            k += 1
-            if not (math.isfinite(dqn) and math.isfinite(qn)):
-                status = STATUS_NONFINITE
-                break
-            bound = tol * (q_scale + qn)
-            if k == 1:
-                dq1 = dqn
-            elif k == 2 and fresh1 and dq1 > 0.0:  # measure C: e_1 ~ du_2 = C du_1^2
-                c_newton = max(dqn, NOISE_FLOOR * bound) / (dq1 * dq1)
-                since = 0
-            if dqn <= bound:
-                converged = True
-                keep_J = k == 1  # linear enough: the first correction was negligible
-                break
-            if k == 1 and stop == STOP_PREDICTED and c_newton >= 0.0 and since < REMEASURE_EVERY:
-                # remaining error ~ C ||du_1||^2 after a Newton step; after a step with a
-                # matrix factorised at q_J, up to 2 C ||q_1 - q_J|| ||du_1|| more
-                # (J(q_J) - J(q_1) ~ H (q_J - q_1), ||J^-1 H|| ~ 2 C)
-                lever = dqn
-                if not fresh:
-                    dist = 0.0
-                    for i in range(n):
-                        t = abs(q[i] + u[i] - qJ[i])
-                        if t > dist:
-                            dist = t
-                    lever += 2.0 * dist
-                if 4.0 * c_newton * lever * dqn <= bound:
-                    converged = True
-                    keep_J = not fresh
-                    break
-            theta = 1.0
-            if k >= 2 and dqn < dq_prev:  # contraction estimate of the remaining error
-                theta = dqn / dq_prev
-                if stop != STOP_PLAIN:
-                    if fresh and fresh_prev:  # two Newton steps: quadratic convergence
-                        # safety factor 4: the Newton constant C varies between iterates
-                        if theta <= 0.1 and 4.0 * theta * theta * dqn <= bound:
-                            converged = True
-                            break
-                    elif theta <= 0.5 and theta * dqn <= (1.0 - theta) * bound:
-                        converged = True
-                        break
-            fresh_prev = fresh
-            need_J = (mode == MODE_FULL) or (k >= 2 and theta > rho)
-            dq_prev = dqn
-        if status != STATUS_OK:
-            break
-        if not converged:
-            status = STATUS_NEWTON
-            break
-        # accept: a_{n+1}, v_{n+1}, q_{n+1}
-        finite = True
-        for i in range(n):
-            an = four_h2 * (u[i] - h * v[i]) - a[i]
-            vn = two_h * u[i] - v[i]
-            if not (math.isfinite(an) and math.isfinite(vn)):
-                finite = False
-            tmp[i] = an
-            R[i] = vn
-        if not finite:
-            status = STATUS_NONFINITE
-            break
-        if linear_step:
-            # the nonlinear force is below the tolerance: carry it as zero (a linear step
-            # is taken here only after the predictor test, i.e. when r~ was not zero; runs
-            # from r~ = 0 go through _linear_steps above)
-            for i in range(n):
-                rnl_prev[i] = 0.0
-                rnl[i] = 0.0
-            rt_zero = True
-            n_rnl = 2
-        elif n_rnl > 0:
-            rt_zero = False
-            # r_nl(q_{n+1}) = -(d + A0 u) at the accepted step (R(u) = 0 to the tolerance)
-            for i in range(n):
-                rnl_prev[i] = rnl[i]
-                rnl[i] = -d[i]
-            for l in range(n):
-                ul = u[l]
-                row = A0T[l]
-                for i in range(n):
-                    rnl[i] -= row[i] * ul
-            n_rnl = 2
-        if predictor == PREDICTOR_ADAPTIVE:
-            for i in range(n):
-                e_ext = abs(tmp[i] - (2.0 * a[i] - a_prev[i]))
-                e_const = abs(tmp[i] - a[i])
-                beta[i] = 1.0 if e_ext < e_const else 0.0
+        idx, theta, clamped = linear_coefficients(Tb, lamb, cb, h, T_grid, K1g, r0g, M, Aq, pq,
+                                                  A0T, QT, vecN[0])
+        kst_ready = False  # Kst interpolated (only when E(q) is first needed)
+        f0 = vecN[0]
+        u = vecN[1]
+        qk = vecN[2]
+        R = vecN[3]
+        d = vecN[4]
+        tmp = vecN[5]
+        dinv = vecN[6]
+        a_prev = vecN[7]
+        beta = vecN[8]
+        rnl = vecN[9]  # nonlinear force r_nl = K2(q,q) + K3(q,q,q) at q_n
+        rnl_prev = vecN[10]  # ... at q_{n-1}
+        dinv0 = vecN[11]
+        qJ = vecN[12]  # the iterate at which the iteration matrix was last factorised
+        rowsum = vecN[13]
+        w = vecN[14]  # a0 q_n + (4/h + c) v_n + a_n
+        gneg = vecN[15]  # -A0^-1 f0
+        x = vecX[0]
+        E = vecX[1]
+        g2 = vecX[2]
+        c4 = 4.0 / h + cb
+        a0 = 4.0 / (h * h) + 2.0 * cb / h  # as in A0 = a0 M + K_l (linear_coefficients)
+        four_h2 = 4.0 / (h * h)
+        two_h = 2.0 / h
+        quarter_h2 = 0.25 * h * h
+        ext = 0.0 if predictor == PREDICTOR_CONSTANT else 1.0
+
         for i in range(n):
             a_prev[i] = a[i]
-            a[i] = tmp[i]
-            v[i] = R[i]
-            q[i] += u[i]
-        steps += 1
-        since += 1
-        if k > 1:
-            keep_J = False
-        it_total += k
-        if k > it_max:
-            it_max = k
-        if record_every > 0 and steps % record_every == 0:
-            row = steps // record_every
+            beta[i] = ext
+        lin_pred = False  # linearised predictor on (A0 invertible)
+        n_rnl = 0  # nonlinear forces r_nl known (r_nl(q_0) is computed when first needed)
+        lin_test = False  # a-priori bounds for the zero-iteration (linear step) test ready
+        ainv = 0.0
+        c2 = 0.0
+        c3 = 0.0
+        if predictor == PREDICTOR_LINEARISED and n_steps > 0:
+            # inverse of the linear iteration matrix A0 = a0 M + K_l (constant over the call),
+            # column by column from its LU factors (LU is free until the first Newton step)
             for i in range(n):
-                rec_q[row, i] = q[i]
-                rec_v[row, i] = v[i]
-    info[INFO_STATUS] = status
-    info[INFO_STEPS] = steps
-    info[INFO_ITER_MAX] = it_max
-    info[INFO_ITER_TOTAL] = it_total
-    info[INFO_REFRESHES] = refreshes
-    info[INFO_CLAMPED] = clamped
-    return status
-
-
-@njit(cache=True, parallel=True)
-def batch_run(Q, V, A, T, lam, c, h, n_steps,
-              T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
-              tol, q_scale, max_iter, mode, rho, predictor, stop,
-              n_chunks, slot_stride, wKst, wA0T, wQT, wLU, wpiv, wA0iT, wpiv0, wvecN, wvecX,
-              rec_dummy, info):
-    """Advance B independent panels in place, in parallel over panels.
-
-    Panels are split into ``n_chunks`` contiguous chunks, one per ``prange`` iteration, each
-    with its own work slot. Every panel runs the same serial :func:`panel_run` on its own
-    data, so the result of a panel does not depend on the thread count, the chunking or the
-    other panels (bit for bit).
-
-    Parameters
-    ----------
-    Q, V, A : ndarray (B, N), in/out
-        States :math:`q, q', q''` per panel.
-    T, lam, c : ndarray (B,)
-        Per-panel temperature (deg C), :math:`\\lambda`, :math:`c`.
-    h : float
-        Step :math:`\\Delta\\tau`.
-    n_steps : int
-    T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq : ndarray
-        ROM coefficients (shared, read only).
-    tol, q_scale, max_iter, mode, rho, predictor, stop :
-        See :func:`panel_run`.
-    n_chunks : int
-        ``1 <= n_chunks``, ``n_chunks * slot_stride <= n_slots``; normally the number of
-        threads. With 1 the panels run serially without a parallel region (whose launch
-        costs a thread wake-up: about 5 us idle, up to a scheduler tick when loaded).
-    slot_stride : int
-        Chunk ``s`` uses work slot ``s * slot_stride``; the unused slots in between keep
-        the hot work arrays of different threads at least a cache line apart (no false
-        sharing).
-    wKst : ndarray (n_slots, N + P, Pp), work
-    wA0T, wQT, wLU, wA0iT : ndarray (n_slots, N, N), work
-    wpiv, wpiv0 : ndarray (n_slots, N) int64, work
-    wvecN : ndarray (n_slots, N_VEC_N, N), work
-    wvecX : ndarray (n_slots, N_VEC_X, max(N + P, Pp)), work
-    rec_dummy : ndarray (1, N)
-        Unused recording target.
-    info : ndarray (B, INFO_SIZE) int64, out
-        Per-panel record, see :func:`panel_run`.
-    """
-    B = Q.shape[0]
-    S = n_chunks
-    no_rec = 0 * n_steps  # an int64 variable, not a literal: one specialization of panel_run
-    if S <= 1:  # serial: no parallel-region launch (a thread wake-up), same per-panel code
-        for b in range(B):
-            panel_run(Q[b], V[b], A[b], T[b], lam[b], c[b], h, n_steps,
-                      T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
-                      tol, q_scale, max_iter, mode, rho, predictor, stop,
-                      wKst[0], wA0T[0], wQT[0], wLU[0], wpiv[0], wA0iT[0], wpiv0[0],
-                      wvecN[0], wvecX[0],
-                      no_rec, rec_dummy, rec_dummy, info[b])
-        return
-    for s in prange(S):
-        w = s * slot_stride
-        b0 = (s * B) // S
-        b1 = ((s + 1) * B) // S
-        for b in range(b0, b1):
-            panel_run(Q[b], V[b], A[b], T[b], lam[b], c[b], h, n_steps,
-                      T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
-                      tol, q_scale, max_iter, mode, rho, predictor, stop,
-                      wKst[w], wA0T[w], wQT[w], wLU[w], wpiv[w], wA0iT[w], wpiv0[w],
-                      wvecN[w], wvecX[w],
-                      no_rec, rec_dummy, rec_dummy, info[b])
+                for j in range(n):
+                    LU[i, j] = A0T[j, i]
+            if lu_factor(LU, piv0, dinv0) == STATUS_OK:
+                lu_inverse_transposed(LU, piv0, dinv0, A0iT, rowsum)
+                lin_pred = True
+                # Q^T = (A0^-1 M)^T: row k = sum_j M[k, j] A0^-T[j] (M symmetric); K_l^T in QT
+                # is not needed any more (d is formed from A0 and M)
+                for k in range(n):
+                    qk_row = QT[k]
+                    for i in range(n):
+                        qk_row[i] = 0.0
+                    mk = M[k]
+                    for j in range(n):
+                        mkj = mk[j]
+                        row = A0iT[j]
+                        for i in range(n):
+                            qk_row[i] += mkj * row[i]
+                _apply_inverse(A0iT, f0, gneg)
+                if stop == STOP_PREDICTED:
+                    # ||A0^-1||_inf, and c2, c3 at T: the interpolation of the grid nodes'
+                    # constants bounds those of the interpolated coefficients (|w0 K0 + w1 K1|
+                    # <= w0 |K0| + w1 |K1|, w0 + w1 = 1)
+                    for i in range(n):
+                        ainv = max(ainv, rowsum[i])
+                    c2 = Kbg[idx, 0]
+                    c3 = Kbg[idx, 1]
+                    if Kbg.shape[0] > 1 and theta != 0.0:
+                        c2 = (1.0 - theta) * c2 + theta * Kbg[idx + 1, 0]
+                        c3 = (1.0 - theta) * c3 + theta * Kbg[idx + 1, 1]
+                    lin_test = math.isfinite(ainv) and math.isfinite(c2) and math.isfinite(c3)
+        status = STATUS_OK
+        it_max = 0
+        it_total = 0
+        refreshes = 0
+        have_J = False
+        steps = 0
+        c_newton = -1.0  # Newton constant C (e_1 ~ C ||du_1||^2) of a recent step; < 0: none
+        # MODE_ADAPTIVE: the last step was accepted at once without a new matrix
+        keep_J = False
+        since = 0  # steps since C was measured
+        # the extrapolated nonlinear force is zero (none known or after linear steps)
+        rt_zero = True
+        while steps < n_steps:
+            have_u = False  # u holds the predictor
+            if lin_test and rt_zero:
+                # Where the extrapolated nonlinear force r~ is zero (none known yet, or after
+                # linear steps) the linear step is the linearised predictor: a run of them in
+                # a tight loop, which stops before the first step that is not one and leaves
+                # that step's linear step in u (the predictor of the Newton step below)
+                done, nonfinite = _linear_steps(q, v, a, QT, gneg, w, u, a0, c4, h, tol, ainv,
+                                                c2, c3, n_steps - steps, steps, record_every,
+                                                rec_q, rec_v)
+                if done > 0:
+                    if n_rnl != 2:  # r_nl(q_0) was never formed: carry the force as zero
+                        for i in range(n):
+                            rnl_prev[i] = 0.0
+                            rnl[i] = 0.0
+                        n_rnl = 2
+                    steps += done
+                    since += done
+                if nonfinite:
+                    status = STATUS_NONFINITE
+                    break
+                if steps >= n_steps:
+                    break
+                have_u = True
+            for j in range(n):
+                w[j] = a0 * q[j] + c4 * v[j] + a[j]
+            need_J = ((mode == MODE_FULL or mode == MODE_PREDICTOR) or (not have_J)
+                      or (mode == MODE_ADAPTIVE and not keep_J))
+            converged = False
+            linear_step = False
+            # Linear step: where the nonlinear force is negligible, u = -A0^-1 d = Q w - q -
+            # A0^-1 f0. Its error is at most ||A0^-1|| (c2 ||q^||^2 + c3 ||q^||^3) / (1 -
+            # ||A0^-1|| L), ||r_nl(q)|| <= c2 ||q||^2 + c3 ||q||^3 and L = 2 c2 rho + 3 c3 rho^2
+            # its Lipschitz constant on the ball ||q|| <= rho = ||q^|| + the allowed error. The
+            # allowed error is relative to the motion, tol ||q^|| / 2, not to q_scale: the
+            # neglected force acts coherently over many steps, so it must stay small against
+            # the motion however small that is (a Newton step's error is incoherent and far
+            # below its bound). Where r~ is zero it was tested above (_linear_steps); otherwise
+            # the predictor is tested first (half the allowance), which spares computing the
+            # linear step where it would fail.
+            if not converged:
+                # step constants: d = K_l q_n + f0 - M[(4/h + c) v_n + a_n] = f0 + A0 q_n - M w
+                for i in range(n):
+                    d[i] = f0[i]
+                for j in range(n):
+                    qj = q[j]
+                    wj = w[j]
+                    a0r = A0T[j]
+                    mj = M[j]  # M symmetric: row j = column j
+                    for i in range(n):
+                        d[i] += a0r[i] * qj - mj[i] * wj
+                if lin_pred:
+                    if n_rnl == 0:
+                        # the first step of the call is not linear: the predictor needs r_nl(q_0)
+                        # (constant extrapolation; no step taken yet, so Kst is not interpolated)
+                        interpolate_packed(idx, theta, Kstg, Kst)
+                        kst_ready = True
+                        _nonlinear_force(Kst, A0T, q, x, E, g2, tmp, rnl)
+                        n_rnl = 1
+                        rt_zero = False
+                    if not (rt_zero and have_u):
+                        # linearised predictor: A0 u = -(d + r~), r~ ~ r_nl(q_{n+1}) extrapolated
+                        if n_rnl >= 2:
+                            for i in range(n):
+                                R[i] = d[i] + (2.0 * rnl[i] - rnl_prev[i])
+                        else:
+                            for i in range(n):
+                                R[i] = d[i] + rnl[i]
+                        _apply_inverse(A0iT, R, u)
+                        if (lin_test and not have_u
+                                and _linear_step_ok(q, u, tol, 0.25, ainv, c2, c3)):
+                            _linear_step(QT, w, q, gneg, qk)  # qk: free until Newton
+                            if _linear_step_ok(q, qk, tol, 0.5, ainv, c2, c3):
+                                for i in range(n):
+                                    u[i] = qk[i]
+                                converged = True
+                                linear_step = True
+                else:
+                    # predictor: a_{n+1} ~ a_n + ext (a_n - a_{n-1})
+                    for i in range(n):
+                        u[i] = h * v[i] + quarter_h2 * ((2.0 + beta[i]) * a[i]
+                                                        - beta[i] * a_prev[i])
+                if not converged and not kst_ready:
+                    interpolate_packed(idx, theta, Kstg, Kst)
+                    kst_ready = True
+            dq_prev = 0.0
+            dq1 = 0.0
+            fresh1 = need_J
+            k = 0
+            fresh_prev = False
+            while k < max_iter and not converged:
+                fresh = need_J
+                for i in range(n):
+                    qk[i] = q[i] + u[i]
+                packed_E(Kst, qk, x, E, g2, need_J)
+                if need_J:
+                    _assemble_jacobian(A0T, E, g2, LU)
+                    st = lu_factor(LU, piv, dinv)
+                    refreshes += 1
+                    if st != STATUS_OK:
+                        status = st
+                        break
+                    have_J = True
+                    for i in range(n):
+                        qJ[i] = qk[i]
+                _residual(A0T, d, E, u, qk, R)
+                for i in range(n):
+                    R[i] = -R[i]
+                lu_solve(LU, piv, dinv, R)
+                dqn = 0.0
+                qn = 0.0
+                for i in range(n):
+                    u[i] += R[i]
+                    t = abs(R[i])
+                    if t > dqn:
+                        dqn = t
+                    t = abs(q[i] + u[i])
+                    if t > qn:
+                        qn = t
+                k += 1
+                if not (math.isfinite(dqn) and math.isfinite(qn)):
+                    status = STATUS_NONFINITE
+                    break
+                bound = tol * (q_scale + qn)
+                if k == 1:
+                    dq1 = dqn
+                elif k == 2 and fresh1 and dq1 > 0.0:  # measure C: e_1 ~ du_2 = C du_1^2
+                    c_newton = max(dqn, NOISE_FLOOR * bound) / (dq1 * dq1)
+                    since = 0
+                if dqn <= bound:
+                    converged = True
+                    keep_J = k == 1  # linear enough: the first correction was negligible
+                    break
+                if (k == 1 and stop == STOP_PREDICTED and c_newton >= 0.0
+                        and since < REMEASURE_EVERY):
+                    # remaining error ~ C ||du_1||^2 after a Newton step; after a step with a
+                    # matrix factorised at q_J, up to 2 C ||q_1 - q_J|| ||du_1|| more
+                    # (J(q_J) - J(q_1) ~ H (q_J - q_1), ||J^-1 H|| ~ 2 C)
+                    lever = dqn
+                    if not fresh:
+                        dist = 0.0
+                        for i in range(n):
+                            t = abs(q[i] + u[i] - qJ[i])
+                            if t > dist:
+                                dist = t
+                        lever += 2.0 * dist
+                    if 4.0 * c_newton * lever * dqn <= bound:
+                        converged = True
+                        keep_J = not fresh
+                        break
+                theta = 1.0
+                if k >= 2 and dqn < dq_prev:  # contraction estimate of the remaining error
+                    theta = dqn / dq_prev
+                    if stop != STOP_PLAIN:
+                        if fresh and fresh_prev:  # two Newton steps: quadratic convergence
+                            # safety factor 4: the Newton constant C varies between iterates
+                            if theta <= 0.1 and 4.0 * theta * theta * dqn <= bound:
+                                converged = True
+                                break
+                        elif theta <= 0.5 and theta * dqn <= (1.0 - theta) * bound:
+                            converged = True
+                            break
+                fresh_prev = fresh
+                need_J = (mode == MODE_FULL) or (k >= 2 and theta > rho)
+                dq_prev = dqn
+            if status != STATUS_OK:
+                break
+            if not converged:
+                status = STATUS_NEWTON
+                break
+            # accept: a_{n+1}, v_{n+1}, q_{n+1}
+            finite = True
+            for i in range(n):
+                an = four_h2 * (u[i] - h * v[i]) - a[i]
+                vn = two_h * u[i] - v[i]
+                if not (math.isfinite(an) and math.isfinite(vn)):
+                    finite = False
+                tmp[i] = an
+                R[i] = vn
+            if not finite:
+                status = STATUS_NONFINITE
+                break
+            if linear_step:
+                # the nonlinear force is below the tolerance: carry it as zero (a linear step
+                # is taken here only after the predictor test, i.e. when r~ was not zero; runs
+                # from r~ = 0 go through _linear_steps above)
+                for i in range(n):
+                    rnl_prev[i] = 0.0
+                    rnl[i] = 0.0
+                rt_zero = True
+                n_rnl = 2
+            elif n_rnl > 0:
+                rt_zero = False
+                # r_nl(q_{n+1}) = -(d + A0 u) at the accepted step (R(u) = 0 to the tolerance)
+                for i in range(n):
+                    rnl_prev[i] = rnl[i]
+                    rnl[i] = -d[i]
+                for l in range(n):
+                    ul = u[l]
+                    row = A0T[l]
+                    for i in range(n):
+                        rnl[i] -= row[i] * ul
+                n_rnl = 2
+            if predictor == PREDICTOR_ADAPTIVE:
+                for i in range(n):
+                    e_ext = abs(tmp[i] - (2.0 * a[i] - a_prev[i]))
+                    e_const = abs(tmp[i] - a[i])
+                    beta[i] = 1.0 if e_ext < e_const else 0.0
+            for i in range(n):
+                a_prev[i] = a[i]
+                a[i] = tmp[i]
+                v[i] = R[i]
+                q[i] += u[i]
+            steps += 1
+            since += 1
+            if k > 1:
+                keep_J = False
+            it_total += k
+            if k > it_max:
+                it_max = k
+            if record_every > 0 and steps % record_every == 0:
+                row = steps // record_every
+                for i in range(n):
+                    rec_q[row, i] = q[i]
+                    rec_v[row, i] = v[i]
+        info_b[INFO_STATUS] = status
+        info_b[INFO_STEPS] = steps
+        info_b[INFO_ITER_MAX] = it_max
+        info_b[INFO_ITER_TOTAL] = it_total
+        info_b[INFO_REFRESHES] = refreshes
+        info_b[INFO_CLAMPED] = clamped
 
 
 @njit(cache=True)
@@ -1258,7 +1212,7 @@ def packed_residual_jacobian(q, T, lam, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, 
     q : ndarray (N,)
     T, lam : float
     T_grid, K1g, r0g, Kstg, M, Aq, pq : ndarray
-        As for :func:`panel_run` (``M`` only fixes the array types: one compilation).
+        As for :func:`panels_run` (``M`` only fixes the array types: one compilation).
     Kst : ndarray (N + P, Pp), work
     r : ndarray (N,), out
     J : ndarray (N, N), out
