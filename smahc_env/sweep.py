@@ -60,7 +60,7 @@ from typing import Any
 
 import numpy as np
 
-from solver.errors import ConfigError, SmahcInputError
+from solver.errors import ConfigError, SmahcInputError, real_number
 
 __all__ = [
     "SWEEP_FORMAT",
@@ -393,8 +393,10 @@ def plan_sweep(config, params: Sequence, dT: Sequence[float], **flutter) -> Swee
         raise SmahcInputError("--param", f"a key is given twice ({', '.join(keys)})")
     if "dT" in keys:
         raise SmahcInputError("--param", "'dT' is the temperature axis: use --dT")
-    dTs = tuple(float(t) for t in dT)
-    if not dTs or not all(math.isfinite(t) for t in dTs):
+    if isinstance(dT, str | bytes) or not isinstance(dT, Sequence | np.ndarray):
+        raise SmahcInputError("--dT", f"expected a sequence of temperatures (got {dT!r})")
+    dTs = tuple(real_number("--dT", t) for t in dT)
+    if not dTs:
         raise SmahcInputError("--dT", "needs at least one finite temperature")
     opts = dict(_FLUTTER_DEFAULTS)
     for k, v in flutter.items():
@@ -405,11 +407,12 @@ def plan_sweep(config, params: Sequence, dT: Sequence[float], **flutter) -> Swee
     if opts["criterion"] not in ("coalescence", "damped"):
         raise SmahcInputError("--criterion", f"must be 'coalescence' or 'damped' (got "
                               f"{opts['criterion']!r})")
-    opts["n_modes"] = int(opts["n_modes"])
+    nm = opts["n_modes"]
+    if isinstance(nm, bool) or not isinstance(nm, int | np.integer):
+        raise SmahcInputError("--n-modes", f"must be an integer (got {nm!r})")
+    opts["n_modes"] = int(nm)
     for k in ("lam_step", "lam_max", "tol"):
-        opts[k] = float(opts[k])
-        if not (math.isfinite(opts[k]) and opts[k] > 0):
-            raise SmahcInputError(f"--{k.replace('_', '-')}", f"must be > 0 (got {opts[k]})")
+        opts[k] = real_number(f"--{k.replace('_', '-')}", opts[k], positive=True)
     if opts["n_modes"] < 2:
         raise SmahcInputError("--n-modes", f"must be >= 2 (got {opts['n_modes']})")
     tasks = []

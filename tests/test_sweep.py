@@ -72,6 +72,24 @@ def test_parse_param_refuses_bad_input(text, field):
     assert exc.value.field == field
 
 
+@pytest.mark.parametrize("dT, flutter, field", [
+    (["a"], {}, "--dT"),                      # not a number
+    ([0.0, float("nan")], {}, "--dT"),        # not finite
+    ([], {}, "--dT"),                         # empty
+    ("10", {}, "--dT"),                       # a string, not a sequence
+    ([0.0], {"n_modes": 2.5}, "--n-modes"),   # not an integer
+    ([0.0], {"lam_step": -50}, "--lam-step"),
+    ([0.0], {"lam_max": "x"}, "--lam-max"),
+    ([0.0], {"tol": 0}, "--tol"),
+])
+def test_plan_sweep_refuses_bad_temperatures_and_options(dT, flutter, field):
+    """Bad temperatures and flutter options raise one SmahcInputError naming the field
+    (Python API: the CLI's argparse types never get this far), before any work."""
+    with pytest.raises(SmahcInputError) as exc:
+        S.plan_sweep(BASE, ["panel.H_over_h=0,1"], dT, **flutter)
+    assert exc.value.field == field
+
+
 def test_every_combination_is_validated_before_any_work(tmp_path, capsys):
     """A prestrain that no recovery table covers fails in plan_sweep (ConfigError naming
     sma.prestrain and the combination); the CLI exits 2 and writes nothing."""
