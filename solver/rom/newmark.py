@@ -295,22 +295,34 @@ def linear_coefficients(T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq, A0T, KlT, f0)
     """
     idx, theta, clamped = locate(T_grid, T)
     n = M.shape[0]
+    # K1 and M are exactly symmetric (CubicSystem symmetrizes them): row j of K1^T and M^T
+    # is row j of K1 and M, read contiguously; only A_q (not symmetric) is read by columns
+    a0 = 4.0 / (h * h) + 2.0 * c / h
     if T_grid.shape[0] == 1 or theta == 0.0:
         for i in range(n):
             f0[i] = r0g[idx, i] + lam * pq[i]
-            for j in range(n):
-                KlT[j, i] = K1g[idx, i, j] + lam * Aq[i, j]
+        for j in range(n):
+            k1 = K1g[idx, j]
+            kl = KlT[j]
+            for i in range(n):
+                kl[i] = k1[i] + lam * Aq[i, j]
     else:
         w0 = 1.0 - theta
         w1 = theta
         for i in range(n):
             f0[i] = (w0 * r0g[idx, i] + w1 * r0g[idx + 1, i]) + lam * pq[i]
-            for j in range(n):
-                KlT[j, i] = (w0 * K1g[idx, i, j] + w1 * K1g[idx + 1, i, j]) + lam * Aq[i, j]
-    a0 = 4.0 / (h * h) + 2.0 * c / h
+        for j in range(n):
+            k0 = K1g[idx, j]
+            k1 = K1g[idx + 1, j]
+            kl = KlT[j]
+            for i in range(n):
+                kl[i] = (w0 * k0[i] + w1 * k1[i]) + lam * Aq[i, j]
     for j in range(n):
+        mj = M[j]
+        kl = KlT[j]
+        a0r = A0T[j]
         for i in range(n):
-            A0T[j, i] = a0 * M[i, j] + KlT[j, i]
+            a0r[i] = a0 * mj[i] + kl[i]
     return idx, theta, clamped
 
 
