@@ -241,6 +241,30 @@ def static_residual_jacobian(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, r,
             r[i] += w * ri
 
 
+@njit(cache=True)
+def _static_zero_converged(dT, lam, dT_grid, K1g, r0g, Aq, pq):
+    """:func:`static_newton`'s convergence test at ``q = 0`` (``max|R| <= 1e-14 max|J_ii|``)
+    with the values :func:`static_residual_jacobian` gives there, bit for bit, but only
+    ``R`` and the diagonal of ``J`` formed (the flat panel's ``q_s = 0`` at every interval)."""
+    n = pq.shape[0]
+    i0, th, _ = _nm.locate(dT_grid, dT)
+    rmax = 0.0
+    jmax = 0.0
+    for i in range(n):
+        ri = lam * pq[i]
+        jii = lam * Aq[i, i]
+        for node in range(2):
+            t = i0 + node
+            w = (1.0 - th) if node == 0 else th
+            if w == 0.0 or t >= dT_grid.shape[0]:
+                continue
+            ri += w * r0g[t, i]
+            jii += w * K1g[t, i, i]
+        rmax = max(rmax, abs(ri))
+        jmax = max(jmax, abs(jii))
+    return rmax <= 1e-14 * jmax
+
+
 #: static Newton status codes
 STATIC_OK, STATIC_MAX_ITER, STATIC_SINGULAR = 0, 1, 2
 
@@ -265,6 +289,11 @@ def static_newton(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, tol, max_iter
     Newton system is solved by :func:`solver.rom.newmark.lu_factor` / ``lu_solve``).
     """
     n = q.shape[0]
+    qmax = 0.0
+    for i in range(n):
+        qmax = max(qmax, abs(q[i]))
+    if qmax == 0.0 and _static_zero_converged(dT, lam, dT_grid, K1g, r0g, Aq, pq):
+        return STATIC_OK, 1  # the first iteration's test, without forming J off its diagonal
     for it in range(1, max_iter + 1):
         static_residual_jacobian(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, r, J)
         rmax = 0.0
@@ -528,7 +557,7 @@ def _observe(row, q, v, S, T, T_amb, lam, lam_rate, prm):
                             prm[PRM_OFLAGS:PRM_OFLAGS + 5], prm[PRM_OSCALES:PRM_OSCALES + 5])
 
 
-_KERNELS = (_table_interp, static_residual_jacobian, static_newton,
+_KERNELS = (_table_interp, static_residual_jacobian, _static_zero_converged, static_newton,
             _carve, _panel_step, _step_serial, _step_parallel, _observe)
 
 #: The engine kernel this module calls, and the parameters it passes (checked at run time

@@ -508,3 +508,46 @@ def test_info_dict_maps_every_out_column_to_its_key():
         d = info_dict(row.tolist())
         assert d["regime"] == regime and d["static_converged"] is False
     assert d["integration_status"] == "nonfinite"
+
+
+def test_static_zero_shortcut_matches_the_full_test_at_q_zero():
+    """_static_zero_converged (static_newton's test at q = 0 with only R and diag J formed,
+    taken at every interval of the flat panel) against static_residual_jacobian's R and J at
+    q = 0: the same verdict for a load-free panel (converged) and a loaded one (not), on
+    and between grid nodes and clamped outside; static_newton then returns q = 0 exactly
+    or solves the loaded case (R(q_s) ~ 0)."""
+    from smahc_env.vector_env import (
+        _static_zero_converged,
+        static_newton,
+        static_residual_jacobian,
+    )
+
+    rng = np.random.default_rng(4)
+    n, nT = 4, 3
+    grid = np.array([0.0, 10.0, 20.0])
+    K1g = np.stack([np.diag(100.0 + 10.0 * np.arange(n)) * (1.0 - 0.01 * t) for t in range(nT)])
+    K2g = np.zeros((nT, n, n, n))
+    K3g = np.zeros((nT, n, n, n, n))
+    for t in range(nT):
+        for i in range(n):
+            K3g[t, i, i, i, i] = 50.0
+    Aq = rng.standard_normal((n, n))
+    for r0_scale, pq_scale, expect in ((0.0, 0.0, True), (1.0, 0.0, False), (0.0, 1.0, False)):
+        r0g = r0_scale * rng.standard_normal((nT, n))
+        pq = pq_scale * rng.standard_normal(n)
+        for dT in (-5.0, 0.0, 4.0, 10.0, 17.5, 25.0):
+            r, J = np.empty(n), np.empty((n, n))
+            static_residual_jacobian(np.zeros(n), dT, 3.0, grid, K1g, K2g, K3g, r0g, Aq, pq, r, J)
+            full = np.abs(r).max() <= 1e-14 * np.abs(np.diag(J)).max()
+            got = _static_zero_converged(dT, 3.0, grid, K1g, r0g, Aq, pq)
+            assert got == full == expect, (r0_scale, pq_scale, dT)
+            q = np.zeros(n)
+            st, _ = static_newton(q, dT, 3.0, grid, K1g, K2g, K3g, r0g, Aq, pq, 1e-12, 30,
+                                  np.empty(n), np.empty((n, n)), np.empty(n, np.int64),
+                                  np.empty(n))
+            assert st == 0
+            if expect:
+                assert np.all(q == 0.0)
+            else:
+                static_residual_jacobian(q, dT, 3.0, grid, K1g, K2g, K3g, r0g, Aq, pq, r, J)
+                assert np.abs(r).max() < 1e-9 * np.abs(r0g).max() + 1e-9 * np.abs(pq).max()
