@@ -796,6 +796,11 @@ class NewmarkStepper:
     def advance(self, q, v, a, T, lam, c=None, n_steps=1, *, info=None):
         r"""Advance B independent panels ``n_steps`` steps in place (parallel over panels).
 
+        The panels are split into ``min(B, n_slots, numba.get_num_threads())`` contiguous
+        chunks (so ``numba.set_num_threads`` sets the thread count), one per thread of a
+        pool of Python threads, each in its own work slot; the kernel releases the GIL.
+        Each panel's result is independent of the chunking, bit for bit.
+
         Parameters
         ----------
         q, v, a : ndarray (B, N) float64, C-contiguous, in/out
