@@ -55,7 +55,8 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import intrinsic
 
 from solver.errors import SmahcInputError
 from solver.rom import newmark as _nm
@@ -526,27 +527,60 @@ def _step_serial(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3
                     wk[9], wk[10], wk[11], wk[12], wk[13], wk[14], wk[15], wk[16])
 
 
+@intrinsic
+def _fetch_add(typingctx, counter, value):
+    """Atomic ``counter[0] += value`` on an int64 array; returns the value before."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64
+            and isinstance(value, types.Integer)):
+        return None
+    sig = types.int64(counter, types.int64)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        return builder.atomic_rmw("add", ary.data, args[1], "monotonic")
+
+    return sig, codegen
+
+
+#: chunks of panels per thread in :func:`_step_parallel` (taken dynamically)
+CHUNKS_PER_THREAD = 8
+#: element of the counter array used (its own cache line whatever the alignment)
+_COUNTER_AT = 16
+
+
 @njit(cache=True, parallel=True)
 def _step_parallel(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq,
-                   W, tab, prm, wf, wi):
-    """Advance every panel one control interval, in contiguous chunks over the threads.
+                   W, tab, prm, wf, wi, counter):
+    """Advance every panel one control interval, over ``prm[PRM_NCHUNK]`` threads.
 
-    Each panel's arithmetic is :func:`_panel_step`, independent of the chunking: the
-    results equal :func:`_step_serial`'s bit for bit. ``prm[PRM_NCHUNK]`` chunks (the
-    caller sets the thread count: ``numba.get_num_threads()`` inside the kernel would make
-    it uncacheable).
+    The panels form about :data:`CHUNKS_PER_THREAD` contiguous chunks per thread, which the
+    threads take one at a time from an atomic counter (``counter[_COUNTER_AT:]``, int64):
+    when one core of a shared machine runs slower, the other takes more chunks instead of
+    waiting. Each thread works in its own slot. Each panel's arithmetic is
+    :func:`_panel_step`, independent of the chunk, slot and thread: the results equal
+    :func:`_step_serial`'s bit for bit. (The caller sets the thread count:
+    ``numba.get_num_threads()`` inside the kernel would make it uncacheable.)
     """
     B, _, n = X.shape
-    nch = max(1, min(B, int(prm[PRM_NCHUNK]), wf.shape[0]))
-    for s in prange(nch):
-        b0 = (s * B) // nch
-        b1 = ((s + 1) * B) // nch
+    nth = max(1, min(B, int(prm[PRM_NCHUNK]), wf.shape[0]))
+    size = max(1, B // (CHUNKS_PER_THREAD * nth))
+    n_chunks = (B + size - 1) // size
+    cnt = counter[_COUNTER_AT:]
+    cnt[0] = 0
+    for s in prange(nth):
         wk = _carve(wf[s], wi[s], n, Kstg.shape[1], Kstg.shape[2], int(prm[PRM_NSUB]),
                     max(obs.shape[1], int(prm[PRM_NS])))
-        for b in range(b0, b1):
-            _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA,
-                        pq, W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7],
-                        wk[8], wk[9], wk[10], wk[11], wk[12], wk[13], wk[14], wk[15], wk[16])
+        while True:
+            ch = _fetch_add(cnt, 1)
+            if ch >= n_chunks:
+                break
+            b0 = ch * size
+            b1 = min(B, b0 + size)
+            for b in range(b0, b1):
+                _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d,
+                            MA, pq, W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5],
+                            wk[6], wk[7], wk[8], wk[9], wk[10], wk[11], wk[12], wk[13], wk[14],
+                            wk[15], wk[16])
 
 
 @njit(cache=True)
@@ -838,6 +872,9 @@ class PanelBatch:
         self._args = (self.X, self.SC, self.pan, self.out, self.obs, ph.T_grid, ph.K1g, ph.r0g,
                       ph.Kstg, ph.Kbg, ph.rom.K2, ph.rom.K3, ph.MA, ph.pq, self.W, ph.tab, self.prm,
                       self._wf, self._wi)
+        # the parallel kernel also takes the chunk counter
+        self._kernel_args = self._args + ((np.zeros(2 * _COUNTER_AT, dtype=np.int64),)
+                                          if self.parallel else ())
         self._Wn_q = ph.W_nodes
 
     @staticmethod
@@ -953,7 +990,7 @@ class PanelBatch:
         """Advance every panel (``pan[:, P_SKIP] == 0``) one control interval."""
         if self.parallel:
             self.prm[PRM_NCHUNK] = numba.get_num_threads()
-        self._kernel(actions, *self._args)
+        self._kernel(actions, *self._kernel_args)
 
     # ---- info ----------------------------------------------------------------------
     def info(self, b: int) -> dict:
