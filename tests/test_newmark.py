@@ -821,3 +821,40 @@ def test_linear_step_constants_bound_the_nonlinear_force_between_grid_nodes():
             assert np.max(np.abs(rnl)) <= bound * (1 + 1e-12), (T, k)
             tightest = max(tightest, np.max(np.abs(rnl)) / bound)
     assert tightest > 1.0 / 25.0, tightest
+
+
+def _advance_in_child(conn):
+    """Forked child of test_advance_after_fork: a 2-thread advance, sent back."""
+    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    s, q0, v0, a0, T, lam, c = _batch_case()
+    Q, V, A = q0.copy(), v0.copy(), a0.copy()
+    NewmarkStepper(s, 0.02).advance(Q, V, A, T, lam, c, 40)
+    conn.send(Q)
+    conn.close()
+
+
+def test_advance_after_fork(restore_threads):
+    """advance's thread pool in a forked child (multiprocessing's default start on Linux,
+    e.g. a process pool of sweeps): the child does not inherit the parent's pool threads, so
+    it must start its own, not wait on dead ones; its answer equals the parent's bit for
+    bit. (The pool is in use in the parent before the fork.)"""
+    import multiprocessing as mp
+
+    if "fork" not in mp.get_all_start_methods() or numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs fork and 2 numba threads")
+    numba.set_num_threads(2)
+    s, q0, v0, a0, T, lam, c = _batch_case()
+    Q, V, A = q0.copy(), v0.copy(), a0.copy()
+    NewmarkStepper(s, 0.02).advance(Q, V, A, T, lam, c, 40)
+    ctx = mp.get_context("fork")
+    parent, child = ctx.Pipe()
+    p = ctx.Process(target=_advance_in_child, args=(child,))
+    p.start()
+    try:
+        assert parent.poll(120), "the forked child did not finish its advance"
+        got = parent.recv()
+        p.join(30)
+    finally:
+        if p.is_alive():
+            p.kill()
+    assert p.exitcode == 0 and np.array_equal(got, Q)

@@ -247,28 +247,34 @@ class CubicCoefficients:
 
 # --------------------------------------------------------------------------- threads
 _pool: ThreadPoolExecutor | None = None
-_pool_pid = 0
 _pool_lock = threading.Lock()
+
+
+def _forget_pool() -> None:
+    """In a forked child: the pool's threads were not inherited (and the lock may have
+    been held by one of them), so start afresh."""
+    global _pool, _pool_lock
+    _pool = None
+    _pool_lock = threading.Lock()
+
+
+os.register_at_fork(after_in_child=_forget_pool)
 
 
 def _run_chunks(fn, n_chunks: int) -> None:
     """``fn(s)`` for ``s = 0 .. n_chunks - 1``: chunk 0 in the calling thread, the others in
-    a shared pool of threads (the kernels release the GIL). Exceptions propagate; every
-    chunk has finished when this returns.
-
-    The pool is created on first use (and again in a forked child, which does not inherit
-    its threads).
+    a shared pool of threads (the kernels release the GIL), created on first use. Exceptions
+    propagate; every chunk has finished when this returns.
     """
     if n_chunks <= 1:
         fn(0)
         return
-    global _pool, _pool_pid
+    global _pool
     with _pool_lock:
-        if _pool is None or _pool_pid != os.getpid() or _pool._max_workers < n_chunks - 1:
+        if _pool is None or _pool._max_workers < n_chunks - 1:
             _pool = ThreadPoolExecutor(
                 max_workers=max(n_chunks - 1, int(numba.config.NUMBA_NUM_THREADS) - 1),
                 thread_name_prefix="smahc-newmark")
-            _pool_pid = os.getpid()
         pool = _pool
     futures = [pool.submit(fn, s) for s in range(1, n_chunks)]
     try:
