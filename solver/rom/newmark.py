@@ -696,29 +696,11 @@ def _nonlinear_force(Kst, A0T, q, x, E, g2, zero, out):
 @njit(cache=True, inline="always")
 def _linear_step(QT, w, q, gneg, u):
     """The linear step ``u = Q w - q - A0^-1 f0`` (``= -A0^-1 d``; ``gneg = -A0^-1 f0``);
-    four columns of ``Q`` per pass (one load and store of ``u`` per pass; fixed order)."""
+    ``Q w`` as :func:`_accumulate_rows` forms it (several columns of ``Q`` per pass)."""
     n = u.shape[0]
     for i in range(n):
         u[i] = gneg[i] - q[i]
-    j = 0
-    while j + 4 <= n:
-        w0 = w[j]
-        w1 = w[j + 1]
-        w2 = w[j + 2]
-        w3 = w[j + 3]
-        r0 = QT[j]
-        r1 = QT[j + 1]
-        r2 = QT[j + 2]
-        r3 = QT[j + 3]
-        for i in range(n):
-            u[i] += (r0[i] * w0 + r1[i] * w1) + (r2[i] * w2 + r3[i] * w3)
-        j += 4
-    while j < n:
-        wj = w[j]
-        row = QT[j]
-        for i in range(n):
-            u[i] += row[i] * wj
-        j += 1
+    _accumulate_rows(QT, w, 0, n, u)
 
 
 @njit(cache=True, inline="always")
