@@ -271,9 +271,11 @@ def _run_chunks(fn, n_chunks: int) -> None:
         return
     global _pool
     with _pool_lock:
-        if _pool is None or _pool._max_workers < n_chunks - 1:
+        if _pool is None:
+            # callers use at most numba.get_num_threads() <= NUMBA_NUM_THREADS chunks (more
+            # would queue, still correct)
             _pool = ThreadPoolExecutor(
-                max_workers=max(n_chunks - 1, int(numba.config.NUMBA_NUM_THREADS) - 1),
+                max_workers=max(1, int(numba.config.NUMBA_NUM_THREADS) - 1),
                 thread_name_prefix="smahc-newmark")
         pool = _pool
     futures = [pool.submit(fn, s) for s in range(1, n_chunks)]
