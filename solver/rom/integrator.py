@@ -784,6 +784,12 @@ class NewmarkStepper:
         self._rec_dummy = np.zeros((1, n))
         self._info1 = np.zeros((1, _nm.INFO_SIZE), dtype=np.int64)
 
+    def _work(self, w):
+        """Work slot ``w``: ``(Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX)`` as
+        :func:`solver.rom.newmark.panels_run` takes them."""
+        return (self._wKst[w], self._wA0T[w], self._wQT[w], self._wLU[w], self._wpiv[w],
+                self._wA0iT[w], self._wpiv0[w], self._wvecN[w], self._wvecX[w])
+
     def make_info(self, B):
         """Preallocated ``info`` (B, INFO_SIZE) int64 array for :meth:`advance`."""
         return np.zeros((B, _nm.INFO_SIZE), dtype=np.int64)
@@ -850,12 +856,8 @@ class NewmarkStepper:
             st = self._slot_stride
 
             def chunk(s):
-                w = s * st
                 _nm.panels_run(*head, (s * B) // n_chunks, ((s + 1) * B) // n_chunks,
-                               self._wKst[w], self._wA0T[w], self._wQT[w], self._wLU[w],
-                               self._wpiv[w], self._wA0iT[w], self._wpiv0[w],
-                               self._wvecN[w], self._wvecX[w], 0, self._rec_dummy,
-                               self._rec_dummy, info)
+                               *self._work(s * st), 0, self._rec_dummy, self._rec_dummy, info)
 
             _run_chunks(chunk, n_chunks)
         return BatchResult(
@@ -918,10 +920,8 @@ class NewmarkStepper:
         _nm.panels_run(q.reshape(1, n), v.reshape(1, n), a.reshape(1, n), np.array([T]),
                        np.array([lam]), np.array([c]), self.dt, n_steps, *sysm.kernel_arrays(),
                        self.tol, self.q_scale, self.max_iter, self._mode, self.rho,
-                       self._predictor, self._stop, 0, 1,
-                       self._wKst[0], self._wA0T[0], self._wQT[0], self._wLU[0],
-                       self._wpiv[0], self._wA0iT[0], self._wpiv0[0],
-                       self._wvecN[0], self._wvecX[0], record_every, rec_q, rec_v, info)
+                       self._predictor, self._stop, 0, 1, *self._work(0),
+                       record_every, rec_q, rec_v, info)
         info = info[0]
         steps = int(info[_nm.INFO_STEPS])
         if record_every > 0:
