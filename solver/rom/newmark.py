@@ -150,6 +150,8 @@ import math
 import numpy as np
 from numba import njit, uintp
 
+from solver.rom.unmanaged import borrowed
+
 __all__ = [
     "INFO_CLAMPED",
     "INFO_ITER_MAX",
@@ -881,6 +883,34 @@ def panels_run(Q, V, A, T, lam, c, h, n_steps,
         Per panel ``[status, steps_done, newton_iter_max, newton_iter_total,
         jacobian_refreshes, T_clamped]``.
     """
+    # The arguments outlive the call: work on views of them that hold no reference, so the
+    # views and inlined calls below cost no atomic reference counting (solver.rom.unmanaged)
+    Q = borrowed(Q)
+    V = borrowed(V)
+    A = borrowed(A)
+    T = borrowed(T)
+    lam = borrowed(lam)
+    c = borrowed(c)
+    T_grid = borrowed(T_grid)
+    K1g = borrowed(K1g)
+    r0g = borrowed(r0g)
+    Kstg = borrowed(Kstg)
+    Kbg = borrowed(Kbg)
+    M = borrowed(M)
+    Aq = borrowed(Aq)
+    pq = borrowed(pq)
+    Kst = borrowed(Kst)
+    A0T = borrowed(A0T)
+    QT = borrowed(QT)
+    LU = borrowed(LU)
+    piv = borrowed(piv)
+    A0iT = borrowed(A0iT)
+    piv0 = borrowed(piv0)
+    vecN = borrowed(vecN)
+    vecX = borrowed(vecX)
+    rec_q = borrowed(rec_q)
+    rec_v = borrowed(rec_v)
+    info = borrowed(info)
     n = Q.shape[1]
     for b in range(b0, b1):  # one panel at a time (the body is the serial kernel)
         q = Q[b]
