@@ -574,8 +574,11 @@ def _accumulate_rows(K, x, r0, r1, y):
 
 
 @njit(cache=True)
-def packed_E(Kst, q, x, E, g2, want_g2):
-    """Packed :math:`E(q) = G_2(q) + G_3(q)` and optionally :math:`G_2(q)`, one pass.
+def packed_E(Kst, q, x, E, g2):
+    """Packed :math:`E(q) = G_2(q) + G_3(q)` and :math:`G_2(q)`, one pass.
+
+    ``G_2`` is always kept (a copy of ``Pp`` values): a flag for it, passed as a constant by
+    some callers, made numba compile one specialisation per literal value (4-5 s each).
 
     Parameters
     ----------
@@ -587,8 +590,7 @@ def packed_E(Kst, q, x, E, g2, want_g2):
     E : ndarray (>= Pp,), out
         Unique entries ``(i <= l)`` of :math:`E(q)` (then zeros in the padding).
     g2 : ndarray (>= Pp,), out
-        Unique entries of :math:`G_2(q) = K_2(q, .)` when ``want_g2``.
-    want_g2 : bool
+        Unique entries of :math:`G_2(q) = K_2(q, .)`.
     """
     n = q.shape[0]
     nr = Kst.shape[0]
@@ -604,9 +606,8 @@ def packed_E(Kst, q, x, E, g2, want_g2):
     for p in range(npair):
         E[p] = 0.0
     _accumulate_rows(Kst, x, 0, n, E)
-    if want_g2:
-        for p in range(npair):
-            g2[p] = E[p]
+    for p in range(npair):
+        g2[p] = E[p]
     _accumulate_rows(Kst, x, n, nr, E)
 
 
@@ -689,7 +690,7 @@ def linear_step_constants(Kstg, n):
 @njit(cache=True)
 def _nonlinear_force(Kst, A0T, q, x, E, g2, zero, out):
     """``out = r_nl(q) = E(q) q = K_2(q, q) + K_3(q, q, q)``; ``zero`` (N,) work, zeroed."""
-    packed_E(Kst, q, x, E, g2, False)
+    packed_E(Kst, q, x, E, g2)
     for i in range(zero.shape[0]):
         zero[i] = 0.0
     _residual(A0T, zero, E, zero, q, out)
@@ -1099,7 +1100,7 @@ def panels_run(Q, V, A, T, lam, c, h, n_steps,
                 fresh = need_J
                 for i in range(n):
                     qk[i] = q[i] + u[i]
-                packed_E(Kst, qk, x, E, g2, need_J)
+                packed_E(Kst, qk, x, E, g2)
                 if need_J:
                     _assemble_jacobian(A0T, E, g2, LU)
                     st = lu_factor(LU, piv, dinv)
@@ -1271,7 +1272,7 @@ def packed_residual_jacobian(q, T, lam, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, 
     x = np.empty(Kst.shape[0])
     E = np.empty(npair)
     g2 = np.empty(npair)
-    packed_E(Kst, q, x, E, g2, True)
+    packed_E(Kst, q, x, E, g2)
     _residual(KlT, f0, E, q, q, r)
     _assemble_jacobian(KlT, E, g2, J)
     return clamped
