@@ -652,6 +652,14 @@ def _residual(A0T, d, E, u, q, R):
         p0 += n - i
 
 
+# Inline twins of the functions the Newton loop of panels_run calls every iteration: a call
+# passes each array as seven scalars and saves and restores registers (1.08x at N = 6, 1.03x
+# at N = 12, about +4 s of cold compile); the plain functions serve the other callers.
+_packed_E_inline = njit(cache=True, inline="always")(packed_E.py_func)
+_assemble_jacobian_inline = njit(cache=True, inline="always")(_assemble_jacobian.py_func)
+_lu_factor_inline = njit(cache=True, inline="always")(lu_factor.py_func)
+
+
 def linear_step_constants(Kstg, n):
     """Per grid node, ``c2, c3`` with ``||r_nl(q)||_inf <= c2 ||q||^2 + c3 ||q||^3``.
 
@@ -1100,10 +1108,10 @@ def panels_run(Q, V, A, T, lam, c, h, n_steps,
                 fresh = need_J
                 for i in range(n):
                     qk[i] = q[i] + u[i]
-                packed_E(Kst, qk, x, E, g2)
+                _packed_E_inline(Kst, qk, x, E, g2)
                 if need_J:
-                    _assemble_jacobian(A0T, E, g2, LU)
-                    st = lu_factor(LU, piv, dinv)
+                    _assemble_jacobian_inline(A0T, E, g2, LU)
+                    st = _lu_factor_inline(LU, piv, dinv)
                     refreshes += 1
                     if st != STATUS_OK:
                         status = st
