@@ -39,15 +39,15 @@ One control interval, per panel (formulation secs. 5-7; ``dT = T - T_ref``)
 Kernel caching
 --------------
 The kernels are ``cache=True`` and call numba functions of other modules
-(:mod:`solver.rom.newmark`, :mod:`smahc_env.rewards`, :mod:`smahc_env.observations`).
-Numba keys a cache entry on the source of the calling file only, so on import the
-sha256 of those files is compared with a stamp next to the cache and, when it differs,
-the kernels' cache index is flushed (recompiled once).
+(:mod:`solver.rom.newmark` and the :mod:`solver.rom.unmanaged` it uses,
+:mod:`smahc_env.rewards`, :mod:`smahc_env.observations`). Numba keys a cache entry on the
+source of the calling file only, so on import the sha256 of those files is compared with a
+stamp next to the cache and, when it differs, the kernels' cache index is flushed
+(recompiled once): :func:`solver.rom.kernel_cache.flush_if_stale`.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time
 from dataclasses import dataclass
@@ -60,6 +60,8 @@ from numba.extending import intrinsic
 
 from solver.errors import SmahcInputError
 from solver.rom import newmark as _nm
+from solver.rom import unmanaged as _unmanaged
+from solver.rom.kernel_cache import flush_if_stale
 
 from .observations import fill_observation
 from .rewards import heating_fraction, interval_motion, step_reward, termination_penalty
@@ -613,35 +615,11 @@ def check_engine() -> None:
         raise RuntimeError("solver.rom.newmark.panels_run changed its parameters: smahc_env."
                            f"vector_env passes {PANELS_RUN_PARAMETERS}, the engine takes {got}")
 _DEPENDENCIES = (Path(_nm.__file__),
+                 Path(_unmanaged.__file__),
                  Path(__file__).with_name("rewards.py"),
                  Path(__file__).with_name("observations.py"))
 
-
-def _refresh_stale_kernel_cache() -> None:
-    """Flush this module's numba cache when a called module's source changed (see above)."""
-    try:
-        h = hashlib.sha256()
-        for p in _DEPENDENCIES:
-            h.update(p.read_bytes())
-        digest = h.hexdigest()
-        cache = getattr(_step_serial, "_cache", None)
-        path = getattr(cache, "cache_path", None)
-        if cache is None or path is None:
-            return
-        stamp = Path(path) / "smahc_env_vector_env.deps"
-        if stamp.exists() and stamp.read_text().strip() == digest:
-            return
-        for k in _KERNELS:
-            c = getattr(k, "_cache", None)
-            if c is not None:
-                c.flush()
-        Path(path).mkdir(parents=True, exist_ok=True)
-        stamp.write_text(digest)
-    except OSError:  # an unwritable cache: numba recompiles in memory anyway
-        pass
-
-
-_refresh_stale_kernel_cache()
+flush_if_stale(_KERNELS, _DEPENDENCIES, "smahc_env_vector_env.deps")
 
 
 # ----------------------------------------------------------------------------- physics

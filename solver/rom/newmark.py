@@ -146,10 +146,13 @@ never allocates inside the step loop.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 from numba import njit, uintp
 
+from solver.rom import unmanaged as _unmanaged
+from solver.rom.kernel_cache import flush_if_stale
 from solver.rom.unmanaged import borrowed
 
 __all__ = [
@@ -1284,3 +1287,8 @@ def packed_residual_jacobian(q, T, lam, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, 
     _residual(KlT, f0, E, q, q, r)
     _assemble_jacobian(KlT, E, g2, J)
     return clamped
+
+
+# panels_run calls solver.rom.unmanaged.borrowed, a change of which numba's cache would not
+# see (it keys on this file only)
+flush_if_stale((panels_run,), (Path(_unmanaged.__file__),), "solver_rom_newmark.deps")
