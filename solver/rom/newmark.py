@@ -272,7 +272,7 @@ def locate(T_grid, T):
     return lo, theta, 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def linear_coefficients(T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq, A0T, KlT, f0):
     """Interpolate the linear coefficients of one panel for one call (not per step).
 
@@ -331,7 +331,7 @@ def linear_coefficients(T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq, A0T, KlT, f0)
     return idx, theta, clamped
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def interpolate_packed(idx, theta, Kstg, Kst):
     """``Kst = (1 - theta) Kstg[idx] + theta Kstg[idx + 1]`` (exactly ``Kstg[idx]`` when
     ``theta == 0``): the packed quadratic and cubic coefficients at one temperature.
@@ -468,7 +468,7 @@ def lu_solve(LU, piv, dinv, b):
         b[iu] = s * dinv[iu]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def lu_inverse_transposed(LU, piv, dinv, X, rowsum):
     """``X = (A^-1)^T`` from :func:`lu_factor` output, and the absolute row sums of
     ``A^-1`` (``max(rowsum) = ||A^-1||_inf``).
@@ -658,6 +658,10 @@ def _residual(A0T, d, E, u, q, R):
 # Inline twins of the functions the Newton loop of panels_run calls every iteration: a call
 # passes each array as seven scalars and saves and restores registers (1.08x at N = 6, 1.03x
 # at N = 12, about +4 s of cold compile); the plain functions serve the other callers.
+# The other way round, the per-call setup (linear_coefficients, interpolate_packed,
+# lu_inverse_transposed) and a run of linear steps (_linear_steps) are plain calls: once a
+# call or a run, compiled apart (and shared with panel_coefficients) they take 3-4 s off the
+# cold compile, at no measured cost (0.99-1.00x, bit-identical).
 _packed_E_inline = njit(cache=True, inline="always")(packed_E.py_func)
 _assemble_jacobian_inline = njit(cache=True, inline="always")(_assemble_jacobian.py_func)
 _lu_factor_inline = njit(cache=True, inline="always")(lu_factor.py_func)
@@ -735,7 +739,7 @@ def _linear_step_ok(q, u, tol, share, ainv, c2, c3):
     return e_b <= allowed
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _linear_steps(q, v, a, QT, gneg, w, u, a0, c4, h, tol, ainv, c2, c3, n_max, steps0,
                   record_every, rec_q, rec_v):
     """Consecutive linear steps of :func:`panels_run` (the same arithmetic as its general
