@@ -1014,7 +1014,7 @@ def panels_run(Q, V, A, T, lam, c, h, n_steps,
         it_total = 0
         refreshes = 0
         have_J = False
-        steps = 0
+        steps = np.int64(0)  # not a literal 0: that would type a second _linear_steps
         c_newton = -1.0  # Newton constant C (e_1 ~ C ||du_1||^2) of a recent step; < 0: none
         # MODE_ADAPTIVE: the last step was accepted at once without a new matrix
         keep_J = False
