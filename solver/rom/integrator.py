@@ -790,6 +790,13 @@ class NewmarkStepper:
         return (self._wKst[w], self._wA0T[w], self._wQT[w], self._wLU[w], self._wpiv[w],
                 self._wA0iT[w], self._wpiv0[w], self._wvecN[w], self._wvecX[w])
 
+    def _settings(self):
+        """The ROM arrays and solver settings, ``(T_grid, ..., pq, tol, q_scale, max_iter,
+        mode, rho, predictor, stop)``, as :func:`solver.rom.newmark.panels_run` takes them
+        after ``n_steps``."""
+        return (*self.system.kernel_arrays(), self.tol, self.q_scale, self.max_iter,
+                self._mode, self.rho, self._predictor, self._stop)
+
     def make_info(self, B):
         """Preallocated ``info`` (B, INFO_SIZE) int64 array for :meth:`advance`."""
         return np.zeros((B, _nm.INFO_SIZE), dtype=np.int64)
@@ -850,9 +857,7 @@ class NewmarkStepper:
                                           f"({B}, {_nm.INFO_SIZE})")
         if B > 0:
             n_chunks = max(1, min(B, self.n_slots, numba.get_num_threads()))
-            head = (q, v, a, T, lam, c, self.dt, n_steps, *self.system.kernel_arrays(),
-                    self.tol, self.q_scale, self.max_iter, self._mode, self.rho,
-                    self._predictor, self._stop)
+            head = (q, v, a, T, lam, c, self.dt, n_steps, *self._settings())
             st = self._slot_stride
 
             def chunk(s):
@@ -918,9 +923,8 @@ class NewmarkStepper:
             rec_q = rec_v = self._rec_dummy
         info = self._info1
         _nm.panels_run(q.reshape(1, n), v.reshape(1, n), a.reshape(1, n), np.array([T]),
-                       np.array([lam]), np.array([c]), self.dt, n_steps, *sysm.kernel_arrays(),
-                       self.tol, self.q_scale, self.max_iter, self._mode, self.rho,
-                       self._predictor, self._stop, 0, 1, *self._work(0),
+                       np.array([lam]), np.array([c]), self.dt, n_steps, *self._settings(),
+                       0, 1, *self._work(0),
                        record_every, rec_q, rec_v, info)
         info = info[0]
         steps = int(info[_nm.INFO_STEPS])
