@@ -23,7 +23,9 @@ oscillation with ``|q_1| ~ 1``, ``dt = 0.004`` i.e. ~40 steps per period of the 
     steps``, and the default (``jacobian="auto"`` = adaptive, ``predictor="linearised"``,
     ``stop="predicted"``);
 
-* batched throughput (B panels, 1 and 2 threads), per-call overhead of ``advance``;
+* batched throughput (B panels, 1 and 2 threads) of both engines of ``advance``
+  (``serial``: one panel after another; ``lanes``: 8 panels in lock-step, one per SIMD
+  lane, the default for B >= 16), per-call overhead of ``advance``;
 * numba compile time: cold (empty cache) and cached load, each in a fresh subprocess.
   The cold run points ``NUMBA_CACHE_DIR`` at a new empty directory instead of deleting the
   shared ``__pycache__`` (other people use it); the cached run reuses that directory.
@@ -356,7 +358,9 @@ def bench_single(n, steps, repeats, numpy_steps):
     return rows, agree
 
 
-def bench_batch(n, B, steps, repeats, threads):
+def bench_batch(n, B, steps, repeats, threads, engines=("serial", "lanes")):
+    """Batched throughput per engine (``NewmarkStepper(engine=...)``) and thread count,
+    interleaved; the engines' results are checked to agree bit for bit."""
     s = make_system(n)
     q0, v0 = initial_state(n)
     rng = np.random.default_rng(5)
@@ -364,28 +368,33 @@ def bench_batch(n, B, steps, repeats, threads):
     V0 = np.zeros((B, n))
     T = T_RUN + rng.uniform(-5.0, 5.0, B)
     A0 = s.consistent_acceleration(Q0, V0, T, 0.0, 0.0)
-    st = NewmarkStepper(s, DT)
-    info = st.make_info(B)
+    steppers = {e: NewmarkStepper(s, DT, engine=e) for e in engines}
+    info = steppers[engines[0]].make_info(B)
     out = {}
     saved = numba.get_num_threads()
     try:
         cases = {}
-        for nt in threads:
+        finals = {}
+        for e, nt in itertools.product(engines, threads):
             Q, V, A = Q0.copy(), V0.copy(), A0.copy()
 
-            def call(Q=Q, V=V, A=A, nt=nt):
+            def call(Q=Q, V=V, A=A, nt=nt, st=steppers[e]):
                 numba.set_num_threads(min(nt, numba.config.NUMBA_NUM_THREADS))
                 return st.advance(Q, V, A, T, 0.0, 0.0, steps, info=info)
 
             call()  # warm-up
-            cases[nt] = (call, B * steps)
-        for nt, (med, mn, cpu, res) in _interleaved(cases, repeats).items():
+            finals[e] = Q.copy()
+            cases[(e, nt)] = (call, B * steps)
+        same = all(np.array_equal(finals[e], finals[engines[0]]) for e in engines)
+        for (e, nt), (med, mn, cpu, res) in _interleaved(cases, repeats).items():
             if not res.all_ok:
                 raise RuntimeError("batch: a panel failed")
-            out[nt] = dict(panel_steps_per_s=1.0 / med, best=1.0 / mn,
-                           cpu_us_per_panel_step=cpu * 1e6,
-                           iterations=float(np.mean(res.newton_iterations_mean)))
+            out[f"{e}, {nt}"] = dict(engine=e, threads=nt, panel_steps_per_s=1.0 / med,
+                                     best=1.0 / mn, cpu_us_per_panel_step=cpu * 1e6,
+                                     iterations=float(np.mean(res.newton_iterations_mean)),
+                                     same_as_serial=same)
         numba.set_num_threads(min(max(threads), numba.config.NUMBA_NUM_THREADS))
+        st = steppers[engines[-1]]
         Q, V, A = Q0[:1].copy(), V0[:1].copy(), A0[:1].copy()
         med1, _, _ = _median_time(lambda: st.advance(Q, V, A, T[:1], 0.0, 0.0, 0), 200)
         QB, VB, AB = Q0.copy(), V0.copy(), A0.copy()
@@ -479,8 +488,11 @@ _COMPILE_SNIPPET = textwrap.dedent("""
     Q = np.ones((4, n)); V = np.zeros((4, n)); A = s.consistent_acceleration(Q, V, 0.5)
     st.advance(Q, V, A, 0.5, 0.0, 0.0, 3)
     t2, c2 = time.perf_counter(), time.process_time()
-    print(json.dumps(dict(imports=t1 - t0, kernels=t2 - t1, total=t2 - t0,
-                          kernels_cpu=c2 - c1, total_cpu=c2 - c0)))
+    Q = np.ones((16, n)); V = np.zeros((16, n)); A = s.consistent_acceleration(Q, V, 0.5)
+    st.advance(Q, V, A, 0.5, 0.0, 0.0, 3)  # 16 panels: the lane kernel
+    t3, c3 = time.perf_counter(), time.process_time()
+    print(json.dumps(dict(imports=t1 - t0, serial=t2 - t1, lanes=t3 - t2, kernels=t3 - t1,
+                          total=t3 - t0, kernels_cpu=c3 - c1, total_cpu=c3 - c0)))
 """)
 
 
@@ -562,11 +574,13 @@ def main(argv=None):
         results["batch"][f"N={n},B={B}"] = b
         results["overhead"][f"N={n},B={B}"] = ov
         print(f"\n## batch, N = {n}, B = {B}, {args.batch_steps} steps per call")
-        print(_fmt_table([[nt, f"{r['panel_steps_per_s'] / 1e6:.3f}", f"{r['best'] / 1e6:.3f}",
-                           f"{r['cpu_us_per_panel_step']:.3f}", f"{r['iterations']:.2f}"]
-                          for nt, r in b.items()],
-                         ["threads", "M panel-steps/s (median)", "best",
+        print(_fmt_table([[r["engine"], r["threads"], f"{r['panel_steps_per_s'] / 1e6:.3f}",
+                           f"{r['best'] / 1e6:.3f}", f"{r['cpu_us_per_panel_step']:.3f}",
+                           f"{r['iterations']:.2f}"] for r in b.values()],
+                         ["engine", "threads", "M panel-steps/s (median)", "best",
                           "cpu us/panel-step (all threads)", "Newton it/step"]))
+        r0 = next(iter(b.values()))
+        print(f"engines agree bit for bit: {r0['same_as_serial']}")
         print(f"advance() per-call overhead (n_steps = 0): B = 1: {ov['call_us_B1']:.1f} us, "
               f"B = {B}: {ov['call_us_B']:.1f} us")
     if args.panel:
@@ -598,7 +612,9 @@ def main(argv=None):
         results["compile"] = comp
         print("\n## numba compile (fresh subprocesses, NUMBA_CACHE_DIR = new temp dir)")
         for label, r in comp.items():
-            print(f"{label:7s}: kernels {r['kernels']:.2f} s wall, {r['kernels_cpu']:.2f} s cpu "
+            print(f"{label:7s}: kernels {r['kernels']:.2f} s wall (serial engine and the rest "
+                  f"{r['serial']:.2f} s, lane kernel {r['lanes']:.2f} s), "
+                  f"{r['kernels_cpu']:.2f} s cpu "
                   f"(after importing numpy + numba: {r['imports']:.2f} s; total "
                   f"{r['total']:.2f} s wall, {r['total_cpu']:.2f} s cpu)")
     results["machine"]["load_after"] = os.getloadavg()

@@ -57,6 +57,7 @@ import numba
 import numpy as np
 
 from solver.errors import SmahcInputError, real_number
+from solver.rom import lanes as _lanes
 from solver.rom import newmark as _nm
 
 __all__ = [
@@ -110,6 +111,9 @@ STOP_RULES = {
     "contraction": _nm.STOP_CONTRACTION,
     "predicted": _nm.STOP_PREDICTED,
 }
+
+#: kernels of :meth:`NewmarkStepper.advance` (see its ``engine`` parameter)
+ENGINES = ("auto", "serial", "lanes")
 
 JACOBIAN_MODES = {
     "adaptive": _nm.MODE_ADAPTIVE,
@@ -726,6 +730,15 @@ class NewmarkStepper:
         below ``tol`` relative to the motion (linear steps, see :mod:`solver.rom.newmark`).
     n_slots : int, optional
         Parallel chunks (threads) provided for (default ``numba.config.NUMBA_NUM_THREADS``).
+    engine : {"auto", "serial", "lanes"}
+        Kernel of :meth:`advance`. ``"serial"``: :func:`solver.rom.newmark.panels_run`, one
+        panel after another. ``"lanes"``: :func:`solver.rom.lanes.lanes_run`, groups of
+        :data:`solver.rom.lanes.LANES` panels in lock-step, one per SIMD lane (default
+        policy only: ``jacobian="adaptive"``, ``predictor="linearised"``,
+        ``stop="predicted"``; else serial). ``"auto"`` (default): lanes for batches of at
+        least ``2 * LANES`` panels with the default policy. Every engine gives the same
+        results bit for bit; the lane kernel is compiled on its first use (about 20 s
+        once, then cached).
 
     Notes
     -----
@@ -735,7 +748,7 @@ class NewmarkStepper:
 
     def __init__(self, system, dt, *, tol=1e-10, q_scale=1.0, max_iter=20,
                  jacobian="auto", rho=0.25, predictor="linearised",
-                 stop="predicted", n_slots=None):
+                 stop="predicted", n_slots=None, engine="auto"):
         if not isinstance(system, CubicSystem):
             raise SmahcInputError("system", f"expected a CubicSystem, got {type(system).__name__}")
         self.system = system
@@ -765,6 +778,13 @@ class NewmarkStepper:
             raise SmahcInputError("stop", f"expected one of {sorted(STOP_RULES)}, got {stop!r}")
         self.stop = stop
         self._stop = STOP_RULES[stop]
+        if engine not in ENGINES:
+            raise SmahcInputError("engine", f"expected one of {list(ENGINES)}, got {engine!r}")
+        self.engine = engine
+        self._lanes_ok = (self._mode == _nm.MODE_ADAPTIVE
+                          and self._predictor == _nm.PREDICTOR_LINEARISED
+                          and self._stop == _nm.STOP_PREDICTED)
+        self._lane_work = {}
         n = system.N
         npair = system.n_pairs
         npad = system.n_pairs_padded
@@ -814,6 +834,50 @@ class NewmarkStepper:
             raise SmahcInputError(name, "contains NaN or Inf")
         return arr
 
+    def _use_lanes(self, B):
+        if not self._lanes_ok or self.engine == "serial":
+            return False
+        return self.engine == "lanes" or B >= 2 * _lanes.LANES
+
+    def _lanes_work(self, slot):
+        """The lane kernel's group work arrays of chunk ``slot`` (allocated on first use)."""
+        w = self._lane_work.get(slot)
+        if w is None:
+            shapes = _lanes.lane_work_shapes(self.system.N, self.system.n_pairs,
+                                             self.system.n_pairs_padded)
+            w = tuple(np.zeros(sh, dtype=dt) for sh, dt in zip(shapes, _lanes.LANE_WORK_DTYPES,
+                                                               strict=True))
+            self._lane_work[slot] = w
+        return w
+
+    def _advance_lanes(self, q, v, a, T, lam, c, n_steps, info):
+        """:meth:`advance` with the lane kernel: chunks of whole groups of ``LANES``
+        panels, then the panels it left (``STATUS_FALLBACK``) with the serial kernel."""
+        B = q.shape[0]
+        L = _lanes.LANES
+        groups = -(-B // L)
+        n_chunks = max(1, min(groups, self.n_slots, numba.get_num_threads()))
+        tol, q_scale, max_iter, _mode, rho, _pred, _stop = self._settings()[-7:]
+        head = (q, v, a, T, lam, c, self.dt, n_steps, *self.system.kernel_arrays(),
+                tol, q_scale, max_iter, rho)
+        st = self._slot_stride
+        works = [self._lanes_work(s) for s in range(n_chunks)]
+
+        def chunk(s):
+            w = self._work(s * st)  # (Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX)
+            b0 = min(B, (s * groups) // n_chunks * L)
+            b1 = min(B, ((s + 1) * groups) // n_chunks * L)
+            _lanes.lanes_run(*head, b0, b1, w[0], w[1], w[2], w[3], w[6], w[5], w[7],
+                             *works[s], info)
+
+        _run_chunks(chunk, n_chunks)
+        left = np.flatnonzero(info[:, _nm.INFO_STATUS] == _lanes.STATUS_FALLBACK)
+        if left.size:
+            full = (self.dt, n_steps, *self._settings())
+            for b in left:
+                _nm.panels_run(q, v, a, T, lam, c, *full, int(b), int(b) + 1, *self._work(0),
+                               0, self._rec_dummy, self._rec_dummy, info)
+
     def advance(self, q, v, a, T, lam, c=None, n_steps=1, *, info=None):
         r"""Advance B independent panels ``n_steps`` steps in place (parallel over panels).
 
@@ -855,7 +919,9 @@ class NewmarkStepper:
               or info.shape != (B, _nm.INFO_SIZE) or not info.flags.c_contiguous):
             raise SmahcInputError("info", f"expected a C-contiguous int64 array of shape "
                                           f"({B}, {_nm.INFO_SIZE})")
-        if B > 0:
+        if B > 0 and n_steps > 0 and self._use_lanes(B):
+            self._advance_lanes(q, v, a, T, lam, c, n_steps, info)
+        elif B > 0:
             n_chunks = max(1, min(B, self.n_slots, numba.get_num_threads()))
             head = (q, v, a, T, lam, c, self.dt, n_steps, *self._settings())
             st = self._slot_stride

@@ -1,0 +1,1063 @@
+r"""Lock-step Newmark kernel: ``LANES`` panels of a batch advanced together, one per SIMD lane.
+
+:func:`solver.rom.newmark.panels_run` advances one panel at a time. At N = 6 its loops run
+over 6 modes or 24 packed pairs, so most of a step goes into loop control, remainders and
+reloads rather than arithmetic. Here every per-panel array gets a last axis of ``LANES``
+panels (``q[i, l]``, ``Kst[r, p, l]``, ``LU[i, j, l]``) and every inner loop runs over that
+axis, a compile-time constant, so each scalar operation of the serial kernel becomes one
+vector operation on ``LANES`` panels.
+
+Same results, bit for bit
+-------------------------
+Each lane performs exactly the serial kernel's floating-point operations on its own panel,
+in the same order (the same row grouping of the packed product, the same pivoting and
+substitution order, the same tests). Decisions that differ between panels (linear step or
+Newton step, a new matrix or the kept one, convergence after one iteration or two, a
+failure) are per-lane masks: a lane's state is written only where the serial kernel would
+write it, and the group iterates until its last lane has converged. So every panel's
+result equals :func:`~solver.rom.newmark.panels_run`'s bit for bit, whatever the other
+panels of its group, and batched == single still holds (tested).
+
+Scope
+-----
+Only the default policy: ``MODE_ADAPTIVE``, ``PREDICTOR_LINEARISED``, ``STOP_PREDICTED``,
+``n_steps > 0``, no recording. A panel whose linear iteration matrix ``A_0`` is exactly
+singular (the serial kernel then falls back to another predictor) is left untouched and
+reported with ``info[b, INFO_STATUS] = STATUS_FALLBACK``; the caller runs it with the
+serial kernel (:meth:`solver.rom.integrator.NewmarkStepper.advance`).
+
+Work arrays (per thread; :func:`lane_work_shapes`)
+--------------------------------------------------
+``LV`` (N_LV, N, LANES), ``LM`` (N_LM, N, N, LANES), ``LP`` (N_LP, N, LANES) int64,
+``LX`` (N_LX, max(N + P, Pp), LANES), ``LK`` (N + P, Pp, LANES), ``LS`` (N_LS, LANES),
+``LI`` (N_LI, LANES) int64.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numba
+import numpy as np
+from numba import njit
+from numba.core import config as _numba_config
+from numba.core.compiler_lock import global_compiler_lock
+
+from solver.rom import newmark as _nm
+from solver.rom import unmanaged as _unmanaged
+from solver.rom.kernel_cache import flush_if_stale
+from solver.rom.newmark import (
+    INFO_CLAMPED,
+    INFO_ITER_MAX,
+    INFO_ITER_TOTAL,
+    INFO_REFRESHES,
+    INFO_STATUS,
+    INFO_STEPS,
+    NOISE_FLOOR,
+    REMEASURE_EVERY,
+    STATUS_NEWTON,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    _apply_inverse,
+    interpolate_packed,
+    linear_coefficients,
+    lu_factor,
+    lu_inverse_transposed,
+)
+from solver.rom.unmanaged import borrowed
+
+__all__ = ["LANES", "LANE_WORK_DTYPES", "STATUS_FALLBACK", "lane_work_shapes", "lanes_run"]
+
+#: panels per group: two 256-bit registers of doubles (or one 512-bit) per lane vector;
+#: 8 ran 1.2-1.3x faster than 4 at N = 6 (more independent work per instruction, the
+#: per-lane bookkeeping shared by more panels)
+LANES = 8
+#: ``info`` status of a panel this kernel did not advance (``A_0`` singular)
+STATUS_FALLBACK = -1
+
+# rows of the (N, LANES) vectors
+_Q, _V, _A, _F0, _U, _QK, _R, _D, _DINV, _RNL, _RNLP, _QJ, _W, _GNEG, _ZERO, _DINVT = range(16)
+N_LV = 16
+# (N, N, LANES) matrices
+_A0T, _QT, _A0IT, _LU, _JT = range(5)
+N_LM = 5
+# (N, LANES) int64
+_PIV, _PIVT = range(2)
+N_LP = 2
+# (NX, LANES) vectors
+_X, _E, _G2 = range(3)
+N_LX = 3
+# per-lane floats (LANES,)
+(_S_A0, _S_C4, _S_AINV, _S_C2, _S_C3, _S_CN, _S_DQP, _S_DQ1, _S_TH, _S_AMAX, _S_DQN,
+ _S_QN) = range(12)
+N_LS = 12
+# per-lane ints (LANES,)
+(_I_LIVE, _I_ST, _I_STEPS, _I_ITMAX, _I_ITTOT, _I_REF, _I_HAVEJ, _I_KEEPJ, _I_SINCE,
+ _I_RTZERO, _I_NRNL, _I_LINTEST, _I_CLAMP, _I_IDX, _I_GEN, _I_HAVEU, _I_CONV, _I_LINSTEP,
+ _I_NEEDJ, _I_FRESH, _I_FRESH1, _I_FRESHP, _I_K, _I_NEWT, _I_MASK, _I_PV, _I_LUST,
+ _I_DONE, _I_MR, _I_MZ) = range(30)
+N_LI = 30
+
+
+#: dtypes of the work arrays, in the order of :func:`lane_work_shapes`
+LANE_WORK_DTYPES = (np.float64, np.float64, np.int64, np.float64, np.float64, np.float64,
+                    np.int64)
+
+
+def lane_work_shapes(n, npair, npad):
+    """Shapes of the work arrays ``(LV, LM, LP, LX, LK, LS, LI)`` of one thread.
+
+    Parameters
+    ----------
+    n, npair, npad : int
+        Modes N, packed pairs P = N (N + 1) / 2 and padded pairs Pp >= P.
+    """
+    L = LANES
+    return ((N_LV, n, L), (N_LM, n, n, L), (N_LP, n, L), (N_LX, max(n + npair, npad), L),
+            (n + npair, npad, L), (N_LS, L), (N_LI, L))
+
+
+# Lane vectors as 4-tuples: a tuple is a value, not memory, so after LLVM inlines these
+# helpers a lane operation is 4 loads with no store between them, 4 isomorphic operations
+# and 4 adjacent stores, which the SLP vectorizer turns into one vector load, operation and
+# store. The same loops written over ``range(LANES)`` on the arrays stay scalar: a store to
+# one lane may alias the next lane's load as far as LLVM knows, so it cannot bundle them.
+@njit(cache=True)
+def _ld(a, i):
+    """``a[i, :]`` of an (., LANES) array as a tuple."""
+    return (a[i, 0], a[i, 1], a[i, 2], a[i, 3], a[i, 4], a[i, 5], a[i, 6], a[i, 7])
+
+
+@njit(cache=True)
+def _ld1(a):
+    """An (LANES,) array as a tuple."""
+    return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7])
+
+
+@njit(cache=True)
+def _ld3(a, i, j):
+    """``a[i, j, :]`` of an (., ., LANES) array as a tuple."""
+    return (a[i, j, 0], a[i, j, 1], a[i, j, 2], a[i, j, 3],
+            a[i, j, 4], a[i, j, 5], a[i, j, 6], a[i, j, 7])
+
+
+@njit(cache=True)
+def _st(a, i, t):
+    """``a[i, :] = t``."""
+    a[i, 0] = t[0]
+    a[i, 1] = t[1]
+    a[i, 2] = t[2]
+    a[i, 3] = t[3]
+    a[i, 4] = t[4]
+    a[i, 5] = t[5]
+    a[i, 6] = t[6]
+    a[i, 7] = t[7]
+
+
+@njit(cache=True)
+def _st3(a, i, j, t):
+    """``a[i, j, :] = t``."""
+    a[i, j, 0] = t[0]
+    a[i, j, 1] = t[1]
+    a[i, j, 2] = t[2]
+    a[i, j, 3] = t[3]
+    a[i, j, 4] = t[4]
+    a[i, j, 5] = t[5]
+    a[i, j, 6] = t[6]
+    a[i, j, 7] = t[7]
+
+
+@njit(cache=True)
+def _splat(c):
+    """A scalar in every lane."""
+    return (c, c, c, c, c, c, c, c)
+
+
+@njit(cache=True)
+def _neg(x):
+    return (-x[0], -x[1], -x[2], -x[3], -x[4], -x[5], -x[6], -x[7])
+
+
+@njit(cache=True)
+def _add(x, y):
+    return (x[0] + y[0], x[1] + y[1], x[2] + y[2], x[3] + y[3],
+            x[4] + y[4], x[5] + y[5], x[6] + y[6], x[7] + y[7])
+
+
+@njit(cache=True)
+def _sub(x, y):
+    return (x[0] - y[0], x[1] - y[1], x[2] - y[2], x[3] - y[3],
+            x[4] - y[4], x[5] - y[5], x[6] - y[6], x[7] - y[7])
+
+
+@njit(cache=True)
+def _mul(x, y):
+    return (x[0] * y[0], x[1] * y[1], x[2] * y[2], x[3] * y[3],
+            x[4] * y[4], x[5] * y[5], x[6] * y[6], x[7] * y[7])
+
+
+@njit(cache=True)
+def _mad(acc, k, x):
+    """``acc + k * x`` (rounded twice, as the serial kernel's ``acc += k * x``)."""
+    return (acc[0] + k[0] * x[0], acc[1] + k[1] * x[1], acc[2] + k[2] * x[2], acc[3] + k[3] * x[3],
+            acc[4] + k[4] * x[4], acc[5] + k[5] * x[5], acc[6] + k[6] * x[6], acc[7] + k[7] * x[7])
+
+
+@njit(cache=True)
+def _msub(acc, k, x):
+    """``acc - k * x``."""
+    return (acc[0] - k[0] * x[0], acc[1] - k[1] * x[1], acc[2] - k[2] * x[2], acc[3] - k[3] * x[3],
+            acc[4] - k[4] * x[4], acc[5] - k[5] * x[5], acc[6] - k[6] * x[6], acc[7] - k[7] * x[7])
+
+
+@njit(cache=True)
+def _st1(a, t):
+    """``a[:] = t`` for an (LANES,) array."""
+    a[0] = t[0]
+    a[1] = t[1]
+    a[2] = t[2]
+    a[3] = t[3]
+    a[4] = t[4]
+    a[5] = t[5]
+    a[6] = t[6]
+    a[7] = t[7]
+
+
+@njit(cache=True)
+def _ldm(m):
+    """An (LANES,) int64 mask as a tuple of booleans."""
+    return (m[0] != 0, m[1] != 0, m[2] != 0, m[3] != 0,
+            m[4] != 0, m[5] != 0, m[6] != 0, m[7] != 0)
+
+
+@njit(cache=True)
+def _sel(m, x, y):
+    """Per lane ``x if m else y`` (a blend: no arithmetic, exact)."""
+    return (x[0] if m[0] else y[0], x[1] if m[1] else y[1], x[2] if m[2] else y[2],
+            x[3] if m[3] else y[3], x[4] if m[4] else y[4], x[5] if m[5] else y[5],
+            x[6] if m[6] else y[6], x[7] if m[7] else y[7])
+
+
+@njit(cache=True)
+def _abs(x):
+    return (abs(x[0]), abs(x[1]), abs(x[2]), abs(x[3]),
+            abs(x[4]), abs(x[5]), abs(x[6]), abs(x[7]))
+
+
+@njit(cache=True)
+def _maxgt(t, cur):
+    """Per lane ``t if t > cur else cur`` (the serial kernel's running maximum, NaN
+    included)."""
+    return (t[0] if t[0] > cur[0] else cur[0], t[1] if t[1] > cur[1] else cur[1],
+            t[2] if t[2] > cur[2] else cur[2], t[3] if t[3] > cur[3] else cur[3],
+            t[4] if t[4] > cur[4] else cur[4], t[5] if t[5] > cur[5] else cur[5],
+            t[6] if t[6] > cur[6] else cur[6], t[7] if t[7] > cur[7] else cur[7])
+
+
+@njit(cache=True)
+def _finite2(ok, x, y):
+    """Per lane ``ok and isfinite(x) and isfinite(y)``."""
+    return (ok[0] & math.isfinite(x[0]) & math.isfinite(y[0]),
+            ok[1] & math.isfinite(x[1]) & math.isfinite(y[1]),
+            ok[2] & math.isfinite(x[2]) & math.isfinite(y[2]),
+            ok[3] & math.isfinite(x[3]) & math.isfinite(y[3]),
+            ok[4] & math.isfinite(x[4]) & math.isfinite(y[4]),
+            ok[5] & math.isfinite(x[5]) & math.isfinite(y[5]),
+            ok[6] & math.isfinite(x[6]) & math.isfinite(y[6]),
+            ok[7] & math.isfinite(x[7]) & math.isfinite(y[7]))
+
+
+@njit(cache=True)
+def _accumulate_rows_lanes(K, x, r0, r1, y):
+    """Per lane, ``y += K[r0:r1].T @ x[r0:r1]`` with the row grouping (8, then 4, then 1)
+    and the summation order of :func:`solver.rom.newmark._accumulate_rows`."""
+    npair = K.shape[1]
+    r = r0
+    while r + 8 <= r1:
+        x0 = _ld(x, r)
+        x1 = _ld(x, r + 1)
+        x2 = _ld(x, r + 2)
+        x3 = _ld(x, r + 3)
+        x4 = _ld(x, r + 4)
+        x5 = _ld(x, r + 5)
+        x6 = _ld(x, r + 6)
+        x7 = _ld(x, r + 7)
+        for p in range(npair):
+            blk = _add(_add(_add(_mul(_ld3(K, r, p), x0), _mul(_ld3(K, r + 1, p), x1)),
+                            _add(_mul(_ld3(K, r + 2, p), x2), _mul(_ld3(K, r + 3, p), x3))),
+                       _add(_add(_mul(_ld3(K, r + 4, p), x4), _mul(_ld3(K, r + 5, p), x5)),
+                            _add(_mul(_ld3(K, r + 6, p), x6), _mul(_ld3(K, r + 7, p), x7))))
+            _st(y, p, _add(_ld(y, p), blk))
+        r += 8
+    while r + 4 <= r1:
+        x0 = _ld(x, r)
+        x1 = _ld(x, r + 1)
+        x2 = _ld(x, r + 2)
+        x3 = _ld(x, r + 3)
+        for p in range(npair):
+            blk = _add(_add(_mul(_ld3(K, r, p), x0), _mul(_ld3(K, r + 1, p), x1)),
+                       _add(_mul(_ld3(K, r + 2, p), x2), _mul(_ld3(K, r + 3, p), x3)))
+            _st(y, p, _add(_ld(y, p), blk))
+        r += 4
+    while r < r1:
+        xr = _ld(x, r)
+        for p in range(npair):
+            _st(y, p, _mad(_ld(y, p), _ld3(K, r, p), xr))
+        r += 1
+
+
+@njit(cache=True)
+def _packed_E_lanes(Kst, q, x, E, g2):
+    """Per lane, :func:`solver.rom.newmark.packed_E` (``E``, ``G_2`` at ``q``)."""
+    n = q.shape[0]
+    nr = Kst.shape[0]
+    npair = Kst.shape[1]
+    for j in range(n):
+        _st(x, j, _ld(q, j))
+    m = n
+    for j in range(n):
+        qj = _ld(q, j)
+        for k in range(j, n):
+            _st(x, m, _mul(qj, _ld(q, k)))
+            m += 1
+    z = _splat(0.0)
+    for p in range(npair):
+        _st(E, p, z)
+    _accumulate_rows_lanes(Kst, x, np.int64(0), n, E)  # a literal 0 would type a 2nd copy
+    for p in range(npair):
+        _st(g2, p, _ld(E, p))
+    _accumulate_rows_lanes(Kst, x, n, nr, E)
+
+
+@njit(cache=True)
+def _residual_lanes(A0T, d, E, u, q, R):
+    """Per lane, :func:`solver.rom.newmark._residual`: ``R = d + A0T.T u + unpack(E) q``."""
+    n = A0T.shape[0]
+    for i in range(n):
+        _st(R, i, _ld(d, i))
+    for col in range(n):
+        uc = _ld(u, col)
+        for i in range(n):
+            _st(R, i, _mad(_ld(R, i), _ld3(A0T, col, i), uc))
+    p0 = 0
+    for i in range(n):
+        qi = _ld(q, i)
+        s = _mul(_ld(E, p0), qi)
+        for col in range(i + 1, n):
+            e = _ld(E, p0 + col - i)
+            s = _mad(s, e, _ld(q, col))
+            _st(R, col, _mad(_ld(R, col), e, qi))
+        _st(R, i, _add(_ld(R, i), s))
+        p0 += n - i
+
+
+@njit(cache=True)
+def _factor_lanes(A0T, E, g2, J, piv, dinv, st, pv, amax):
+    """Per lane, :func:`solver.rom.newmark._assemble_jacobian` then
+    :func:`solver.rom.newmark.lu_factor` on ``J`` (all lanes; ``st`` gets each lane's
+    status, the first failure kept). ``pv`` (int), ``amax`` (LANES,) work."""
+    n = A0T.shape[0]
+    for i in range(n):
+        for j in range(n):
+            _st3(J, i, j, _ld3(A0T, j, i))
+    three = _splat(3.0)
+    p = 0
+    for i in range(n):
+        for col in range(i, n):
+            e = _sub(_mul(three, _ld(E, p)), _ld(g2, p))
+            _st3(J, i, col, _add(_ld3(J, i, col), e))
+            if col != i:
+                _st3(J, col, i, _add(_ld3(J, col, i), e))
+            p += 1
+    for ln in range(LANES):
+        st[ln] = STATUS_OK
+    for k in range(n):
+        for ln in range(LANES):
+            amax[ln] = abs(J[k, k, ln])
+            pv[ln] = k
+        for i in range(k + 1, n):
+            for ln in range(LANES):
+                t = abs(J[i, k, ln])
+                if t > amax[ln]:
+                    amax[ln] = t
+                    pv[ln] = i
+        for ln in range(LANES):
+            piv[k, ln] = pv[ln]
+            if st[ln] == STATUS_OK:
+                if not math.isfinite(amax[ln]):
+                    st[ln] = STATUS_NONFINITE
+                elif amax[ln] == 0.0:
+                    st[ln] = STATUS_NEWTON
+            pk = pv[ln]
+            if pk != k:
+                for j in range(n):
+                    t = J[k, j, ln]
+                    J[k, j, ln] = J[pk, j, ln]
+                    J[pk, j, ln] = t
+        jk = _ld3(J, k, k)
+        dk = (1.0 / jk[0], 1.0 / jk[1], 1.0 / jk[2], 1.0 / jk[3],
+              1.0 / jk[4], 1.0 / jk[5], 1.0 / jk[6], 1.0 / jk[7])
+        _st(dinv, k, dk)
+        for i in range(k + 1, n):
+            lik = _mul(_ld3(J, i, k), dk)
+            _st3(J, i, k, lik)
+            for j in range(k + 1, n):
+                _st3(J, i, j, _msub(_ld3(J, i, j), lik, _ld3(J, k, j)))
+
+
+@njit(cache=True)
+def _solve_lanes(LU, piv, dinv, b):
+    """Per lane, :func:`solver.rom.newmark.lu_solve` (``b`` in place)."""
+    n = LU.shape[0]
+    for k in range(n):
+        for ln in range(LANES):
+            p = piv[k, ln]
+            if p != k:
+                t = b[k, ln]
+                b[k, ln] = b[p, ln]
+                b[p, ln] = t
+    for i in range(n):
+        s = _ld(b, i)
+        for j in range(i):
+            s = _msub(s, _ld3(LU, i, j), _ld(b, j))
+        _st(b, i, s)
+    for i in range(n - 1, -1, -1):
+        s = _ld(b, i)
+        for j in range(i + 1, n):
+            s = _msub(s, _ld3(LU, i, j), _ld(b, j))
+        _st(b, i, _mul(s, _ld(dinv, i)))
+
+
+@njit(cache=True)
+def _linear_step_lanes(QT, w, q, gneg, u):
+    """Per lane, :func:`solver.rom.newmark._linear_step`: ``u = Q w - q - A0^-1 f0``."""
+    n = u.shape[0]
+    for i in range(n):
+        _st(u, i, _sub(_ld(gneg, i), _ld(q, i)))
+    _accumulate_rows_lanes(QT, w, np.int64(0), n, u)
+
+
+@njit(cache=True, inline="always")
+def _linear_ok_lane(q, u, ln, tol, share, ainv, c2, c3):
+    """:func:`solver.rom.newmark._linear_step_ok` for lane ``ln``."""
+    qh = 0.0
+    for i in range(q.shape[0]):
+        qh = max(qh, abs(q[i, ln] + u[i, ln]))
+    allowed = share * tol * qh
+    rho_b = qh + allowed
+    kappa = ainv * (2.0 * c2 * rho_b + 3.0 * c3 * rho_b * rho_b)
+    if not kappa < 0.5:
+        return False
+    e_b = ainv * (c2 + c3 * qh) * qh * qh / (1.0 - kappa)
+    return e_b <= allowed
+
+
+@njit(cache=True)
+def _interpolate_lanes(idx, theta, Kstg, Kst, live, Kst1):
+    """``Kst[:, :, l]`` = :func:`solver.rom.newmark.interpolate_packed` at lane ``l``'s
+    temperature (live lanes; ``Kst1`` (N + P, Pp) work)."""
+    for ln in range(LANES):
+        if live[ln]:
+            interpolate_packed(idx[ln], theta[ln], Kstg, Kst1)
+            for r in range(Kst.shape[0]):
+                for p in range(Kst.shape[1]):
+                    Kst[r, p, ln] = Kst1[r, p]
+
+
+@njit(cache=True, nogil=True)
+def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
+              T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
+              tol, q_scale, max_iter, rho, b0, b1,
+              Kst1, A0T1, QT1, LU1, piv1, A0iT1, vecN,
+              LV, LM, LP, LX, LK, LS, LI, info):
+    """Advance panels ``b0 .. b1 - 1`` of a batch ``n_steps`` steps each, ``LANES`` at a
+    time, with the default policy of :func:`solver.rom.newmark.panels_run` and its results
+    bit for bit (see the module docstring).
+
+    Parameters
+    ----------
+    Q, V, A, T, lam, c, h, n_steps, T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq, tol, q_scale,
+    max_iter, rho, b0, b1, info :
+        As :func:`solver.rom.newmark.panels_run` (``n_steps > 0``). A panel with a singular
+        ``A_0`` is not advanced: ``info[b, INFO_STATUS] = STATUS_FALLBACK``.
+    Kst1, A0T1, QT1, LU1, piv1, A0iT1, vecN :
+        One panel's work arrays, as ``panels_run``'s ``Kst, A0T, QT, LU, piv0, A0iT,
+        vecN`` (the per-panel setup).
+    LV, LM, LP, LX, LK, LS, LI :
+        The group's work arrays (:func:`lane_work_shapes`).
+    """
+    Q = borrowed(Q)
+    V = borrowed(V)
+    A = borrowed(A)
+    T = borrowed(T)
+    lam = borrowed(lam)
+    c = borrowed(c)
+    T_grid = borrowed(T_grid)
+    K1g = borrowed(K1g)
+    r0g = borrowed(r0g)
+    Kstg = borrowed(Kstg)
+    Kbg = borrowed(Kbg)
+    M = borrowed(M)
+    Aq = borrowed(Aq)
+    pq = borrowed(pq)
+    Kst1 = borrowed(Kst1)
+    A0T1 = borrowed(A0T1)
+    QT1 = borrowed(QT1)
+    LU1 = borrowed(LU1)
+    piv1 = borrowed(piv1)
+    A0iT1 = borrowed(A0iT1)
+    vecN = borrowed(vecN)
+    LV = borrowed(LV)
+    LM = borrowed(LM)
+    LP = borrowed(LP)
+    LX = borrowed(LX)
+    LK = borrowed(LK)
+    LS = borrowed(LS)
+    LI = borrowed(LI)
+    info = borrowed(info)
+    n = Q.shape[1]
+    four_h2 = 4.0 / (h * h)
+    two_h = 2.0 / h
+    q = LV[_Q]
+    v = LV[_V]
+    a = LV[_A]
+    f0 = LV[_F0]
+    u = LV[_U]
+    qk = LV[_QK]
+    R = LV[_R]
+    d = LV[_D]
+    dinv = LV[_DINV]
+    rnl = LV[_RNL]
+    rnl_prev = LV[_RNLP]
+    qJ = LV[_QJ]
+    w = LV[_W]
+    gneg = LV[_GNEG]
+    zero = LV[_ZERO]
+    dinvt = LV[_DINVT]
+    A0T = LM[_A0T]
+    QT = LM[_QT]
+    A0iT = LM[_A0IT]
+    LU = LM[_LU]
+    Jt = LM[_JT]
+    piv = LP[_PIV]
+    pivt = LP[_PIVT]
+    x = LX[_X]
+    E = LX[_E]
+    g2 = LX[_G2]
+    a0 = LS[_S_A0]
+    c4 = LS[_S_C4]
+    ainv = LS[_S_AINV]
+    c2 = LS[_S_C2]
+    c3 = LS[_S_C3]
+    c_newton = LS[_S_CN]
+    dq_prev = LS[_S_DQP]
+    dq1 = LS[_S_DQ1]
+    theta_T = LS[_S_TH]
+    amax = LS[_S_AMAX]
+    dqn = LS[_S_DQN]
+    qn = LS[_S_QN]
+    live = LI[_I_LIVE]
+    status = LI[_I_ST]
+    steps_l = LI[_I_STEPS]
+    it_max = LI[_I_ITMAX]
+    it_total = LI[_I_ITTOT]
+    refreshes = LI[_I_REF]
+    have_J = LI[_I_HAVEJ]
+    keep_J = LI[_I_KEEPJ]
+    since = LI[_I_SINCE]
+    rt_zero = LI[_I_RTZERO]
+    n_rnl = LI[_I_NRNL]
+    lin_test = LI[_I_LINTEST]
+    clamped = LI[_I_CLAMP]
+    idx_T = LI[_I_IDX]
+    gen = LI[_I_GEN]
+    have_u = LI[_I_HAVEU]
+    converged = LI[_I_CONV]
+    linear_step = LI[_I_LINSTEP]
+    need_J = LI[_I_NEEDJ]
+    fresh = LI[_I_FRESH]
+    fresh1 = LI[_I_FRESH1]
+    fresh_prev = LI[_I_FRESHP]
+    kit = LI[_I_K]
+    newt = LI[_I_NEWT]
+    mask = LI[_I_MASK]
+    pv = LI[_I_PV]
+    lust = LI[_I_LUST]
+    handled = LI[_I_DONE]
+    mr = LI[_I_MR]
+    mz = LI[_I_MZ]
+    f01 = vecN[0]
+    dinv01 = vecN[1]
+    rowsum1 = vecN[2]
+    gneg1 = vecN[3]
+    for i in range(n):
+        for ln in range(LANES):
+            zero[i, ln] = 0.0
+
+    g = b0
+    while g < b1:
+        # ---- per-panel setup, exactly as panels_run's (one panel's work arrays), then
+        # copied into the panel's lane; lanes past b1 copy the group's first panel, not live
+        for ln in range(LANES):
+            b = g + ln
+            live[ln] = 0
+            handled[ln] = 0
+            src = b if b < b1 else g
+            cb = c[src]
+            idx, th, cl = linear_coefficients(T[src], lam[src], cb, h, T_grid, K1g, r0g, M,
+                                              Aq, pq, A0T1, QT1, f01)
+            idx_T[ln] = idx
+            theta_T[ln] = th
+            clamped[ln] = cl
+            c4[ln] = 4.0 / h + cb
+            a0[ln] = 4.0 / (h * h) + 2.0 * cb / h
+            for i in range(n):
+                for j in range(n):
+                    LU1[i, j] = A0T1[j, i]
+            if lu_factor(LU1, piv1, dinv01) != STATUS_OK:
+                if b < b1:
+                    info[b, INFO_STATUS] = STATUS_FALLBACK
+                continue  # not advanced here (another predictor): the caller's serial kernel
+            lu_inverse_transposed(LU1, piv1, dinv01, A0iT1, rowsum1)
+            for k in range(n):
+                qk_row = QT1[k]
+                for i in range(n):
+                    qk_row[i] = 0.0
+                mk = M[k]
+                for j in range(n):
+                    mkj = mk[j]
+                    row = A0iT1[j]
+                    for i in range(n):
+                        qk_row[i] += mkj * row[i]
+            _apply_inverse(A0iT1, f01, gneg1)
+            ai = 0.0
+            for i in range(n):
+                ai = max(ai, rowsum1[i])
+            k2 = Kbg[idx, 0]
+            k3 = Kbg[idx, 1]
+            if Kbg.shape[0] > 1 and th != 0.0:
+                k2 = (1.0 - th) * k2 + th * Kbg[idx + 1, 0]
+                k3 = (1.0 - th) * k3 + th * Kbg[idx + 1, 1]
+            ainv[ln] = ai
+            c2[ln] = k2
+            c3[ln] = k3
+            lin_test[ln] = 1 if (math.isfinite(ai) and math.isfinite(k2)
+                                 and math.isfinite(k3)) else 0
+            for i in range(n):
+                q[i, ln] = Q[src, i]
+                v[i, ln] = V[src, i]
+                a[i, ln] = A[src, i]
+                f0[i, ln] = f01[i]
+                gneg[i, ln] = gneg1[i]
+                for j in range(n):
+                    A0T[i, j, ln] = A0T1[i, j]
+                    QT[i, j, ln] = QT1[i, j]
+                    A0iT[i, j, ln] = A0iT1[i, j]
+            if b < b1:
+                live[ln] = 1
+                handled[ln] = 1
+            status[ln] = STATUS_OK
+            steps_l[ln] = 0
+            it_max[ln] = 0
+            it_total[ln] = 0
+            refreshes[ln] = 0
+            have_J[ln] = 0
+            keep_J[ln] = 0
+            since[ln] = 0
+            rt_zero[ln] = 1
+            n_rnl[ln] = 0
+            c_newton[ln] = -1.0
+        # dead lanes (past b1 or left to the caller) keep finite copies of a panel
+        for ln in range(LANES):
+            if not handled[ln]:
+                for i in range(n):
+                    q[i, ln] = 0.0
+                    v[i, ln] = 0.0
+                    a[i, ln] = 0.0
+                    f0[i, ln] = 0.0
+                    gneg[i, ln] = 0.0
+                    for j in range(n):
+                        A0T[i, j, ln] = 1.0 if i == j else 0.0
+                        QT[i, j, ln] = 0.0
+                        A0iT[i, j, ln] = 1.0 if i == j else 0.0
+                lin_test[ln] = 0
+                rt_zero[ln] = 1
+                n_rnl[ln] = 2
+                idx_T[ln] = 0
+                theta_T[ln] = 0.0
+        kst_ready = False
+
+        steps = 0
+        while steps < n_steps:
+            n_live = 0
+            for ln in range(LANES):
+                n_live += live[ln]
+            if n_live == 0:
+                break
+            # ---- linear steps (lin_test and r~ = 0): _linear_steps' arithmetic
+            n_lin = 0
+            for ln in range(LANES):
+                gen[ln] = live[ln]
+                have_u[ln] = 0
+                mask[ln] = 1 if (live[ln] and lin_test[ln] and rt_zero[ln]) else 0
+                n_lin += mask[ln]
+            a0v = _ld1(a0)
+            c4v = _ld1(c4)
+            for j in range(n):
+                _st(w, j, _add(_add(_mul(a0v, _ld(q, j)), _mul(c4v, _ld(v, j))), _ld(a, j)))
+            if n_lin > 0:
+                _linear_step_lanes(QT, w, q, gneg, u)
+                for ln in range(LANES):
+                    if not mask[ln]:
+                        continue
+                    if not _linear_ok_lane(q, u, ln, tol, 0.5, ainv[ln], c2[ln], c3[ln]):
+                        have_u[ln] = 1  # u holds the refused linear step: the predictor
+                        continue
+                    finite = True
+                    for i in range(n):
+                        an = four_h2 * (u[i, ln] - h * v[i, ln]) - a[i, ln]
+                        if not (math.isfinite(an) and math.isfinite(two_h * u[i, ln]
+                                                                    - v[i, ln])):
+                            finite = False
+                    gen[ln] = 0
+                    if not finite:
+                        status[ln] = STATUS_NONFINITE
+                        live[ln] = 0
+                        continue
+                    for i in range(n):
+                        an = four_h2 * (u[i, ln] - h * v[i, ln]) - a[i, ln]
+                        v[i, ln] = two_h * u[i, ln] - v[i, ln]
+                        a[i, ln] = an
+                        q[i, ln] += u[i, ln]
+                    if n_rnl[ln] != 2:
+                        for i in range(n):
+                            rnl_prev[i, ln] = 0.0
+                            rnl[i, ln] = 0.0
+                        n_rnl[ln] = 2
+                    steps_l[ln] += 1
+                    since[ln] += 1
+            n_gen = 0
+            for ln in range(LANES):
+                n_gen += gen[ln]
+            if n_gen > 0:
+                # ---- the general step
+                for i in range(n):
+                    _st(d, i, _ld(f0, i))
+                for j in range(n):
+                    qj = _ld(q, j)
+                    wj = _ld(w, j)
+                    for i in range(n):
+                        _st(d, i, _add(_ld(d, i), _sub(_mul(_ld3(A0T, j, i), qj),
+                                                       _mul(_splat(M[j, i]), wj))))
+                n_first = 0
+                for ln in range(LANES):
+                    need_J[ln] = 1 if (not have_J[ln] or not keep_J[ln]) else 0
+                    converged[ln] = 0
+                    linear_step[ln] = 0
+                    mask[ln] = 1 if (gen[ln] and n_rnl[ln] == 0) else 0
+                    n_first += mask[ln]
+                if n_first > 0:  # r_nl(q_0) of the call's first step
+                    if not kst_ready:
+                        _interpolate_lanes(idx_T, theta_T, Kstg, LK, handled, Kst1)
+                        kst_ready = True
+                    _packed_E_lanes(LK, q, x, E, g2)
+                    _residual_lanes(A0T, zero, E, zero, q, R)
+                    for ln in range(LANES):
+                        if mask[ln]:
+                            for i in range(n):
+                                rnl[i, ln] = R[i, ln]
+                            n_rnl[ln] = 1
+                            rt_zero[ln] = 0
+                # linearised predictor A0 u = -(d + r~), where u is not the refused linear step
+                n_pred = 0
+                for ln in range(LANES):
+                    mask[ln] = 1 if (gen[ln] and not (rt_zero[ln] and have_u[ln])) else 0
+                    n_pred += mask[ln]
+                if n_pred > 0:
+                    for i in range(n):
+                        for ln in range(LANES):
+                            if n_rnl[ln] >= 2:
+                                R[i, ln] = d[i, ln] + (2.0 * rnl[i, ln] - rnl_prev[i, ln])
+                            else:
+                                R[i, ln] = d[i, ln] + rnl[i, ln]
+                    # qk = -A0^-1 R (the predictor), then u where the lane takes it
+                    z = _splat(0.0)
+                    for i in range(n):
+                        _st(qk, i, z)
+                    for j in range(n):
+                        rj = _ld(R, j)
+                        sj = _neg(rj)
+                        for i in range(n):
+                            _st(qk, i, _mad(_ld(qk, i), _ld3(A0iT, j, i), sj))
+                    for i in range(n):
+                        for ln in range(LANES):
+                            u[i, ln] = qk[i, ln] if mask[ln] else u[i, ln]
+                    n_test = 0
+                    for ln in range(LANES):
+                        t_ok = 0
+                        if mask[ln] and lin_test[ln] and not have_u[ln]:
+                            if _linear_ok_lane(q, u, ln, tol, 0.25, ainv[ln], c2[ln], c3[ln]):
+                                t_ok = 1
+                        pv[ln] = t_ok
+                        n_test += t_ok
+                    if n_test > 0:
+                        _linear_step_lanes(QT, w, q, gneg, qk)
+                        for ln in range(LANES):
+                            if pv[ln] and _linear_ok_lane(q, qk, ln, tol, 0.5, ainv[ln], c2[ln],
+                                                          c3[ln]):
+                                for i in range(n):
+                                    u[i, ln] = qk[i, ln]
+                                converged[ln] = 1
+                                linear_step[ln] = 1
+                # ---- Newton iterations, in lock-step over the lanes still iterating
+                n_newt = 0
+                for ln in range(LANES):
+                    newt[ln] = 1 if (gen[ln] and not converged[ln]) else 0
+                    n_newt += newt[ln]
+                    dq_prev[ln] = 0.0
+                    dq1[ln] = 0.0
+                    fresh1[ln] = need_J[ln]
+                    kit[ln] = 0
+                    fresh_prev[ln] = 0
+                if n_newt > 0 and not kst_ready:
+                    _interpolate_lanes(idx_T, theta_T, Kstg, LK, handled, Kst1)
+                    kst_ready = True
+                while n_newt > 0:
+                    n_fac = 0
+                    for ln in range(LANES):
+                        fresh[ln] = need_J[ln]
+                        if newt[ln] and need_J[ln]:
+                            n_fac += 1
+                    for i in range(n):
+                        _st(qk, i, _add(_ld(q, i), _ld(u, i)))
+                    _packed_E_lanes(LK, qk, x, E, g2)
+                    if n_fac > 0:
+                        _factor_lanes(A0T, E, g2, Jt, pivt, dinvt, lust, pv, amax)
+                        for ln in range(LANES):
+                            if not (newt[ln] and need_J[ln]):
+                                continue
+                            refreshes[ln] += 1
+                            if lust[ln] != STATUS_OK:
+                                status[ln] = lust[ln]
+                                live[ln] = 0
+                                newt[ln] = 0
+                                n_newt -= 1
+                                continue
+                            have_J[ln] = 1
+                            for i in range(n):
+                                qJ[i, ln] = qk[i, ln]
+                                piv[i, ln] = pivt[i, ln]
+                                dinv[i, ln] = dinvt[i, ln]
+                                for j in range(n):
+                                    LU[i, j, ln] = Jt[i, j, ln]
+                        if n_newt == 0:
+                            break
+                    _residual_lanes(A0T, d, E, u, qk, R)
+                    for i in range(n):
+                        ri = _ld(R, i)
+                        _st(R, i, _neg(ri))
+                    _solve_lanes(LU, piv, dinv, R)
+                    m_t = _ldm(newt)
+                    dq_t = _splat(0.0)
+                    qn_t = _splat(0.0)
+                    for i in range(n):
+                        ui = _ld(u, i)
+                        ri = _ld(R, i)
+                        un = _add(ui, ri)
+                        _st(u, i, _sel(m_t, un, ui))
+                        dq_t = _maxgt(_abs(ri), dq_t)
+                        qn_t = _maxgt(_abs(_add(_ld(q, i), un)), qn_t)
+                    _st1(dqn, dq_t)
+                    _st1(qn, qn_t)
+                    for ln in range(LANES):
+                        if not newt[ln]:
+                            continue
+                        kit[ln] += 1
+                        k = kit[ln]
+                        dqnl = dqn[ln]
+                        qnl = qn[ln]
+                        stop_l = False
+                        if not (math.isfinite(dqnl) and math.isfinite(qnl)):
+                            status[ln] = STATUS_NONFINITE
+                            live[ln] = 0
+                            newt[ln] = 0
+                            n_newt -= 1
+                            continue
+                        bound = tol * (q_scale + qnl)
+                        if k == 1:
+                            dq1[ln] = dqnl
+                        elif k == 2 and fresh1[ln] and dq1[ln] > 0.0:
+                            c_newton[ln] = max(dqnl, NOISE_FLOOR * bound) / (dq1[ln] * dq1[ln])
+                            since[ln] = 0
+                        if dqnl <= bound:
+                            converged[ln] = 1
+                            keep_J[ln] = 1 if k == 1 else 0
+                            stop_l = True
+                        elif (k == 1 and c_newton[ln] >= 0.0
+                              and since[ln] < REMEASURE_EVERY):
+                            lever = dqnl
+                            if not fresh[ln]:
+                                dist = 0.0
+                                for i in range(n):
+                                    t = abs(q[i, ln] + u[i, ln] - qJ[i, ln])
+                                    if t > dist:
+                                        dist = t
+                                lever += 2.0 * dist
+                            if 4.0 * c_newton[ln] * lever * dqnl <= bound:
+                                converged[ln] = 1
+                                keep_J[ln] = 0 if fresh[ln] else 1
+                                stop_l = True
+                        if not stop_l:
+                            th = 1.0
+                            if k >= 2 and dqnl < dq_prev[ln]:
+                                th = dqnl / dq_prev[ln]
+                                if fresh[ln] and fresh_prev[ln]:
+                                    if th <= 0.1 and 4.0 * th * th * dqnl <= bound:
+                                        converged[ln] = 1
+                                        stop_l = True
+                                elif th <= 0.5 and th * dqnl <= (1.0 - th) * bound:
+                                    converged[ln] = 1
+                                    stop_l = True
+                            if not stop_l:
+                                fresh_prev[ln] = fresh[ln]
+                                need_J[ln] = 1 if (k >= 2 and th > rho) else 0
+                                dq_prev[ln] = dqnl
+                                if k >= max_iter:
+                                    status[ln] = STATUS_NEWTON
+                                    live[ln] = 0
+                                    stop_l = True
+                        if stop_l:
+                            newt[ln] = 0
+                            n_newt -= 1
+                # ---- accept: a_{n+1}, v_{n+1}, q_{n+1} (vector over the lanes, masked)
+                n_acc = 0
+                for ln in range(LANES):
+                    mask[ln] = 1 if (gen[ln] and live[ln] and converged[ln]) else 0
+                    n_acc += mask[ln]
+                if n_acc > 0:
+                    h_t = _splat(h)
+                    f_t = _splat(four_h2)
+                    t_t = _splat(two_h)
+                    fin = _ldm(mask)
+                    for i in range(n):
+                        ui = _ld(u, i)
+                        vi = _ld(v, i)
+                        an = _sub(_mul(f_t, _sub(ui, _mul(h_t, vi))), _ld(a, i))
+                        vn = _sub(_mul(t_t, ui), vi)
+                        fin = _finite2(fin, an, vn)
+                    n_r = 0
+                    n_z = 0
+                    for ln in range(LANES):
+                        mr[ln] = 0
+                        mz[ln] = 0
+                        if not mask[ln]:
+                            continue
+                        if not fin[ln]:
+                            status[ln] = STATUS_NONFINITE
+                            live[ln] = 0
+                            mask[ln] = 0
+                            continue
+                        if linear_step[ln]:  # the nonlinear force is below tol: zero
+                            mz[ln] = 1
+                            n_z += 1
+                            rt_zero[ln] = 1
+                            n_rnl[ln] = 2
+                        elif n_rnl[ln] > 0:  # r_nl(q_{n+1}) = -(d + A0 u) (R(u) = 0)
+                            mr[ln] = 1
+                            n_r += 1
+                            rt_zero[ln] = 0
+                            n_rnl[ln] = 2
+                    if n_r > 0:
+                        for i in range(n):
+                            _st(qk, i, _neg(_ld(d, i)))
+                        for col in range(n):
+                            uc = _ld(u, col)
+                            for i in range(n):
+                                _st(qk, i, _msub(_ld(qk, i), _ld3(A0T, col, i), uc))
+                        m_t = _ldm(mr)
+                        for i in range(n):
+                            ri = _ld(rnl, i)
+                            _st(rnl_prev, i, _sel(m_t, ri, _ld(rnl_prev, i)))
+                            _st(rnl, i, _sel(m_t, _ld(qk, i), ri))
+                    if n_z > 0:
+                        m_t = _ldm(mz)
+                        z = _splat(0.0)
+                        for i in range(n):
+                            _st(rnl_prev, i, _sel(m_t, z, _ld(rnl_prev, i)))
+                            _st(rnl, i, _sel(m_t, z, _ld(rnl, i)))
+                    m_t = _ldm(mask)
+                    for i in range(n):
+                        ui = _ld(u, i)
+                        vi = _ld(v, i)
+                        ai = _ld(a, i)
+                        qi = _ld(q, i)
+                        an = _sub(_mul(f_t, _sub(ui, _mul(h_t, vi))), ai)
+                        vn = _sub(_mul(t_t, ui), vi)
+                        _st(v, i, _sel(m_t, vn, vi))
+                        _st(a, i, _sel(m_t, an, ai))
+                        _st(q, i, _sel(m_t, _add(qi, ui), qi))
+                    for ln in range(LANES):
+                        if not mask[ln]:
+                            continue
+                        steps_l[ln] += 1
+                        since[ln] += 1
+                        k = kit[ln]
+                        if k > 1:
+                            keep_J[ln] = 0
+                        it_total[ln] += k
+                        if k > it_max[ln]:
+                            it_max[ln] = k
+            steps += 1
+        # ---- write back the panels advanced here
+        for ln in range(LANES):
+            b = g + ln
+            if b >= b1 or not handled[ln]:
+                continue
+            for i in range(n):
+                Q[b, i] = q[i, ln]
+                V[b, i] = v[i, ln]
+                A[b, i] = a[i, ln]
+            info[b, INFO_STATUS] = status[ln]
+            info[b, INFO_STEPS] = steps_l[ln]
+            info[b, INFO_ITER_MAX] = it_max[ln]
+            info[b, INFO_ITER_TOTAL] = it_total[ln]
+            info[b, INFO_REFRESHES] = refreshes[ln]
+            info[b, INFO_CLAMPED] = clamped[ln]
+        g += LANES
+
+
+
+def lanes_run(*args):
+    """Run :func:`_lanes_run` (same arguments, see its docstring), compiling it first, in a
+    process that has not yet, with LLVM's SLP vectorizer on.
+
+    numba turns the SLP vectorizer off by default (``NUMBA_SLP_VECTORIZE=0``); it is what
+    bundles the lane tuples into vector instructions (1.6-2.0x at N = 6 against the same
+    kernel without it). It changes no result: without fast-math flags it only bundles
+    identical scalar operations, in their order. It is switched on for this one
+    compilation, under numba's compiler lock, so no other compilation sees it; the machine
+    code goes to numba's cache like any other.
+    """
+    if not _lanes_run.signatures:
+        _compile_with_slp(_lanes_run, args)
+    _lanes_run(*args)
+
+
+def _compile_with_slp(dispatcher, args):
+    sig = tuple(numba.typeof(a) for a in args)
+    with global_compiler_lock:
+        if dispatcher.signatures:  # another thread compiled it meanwhile
+            return
+        saved = _numba_config.SLP_VECTORIZE
+        _numba_config.SLP_VECTORIZE = 1
+        try:
+            dispatcher.compile(sig)
+        finally:
+            _numba_config.SLP_VECTORIZE = saved
+
+
+# _lanes_run calls solver.rom.newmark's setup functions and solver.rom.unmanaged.borrowed;
+# numba's cache keys on this file only
+flush_if_stale((_lanes_run,), (Path(_nm.__file__), Path(_unmanaged.__file__)),
+               "solver_rom_lanes.deps")
