@@ -867,7 +867,7 @@ class NewmarkStepper:
             w = self._work(s * st)  # (Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX)
             b0 = min(B, (s * groups) // n_chunks * L)
             b1 = min(B, ((s + 1) * groups) // n_chunks * L)
-            _lanes.lanes_run(*head, b0, b1, w[0], w[1], w[2], w[3], w[6], w[5], w[7],
+            _lanes.lanes_run(*head, b0, b1, w[1], w[2], w[3], w[6], w[5], w[7],
                              *works[s], info)
 
         _run_chunks(chunk, n_chunks)

@@ -60,7 +60,6 @@ from solver.rom.newmark import (
     STATUS_NONFINITE,
     STATUS_OK,
     _apply_inverse,
-    interpolate_packed,
     linear_coefficients,
     lu_factor,
     lu_inverse_transposed,
@@ -454,22 +453,28 @@ def _linear_ok_lane(q, u, ln, tol, share, ainv, c2, c3):
 
 
 @njit(cache=True)
-def _interpolate_lanes(idx, theta, Kstg, Kst, live, Kst1):
+def _interpolate_lanes(idx, theta, Kstg, Kst, live):
     """``Kst[:, :, l]`` = :func:`solver.rom.newmark.interpolate_packed` at lane ``l``'s
-    temperature (live lanes; ``Kst1`` (N + P, Pp) work)."""
-    for ln in range(LANES):
-        if live[ln]:
-            interpolate_packed(idx[ln], theta[ln], Kstg, Kst1)
-            for r in range(Kst.shape[0]):
-                for p in range(Kst.shape[1]):
-                    Kst[r, p, ln] = Kst1[r, p]
+    temperature, for the live lanes (the same expression per coefficient), written in
+    memory order."""
+    single = Kstg.shape[0] == 1
+    for r in range(Kst.shape[0]):
+        for p in range(Kst.shape[1]):
+            for ln in range(LANES):
+                if live[ln]:
+                    i0 = idx[ln]
+                    th = theta[ln]
+                    if single or th == 0.0:
+                        Kst[r, p, ln] = Kstg[i0, r, p]
+                    else:
+                        Kst[r, p, ln] = (1.0 - th) * Kstg[i0, r, p] + th * Kstg[i0 + 1, r, p]
 
 
 @njit(cache=True, nogil=True)
 def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
               T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
               tol, q_scale, max_iter, rho, b0, b1,
-              Kst1, A0T1, QT1, LU1, piv1, A0iT1, vecN,
+              A0T1, QT1, LU1, piv1, A0iT1, vecN,
               LV, LM, LP, LX, LK, LS, LI, info):
     """Advance panels ``b0 .. b1 - 1`` of a batch ``n_steps`` steps each, ``LANES`` at a
     time, with the default policy of :func:`solver.rom.newmark.panels_run` and its results
@@ -481,9 +486,9 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
     max_iter, rho, b0, b1, info :
         As :func:`solver.rom.newmark.panels_run` (``n_steps > 0``). A panel with a singular
         ``A_0`` is not advanced: ``info[b, INFO_STATUS] = STATUS_FALLBACK``.
-    Kst1, A0T1, QT1, LU1, piv1, A0iT1, vecN :
-        One panel's work arrays, as ``panels_run``'s ``Kst, A0T, QT, LU, piv0, A0iT,
-        vecN`` (the per-panel setup).
+    A0T1, QT1, LU1, piv1, A0iT1, vecN :
+        One panel's work arrays, as ``panels_run``'s ``A0T, QT, LU, piv0, A0iT, vecN``
+        (the per-panel setup).
     LV, LM, LP, LX, LK, LS, LI :
         The group's work arrays (:func:`lane_work_shapes`).
     """
@@ -501,7 +506,6 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
     M = borrowed(M)
     Aq = borrowed(Aq)
     pq = borrowed(pq)
-    Kst1 = borrowed(Kst1)
     A0T1 = borrowed(A0T1)
     QT1 = borrowed(QT1)
     LU1 = borrowed(LU1)
@@ -759,7 +763,7 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
                     n_first += mask[ln]
                 if n_first > 0:  # r_nl(q_0) of the call's first step
                     if not kst_ready:
-                        _interpolate_lanes(idx_T, theta_T, Kstg, LK, handled, Kst1)
+                        _interpolate_lanes(idx_T, theta_T, Kstg, LK, handled)
                         kst_ready = True
                     _packed_E_lanes(LK, q, x, E, g2)
                     _residual_lanes(A0T, zero, E, zero, q, R)
@@ -821,7 +825,7 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
                     kit[ln] = 0
                     fresh_prev[ln] = 0
                 if n_newt > 0 and not kst_ready:
-                    _interpolate_lanes(idx_T, theta_T, Kstg, LK, handled, Kst1)
+                    _interpolate_lanes(idx_T, theta_T, Kstg, LK, handled)
                     kst_ready = True
                 while n_newt > 0:
                     n_fac = 0
