@@ -25,7 +25,7 @@ oscillation with ``|q_1| ~ 1``, ``dt = 0.004`` i.e. ~40 steps per period of the 
 
 * batched throughput (B panels, 1 and 2 threads) of both engines of ``advance``
   (``serial``: one panel after another; ``lanes``: 8 panels in lock-step, one per SIMD
-  lane, the default for B >= 16), per-call overhead of ``advance``;
+  lane, the default for B >= 64), per-call overhead of ``advance``;
 * numba compile time: cold (empty cache) and cached load, each in a fresh subprocess.
   The cold run points ``NUMBA_CACHE_DIR`` at a new empty directory instead of deleting the
   shared ``__pycache__`` (other people use it); the cached run reuses that directory.
@@ -488,8 +488,8 @@ _COMPILE_SNIPPET = textwrap.dedent("""
     Q = np.ones((4, n)); V = np.zeros((4, n)); A = s.consistent_acceleration(Q, V, 0.5)
     st.advance(Q, V, A, 0.5, 0.0, 0.0, 3)
     t2, c2 = time.perf_counter(), time.process_time()
-    Q = np.ones((16, n)); V = np.zeros((16, n)); A = s.consistent_acceleration(Q, V, 0.5)
-    st.advance(Q, V, A, 0.5, 0.0, 0.0, 3)  # 16 panels: the lane kernel
+    Q = np.ones((64, n)); V = np.zeros((64, n)); A = s.consistent_acceleration(Q, V, 0.5)
+    st.advance(Q, V, A, 0.5, 0.0, 0.0, 3)  # 64 panels: the lane kernel
     t3, c3 = time.perf_counter(), time.process_time()
     print(json.dumps(dict(imports=t1 - t0, serial=t2 - t1, lanes=t3 - t2, kernels=t3 - t1,
                           total=t3 - t0, kernels_cpu=c3 - c1, total_cpu=c3 - c0)))

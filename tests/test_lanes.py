@@ -16,7 +16,7 @@ from test_newmark import _random_system, _sdof
 
 from solver.errors import SmahcInputError
 from solver.rom import lanes
-from solver.rom.integrator import CubicSystem, NewmarkStepper
+from solver.rom.integrator import AUTO_LANES_MIN_BATCH, CubicSystem, NewmarkStepper
 
 
 @pytest.fixture
@@ -124,25 +124,16 @@ def test_singular_linear_matrix_falls_back_to_serial():
 
 
 def test_engine_choice_and_validation():
-    """engine="auto" takes the lane kernel for batches of at least 2 LANES panels with the
-    default policy only; "lanes" with another policy and n_steps = 0 stay serial; a wrong
+    """engine="auto" takes the lane kernel for batches of at least AUTO_LANES_MIN_BATCH
+    panels with the default policy only; "lanes" with another policy and n_steps = 0 stay serial; a wrong
     engine name is a SmahcInputError naming the field."""
     s = _random_system(3, seed=5)
     auto = NewmarkStepper(s, 0.02)
-    assert auto._use_lanes(2 * lanes.LANES) and not auto._use_lanes(2 * lanes.LANES - 1)
+    assert auto._use_lanes(AUTO_LANES_MIN_BATCH)
+    assert not auto._use_lanes(AUTO_LANES_MIN_BATCH - 1)
     assert NewmarkStepper(s, 0.02, engine="lanes")._use_lanes(1)
     assert not NewmarkStepper(s, 0.02, engine="serial")._use_lanes(4096)
     for kw in (dict(jacobian="full"), dict(predictor="extrapolated"), dict(stop="plain")):
         assert not NewmarkStepper(s, 0.02, engine="lanes", **kw)._use_lanes(4096)
     with pytest.raises(SmahcInputError, match="engine"):
         NewmarkStepper(s, 0.02, engine="simd")
-
-
-def test_slp_switched_on_for_the_lane_kernel_only():
-    """The lane kernel is compiled with numba's SLP vectorizer switched on for that
-    compilation only: numba's setting is back to its value afterwards."""
-    before = numba.config.SLP_VECTORIZE
-    s, Q0, V0, A0, T, lam, c = _mixed_batch(3, 9, seed=2)
-    _advance(NewmarkStepper(s, 0.02, engine="lanes"), Q0, V0, A0, T, lam, c, 5)
-    assert lanes._lanes_run.signatures
-    assert numba.config.SLP_VECTORIZE == before

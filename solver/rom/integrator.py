@@ -114,6 +114,10 @@ STOP_RULES = {
 
 #: kernels of :meth:`NewmarkStepper.advance` (see its ``engine`` parameter)
 ENGINES = ("auto", "serial", "lanes")
+#: ``engine="auto"`` takes the lane kernel from this batch size on: large batches, where its
+#: 1.4-2x pays for its one-time compilation (about 17 s, then cached); small ones (sweeps of
+#: a few dozen panels, the tests) keep the serial kernel, compiled anyway for one panel
+AUTO_LANES_MIN_BATCH = 64
 
 JACOBIAN_MODES = {
     "adaptive": _nm.MODE_ADAPTIVE,
@@ -736,9 +740,9 @@ class NewmarkStepper:
         :data:`solver.rom.lanes.LANES` panels in lock-step, one per SIMD lane (default
         policy only: ``jacobian="adaptive"``, ``predictor="linearised"``,
         ``stop="predicted"``; else serial). ``"auto"`` (default): lanes for batches of at
-        least ``2 * LANES`` panels with the default policy. Every engine gives the same
-        results bit for bit; the lane kernel is compiled on its first use (about 20 s
-        once, then cached).
+        least :data:`AUTO_LANES_MIN_BATCH` (64) panels with the default policy. Every
+        engine gives the same results bit for bit; the lane kernel is compiled on its
+        first use (about 17 s once, then cached).
 
     Notes
     -----
@@ -837,7 +841,7 @@ class NewmarkStepper:
     def _use_lanes(self, B):
         if not self._lanes_ok or self.engine == "serial":
             return False
-        return self.engine == "lanes" or B >= 2 * _lanes.LANES
+        return self.engine == "lanes" or B >= AUTO_LANES_MIN_BATCH
 
     def _lanes_work(self, slot):
         """The lane kernel's group work arrays of chunk ``slot`` (allocated on first use)."""

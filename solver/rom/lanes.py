@@ -38,15 +38,34 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numba
 import numpy as np
 from numba import njit
-from numba.core import config as _numba_config
-from numba.core.compiler_lock import global_compiler_lock
 
+from solver.rom import lanevec as _lanevec
 from solver.rom import newmark as _nm
 from solver.rom import unmanaged as _unmanaged
 from solver.rom.kernel_cache import flush_if_stale
+from solver.rom.lanevec import (
+    vabs,
+    vadd,
+    vfinite2,
+    vld,
+    vld1,
+    vld3,
+    vldm,
+    vmad,
+    vmaxgt,
+    vmsub,
+    vmul,
+    vneg,
+    vrecip,
+    vsel,
+    vsplat,
+    vst,
+    vst1,
+    vst3,
+    vsub,
+)
 from solver.rom.newmark import (
     INFO_CLAMPED,
     INFO_ITER_MAX,
@@ -68,10 +87,9 @@ from solver.rom.unmanaged import borrowed
 
 __all__ = ["LANES", "LANE_WORK_DTYPES", "STATUS_FALLBACK", "lane_work_shapes", "lanes_run"]
 
-#: panels per group: two 256-bit registers of doubles (or one 512-bit) per lane vector;
-#: 8 ran 1.2-1.3x faster than 4 at N = 6 (more independent work per instruction, the
-#: per-lane bookkeeping shared by more panels)
-LANES = 8
+#: panels per group (:data:`solver.rom.lanevec.LANES`: one 512-bit register of doubles
+#: per lane vector; 8 ran 1.2-1.3x faster than 4 at N = 6)
+LANES = _lanevec.LANES
 #: ``info`` status of a panel this kernel did not advance (``A_0`` singular)
 STATUS_FALLBACK = -1
 
@@ -117,156 +135,6 @@ def lane_work_shapes(n, npair, npad):
             (n + npair, npad, L), (N_LS, L), (N_LI, L))
 
 
-# Lane vectors as 4-tuples: a tuple is a value, not memory, so after LLVM inlines these
-# helpers a lane operation is 4 loads with no store between them, 4 isomorphic operations
-# and 4 adjacent stores, which the SLP vectorizer turns into one vector load, operation and
-# store. The same loops written over ``range(LANES)`` on the arrays stay scalar: a store to
-# one lane may alias the next lane's load as far as LLVM knows, so it cannot bundle them.
-@njit(cache=True)
-def _ld(a, i):
-    """``a[i, :]`` of an (., LANES) array as a tuple."""
-    return (a[i, 0], a[i, 1], a[i, 2], a[i, 3], a[i, 4], a[i, 5], a[i, 6], a[i, 7])
-
-
-@njit(cache=True)
-def _ld1(a):
-    """An (LANES,) array as a tuple."""
-    return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7])
-
-
-@njit(cache=True)
-def _ld3(a, i, j):
-    """``a[i, j, :]`` of an (., ., LANES) array as a tuple."""
-    return (a[i, j, 0], a[i, j, 1], a[i, j, 2], a[i, j, 3],
-            a[i, j, 4], a[i, j, 5], a[i, j, 6], a[i, j, 7])
-
-
-@njit(cache=True)
-def _st(a, i, t):
-    """``a[i, :] = t``."""
-    a[i, 0] = t[0]
-    a[i, 1] = t[1]
-    a[i, 2] = t[2]
-    a[i, 3] = t[3]
-    a[i, 4] = t[4]
-    a[i, 5] = t[5]
-    a[i, 6] = t[6]
-    a[i, 7] = t[7]
-
-
-@njit(cache=True)
-def _st3(a, i, j, t):
-    """``a[i, j, :] = t``."""
-    a[i, j, 0] = t[0]
-    a[i, j, 1] = t[1]
-    a[i, j, 2] = t[2]
-    a[i, j, 3] = t[3]
-    a[i, j, 4] = t[4]
-    a[i, j, 5] = t[5]
-    a[i, j, 6] = t[6]
-    a[i, j, 7] = t[7]
-
-
-@njit(cache=True)
-def _splat(c):
-    """A scalar in every lane."""
-    return (c, c, c, c, c, c, c, c)
-
-
-@njit(cache=True)
-def _neg(x):
-    return (-x[0], -x[1], -x[2], -x[3], -x[4], -x[5], -x[6], -x[7])
-
-
-@njit(cache=True)
-def _add(x, y):
-    return (x[0] + y[0], x[1] + y[1], x[2] + y[2], x[3] + y[3],
-            x[4] + y[4], x[5] + y[5], x[6] + y[6], x[7] + y[7])
-
-
-@njit(cache=True)
-def _sub(x, y):
-    return (x[0] - y[0], x[1] - y[1], x[2] - y[2], x[3] - y[3],
-            x[4] - y[4], x[5] - y[5], x[6] - y[6], x[7] - y[7])
-
-
-@njit(cache=True)
-def _mul(x, y):
-    return (x[0] * y[0], x[1] * y[1], x[2] * y[2], x[3] * y[3],
-            x[4] * y[4], x[5] * y[5], x[6] * y[6], x[7] * y[7])
-
-
-@njit(cache=True)
-def _mad(acc, k, x):
-    """``acc + k * x`` (rounded twice, as the serial kernel's ``acc += k * x``)."""
-    return (acc[0] + k[0] * x[0], acc[1] + k[1] * x[1], acc[2] + k[2] * x[2], acc[3] + k[3] * x[3],
-            acc[4] + k[4] * x[4], acc[5] + k[5] * x[5], acc[6] + k[6] * x[6], acc[7] + k[7] * x[7])
-
-
-@njit(cache=True)
-def _msub(acc, k, x):
-    """``acc - k * x``."""
-    return (acc[0] - k[0] * x[0], acc[1] - k[1] * x[1], acc[2] - k[2] * x[2], acc[3] - k[3] * x[3],
-            acc[4] - k[4] * x[4], acc[5] - k[5] * x[5], acc[6] - k[6] * x[6], acc[7] - k[7] * x[7])
-
-
-@njit(cache=True)
-def _st1(a, t):
-    """``a[:] = t`` for an (LANES,) array."""
-    a[0] = t[0]
-    a[1] = t[1]
-    a[2] = t[2]
-    a[3] = t[3]
-    a[4] = t[4]
-    a[5] = t[5]
-    a[6] = t[6]
-    a[7] = t[7]
-
-
-@njit(cache=True)
-def _ldm(m):
-    """An (LANES,) int64 mask as a tuple of booleans."""
-    return (m[0] != 0, m[1] != 0, m[2] != 0, m[3] != 0,
-            m[4] != 0, m[5] != 0, m[6] != 0, m[7] != 0)
-
-
-@njit(cache=True)
-def _sel(m, x, y):
-    """Per lane ``x if m else y`` (a blend: no arithmetic, exact)."""
-    return (x[0] if m[0] else y[0], x[1] if m[1] else y[1], x[2] if m[2] else y[2],
-            x[3] if m[3] else y[3], x[4] if m[4] else y[4], x[5] if m[5] else y[5],
-            x[6] if m[6] else y[6], x[7] if m[7] else y[7])
-
-
-@njit(cache=True)
-def _abs(x):
-    return (abs(x[0]), abs(x[1]), abs(x[2]), abs(x[3]),
-            abs(x[4]), abs(x[5]), abs(x[6]), abs(x[7]))
-
-
-@njit(cache=True)
-def _maxgt(t, cur):
-    """Per lane ``t if t > cur else cur`` (the serial kernel's running maximum, NaN
-    included)."""
-    return (t[0] if t[0] > cur[0] else cur[0], t[1] if t[1] > cur[1] else cur[1],
-            t[2] if t[2] > cur[2] else cur[2], t[3] if t[3] > cur[3] else cur[3],
-            t[4] if t[4] > cur[4] else cur[4], t[5] if t[5] > cur[5] else cur[5],
-            t[6] if t[6] > cur[6] else cur[6], t[7] if t[7] > cur[7] else cur[7])
-
-
-@njit(cache=True)
-def _finite2(ok, x, y):
-    """Per lane ``ok and isfinite(x) and isfinite(y)``."""
-    return (ok[0] & math.isfinite(x[0]) & math.isfinite(y[0]),
-            ok[1] & math.isfinite(x[1]) & math.isfinite(y[1]),
-            ok[2] & math.isfinite(x[2]) & math.isfinite(y[2]),
-            ok[3] & math.isfinite(x[3]) & math.isfinite(y[3]),
-            ok[4] & math.isfinite(x[4]) & math.isfinite(y[4]),
-            ok[5] & math.isfinite(x[5]) & math.isfinite(y[5]),
-            ok[6] & math.isfinite(x[6]) & math.isfinite(y[6]),
-            ok[7] & math.isfinite(x[7]) & math.isfinite(y[7]))
-
-
 @njit(cache=True)
 def _accumulate_rows_lanes(K, x, r0, r1, y):
     """Per lane, ``y += K[r0:r1].T @ x[r0:r1]`` with the row grouping (8, then 4, then 1)
@@ -274,35 +142,35 @@ def _accumulate_rows_lanes(K, x, r0, r1, y):
     npair = K.shape[1]
     r = r0
     while r + 8 <= r1:
-        x0 = _ld(x, r)
-        x1 = _ld(x, r + 1)
-        x2 = _ld(x, r + 2)
-        x3 = _ld(x, r + 3)
-        x4 = _ld(x, r + 4)
-        x5 = _ld(x, r + 5)
-        x6 = _ld(x, r + 6)
-        x7 = _ld(x, r + 7)
+        x0 = vld(x, r)
+        x1 = vld(x, r + 1)
+        x2 = vld(x, r + 2)
+        x3 = vld(x, r + 3)
+        x4 = vld(x, r + 4)
+        x5 = vld(x, r + 5)
+        x6 = vld(x, r + 6)
+        x7 = vld(x, r + 7)
         for p in range(npair):
-            blk = _add(_add(_add(_mul(_ld3(K, r, p), x0), _mul(_ld3(K, r + 1, p), x1)),
-                            _add(_mul(_ld3(K, r + 2, p), x2), _mul(_ld3(K, r + 3, p), x3))),
-                       _add(_add(_mul(_ld3(K, r + 4, p), x4), _mul(_ld3(K, r + 5, p), x5)),
-                            _add(_mul(_ld3(K, r + 6, p), x6), _mul(_ld3(K, r + 7, p), x7))))
-            _st(y, p, _add(_ld(y, p), blk))
+            blk = vadd(vadd(vadd(vmul(vld3(K, r, p), x0), vmul(vld3(K, r + 1, p), x1)),
+                            vadd(vmul(vld3(K, r + 2, p), x2), vmul(vld3(K, r + 3, p), x3))),
+                       vadd(vadd(vmul(vld3(K, r + 4, p), x4), vmul(vld3(K, r + 5, p), x5)),
+                            vadd(vmul(vld3(K, r + 6, p), x6), vmul(vld3(K, r + 7, p), x7))))
+            vst(y, p, vadd(vld(y, p), blk))
         r += 8
     while r + 4 <= r1:
-        x0 = _ld(x, r)
-        x1 = _ld(x, r + 1)
-        x2 = _ld(x, r + 2)
-        x3 = _ld(x, r + 3)
+        x0 = vld(x, r)
+        x1 = vld(x, r + 1)
+        x2 = vld(x, r + 2)
+        x3 = vld(x, r + 3)
         for p in range(npair):
-            blk = _add(_add(_mul(_ld3(K, r, p), x0), _mul(_ld3(K, r + 1, p), x1)),
-                       _add(_mul(_ld3(K, r + 2, p), x2), _mul(_ld3(K, r + 3, p), x3)))
-            _st(y, p, _add(_ld(y, p), blk))
+            blk = vadd(vadd(vmul(vld3(K, r, p), x0), vmul(vld3(K, r + 1, p), x1)),
+                       vadd(vmul(vld3(K, r + 2, p), x2), vmul(vld3(K, r + 3, p), x3)))
+            vst(y, p, vadd(vld(y, p), blk))
         r += 4
     while r < r1:
-        xr = _ld(x, r)
+        xr = vld(x, r)
         for p in range(npair):
-            _st(y, p, _mad(_ld(y, p), _ld3(K, r, p), xr))
+            vst(y, p, vmad(vld(y, p), vld3(K, r, p), xr))
         r += 1
 
 
@@ -313,19 +181,19 @@ def _packed_E_lanes(Kst, q, x, E, g2):
     nr = Kst.shape[0]
     npair = Kst.shape[1]
     for j in range(n):
-        _st(x, j, _ld(q, j))
+        vst(x, j, vld(q, j))
     m = n
     for j in range(n):
-        qj = _ld(q, j)
+        qj = vld(q, j)
         for k in range(j, n):
-            _st(x, m, _mul(qj, _ld(q, k)))
+            vst(x, m, vmul(qj, vld(q, k)))
             m += 1
-    z = _splat(0.0)
+    z = vsplat(0.0)
     for p in range(npair):
-        _st(E, p, z)
+        vst(E, p, z)
     _accumulate_rows_lanes(Kst, x, np.int64(0), n, E)  # a literal 0 would type a 2nd copy
     for p in range(npair):
-        _st(g2, p, _ld(E, p))
+        vst(g2, p, vld(E, p))
     _accumulate_rows_lanes(Kst, x, n, nr, E)
 
 
@@ -334,20 +202,20 @@ def _residual_lanes(A0T, d, E, u, q, R):
     """Per lane, :func:`solver.rom.newmark._residual`: ``R = d + A0T.T u + unpack(E) q``."""
     n = A0T.shape[0]
     for i in range(n):
-        _st(R, i, _ld(d, i))
+        vst(R, i, vld(d, i))
     for col in range(n):
-        uc = _ld(u, col)
+        uc = vld(u, col)
         for i in range(n):
-            _st(R, i, _mad(_ld(R, i), _ld3(A0T, col, i), uc))
+            vst(R, i, vmad(vld(R, i), vld3(A0T, col, i), uc))
     p0 = 0
     for i in range(n):
-        qi = _ld(q, i)
-        s = _mul(_ld(E, p0), qi)
+        qi = vld(q, i)
+        s = vmul(vld(E, p0), qi)
         for col in range(i + 1, n):
-            e = _ld(E, p0 + col - i)
-            s = _mad(s, e, _ld(q, col))
-            _st(R, col, _mad(_ld(R, col), e, qi))
-        _st(R, i, _add(_ld(R, i), s))
+            e = vld(E, p0 + col - i)
+            s = vmad(s, e, vld(q, col))
+            vst(R, col, vmad(vld(R, col), e, qi))
+        vst(R, i, vadd(vld(R, i), s))
         p0 += n - i
 
 
@@ -357,31 +225,32 @@ def _factor_lanes(A0T, E, g2, J, piv, dinv, st, pv, amax):
     :func:`solver.rom.newmark.lu_factor` on ``J`` (all lanes; ``st`` gets each lane's
     status, the first failure kept). ``pv`` (int), ``amax`` (LANES,) work."""
     n = A0T.shape[0]
+    nl = st.shape[0]  # LANES, as a runtime count: the per-lane loops are not unrolled
     for i in range(n):
         for j in range(n):
-            _st3(J, i, j, _ld3(A0T, j, i))
-    three = _splat(3.0)
+            vst3(J, i, j, vld3(A0T, j, i))
+    three = vsplat(3.0)
     p = 0
     for i in range(n):
         for col in range(i, n):
-            e = _sub(_mul(three, _ld(E, p)), _ld(g2, p))
-            _st3(J, i, col, _add(_ld3(J, i, col), e))
+            e = vsub(vmul(three, vld(E, p)), vld(g2, p))
+            vst3(J, i, col, vadd(vld3(J, i, col), e))
             if col != i:
-                _st3(J, col, i, _add(_ld3(J, col, i), e))
+                vst3(J, col, i, vadd(vld3(J, col, i), e))
             p += 1
-    for ln in range(LANES):
+    for ln in range(nl):
         st[ln] = STATUS_OK
     for k in range(n):
-        for ln in range(LANES):
+        for ln in range(nl):
             amax[ln] = abs(J[k, k, ln])
             pv[ln] = k
         for i in range(k + 1, n):
-            for ln in range(LANES):
+            for ln in range(nl):
                 t = abs(J[i, k, ln])
                 if t > amax[ln]:
                     amax[ln] = t
                     pv[ln] = i
-        for ln in range(LANES):
+        for ln in range(nl):
             piv[k, ln] = pv[ln]
             if st[ln] == STATUS_OK:
                 if not math.isfinite(amax[ln]):
@@ -394,38 +263,38 @@ def _factor_lanes(A0T, E, g2, J, piv, dinv, st, pv, amax):
                     t = J[k, j, ln]
                     J[k, j, ln] = J[pk, j, ln]
                     J[pk, j, ln] = t
-        jk = _ld3(J, k, k)
-        dk = (1.0 / jk[0], 1.0 / jk[1], 1.0 / jk[2], 1.0 / jk[3],
-              1.0 / jk[4], 1.0 / jk[5], 1.0 / jk[6], 1.0 / jk[7])
-        _st(dinv, k, dk)
+        jk = vld3(J, k, k)
+        dk = vrecip(jk)
+        vst(dinv, k, dk)
         for i in range(k + 1, n):
-            lik = _mul(_ld3(J, i, k), dk)
-            _st3(J, i, k, lik)
+            lik = vmul(vld3(J, i, k), dk)
+            vst3(J, i, k, lik)
             for j in range(k + 1, n):
-                _st3(J, i, j, _msub(_ld3(J, i, j), lik, _ld3(J, k, j)))
+                vst3(J, i, j, vmsub(vld3(J, i, j), lik, vld3(J, k, j)))
 
 
 @njit(cache=True)
 def _solve_lanes(LU, piv, dinv, b):
     """Per lane, :func:`solver.rom.newmark.lu_solve` (``b`` in place)."""
     n = LU.shape[0]
+    nl = piv.shape[1]
     for k in range(n):
-        for ln in range(LANES):
+        for ln in range(nl):
             p = piv[k, ln]
             if p != k:
                 t = b[k, ln]
                 b[k, ln] = b[p, ln]
                 b[p, ln] = t
     for i in range(n):
-        s = _ld(b, i)
+        s = vld(b, i)
         for j in range(i):
-            s = _msub(s, _ld3(LU, i, j), _ld(b, j))
-        _st(b, i, s)
+            s = vmsub(s, vld3(LU, i, j), vld(b, j))
+        vst(b, i, s)
     for i in range(n - 1, -1, -1):
-        s = _ld(b, i)
+        s = vld(b, i)
         for j in range(i + 1, n):
-            s = _msub(s, _ld3(LU, i, j), _ld(b, j))
-        _st(b, i, _mul(s, _ld(dinv, i)))
+            s = vmsub(s, vld3(LU, i, j), vld(b, j))
+        vst(b, i, vmul(s, vld(dinv, i)))
 
 
 @njit(cache=True)
@@ -433,7 +302,7 @@ def _linear_step_lanes(QT, w, q, gneg, u):
     """Per lane, :func:`solver.rom.newmark._linear_step`: ``u = Q w - q - A0^-1 f0``."""
     n = u.shape[0]
     for i in range(n):
-        _st(u, i, _sub(_ld(gneg, i), _ld(q, i)))
+        vst(u, i, vsub(vld(gneg, i), vld(q, i)))
     _accumulate_rows_lanes(QT, w, np.int64(0), n, u)
 
 
@@ -458,9 +327,10 @@ def _interpolate_lanes(idx, theta, Kstg, Kst, live):
     temperature, for the live lanes (the same expression per coefficient), written in
     memory order."""
     single = Kstg.shape[0] == 1
+    nl = live.shape[0]
     for r in range(Kst.shape[0]):
         for p in range(Kst.shape[1]):
-            for ln in range(LANES):
+            for ln in range(nl):
                 if live[ln]:
                     i0 = idx[ln]
                     th = theta[ln]
@@ -471,7 +341,7 @@ def _interpolate_lanes(idx, theta, Kstg, Kst, live):
 
 
 @njit(cache=True, nogil=True)
-def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
+def lanes_run(Q, V, A, T, lam, c, h, n_steps,
               T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
               tol, q_scale, max_iter, rho, b0, b1,
               A0T1, QT1, LU1, piv1, A0iT1, vecN,
@@ -521,6 +391,9 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
     LI = borrowed(LI)
     info = borrowed(info)
     n = Q.shape[1]
+    # LANES as a runtime count: the per-lane (scalar) loops stay loops; unrolled 8 times
+    # they made LLVM's optimisation of this kernel several times slower
+    nl = LI.shape[1]
     four_h2 = 4.0 / (h * h)
     two_h = 2.0 / h
     q = LV[_Q]
@@ -596,14 +469,14 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
     rowsum1 = vecN[2]
     gneg1 = vecN[3]
     for i in range(n):
-        for ln in range(LANES):
+        for ln in range(nl):
             zero[i, ln] = 0.0
 
     g = b0
     while g < b1:
         # ---- per-panel setup, exactly as panels_run's (one panel's work arrays), then
         # copied into the panel's lane; lanes past b1 copy the group's first panel, not live
-        for ln in range(LANES):
+        for ln in range(nl):
             b = g + ln
             live[ln] = 0
             handled[ln] = 0
@@ -673,7 +546,7 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
             n_rnl[ln] = 0
             c_newton[ln] = -1.0
         # dead lanes (past b1 or left to the caller) keep finite copies of a panel
-        for ln in range(LANES):
+        for ln in range(nl):
             if not handled[ln]:
                 for i in range(n):
                     q[i, ln] = 0.0
@@ -695,24 +568,24 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
         steps = 0
         while steps < n_steps:
             n_live = 0
-            for ln in range(LANES):
+            for ln in range(nl):
                 n_live += live[ln]
             if n_live == 0:
                 break
             # ---- linear steps (lin_test and r~ = 0): _linear_steps' arithmetic
             n_lin = 0
-            for ln in range(LANES):
+            for ln in range(nl):
                 gen[ln] = live[ln]
                 have_u[ln] = 0
                 mask[ln] = 1 if (live[ln] and lin_test[ln] and rt_zero[ln]) else 0
                 n_lin += mask[ln]
-            a0v = _ld1(a0)
-            c4v = _ld1(c4)
+            a0v = vld1(a0)
+            c4v = vld1(c4)
             for j in range(n):
-                _st(w, j, _add(_add(_mul(a0v, _ld(q, j)), _mul(c4v, _ld(v, j))), _ld(a, j)))
+                vst(w, j, vadd(vadd(vmul(a0v, vld(q, j)), vmul(c4v, vld(v, j))), vld(a, j)))
             if n_lin > 0:
                 _linear_step_lanes(QT, w, q, gneg, u)
-                for ln in range(LANES):
+                for ln in range(nl):
                     if not mask[ln]:
                         continue
                     if not _linear_ok_lane(q, u, ln, tol, 0.5, ainv[ln], c2[ln], c3[ln]):
@@ -742,20 +615,20 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
                     steps_l[ln] += 1
                     since[ln] += 1
             n_gen = 0
-            for ln in range(LANES):
+            for ln in range(nl):
                 n_gen += gen[ln]
             if n_gen > 0:
                 # ---- the general step
                 for i in range(n):
-                    _st(d, i, _ld(f0, i))
+                    vst(d, i, vld(f0, i))
                 for j in range(n):
-                    qj = _ld(q, j)
-                    wj = _ld(w, j)
+                    qj = vld(q, j)
+                    wj = vld(w, j)
                     for i in range(n):
-                        _st(d, i, _add(_ld(d, i), _sub(_mul(_ld3(A0T, j, i), qj),
-                                                       _mul(_splat(M[j, i]), wj))))
+                        vst(d, i, vadd(vld(d, i), vsub(vmul(vld3(A0T, j, i), qj),
+                                                       vmul(vsplat(M[j, i]), wj))))
                 n_first = 0
-                for ln in range(LANES):
+                for ln in range(nl):
                     need_J[ln] = 1 if (not have_J[ln] or not keep_J[ln]) else 0
                     converged[ln] = 0
                     linear_step[ln] = 0
@@ -767,7 +640,7 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
                         kst_ready = True
                     _packed_E_lanes(LK, q, x, E, g2)
                     _residual_lanes(A0T, zero, E, zero, q, R)
-                    for ln in range(LANES):
+                    for ln in range(nl):
                         if mask[ln]:
                             for i in range(n):
                                 rnl[i, ln] = R[i, ln]
@@ -775,30 +648,30 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
                             rt_zero[ln] = 0
                 # linearised predictor A0 u = -(d + r~), where u is not the refused linear step
                 n_pred = 0
-                for ln in range(LANES):
+                for ln in range(nl):
                     mask[ln] = 1 if (gen[ln] and not (rt_zero[ln] and have_u[ln])) else 0
                     n_pred += mask[ln]
                 if n_pred > 0:
                     for i in range(n):
-                        for ln in range(LANES):
+                        for ln in range(nl):
                             if n_rnl[ln] >= 2:
                                 R[i, ln] = d[i, ln] + (2.0 * rnl[i, ln] - rnl_prev[i, ln])
                             else:
                                 R[i, ln] = d[i, ln] + rnl[i, ln]
                     # qk = -A0^-1 R (the predictor), then u where the lane takes it
-                    z = _splat(0.0)
+                    z = vsplat(0.0)
                     for i in range(n):
-                        _st(qk, i, z)
+                        vst(qk, i, z)
                     for j in range(n):
-                        rj = _ld(R, j)
-                        sj = _neg(rj)
+                        rj = vld(R, j)
+                        sj = vneg(rj)
                         for i in range(n):
-                            _st(qk, i, _mad(_ld(qk, i), _ld3(A0iT, j, i), sj))
+                            vst(qk, i, vmad(vld(qk, i), vld3(A0iT, j, i), sj))
                     for i in range(n):
-                        for ln in range(LANES):
+                        for ln in range(nl):
                             u[i, ln] = qk[i, ln] if mask[ln] else u[i, ln]
                     n_test = 0
-                    for ln in range(LANES):
+                    for ln in range(nl):
                         t_ok = 0
                         if mask[ln] and lin_test[ln] and not have_u[ln]:
                             if _linear_ok_lane(q, u, ln, tol, 0.25, ainv[ln], c2[ln], c3[ln]):
@@ -807,7 +680,7 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
                         n_test += t_ok
                     if n_test > 0:
                         _linear_step_lanes(QT, w, q, gneg, qk)
-                        for ln in range(LANES):
+                        for ln in range(nl):
                             if pv[ln] and _linear_ok_lane(q, qk, ln, tol, 0.5, ainv[ln], c2[ln],
                                                           c3[ln]):
                                 for i in range(n):
@@ -816,7 +689,7 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
                                 linear_step[ln] = 1
                 # ---- Newton iterations, in lock-step over the lanes still iterating
                 n_newt = 0
-                for ln in range(LANES):
+                for ln in range(nl):
                     newt[ln] = 1 if (gen[ln] and not converged[ln]) else 0
                     n_newt += newt[ln]
                     dq_prev[ln] = 0.0
@@ -829,16 +702,16 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
                     kst_ready = True
                 while n_newt > 0:
                     n_fac = 0
-                    for ln in range(LANES):
+                    for ln in range(nl):
                         fresh[ln] = need_J[ln]
                         if newt[ln] and need_J[ln]:
                             n_fac += 1
                     for i in range(n):
-                        _st(qk, i, _add(_ld(q, i), _ld(u, i)))
+                        vst(qk, i, vadd(vld(q, i), vld(u, i)))
                     _packed_E_lanes(LK, qk, x, E, g2)
                     if n_fac > 0:
                         _factor_lanes(A0T, E, g2, Jt, pivt, dinvt, lust, pv, amax)
-                        for ln in range(LANES):
+                        for ln in range(nl):
                             if not (newt[ln] and need_J[ln]):
                                 continue
                             refreshes[ln] += 1
@@ -859,22 +732,22 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
                             break
                     _residual_lanes(A0T, d, E, u, qk, R)
                     for i in range(n):
-                        ri = _ld(R, i)
-                        _st(R, i, _neg(ri))
+                        ri = vld(R, i)
+                        vst(R, i, vneg(ri))
                     _solve_lanes(LU, piv, dinv, R)
-                    m_t = _ldm(newt)
-                    dq_t = _splat(0.0)
-                    qn_t = _splat(0.0)
+                    m_t = vldm(newt)
+                    dq_t = vsplat(0.0)
+                    qn_t = vsplat(0.0)
                     for i in range(n):
-                        ui = _ld(u, i)
-                        ri = _ld(R, i)
-                        un = _add(ui, ri)
-                        _st(u, i, _sel(m_t, un, ui))
-                        dq_t = _maxgt(_abs(ri), dq_t)
-                        qn_t = _maxgt(_abs(_add(_ld(q, i), un)), qn_t)
-                    _st1(dqn, dq_t)
-                    _st1(qn, qn_t)
-                    for ln in range(LANES):
+                        ui = vld(u, i)
+                        ri = vld(R, i)
+                        un = vadd(ui, ri)
+                        vst(u, i, vsel(m_t, un, ui))
+                        dq_t = vmaxgt(vabs(ri), dq_t)
+                        qn_t = vmaxgt(vabs(vadd(vld(q, i), un)), qn_t)
+                    vst1(dqn, dq_t)
+                    vst1(qn, qn_t)
+                    for ln in range(nl):
                         if not newt[ln]:
                             continue
                         kit[ln] += 1
@@ -936,23 +809,23 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
                             n_newt -= 1
                 # ---- accept: a_{n+1}, v_{n+1}, q_{n+1} (vector over the lanes, masked)
                 n_acc = 0
-                for ln in range(LANES):
+                for ln in range(nl):
                     mask[ln] = 1 if (gen[ln] and live[ln] and converged[ln]) else 0
                     n_acc += mask[ln]
                 if n_acc > 0:
-                    h_t = _splat(h)
-                    f_t = _splat(four_h2)
-                    t_t = _splat(two_h)
-                    fin = _ldm(mask)
+                    h_t = vsplat(h)
+                    f_t = vsplat(four_h2)
+                    t_t = vsplat(two_h)
+                    fin = vldm(mask)
                     for i in range(n):
-                        ui = _ld(u, i)
-                        vi = _ld(v, i)
-                        an = _sub(_mul(f_t, _sub(ui, _mul(h_t, vi))), _ld(a, i))
-                        vn = _sub(_mul(t_t, ui), vi)
-                        fin = _finite2(fin, an, vn)
+                        ui = vld(u, i)
+                        vi = vld(v, i)
+                        an = vsub(vmul(f_t, vsub(ui, vmul(h_t, vi))), vld(a, i))
+                        vn = vsub(vmul(t_t, ui), vi)
+                        fin = vfinite2(fin, an, vn)
                     n_r = 0
                     n_z = 0
-                    for ln in range(LANES):
+                    for ln in range(nl):
                         mr[ln] = 0
                         mz[ln] = 0
                         if not mask[ln]:
@@ -974,34 +847,34 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
                             n_rnl[ln] = 2
                     if n_r > 0:
                         for i in range(n):
-                            _st(qk, i, _neg(_ld(d, i)))
+                            vst(qk, i, vneg(vld(d, i)))
                         for col in range(n):
-                            uc = _ld(u, col)
+                            uc = vld(u, col)
                             for i in range(n):
-                                _st(qk, i, _msub(_ld(qk, i), _ld3(A0T, col, i), uc))
-                        m_t = _ldm(mr)
+                                vst(qk, i, vmsub(vld(qk, i), vld3(A0T, col, i), uc))
+                        m_t = vldm(mr)
                         for i in range(n):
-                            ri = _ld(rnl, i)
-                            _st(rnl_prev, i, _sel(m_t, ri, _ld(rnl_prev, i)))
-                            _st(rnl, i, _sel(m_t, _ld(qk, i), ri))
+                            ri = vld(rnl, i)
+                            vst(rnl_prev, i, vsel(m_t, ri, vld(rnl_prev, i)))
+                            vst(rnl, i, vsel(m_t, vld(qk, i), ri))
                     if n_z > 0:
-                        m_t = _ldm(mz)
-                        z = _splat(0.0)
+                        m_t = vldm(mz)
+                        z = vsplat(0.0)
                         for i in range(n):
-                            _st(rnl_prev, i, _sel(m_t, z, _ld(rnl_prev, i)))
-                            _st(rnl, i, _sel(m_t, z, _ld(rnl, i)))
-                    m_t = _ldm(mask)
+                            vst(rnl_prev, i, vsel(m_t, z, vld(rnl_prev, i)))
+                            vst(rnl, i, vsel(m_t, z, vld(rnl, i)))
+                    m_t = vldm(mask)
                     for i in range(n):
-                        ui = _ld(u, i)
-                        vi = _ld(v, i)
-                        ai = _ld(a, i)
-                        qi = _ld(q, i)
-                        an = _sub(_mul(f_t, _sub(ui, _mul(h_t, vi))), ai)
-                        vn = _sub(_mul(t_t, ui), vi)
-                        _st(v, i, _sel(m_t, vn, vi))
-                        _st(a, i, _sel(m_t, an, ai))
-                        _st(q, i, _sel(m_t, _add(qi, ui), qi))
-                    for ln in range(LANES):
+                        ui = vld(u, i)
+                        vi = vld(v, i)
+                        ai = vld(a, i)
+                        qi = vld(q, i)
+                        an = vsub(vmul(f_t, vsub(ui, vmul(h_t, vi))), ai)
+                        vn = vsub(vmul(t_t, ui), vi)
+                        vst(v, i, vsel(m_t, vn, vi))
+                        vst(a, i, vsel(m_t, an, ai))
+                        vst(q, i, vsel(m_t, vadd(qi, ui), qi))
+                    for ln in range(nl):
                         if not mask[ln]:
                             continue
                         steps_l[ln] += 1
@@ -1014,7 +887,7 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
                             it_max[ln] = k
             steps += 1
         # ---- write back the panels advanced here
-        for ln in range(LANES):
+        for ln in range(nl):
             b = g + ln
             if b >= b1 or not handled[ln]:
                 continue
@@ -1032,36 +905,10 @@ def _lanes_run(Q, V, A, T, lam, c, h, n_steps,
 
 
 
-def lanes_run(*args):
-    """Run :func:`_lanes_run` (same arguments, see its docstring), compiling it first, in a
-    process that has not yet, with LLVM's SLP vectorizer on.
 
-    numba turns the SLP vectorizer off by default (``NUMBA_SLP_VECTORIZE=0``); it is what
-    bundles the lane tuples into vector instructions (1.6-2.0x at N = 6 against the same
-    kernel without it). It changes no result: without fast-math flags it only bundles
-    identical scalar operations, in their order. It is switched on for this one
-    compilation, under numba's compiler lock, so no other compilation sees it; the machine
-    code goes to numba's cache like any other.
-    """
-    if not _lanes_run.signatures:
-        _compile_with_slp(_lanes_run, args)
-    _lanes_run(*args)
-
-
-def _compile_with_slp(dispatcher, args):
-    sig = tuple(numba.typeof(a) for a in args)
-    with global_compiler_lock:
-        if dispatcher.signatures:  # another thread compiled it meanwhile
-            return
-        saved = _numba_config.SLP_VECTORIZE
-        _numba_config.SLP_VECTORIZE = 1
-        try:
-            dispatcher.compile(sig)
-        finally:
-            _numba_config.SLP_VECTORIZE = saved
-
-
-# _lanes_run calls solver.rom.newmark's setup functions and solver.rom.unmanaged.borrowed;
+# lanes_run calls solver.rom.newmark's setup functions, solver.rom.unmanaged.borrowed and
+# the intrinsics of solver.rom.lanevec;
 # numba's cache keys on this file only
-flush_if_stale((_lanes_run,), (Path(_nm.__file__), Path(_unmanaged.__file__)),
+flush_if_stale((lanes_run,), (Path(_nm.__file__), Path(_unmanaged.__file__),
+                              Path(_lanevec.__file__)),
                "solver_rom_lanes.deps")

@@ -1,0 +1,352 @@
+"""Numba intrinsics: vectors of ``LANES`` doubles, one per SIMD lane, as LLVM vector code.
+
+A lane vector is a numba ``UniTuple(float64, LANES)`` value; every operation here is one
+LLVM vector instruction on ``<LANES x double>`` (loads and stores of ``LANES`` adjacent
+doubles, ``fadd``, ``fmul``, ``fcmp`` + ``select`` ...). Each lane sees exactly the IEEE
+operation the scalar code would perform (no fusion into FMA, no reassociation), so results
+are those of the scalar code bit for bit.
+
+Why intrinsics, not small ``@njit`` functions on tuples: those produce the same machine
+code only when LLVM's SLP vectorizer is on (numba turns it off by default), and every call
+site of a numba function costs the compiler a type resolution, a call, and an inlining
+(the lane kernel has about 250 of them: 17 s of compilation against about 8 s this way);
+an intrinsic is typed by a few lines of Python and emitted as a handful of instructions.
+
+Arrays passed in must be C-contiguous ``float64`` (``int64`` for masks) with a last axis of
+``LANES``; the index arguments address the leading axes. No bounds checks (as numba's
+default indexing).
+"""
+
+from __future__ import annotations
+
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+__all__ = [
+    "LANES",
+    "vabs",
+    "vadd",
+    "vfinite2",
+    "vld",
+    "vld1",
+    "vld3",
+    "vldm",
+    "vmad",
+    "vmaxgt",
+    "vmsub",
+    "vmul",
+    "vneg",
+    "vrecip",
+    "vsel",
+    "vsplat",
+    "vst",
+    "vst1",
+    "vst3",
+    "vsub",
+]
+
+#: doubles per lane vector
+LANES = 8
+
+_F8 = types.UniTuple(types.float64, LANES)
+_B8 = types.UniTuple(types.boolean, LANES)
+_I32 = ir.IntType(32)
+
+
+def _to_vec(builder, tup, elem):
+    v = ir.Constant(ir.VectorType(elem, LANES), ir.Undefined)
+    for k in range(LANES):
+        v = builder.insert_element(v, builder.extract_value(tup, k), _I32(k))
+    return v
+
+
+def _from_vec(context, builder, vec, tupty):
+    t = ir.Constant(context.get_value_type(tupty), ir.Undefined)
+    for k in range(LANES):
+        t = builder.insert_value(t, builder.extract_element(vec, _I32(k)), k)
+    return t
+
+
+def _fvec(builder, tup):
+    return _to_vec(builder, tup, ir.DoubleType())
+
+
+def _is_f8(t):
+    return t == _F8
+
+
+def _is_b8(t):
+    return t == _B8
+
+
+def _lane_array(a, ndim, dtype=types.float64):
+    return isinstance(a, types.Array) and a.ndim == ndim and a.layout == "C" and a.dtype == dtype
+
+
+def _pointer(context, builder, aryty, ary, idx_vals, idx_tys):
+    arr = context.make_array(aryty)(context, builder, ary)
+    inds = [context.cast(builder, v, t, types.intp) for v, t in zip(idx_vals, idx_tys,
+                                                                     strict=True)]
+    inds.append(context.get_constant(types.intp, 0))
+    return cgutils.get_item_pointer(context, builder, aryty, arr, inds)
+
+
+def _load(context, builder, aryty, ary, idx_vals, idx_tys):
+    vt = ir.VectorType(ir.DoubleType(), LANES)
+    ptr = _pointer(context, builder, aryty, ary, idx_vals, idx_tys)
+    vp = builder.bitcast(ptr, vt.as_pointer())
+    return _from_vec(context, builder, builder.load(vp, align=8, typ=vt), _F8)
+
+
+def _store(context, builder, aryty, ary, idx_vals, idx_tys, tup):
+    vt = ir.VectorType(ir.DoubleType(), LANES)
+    ptr = _pointer(context, builder, aryty, ary, idx_vals, idx_tys)
+    vp = builder.bitcast(ptr, vt.as_pointer())
+    builder.store(_fvec(builder, tup), vp, align=8)
+
+
+# ------------------------------------------------------------------------------ memory
+@intrinsic
+def vld1(typingctx, a):
+    """``a[:]`` of an (LANES,) array."""
+    if not _lane_array(a, 1):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return _load(context, builder, sig.args[0], args[0], [], [])
+
+    return _F8(a), codegen
+
+
+@intrinsic
+def vld(typingctx, a, i):
+    """``a[i, :]`` of an (., LANES) array."""
+    if not (_lane_array(a, 2) and isinstance(i, types.Integer)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return _load(context, builder, sig.args[0], args[0], [args[1]], [sig.args[1]])
+
+    return _F8(a, i), codegen
+
+
+@intrinsic
+def vld3(typingctx, a, i, j):
+    """``a[i, j, :]`` of an (., ., LANES) array."""
+    if not (_lane_array(a, 3) and isinstance(i, types.Integer)
+            and isinstance(j, types.Integer)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return _load(context, builder, sig.args[0], args[0], list(args[1:3]),
+                     list(sig.args[1:3]))
+
+    return _F8(a, i, j), codegen
+
+
+@intrinsic
+def vst1(typingctx, a, t):
+    """``a[:] = t`` for an (LANES,) array."""
+    if not (_lane_array(a, 1) and _is_f8(t)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        _store(context, builder, sig.args[0], args[0], [], [], args[1])
+        return context.get_dummy_value()
+
+    return types.none(a, t), codegen
+
+
+@intrinsic
+def vst(typingctx, a, i, t):
+    """``a[i, :] = t``."""
+    if not (_lane_array(a, 2) and isinstance(i, types.Integer) and _is_f8(t)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        _store(context, builder, sig.args[0], args[0], [args[1]], [sig.args[1]], args[2])
+        return context.get_dummy_value()
+
+    return types.none(a, i, t), codegen
+
+
+@intrinsic
+def vst3(typingctx, a, i, j, t):
+    """``a[i, j, :] = t``."""
+    if not (_lane_array(a, 3) and isinstance(i, types.Integer)
+            and isinstance(j, types.Integer) and _is_f8(t)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        _store(context, builder, sig.args[0], args[0], list(args[1:3]), list(sig.args[1:3]),
+               args[3])
+        return context.get_dummy_value()
+
+    return types.none(a, i, j, t), codegen
+
+
+@intrinsic
+def vldm(typingctx, m):
+    """An (LANES,) int64 mask array as a tuple of booleans (``m != 0``)."""
+    if not _lane_array(m, 1, types.int64):
+        return None
+
+    def codegen(context, builder, sig, args):
+        vt = ir.VectorType(ir.IntType(64), LANES)
+        arr = context.make_array(sig.args[0])(context, builder, args[0])
+        vp = builder.bitcast(arr.data, vt.as_pointer())
+        v = builder.load(vp, align=8, typ=vt)
+        nz = builder.icmp_unsigned("!=", v, ir.Constant(vt, None))
+        return _from_vec(context, builder, nz, _B8)
+
+    return _B8(m), codegen
+
+
+# ------------------------------------------------------------------------------ arithmetic
+@intrinsic
+def vsplat(typingctx, c):
+    """A float in every lane."""
+    if not isinstance(c, types.Float):
+        return None
+
+    def codegen(context, builder, sig, args):
+        x = context.cast(builder, args[0], sig.args[0], types.float64)
+        t = ir.Constant(context.get_value_type(_F8), ir.Undefined)
+        for k in range(LANES):
+            t = builder.insert_value(t, x, k)
+        return t
+
+    return _F8(c), codegen
+
+
+def _binary(op):
+    def typer(typingctx, x, y):
+        if not (_is_f8(x) and _is_f8(y)):
+            return None
+
+        def codegen(context, builder, sig, args):
+            r = getattr(builder, op)(_fvec(builder, args[0]), _fvec(builder, args[1]))
+            return _from_vec(context, builder, r, _F8)
+
+        return _F8(x, y), codegen
+
+    return typer
+
+
+vadd = intrinsic(_binary("fadd"))
+vsub = intrinsic(_binary("fsub"))
+vmul = intrinsic(_binary("fmul"))
+vadd.__doc__ = "``x + y`` per lane."
+vsub.__doc__ = "``x - y`` per lane."
+vmul.__doc__ = "``x * y`` per lane."
+
+
+def _ternary(op):
+    def typer(typingctx, acc, k, x):
+        if not (_is_f8(acc) and _is_f8(k) and _is_f8(x)):
+            return None
+
+        def codegen(context, builder, sig, args):
+            prod = builder.fmul(_fvec(builder, args[1]), _fvec(builder, args[2]))
+            r = getattr(builder, op)(_fvec(builder, args[0]), prod)
+            return _from_vec(context, builder, r, _F8)
+
+        return _F8(acc, k, x), codegen
+
+    return typer
+
+
+vmad = intrinsic(_ternary("fadd"))
+vmsub = intrinsic(_ternary("fsub"))
+vmad.__doc__ = "``acc + k * x`` per lane (two roundings, as the scalar ``acc += k * x``)."
+vmsub.__doc__ = "``acc - k * x`` per lane (two roundings)."
+
+
+@intrinsic
+def vneg(typingctx, x):
+    """``-x`` per lane."""
+    if not _is_f8(x):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return _from_vec(context, builder, builder.fneg(_fvec(builder, args[0])), _F8)
+
+    return _F8(x), codegen
+
+
+@intrinsic
+def vrecip(typingctx, x):
+    """``1.0 / x`` per lane."""
+    if not _is_f8(x):
+        return None
+
+    def codegen(context, builder, sig, args):
+        vt = ir.VectorType(ir.DoubleType(), LANES)
+        r = builder.fdiv(ir.Constant(vt, [1.0] * LANES), _fvec(builder, args[0]))
+        return _from_vec(context, builder, r, _F8)
+
+    return _F8(x), codegen
+
+
+@intrinsic
+def vabs(typingctx, x):
+    """``abs(x)`` per lane (``llvm.fabs``)."""
+    if not _is_f8(x):
+        return None
+
+    def codegen(context, builder, sig, args):
+        v = _fvec(builder, args[0])
+        fabs = cgutils.get_or_insert_function(builder.module, ir.FunctionType(v.type, [v.type]),
+                                              f"llvm.fabs.v{LANES}f64")
+        return _from_vec(context, builder, builder.call(fabs, [v]), _F8)
+
+    return _F8(x), codegen
+
+
+@intrinsic
+def vmaxgt(typingctx, t, cur):
+    """``t if t > cur else cur`` per lane (the scalar running maximum: a NaN ``t`` is
+    skipped)."""
+    if not (_is_f8(t) and _is_f8(cur)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        a = _fvec(builder, args[0])
+        b = _fvec(builder, args[1])
+        return _from_vec(context, builder, builder.select(builder.fcmp_ordered(">", a, b),
+                                                          a, b), _F8)
+
+    return _F8(t, cur), codegen
+
+
+@intrinsic
+def vsel(typingctx, m, x, y):
+    """``x if m else y`` per lane (a blend: exact)."""
+    if not (_is_b8(m) and _is_f8(x) and _is_f8(y)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        mv = _to_vec(builder, args[0], ir.IntType(1))
+        r = builder.select(mv, _fvec(builder, args[1]), _fvec(builder, args[2]))
+        return _from_vec(context, builder, r, _F8)
+
+    return _F8(m, x, y), codegen
+
+
+@intrinsic
+def vfinite2(typingctx, ok, x, y):
+    """``ok and isfinite(x) and isfinite(y)`` per lane (``isfinite`` as numba's
+    ``math.isfinite``: ``x - x`` is ordered)."""
+    if not (_is_b8(ok) and _is_f8(x) and _is_f8(y)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        r = _to_vec(builder, args[0], ir.IntType(1))
+        for v in (_fvec(builder, args[1]), _fvec(builder, args[2])):
+            d = builder.fsub(v, v)
+            r = builder.and_(r, builder.fcmp_ordered("ord", d, d))
+        return _from_vec(context, builder, r, _B8)
+
+    return _B8(ok, x, y), codegen
