@@ -125,8 +125,9 @@ def test_singular_linear_matrix_falls_back_to_serial():
 
 def test_engine_choice_and_validation():
     """engine="auto" takes the lane kernel for batches of at least AUTO_LANES_MIN_BATCH
-    panels with the default policy only; "lanes" with another policy and n_steps = 0 stay serial; a wrong
-    engine name is a SmahcInputError naming the field."""
+    panels with the default policy only; "lanes" with another policy stays serial;
+    n_steps = 0 leaves the state as it is (no step, zero counts); a wrong engine name is a
+    SmahcInputError naming the field."""
     s = _random_system(3, seed=5)
     auto = NewmarkStepper(s, 0.02)
     assert auto._use_lanes(AUTO_LANES_MIN_BATCH)
@@ -135,5 +136,12 @@ def test_engine_choice_and_validation():
     assert not NewmarkStepper(s, 0.02, engine="serial")._use_lanes(4096)
     for kw in (dict(jacobian="full"), dict(predictor="extrapolated"), dict(stop="plain")):
         assert not NewmarkStepper(s, 0.02, engine="lanes", **kw)._use_lanes(4096)
+    st = NewmarkStepper(s, 0.02, engine="lanes")
+    Q = np.full((9, 3), 0.1)
+    V = np.zeros((9, 3))
+    A = s.consistent_acceleration(Q, V, 20.0)
+    Q0 = Q.copy()
+    res = st.advance(Q, V, A, 20.0, 0.0, 0.0, 0)
+    assert np.array_equal(Q, Q0) and res.all_ok and np.all(res.steps_done == 0)
     with pytest.raises(SmahcInputError, match="engine"):
         NewmarkStepper(s, 0.02, engine="simd")
