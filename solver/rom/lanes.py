@@ -48,7 +48,9 @@ from solver.rom.kernel_cache import flush_if_stale
 from solver.rom.lanevec import (
     vabs,
     vadd,
+    vany_ne,
     vfinite2,
+    vgt,
     vld,
     vld1,
     vld3,
@@ -107,8 +109,8 @@ _X, _E, _G2 = range(3)
 N_LX = 3
 # per-lane floats (LANES,)
 (_S_A0, _S_C4, _S_AINV, _S_C2, _S_C3, _S_CN, _S_DQP, _S_DQ1, _S_TH, _S_AMAX, _S_DQN,
- _S_QN) = range(12)
-N_LS = 12
+ _S_QN, _S_PVF) = range(13)
+N_LS = 13
 # per-lane ints (LANES,)
 (_I_LIVE, _I_ST, _I_STEPS, _I_ITMAX, _I_ITTOT, _I_REF, _I_HAVEJ, _I_KEEPJ, _I_SINCE,
  _I_RTZERO, _I_NRNL, _I_LINTEST, _I_CLAMP, _I_IDX, _I_GEN, _I_HAVEU, _I_CONV, _I_LINSTEP,
@@ -220,10 +222,10 @@ def _residual_lanes(A0T, d, E, u, q, R):
 
 
 @njit(cache=True)
-def _factor_lanes(A0T, E, g2, J, piv, dinv, st, pv, amax):
+def _factor_lanes(A0T, E, g2, J, piv, dinv, st, pvf, amax):
     """Per lane, :func:`solver.rom.newmark._assemble_jacobian` then
     :func:`solver.rom.newmark.lu_factor` on ``J`` (all lanes; ``st`` gets each lane's
-    status, the first failure kept). ``pv`` (int), ``amax`` (LANES,) work."""
+    status, the first failure kept). ``pvf``, ``amax`` (LANES,) float work."""
     n = A0T.shape[0]
     nl = st.shape[0]  # LANES, as a runtime count: the per-lane loops are not unrolled
     for i in range(n):
@@ -241,23 +243,24 @@ def _factor_lanes(A0T, E, g2, J, piv, dinv, st, pv, amax):
     for ln in range(nl):
         st[ln] = STATUS_OK
     for k in range(n):
-        for ln in range(nl):
-            amax[ln] = abs(J[k, k, ln])
-            pv[ln] = k
+        # pivot search, per lane: the first row of largest |J[i, k]| (strict >, as lu_factor)
+        amax_t = vabs(vld3(J, k, k))
+        pv_t = vsplat(float(k))
         for i in range(k + 1, n):
-            for ln in range(nl):
-                t = abs(J[i, k, ln])
-                if t > amax[ln]:
-                    amax[ln] = t
-                    pv[ln] = i
+            t = vabs(vld3(J, i, k))
+            gt = vgt(t, amax_t)
+            amax_t = vsel(gt, t, amax_t)
+            pv_t = vsel(gt, vsplat(float(i)), pv_t)
+        vst1(amax, amax_t)
+        vst1(pvf, pv_t)
         for ln in range(nl):
-            piv[k, ln] = pv[ln]
+            pk = int(pvf[ln])
+            piv[k, ln] = pk
             if st[ln] == STATUS_OK:
                 if not math.isfinite(amax[ln]):
                     st[ln] = STATUS_NONFINITE
                 elif amax[ln] == 0.0:
                     st[ln] = STATUS_NEWTON
-            pk = pv[ln]
             if pk != k:
                 for j in range(n):
                     t = J[k, j, ln]
@@ -279,12 +282,13 @@ def _solve_lanes(LU, piv, dinv, b):
     n = LU.shape[0]
     nl = piv.shape[1]
     for k in range(n):
-        for ln in range(nl):
-            p = piv[k, ln]
-            if p != k:
-                t = b[k, ln]
-                b[k, ln] = b[p, ln]
-                b[p, ln] = t
+        if vany_ne(piv, k, k):  # a lane swaps rows at step k (rare: J is diagonal-heavy)
+            for ln in range(nl):
+                p = piv[k, ln]
+                if p != k:
+                    t = b[k, ln]
+                    b[k, ln] = b[p, ln]
+                    b[p, ln] = t
     for i in range(n):
         s = vld(b, i)
         for j in range(i):
@@ -432,6 +436,7 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
     dq1 = LS[_S_DQ1]
     theta_T = LS[_S_TH]
     amax = LS[_S_AMAX]
+    pvf = LS[_S_PVF]
     dqn = LS[_S_DQN]
     qn = LS[_S_QN]
     live = LI[_I_LIVE]
@@ -710,8 +715,10 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
                         vst(qk, i, vadd(vld(q, i), vld(u, i)))
                     _packed_E_lanes(LK, qk, x, E, g2)
                     if n_fac > 0:
-                        _factor_lanes(A0T, E, g2, Jt, pivt, dinvt, lust, pv, amax)
+                        _factor_lanes(A0T, E, g2, Jt, pivt, dinvt, lust, pvf, amax)
+                        n_ok = 0
                         for ln in range(nl):
+                            mask[ln] = 0
                             if not (newt[ln] and need_J[ln]):
                                 continue
                             refreshes[ln] += 1
@@ -722,12 +729,17 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
                                 n_newt -= 1
                                 continue
                             have_J[ln] = 1
+                            mask[ln] = 1
+                            n_ok += 1
                             for i in range(n):
-                                qJ[i, ln] = qk[i, ln]
                                 piv[i, ln] = pivt[i, ln]
-                                dinv[i, ln] = dinvt[i, ln]
+                        if n_ok > 0:  # the new matrices of those lanes (a blend: exact)
+                            m_t = vldm(mask)
+                            for i in range(n):
+                                vst(qJ, i, vsel(m_t, vld(qk, i), vld(qJ, i)))
+                                vst(dinv, i, vsel(m_t, vld(dinvt, i), vld(dinv, i)))
                                 for j in range(n):
-                                    LU[i, j, ln] = Jt[i, j, ln]
+                                    vst3(LU, i, j, vsel(m_t, vld3(Jt, i, j), vld3(LU, i, j)))
                         if n_newt == 0:
                             break
                     _residual_lanes(A0T, d, E, u, qk, R)

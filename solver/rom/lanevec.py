@@ -28,7 +28,9 @@ __all__ = [
     "LANES",
     "vabs",
     "vadd",
+    "vany_ne",
     "vfinite2",
+    "vgt",
     "vld",
     "vld1",
     "vld3",
@@ -319,6 +321,44 @@ def vmaxgt(typingctx, t, cur):
                                                           a, b), _F8)
 
     return _F8(t, cur), codegen
+
+
+@intrinsic
+def vgt(typingctx, x, y):
+    """``x > y`` per lane (ordered: False where either is NaN), as a tuple of booleans."""
+    if not (_is_f8(x) and _is_f8(y)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        r = builder.fcmp_ordered(">", _fvec(builder, args[0]), _fvec(builder, args[1]))
+        return _from_vec(context, builder, r, _B8)
+
+    return _B8(x, y), codegen
+
+
+@intrinsic
+def vany_ne(typingctx, a, i, c):
+    """Whether ``a[i, l] != c`` for any lane ``l`` of an (., LANES) int64 array."""
+    if not (_lane_array(a, 2, types.int64) and isinstance(i, types.Integer)
+            and isinstance(c, types.Integer)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        vt = ir.VectorType(ir.IntType(64), LANES)
+        arr = context.make_array(sig.args[0])(context, builder, args[0])
+        idx = [context.cast(builder, args[1], sig.args[1], types.intp),
+               context.get_constant(types.intp, 0)]
+        ptr = cgutils.get_item_pointer(context, builder, sig.args[0], arr, idx)
+        v = builder.load(builder.bitcast(ptr, vt.as_pointer()), align=8, typ=vt)
+        cv = context.cast(builder, args[2], sig.args[2], types.int64)
+        splat = builder.insert_element(ir.Constant(vt, ir.Undefined), cv, _I32(0))
+        splat = builder.shuffle_vector(splat, ir.Constant(vt, ir.Undefined),
+                                       ir.Constant(ir.VectorType(_I32, LANES), [0] * LANES))
+        ne = builder.icmp_unsigned("!=", v, splat)
+        bits = builder.bitcast(ne, ir.IntType(LANES))
+        return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(LANES), 0))
+
+    return types.boolean(a, i, c), codegen
 
 
 @intrinsic
