@@ -16,6 +16,7 @@ from test_newmark import _random_system, _sdof
 
 from solver.errors import SmahcInputError
 from solver.rom import lanes
+from solver.rom import lanevec as lv
 from solver.rom.integrator import AUTO_LANES_MIN_BATCH, CubicSystem, NewmarkStepper
 
 
@@ -145,3 +146,65 @@ def test_engine_choice_and_validation():
     assert np.array_equal(Q, Q0) and res.all_ok and np.all(res.steps_done == 0)
     with pytest.raises(SmahcInputError, match="engine"):
         NewmarkStepper(s, 0.02, engine="simd")
+
+
+# ------------------------------------------------------------------------- lane vectors
+@numba.njit
+def _lanevec_ops(X, Y, Z, m, out_f, out_b, A3, I2):
+    x = lv.vld(X, 0)
+    y = lv.vld(Y, 0)
+    z = lv.vld(Z, 0)
+    mb = lv.vldm(m)
+    lv.vst(out_f, 0, lv.vadd(x, y))
+    lv.vst(out_f, 1, lv.vsub(x, y))
+    lv.vst(out_f, 2, lv.vmul(x, y))
+    lv.vst(out_f, 3, lv.vmad(z, x, y))
+    lv.vst(out_f, 4, lv.vmsub(z, x, y))
+    lv.vst(out_f, 5, lv.vneg(x))
+    lv.vst(out_f, 6, lv.vabs(x))
+    lv.vst(out_f, 7, lv.vrecip(x))
+    lv.vst(out_f, 8, lv.vmaxgt(x, y))
+    lv.vst(out_f, 9, lv.vsel(mb, x, y))
+    lv.vst(out_f, 10, lv.vsplat(2.5))
+    lv.vst1(out_f[11], lv.vld1(X[0]))
+    lv.vst3(A3, 1, 2, lv.vld3(A3, 0, 1))
+    f = lv.vfinite2(mb, x, y)
+    g = lv.vgt(x, y)
+    for ln in range(lv.LANES):
+        out_b[0, ln] = f[ln]
+        out_b[1, ln] = g[ln]
+    lv.vsti(I2, 0, lv.vsplat(3.0))
+    return lv.vany_ne(I2, 1, 7), lv.vall_positive_finite(lv.vabs(x))
+
+
+def test_lane_vector_intrinsics_are_the_scalar_operations():
+    """Each lane of each solver.rom.lanevec intrinsic is the scalar IEEE operation the
+    serial kernel performs (exact comparison of the bits, NaN, infinities and signed zeros
+    included); loads and stores address a[i, :] and a[i, j, :] of C-contiguous arrays."""
+    L = lanes.LANES
+    assert L == 8
+    X = np.array([[1.5, -0.0, np.inf, np.nan, -3.25, 1e-300, 0.0, -np.inf]])
+    Y = np.array([[2.0, 0.0, 1.0, 1.0, np.nan, -1e-300, -0.0, -np.inf]])
+    Z = np.array([[0.1, -0.0, -np.inf, 2.0, 1.0, 5.0, 0.0, 3.0]])
+    m = np.array([1, 0, 1, 0, 1, 1, 0, 0], dtype=np.int64)
+    out_f = np.zeros((12, L))
+    out_b = np.zeros((2, L), dtype=np.bool_)
+    A3 = np.arange(3 * 3 * L, dtype=np.float64).reshape(3, 3, L)
+    A3_ref = A3.copy()
+    A3_ref[1, 2] = A3_ref[0, 1]
+    I2 = np.full((2, L), 7, dtype=np.int64)
+    I2[1, 5] = 6
+    with np.errstate(all="ignore"):
+        x, y, z = X[0], Y[0], Z[0]
+        ref = [x + y, x - y, x * y, z + x * y, z - x * y, -x, np.abs(x), 1.0 / x,
+               np.array([a if a > b else b for a, b in zip(x, y, strict=True)]),
+               np.where(m != 0, x, y), np.full(L, 2.5), x]
+        any_ne, all_pos = _lanevec_ops(X, Y, Z, m, out_f, out_b, A3, I2)
+    for k, r in enumerate(ref):
+        assert np.array_equal(out_f[k].view(np.int64), np.asarray(r).view(np.int64)), k
+    finite = (m != 0) & np.isfinite(x) & np.isfinite(y)
+    assert np.array_equal(out_b[0], finite)
+    with np.errstate(invalid="ignore"):
+        assert np.array_equal(out_b[1], x > y)
+    assert np.array_equal(A3, A3_ref)
+    assert np.all(I2[0] == 3) and any_ne and not all_pos

@@ -48,6 +48,7 @@ from solver.rom.kernel_cache import flush_if_stale
 from solver.rom.lanevec import (
     vabs,
     vadd,
+    vall_positive_finite,
     vany_ne,
     vfinite2,
     vgt,
@@ -66,6 +67,7 @@ from solver.rom.lanevec import (
     vst,
     vst1,
     vst3,
+    vsti,
     vsub,
 )
 from solver.rom.newmark import (
@@ -109,8 +111,8 @@ _X, _E, _G2 = range(3)
 N_LX = 3
 # per-lane floats (LANES,)
 (_S_A0, _S_C4, _S_AINV, _S_C2, _S_C3, _S_CN, _S_DQP, _S_DQ1, _S_TH, _S_AMAX, _S_DQN,
- _S_QN, _S_PVF) = range(13)
-N_LS = 13
+ _S_QN) = range(12)
+N_LS = 12
 # per-lane ints (LANES,)
 (_I_LIVE, _I_ST, _I_STEPS, _I_ITMAX, _I_ITTOT, _I_REF, _I_HAVEJ, _I_KEEPJ, _I_SINCE,
  _I_RTZERO, _I_NRNL, _I_LINTEST, _I_CLAMP, _I_IDX, _I_GEN, _I_HAVEU, _I_CONV, _I_LINSTEP,
@@ -222,10 +224,10 @@ def _residual_lanes(A0T, d, E, u, q, R):
 
 
 @njit(cache=True)
-def _factor_lanes(A0T, E, g2, J, piv, dinv, st, pvf, amax):
+def _factor_lanes(A0T, E, g2, J, piv, dinv, st, amax):
     """Per lane, :func:`solver.rom.newmark._assemble_jacobian` then
     :func:`solver.rom.newmark.lu_factor` on ``J`` (all lanes; ``st`` gets each lane's
-    status, the first failure kept). ``pvf``, ``amax`` (LANES,) float work."""
+    status, the first failure kept). ``amax`` (LANES,) float work."""
     n = A0T.shape[0]
     nl = st.shape[0]  # LANES, as a runtime count: the per-lane loops are not unrolled
     for i in range(n):
@@ -251,21 +253,22 @@ def _factor_lanes(A0T, E, g2, J, piv, dinv, st, pvf, amax):
             gt = vgt(t, amax_t)
             amax_t = vsel(gt, t, amax_t)
             pv_t = vsel(gt, vsplat(float(i)), pv_t)
-        vst1(amax, amax_t)
-        vst1(pvf, pv_t)
-        for ln in range(nl):
-            pk = int(pvf[ln])
-            piv[k, ln] = pk
-            if st[ln] == STATUS_OK:
-                if not math.isfinite(amax[ln]):
-                    st[ln] = STATUS_NONFINITE
-                elif amax[ln] == 0.0:
-                    st[ln] = STATUS_NEWTON
-            if pk != k:
-                for j in range(n):
-                    t = J[k, j, ln]
-                    J[k, j, ln] = J[pk, j, ln]
-                    J[pk, j, ln] = t
+        vsti(piv, k, pv_t)
+        # per lane only where a lane has no usable pivot or swaps rows (rare)
+        if not vall_positive_finite(amax_t) or vany_ne(piv, k, k):
+            vst1(amax, amax_t)
+            for ln in range(nl):
+                pk = piv[k, ln]
+                if st[ln] == STATUS_OK:
+                    if not math.isfinite(amax[ln]):
+                        st[ln] = STATUS_NONFINITE
+                    elif amax[ln] == 0.0:
+                        st[ln] = STATUS_NEWTON
+                if pk != k:
+                    for j in range(n):
+                        t = J[k, j, ln]
+                        J[k, j, ln] = J[pk, j, ln]
+                        J[pk, j, ln] = t
         jk = vld3(J, k, k)
         dk = vrecip(jk)
         vst(dinv, k, dk)
@@ -436,7 +439,6 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
     dq1 = LS[_S_DQ1]
     theta_T = LS[_S_TH]
     amax = LS[_S_AMAX]
-    pvf = LS[_S_PVF]
     dqn = LS[_S_DQN]
     qn = LS[_S_QN]
     live = LI[_I_LIVE]
@@ -715,7 +717,7 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
                         vst(qk, i, vadd(vld(q, i), vld(u, i)))
                     _packed_E_lanes(LK, qk, x, E, g2)
                     if n_fac > 0:
-                        _factor_lanes(A0T, E, g2, Jt, pivt, dinvt, lust, pvf, amax)
+                        _factor_lanes(A0T, E, g2, Jt, pivt, dinvt, lust, amax)
                         n_ok = 0
                         for ln in range(nl):
                             mask[ln] = 0

@@ -28,6 +28,7 @@ __all__ = [
     "LANES",
     "vabs",
     "vadd",
+    "vall_positive_finite",
     "vany_ne",
     "vfinite2",
     "vgt",
@@ -46,6 +47,7 @@ __all__ = [
     "vst",
     "vst1",
     "vst3",
+    "vsti",
     "vsub",
 ]
 
@@ -359,6 +361,43 @@ def vany_ne(typingctx, a, i, c):
         return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(LANES), 0))
 
     return types.boolean(a, i, c), codegen
+
+
+@intrinsic
+def vsti(typingctx, a, i, t):
+    """``a[i, :] = t`` into an (., LANES) int64 array, ``t`` holding integral values
+    (converted exactly, as ``int(x)``)."""
+    if not (_lane_array(a, 2, types.int64) and isinstance(i, types.Integer) and _is_f8(t)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        vt = ir.VectorType(ir.IntType(64), LANES)
+        arr = context.make_array(sig.args[0])(context, builder, args[0])
+        idx = [context.cast(builder, args[1], sig.args[1], types.intp),
+               context.get_constant(types.intp, 0)]
+        ptr = cgutils.get_item_pointer(context, builder, sig.args[0], arr, idx)
+        iv = builder.fptosi(_fvec(builder, args[2]), vt)
+        builder.store(iv, builder.bitcast(ptr, vt.as_pointer()), align=8)
+        return context.get_dummy_value()
+
+    return types.none(a, i, t), codegen
+
+
+@intrinsic
+def vall_positive_finite(typingctx, t):
+    """Whether every lane of ``t`` is finite and > 0."""
+    if not _is_f8(t):
+        return None
+
+    def codegen(context, builder, sig, args):
+        v = _fvec(builder, args[0])
+        d = builder.fsub(v, v)
+        ok = builder.and_(builder.fcmp_ordered("ord", d, d),
+                          builder.fcmp_ordered(">", v, ir.Constant(v.type, [0.0] * LANES)))
+        bits = builder.bitcast(ok, ir.IntType(LANES))
+        return builder.icmp_unsigned("==", bits, ir.Constant(ir.IntType(LANES), (1 << LANES) - 1))
+
+    return types.boolean(t), codegen
 
 
 @intrinsic
