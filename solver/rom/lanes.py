@@ -30,7 +30,7 @@ Work arrays (per thread; :func:`lane_work_shapes`)
 --------------------------------------------------
 ``LV`` (N_LV, N, LANES), ``LM`` (N_LM, N, N, LANES), ``LP`` (N_LP, N, LANES) int64,
 ``LX`` (N_LX, max(N + P, Pp), LANES), ``LK`` (N + P, Pp, LANES), ``LS`` (N_LS, LANES),
-``LI`` (N_LI, LANES) int64.
+``LI`` (N_LI, LANES) int64, ``LR`` (LANES, Pp).
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ from solver.rom.lanevec import (
     vadd,
     vall_positive_finite,
     vany_ne,
+    vcol,
     vfinite2,
     vgt,
     vld,
@@ -123,11 +124,11 @@ N_LI = 30
 
 #: dtypes of the work arrays, in the order of :func:`lane_work_shapes`
 LANE_WORK_DTYPES = (np.float64, np.float64, np.int64, np.float64, np.float64, np.float64,
-                    np.int64)
+                    np.int64, np.float64)
 
 
 def lane_work_shapes(n, npair, npad):
-    """Shapes of the work arrays ``(LV, LM, LP, LX, LK, LS, LI)`` of one thread.
+    """Shapes of the work arrays ``(LV, LM, LP, LX, LK, LS, LI, LR)`` of one thread.
 
     Parameters
     ----------
@@ -136,7 +137,7 @@ def lane_work_shapes(n, npair, npad):
     """
     L = LANES
     return ((N_LV, n, L), (N_LM, n, n, L), (N_LP, n, L), (N_LX, max(n + npair, npad), L),
-            (n + npair, npad, L), (N_LS, L), (N_LI, L))
+            (n + npair, npad, L), (N_LS, L), (N_LI, L), (L, npad))
 
 
 @njit(cache=True)
@@ -329,22 +330,28 @@ def _linear_ok_lane(q, u, ln, tol, share, ainv, c2, c3):
 
 
 @njit(cache=True)
-def _interpolate_lanes(idx, theta, Kstg, Kst, live):
+def _interpolate_lanes(idx, theta, Kstg, Kst, rows):
     """``Kst[:, :, l]`` = :func:`solver.rom.newmark.interpolate_packed` at lane ``l``'s
-    temperature, for the live lanes (the same expression per coefficient), written in
-    memory order."""
+    temperature (the same expression per coefficient): row ``r`` of every lane into
+    ``rows`` (LANES, Pp) (contiguous, vectorised), then transposed into ``Kst[r]``."""
     single = Kstg.shape[0] == 1
-    nl = live.shape[0]
+    npair = Kst.shape[1]
     for r in range(Kst.shape[0]):
-        for p in range(Kst.shape[1]):
-            for ln in range(nl):
-                if live[ln]:
-                    i0 = idx[ln]
-                    th = theta[ln]
-                    if single or th == 0.0:
-                        Kst[r, p, ln] = Kstg[i0, r, p]
-                    else:
-                        Kst[r, p, ln] = (1.0 - th) * Kstg[i0, r, p] + th * Kstg[i0 + 1, r, p]
+        for ln in range(rows.shape[0]):
+            row = rows[ln]
+            i0 = idx[ln]
+            th = theta[ln]
+            k0 = Kstg[i0, r]
+            if single or th == 0.0:
+                for p in range(npair):
+                    row[p] = k0[p]
+            else:
+                k1 = Kstg[i0 + 1, r]
+                w0 = 1.0 - th
+                for p in range(npair):
+                    row[p] = w0 * k0[p] + th * k1[p]
+        for p in range(npair):
+            vst3(Kst, r, p, vcol(rows, p))
 
 
 @njit(cache=True, nogil=True)
@@ -352,7 +359,7 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
               T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
               tol, q_scale, max_iter, rho, b0, b1,
               A0T1, QT1, LU1, piv1, A0iT1, vecN,
-              LV, LM, LP, LX, LK, LS, LI, info):
+              LV, LM, LP, LX, LK, LS, LI, LR, info):
     """Advance panels ``b0 .. b1 - 1`` of a batch ``n_steps`` steps each, ``LANES`` at a
     time, with the default policy of :func:`solver.rom.newmark.panels_run` and its results
     bit for bit (see the module docstring).
@@ -366,7 +373,7 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
     A0T1, QT1, LU1, piv1, A0iT1, vecN :
         One panel's work arrays, as ``panels_run``'s ``A0T, QT, LU, piv0, A0iT, vecN``
         (the per-panel setup).
-    LV, LM, LP, LX, LK, LS, LI :
+    LV, LM, LP, LX, LK, LS, LI, LR :
         The group's work arrays (:func:`lane_work_shapes`).
     """
     Q = borrowed(Q)
@@ -396,6 +403,7 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
     LK = borrowed(LK)
     LS = borrowed(LS)
     LI = borrowed(LI)
+    LR = borrowed(LR)
     info = borrowed(info)
     n = Q.shape[1]
     # LANES as a runtime count: the per-lane (scalar) loops stay loops; unrolled 8 times
@@ -643,7 +651,7 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
                     n_first += mask[ln]
                 if n_first > 0:  # r_nl(q_0) of the call's first step
                     if not kst_ready:
-                        _interpolate_lanes(idx_T, theta_T, Kstg, LK, handled)
+                        _interpolate_lanes(idx_T, theta_T, Kstg, LK, LR)
                         kst_ready = True
                     _packed_E_lanes(LK, q, x, E, g2)
                     _residual_lanes(A0T, zero, E, zero, q, R)
@@ -705,7 +713,7 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
                     kit[ln] = 0
                     fresh_prev[ln] = 0
                 if n_newt > 0 and not kst_ready:
-                    _interpolate_lanes(idx_T, theta_T, Kstg, LK, handled)
+                    _interpolate_lanes(idx_T, theta_T, Kstg, LK, LR)
                     kst_ready = True
                 while n_newt > 0:
                     n_fac = 0

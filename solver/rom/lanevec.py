@@ -13,7 +13,8 @@ site of a numba function costs the compiler a type resolution, a call, and an in
 an intrinsic is typed by a few lines of Python and emitted as a handful of instructions.
 
 Arrays passed in must be C-contiguous ``float64`` (``int64`` for masks) with a last axis of
-``LANES``; the index arguments address the leading axes. No bounds checks (as numba's
+``LANES`` (a first axis of ``LANES`` for :func:`vcol`); the index arguments address the
+other axes. No bounds checks (as numba's
 default indexing).
 """
 
@@ -30,6 +31,7 @@ __all__ = [
     "vadd",
     "vall_positive_finite",
     "vany_ne",
+    "vcol",
     "vfinite2",
     "vgt",
     "vld",
@@ -148,6 +150,26 @@ def vld3(typingctx, a, i, j):
                      list(sig.args[1:3]))
 
     return _F8(a, i, j), codegen
+
+
+@intrinsic
+def vcol(typingctx, a, j):
+    """``a[:, j]`` of an (LANES, .) array (a strided gather: one scalar load per lane)."""
+    if not (_lane_array(a, 2) and isinstance(j, types.Integer)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        aryty = sig.args[0]
+        arr = context.make_array(aryty)(context, builder, args[0])
+        jj = context.cast(builder, args[1], sig.args[1], types.intp)
+        t = ir.Constant(context.get_value_type(_F8), ir.Undefined)
+        for k in range(LANES):
+            ptr = cgutils.get_item_pointer(context, builder, aryty, arr,
+                                           [context.get_constant(types.intp, k), jj])
+            t = builder.insert_value(t, builder.load(ptr, align=8, typ=ir.DoubleType()), k)
+        return t
+
+    return _F8(a, j), codegen
 
 
 @intrinsic
