@@ -2,10 +2,16 @@ r"""Lock-step Newmark kernel: ``LANES`` panels of a batch advanced together, one
 
 :func:`solver.rom.newmark.panels_run` advances one panel at a time. At N = 6 its loops run
 over 6 modes or 24 packed pairs, so most of a step goes into loop control, remainders and
-reloads rather than arithmetic. Here every per-panel array gets a last axis of ``LANES``
-panels (``q[i, l]``, ``Kst[r, p, l]``, ``LU[i, j, l]``) and every inner loop runs over that
-axis, a compile-time constant, so each scalar operation of the serial kernel becomes one
-vector operation on ``LANES`` panels.
+reloads rather than arithmetic. Here every per-panel array gets a last axis of ``LANES`` = 8
+panels (``q[i, l]``, ``Kst[r, p, l]``, ``LU[i, j, l]``), and each scalar operation of the
+serial kernel becomes one operation on a vector of 8 doubles, one per panel: an LLVM vector
+instruction (:mod:`solver.rom.lanevec`; one 512-bit register on these machines). The
+per-panel decisions stay scalar loops over the lanes.
+
+Measured (``scripts/bench_newmark.py``, B = 1024, 2 threads, against the serial kernel in
+the same process): 2.0-2.6x at N = 6, 1.4-1.7x at N = 12. At N = 12 the packed product
+``E(q)`` streams the 8 panels' coefficients (460 kB) from L2 at every iteration, and that
+is most of the time (54 % of the samples).
 
 Same results, bit for bit
 -------------------------
@@ -17,6 +23,15 @@ failure) are per-lane masks: a lane's state is written only where the serial ker
 write it, and the group iterates until its last lane has converged. So every panel's
 result equals :func:`~solver.rom.newmark.panels_run`'s bit for bit, whatever the other
 panels of its group, and batched == single still holds (tested).
+
+What was tried and left out: the same kernel on lane tuples built by small ``@njit``
+functions (vectorised only with LLVM's SLP pass, which numba leaves off, and 17 s of
+compilation, the same as with the intrinsics: most of the compile time is numba's own
+for this long function); 4 lanes (1.2-1.3x slower than 8 at N = 6); the coefficients
+stored pair-major (``Kst[p, r, l]``, one contiguous stretch per pair, sums in a register:
+1.2x against 1.5x at N = 12). The per-lane loops run to a count read at run time, not to
+the constant ``LANES``, so that LLVM does not unroll them (that changed neither the speed
+nor the compile time measurably; kept as the smaller code).
 
 Scope
 -----

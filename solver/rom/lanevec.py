@@ -6,11 +6,12 @@ doubles, ``fadd``, ``fmul``, ``fcmp`` + ``select`` ...). Each lane sees exactly 
 operation the scalar code would perform (no fusion into FMA, no reassociation), so results
 are those of the scalar code bit for bit.
 
-Why intrinsics, not small ``@njit`` functions on tuples: those produce the same machine
-code only when LLVM's SLP vectorizer is on (numba turns it off by default), and every call
-site of a numba function costs the compiler a type resolution, a call, and an inlining
-(the lane kernel has about 250 of them: 17 s of compilation against about 8 s this way);
-an intrinsic is typed by a few lines of Python and emitted as a handful of instructions.
+Why intrinsics, not small ``@njit`` functions on tuples: those give vector code only when
+LLVM's SLP vectorizer is on, which numba turns off by default (switching it on means
+changing numba's global configuration around a compilation), and LLVM's choice of vector
+width (256 bits there) applies; here the vector instructions are written out, 512 bits
+wide where the machine has them. The compile time was the same (about 17 s for the lane
+kernel either way).
 
 Arrays passed in must be C-contiguous ``float64`` (``int64`` for masks) with a last axis of
 ``LANES`` (a first axis of ``LANES`` for :func:`vcol`); the index arguments address the
