@@ -291,45 +291,32 @@ vmad.__doc__ = "``acc + k * x`` per lane (two roundings, as the scalar ``acc += 
 vmsub.__doc__ = "``acc - k * x`` per lane (two roundings)."
 
 
-@intrinsic
-def vneg(typingctx, x):
-    """``-x`` per lane."""
-    if not _is_f8(x):
-        return None
+def _unary(op):
+    def typer(typingctx, x):
+        if not _is_f8(x):
+            return None
 
-    def codegen(context, builder, sig, args):
-        return _from_vec(context, builder, builder.fneg(_fvec(builder, args[0])), _F8)
+        def codegen(context, builder, sig, args):
+            return _from_vec(context, builder, op(builder, _fvec(builder, args[0])), _F8)
 
-    return _F8(x), codegen
+        return _F8(x), codegen
 
-
-@intrinsic
-def vrecip(typingctx, x):
-    """``1.0 / x`` per lane."""
-    if not _is_f8(x):
-        return None
-
-    def codegen(context, builder, sig, args):
-        vt = ir.VectorType(ir.DoubleType(), LANES)
-        r = builder.fdiv(ir.Constant(vt, [1.0] * LANES), _fvec(builder, args[0]))
-        return _from_vec(context, builder, r, _F8)
-
-    return _F8(x), codegen
+    return typer
 
 
-@intrinsic
-def vabs(typingctx, x):
-    """``abs(x)`` per lane (``llvm.fabs``)."""
-    if not _is_f8(x):
-        return None
+def _fabs(builder, v):
+    fabs = cgutils.get_or_insert_function(builder.module, ir.FunctionType(v.type, [v.type]),
+                                          f"llvm.fabs.v{LANES}f64")
+    return builder.call(fabs, [v])
 
-    def codegen(context, builder, sig, args):
-        v = _fvec(builder, args[0])
-        fabs = cgutils.get_or_insert_function(builder.module, ir.FunctionType(v.type, [v.type]),
-                                              f"llvm.fabs.v{LANES}f64")
-        return _from_vec(context, builder, builder.call(fabs, [v]), _F8)
 
-    return _F8(x), codegen
+vneg = intrinsic(_unary(lambda builder, v: builder.fneg(v)))
+vrecip = intrinsic(_unary(lambda builder, v: builder.fdiv(ir.Constant(v.type, [1.0] * LANES),
+                                                          v)))
+vabs = intrinsic(_unary(_fabs))
+vneg.__doc__ = "``-x`` per lane."
+vrecip.__doc__ = "``1.0 / x`` per lane."
+vabs.__doc__ = "``abs(x)`` per lane (``llvm.fabs``, as numba's scalar ``abs``)."
 
 
 @intrinsic
