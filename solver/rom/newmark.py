@@ -1281,9 +1281,12 @@ def packed_residual_jacobian(q, T, lam, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, 
     KlT = np.empty((n, n))
     A0T = np.empty((n, n))
     f0 = np.empty(n)
-    # h = inf makes a0 = 4/h^2 + 2c/h = 0: A0T = K_l^T exactly (A0T is not used here)
-    clamped = panel_coefficients(T, lam, 0.0, np.inf, T_grid, K1g, r0g, Kstg, M, Aq, pq,
-                                 Kst, A0T, KlT, f0)
+    # h = inf makes a0 = 4/h^2 + 2c/h = 0: A0T = K_l^T exactly (A0T is not used here). The
+    # two calls of panel_coefficients, made directly: compiled once for panels_run already,
+    # while panel_coefficients itself would be one more compilation (about 2 s)
+    idx, theta, clamped = linear_coefficients(T, lam, 0.0, np.inf, T_grid, K1g, r0g, M, Aq,
+                                              pq, A0T, KlT, f0)
+    interpolate_packed(idx, theta, Kstg, Kst)
     x = np.empty(Kst.shape[0])
     E = np.empty(npair)
     g2 = np.empty(npair)
