@@ -8,8 +8,8 @@ serial kernel becomes one operation on a vector of 8 doubles, one per panel: an 
 instruction (:mod:`solver.rom.lanevec`; one 512-bit register on these machines). The
 per-panel decisions stay scalar loops over the lanes.
 
-Measured (``scripts/bench_newmark.py``, B = 1024, 2 threads, against the serial kernel in
-the same process): 2.0-2.6x at N = 6, 1.4-1.7x at N = 12. At N = 12 the packed product
+Measured (``scripts/bench_newmark.py``, against the serial kernel in the same run, 1-2
+threads, B = 64 or 1024): 2.0-2.4x at N = 6, 1.5-1.9x at N = 12. At N = 12 the packed product
 ``E(q)`` streams the 8 panels' coefficients (460 kB) from L2 at every iteration, and that
 is most of the time (54 % of the samples).
 
