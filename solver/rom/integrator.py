@@ -861,9 +861,8 @@ class NewmarkStepper:
         L = _lanes.LANES
         groups = -(-B // L)
         n_chunks = max(1, min(groups, self.n_slots, numba.get_num_threads()))
-        tol, q_scale, max_iter, _mode, rho, _pred, _stop = self._settings()[-7:]
         head = (q, v, a, T, lam, c, self.dt, n_steps, *self.system.kernel_arrays(),
-                tol, q_scale, max_iter, rho)
+                self.tol, self.q_scale, self.max_iter, self.rho)
         st = self._slot_stride
         works = [self._lanes_work(s) for s in range(n_chunks)]
 
@@ -888,7 +887,9 @@ class NewmarkStepper:
         The panels are split into ``min(B, n_slots, numba.get_num_threads())`` contiguous
         chunks (so ``numba.set_num_threads`` sets the thread count), one per thread of a
         pool of Python threads, each in its own work slot; the kernel releases the GIL.
-        Each panel's result is independent of the chunking, bit for bit.
+        With the lane kernel (``engine``, see the class) the chunks are whole groups of
+        :data:`solver.rom.lanes.LANES` panels. Each panel's result is independent of the
+        chunking and of the engine, bit for bit.
 
         Parameters
         ----------

@@ -108,7 +108,8 @@ from solver.rom.unmanaged import borrowed
 __all__ = ["LANES", "LANE_WORK_DTYPES", "STATUS_FALLBACK", "lane_work_shapes", "lanes_run"]
 
 #: panels per group (:data:`solver.rom.lanevec.LANES`: one 512-bit register of doubles
-#: per lane vector; 8 ran 1.2-1.3x faster than 4 at N = 6)
+#: per lane vector; 8 ran 1.2-1.3x faster than 4 at N = 6, measured with the earlier
+#: tuple form of the kernel)
 LANES = _lanevec.LANES
 #: ``info`` status of a panel this kernel did not advance (``A_0`` singular)
 STATUS_FALLBACK = -1
