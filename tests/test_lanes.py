@@ -150,7 +150,7 @@ def test_engine_choice_and_validation():
 
 # ------------------------------------------------------------------------- lane vectors
 @numba.njit
-def _lanevec_ops(X, Y, Z, m, out_f, out_b, A3, I2):
+def _lanevec_ops(X, Y, Z, m, out_f, out_b, A3, I2, C):
     x = lv.vld(X, 0)
     y = lv.vld(Y, 0)
     z = lv.vld(Z, 0)
@@ -168,6 +168,7 @@ def _lanevec_ops(X, Y, Z, m, out_f, out_b, A3, I2):
     lv.vst(out_f, 10, lv.vsplat(2.5))
     lv.vst1(out_f[11], lv.vld1(X[0]))
     lv.vst3(A3, 1, 2, lv.vld3(A3, 0, 1))
+    lv.vst3(A3, 2, 0, lv.vcol(C, 3))
     f = lv.vfinite2(mb, x, y)
     g = lv.vgt(x, y)
     for ln in range(lv.LANES):
@@ -180,7 +181,8 @@ def _lanevec_ops(X, Y, Z, m, out_f, out_b, A3, I2):
 def test_lane_vector_intrinsics_are_the_scalar_operations():
     """Each lane of each solver.rom.lanevec intrinsic is the scalar IEEE operation the
     serial kernel performs (exact comparison of the bits, NaN, infinities and signed zeros
-    included); loads and stores address a[i, :] and a[i, j, :] of C-contiguous arrays."""
+    included); loads and stores address a[i, :] and a[i, j, :] of C-contiguous arrays, and
+    vcol gathers a[:, j] of an (LANES, .) array."""
     L = lanes.LANES
     assert L == 8
     X = np.array([[1.5, -0.0, np.inf, np.nan, -3.25, 1e-300, 0.0, -np.inf]])
@@ -190,8 +192,10 @@ def test_lane_vector_intrinsics_are_the_scalar_operations():
     out_f = np.zeros((12, L))
     out_b = np.zeros((2, L), dtype=np.bool_)
     A3 = np.arange(3 * 3 * L, dtype=np.float64).reshape(3, 3, L)
+    C = np.arange(L * 5, dtype=np.float64).reshape(L, 5) * 1.5  # (LANES, .): a column gather
     A3_ref = A3.copy()
     A3_ref[1, 2] = A3_ref[0, 1]
+    A3_ref[2, 0] = C[:, 3]
     I2 = np.full((2, L), 7, dtype=np.int64)
     I2[1, 5] = 6
     with np.errstate(all="ignore"):
@@ -199,7 +203,7 @@ def test_lane_vector_intrinsics_are_the_scalar_operations():
         ref = [x + y, x - y, x * y, z + x * y, z - x * y, -x, np.abs(x), 1.0 / x,
                np.array([a if a > b else b for a, b in zip(x, y, strict=True)]),
                np.where(m != 0, x, y), np.full(L, 2.5), x]
-        any_ne, all_pos = _lanevec_ops(X, Y, Z, m, out_f, out_b, A3, I2)
+        any_ne, all_pos = _lanevec_ops(X, Y, Z, m, out_f, out_b, A3, I2, C)
     for k, r in enumerate(ref):
         assert np.array_equal(out_f[k].view(np.int64), np.asarray(r).view(np.int64)), k
     finite = (m != 0) & np.isfinite(x) & np.isfinite(y)
