@@ -98,10 +98,8 @@ from solver.rom.newmark import (
     STATUS_NEWTON,
     STATUS_NONFINITE,
     STATUS_OK,
-    _apply_inverse,
     linear_coefficients,
-    lu_factor,
-    lu_inverse_transposed,
+    linearised_setup,
 )
 from solver.rom.unmanaged import borrowed
 
@@ -505,7 +503,7 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
 
     g = b0
     while g < b1:
-        # ---- per-panel setup, exactly as panels_run's (one panel's work arrays), then
+        # ---- per-panel setup, panels_run's own functions (one panel's work arrays), then
         # copied into the panel's lane; lanes past b1 copy the group's first panel, not live
         for ln in range(nl):
             b = g + ln
@@ -520,38 +518,16 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
             clamped[ln] = cl
             c4[ln] = 4.0 / h + cb
             a0[ln] = 4.0 / (h * h) + 2.0 * cb / h
-            for i in range(n):
-                for j in range(n):
-                    LU1[i, j] = A0T1[j, i]
-            if lu_factor(LU1, piv1, dinv01) != STATUS_OK:
+            ok, bounds_ok, ai, k2, k3 = linearised_setup(A0T1, M, f01, Kbg, idx, th, LU1, piv1,
+                                                         dinv01, A0iT1, rowsum1, QT1, gneg1)
+            if not ok:
                 if b < b1:
                     info[b, INFO_STATUS] = STATUS_FALLBACK
                 continue  # not advanced here (another predictor): the caller's serial kernel
-            lu_inverse_transposed(LU1, piv1, dinv01, A0iT1, rowsum1)
-            for k in range(n):
-                qk_row = QT1[k]
-                for i in range(n):
-                    qk_row[i] = 0.0
-                mk = M[k]
-                for j in range(n):
-                    mkj = mk[j]
-                    row = A0iT1[j]
-                    for i in range(n):
-                        qk_row[i] += mkj * row[i]
-            _apply_inverse(A0iT1, f01, gneg1)
-            ai = 0.0
-            for i in range(n):
-                ai = max(ai, rowsum1[i])
-            k2 = Kbg[idx, 0]
-            k3 = Kbg[idx, 1]
-            if Kbg.shape[0] > 1 and th != 0.0:
-                k2 = (1.0 - th) * k2 + th * Kbg[idx + 1, 0]
-                k3 = (1.0 - th) * k3 + th * Kbg[idx + 1, 1]
             ainv[ln] = ai
             c2[ln] = k2
             c3[ln] = k3
-            lin_test[ln] = 1 if (math.isfinite(ai) and math.isfinite(k2)
-                                 and math.isfinite(k3)) else 0
+            lin_test[ln] = 1 if bounds_ok else 0
             for i in range(n):
                 q[i, ln] = Q[src, i]
                 v[i, ln] = V[src, i]

@@ -184,6 +184,7 @@ __all__ = [
     "STATUS_NONFINITE",
     "STATUS_OK",
     "linear_coefficients",
+    "linearised_setup",
     "linear_step_constants",
     "interpolate_packed",
     "locate",
@@ -804,6 +805,78 @@ def _apply_inverse(A0iT, s, u):
             u[i] += row[i] * sj
 
 
+@njit(cache=True)
+def linearised_setup(A0T, M, f0, Kbg, idx, theta, LU, piv0, dinv0, A0iT, rowsum, QT, gneg):
+    """Once a call, the constants of the linearised predictor and of the linear-step test
+    (see :func:`panels_run`); shared by :func:`solver.rom.lanes.lanes_run`, which must give
+    the same results bit for bit.
+
+    Parameters
+    ----------
+    A0T : ndarray (N, N)
+        Transpose of :math:`A_0 = a_0 M + K_l` (:func:`linear_coefficients`).
+    M : ndarray (N, N)
+    f0 : ndarray (N,)
+    Kbg : ndarray (nT, 2)
+        :func:`linear_step_constants` per grid node.
+    idx, theta :
+        From :func:`locate` (the call's temperature).
+    LU, piv0, dinv0 : out
+        LU factors of :math:`A_0` (N, N), (N,) int64, (N,).
+    A0iT : ndarray (N, N), out
+        :math:`A_0^{-T}` (:func:`lu_inverse_transposed`).
+    rowsum : ndarray (N,), out
+        Absolute row sums of :math:`A_0^{-1}`.
+    QT : ndarray (N, N), out
+        :math:`Q^T = (A_0^{-1} M)^T`.
+    gneg : ndarray (N,), out
+        :math:`-A_0^{-1} f_0`.
+
+    Returns
+    -------
+    ok : bool
+        :math:`A_0` is invertible (else nothing past ``LU`` is set: no linearised predictor).
+    bounds_ok : bool
+        ``ainv``, ``c2``, ``c3`` are finite (the linear-step test may be used).
+    ainv : float
+        ``||A_0^-1||_inf``.
+    c2, c3 : float
+        ``||r_nl(q)||_inf <= c2 ||q||^2 + c3 ||q||^3`` at the call's temperature: the
+        interpolation of the grid nodes' constants bounds those of the interpolated
+        coefficients (``|w0 K0 + w1 K1| <= w0 |K0| + w1 |K1|``, ``w0 + w1 = 1``).
+    """
+    n = A0T.shape[0]
+    for i in range(n):
+        for j in range(n):
+            LU[i, j] = A0T[j, i]
+    if lu_factor(LU, piv0, dinv0) != STATUS_OK:
+        return False, False, 0.0, 0.0, 0.0
+    # the inverse column by column from the LU factors
+    lu_inverse_transposed(LU, piv0, dinv0, A0iT, rowsum)
+    # Q^T = (A0^-1 M)^T: row k = sum_j M[k, j] A0^-T[j] (M symmetric)
+    for k in range(n):
+        qk_row = QT[k]
+        for i in range(n):
+            qk_row[i] = 0.0
+        mk = M[k]
+        for j in range(n):
+            mkj = mk[j]
+            row = A0iT[j]
+            for i in range(n):
+                qk_row[i] += mkj * row[i]
+    _apply_inverse(A0iT, f0, gneg)
+    ainv = 0.0
+    for i in range(n):
+        ainv = max(ainv, rowsum[i])
+    c2 = Kbg[idx, 0]
+    c3 = Kbg[idx, 1]
+    if Kbg.shape[0] > 1 and theta != 0.0:
+        c2 = (1.0 - theta) * c2 + theta * Kbg[idx + 1, 0]
+        c3 = (1.0 - theta) * c3 + theta * Kbg[idx + 1, 1]
+    bounds_ok = math.isfinite(ainv) and math.isfinite(c2) and math.isfinite(c3)
+    return True, bounds_ok, ainv, c2, c3
+
+
 @njit(cache=True, nogil=True)
 def panels_run(Q, V, A, T, lam, c, h, n_steps,
                T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
@@ -979,39 +1052,15 @@ def panels_run(Q, V, A, T, lam, c, h, n_steps,
         c2 = 0.0
         c3 = 0.0
         if predictor == PREDICTOR_LINEARISED and n_steps > 0:
-            # inverse of the linear iteration matrix A0 = a0 M + K_l (constant over the call),
-            # column by column from its LU factors (LU is free until the first Newton step)
-            for i in range(n):
-                for j in range(n):
-                    LU[i, j] = A0T[j, i]
-            if lu_factor(LU, piv0, dinv0) == STATUS_OK:
-                lu_inverse_transposed(LU, piv0, dinv0, A0iT, rowsum)
-                lin_pred = True
-                # Q^T = (A0^-1 M)^T: row k = sum_j M[k, j] A0^-T[j] (M symmetric); K_l^T in QT
-                # is not needed any more (d is formed from A0 and M)
-                for k in range(n):
-                    qk_row = QT[k]
-                    for i in range(n):
-                        qk_row[i] = 0.0
-                    mk = M[k]
-                    for j in range(n):
-                        mkj = mk[j]
-                        row = A0iT[j]
-                        for i in range(n):
-                            qk_row[i] += mkj * row[i]
-                _apply_inverse(A0iT, f0, gneg)
-                if stop == STOP_PREDICTED:
-                    # ||A0^-1||_inf, and c2, c3 at T: the interpolation of the grid nodes'
-                    # constants bounds those of the interpolated coefficients (|w0 K0 + w1 K1|
-                    # <= w0 |K0| + w1 |K1|, w0 + w1 = 1)
-                    for i in range(n):
-                        ainv = max(ainv, rowsum[i])
-                    c2 = Kbg[idx, 0]
-                    c3 = Kbg[idx, 1]
-                    if Kbg.shape[0] > 1 and theta != 0.0:
-                        c2 = (1.0 - theta) * c2 + theta * Kbg[idx + 1, 0]
-                        c3 = (1.0 - theta) * c3 + theta * Kbg[idx + 1, 1]
-                    lin_test = math.isfinite(ainv) and math.isfinite(c2) and math.isfinite(c3)
+            # LU is free until the first Newton step; QT holds K_l^T, not needed any more (d
+            # is formed from A0 and M)
+            lin_pred, ok_bounds, a_b, c2_b, c3_b = linearised_setup(
+                A0T, M, f0, Kbg, idx, theta, LU, piv0, dinv0, A0iT, rowsum, QT, gneg)
+            if stop == STOP_PREDICTED:
+                lin_test = ok_bounds
+                ainv = a_b
+                c2 = c2_b
+                c3 = c3_b
         status = STATUS_OK
         it_max = 0
         it_total = 0
