@@ -131,7 +131,7 @@ N_LS = 12
 # per-lane ints (LANES,)
 (_I_LIVE, _I_ST, _I_STEPS, _I_ITMAX, _I_ITTOT, _I_REF, _I_HAVEJ, _I_KEEPJ, _I_SINCE,
  _I_RTZERO, _I_NRNL, _I_LINTEST, _I_CLAMP, _I_IDX, _I_GEN, _I_HAVEU, _I_CONV, _I_LINSTEP,
- _I_NEEDJ, _I_FRESH, _I_FRESH1, _I_FRESHP, _I_K, _I_NEWT, _I_MASK, _I_PV, _I_LUST,
+ _I_NEEDJ, _I_FRESH, _I_FRESH1, _I_FRESHP, _I_K, _I_NEWT, _I_MASK, _I_TRYLIN, _I_LUST,
  _I_DONE, _I_MR, _I_MZ) = range(30)
 N_LI = 30
 
@@ -488,7 +488,7 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
     kit = LI[_I_K]
     newt = LI[_I_NEWT]
     mask = LI[_I_MASK]
-    pv = LI[_I_PV]
+    try_lin = LI[_I_TRYLIN]  # the predictor passed the first linear-step test
     lust = LI[_I_LUST]
     handled = LI[_I_DONE]
     mr = LI[_I_MR]
@@ -683,13 +683,13 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
                         if mask[ln] and lin_test[ln] and not have_u[ln]:
                             if _linear_ok_lane(q, u, ln, tol, 0.25, ainv[ln], c2[ln], c3[ln]):
                                 t_ok = 1
-                        pv[ln] = t_ok
+                        try_lin[ln] = t_ok
                         n_test += t_ok
                     if n_test > 0:
                         _linear_step_lanes(QT, w, q, gneg, qk)
                         for ln in range(nl):
-                            if pv[ln] and _linear_ok_lane(q, qk, ln, tol, 0.5, ainv[ln], c2[ln],
-                                                          c3[ln]):
+                            if try_lin[ln] and _linear_ok_lane(q, qk, ln, tol, 0.5, ainv[ln],
+                                                               c2[ln], c3[ln]):
                                 for i in range(n):
                                     u[i, ln] = qk[i, ln]
                                 converged[ln] = 1

@@ -357,10 +357,7 @@ def vany_ne(typingctx, a, i, c):
 
     def codegen(context, builder, sig, args):
         vt = ir.VectorType(ir.IntType(64), LANES)
-        arr = context.make_array(sig.args[0])(context, builder, args[0])
-        idx = [context.cast(builder, args[1], sig.args[1], types.intp),
-               context.get_constant(types.intp, 0)]
-        ptr = cgutils.get_item_pointer(context, builder, sig.args[0], arr, idx)
+        ptr = _pointer(context, builder, sig.args[0], args[0], [args[1]], [sig.args[1]])
         v = builder.load(builder.bitcast(ptr, vt.as_pointer()), align=8, typ=vt)
         cv = context.cast(builder, args[2], sig.args[2], types.int64)
         splat = builder.insert_element(ir.Constant(vt, ir.Undefined), cv, _I32(0))
@@ -382,10 +379,7 @@ def vsti(typingctx, a, i, t):
 
     def codegen(context, builder, sig, args):
         vt = ir.VectorType(ir.IntType(64), LANES)
-        arr = context.make_array(sig.args[0])(context, builder, args[0])
-        idx = [context.cast(builder, args[1], sig.args[1], types.intp),
-               context.get_constant(types.intp, 0)]
-        ptr = cgutils.get_item_pointer(context, builder, sig.args[0], arr, idx)
+        ptr = _pointer(context, builder, sig.args[0], args[0], [args[1]], [sig.args[1]])
         iv = builder.fptosi(_fvec(builder, args[2]), vt)
         builder.store(iv, builder.bitcast(ptr, vt.as_pointer()), align=8)
         return context.get_dummy_value()
