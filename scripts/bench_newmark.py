@@ -26,7 +26,9 @@ oscillation with ``|q_1| ~ 1``, ``dt = 0.004`` i.e. ~40 steps per period of the 
 * batched throughput (B panels, 1 and 2 threads) of both engines of ``advance``
   (``serial``: one panel after another; ``lanes``: 8 panels in lock-step, one per SIMD
   lane, the default for B >= 64), per-call overhead of ``advance``;
-* numba compile time: cold (empty cache) and cached load, each in a fresh subprocess.
+* numba compile time: cold (empty cache) and cached load, each in a fresh subprocess; and
+  the parallel warm-up ``solver.rom.precompile.precompile(jobs=2)`` (``smahc compile``)
+  from an empty cache, then the cached load after it.
   The cold run points ``NUMBA_CACHE_DIR`` at a new empty directory instead of deleting the
   shared ``__pycache__`` (other people use it); the cached run reuses that directory.
 
@@ -496,15 +498,43 @@ _COMPILE_SNIPPET = textwrap.dedent("""
 """)
 
 
+_PRECOMPILE_SNIPPET = textwrap.dedent("""
+    import json, sys, time
+    t0 = time.perf_counter()
+    sys.path.insert(0, {repo!r})
+    from solver.rom.precompile import precompile
+    r = precompile(jobs={jobs})
+    t1 = time.perf_counter()
+    print(json.dumps(dict(total=t1 - t0, wall=r.wall_seconds, jobs=r.jobs,
+                          parts={{p.engine: dict(process=p.process, seconds=p.seconds,
+                                                 load=p.load_seconds,
+                                                 compiled=len(p.compiled))
+                                 for p in r.parts}})))
+""")
+
+
 def bench_compile():
+    """Cold compile (empty cache) and cached load, each in a fresh subprocess: the kernels
+    compiled one after the other in one process (``cold``, as on first use), then loaded
+    (``cached``); and the parallel warm-up ``precompile(jobs=2)`` from another empty cache
+    (``precompile``), then the same load from its cache (``cached_after_precompile``)."""
+    code = _COMPILE_SNIPPET.format(repo=str(REPO))
+    res = {}
     with tempfile.TemporaryDirectory(prefix="nb_cache_") as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        code = _COMPILE_SNIPPET.format(repo=str(REPO))
-        res = {}
         for label in ("cold", "cached"):
             p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                                text=True, check=True)
             res[label] = json.loads(p.stdout.strip().splitlines()[-1])
+    with tempfile.TemporaryDirectory(prefix="nb_cache_") as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        p = subprocess.run([sys.executable, "-c",
+                            _PRECOMPILE_SNIPPET.format(repo=str(REPO), jobs=2)],
+                           env=env, capture_output=True, text=True, check=True)
+        res["precompile"] = json.loads(p.stdout.strip().splitlines()[-1])
+        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                           text=True, check=True)
+        res["cached_after_precompile"] = json.loads(p.stdout.strip().splitlines()[-1])
     return res
 
 
@@ -611,7 +641,13 @@ def main(argv=None):
         comp = bench_compile()
         results["compile"] = comp
         print("\n## numba compile (fresh subprocesses, NUMBA_CACHE_DIR = new temp dir)")
+        pre = comp["precompile"]
+        print(f"precompile (jobs={pre['jobs']}): {pre['total']:.2f} s wall in all "
+              f"(imports included); parts: " + ", ".join(
+                  f"{k} {v['seconds']:.2f} s ({v['process']})" for k, v in pre["parts"].items()))
         for label, r in comp.items():
+            if label == "precompile":
+                continue
             print(f"{label:7s}: kernels {r['kernels']:.2f} s wall (serial engine and the rest "
                   f"{r['serial']:.2f} s, lane kernel {r['lanes']:.2f} s), "
                   f"{r['kernels_cpu']:.2f} s cpu "

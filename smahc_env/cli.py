@@ -55,7 +55,8 @@ COMMAND_MODULES: tuple[str, ...] = ("smahc_env.commands.info", "smahc_env.comman
                                        "smahc_env.commands.flutter",
                                        "smahc_env.commands.rom", "smahc_env.commands.reproduce",
                                        "smahc_env.commands.sweep",
-                                       "smahc_env.commands.agents")
+                                       "smahc_env.commands.agents",
+                                       "smahc_env.commands.compile")
 
 
 def _blas_threads():

@@ -1,0 +1,67 @@
+"""``smahc compile [--engines serial,lanes] [--jobs N] [--json]``: warm numba's cache.
+
+Compiles the Newmark engines (:func:`solver.rom.precompile.precompile`): the shared part
+and the first engine here, the packed residual and the other engine in a worker process at
+the same time. Afterwards every process loads them from numba's cache (``NUMBA_CACHE_DIR``
+when set). Progress lines go to stderr; the result (per part: where, seconds, functions
+compiled) to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from smahc_env.commands import add_command, int_at_least
+
+__all__ = ["register"]
+
+
+def _engines_arg(text: str) -> tuple[str, ...]:
+    from solver.rom.precompile import PRECOMPILE_ENGINES
+
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    bad = [t for t in names if t not in PRECOMPILE_ENGINES]
+    if not names or bad or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(
+            f"expected distinct names among {','.join(PRECOMPILE_ENGINES)}, got {text!r}")
+    return names
+
+
+def _compile(args: argparse.Namespace) -> dict:
+    from solver.rom.precompile import precompile
+
+    def progress(msg: str) -> None:
+        print(f"smahc compile: {msg}", file=sys.stderr, flush=True)
+
+    res = precompile(args.engines, jobs=args.jobs, progress=progress)
+    return {
+        "wall_seconds": res.wall_seconds,
+        "jobs": res.jobs,
+        "cache_dir": res.cache_dir,
+        "compiled_any": res.compiled_any,
+        "parts": [{"part": p.engine, "process": p.process, "seconds": p.seconds,
+                   "compiled": list(p.compiled), "load_seconds": p.load_seconds,
+                   "load_compiled": list(p.load_compiled)} for p in res.parts],
+    }
+
+
+def _human(result: dict) -> str:
+    lines = [f"{'part':<9} {'process':<7} {'seconds':>8}  functions compiled"]
+    for p in result["parts"]:
+        extra = f" (+{p['load_seconds']:.2f} s to load here)" if p["process"] == "worker" else ""
+        lines.append(f"{p['part']:<9} {p['process']:<7} {p['seconds']:8.2f}  "
+                     f"{len(p['compiled'])}{extra}")
+    state = "compiled" if result["compiled_any"] else "already in the cache"
+    lines.append(f"{state}: {result['wall_seconds']:.1f} s in all, {result['jobs']} "
+                 f"process(es); cache {result['cache_dir']}")
+    return "\n".join(lines)
+
+
+def register(subparsers) -> None:
+    p = add_command(subparsers, "compile", func=_compile, human=_human,
+                    help="compile the Newmark engines into numba's cache (parallel)")
+    p.add_argument("--engines", type=_engines_arg, default=("serial", "lanes"),
+                   help="comma-separated, among serial,lanes (default both)")
+    p.add_argument("--jobs", type=int_at_least(1), default=None,
+                   help="processes (default: one per engine, at most the CPU count)")

@@ -1,0 +1,355 @@
+r"""Warm numba's on-disk cache of the Newmark engines, compiling them in parallel processes.
+
+numba compiles a kernel when it is first called with new argument types, and holds one
+process-wide lock while it does: in one process the two engines of
+:class:`~solver.rom.integrator.NewmarkStepper` compile one after the other, 21-28 s
+(``"serial"``: :func:`~solver.rom.newmark.panels_run` and the packed residual) and then
+15-18 s (``"lanes"``: :func:`~solver.rom.lanes.lanes_run`) on this project's 2-core
+machines, depending on their phase. :func:`precompile` compiles
+
+1. the functions that more than one part calls (the per-panel coefficients, the linearised
+   predictor's setup, the packed coefficients' interpolation and ``E(q)``), here;
+2. then the first engine here while a worker process (``python -m solver.rom.precompile``)
+   compiles the packed residual and the other engine. numba writes every kernel to its
+   cache (``cache=True``): after the worker ends, its parts load here from the cache in
+   well under a second.
+
+The processes write disjoint cache files: the shared functions are in the cache before the
+worker starts compiling (it waits for a line on its stdin), and every other function is
+compiled by one process only. Afterwards any process (an RL run, a sweep, the CLI) loads
+every engine from the cache (``NUMBA_CACHE_DIR`` when set, else next to the sources).
+
+``smahc compile [--engines serial,lanes] [--jobs N] --json`` is the command-line form.
+
+With ``jobs=1``, or when numba has no writable cache (nothing could be handed over), every
+engine compiles in this process, one after the other.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from solver.errors import SmahcInputError
+
+__all__ = ["PRECOMPILE_ENGINES", "EngineWarmup", "PrecompileResult", "precompile"]
+
+#: the engines :func:`precompile` can warm, in their default order (the first compiles in
+#: this process, the others in workers)
+PRECOMPILE_ENGINES: tuple[str, ...] = ("serial", "lanes")
+
+
+@dataclass(frozen=True)
+class EngineWarmup:
+    """One engine's part of :func:`precompile`.
+
+    Attributes
+    ----------
+    engine : str
+        The part: ``"shared"`` (functions more than one part calls), ``"residual"`` (the
+        packed residual), ``"serial"`` or ``"lanes"``.
+    process : str
+        ``"this"`` or ``"worker"`` (where it compiled).
+    seconds : float
+        Wall time of the part in the process that ran it (s), imports not included.
+    compiled : tuple of str
+        The numba functions compiled in that part (``module.qualname``); empty when all
+        came from the cache.
+    load_seconds : float
+        For a worker's engine: the time to load it here from the cache afterwards (s);
+        0 otherwise.
+    load_compiled : tuple of str
+        Functions that had to be compiled here after all, in that load (empty when the
+        cache handed the worker's work over).
+    """
+
+    engine: str
+    process: str
+    seconds: float
+    compiled: tuple[str, ...]
+    load_seconds: float = 0.0
+    load_compiled: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class PrecompileResult:
+    """Result of :func:`precompile`.
+
+    Attributes
+    ----------
+    parts : tuple of EngineWarmup
+        ``"shared"`` first, then the engines in the order given.
+    wall_seconds : float
+        From the call to the last engine loaded here (s).
+    jobs : int
+        Processes used (this one and ``jobs - 1`` workers).
+    cache_dir : str or None
+        numba's cache directory of the kernels; None when numba cannot cache them (then
+        ``jobs`` is 1).
+    """
+
+    parts: tuple[EngineWarmup, ...]
+    wall_seconds: float
+    jobs: int
+    cache_dir: str | None
+
+    @property
+    def compiled_any(self) -> bool:
+        """True when some part compiled a function (the cache was not already warm)."""
+        return any(p.compiled or p.load_compiled for p in self.parts)
+
+
+# ------------------------------------------------------------------------------ warm-ups
+def _tiny_system():
+    """A 3-mode ROM with two temperature nodes: the kernels' argument types, no physics."""
+    from solver.rom.integrator import CubicSystem
+
+    n = 3
+    K3 = np.zeros((2, n, n, n, n))
+    K3[:, 0, 0, 0, 0] = 1.0
+    return CubicSystem(np.eye(n), np.zeros((n, n)), np.zeros(n), [0.0, 1.0],
+                       np.stack([np.eye(n)] * 2), None, K3, None)
+
+
+def _warm_shared(system) -> None:
+    """Compile the functions that more than one part calls, with the argument types the
+    kernels pass: the per-panel coefficients, the linearised predictor's setup, the packed
+    coefficients' interpolation and ``E(q)``.
+
+    ``tests/test_precompile.py`` checks that the worker's parts then compile none of these:
+    a drift of the types here from the kernels' would show there.
+    """
+    from solver.rom import newmark as nm
+
+    n = system.N
+    T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq = system.kernel_arrays()
+    A0T, QT, LU, A0iT = (np.zeros((n, n)) for _ in range(4))
+    vec = np.zeros((4, n))  # f0, dinv0, rowsum, gneg: rows, as the kernels' vecN
+    piv0 = np.zeros(n, dtype=np.int64)
+    idx, theta, _ = nm.linear_coefficients(0.5, 0.0, 0.0, 0.01, T_grid, K1g, r0g, M, Aq, pq,
+                                           A0T, QT, vec[0])
+    nm.linearised_setup(A0T, M, vec[0], Kbg, idx, theta, LU, piv0, vec[1], A0iT, vec[2], QT,
+                        vec[3])
+    kst = np.zeros(Kstg.shape[1:])
+    nm.interpolate_packed(idx, theta, Kstg, kst)
+    x = np.zeros((3, max(kst.shape)))  # x, E, g2: rows, as the kernels' vecX
+    nm.packed_E(kst, np.ones(n), x[0], x[1], x[2])
+
+
+def _warm_residual(system) -> None:
+    """The packed residual (:meth:`~solver.rom.integrator.CubicSystem.residual_jacobian`;
+    :meth:`~solver.rom.integrator.CubicSystem.consistent_acceleration` starts every run)."""
+    system.consistent_acceleration(np.ones(system.N), np.zeros(system.N), 0.5)
+
+
+def _warm_serial(system) -> None:
+    """The serial engine: one-panel integration (recorded), a batch."""
+    from solver.rom.integrator import NewmarkStepper
+
+    n = system.N
+    st = NewmarkStepper(system, 0.01, engine="serial")
+    st.integrate(np.ones(n), np.zeros(n), 0.5, 0.0, 0.0, 3, a0=np.zeros(n), record_every=1)
+    # a given (not the consistent acceleration): the residual is another part's
+    st.advance(np.ones((4, n)), np.zeros((4, n)), np.zeros((4, n)), 0.5, 0.0, 0.0, 3)
+
+
+def _warm_lanes(system) -> None:
+    """The lane engine: one group of ``LANES`` panels."""
+    from solver.rom.integrator import NewmarkStepper
+    from solver.rom.lanes import LANES
+
+    n = system.N
+    st = NewmarkStepper(system, 0.01, engine="lanes")
+    st.advance(np.ones((LANES, n)), np.zeros((LANES, n)), np.zeros((LANES, n)), 0.5, 0.0,
+               0.0, 3)
+
+
+_WARMUPS: dict[str, Callable] = {"shared": _warm_shared, "residual": _warm_residual,
+                                 "serial": _warm_serial, "lanes": _warm_lanes}
+
+
+def _timed(part: str, system) -> tuple[float, tuple[str, ...]]:
+    """Run one warm-up here: (wall seconds, functions numba compiled meanwhile)."""
+    from numba.core import event
+
+    compiled: list[str] = []
+
+    class _Names(event.Listener):
+        def on_start(self, ev):
+            pass
+
+        def on_end(self, ev):
+            f = ev.data["dispatcher"].py_func
+            compiled.append(f"{f.__module__}.{f.__qualname__}")
+
+    t0 = time.perf_counter()
+    with event.install_listener("numba:compile", _Names()):
+        _WARMUPS[part](system)
+    return time.perf_counter() - t0, tuple(dict.fromkeys(compiled))
+
+
+def _cache_dir() -> str | None:
+    """numba's cache directory of the Newmark kernels, None if it cannot cache them."""
+    from solver.rom import lanes, newmark
+
+    paths = []
+    for k in (newmark.panels_run, lanes.lanes_run):
+        path = getattr(getattr(k, "_cache", None), "cache_path", None)
+        if path is None:
+            return None
+        paths.append(path)
+    try:
+        for p in paths:
+            Path(p).mkdir(parents=True, exist_ok=True)
+            if not os.access(p, os.W_OK):
+                return None
+    except OSError:
+        return None
+    return str(paths[0])
+
+
+# ------------------------------------------------------------------------------ workers
+def _start_worker(parts: Sequence[str]) -> subprocess.Popen:
+    """A worker running ``parts`` once it reads a line on stdin (the shared part is in the
+    cache then)."""
+    root = str(Path(__file__).resolve().parents[2])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    return subprocess.Popen([sys.executable, "-m", "solver.rom.precompile", "--wait", *parts],
+                            env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def _release(proc: subprocess.Popen) -> None:
+    try:
+        proc.stdin.write("go\n")
+        proc.stdin.flush()
+    except OSError:  # it has died: _finish_worker reports it
+        pass
+
+
+def _finish_worker(proc: subprocess.Popen, parts: Sequence[str]) -> dict:
+    out, err = proc.communicate()
+    lines = out.strip().splitlines()
+    if proc.returncode != 0 or not lines:
+        tail = "\n".join(err.strip().splitlines()[-15:])
+        raise RuntimeError(f"precompile: the worker compiling {', '.join(parts)} failed "
+                           f"(exit status {proc.returncode}):\n{tail}")
+    return json.loads(lines[-1])
+
+
+def _worker_main(argv: Sequence[str]) -> int:
+    """``python -m solver.rom.precompile [--wait] PART ...``: one JSON line on stdout."""
+    t0 = time.perf_counter()
+    wait = bool(argv) and argv[0] == "--wait"
+    parts = list(argv[1:] if wait else argv)
+    if not parts or any(p not in _WARMUPS for p in parts):
+        print(f"usage: python -m solver.rom.precompile [--wait] PART ... "
+              f"(PART in {', '.join(_WARMUPS)})", file=sys.stderr)
+        return 2
+    system = _tiny_system()
+    t_wait = time.perf_counter()
+    if wait:
+        sys.stdin.readline()  # EOF (the parent died) also goes on
+    t_wait = time.perf_counter() - t_wait
+    rep = []
+    for part in parts:
+        secs, compiled = _timed(part, system)
+        rep.append({"part": part, "seconds": secs, "compiled": list(compiled)})
+    print(json.dumps({"parts": rep, "waited": t_wait, "seconds": time.perf_counter() - t0}))
+    return 0
+
+
+# ------------------------------------------------------------------------------ entry
+def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None = None,
+               progress: Callable[[str], None] | None = None) -> PrecompileResult:
+    """Compile the Newmark engines into numba's cache, in parallel processes.
+
+    The parts: ``"shared"`` (functions more than one part calls) here first; then the
+    first engine here while a worker process compiles the packed residual
+    (``"residual"``) and the other engine; then that engine loads here from the cache.
+
+    Parameters
+    ----------
+    engines : sequence of str
+        A non-empty subset of :data:`PRECOMPILE_ENGINES`; the first compiles here.
+    jobs : int, optional
+        Processes, at least 1 (default: ``min(len(engines), os.cpu_count())``; more than
+        ``len(engines)`` are not used).
+    progress : callable, optional
+        Called with a one-line message as each part starts and ends.
+
+    Returns
+    -------
+    PrecompileResult
+        Per part, where it compiled, its time and the functions compiled (empty tuples
+        everywhere when the cache was already warm).
+
+    Raises
+    ------
+    SmahcInputError
+        An unknown or repeated engine, an empty list, or ``jobs < 1``.
+    RuntimeError
+        A worker process failed (its last lines of stderr are in the message).
+    """
+    engines = (engines,) if isinstance(engines, str) else tuple(engines)
+    bad = [e for e in engines if e not in PRECOMPILE_ENGINES]
+    if not engines or bad or len(set(engines)) != len(engines):
+        raise SmahcInputError("engines", f"expected distinct names among "
+                                         f"{', '.join(PRECOMPILE_ENGINES)}, got "
+                                         f"{list(engines)}")
+    if jobs is None:
+        jobs = min(len(engines), os.cpu_count() or 1)
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
+        raise SmahcInputError("jobs", f"expected an integer >= 1, got {jobs!r}")
+    say = progress or (lambda msg: None)
+
+    t0 = time.perf_counter()
+    system = _tiny_system()  # imports the kernels' modules: their cache checks run here
+    cache = _cache_dir()
+    jobs = 1 if cache is None else int(min(jobs, len(engines)))
+    # one worker per further engine; the first worker also takes the residual
+    remote = [["residual", e] if i == 0 else [e] for i, e in enumerate(engines[1:jobs])]
+    local = ["shared"] + ([] if remote else ["residual"]) + [
+        e for e in engines if not any(e in r for r in remote)]
+    workers = []
+    for parts in remote:
+        say(f"{' + '.join(parts)}: compiling in a worker process")
+        workers.append((parts, _start_worker(parts)))
+    done: list[EngineWarmup] = []
+    try:
+        for i, part in enumerate(local):
+            say(f"{part}: compiling here")
+            secs, names = _timed(part, system)
+            done.append(EngineWarmup(part, "this", secs, names))
+            say(f"{part}: done in {secs:.1f} s")
+            if i == 0:  # the shared part is in the cache: the workers may start
+                for _, proc in workers:
+                    _release(proc)
+        for parts, proc in workers:
+            rep = _finish_worker(proc, parts)
+            say(f"{' + '.join(parts)}: worker done in {rep['seconds']:.1f} s; loading here")
+            for r in rep["parts"]:
+                load, load_names = _timed(r["part"], system)
+                done.append(EngineWarmup(r["part"], "worker", float(r["seconds"]),
+                                         tuple(r["compiled"]), load, load_names))
+    finally:
+        for _, proc in workers:  # after an error above: leave no worker running
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+    order = {e: i for i, e in enumerate(("shared", "residual", *engines))}
+    done.sort(key=lambda p: order[p.engine])
+    return PrecompileResult(tuple(done), time.perf_counter() - t0, jobs, cache)
+
+
+if __name__ == "__main__":
+    sys.exit(_worker_main(sys.argv[1:]))

@@ -1,0 +1,129 @@
+"""Parallel warm-up of numba's cache (solver.rom.precompile, ``smahc compile``).
+
+The reference for "warm" is numba's own compile events (numba.core.event): after
+``smahc compile``, a fresh process running the usual workflows (consistent acceleration,
+one-panel integration, a small batch on the serial engine, a large one on the lane engine)
+must compile none of the project's functions. The workers' parts must compile disjoint
+sets of functions (so no two processes write one cache file).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from smahc_env.cli import main
+from solver.errors import SmahcInputError
+from solver.rom.precompile import precompile
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("engines, jobs, field", [
+    ((), None, "engines"),
+    (("serial", "bogus"), None, "engines"),
+    (("lanes", "lanes"), None, "engines"),
+    (("serial",), 0, "jobs"),
+    (("serial",), True, "jobs"),
+    (("serial",), 1.5, "jobs"),
+])
+def test_precompile_rejects_bad_input(engines, jobs, field):
+    """Validation happens before anything compiles: one error naming the field."""
+    with pytest.raises(SmahcInputError) as e:
+        precompile(engines, jobs=jobs)
+    assert e.value.field == field
+
+
+@pytest.mark.parametrize("argv", [["--engines", "serial,bogus"], ["--engines", ""],
+                                  ["--jobs", "0"], ["--engines", "lanes,lanes"]])
+def test_compile_cli_bad_arguments(capsys, argv):
+    """Exit status 2, one stderr line, nothing on stdout."""
+    assert main(["compile", *argv, "--json"]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and len(cap.err.strip().splitlines()) == 1
+
+
+_WORKFLOW = textwrap.dedent("""
+    import json, sys
+    import numpy as np
+    from numba.core import event
+    compiled = []
+
+    class Names(event.Listener):
+        def on_start(self, ev):
+            pass
+
+        def on_end(self, ev):
+            f = ev.data["dispatcher"].py_func
+            compiled.append(f.__module__ + "." + f.__qualname__)
+
+    event.register("numba:compile", Names())
+    from solver.rom.integrator import CubicSystem, NewmarkStepper
+    n, nT = 6, 4
+    rng = np.random.default_rng(0)
+    K1 = np.stack([np.diag(30.0 * np.arange(1, n + 1) ** 1.3) ** 2] * nT)
+    K3 = np.zeros((nT, n, n, n, n)); K3[:, 0, 0, 0, 0] = 50.0
+    s = CubicSystem(np.eye(n), 0.1 * rng.standard_normal((n, n)), np.zeros(n),
+                    np.linspace(20.0, 80.0, nT), K1, None, K3, None)
+    st = NewmarkStepper(s, 0.004)
+    res = st.integrate(0.1 * np.ones(n), np.zeros(n), 37.0, 100.0, 0.01, 50, record_every=5)
+    for B in (4, 64):  # auto: serial engine below 64 panels, lanes from 64
+        q = 0.1 * rng.standard_normal((B, n)); v = np.zeros((B, n))
+        a = s.consistent_acceleration(q, v, 37.0, 100.0, 0.01)
+        info = st.advance(q, v, a, 37.0, 100.0, 0.01, 50)
+    print(json.dumps({"compiled": compiled, "ok": bool(res.converged and info.all_ok)}))
+""")
+
+
+def _run(args, env, timeout=600):
+    p = subprocess.run(args, env=env, capture_output=True, text=True, timeout=timeout,
+                       cwd=REPO)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def _ours(names):
+    return {n for n in names if n.startswith(("solver.", "smahc_env."))}
+
+
+@pytest.mark.slow
+def test_compile_warms_every_engine_for_a_fresh_process(tmp_path):
+    """``smahc compile --json`` on an empty cache (``NUMBA_CACHE_DIR`` = a new directory):
+
+    * it compiles, in two processes; the parts' sets of project functions are disjoint
+      (the lanes worker compiles nothing of solver.rom.newmark: the shared part's argument
+      types match the kernels'), and loading the worker's engines here compiles nothing;
+    * a fresh process running the usual workflows then compiles none of the project's
+      functions (the warm-up produced exactly the specialisations they use);
+    * a second ``smahc compile`` finds everything in the cache.
+    """
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"),
+               PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH"))
+                                          if p))
+    cli = [sys.executable, "-m", "smahc_env.cli", "compile", "--jobs", "2", "--json"]
+    first = _run(cli, env)
+    assert first["compiled_any"] and first["jobs"] == 2
+    parts = {p["part"]: p for p in first["parts"]}
+    assert set(parts) == {"shared", "residual", "serial", "lanes"}
+    assert parts["lanes"]["process"] == parts["residual"]["process"] == "worker"
+    sets = {k: _ours(p["compiled"]) for k, p in parts.items()}
+    assert "solver.rom.lanes.lanes_run" in sets["lanes"]
+    assert "solver.rom.newmark.panels_run" in sets["serial"]
+    for a in sets:
+        for b in sets:
+            assert a == b or not (sets[a] & sets[b]), (a, b, sets[a] & sets[b])
+    assert not any(n.startswith("solver.rom.newmark.") for n in sets["lanes"])
+    assert all(not _ours(p["load_compiled"]) for p in first["parts"])
+
+    work = _run([sys.executable, "-c", _WORKFLOW], env)
+    assert work["ok"]
+    assert not _ours(work["compiled"]), work["compiled"]
+
+    again = _run(cli, env)
+    assert not again["compiled_any"]
