@@ -96,9 +96,11 @@ def _ours(names):
 def test_compile_warms_every_engine_for_a_fresh_process(tmp_path):
     """``smahc compile --json`` on an empty cache (``NUMBA_CACHE_DIR`` = a new directory):
 
-    * it compiles, in two processes; the parts' sets of project functions are disjoint
-      (the lanes worker compiles nothing of solver.rom.newmark: the shared part's argument
-      types match the kernels'), and loading the worker's engines here compiles nothing;
+    * it compiles, in two processes; the parts' sets of project functions are disjoint,
+      and the engines' parts compile their kernel only (``panels_run``, ``lanes_run``):
+      the shared and helper parts compiled every callee with the argument types the
+      kernels pass (else a kernel would compile its own specialisation, possibly in both
+      processes at once); loading the worker's parts here compiles nothing;
     * a fresh process running the usual workflows then compiles none of the project's
       functions (the warm-up produced exactly the specialisations they use);
     * a second ``smahc compile`` finds everything in the cache.
@@ -110,15 +112,15 @@ def test_compile_warms_every_engine_for_a_fresh_process(tmp_path):
     first = _run(cli, env)
     assert first["compiled_any"] and first["jobs"] == 2
     parts = {p["part"]: p for p in first["parts"]}
-    assert set(parts) == {"shared", "residual", "serial", "lanes"}
-    assert parts["lanes"]["process"] == parts["residual"]["process"] == "worker"
+    assert set(parts) == {"shared", "helpers", "residual", "serial", "lanes"}
+    assert parts["shared"]["process"] == parts["serial"]["process"] == "this"
+    assert {parts[k]["process"] for k in ("helpers", "residual", "lanes")} == {"worker"}
     sets = {k: _ours(p["compiled"]) for k, p in parts.items()}
-    assert "solver.rom.lanes.lanes_run" in sets["lanes"]
-    assert "solver.rom.newmark.panels_run" in sets["serial"]
     for a in sets:
         for b in sets:
             assert a == b or not (sets[a] & sets[b]), (a, b, sets[a] & sets[b])
-    assert not any(n.startswith("solver.rom.newmark.") for n in sets["lanes"])
+    assert sets["serial"] == {"solver.rom.newmark.panels_run"}
+    assert sets["lanes"] == {"solver.rom.lanes.lanes_run"}
     assert all(not _ours(p["load_compiled"]) for p in first["parts"])
 
     work = _run([sys.executable, "-c", _WORKFLOW], env)

@@ -5,19 +5,23 @@ process-wide lock while it does: in one process the two engines of
 :class:`~solver.rom.integrator.NewmarkStepper` compile one after the other, 21-28 s
 (``"serial"``: :func:`~solver.rom.newmark.panels_run` and the packed residual) and then
 15-18 s (``"lanes"``: :func:`~solver.rom.lanes.lanes_run`) on this project's 2-core
-machines, depending on their phase. :func:`precompile` compiles
+machines, depending on their phase. :func:`precompile` splits that work over two
+processes, in two phases:
 
-1. the functions that more than one part calls (the per-panel coefficients, the linearised
-   predictor's setup, the packed coefficients' interpolation and ``E(q)``), here;
-2. then the first engine here while a worker process (``python -m solver.rom.precompile``)
-   compiles the packed residual and the other engine. numba writes every kernel to its
-   cache (``cache=True``): after the worker ends, its parts load here from the cache in
-   well under a second.
+1. here, ``"shared"``: the functions more than one part calls (the per-panel coefficients,
+   the linearised predictor's setup, the packed coefficients' interpolation and ``E(q)``);
+   meanwhile a worker process (``python -m solver.rom.precompile``) compiles
+   ``"helpers"``: the kernels' callees that call no shared function (the lane kernel's
+   helpers, the serial kernel's runs of linear steps);
+2. here, the first engine's kernel; meanwhile the worker compiles ``"residual"`` (the
+   packed residual) and the other engine's kernel.
 
-The processes write disjoint cache files: the shared functions are in the cache before the
-worker starts compiling (it waits for a line on its stdin), and every other function is
-compiled by one process only. Afterwards any process (an RL run, a sweep, the CLI) loads
-every engine from the cache (``NUMBA_CACHE_DIR`` when set, else next to the sources).
+Each phase waits for both processes (a line on the worker's stdout, one on its stdin), so
+every callee is in numba's cache (``cache=True``) before a kernel that calls it compiles,
+and every function is compiled by one process only: the processes write disjoint cache
+files. After the worker ends its parts load here from the cache in well under a second,
+and any process (an RL run, a sweep, the CLI) loads every engine from it
+(``NUMBA_CACHE_DIR`` when set, else next to the sources).
 
 ``smahc compile [--engines serial,lanes] [--jobs N] --json`` is the command-line form.
 
@@ -43,19 +47,20 @@ from solver.errors import SmahcInputError
 __all__ = ["PRECOMPILE_ENGINES", "EngineWarmup", "PrecompileResult", "precompile"]
 
 #: the engines :func:`precompile` can warm, in their default order (the first compiles in
-#: this process, the others in workers)
+#: this process, the other in the worker)
 PRECOMPILE_ENGINES: tuple[str, ...] = ("serial", "lanes")
 
 
 @dataclass(frozen=True)
 class EngineWarmup:
-    """One engine's part of :func:`precompile`.
+    """One part of :func:`precompile`.
 
     Attributes
     ----------
     engine : str
-        The part: ``"shared"`` (functions more than one part calls), ``"residual"`` (the
-        packed residual), ``"serial"`` or ``"lanes"``.
+        The part: ``"shared"`` (functions more than one part calls), ``"helpers"`` (the
+        kernels' callees that call no shared function), ``"residual"`` (the packed
+        residual), ``"serial"`` or ``"lanes"`` (the engine's kernel).
     process : str
         ``"this"`` or ``"worker"`` (where it compiled).
     seconds : float
@@ -64,8 +69,8 @@ class EngineWarmup:
         The numba functions compiled in that part (``module.qualname``); empty when all
         came from the cache.
     load_seconds : float
-        For a worker's engine: the time to load it here from the cache afterwards (s);
-        0 otherwise.
+        For a worker's part: the time to load it here from the cache afterwards (s); 0
+        otherwise.
     load_compiled : tuple of str
         Functions that had to be compiled here after all, in that load (empty when the
         cache handed the worker's work over).
@@ -86,11 +91,11 @@ class PrecompileResult:
     Attributes
     ----------
     parts : tuple of EngineWarmup
-        ``"shared"`` first, then the engines in the order given.
+        ``"shared"``, ``"helpers"``, ``"residual"``, then the engines in the order given.
     wall_seconds : float
-        From the call to the last engine loaded here (s).
+        From the call to the last part loaded here (s).
     jobs : int
-        Processes used (this one and ``jobs - 1`` workers).
+        Processes used: 1, or 2 (this one and a worker).
     cache_dir : str or None
         numba's cache directory of the kernels; None when numba cannot cache them (then
         ``jobs`` is 1).
@@ -122,9 +127,10 @@ def _tiny_system():
 def _warm_shared(system) -> None:
     """Compile the functions that more than one part calls, with the argument types the
     kernels pass: the per-panel coefficients, the linearised predictor's setup, the packed
-    coefficients' interpolation and ``E(q)``.
+    coefficients' interpolation and ``E(q)``; and the serial kernel's other callee of
+    ``E(q)`` (it would otherwise compile with the kernel, after the phase).
 
-    ``tests/test_precompile.py`` checks that the worker's parts then compile none of these:
+    ``tests/test_precompile.py`` checks that the kernels then compile none of these again:
     a drift of the types here from the kernels' would show there.
     """
     from solver.rom import newmark as nm
@@ -142,6 +148,35 @@ def _warm_shared(system) -> None:
     nm.interpolate_packed(idx, theta, Kstg, kst)
     x = np.zeros((3, max(kst.shape)))  # x, E, g2: rows, as the kernels' vecX
     nm.packed_E(kst, np.ones(n), x[0], x[1], x[2])
+    nm._nonlinear_force(kst, A0T, vec[0], x[0], x[1], x[2], vec[1], vec[2])
+
+
+def _warm_helpers(system) -> None:
+    """The kernels' callees that call no shared function: the lane kernel's helpers and the
+    serial kernel's runs of linear steps (the worker compiles them while the shared part
+    compiles here), with the argument types the kernels pass."""
+    from solver.rom import lanes as L
+    from solver.rom import newmark as nm
+
+    n = system.N
+    Kstg = system.kernel_arrays()[3]
+    shapes = L.lane_work_shapes(n, system.n_pairs, system.n_pairs_padded)
+    LV, LM, LP, LX, LK, LS, LI, LR = (np.zeros(sh, dtype=dt) for sh, dt in
+                                      zip(shapes, L.LANE_WORK_DTYPES, strict=True))
+    LM[:] = np.eye(n)[:, :, None]  # every matrix the identity: a regular factorisation
+    LP[:] = np.arange(n)[:, None]  # no row swaps
+    LV[:] = 1.0
+    L._interpolate_lanes(LI[L._I_IDX], LS[L._S_TH], Kstg, LK, LR)
+    L._packed_E_lanes(LK, LV[L._Q], LX[L._X], LX[L._E], LX[L._G2])
+    L._residual_lanes(LM[L._A0T], LV[L._D], LX[L._E], LV[L._U], LV[L._QK], LV[L._R])
+    L._factor_lanes(LM[L._A0T], LX[L._E], LX[L._G2], LM[L._JT], LP[L._PIVT], LV[L._DINVT],
+                    LI[L._I_LUST], LS[L._S_AMAX])
+    L._solve_lanes(LM[L._LU], LP[L._PIV], LV[L._DINV], LV[L._R])
+    L._linear_step_lanes(LM[L._QT], LV[L._W], LV[L._Q], LV[L._GNEG], LV[L._U])
+    vec = np.zeros((7, n))
+    rec = np.zeros((1, n))
+    nm._linear_steps(vec[0], vec[1], vec[2], np.zeros((n, n)), vec[3], vec[4], vec[5], 1.0,
+                     1.0, 0.01, 1e-10, 1.0, 0.0, 0.0, 1, 0, 0, rec, rec)
 
 
 def _warm_residual(system) -> None:
@@ -172,8 +207,9 @@ def _warm_lanes(system) -> None:
                0.0, 3)
 
 
-_WARMUPS: dict[str, Callable] = {"shared": _warm_shared, "residual": _warm_residual,
-                                 "serial": _warm_serial, "lanes": _warm_lanes}
+_WARMUPS: dict[str, Callable] = {"shared": _warm_shared, "helpers": _warm_helpers,
+                                 "residual": _warm_residual, "serial": _warm_serial,
+                                 "lanes": _warm_lanes}
 
 
 def _timed(part: str, system) -> tuple[float, tuple[str, ...]]:
@@ -217,54 +253,73 @@ def _cache_dir() -> str | None:
 
 
 # ------------------------------------------------------------------------------ workers
-def _start_worker(parts: Sequence[str]) -> subprocess.Popen:
-    """A worker running ``parts`` once it reads a line on stdin (the shared part is in the
-    cache then)."""
+#: in a worker's part list: report the parts before it done (a line on stdout), then wait
+#: for a line on stdin (the shared part is in the cache) before the parts after it
+BARRIER = ":"
+
+
+def _start_worker(early: Sequence[str], late: Sequence[str]) -> subprocess.Popen:
     root = str(Path(__file__).resolve().parents[2])
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
-    return subprocess.Popen([sys.executable, "-m", "solver.rom.precompile", "--wait", *parts],
-                            env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-m", "solver.rom.precompile", *early, BARRIER,
+                             *late], env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
 
-def _release(proc: subprocess.Popen) -> None:
+def _worker_failed(proc: subprocess.Popen, what: str) -> RuntimeError:
+    if proc.poll() is None:
+        proc.kill()
+    _, err = proc.communicate()
+    tail = "\n".join((err or "").strip().splitlines()[-15:])
+    return RuntimeError(f"precompile: the worker compiling {what} failed (exit status "
+                        f"{proc.returncode}):\n{tail}")
+
+
+def _release(proc: subprocess.Popen, what: str) -> dict:
+    """Let the worker go on past its barrier, once it has reported its early parts."""
+    line = proc.stdout.readline()
+    if not line.strip():
+        raise _worker_failed(proc, what)
     try:
         proc.stdin.write("go\n")
         proc.stdin.flush()
-    except OSError:  # it has died: _finish_worker reports it
+    except OSError:  # it has died: reported at the end
         pass
+    return json.loads(line)
 
 
-def _finish_worker(proc: subprocess.Popen, parts: Sequence[str]) -> dict:
+def _finish_worker(proc: subprocess.Popen, what: str) -> dict:
     out, err = proc.communicate()
     lines = out.strip().splitlines()
     if proc.returncode != 0 or not lines:
         tail = "\n".join(err.strip().splitlines()[-15:])
-        raise RuntimeError(f"precompile: the worker compiling {', '.join(parts)} failed "
-                           f"(exit status {proc.returncode}):\n{tail}")
+        raise RuntimeError(f"precompile: the worker compiling {what} failed (exit status "
+                           f"{proc.returncode}):\n{tail}")
     return json.loads(lines[-1])
 
 
-def _worker_main(argv: Sequence[str]) -> int:
-    """``python -m solver.rom.precompile [--wait] PART ...``: one JSON line on stdout."""
-    t0 = time.perf_counter()
-    wait = bool(argv) and argv[0] == "--wait"
-    parts = list(argv[1:] if wait else argv)
-    if not parts or any(p not in _WARMUPS for p in parts):
-        print(f"usage: python -m solver.rom.precompile [--wait] PART ... "
-              f"(PART in {', '.join(_WARMUPS)})", file=sys.stderr)
-        return 2
-    system = _tiny_system()
-    t_wait = time.perf_counter()
-    if wait:
-        sys.stdin.readline()  # EOF (the parent died) also goes on
-    t_wait = time.perf_counter() - t_wait
-    rep = []
+def _run_parts(parts: Sequence[str], system) -> list[dict]:
+    out = []
     for part in parts:
         secs, compiled = _timed(part, system)
-        rep.append({"part": part, "seconds": secs, "compiled": list(compiled)})
-    print(json.dumps({"parts": rep, "waited": t_wait, "seconds": time.perf_counter() - t0}))
+        out.append({"part": part, "seconds": secs, "compiled": list(compiled)})
+    return out
+
+
+def _worker_main(argv: Sequence[str]) -> int:
+    """``python -m solver.rom.precompile EARLY ... : LATE ...``: one JSON line on stdout
+    after the early parts (then wait for a line on stdin), one after the late ones."""
+    argv = list(argv)
+    if argv.count(BARRIER) != 1 or any(p not in _WARMUPS for p in argv if p != BARRIER):
+        print(f"usage: python -m solver.rom.precompile PART ... {BARRIER} PART ... "
+              f"(PART in {', '.join(_WARMUPS)})", file=sys.stderr)
+        return 2
+    cut = argv.index(BARRIER)
+    system = _tiny_system()
+    print(json.dumps({"parts": _run_parts(argv[:cut], system)}), flush=True)
+    sys.stdin.readline()  # EOF (the parent died) also goes on
+    print(json.dumps({"parts": _run_parts(argv[cut + 1:], system)}), flush=True)
     return 0
 
 
@@ -273,17 +328,19 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
                progress: Callable[[str], None] | None = None) -> PrecompileResult:
     """Compile the Newmark engines into numba's cache, in parallel processes.
 
-    The parts: ``"shared"`` (functions more than one part calls) here first; then the
-    first engine here while a worker process compiles the packed residual
-    (``"residual"``) and the other engine; then that engine loads here from the cache.
+    With two processes: here ``"shared"`` (the functions more than one part calls) while a
+    worker compiles ``"helpers"`` (the kernels' callees that call no shared function); then
+    here the first engine while the worker compiles ``"residual"`` (the packed residual)
+    and the other engine, which then loads here from the cache. With one: all of them here,
+    in that order.
 
     Parameters
     ----------
     engines : sequence of str
         A non-empty subset of :data:`PRECOMPILE_ENGINES`; the first compiles here.
     jobs : int, optional
-        Processes, at least 1 (default: ``min(len(engines), os.cpu_count())``; more than
-        ``len(engines)`` are not used).
+        Processes, at least 1 (default: ``min(len(engines), os.cpu_count())``; at most
+        ``min(2, len(engines))`` are used).
     progress : callable, optional
         Called with a one-line message as each part starts and ends.
 
@@ -298,7 +355,7 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
     SmahcInputError
         An unknown or repeated engine, an empty list, or ``jobs < 1``.
     RuntimeError
-        A worker process failed (its last lines of stderr are in the message).
+        The worker process failed (its last lines of stderr are in the message).
     """
     engines = (engines,) if isinstance(engines, str) else tuple(engines)
     bad = [e for e in engines if e not in PRECOMPILE_ENGINES]
@@ -315,38 +372,39 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
     t0 = time.perf_counter()
     system = _tiny_system()  # imports the kernels' modules: their cache checks run here
     cache = _cache_dir()
-    jobs = 1 if cache is None else int(min(jobs, len(engines)))
-    # one worker per further engine; the first worker also takes the residual
-    remote = [["residual", e] if i == 0 else [e] for i, e in enumerate(engines[1:jobs])]
-    local = ["shared"] + ([] if remote else ["residual"]) + [
-        e for e in engines if not any(e in r for r in remote)]
-    workers = []
-    for parts in remote:
-        say(f"{' + '.join(parts)}: compiling in a worker process")
-        workers.append((parts, _start_worker(parts)))
+    jobs = 1 if cache is None else int(min(jobs, 2, len(engines)))
+    if jobs == 1:
+        local, early, late = ["shared", "helpers", "residual", *engines], [], []
+    else:
+        local, early, late = ["shared", engines[0]], ["helpers"], ["residual", *engines[1:]]
+    proc = None
+    what = " + ".join(early + late)
+    if early:
+        say(f"{' + '.join(early)}, then {' + '.join(late)}: compiling in a worker process")
+        proc = _start_worker(early, late)
     done: list[EngineWarmup] = []
+    remote: list[dict] = []
     try:
         for i, part in enumerate(local):
             say(f"{part}: compiling here")
             secs, names = _timed(part, system)
             done.append(EngineWarmup(part, "this", secs, names))
             say(f"{part}: done in {secs:.1f} s")
-            if i == 0:  # the shared part is in the cache: the workers may start
-                for _, proc in workers:
-                    _release(proc)
-        for parts, proc in workers:
-            rep = _finish_worker(proc, parts)
-            say(f"{' + '.join(parts)}: worker done in {rep['seconds']:.1f} s; loading here")
-            for r in rep["parts"]:
+            if i == 0 and proc is not None:  # shared is in the cache; wait for the helpers
+                remote += _release(proc, what)["parts"]
+                say(f"{' + '.join(early)}: done in the worker")
+        if proc is not None:
+            remote += _finish_worker(proc, what)["parts"]
+            say(f"{' + '.join(late)}: done in the worker; loading here")
+            for r in remote:
                 load, load_names = _timed(r["part"], system)
                 done.append(EngineWarmup(r["part"], "worker", float(r["seconds"]),
                                          tuple(r["compiled"]), load, load_names))
     finally:
-        for _, proc in workers:  # after an error above: leave no worker running
-            if proc.poll() is None:
-                proc.kill()
-                proc.communicate()
-    order = {e: i for i, e in enumerate(("shared", "residual", *engines))}
+        if proc is not None and proc.poll() is None:  # after an error: leave no worker
+            proc.kill()
+            proc.communicate()
+    order = {e: i for i, e in enumerate(("shared", "helpers", "residual", *engines))}
     done.sort(key=lambda p: order[p.engine])
     return PrecompileResult(tuple(done), time.perf_counter() - t0, jobs, cache)
 
