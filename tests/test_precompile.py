@@ -129,3 +129,25 @@ def test_compile_warms_every_engine_for_a_fresh_process(tmp_path):
 
     again = _run(cli, env)
     assert not again["compiled_any"]
+
+
+def test_a_failing_worker_is_reported(monkeypatch):
+    """A worker that dies (here: exits 3 after writing to stderr) gives one RuntimeError
+    with its exit status and stderr, not a hang or a JSON error; nothing is left running."""
+    import solver.rom.precompile as pc
+
+    started = []
+
+    def dying_worker(early, late):
+        p = subprocess.Popen([sys.executable, "-c",
+                              "import sys; sys.stderr.write('worker boom\\n'); sys.exit(3)"],
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+        started.append(p)
+        return p
+
+    monkeypatch.setattr(pc, "_start_worker", dying_worker)
+    monkeypatch.setattr(pc, "_cache_dir", lambda: "somewhere")  # as if numba could cache
+    with pytest.raises(RuntimeError, match=r"(?s)exit status 3.*worker boom"):
+        pc.precompile(jobs=2)
+    assert started and started[0].poll() == 3

@@ -10,8 +10,11 @@ Modules
     Newton and continuation on the ROM's static equations.
 ``solver.rom.cache``
     On-disk cache of reduced models (validated ``.npz``).
-``solver.rom.newmark``, ``solver.rom.integrator``
-    Numba Newmark kernels and their wrappers (time integration).
+``solver.rom.newmark``, ``solver.rom.lanes``, ``solver.rom.integrator``
+    Numba Newmark kernels (serial and lane engines) and their wrappers (time integration).
+``solver.rom.precompile``
+    :func:`precompile`: numba's cache of both engines warmed in two processes
+    (``smahc compile``).
 
 This package stays light: importing it imports nothing (no numba); the names below
 are resolved lazily on first access.
@@ -27,6 +30,7 @@ __all__ = [
     "rom_static_state",
     "rom_static_path",
     "rom_static_state_at",
+    "precompile",
 ]
 
 _LAZY = {
@@ -35,6 +39,7 @@ _LAZY = {
     "rom_static_state": "solver.rom.static",
     "rom_static_path": "solver.rom.static",
     "rom_static_state_at": "solver.rom.static",
+    "precompile": "solver.rom.precompile",
 }
 
 

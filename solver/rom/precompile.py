@@ -267,10 +267,7 @@ def _start_worker(early: Sequence[str], late: Sequence[str]) -> subprocess.Popen
                             stderr=subprocess.PIPE, text=True)
 
 
-def _worker_failed(proc: subprocess.Popen, what: str) -> RuntimeError:
-    if proc.poll() is None:
-        proc.kill()
-    _, err = proc.communicate()
+def _worker_error(proc: subprocess.Popen, err: str, what: str) -> RuntimeError:
     tail = "\n".join((err or "").strip().splitlines()[-15:])
     return RuntimeError(f"precompile: the worker compiling {what} failed (exit status "
                         f"{proc.returncode}):\n{tail}")
@@ -279,8 +276,10 @@ def _worker_failed(proc: subprocess.Popen, what: str) -> RuntimeError:
 def _release(proc: subprocess.Popen, what: str) -> dict:
     """Let the worker go on past its barrier, once it has reported its early parts."""
     line = proc.stdout.readline()
-    if not line.strip():
-        raise _worker_failed(proc, what)
+    if not line.strip():  # it died before: its stderr says why
+        if proc.poll() is None:
+            proc.kill()
+        raise _worker_error(proc, proc.communicate()[1], what)
     try:
         proc.stdin.write("go\n")
         proc.stdin.flush()
@@ -293,9 +292,7 @@ def _finish_worker(proc: subprocess.Popen, what: str) -> dict:
     out, err = proc.communicate()
     lines = out.strip().splitlines()
     if proc.returncode != 0 or not lines:
-        tail = "\n".join(err.strip().splitlines()[-15:])
-        raise RuntimeError(f"precompile: the worker compiling {what} failed (exit status "
-                           f"{proc.returncode}):\n{tail}")
+        raise _worker_error(proc, err, what)
     return json.loads(lines[-1])
 
 
