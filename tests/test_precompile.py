@@ -112,9 +112,9 @@ def test_compile_warms_every_engine_for_a_fresh_process(tmp_path):
     first = _run(cli, env)
     assert first["compiled_any"] and first["jobs"] == 2
     parts = {p["part"]: p for p in first["parts"]}
-    assert set(parts) == {"shared", "helpers", "residual", "serial", "lanes"}
+    assert set(parts) == {"shared", "helpers", "serial", "lanes"}
     assert parts["shared"]["process"] == parts["serial"]["process"] == "this"
-    assert {parts[k]["process"] for k in ("helpers", "residual", "lanes")} == {"worker"}
+    assert parts["helpers"]["process"] == parts["lanes"]["process"] == "worker"
     sets = {k: _ours(p["compiled"]) for k, p in parts.items()}
     for a in sets:
         for b in sets:

@@ -1,10 +1,10 @@
 """``smahc compile [--engines serial,lanes] [--jobs N] [--json]``: warm numba's cache.
 
-Compiles the Newmark engines (:func:`solver.rom.precompile.precompile`): the shared part
-and the first engine here, the packed residual and the other engine in a worker process at
-the same time. Afterwards every process loads them from numba's cache (``NUMBA_CACHE_DIR``
-when set). Progress lines go to stderr; the result (per part: where, seconds, functions
-compiled) to stdout.
+Compiles the Newmark engines (:func:`solver.rom.precompile.precompile`): the shared
+functions and the first engine here, the other engine's helpers and kernel in a worker
+process at the same time. Afterwards every process loads them from numba's cache
+(``NUMBA_CACHE_DIR`` when set). Progress lines go to stderr; the result (per part: where,
+seconds, functions compiled) to stdout.
 """
 
 from __future__ import annotations

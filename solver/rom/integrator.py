@@ -487,6 +487,7 @@ class CubicSystem:
         self.linear_bound_grid = _readonly(_nm.linear_step_constants(self.Kst_grid, n))
         self.pair_i = _readonly(pi)
         self.pair_l = _readonly(pl)
+        self._triu = np.triu_indices(n)  # the packed pairs' order (i <= l, row by row)
 
     # ---- helpers ---------------------------------------------------------------------
     def kernel_arrays(self):
@@ -557,7 +558,15 @@ class CubicSystem:
         return self.residual_jacobian(q, T, lam)[0]
 
     def residual_jacobian(self, q, T, lam=0.0):
-        r"""Packed force and tangent :math:`K_l + 2K_2(q,.) + 3K_3(q,q,.)` (kernel arithmetic).
+        r"""Packed force :math:`r = f_0 + K_l q + E(q) q` and tangent :math:`K_l + 2K_2(q,.) +
+        3K_3(q,q,.) = K_l + \mathrm{unpack}(3E(q) - G_2(q))`.
+
+        The coefficients at ``T`` and ``E(q), G_2(q), E(q) q`` come from the Newmark
+        kernels' own compiled functions (:func:`~solver.rom.newmark.linear_coefficients`,
+        :func:`~solver.rom.newmark.interpolate_packed`, the kernel's nonlinear force); the
+        last sums are numpy's (the tangent is then the kernel's bit for bit, the force equal
+        to round-off: the kernel sums its terms in another order). No numba function of its
+        own: one compilation fewer (about 3 s of the serial engine's cold compile).
 
         Returns
         -------
@@ -569,12 +578,24 @@ class CubicSystem:
             raise SmahcInputError("q", f"expected shape ({self.N},), got {q.shape}")
         T = self._T(T)
         lam = _finite_scalar("lam", lam)
+        n = self.N
+        q = np.array(q, dtype=np.float64, order="C")  # the kernels' argument types
+        A0T = np.empty((n, n))
+        KlT = np.empty((n, n))
+        vec = np.empty((3, n))  # f0, zero (work), r_nl
         kst = np.empty(self.Kst_grid.shape[1:])
-        r = np.empty(self.N)
-        J = np.empty((self.N, self.N))
-        _nm.packed_residual_jacobian(q, T, lam, self.T_grid, self.K1_grid, self.r0_grid,
-                                     self.Kst_grid, self.M, self.Aq, self.pq, kst, r, J)
-        return r, J
+        x = np.empty((3, max(kst.shape)))  # [q; q_j q_k], E, G_2 (as the kernels' vecX)
+        # h = inf: a0 = 4/h^2 + 2c/h = 0, so A0T = K_l^T (not used here)
+        idx, theta, _ = _nm.linear_coefficients(T, lam, 0.0, np.inf, self.T_grid, self.K1_grid,
+                                                self.r0_grid, self.M, self.Aq, self.pq, A0T,
+                                                KlT, vec[0])
+        _nm.interpolate_packed(idx, theta, self.Kst_grid, kst)
+        _nm._nonlinear_force(kst, A0T, q, x[0], x[1], x[2], vec[1], vec[2])
+        P = self.n_pairs
+        S = np.zeros((n, n))
+        S[self._triu] = 3.0 * x[1, :P] - x[2, :P]  # rows i <= l, as the packed order
+        S += S.T - np.diag(np.diag(S))  # exact: e + 0 off the diagonal, 2e - e on it
+        return vec[0] + q @ KlT + vec[2], KlT.T + S
 
     def residual_dense(self, q, T, lam=0.0):
         r"""Restoring force from the dense tensors (einsum reference), q (N,) or (B, N)."""

@@ -194,7 +194,6 @@ __all__ = [
     "panel_coefficients",
     "panels_run",
     "packed_E",
-    "packed_residual_jacobian",
 ]
 
 STATUS_OK = 0
@@ -1304,48 +1303,6 @@ def panels_run(Q, V, A, T, lam, c, h, n_steps,
         info_b[INFO_ITER_TOTAL] = it_total
         info_b[INFO_REFRESHES] = refreshes
         info_b[INFO_CLAMPED] = clamped
-
-
-@njit(cache=True)
-def packed_residual_jacobian(q, T, lam, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, r, J):
-    """Restoring force and tangent of the packed model at one state (diagnostics, tests).
-
-    Computes :math:`r(q) = f_0 + K_l q + K_2(q,q) + K_3(q,q,q)` and
-    :math:`\\partial r/\\partial q = K_l + 2 K_2(q,.) + 3 K_3(q,q,.)` with exactly the packed
-    arithmetic of the time-step kernel (aerodynamic terms included through ``lam``).
-
-    Parameters
-    ----------
-    q : ndarray (N,)
-    T, lam : float
-    T_grid, K1g, r0g, Kstg, M, Aq, pq : ndarray
-        As for :func:`panels_run` (``M`` only fixes the array types: one compilation).
-    Kst : ndarray (N + P, Pp), work
-    r : ndarray (N,), out
-    J : ndarray (N, N), out
-
-    Returns
-    -------
-    clamped : int
-    """
-    n = q.shape[0]
-    npair = Kst.shape[1]
-    KlT = np.empty((n, n))
-    A0T = np.empty((n, n))
-    f0 = np.empty(n)
-    # h = inf makes a0 = 4/h^2 + 2c/h = 0: A0T = K_l^T exactly (A0T is not used here). The
-    # two calls of panel_coefficients, made directly: compiled once for panels_run already,
-    # while panel_coefficients itself would be one more compilation (about 2 s)
-    idx, theta, clamped = linear_coefficients(T, lam, 0.0, np.inf, T_grid, K1g, r0g, M, Aq,
-                                              pq, A0T, KlT, f0)
-    interpolate_packed(idx, theta, Kstg, Kst)
-    x = np.empty(Kst.shape[0])
-    E = np.empty(npair)
-    g2 = np.empty(npair)
-    packed_E(Kst, q, x, E, g2)
-    _residual(KlT, f0, E, q, q, r)
-    _assemble_jacobian(KlT, E, g2, J)
-    return clamped
 
 
 # panels_run calls solver.rom.unmanaged.borrowed, a change of which numba's cache would not

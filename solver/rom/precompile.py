@@ -3,7 +3,7 @@ r"""Warm numba's on-disk cache of the Newmark engines, compiling them in paralle
 numba compiles a kernel when it is first called with new argument types, and holds one
 process-wide lock while it does: in one process the two engines of
 :class:`~solver.rom.integrator.NewmarkStepper` compile one after the other, 21-28 s
-(``"serial"``: :func:`~solver.rom.newmark.panels_run` and the packed residual) and then
+(``"serial"``: :func:`~solver.rom.newmark.panels_run` and its callees) and then
 15-18 s (``"lanes"``: :func:`~solver.rom.lanes.lanes_run`) on this project's 2-core
 machines, depending on their phase. :func:`precompile` splits that work over two
 processes, in two phases:
@@ -13,8 +13,8 @@ processes, in two phases:
    meanwhile a worker process (``python -m solver.rom.precompile``) compiles
    ``"helpers"``: the kernels' callees that call no shared function (the lane kernel's
    helpers, the serial kernel's runs of linear steps);
-2. here, the first engine's kernel; meanwhile the worker compiles ``"residual"`` (the
-   packed residual) and the other engine's kernel.
+2. here, the first engine's kernel; meanwhile the worker compiles the other engine's
+   kernel.
 
 Each phase waits for both processes (a line on the worker's stdout, one on its stdin), so
 every callee is in numba's cache (``cache=True``) before a kernel that calls it compiles,
@@ -59,8 +59,8 @@ class EngineWarmup:
     ----------
     engine : str
         The part: ``"shared"`` (functions more than one part calls), ``"helpers"`` (the
-        kernels' callees that call no shared function), ``"residual"`` (the packed
-        residual), ``"serial"`` or ``"lanes"`` (the engine's kernel).
+        kernels' callees that call no shared function), ``"serial"`` or ``"lanes"`` (the
+        engine's kernel).
     process : str
         ``"this"`` or ``"worker"`` (where it compiled).
     seconds : float
@@ -91,7 +91,7 @@ class PrecompileResult:
     Attributes
     ----------
     parts : tuple of EngineWarmup
-        ``"shared"``, ``"helpers"``, ``"residual"``, then the engines in the order given.
+        ``"shared"``, ``"helpers"``, then the engines in the order given.
     wall_seconds : float
         From the call to the last part loaded here (s).
     jobs : int
@@ -127,8 +127,9 @@ def _tiny_system():
 def _warm_shared(system) -> None:
     """Compile the functions that more than one part calls, with the argument types the
     kernels pass: the per-panel coefficients, the linearised predictor's setup, the packed
-    coefficients' interpolation and ``E(q)``; and the serial kernel's other callee of
-    ``E(q)`` (it would otherwise compile with the kernel, after the phase).
+    coefficients' interpolation, ``E(q)`` and the nonlinear force (the serial kernel's, and
+    :meth:`~solver.rom.integrator.CubicSystem.residual_jacobian`'s, which
+    :meth:`~solver.rom.integrator.CubicSystem.consistent_acceleration` calls).
 
     ``tests/test_precompile.py`` checks that the kernels then compile none of these again:
     a drift of the types here from the kernels' would show there.
@@ -149,6 +150,7 @@ def _warm_shared(system) -> None:
     x = np.zeros((3, max(kst.shape)))  # x, E, g2: rows, as the kernels' vecX
     nm.packed_E(kst, np.ones(n), x[0], x[1], x[2])
     nm._nonlinear_force(kst, A0T, vec[0], x[0], x[1], x[2], vec[1], vec[2])
+    system.consistent_acceleration(np.ones(n), np.zeros(n), 0.5)  # compiles nothing more
 
 
 def _warm_helpers(system) -> None:
@@ -179,12 +181,6 @@ def _warm_helpers(system) -> None:
                      1.0, 0.01, 1e-10, 1.0, 0.0, 0.0, 1, 0, 0, rec, rec)
 
 
-def _warm_residual(system) -> None:
-    """The packed residual (:meth:`~solver.rom.integrator.CubicSystem.residual_jacobian`;
-    :meth:`~solver.rom.integrator.CubicSystem.consistent_acceleration` starts every run)."""
-    system.consistent_acceleration(np.ones(system.N), np.zeros(system.N), 0.5)
-
-
 def _warm_serial(system) -> None:
     """The serial engine: one-panel integration (recorded), a batch."""
     from solver.rom.integrator import NewmarkStepper
@@ -192,7 +188,6 @@ def _warm_serial(system) -> None:
     n = system.N
     st = NewmarkStepper(system, 0.01, engine="serial")
     st.integrate(np.ones(n), np.zeros(n), 0.5, 0.0, 0.0, 3, a0=np.zeros(n), record_every=1)
-    # a given (not the consistent acceleration): the residual is another part's
     st.advance(np.ones((4, n)), np.zeros((4, n)), np.zeros((4, n)), 0.5, 0.0, 0.0, 3)
 
 
@@ -208,8 +203,7 @@ def _warm_lanes(system) -> None:
 
 
 _WARMUPS: dict[str, Callable] = {"shared": _warm_shared, "helpers": _warm_helpers,
-                                 "residual": _warm_residual, "serial": _warm_serial,
-                                 "lanes": _warm_lanes}
+                                 "serial": _warm_serial, "lanes": _warm_lanes}
 
 
 def _timed(part: str, system) -> tuple[float, tuple[str, ...]]:
@@ -327,9 +321,8 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
 
     With two processes: here ``"shared"`` (the functions more than one part calls) while a
     worker compiles ``"helpers"`` (the kernels' callees that call no shared function); then
-    here the first engine while the worker compiles ``"residual"`` (the packed residual)
-    and the other engine, which then loads here from the cache. With one: all of them here,
-    in that order.
+    here the first engine's kernel while the worker compiles the other's, which then loads
+    here from the cache. With one: all of them here, in that order.
 
     Parameters
     ----------
@@ -371,9 +364,9 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
     cache = _cache_dir()
     jobs = 1 if cache is None else int(min(jobs, 2, len(engines)))
     if jobs == 1:
-        local, early, late = ["shared", "helpers", "residual", *engines], [], []
+        local, early, late = ["shared", "helpers", *engines], [], []
     else:
-        local, early, late = ["shared", engines[0]], ["helpers"], ["residual", *engines[1:]]
+        local, early, late = ["shared", engines[0]], ["helpers"], list(engines[1:])
     proc = None
     what = " + ".join(early + late)
     if early:
@@ -401,7 +394,7 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
         if proc is not None and proc.poll() is None:  # after an error: leave no worker
             proc.kill()
             proc.communicate()
-    order = {e: i for i, e in enumerate(("shared", "helpers", "residual", *engines))}
+    order = {e: i for i, e in enumerate(("shared", "helpers", *engines))}
     done.sort(key=lambda p: order[p.engine])
     return PrecompileResult(tuple(done), time.perf_counter() - t0, jobs, cache)
 
