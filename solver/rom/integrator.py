@@ -563,10 +563,11 @@ class CubicSystem:
 
         The coefficients at ``T`` and ``E(q), G_2(q), E(q) q`` come from the Newmark
         kernels' own compiled functions (:func:`~solver.rom.newmark.linear_coefficients`,
-        :func:`~solver.rom.newmark.interpolate_packed`, the kernel's nonlinear force); the
+        :func:`~solver.rom.newmark.interpolate_packed`,
+        :func:`~solver.rom.newmark.nonlinear_force`); the
         last sums are numpy's (the tangent is then the kernel's bit for bit, the force equal
         to round-off: the kernel sums its terms in another order). No numba function of its
-        own: one compilation fewer (about 3 s of the serial engine's cold compile).
+        own: one compilation fewer (about 2 s of the serial engine's cold compile).
 
         Returns
         -------
@@ -585,12 +586,13 @@ class CubicSystem:
         vec = np.empty((3, n))  # f0, zero (work), r_nl
         kst = np.empty(self.Kst_grid.shape[1:])
         x = np.empty((3, max(kst.shape)))  # [q; q_j q_k], E, G_2 (as the kernels' vecX)
-        # h = inf: a0 = 4/h^2 + 2c/h = 0, so A0T = K_l^T (not used here)
+        # h = inf: a0 = 4/h^2 + 2c/h = 0, so A0T = K_l^T (nonlinear_force multiplies it by
+        # zero)
         idx, theta, _ = _nm.linear_coefficients(T, lam, 0.0, np.inf, self.T_grid, self.K1_grid,
                                                 self.r0_grid, self.M, self.Aq, self.pq, A0T,
                                                 KlT, vec[0])
         _nm.interpolate_packed(idx, theta, self.Kst_grid, kst)
-        _nm._nonlinear_force(kst, A0T, q, x[0], x[1], x[2], vec[1], vec[2])
+        _nm.nonlinear_force(kst, A0T, q, x[0], x[1], x[2], vec[1], vec[2])
         P = self.n_pairs
         S = np.zeros((n, n))
         S[self._triu] = 3.0 * x[1, :P] - x[2, :P]  # rows i <= l, as the packed order

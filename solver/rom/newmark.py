@@ -194,6 +194,7 @@ __all__ = [
     "panel_coefficients",
     "panels_run",
     "packed_E",
+    "nonlinear_force",
 ]
 
 STATUS_OK = 0
@@ -706,8 +707,23 @@ def linear_step_constants(Kstg, n):
 
 
 @njit(cache=True)
-def _nonlinear_force(Kst, A0T, q, x, E, g2, zero, out):
-    """``out = r_nl(q) = E(q) q = K_2(q, q) + K_3(q, q, q)``; ``zero`` (N,) work, zeroed."""
+def nonlinear_force(Kst, A0T, q, x, E, g2, zero, out):
+    """Nonlinear restoring force :math:`r_{nl}(q) = E(q) q = K_2(q, q) + K_3(q, q, q)`.
+
+    Parameters
+    ----------
+    Kst : ndarray (N + P, Pp)
+        Interpolated packed coefficients (:func:`interpolate_packed`).
+    A0T : ndarray (N, N)
+        Any finite matrix: the kernels' residual adds ``A0T.T @ zero`` (zero).
+    q : ndarray (N,)
+    x, E, g2 : ndarray (>= max(N + P, Pp),), work and out
+        As :func:`packed_E`: on exit ``E`` and ``g2`` hold :math:`E(q)` and :math:`G_2(q)`.
+    zero : ndarray (N,), work
+        Zeroed.
+    out : ndarray (N,), out
+        :math:`r_{nl}(q)`.
+    """
     packed_E(Kst, q, x, E, g2)
     for i in range(zero.shape[0]):
         zero[i] = 0.0
@@ -1129,7 +1145,7 @@ def panels_run(Q, V, A, T, lam, c, h, n_steps,
                         # (constant extrapolation; no step taken yet, so Kst is not interpolated)
                         interpolate_packed(idx, theta, Kstg, Kst)
                         kst_ready = True
-                        _nonlinear_force(Kst, A0T, q, x, E, g2, tmp, rnl)
+                        nonlinear_force(Kst, A0T, q, x, E, g2, tmp, rnl)
                         n_rnl = 1
                         rt_zero = False
                     if not (rt_zero and have_u):

@@ -149,7 +149,7 @@ def _warm_shared(system) -> None:
     nm.interpolate_packed(idx, theta, Kstg, kst)
     x = np.zeros((3, max(kst.shape)))  # x, E, g2: rows, as the kernels' vecX
     nm.packed_E(kst, np.ones(n), x[0], x[1], x[2])
-    nm._nonlinear_force(kst, A0T, vec[0], x[0], x[1], x[2], vec[1], vec[2])
+    nm.nonlinear_force(kst, A0T, vec[0], x[0], x[1], x[2], vec[1], vec[2])
     system.consistent_acceleration(np.ones(n), np.zeros(n), 0.5)  # compiles nothing more
 
 
