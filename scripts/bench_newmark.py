@@ -506,7 +506,7 @@ _PRECOMPILE_SNIPPET = textwrap.dedent("""
     r = precompile(jobs={jobs})
     t1 = time.perf_counter()
     print(json.dumps(dict(total=t1 - t0, wall=r.wall_seconds, jobs=r.jobs,
-                          parts={{p.engine: dict(process=p.process, seconds=p.seconds,
+                          parts={{p.part: dict(process=p.process, seconds=p.seconds,
                                                  load=p.load_seconds,
                                                  compiled=len(p.compiled))
                                  for p in r.parts}})))

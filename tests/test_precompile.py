@@ -3,8 +3,8 @@
 The reference for "warm" is numba's own compile events (numba.core.event): after
 ``smahc compile``, a fresh process running the usual workflows (consistent acceleration,
 one-panel integration, a small batch on the serial engine, a large one on the lane engine)
-must compile none of the project's functions. The workers' parts must compile disjoint
-sets of functions (so no two processes write one cache file).
+must compile none of the project's functions. The parts (here and in the worker) must
+compile disjoint sets of functions (so no two processes write one cache file).
 """
 
 from __future__ import annotations

@@ -40,7 +40,7 @@ def _compile(args: argparse.Namespace) -> dict:
         "jobs": res.jobs,
         "cache_dir": res.cache_dir,
         "compiled_any": res.compiled_any,
-        "parts": [{"part": p.engine, "process": p.process, "seconds": p.seconds,
+        "parts": [{"part": p.part, "process": p.process, "seconds": p.seconds,
                    "compiled": list(p.compiled), "load_seconds": p.load_seconds,
                    "load_compiled": list(p.load_compiled)} for p in res.parts],
     }

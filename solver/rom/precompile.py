@@ -44,7 +44,7 @@ import numpy as np
 
 from solver.errors import SmahcInputError
 
-__all__ = ["PRECOMPILE_ENGINES", "EngineWarmup", "PrecompileResult", "precompile"]
+__all__ = ["PRECOMPILE_ENGINES", "PrecompileResult", "WarmupPart", "precompile"]
 
 #: the engines :func:`precompile` can warm, in their default order (the first compiles in
 #: this process, the other in the worker)
@@ -52,12 +52,12 @@ PRECOMPILE_ENGINES: tuple[str, ...] = ("serial", "lanes")
 
 
 @dataclass(frozen=True)
-class EngineWarmup:
+class WarmupPart:
     """One part of :func:`precompile`.
 
     Attributes
     ----------
-    engine : str
+    part : str
         The part: ``"shared"`` (functions more than one part calls), ``"helpers"`` (the
         kernels' callees that call no shared function), ``"serial"`` or ``"lanes"`` (the
         engine's kernel).
@@ -76,7 +76,7 @@ class EngineWarmup:
         cache handed the worker's work over).
     """
 
-    engine: str
+    part: str
     process: str
     seconds: float
     compiled: tuple[str, ...]
@@ -90,7 +90,7 @@ class PrecompileResult:
 
     Attributes
     ----------
-    parts : tuple of EngineWarmup
+    parts : tuple of WarmupPart
         ``"shared"``, ``"helpers"``, then the engines in the order given.
     wall_seconds : float
         From the call to the last part loaded here (s).
@@ -101,7 +101,7 @@ class PrecompileResult:
         ``jobs`` is 1).
     """
 
-    parts: tuple[EngineWarmup, ...]
+    parts: tuple[WarmupPart, ...]
     wall_seconds: float
     jobs: int
     cache_dir: str | None
@@ -372,13 +372,13 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
     if early:
         say(f"{' + '.join(early)}, then {' + '.join(late)}: compiling in a worker process")
         proc = _start_worker(early, late)
-    done: list[EngineWarmup] = []
+    done: list[WarmupPart] = []
     remote: list[dict] = []
     try:
         for i, part in enumerate(local):
             say(f"{part}: compiling here")
             secs, names = _timed(part, system)
-            done.append(EngineWarmup(part, "this", secs, names))
+            done.append(WarmupPart(part, "this", secs, names))
             say(f"{part}: done in {secs:.1f} s")
             if i == 0 and proc is not None:  # shared is in the cache; wait for the helpers
                 remote += _release(proc, what)["parts"]
@@ -388,14 +388,14 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
             say(f"{' + '.join(late)}: done in the worker; loading here")
             for r in remote:
                 load, load_names = _timed(r["part"], system)
-                done.append(EngineWarmup(r["part"], "worker", float(r["seconds"]),
+                done.append(WarmupPart(r["part"], "worker", float(r["seconds"]),
                                          tuple(r["compiled"]), load, load_names))
     finally:
         if proc is not None and proc.poll() is None:  # after an error: leave no worker
             proc.kill()
             proc.communicate()
     order = {e: i for i, e in enumerate(("shared", "helpers", *engines))}
-    done.sort(key=lambda p: order[p.engine])
+    done.sort(key=lambda p: order[p.part])
     return PrecompileResult(tuple(done), time.perf_counter() - t0, jobs, cache)
 
 
