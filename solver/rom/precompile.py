@@ -389,7 +389,7 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
             for r in remote:
                 load, load_names = _timed(r["part"], system)
                 done.append(WarmupPart(r["part"], "worker", float(r["seconds"]),
-                                         tuple(r["compiled"]), load, load_names))
+                                       tuple(r["compiled"]), load, load_names))
     finally:
         if proc is not None and proc.poll() is None:  # after an error: leave no worker
             proc.kill()
