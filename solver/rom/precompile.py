@@ -2,9 +2,9 @@ r"""Warm numba's on-disk cache of the Newmark engines, compiling them in paralle
 
 numba compiles a kernel when it is first called with new argument types, and holds one
 process-wide lock while it does: in one process the two engines of
-:class:`~solver.rom.integrator.NewmarkStepper` compile one after the other, 21-28 s
+:class:`~solver.rom.integrator.NewmarkStepper` compile one after the other, 20-28 s
 (``"serial"``: :func:`~solver.rom.newmark.panels_run` and its callees) and then
-15-18 s (``"lanes"``: :func:`~solver.rom.lanes.lanes_run`) on this project's 2-core
+13-20 s (``"lanes"``: :func:`~solver.rom.lanes.lanes_run`) on this project's 2-core
 machines, depending on their phase. :func:`precompile` splits that work over two
 processes, in two phases:
 
