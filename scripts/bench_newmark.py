@@ -41,7 +41,9 @@ Usage::
 Timings are wall-clock medians (and minima) after a warm-up call; the CPU time of the
 process (all threads) is printed beside them, and the machine's load average, because the
 machine is shared: other processes make the wall times worse, never better, while the CPU
-time does not count the time spent waiting for a core.
+time does not count the time spent waiting for a core. On a virtual machine the hypervisor
+may also take CPU time from it (steal time): the share of the machine's CPU time stolen
+over the run (``/proc/stat``, Linux) is printed at the end; runs with much of it are slow.
 """
 
 from __future__ import annotations
@@ -539,6 +541,23 @@ def bench_compile():
 
 
 # --------------------------------------------------------------------------- main
+def _cpu_times():
+    """The machine's CPU time counters (``/proc/stat``'s ``cpu`` line), or None."""
+    try:
+        with open("/proc/stat") as f:
+            return [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+
+
+def _steal_fraction(before, after):
+    """Share of the CPU time between two :func:`_cpu_times` that the hypervisor stole."""
+    if before is None or after is None or len(before) < 8 or len(after) < 8:
+        return None
+    d = [b - a for a, b in zip(before, after, strict=False)]
+    return d[7] / sum(d) if sum(d) > 0 else None
+
+
 def _fmt_table(rows, header):
     widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
     line = "  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True))
@@ -575,6 +594,7 @@ def main(argv=None):
                                 threading_layer=None),
                    settings=vars(args), single={}, batch={}, overhead={}, compile=None)
     print(f"# bench_newmark: dt = {DT}, tol = 1e-10, load average {os.getloadavg()}")
+    cpu0 = _cpu_times()
 
     for n in sizes:
         n_steps = max(200, int(args.steps * min(1.0, (6.0 / n) ** 3)))
@@ -654,7 +674,10 @@ def main(argv=None):
                   f"(after importing numpy + numba: {r['imports']:.2f} s; total "
                   f"{r['total']:.2f} s wall, {r['total_cpu']:.2f} s cpu)")
     results["machine"]["load_after"] = os.getloadavg()
-    print(f"\n# load average after: {os.getloadavg()}")
+    steal = _steal_fraction(cpu0, _cpu_times())
+    results["machine"]["steal_fraction"] = steal
+    print(f"\n# load average after: {os.getloadavg()}; CPU time stolen by the hypervisor "
+          f"during the run: {'n/a' if steal is None else f'{100 * steal:.1f} %'}")
     if args.json == "-":
         print(json.dumps(results, indent=2, default=str))
     elif args.json:
