@@ -20,8 +20,9 @@ Each phase waits for both processes (a line on the worker's stdout, one on its s
 every callee is in numba's cache (``cache=True``) before a kernel that calls it compiles,
 and every function is compiled by one process only: the processes write disjoint cache
 files. After the worker ends its parts load here from the cache in well under a second,
-and any process (an RL run, a sweep, the CLI) loads every engine from it
-(``NUMBA_CACHE_DIR`` when set, else next to the sources).
+and any process (a sweep, the CLI) loads both engines from it (``NUMBA_CACHE_DIR`` when
+set, else next to the sources). The environments' and the FE model's kernels are not part
+of it.
 
 ``smahc compile [--engines serial,lanes] [--jobs N] --json`` is the command-line form.
 
