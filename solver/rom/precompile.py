@@ -9,7 +9,8 @@ machines, depending on their phase. :func:`precompile` splits that work over two
 processes, in two phases:
 
 1. here, ``"shared"``: the functions more than one part calls (the per-panel coefficients,
-   the linearised predictor's setup, the packed coefficients' interpolation and ``E(q)``);
+   the linearised predictor's setup, the packed coefficients' interpolation, ``E(q)`` and
+   the nonlinear force);
    meanwhile a worker process (``python -m solver.rom.precompile``) compiles
    ``"helpers"``: the kernels' callees that call no shared function (the lane kernel's
    helpers, the serial kernel's runs of linear steps);
