@@ -487,7 +487,6 @@ class CubicSystem:
         self.linear_bound_grid = _readonly(_nm.linear_step_constants(self.Kst_grid, n))
         self.pair_i = _readonly(pi)
         self.pair_l = _readonly(pl)
-        self._triu = np.triu_indices(n)  # the packed pairs' order (i <= l, row by row)
 
     # ---- helpers ---------------------------------------------------------------------
     def kernel_arrays(self):
@@ -595,7 +594,7 @@ class CubicSystem:
         _nm.nonlinear_force(kst, A0T, q, x[0], x[1], x[2], vec[1], vec[2])
         P = self.n_pairs
         S = np.zeros((n, n))
-        S[self._triu] = 3.0 * x[1, :P] - x[2, :P]  # rows i <= l, as the packed order
+        S[self.pair_i, self.pair_l] = 3.0 * x[1, :P] - x[2, :P]  # the packed pairs (i <= l)
         S += S.T - np.diag(np.diag(S))  # exact: e + 0 off the diagonal, 2e - e on it
         return vec[0] + q @ KlT + vec[2], KlT.T + S
 
