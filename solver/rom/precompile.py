@@ -127,9 +127,10 @@ def _tiny_system():
 
 
 def _warm_shared(system) -> None:
-    """Compile the functions that more than one part calls, with the argument types the
-    kernels pass: the per-panel coefficients, the linearised predictor's setup, the packed
-    coefficients' interpolation, ``E(q)`` and the nonlinear force (the serial kernel's, and
+    """Compile the functions that more than one part calls, with the kernels' own work
+    arrays (:meth:`~solver.rom.integrator.NewmarkStepper._work`, the rows the kernels pass):
+    the per-panel coefficients, the linearised predictor's setup, the packed coefficients'
+    interpolation, ``E(q)`` and the nonlinear force (the serial kernel's, and
     :meth:`~solver.rom.integrator.CubicSystem.residual_jacobian`'s, which
     :meth:`~solver.rom.integrator.CubicSystem.consistent_acceleration` calls).
 
@@ -137,50 +138,48 @@ def _warm_shared(system) -> None:
     a drift of the types here from the kernels' would show there.
     """
     from solver.rom import newmark as nm
+    from solver.rom.integrator import NewmarkStepper
 
     n = system.N
     T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq = system.kernel_arrays()
-    A0T, QT, LU, A0iT = (np.zeros((n, n)) for _ in range(4))
-    vec = np.zeros((4, n))  # f0, dinv0, rowsum, gneg: rows, as the kernels' vecN
-    piv0 = np.zeros(n, dtype=np.int64)
+    kst, A0T, QT, LU, _, A0iT, piv0, vecN, vecX = NewmarkStepper(system, 0.01)._work(0)
     idx, theta, _ = nm.linear_coefficients(0.5, 0.0, 0.0, 0.01, T_grid, K1g, r0g, M, Aq, pq,
-                                           A0T, QT, vec[0])
-    nm.linearised_setup(A0T, M, vec[0], Kbg, idx, theta, LU, piv0, vec[1], A0iT, vec[2], QT,
-                        vec[3])
-    kst = np.zeros(Kstg.shape[1:])
+                                           A0T, QT, vecN[0])
+    nm.linearised_setup(A0T, M, vecN[0], Kbg, idx, theta, LU, piv0, vecN[1], A0iT, vecN[2],
+                        QT, vecN[3])
     nm.interpolate_packed(idx, theta, Kstg, kst)
-    x = np.zeros((3, max(kst.shape)))  # x, E, g2: rows, as the kernels' vecX
-    nm.packed_E(kst, np.ones(n), x[0], x[1], x[2])
-    nm.nonlinear_force(kst, A0T, vec[0], x[0], x[1], x[2], vec[1], vec[2])
-    system.consistent_acceleration(np.ones(n), np.zeros(n), 0.5)  # compiles nothing more
+    q = np.ones(n)
+    nm.packed_E(kst, q, vecX[0], vecX[1], vecX[2])
+    nm.nonlinear_force(kst, A0T, q, vecX[0], vecX[1], vecX[2], vecN[4], vecN[5])
+    system.consistent_acceleration(q, np.zeros(n), 0.5)  # compiles nothing more
 
 
 def _warm_helpers(system) -> None:
     """The kernels' callees that call no shared function: the lane kernel's helpers and the
     serial kernel's runs of linear steps (the worker compiles them while the shared part
-    compiles here), with the argument types the kernels pass."""
+    compiles here), with the kernels' own work arrays
+    (:meth:`~solver.rom.integrator.NewmarkStepper._lanes_work`, ``_work``)."""
     from solver.rom import lanes as L
     from solver.rom import newmark as nm
+    from solver.rom.integrator import NewmarkStepper
 
     n = system.N
-    Kstg = system.kernel_arrays()[3]
-    shapes = L.lane_work_shapes(n, system.n_pairs, system.n_pairs_padded)
-    LV, LM, LP, LX, LK, LS, LI, LR = (np.zeros(sh, dtype=dt) for sh, dt in
-                                      zip(shapes, L.LANE_WORK_DTYPES, strict=True))
+    st = NewmarkStepper(system, 0.01)
+    LV, LM, LP, LX, LK, LS, LI, LR = st._lanes_work(0)
     LM[:] = np.eye(n)[:, :, None]  # every matrix the identity: a regular factorisation
     LP[:] = np.arange(n)[:, None]  # no row swaps
     LV[:] = 1.0
-    L._interpolate_lanes(LI[L._I_IDX], LS[L._S_TH], Kstg, LK, LR)
+    L._interpolate_lanes(LI[L._I_IDX], LS[L._S_TH], system.kernel_arrays()[3], LK, LR)
     L._packed_E_lanes(LK, LV[L._Q], LX[L._X], LX[L._E], LX[L._G2])
     L._residual_lanes(LM[L._A0T], LV[L._D], LX[L._E], LV[L._U], LV[L._QK], LV[L._R])
     L._factor_lanes(LM[L._A0T], LX[L._E], LX[L._G2], LM[L._JT], LP[L._PIVT], LV[L._DINVT],
                     LI[L._I_LUST], LS[L._S_AMAX])
     L._solve_lanes(LM[L._LU], LP[L._PIV], LV[L._DINV], LV[L._R])
     L._linear_step_lanes(LM[L._QT], LV[L._W], LV[L._Q], LV[L._GNEG], LV[L._U])
-    vec = np.zeros((7, n))
+    _, _, QT, _, _, _, _, vecN, _ = st._work(0)
     rec = np.zeros((1, n))
-    nm._linear_steps(vec[0], vec[1], vec[2], np.zeros((n, n)), vec[3], vec[4], vec[5], 1.0,
-                     1.0, 0.01, 1e-10, 1.0, 0.0, 0.0, 1, 0, 0, rec, rec)
+    nm._linear_steps(vecN[0], vecN[1], vecN[2], QT, vecN[3], vecN[4], vecN[5], 1.0, 1.0,
+                     0.01, 1e-10, 1.0, 0.0, 0.0, 1, 0, 0, rec, rec)
 
 
 def _warm_serial(system) -> None:
