@@ -18,14 +18,8 @@ __all__ = ["register"]
 
 
 def _engines_arg(text: str) -> tuple[str, ...]:
-    from solver.rom.precompile import PRECOMPILE_ENGINES
-
-    names = tuple(t.strip() for t in text.split(",") if t.strip())
-    bad = [t for t in names if t not in PRECOMPILE_ENGINES]
-    if not names or bad or len(set(names)) != len(names):
-        raise argparse.ArgumentTypeError(
-            f"expected distinct names among {','.join(PRECOMPILE_ENGINES)}, got {text!r}")
-    return names
+    """``serial,lanes`` -> ``("serial", "lanes")`` (checked by ``precompile``)."""
+    return tuple(t.strip() for t in text.split(",") if t.strip())
 
 
 def _compile(args: argparse.Namespace) -> dict:
