@@ -191,7 +191,7 @@ class PanelFlutterEnv(gym.Env):
         self._act = np.zeros(1)
         # the kernel and its whole argument tuple, bound once (no tuple built per step)
         self._kernel = self.core._kernel
-        self._kernel_args = (self._act, *self.core._args)
+        self._kernel_args = (self._act, *self.core._serial_args)
         self._obs = self.core.obs
         self._obs0 = self.core.obs[0]
         self._out = self.core.out[0]

@@ -1,8 +1,8 @@
 r"""The batched panel core and the native vector environment of ``PanelFlutter-v0``.
 
 :class:`PanelBatch` holds ``B`` independent panels of one configuration as arrays and
-advances them by one control interval with one numba kernel call (:func:`_step_serial`
-for one panel, :func:`_step_parallel` over threads for many); the single environment
+advances them by one control interval with one numba kernel, :func:`_step` (called once,
+or for many panels in several threads at once); the single environment
 (:class:`smahc_env.env.PanelFlutterEnv`) is a batch of one, so both run the same
 arithmetic per panel and give bit-identical results.
 
@@ -55,12 +55,13 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from numba import njit, prange, types
+from numba import njit, types
 from numba.extending import intrinsic
 
 from solver.errors import SmahcInputError
 from solver.rom import newmark as _nm
 from solver.rom import unmanaged as _unmanaged
+from solver.rom.integrator import run_chunks
 from solver.rom.kernel_cache import flush_if_stale
 
 from .observations import fill_observation
@@ -94,11 +95,11 @@ INFO_KEYS = tuple((k, c) for c, k in enumerate(INFO_NAMES))
 # kernel parameters `prm`
 (PRM_H, PRM_NSUB, PRM_TAU, PRM_CDT, PRM_TMAX, PRM_LIMIT, PRM_WM, PRM_WH, PRM_WTERM, PRM_NEP,
  PRM_TREF, PRM_TOL, PRM_QSCALE, PRM_MAXIT, PRM_MODE, PRM_RHO, PRM_MU, PRM_STOL, PRM_SMAXIT,
- PRM_NS, PRM_PRED, PRM_STOP, PRM_NCHUNK) = range(23)
-PRM_OFLAGS = 23  # 5 observation flags
-PRM_OSCALES = 28  # 5 observation scales
-PRM_DIST = 33  # disturbance on (> 0): rows 2.. of SC hold the velocity kicks
-N_PRM = 34
+ PRM_NS, PRM_PRED, PRM_STOP) = range(22)
+PRM_OFLAGS = 22  # 5 observation flags
+PRM_OSCALES = 27  # 5 observation scales
+PRM_DIST = 32  # disturbance on (> 0): rows 2.. of SC hold the velocity kicks
+N_PRM = 33
 STATUS_NAMES = ("ok", "newton_not_converged", "nonfinite")
 _STATUS_OBJ = np.array(STATUS_NAMES, dtype=object)
 _REGIMES = np.array(["stable", "flutter", "unknown", "diverged"], dtype=object)
@@ -376,12 +377,13 @@ def _carve(wf, wi, N, nr, ncol, nsub, dim):
             buf, tlc)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq, W,
-                tab, prm,
-                Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, rec_q, rec_v, info, qtry, Js,
-                dinv, buf, tlc):
-    """One control interval of panel ``b`` (see the module docstring)."""
+                tab, prm, wk):
+    """One control interval of panel ``b`` (see the module docstring); ``wk``: the work
+    arrays of one slot (:func:`_carve`)."""
+    (Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, rec_q, rec_v, info, qtry, Js, dinv, buf,
+     tlc) = wk
     if pan[b, P_SKIP] != 0.0:
         return
     n = X.shape[2]
@@ -457,11 +459,16 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, 
     tlc[0] = dTh
     tlc[1] = lam_h
     tlc[2] = c
+    # int64 variables, not the literals 0 and 1: numba would type a specialisation of the
+    # engine for them; so the engine has the serial engine's argument types exactly and
+    # compiles (and caches) once for both (NewmarkStepper.integrate's call)
+    i0 = np.int64(0)
+    i1 = np.int64(1)
     _nm.panels_run(X[b, 0:1], X[b, 1:2], X[b, 2:3], tlc[0:1], tlc[1:2], tlc[2:3], prm[PRM_H],
                    int(prm[PRM_NSUB]), T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq,
                    prm[PRM_TOL], prm[PRM_QSCALE], int(prm[PRM_MAXIT]), int(prm[PRM_MODE]),
-                   prm[PRM_RHO], int(prm[PRM_PRED]), int(prm[PRM_STOP]), 0, 1,
-                   Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, 1, rec_q, rec_v, info)
+                   prm[PRM_RHO], int(prm[PRM_PRED]), int(prm[PRM_STOP]), i0, i1,
+                   Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX, i1, rec_q, rec_v, info)
     status = info[0, _nm.INFO_STATUS]
     steps = info[0, _nm.INFO_STEPS]
     motion, peak, motion_peak = interval_motion(rec_q, steps, qs, S, buf)
@@ -516,19 +523,6 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, 
     o[O_STATIC] = sstat
 
 
-@njit(cache=True)
-def _step_serial(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq, W,
-                 tab, prm, wf, wi):
-    """Advance every panel one control interval, serially (work slot 0)."""
-    B, _, n = X.shape
-    wk = _carve(wf[0], wi[0], n, Kstg.shape[1], Kstg.shape[2], int(prm[PRM_NSUB]),
-                max(obs.shape[1], int(prm[PRM_NS])))
-    for b in range(B):
-        _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq,
-                    W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7], wk[8],
-                    wk[9], wk[10], wk[11], wk[12], wk[13], wk[14], wk[15], wk[16])
-
-
 @intrinsic
 def _fetch_add(typingctx, counter, value):
     """Atomic ``counter[0] += value`` on an int64 array; returns the value before."""
@@ -544,45 +538,61 @@ def _fetch_add(typingctx, counter, value):
     return sig, codegen
 
 
-#: chunks of panels per thread in :func:`_step_parallel` (taken dynamically)
+#: chunks of panels per thread in a threaded step (taken dynamically, see :func:`_step`)
 CHUNKS_PER_THREAD = 8
 #: element of the counter array used (its own cache line whatever the alignment)
 _COUNTER_AT = 16
 
 
-@njit(cache=True, parallel=True)
-def _step_parallel(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq,
-                   W, tab, prm, wf, wi, counter):
-    """Advance every panel one control interval, over ``prm[PRM_NCHUNK]`` threads.
+@njit(cache=True, nogil=True)
+def _step(act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq, W, tab,
+          prm, wf, wi, counter, slot, size):
+    """Advance panels one control interval in work slot ``slot``, ``size`` panels at a time.
 
-    The panels form about :data:`CHUNKS_PER_THREAD` contiguous chunks per thread, which the
-    threads take one at a time from an atomic counter (``counter[_COUNTER_AT:]``, int64):
-    when one core of a shared machine runs slower, the other takes more chunks instead of
-    waiting. Each thread works in its own slot. Each panel's arithmetic is
-    :func:`_panel_step`, independent of the chunk, slot and thread: the results equal
-    :func:`_step_serial`'s bit for bit. (The caller sets the thread count:
-    ``numba.get_num_threads()`` inside the kernel would make it uncacheable.)
+    With one chunk (``size >= B``) this advances every panel, in order. Otherwise the
+    panels form ``ceil(B / size)`` contiguous chunks, which the calling thread takes one at a
+    time from an atomic counter (``counter[_COUNTER_AT]``, int64, zeroed by the caller)
+    until none is left; :meth:`PanelBatch.step` runs it in several Python threads at once
+    (it releases the GIL), one work slot each, about :data:`CHUNKS_PER_THREAD` chunks per
+    thread, so that a thread slowed by other work on its core takes fewer. Each panel's
+    arithmetic is :func:`_panel_step`, independent of the chunk, slot and thread: the
+    results do not depend on the threading, bit for bit.
+
+    One kernel for both, not a ``parallel=True`` one beside a serial one: numba
+    re-optimises a callee in every caller's library, so a second kernel around the
+    per-panel step (and the Newmark engine inside it) cost its whole compile again (34-36 s
+    of an 87-97 s cold start, measured with numba's compile events). For the same reason
+    :func:`_panel_step` is inlined here (``inline="always"``), not compiled in a library of
+    its own (9 s).
+
+    Parameters
+    ----------
+    act : ndarray (B,)
+        Actions.
+    X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA, pq, W, tab, prm
+        The batch's arrays (:class:`PanelBatch`).
+    wf, wi : ndarray (n_slots, nf), (n_slots, ni)
+        Flat float64 and int64 work buffers, one row per slot (:func:`work_sizes`).
+    counter : ndarray (2 * _COUNTER_AT,) int64
+    slot : int
+        Work slot, ``0 <= slot < n_slots``; one thread per slot at a time.
+    size : int
+        Panels per chunk, ``>= 1``.
     """
     B, _, n = X.shape
-    nth = max(1, min(B, int(prm[PRM_NCHUNK]), wf.shape[0]))
-    size = max(1, B // (CHUNKS_PER_THREAD * nth))
+    wk = _carve(wf[slot], wi[slot], n, Kstg.shape[1], Kstg.shape[2], int(prm[PRM_NSUB]),
+                max(obs.shape[1], int(prm[PRM_NS])))
     n_chunks = (B + size - 1) // size
     cnt = counter[_COUNTER_AT:]
-    cnt[0] = 0
-    for s in prange(nth):
-        wk = _carve(wf[s], wi[s], n, Kstg.shape[1], Kstg.shape[2], int(prm[PRM_NSUB]),
-                    max(obs.shape[1], int(prm[PRM_NS])))
-        while True:
-            ch = _fetch_add(cnt, 1)
-            if ch >= n_chunks:
-                break
-            b0 = ch * size
-            b1 = min(B, b0 + size)
-            for b in range(b0, b1):
-                _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d,
-                            MA, pq, W, tab, prm, wk[0], wk[1], wk[2], wk[3], wk[4], wk[5],
-                            wk[6], wk[7], wk[8], wk[9], wk[10], wk[11], wk[12], wk[13], wk[14],
-                            wk[15], wk[16])
+    ch = 0 if n_chunks == 1 else _fetch_add(cnt, 1)
+    while ch < n_chunks:
+        b1 = min(B, (ch + 1) * size)
+        for b in range(ch * size, b1):
+            _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, K3d, MA,
+                        pq, W, tab, prm, wk)
+        if n_chunks == 1:
+            break
+        ch = _fetch_add(cnt, 1)
 
 
 @njit(cache=True)
@@ -594,7 +604,7 @@ def _observe(row, q, v, S, T, T_amb, lam, lam_rate, prm):
 
 
 _KERNELS = (_table_interp, static_residual_jacobian, _static_zero_converged, static_newton,
-            _carve, _panel_step, _step_serial, _step_parallel, _observe)
+            _carve, _panel_step, _step, _observe)
 
 #: The engine kernel this module calls, and the parameters it passes (checked at run time
 #: so that a change of the engine's signature gives a clear error, not a numba typing one).
@@ -778,7 +788,8 @@ class PanelBatch:
     params : EnvParams
     num_envs : int
     parallel : bool, optional
-        Use the threaded kernel (default: when ``num_envs > 1``).
+        Step the panels in several threads (default: when ``num_envs > 1``; at most
+        ``numba.get_num_threads()``, see :meth:`step`).
 
     Attributes
     ----------
@@ -833,7 +844,6 @@ class PanelBatch:
         self.n_episode = params.episode_steps
         self.W = np.ascontiguousarray(np.vstack([self.spec.S, ph.W_nodes]))
         self.parallel = (B > 1) if parallel is None else bool(parallel)
-        self._kernel = _step_parallel if self.parallel else _step_serial
         self.X = np.zeros((B, 4, n))
         # exogenous inputs per control instant: lambda, T_amb, then the disturbance kicks
         self.SC = np.zeros((B, 2 + (n if params.disturbance > 0 else 0), self.n_episode + 1))
@@ -849,10 +859,11 @@ class PanelBatch:
         self._wi = np.zeros((n_slots, ni), dtype=np.int64)
         self._args = (self.X, self.SC, self.pan, self.out, self.obs, ph.T_grid, ph.K1g, ph.r0g,
                       ph.Kstg, ph.Kbg, ph.rom.K2, ph.rom.K3, ph.MA, ph.pq, self.W, ph.tab, self.prm,
-                      self._wf, self._wi)
-        # the parallel kernel also takes the chunk counter
-        self._kernel_args = self._args + ((np.zeros(2 * _COUNTER_AT, dtype=np.int64),)
-                                          if self.parallel else ())
+                      self._wf, self._wi, np.zeros(2 * _COUNTER_AT, dtype=np.int64))
+        # the whole call of one thread advancing every panel in order (slot 0, one chunk):
+        # the unthreaded step, and the single environment's (bound once, no tuple per step)
+        self._kernel = _step
+        self._serial_args = self._args + (0, B)
         self._Wn_q = ph.W_nodes
 
     @staticmethod
@@ -965,10 +976,26 @@ class PanelBatch:
 
     # ---- step ----------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> None:
-        """Advance every panel (``pan[:, P_SKIP] == 0``) one control interval."""
-        if self.parallel:
-            self.prm[PRM_NCHUNK] = numba.get_num_threads()
-        self._kernel(actions, *self._kernel_args)
+        """Advance every panel (``pan[:, P_SKIP] == 0``) one control interval.
+
+        Threaded (``parallel``): ``numba.get_num_threads()`` threads at most (one per work
+        slot, the calling one and a shared pool's, :func:`solver.rom.integrator.run_chunks`),
+        taking about :data:`CHUNKS_PER_THREAD` chunks of panels each from :func:`_step`'s
+        counter.
+        """
+        B = self.num_envs
+        nth = max(1, min(B, numba.get_num_threads(), self._wf.shape[0])) if self.parallel else 1
+        if nth == 1:
+            _step(actions, *self._serial_args)
+            return
+        size = max(1, B // (CHUNKS_PER_THREAD * nth))
+        args = self._args
+        args[-1][_COUNTER_AT] = 0
+
+        def chunk(s):
+            _step(actions, *args, s, size)
+
+        run_chunks(chunk, nth)
 
     # ---- info ----------------------------------------------------------------------
     def info(self, b: int) -> dict:
@@ -1036,7 +1063,8 @@ class PanelFlutterVectorEnv(_vector_env_base()):
         Truncate episodes after that many steps (at most the scenario's length,
         ``episode_time / control_dt``); ``gym.make_vec`` passes the registered value.
     parallel : bool, optional
-        Threaded kernel (default when ``num_envs > 1``).
+        Step in several threads (default when ``num_envs > 1``; see
+        :meth:`PanelBatch.step`).
     **kwargs
         Environment parameters (:func:`smahc_env.params.make_params`).
 

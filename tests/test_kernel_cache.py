@@ -61,7 +61,7 @@ def test_real_kernels_are_stamped():
     from solver.rom import newmark
 
     for kernel, name in [(newmark.panels_run, "solver_rom_newmark.deps"),
-                         (vector_env._step_serial, "smahc_env_vector_env.deps")]:
+                         (vector_env._step, "smahc_env_vector_env.deps")]:
         path = getattr(getattr(kernel, "_cache", None), "cache_path", None)
         assert path is not None
         assert (Path(path) / name).exists()

@@ -76,6 +76,7 @@ __all__ = [
     "integrate",
     "integrate_batch",
     "potential_energy",
+    "run_chunks",
     "total_energy",
 ]
 
@@ -269,7 +270,7 @@ def _forget_pool() -> None:
 os.register_at_fork(after_in_child=_forget_pool)
 
 
-def _run_chunks(fn, n_chunks: int) -> None:
+def run_chunks(fn, n_chunks: int) -> None:
     """``fn(s)`` for ``s = 0 .. n_chunks - 1``: chunk 0 in the calling thread, the others in
     a shared pool of threads (the kernels release the GIL), created on first use. Exceptions
     propagate; every chunk has finished when this returns.
@@ -895,7 +896,7 @@ class NewmarkStepper:
             _lanes.lanes_run(*head, b0, b1, w[1], w[2], w[3], w[6], w[5], w[7],
                              *works[s], info)
 
-        _run_chunks(chunk, n_chunks)
+        run_chunks(chunk, n_chunks)
         left = np.flatnonzero(info[:, _nm.INFO_STATUS] == _lanes.STATUS_FALLBACK)
         if left.size:
             full = (self.dt, n_steps, *self._settings())
@@ -957,7 +958,7 @@ class NewmarkStepper:
                 _nm.panels_run(*head, (s * B) // n_chunks, ((s + 1) * B) // n_chunks,
                                *self._work(s * st), 0, self._rec_dummy, self._rec_dummy, info)
 
-            _run_chunks(chunk, n_chunks)
+            run_chunks(chunk, n_chunks)
         return BatchResult(
             status_code=info[:, _nm.INFO_STATUS],
             steps_done=info[:, _nm.INFO_STEPS],
