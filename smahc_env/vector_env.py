@@ -72,6 +72,7 @@ __all__ = [
     "PanelBatch",
     "PanelFlutterVectorEnv",
     "PanelPhysics",
+    "warm_kernels",
     "load_physics",
 ]
 
@@ -1030,6 +1031,34 @@ class PanelBatch:
     def deflection(self, b: int) -> np.ndarray:
         """``w/h`` at the FE nodes of panel ``b``, shape (ny + 1, nx + 1)."""
         return self.rom.deflection_over_h(self.X[b, 0])
+
+
+#: the small panel :func:`warm_kernels` builds (the kernels' argument types do not depend on
+#: the mesh, the number of modes or the scenario)
+WARM_UP_PARAMS = {"config_overrides": {"mesh.nx": 4, "mesh.ny": 4},
+                  "table": {"dT": (0.0, 10.0, 20.0)}, "T_max": 41.0, "episode_time": 0.05,
+                  "cache": False}
+
+
+def warm_kernels() -> None:
+    """Compile (or load from numba's cache) the environments' kernels.
+
+    Builds a 4 x 4 panel in memory (:data:`WARM_UP_PARAMS`; no ROM or table written to
+    disk), then resets and steps a batch of one (the single environment's call) and a
+    threaded batch of 4; the same kernel, :func:`_step`, serves both, and
+    :meth:`PanelPhysics.static_state`'s static Newton runs at reset. ``smahc compile``
+    runs this after the Newmark engines (:func:`solver.rom.precompile.precompile`), whose
+    serial kernel the step calls.
+    """
+    from .params import make_params
+
+    params = make_params(**WARM_UP_PARAMS)
+    rng = np.random.default_rng(0)
+    for B, parallel in ((1, False), (4, True)):
+        batch = PanelBatch(params, B, parallel=parallel)
+        for b in range(B):
+            batch.reset_panel(b, rng)
+        batch.step(np.zeros(B))
 
 
 # ----------------------------------------------------------------------------- vector env

@@ -2,8 +2,9 @@
 
 The reference for "warm" is numba's own compile events (numba.core.event): after
 ``smahc compile``, a fresh process running the usual workflows (consistent acceleration,
-one-panel integration, a small batch on the serial engine, a large one on the lane engine)
-must compile none of the project's functions. The parts (here and in the worker) must
+one-panel integration, a small batch on the serial engine, a large one on the lane engine,
+the single environment and a threaded vector environment) must compile none of the
+project's functions. The parts (here and in the worker) must
 compile disjoint sets of functions (so no two processes write one cache file).
 """
 
@@ -38,6 +39,28 @@ def test_precompile_rejects_bad_input(engines, jobs, field):
     with pytest.raises(SmahcInputError) as e:
         precompile(engines, jobs=jobs)
     assert e.value.field == field
+
+
+@pytest.mark.parametrize("extra", [
+    [("env", print, "x")],  # not a pair
+    [(3, print)],  # name not a str
+    [("env", "print")],  # not callable
+    [("env", print), ("env", print)],  # repeated
+    [("serial", print)],  # an engine's name
+    [("shared", print)],  # a built-in part's name
+    ["env"],
+])
+def test_precompile_rejects_bad_extra_parts(extra):
+    """``extra`` must be (new name, callable) pairs; checked before anything compiles (the
+    callables here would fail the test if run)."""
+    def boom():
+        raise AssertionError("ran")
+
+    extra = [tuple(boom if x is print else x for x in e) if isinstance(e, tuple) else e
+             for e in extra]
+    with pytest.raises(SmahcInputError) as e:
+        precompile(("serial",), jobs=1, extra=extra)
+    assert e.value.field == "extra"
 
 
 @pytest.mark.parametrize("argv", [["--engines", "serial,bogus"], ["--engines", ""],
@@ -77,7 +100,20 @@ _WORKFLOW = textwrap.dedent("""
         q = 0.1 * rng.standard_normal((B, n)); v = np.zeros((B, n))
         a = s.consistent_acceleration(q, v, 37.0, 100.0, 0.01)
         info = st.advance(q, v, a, 37.0, 100.0, 0.01, 50)
-    print(json.dumps({"compiled": compiled, "ok": bool(res.converged and info.all_ok)}))
+    import smahc_env  # noqa: F401
+    from smahc_env.env import PanelFlutterEnv
+    from smahc_env.vector_env import PanelFlutterVectorEnv
+    kw = dict(config_overrides={"mesh.nx": 4, "mesh.ny": 4}, table={"dT": (0.0, 20.0)},
+              T_max=35.0, episode_time=0.1, cache=False)
+    single = PanelFlutterEnv(**kw)
+    single.reset(seed=0)
+    single.step(np.array([0.5], dtype=np.float32))
+    vec = PanelFlutterVectorEnv(num_envs=3, **kw)  # threaded
+    vec.reset(seed=0)
+    for _ in range(3):
+        vec.step(np.zeros((3, 1), dtype=np.float32))
+    ok = bool(res.converged and info.all_ok and vec.core.parallel)
+    print(json.dumps({"compiled": compiled, "ok": ok}))
 """)
 
 
@@ -100,10 +136,14 @@ def test_compile_warms_every_engine_for_a_fresh_process(tmp_path):
       and the engines' parts compile their kernel only (``panels_run``, ``lanes_run``):
       the shared and helper parts compiled every callee with the argument types the
       kernels pass (else a kernel would compile its own specialisation, possibly in both
-      processes at once); loading the worker's parts here compiles nothing;
+      processes at once); loading the worker's parts here compiles nothing; the
+      environments' part (``env``, here, last) compiles their kernel ``_step`` and its
+      own callees but no Newmark function: the environment calls the serial engine with
+      the engine's own argument types (one specialisation for both);
     * a fresh process running the usual workflows then compiles none of the project's
       functions (the warm-up produced exactly the specialisations they use);
-    * a second ``smahc compile`` finds everything in the cache.
+    * a second ``smahc compile`` finds everything in the cache; ``--no-env`` leaves the
+      environments' part out.
     """
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"),
                PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH"))
@@ -112,8 +152,9 @@ def test_compile_warms_every_engine_for_a_fresh_process(tmp_path):
     first = _run(cli, env)
     assert first["compiled_any"] and first["jobs"] == 2
     parts = {p["part"]: p for p in first["parts"]}
-    assert set(parts) == {"shared", "helpers", "serial", "lanes"}
+    assert list(parts) == ["shared", "helpers", "serial", "lanes", "env"]
     assert parts["shared"]["process"] == parts["serial"]["process"] == "this"
+    assert parts["env"]["process"] == "this"
     assert parts["helpers"]["process"] == parts["lanes"]["process"] == "worker"
     sets = {k: _ours(p["compiled"]) for k, p in parts.items()}
     for a in sets:
@@ -121,6 +162,8 @@ def test_compile_warms_every_engine_for_a_fresh_process(tmp_path):
             assert a == b or not (sets[a] & sets[b]), (a, b, sets[a] & sets[b])
     assert sets["serial"] == {"solver.rom.newmark.panels_run"}
     assert sets["lanes"] == {"solver.rom.lanes.lanes_run"}
+    assert "smahc_env.vector_env._step" in sets["env"]
+    assert all(n.startswith("smahc_env.") for n in sets["env"]), sets["env"]
     assert all(not _ours(p["load_compiled"]) for p in first["parts"])
 
     work = _run([sys.executable, "-c", _WORKFLOW], env)
@@ -129,6 +172,7 @@ def test_compile_warms_every_engine_for_a_fresh_process(tmp_path):
 
     again = _run(cli, env)
     assert not again["compiled_any"]
+    assert [p["part"] for p in _run([*cli, "--no-env"], env)["parts"]][-1] == "lanes"
 
 
 def test_a_failing_worker_is_reported(monkeypatch):

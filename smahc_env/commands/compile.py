@@ -1,8 +1,10 @@
-"""``smahc compile [--engines serial,lanes] [--jobs N] [--json]``: warm numba's cache.
+"""``smahc compile [--engines serial,lanes] [--no-env] [--jobs N] [--json]``: warm numba's cache.
 
 Compiles the Newmark engines (:func:`solver.rom.precompile.precompile`): the shared
 functions and the first engine here, the other engine's helpers and kernel in a worker
-process at the same time. Afterwards every process loads them from numba's cache
+process at the same time; then here the environments' kernel
+(:func:`smahc_env.vector_env.warm_kernels`, part ``env``; ``--no-env`` skips it), which
+calls the serial engine. Afterwards every process loads them from numba's cache
 (``NUMBA_CACHE_DIR`` when set). Progress lines go to stderr; the result (per part: where,
 seconds, functions compiled) to stdout.
 """
@@ -28,7 +30,12 @@ def _compile(args: argparse.Namespace) -> dict:
     def progress(msg: str) -> None:
         print(f"smahc compile: {msg}", file=sys.stderr, flush=True)
 
-    res = precompile(args.engines, jobs=args.jobs, progress=progress)
+    extra = ()
+    if args.env:
+        from smahc_env.vector_env import warm_kernels
+
+        extra = (("env", warm_kernels),)
+    res = precompile(args.engines, jobs=args.jobs, progress=progress, extra=extra)
     return {
         "wall_seconds": res.wall_seconds,
         "jobs": res.jobs,
@@ -54,8 +61,11 @@ def _human(result: dict) -> str:
 
 def register(subparsers) -> None:
     p = add_command(subparsers, "compile", func=_compile, human=_human,
-                    help="compile the Newmark engines into numba's cache (parallel)")
+                    help="compile the Newmark engines and the environments' kernel into "
+                         "numba's cache (parallel)")
     p.add_argument("--engines", type=_engines_arg, default=("serial", "lanes"),
                    help="comma-separated, among serial,lanes (default both)")
+    p.add_argument("--no-env", dest="env", action="store_false",
+                   help="skip the environments' kernel (smahc_env)")
     p.add_argument("--jobs", type=int_at_least(1), default=None,
                    help="processes (default: one per engine, at most the CPU count)")

@@ -62,7 +62,7 @@ class WarmupPart:
     part : str
         The part: ``"shared"`` (functions more than one part calls), ``"helpers"`` (the
         kernels' callees that call no shared function), ``"serial"`` or ``"lanes"`` (the
-        engine's kernel).
+        engine's kernel), or the name of one of :func:`precompile`'s ``extra`` parts.
     process : str
         ``"this"`` or ``"worker"`` (where it compiled).
     seconds : float
@@ -93,7 +93,8 @@ class PrecompileResult:
     Attributes
     ----------
     parts : tuple of WarmupPart
-        ``"shared"``, ``"helpers"``, then the engines in the order given.
+        ``"shared"``, ``"helpers"``, then the engines in the order given, then the
+        ``extra`` parts.
     wall_seconds : float
         From the call to the last part loaded here (s).
     jobs : int
@@ -207,8 +208,8 @@ _WARMUPS: dict[str, Callable] = {"shared": _warm_shared, "helpers": _warm_helper
                                  "serial": _warm_serial, "lanes": _warm_lanes}
 
 
-def _timed(part: str, system) -> tuple[float, tuple[str, ...]]:
-    """Run one warm-up here: (wall seconds, functions numba compiled meanwhile)."""
+def _timed(fn: Callable[[], object]) -> tuple[float, tuple[str, ...]]:
+    """Run ``fn()`` here: (wall seconds, functions numba compiled meanwhile)."""
     from numba.core import event
 
     compiled: list[str] = []
@@ -223,7 +224,7 @@ def _timed(part: str, system) -> tuple[float, tuple[str, ...]]:
 
     t0 = time.perf_counter()
     with event.install_listener("numba:compile", _Names()):
-        _WARMUPS[part](system)
+        fn()
     return time.perf_counter() - t0, tuple(dict.fromkeys(compiled))
 
 
@@ -294,7 +295,7 @@ def _finish_worker(proc: subprocess.Popen, what: str) -> dict:
 def _run_parts(parts: Sequence[str], system) -> list[dict]:
     out = []
     for part in parts:
-        secs, compiled = _timed(part, system)
+        secs, compiled = _timed(lambda p=part: _WARMUPS[p](system))
         out.append({"part": part, "seconds": secs, "compiled": list(compiled)})
     return out
 
@@ -317,13 +318,16 @@ def _worker_main(argv: Sequence[str]) -> int:
 
 # ------------------------------------------------------------------------------ entry
 def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None = None,
-               progress: Callable[[str], None] | None = None) -> PrecompileResult:
+               progress: Callable[[str], None] | None = None,
+               extra: Sequence[tuple[str, Callable[[], object]]] = ()) -> PrecompileResult:
     """Compile the Newmark engines into numba's cache, in parallel processes.
 
     With two processes: here ``"shared"`` (the functions more than one part calls) while a
     worker compiles ``"helpers"`` (the kernels' callees that call no shared function); then
     here the first engine's kernel while the worker compiles the other's, which then loads
-    here from the cache. With one: all of them here, in that order.
+    here from the cache. With one: all of them here, in that order. Then, here, the
+    ``extra`` warm-ups (e.g. ``smahc compile``'s environment kernels, which call the serial
+    engine: :func:`smahc_env.vector_env.warm_kernels`), once every engine is in the cache.
 
     Parameters
     ----------
@@ -334,6 +338,10 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
         ``min(2, len(engines))`` are used).
     progress : callable, optional
         Called with a one-line message as each part starts and ends.
+    extra : sequence of (str, callable), optional
+        Further parts ``(name, fn)``: ``fn()`` runs here after the engines, in order, each
+        reported as a part ``name`` (distinct names, none of the engines' or ``"shared"``,
+        ``"helpers"``).
 
     Returns
     -------
@@ -344,7 +352,8 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
     Raises
     ------
     SmahcInputError
-        An unknown or repeated engine, an empty list, or ``jobs < 1``.
+        An unknown or repeated engine, an empty list, ``jobs < 1``, or an ``extra`` entry
+        that is not a (new name, callable) pair.
     RuntimeError
         The worker process failed (its last lines of stderr are in the message).
     """
@@ -358,6 +367,13 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
         jobs = min(len(engines), os.cpu_count() or 1)
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
         raise SmahcInputError("jobs", f"expected an integer >= 1, got {jobs!r}")
+    extra = tuple(extra)
+    extra_names = [e[0] if isinstance(e, tuple) and len(e) == 2 and isinstance(e[0], str)
+                   and callable(e[1]) else None for e in extra]
+    if (None in extra_names or len(set(extra_names)) != len(extra_names)
+            or set(extra_names) & set(_WARMUPS)):
+        raise SmahcInputError("extra", f"expected (name, callable) pairs with distinct names "
+                                       f"other than {', '.join(_WARMUPS)}, got {list(extra)!r}")
     say = progress or (lambda msg: None)
 
     t0 = time.perf_counter()
@@ -378,7 +394,7 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
     try:
         for i, part in enumerate(local):
             say(f"{part}: compiling here")
-            secs, names = _timed(part, system)
+            secs, names = _timed(lambda p=part: _WARMUPS[p](system))
             done.append(WarmupPart(part, "this", secs, names))
             say(f"{part}: done in {secs:.1f} s")
             if i == 0 and proc is not None:  # shared is in the cache; wait for the helpers
@@ -388,14 +404,19 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
             remote += _finish_worker(proc, what)["parts"]
             say(f"{' + '.join(late)}: done in the worker; loading here")
             for r in remote:
-                load, load_names = _timed(r["part"], system)
+                load, load_names = _timed(lambda p=r["part"]: _WARMUPS[p](system))
                 done.append(WarmupPart(r["part"], "worker", float(r["seconds"]),
                                        tuple(r["compiled"]), load, load_names))
+        for name, fn in extra:  # every engine is in the cache now
+            say(f"{name}: compiling here")
+            secs, compiled = _timed(fn)
+            done.append(WarmupPart(name, "this", secs, compiled))
+            say(f"{name}: done in {secs:.1f} s")
     finally:
         if proc is not None and proc.poll() is None:  # after an error: leave no worker
             proc.kill()
             proc.communicate()
-    order = {e: i for i, e in enumerate(("shared", "helpers", *engines))}
+    order = {e: i for i, e in enumerate(("shared", "helpers", *engines, *extra_names))}
     done.sort(key=lambda p: order[p.part])
     return PrecompileResult(tuple(done), time.perf_counter() - t0, jobs, cache)
 
