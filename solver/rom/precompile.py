@@ -22,10 +22,13 @@ every callee is in numba's cache (``cache=True``) before a kernel that calls it 
 and every function is compiled by one process only: the processes write disjoint cache
 files. After the worker ends its parts load here from the cache in well under a second,
 and any process (a sweep, the CLI) loads both engines from it (``NUMBA_CACHE_DIR`` when
-set, else next to the sources). The environments' and the FE model's kernels are not part
-of it.
+set, else next to the sources). Further warm-ups (``extra``) then run here, once every
+engine is in the cache: ``smahc compile`` adds the environments' kernel
+(:func:`smahc_env.vector_env.warm_kernels`, which calls the serial engine; this package does
+not import the environments itself). The FE model has no numba kernels.
 
-``smahc compile [--engines serial,lanes] [--jobs N] --json`` is the command-line form.
+``smahc compile [--engines serial,lanes] [--no-env] [--jobs N] --json`` is the command-line
+form.
 
 With ``jobs=1``, or when numba has no writable cache (nothing could be handed over), every
 engine compiles in this process, one after the other.
