@@ -171,16 +171,19 @@ def test_same_seed_vector_rollouts_are_bit_identical(mixed):
         assert a.tobytes() == b.tobytes()
 
 
-def test_parallel_kernel_equals_serial_kernel(mixed):
-    """The threaded kernel (chunks over threads) gives the serial kernel's bytes."""
+@pytest.mark.parametrize("n", [5, 37])
+def test_parallel_kernel_equals_serial_kernel(mixed, n):
+    """Threaded stepping (chunks taken from an atomic counter by the pool's threads; 37
+    envs on 2 threads make 18 chunks of 2 panels and one of 1) gives the unthreaded step's
+    bytes."""
     outs = []
     for parallel in (False, True):
-        venv = PanelFlutterVectorEnv(num_envs=5, parallel=parallel, **mixed)
+        venv = PanelFlutterVectorEnv(num_envs=n, parallel=parallel, **mixed)
         venv.reset(seed=3)
         rng = np.random.default_rng(4)
         traj = []
         for _ in range(15):
-            o, r, te, tr, _ = venv.step(_actions(rng, 5))
+            o, r, te, tr, _ = venv.step(_actions(rng, n))
             traj += [o, r, te, tr, venv.core.X.copy()]
         outs.append(traj)
     for a, b in zip(*outs, strict=True):
