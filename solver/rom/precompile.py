@@ -231,6 +231,11 @@ def _timed(fn: Callable[[], object]) -> tuple[float, tuple[str, ...]]:
     return time.perf_counter() - t0, tuple(dict.fromkeys(compiled))
 
 
+def _timed_part(part: str, system) -> tuple[float, tuple[str, ...]]:
+    """:func:`_timed` of the registered warm-up ``part`` on ``system``."""
+    return _timed(lambda: _WARMUPS[part](system))
+
+
 def _cache_dir() -> str | None:
     """numba's cache directory of the Newmark kernels, None if it cannot cache them."""
     from solver.rom import lanes, newmark
@@ -298,7 +303,7 @@ def _finish_worker(proc: subprocess.Popen, what: str) -> dict:
 def _run_parts(parts: Sequence[str], system) -> list[dict]:
     out = []
     for part in parts:
-        secs, compiled = _timed(lambda p=part: _WARMUPS[p](system))
+        secs, compiled = _timed_part(part, system)
         out.append({"part": part, "seconds": secs, "compiled": list(compiled)})
     return out
 
@@ -397,7 +402,7 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
     try:
         for i, part in enumerate(local):
             say(f"{part}: compiling here")
-            secs, names = _timed(lambda p=part: _WARMUPS[p](system))
+            secs, names = _timed_part(part, system)
             done.append(WarmupPart(part, "this", secs, names))
             say(f"{part}: done in {secs:.1f} s")
             if i == 0 and proc is not None:  # shared is in the cache; wait for the helpers
@@ -407,7 +412,7 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
             remote += _finish_worker(proc, what)["parts"]
             say(f"{' + '.join(late)}: done in the worker; loading here")
             for r in remote:
-                load, load_names = _timed(lambda p=r["part"]: _WARMUPS[p](system))
+                load, load_names = _timed_part(r["part"], system)
                 done.append(WarmupPart(r["part"], "worker", float(r["seconds"]),
                                        tuple(r["compiled"]), load, load_names))
         for name, fn in extra:  # every engine is in the cache now
