@@ -858,9 +858,10 @@ class PanelBatch:
                             max(self.spec.dim, self.spec.n_sensors))
         self._wf = np.zeros((n_slots, nf))
         self._wi = np.zeros((n_slots, ni), dtype=np.int64)
+        self._counter = np.zeros(2 * _COUNTER_AT, dtype=np.int64)  # _step's chunk counter
         self._args = (self.X, self.SC, self.pan, self.out, self.obs, ph.T_grid, ph.K1g, ph.r0g,
                       ph.Kstg, ph.Kbg, ph.rom.K2, ph.rom.K3, ph.MA, ph.pq, self.W, ph.tab, self.prm,
-                      self._wf, self._wi, np.zeros(2 * _COUNTER_AT, dtype=np.int64))
+                      self._wf, self._wi, self._counter)
         # the whole call of one thread advancing every panel in order (slot 0, one chunk):
         # the unthreaded step, and the single environment's (bound once, no tuple per step)
         self._kernel = _step
@@ -991,7 +992,7 @@ class PanelBatch:
             return
         size = max(1, B // (CHUNKS_PER_THREAD * nth))
         args = self._args
-        args[-1][_COUNTER_AT] = 0
+        self._counter[_COUNTER_AT] = 0
 
         def chunk(s):
             _step(actions, *args, s, size)
