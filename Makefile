@@ -1,4 +1,4 @@
-# smahc: `make demo`, `make test`, `make lint`.
+# smahc: `make demo`, `make test`, `make lint` (`make warm`: numba's cache only).
 # Each target creates .venv when missing (python3.11, falling back to python3) and installs the
 # project once per change of pyproject.toml (stamp file). torch==2.13.0 is installed FIRST:
 # these machines provide that CPU build from a local wheel, while a plain `torch` requirement
@@ -9,8 +9,13 @@ PY      := $(VENV)/bin/python
 PIP     := $(PY) -m pip
 STAMP   := $(VENV)/.smahc-installed
 SMAHC   := $(VENV)/bin/smahc
+# numba's cache of the time-integration and environment kernels, warmed by `smahc compile`
+# (two processes) whenever a source changed: `make test` and `make demo` then load the kernels
+# instead of compiling them one after the other in their own process
+WARM    := $(VENV)/.smahc-kernels
+SOURCES := $(shell find solver smahc_env -name '*.py')
 
-.PHONY: test demo lint venv clean
+.PHONY: test demo lint venv warm clean
 
 $(PY):
 	python3.11 -m venv $(VENV) || python3 -m venv $(VENV)
@@ -22,10 +27,16 @@ $(STAMP): pyproject.toml | $(PY)
 
 venv: $(STAMP)
 
-test: $(STAMP)
+$(WARM): $(STAMP) $(SOURCES)
+	$(SMAHC) compile
+	touch $(WARM)
+
+warm: $(WARM)
+
+test: $(WARM)
 	$(PY) -m pytest -q
 
-demo: $(STAMP)
+demo: $(WARM)
 	$(SMAHC) reproduce --quick --out smahc-reproduce
 
 lint: $(STAMP)
