@@ -74,6 +74,18 @@ def _blas_threads():
     return threadpool_limits(limits=int(n) if n.isdigit() else 1, user_api="blas")
 
 
+def _kernel_notice(prog: str, enabled: bool):
+    """:func:`smahc_env.commands.kernel_compile_notice` for a command that runs numba
+    kernels; nothing otherwise (the other commands do not import numba)."""
+    import contextlib
+
+    if not enabled:
+        return contextlib.nullcontext()
+    from smahc_env.commands import kernel_compile_notice
+
+    return kernel_compile_notice(prog)
+
+
 class _UsageError(Exception):
     """An argparse usage error, turned into one stderr line and exit status 2."""
 
@@ -127,7 +139,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else 0
     prog = f"smahc {args.command}"
     try:
-        with _blas_threads():
+        with _blas_threads(), _kernel_notice(prog, getattr(args, "kernels", False)):
             result = args.func(args)
     except (ConfigError, SmahcInputError) as exc:
         print(_one_line(f"{prog}: error: {exc}"), file=sys.stderr)

@@ -6,8 +6,11 @@ A command module has one function ``register(subparsers)`` that adds its subcomm
 
 Helpers
 -------
-``add_command(subparsers, name, func=..., help=..., human=...)``
-    A subparser with ``--json`` and the ``func`` / ``human`` defaults set.
+``add_command(subparsers, name, func=..., help=..., human=..., kernels=...)``
+    A subparser with ``--json`` and the ``func`` / ``human`` / ``kernels`` defaults set.
+``kernel_compile_notice(prog)``
+    Context manager: reports on stderr each of the project's numba kernels compiled while
+    the command runs (the CLI enters it for commands added with ``kernels=True``).
 ``add_config_argument(parser)`` / ``config_from_args(args)``
     The ``CONFIG`` positional (a preset name or a TOML path) and its loading.
 ``finite_float``
@@ -22,9 +25,12 @@ Helpers
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
-from collections.abc import Callable, Mapping
-from typing import Any
+import sys
+import time
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any, TextIO
 
 from solver.errors import SmahcInputError
 
@@ -36,6 +42,8 @@ __all__ = [
     "parse_temperature_spec",
     "temperature_spec_arg",
     "format_human",
+    "kernel_compile_notice",
+    "KERNEL_PACKAGES",
     "MAX_TEMPERATURES",
 ]
 
@@ -51,6 +59,7 @@ def add_command(
     help: str,
     human: Callable[[dict], str] | None = None,
     description: str | None = None,
+    kernels: bool = False,
 ) -> argparse.ArgumentParser:
     """Add subcommand `name` with a ``--json`` flag.
 
@@ -68,6 +77,9 @@ def add_command(
         ``result -> str`` for the non-JSON output (default :func:`format_human`).
     description : str, optional
         Longer help text.
+    kernels : bool, optional
+        The command runs numba kernels (time integration, environments): the CLI reports
+        those it has to compile (:func:`kernel_compile_notice`). Default False.
 
     Returns
     -------
@@ -76,8 +88,73 @@ def add_command(
     """
     p = subparsers.add_parser(name, help=help, description=description or help)
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
-    p.set_defaults(func=func, human=human)
+    p.set_defaults(func=func, human=human, kernels=kernels)
     return p
+
+
+#: packages whose numba kernels :func:`kernel_compile_notice` reports
+KERNEL_PACKAGES: tuple[str, ...] = ("solver", "smahc_env")
+
+
+def _compile_failed(ev) -> bool:
+    """Whether numba's compile END event ``ev`` carries an exception.
+
+    Not ``ev.is_failed``: in numba 0.68 it returns ``exc_details is None``, i.e. True for a
+    successful compilation.
+    """
+    exc = getattr(ev, "_exc_details", None)
+    return isinstance(exc, tuple) and bool(exc) and exc[0] is not None
+
+
+@contextlib.contextmanager
+def kernel_compile_notice(prog: str, stream: TextIO | None = None) -> Iterator[None]:
+    """Report on ``stream`` each kernel of :data:`KERNEL_PACKAGES` numba compiles meanwhile.
+
+    numba compiles a kernel on its first call with new argument types and caches it on
+    disk; from an empty or stale cache (a new install, a changed source) that takes tens of
+    seconds, which would otherwise pass in silence. The first compilation prints one line
+    saying so, then each kernel called from Python prints its name and time when done
+    (its callees compile within it). Kernels loaded from the cache print nothing.
+
+    Parameters
+    ----------
+    prog : str
+        Prefix of every line (``"smahc simulate"``).
+    stream : text stream, optional
+        Where to write (default ``sys.stderr``, so ``--json`` output stays clean).
+    """
+    from numba.core import event
+
+    out = sys.stderr if stream is None else stream
+    open_compiles: list[tuple[str, float] | None] = []  # innermost last
+    announced = False
+
+    def ours(ev) -> str | None:
+        f = ev.data["dispatcher"].py_func
+        top = f.__module__.split(".", 1)[0]
+        return f"{f.__module__}.{f.__qualname__}" if top in KERNEL_PACKAGES else None
+
+    class _Notice(event.Listener):
+        def on_start(self, ev):
+            nonlocal announced
+            name = ours(ev) if not open_compiles else None  # called from Python
+            open_compiles.append(None if name is None else (name, time.perf_counter()))
+            if name is not None and not announced:
+                announced = True
+                print(f"{prog}: numba is compiling kernels into its cache (once per install "
+                      f"or source change; `smahc compile` does it ahead, in two processes)",
+                      file=out, flush=True)
+
+        def on_end(self, ev):
+            top = open_compiles.pop() if open_compiles else None
+            if top is not None:
+                name, t0 = top
+                done = "failed after" if _compile_failed(ev) else "in"
+                print(f"{prog}: compiled {name} {done} {time.perf_counter() - t0:.1f} s",
+                      file=out, flush=True)
+
+    with event.install_listener("numba:compile", _Notice()):
+        yield
 
 
 def add_config_argument(parser: argparse.ArgumentParser, dest: str = "config") -> None:

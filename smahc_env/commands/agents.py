@@ -146,7 +146,7 @@ def _eval_args(p, default_episodes: int) -> None:
 
 
 def register(subparsers) -> None:
-    p = add_command(subparsers, "train", func=_train, human=_human_train,
+    p = add_command(subparsers, "train", func=_train, human=_human_train, kernels=True,
                     help="train a PPO/SAC agent (stable-baselines3) on the vector env")
     p.add_argument("--algo", choices=("ppo", "sac"), required=True)
     p.add_argument("--out", required=True, help="output directory")
@@ -170,6 +170,7 @@ def register(subparsers) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     p = add_command(subparsers, "evaluate", func=_evaluate, human=_human_evaluate,
+                    kernels=True,
                     help="evaluate a controller on fixed seeds")
     p.add_argument("--controller", required=True,
                    help="none, max, scheduled, scheduled-standby, feedback, ppo-default, "
@@ -178,6 +179,7 @@ def register(subparsers) -> None:
     p.add_argument("--rrd", default=None, help="record the first episode to this .rrd")
 
     p = add_command(subparsers, "benchmark", func=_benchmark, human=_human_benchmark,
+                    kernels=True,
                     help="every controller on the same seeds: table and plots")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--controllers", default=None,

@@ -131,7 +131,7 @@ def _human(r: dict) -> str:
 
 
 def register(subparsers) -> None:
-    p = add_command(subparsers, "reproduce", func=_run, human=_human,
+    p = add_command(subparsers, "reproduce", func=_run, human=_human, kernels=True,
                     help="compute the paper's Figs. 4-11 and the validation report")
     p.add_argument("--out", default="smahc-reproduce",
                    help="output directory (default ./smahc-reproduce)")

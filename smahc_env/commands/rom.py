@@ -166,7 +166,7 @@ def _common(p, *, t_end=1.0):
 
 
 def register(subparsers) -> None:
-    p = add_command(subparsers, "simulate", func=_simulate,
+    p = add_command(subparsers, "simulate", func=_simulate, kernels=True,
                     help="time integration of the reduced-order model at (dT, lambda)")
     _common(p)
     p.add_argument("--lam", type=finite_float, required=True, help="dynamic pressure lambda")
@@ -175,12 +175,13 @@ def register(subparsers) -> None:
     p.add_argument("--plot", default=None, help="PNG of w/h at (0.75a, 0.5b) against time")
     p.add_argument("--rrd", default=None, help="write a rerun recording (.rrd)")
 
-    p = add_command(subparsers, "validate", func=_validate,
+    p = add_command(subparsers, "validate", func=_validate, kernels=True,
                     help="time-domain flutter onset against the damped eigen boundary")
     _common(p)
     p.add_argument("--rtol", type=positive_float, default=1e-3, help="relative bisection tolerance")
 
-    p = add_command(subparsers, "lco", func=_lco, help="limit-cycle amplitude against lambda")
+    p = add_command(subparsers, "lco", func=_lco, kernels=True,
+                    help="limit-cycle amplitude against lambda")
     _common(p)
     p.add_argument("--lam", type=_lam_spec, required=True, help="e.g. 400:1200:50")
     p.add_argument("--plot", default=None, help="PNG of the bifurcation diagram")
