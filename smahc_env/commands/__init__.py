@@ -114,7 +114,8 @@ def kernel_compile_notice(prog: str, stream: TextIO | None = None) -> Iterator[N
     disk; from an empty or stale cache (a new install, a changed source) that takes tens of
     seconds, which would otherwise pass in silence. The first compilation prints one line
     saying so, then each kernel called from Python prints its name and time when done
-    (its callees compile within it). Kernels loaded from the cache print nothing.
+    (its callees compile within it). Kernels loaded from the cache print nothing. Lines go
+    through ``tqdm.write``, so they land above a command's progress bars.
 
     Parameters
     ----------
@@ -124,10 +125,15 @@ def kernel_compile_notice(prog: str, stream: TextIO | None = None) -> Iterator[N
         Where to write (default ``sys.stderr``, so ``--json`` output stays clean).
     """
     from numba.core import event
+    from tqdm import tqdm
 
     out = sys.stderr if stream is None else stream
     open_compiles: list[tuple[str, float] | None] = []  # innermost last
     announced = False
+
+    def say(line: str) -> None:
+        tqdm.write(line, file=out)  # above a command's progress bars, which it redraws
+        out.flush()
 
     def ours(ev) -> str | None:
         f = ev.data["dispatcher"].py_func
@@ -141,17 +147,15 @@ def kernel_compile_notice(prog: str, stream: TextIO | None = None) -> Iterator[N
             open_compiles.append(None if name is None else (name, time.perf_counter()))
             if name is not None and not announced:
                 announced = True
-                print(f"{prog}: numba is compiling kernels into its cache (once per install "
-                      f"or source change; `smahc compile` does it ahead, in two processes)",
-                      file=out, flush=True)
+                say(f"{prog}: numba is compiling kernels into its cache (once per install "
+                    f"or source change; `smahc compile` does it ahead, in two processes)")
 
         def on_end(self, ev):
             top = open_compiles.pop() if open_compiles else None
             if top is not None:
                 name, t0 = top
                 done = "failed after" if _compile_failed(ev) else "in"
-                print(f"{prog}: compiled {name} {done} {time.perf_counter() - t0:.1f} s",
-                      file=out, flush=True)
+                say(f"{prog}: compiled {name} {done} {time.perf_counter() - t0:.1f} s")
 
     with event.install_listener("numba:compile", _Notice()):
         yield
