@@ -30,7 +30,10 @@ oscillation with ``|q_1| ~ 1``, ``dt = 0.004`` i.e. ~40 steps per period of the 
   the parallel warm-up ``solver.rom.precompile.precompile(jobs=2)`` (``smahc compile``)
   from an empty cache, then the cached load after it.
   The cold run points ``NUMBA_CACHE_DIR`` at a new empty directory instead of deleting the
-  shared ``__pycache__`` (other people use it); the cached run reuses that directory.
+  shared ``__pycache__`` (other people use it); the cached run reuses that directory;
+* at the end, issue #5's speed targets against what the run measured (:data:`TARGETS`), and
+  the dense N = 6 step against the issue's figure for it on these machines (about 3 us),
+  which says how fast the shared host was during the run.
 
 Usage::
 
@@ -540,6 +543,58 @@ def bench_compile():
     return res
 
 
+# --------------------------------------------------------------------------- targets
+#: issue #5's speed targets: (label, where in the results, "<=" or ">=", threshold)
+TARGETS = (
+    ("one step, N = 6 (us)", ("single", 6, "default"), "<=", 1.5),
+    ("one step, N = 12 (us)", ("single", 12, "default"), "<=", 6.0),
+    ("against the numpy step, N = 6 (x)", ("single", 6, "vs numpy"), ">=", 20.0),
+    ("batched N = 6, B = 1024, 2 threads (M panel-steps/s)", ("batch", "N=6,B=1024"), ">=",
+     2.0),
+    ("batched N = 12, B = 1024, 2 threads (M panel-steps/s)", ("batch", "N=12,B=1024"), ">=",
+     0.5),
+    ("cold compile, smahc compile / precompile(jobs=2) (s)", ("compile", "precompile"), "<=",
+     30.0),
+    ("cold compile, one process (s)", ("compile", "cold"), "<=", 30.0),
+    ("cached load, imports included (s)", ("compile", "cached"), "<=", 1.0),
+)
+#: the issue's figure for a straightforward numba kernel (dense tensors) at N = 6 on these
+#: machines, "about 3 us" a step: the dense row of a run against it says how fast the host is
+REFERENCE_DENSE_N6_US = 3.0
+
+
+def _measured(results, where):
+    """The value a :data:`TARGETS` entry refers to, or None when the run did not measure it."""
+    kind = where[0]
+    if kind == "single":
+        single = results["single"].get(where[1])
+        if single is None:
+            return None
+        rows = single["rows"]
+        default = next(r for name, r in rows.items() if name.startswith("default"))
+        if where[2] == "vs numpy":
+            return rows["numpy"]["us_per_step"] / default["us_per_step"]
+        return default["us_per_step"]
+    if kind == "batch":  # the engine advance() picks for the batch: lanes from B = 64
+        row = results["batch"].get(where[1], {}).get("lanes, 2")
+        return None if row is None else row["panel_steps_per_s"] / 1e6
+    comp = results.get("compile")
+    return None if comp is None else comp[where[1]]["total"]
+
+
+def target_rows(results):
+    """Issue #5's speed targets against a run's ``results``: a list of dicts (``target``,
+    ``threshold``, ``op``, ``measured``, ``met``), only for what the run measured."""
+    out = []
+    for label, where, op, threshold in TARGETS:
+        value = _measured(results, where)
+        if value is None:
+            continue
+        met = value <= threshold if op == "<=" else value >= threshold
+        out.append(dict(target=label, op=op, threshold=threshold, measured=value, met=met))
+    return out
+
+
 # --------------------------------------------------------------------------- main
 def _cpu_times():
     """The machine's CPU time counters (``/proc/stat``'s ``cpu`` line), or None."""
@@ -678,6 +733,16 @@ def main(argv=None):
     results["machine"]["steal_fraction"] = steal
     print(f"\n# load average after: {os.getloadavg()}; CPU time stolen by the hypervisor "
           f"during the run: {'n/a' if steal is None else f'{100 * steal:.1f} %'}")
+    results["targets"] = target_rows(results)
+    if results["targets"]:
+        print("\n## issue #5's speed targets")
+        print(_fmt_table([[t["target"], f"{t['op']} {t['threshold']:g}", f"{t['measured']:.3f}",
+                           "met" if t["met"] else "NOT MET"] for t in results["targets"]],
+                         ["target", "threshold", "measured", ""]))
+    if 6 in results["single"]:
+        dense = results["single"][6]["rows"]["dense"]["us_per_step"]
+        print(f"host speed: the dense N = 6 step took {dense:.2f} us, the issue's reference "
+              f"about {REFERENCE_DENSE_N6_US:g} us ({dense / REFERENCE_DENSE_N6_US:.2f}x)")
     if args.json == "-":
         print(json.dumps(results, indent=2, default=str))
     elif args.json:
