@@ -11,7 +11,8 @@ STAMP   := $(VENV)/.smahc-installed
 SMAHC   := $(VENV)/bin/smahc
 # numba's cache of the time-integration and environment kernels, warmed by `smahc compile`
 # (two processes) whenever a source changed: `make test` and `make demo` then load the kernels
-# instead of compiling them one after the other in their own process
+# instead of compiling them one after the other in their own process (a failed warm-up does
+# not stop them: they then compile what they need, and the next make tries again)
 WARM    := $(VENV)/.smahc-kernels
 SOURCES := $(shell find solver smahc_env -name '*.py')
 
@@ -28,8 +29,7 @@ $(STAMP): pyproject.toml | $(PY)
 venv: $(STAMP)
 
 $(WARM): $(STAMP) $(SOURCES)
-	$(SMAHC) compile
-	touch $(WARM)
+	$(SMAHC) compile && touch $(WARM) || echo "make: smahc compile failed; the tests compile what they need"
 
 warm: $(WARM)
 
