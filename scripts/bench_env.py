@@ -29,7 +29,7 @@ The machine's load is printed: on a shared 2-core machine absolute numbers vary 
 ratios measured in the same run vary less.
 
 Run: ``python scripts/bench_env.py [--repeats 5] [--envs 1 64 1024] [--mesh 8] [--json]``
-(``--mesh 4`` for a quick run on a 4 x 4 panel).
+(``--mesh 4`` for a quick run on a 4 x 4 panel). Past runs' figures: ``docs/performance.md``.
 """
 
 from __future__ import annotations

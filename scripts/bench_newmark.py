@@ -47,6 +47,8 @@ machine is shared: other processes make the wall times worse, never better, whil
 time does not count the time spent waiting for a core. On a virtual machine the hypervisor
 may also take CPU time from it (steal time): the share of the machine's CPU time stolen
 over the run (``/proc/stat``, Linux) is printed at the end; runs with much of it are slow.
+
+The record of what each optimisation gained in past runs is ``docs/performance.md``.
 """
 
 from __future__ import annotations

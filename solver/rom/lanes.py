@@ -8,10 +8,9 @@ serial kernel becomes one operation on a vector of 8 doubles, one per panel: an 
 instruction (:mod:`solver.rom.lanevec`; one 512-bit register on these machines). The
 per-panel decisions stay scalar loops over the lanes.
 
-Measured (``scripts/bench_newmark.py``, against the serial kernel in the same run, 1-2
-threads, B = 64 or 1024): 2.0-2.4x at N = 6, 1.5-1.9x at N = 12. At N = 12 the packed product
-``E(q)`` streams the 8 panels' coefficients (460 kB) from L2 at every iteration, and that
-is most of the time (54 % of the samples).
+It is worth its extra compilation on large batches only (about 2x at N = 6); the measured
+gains, and what was tried and left out, are in ``docs/performance.md``
+(``scripts/bench_newmark.py`` re-measures them).
 
 Same results, bit for bit
 -------------------------
@@ -24,14 +23,8 @@ write it, and the group iterates until its last lane has converged. So every pan
 result equals :func:`~solver.rom.newmark.panels_run`'s bit for bit, whatever the other
 panels of its group, and batched == single still holds (tested).
 
-What was tried and left out: the same kernel on lane tuples built by small ``@njit``
-functions (vectorised only with LLVM's SLP pass, which numba leaves off, and 17 s of
-compilation, the same as with the intrinsics: most of the compile time is numba's own
-for this long function); 4 lanes (1.2-1.3x slower than 8 at N = 6); the coefficients
-stored pair-major (``Kst[p, r, l]``, one contiguous stretch per pair, sums in a register:
-1.2x against 1.5x at N = 12). The per-lane loops run to a count read at run time, not to
-the constant ``LANES``, so that LLVM does not unroll them (that changed neither the speed
-nor the compile time measurably; kept as the smaller code).
+The per-lane loops run to a count read at run time, not to the constant ``LANES``, so
+that LLVM does not unroll them.
 
 Scope
 -----

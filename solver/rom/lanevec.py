@@ -7,11 +7,9 @@ operation the scalar code would perform (no fusion into FMA, no reassociation), 
 are those of the scalar code bit for bit.
 
 Why intrinsics, not small ``@njit`` functions on tuples: those give vector code only when
-LLVM's SLP vectorizer is on, which numba turns off by default (switching it on means
-changing numba's global configuration around a compilation), and LLVM's choice of vector
-width (256 bits there) applies; here the vector instructions are written out, 512 bits
-wide where the machine has them. The compile time was the same (about 17 s for the lane
-kernel either way).
+LLVM's SLP vectorizer is on, which numba turns off by default, and LLVM then chooses the
+vector width; here the vector instructions are written out, 512 bits wide where the machine
+has them (the comparison is in ``docs/performance.md``).
 
 Arrays passed in must be C-contiguous ``float64`` (``int64`` for masks) with a last axis of
 ``LANES`` (a first axis of ``LANES`` for :func:`vcol`); the index arguments address the

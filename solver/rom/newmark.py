@@ -132,10 +132,10 @@ whatever the thread count. Large batches with the default policy go through
 :func:`solver.rom.lanes.lanes_run` instead (8 panels in lock-step, one per SIMD lane), which
 performs this kernel's operations per panel and gives the same results bit for bit.
 One kernel and no ``parallel=True`` region also means one compilation: a numba function
-that calls another re-optimises the callee's code in its own library, which for this
-kernel costs as much as compiling it. Not used: ``fastmath`` (reassociation and FMA
-contraction would tie the results to the vectorisation and inlining decisions of each
-call site).
+that calls another re-optimises the callee's code in its own library. Not used:
+``fastmath`` (reassociation and FMA contraction would tie the results to the vectorisation
+and inlining decisions of each call site). What each of these choices gained, measured, is
+in ``docs/performance.md``.
 
 Status codes (per panel): ``STATUS_OK`` (0), ``STATUS_NEWTON`` (1: no convergence in
 ``max_iter`` iterations, or an exactly singular Jacobian), ``STATUS_NONFINITE`` (2: NaN/Inf

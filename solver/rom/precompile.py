@@ -2,11 +2,11 @@ r"""Warm numba's on-disk cache of the Newmark engines, compiling them in paralle
 
 numba compiles a kernel when it is first called with new argument types, and holds one
 process-wide lock while it does: in one process the two engines of
-:class:`~solver.rom.integrator.NewmarkStepper` compile one after the other, 20-28 s
-(``"serial"``: :func:`~solver.rom.newmark.panels_run` and its callees) and then
-13-20 s (``"lanes"``: :func:`~solver.rom.lanes.lanes_run`) on this project's 2-core
-machines, depending on their phase. :func:`precompile` splits that work over two
-processes, in two phases:
+:class:`~solver.rom.integrator.NewmarkStepper` compile one after the other (``"serial"``:
+:func:`~solver.rom.newmark.panels_run` and its callees, then ``"lanes"``:
+:func:`~solver.rom.lanes.lanes_run`; tens of seconds each from an empty cache, measured in
+``docs/performance.md``). :func:`precompile` splits that work over two processes, in two
+phases:
 
 1. here, ``"shared"``: the functions more than one part calls (the per-panel coefficients,
    the linearised predictor's setup, the packed coefficients' interpolation, ``E(q)`` and

@@ -4,10 +4,8 @@ numba counts references to the memory behind every array it handles (NRT). Each 
 (``row = A[k]``), each array handed to an inlined function, adds an increment and a
 decrement of that count: an atomic, locked instruction, which also drains the store
 buffer. The reference-count pruning pass removes many of the pairs, not those that cross
-the loops and branches of a long kernel. In the Newmark kernel at N = 6 there were 20 of
-them per Newton iteration (counted with a debugger); without them the kernel runs 1.10-1.14x
-faster at N = 6 and 1.02-1.04x at N = 12 (in-process interleaved timings, same results bit
-for bit).
+the loops and branches of a long kernel, where they cost measurable time (the count and the
+gain are in ``docs/performance.md``).
 
 A view made by :func:`borrowed` has a null meminfo: numba's increments and decrements of it,
 and of all views taken from it, are no-ops, and LLVM drops them. It must not outlive the
