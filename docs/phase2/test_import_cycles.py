@@ -17,6 +17,9 @@ Imports under ``if TYPE_CHECKING:`` are ignored (they never run). ``import a.b.c
 edge to ``a.b.c``; ``from a.b import c`` an edge to ``a.b.c`` when that is a module, else to
 ``a.b``. The implicit import of a module's parent packages is not an edge (the project's
 package ``__init__`` files import nothing heavy; an explicit ``from solver import x`` is).
+Imports by name at run time (``importlib.import_module``: the CLI's ``COMMAND_MODULES``, the
+lazy attributes of ``solver.rom``) are not seen; they point from a registry down to its
+entries, which do not import it back.
 
 Run: ``python -m pytest -q docs/phase2/test_import_cycles.py`` (not collected by the default
 run: ``testpaths = ["tests"]``). Today it fails on the three known cycles; see
