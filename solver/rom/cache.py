@@ -57,7 +57,7 @@ __all__ = [
 ]
 
 #: Version of the file layout (part of the key and stored in every file).
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 
 _log = logging.getLogger(__name__)
 
@@ -157,6 +157,7 @@ def _meta(rom) -> dict:
 
     meta = {name: getattr(rom, name) for name in FLOAT_FIELDS + STR_FIELDS + INT_FIELDS}
     meta["basis_info"] = rom.basis_info
+    meta["certificate"] = rom.certificate
     meta["format_version"] = FORMAT_VERSION
     meta["fe_code"] = fe_code_fingerprint()
     return meta
@@ -318,7 +319,8 @@ def load_rom(path: str | os.PathLike, expected_key: str | None = None, *,
     arrays = _unpack(stored, path)
     try:
         kwargs = {name: meta[name] for name in FLOAT_FIELDS + STR_FIELDS + INT_FIELDS}
-        return ReducedModel(**kwargs, **arrays, basis_info=meta["basis_info"])
+        return ReducedModel(**kwargs, **arrays, basis_info=meta["basis_info"],
+                            certificate=meta.get("certificate", {}))
     except (KeyError, TypeError, ValueError) as exc:
         raise RomCacheError(f"{path}: inconsistent content ({exc})") from None
 

@@ -155,7 +155,10 @@ __all__ = [
 ]
 
 #: Version of the reduction algorithm (part of the cache key).
-ALGORITHM_VERSION = 2
+ALGORITHM_VERSION = 3
+
+#: Largest basis the certificate's enrichment builds (:func:`build_reduced_model`).
+DEFAULT_MAX_BASIS = 24
 
 #: Width (deg C) of the grid interval placed just below ``A_s`` (the ``N_T`` jump).
 JUMP_WIDTH = 1e-3
@@ -245,7 +248,12 @@ class ReducedModel:
     basis_info : dict
         ``kind`` ("modes" or "modes+static"), ``dT_basis``, ``n_modes``,
         ``omega_nondim`` of the basis modes, ``static_shapes`` (descriptions of the
-        kept shapes), ``dropped`` (shapes already in the span), ``mesh``.
+        kept shapes), ``dropped`` (shapes already in the span), ``mesh``; with a
+        certificate also ``requested_n_modes`` and ``enrichment`` (one entry per
+        enrichment step: ``N`` and the certificate's worst difference).
+    certificate : dict
+        :meth:`solver.rom.certificate.Certificate.to_dict` of this ROM (FE and ROM
+        flutter boundaries per certified temperature); empty when not certified.
     """
 
     config_hash: str
@@ -273,6 +281,7 @@ class ReducedModel:
     w_center: np.ndarray
     basis: np.ndarray
     basis_info: dict = field(default_factory=dict)
+    certificate: dict = field(default_factory=dict)
 
     def __post_init__(self):
         for name in ARRAY_FIELDS:
@@ -283,6 +292,8 @@ class ReducedModel:
             object.__setattr__(self, name, float(getattr(self, name)))
         object.__setattr__(self, "n_modes", int(self.n_modes))
         object.__setattr__(self, "basis_info", json.loads(json.dumps(self.basis_info)))
+        object.__setattr__(self, "certificate",
+                           json.loads(json.dumps(self.certificate or {}, allow_nan=False)))
         n, nT = self.Mq.shape[0], self.dT_grid.shape[0]
         expected = {
             "dT_grid": (nT,), "Mq": (n, n), "Aq": (n, n), "pq": (n,), "K1": (nT, n, n),
@@ -416,8 +427,13 @@ class ReducedModel:
         """
         q = self._q(q)
         K1, K2, K3, _ = self.coefficients(dT)
-        J = (K1 + 2.0 * np.einsum("ijk,...k->...ij", K2, q)
-             + 3.0 * np.einsum("ijkl,...k,...l->...ij", K3, q, q, optimize=True))
+        n = self.N
+        if q.ndim == 1:  # one state: two matrix-vector products (no einsum planning)
+            J = K1 + 2.0 * (K2.reshape(n * n, n) @ q).reshape(n, n) + 3.0 * (
+                K3.reshape(n * n, n * n) @ np.outer(q, q).ravel()).reshape(n, n)
+        else:
+            J = (K1 + 2.0 * np.einsum("ijk,...k->...ij", K2, q)
+                 + 3.0 * np.einsum("ijkl,...k,...l->...ij", K3, q, q, optimize=True))
         if lam != 0.0:
             J = J + float(lam) * self.Aq
         return J
@@ -655,14 +671,14 @@ def _static_shape_specs(static_shapes, n_b: int, n: int) -> list[tuple[dict, obj
                 raise SmahcInputError(f"static_shapes[{k}]", "must be finite and nonzero")
             out.append(({"vector_sha256": hashlib.sha256(arr.tobytes()).hexdigest()}, arr))
             continue
-        if isinstance(s, tuple | list) and len(s) == 2 and s[0] == "flutter":
+        if isinstance(s, tuple | list) and len(s) == 2 and s[0] in ("flutter", "aerostatic"):
             try:
                 dT = float(s[1])
             except (TypeError, ValueError):
                 dT = float("nan")
             if not np.isfinite(dT):
-                raise SmahcInputError(f"static_shapes[{k}]", "('flutter', dT) needs a finite dT")
-            out.append(({"flutter_dT": dT}, ("flutter", dT)))
+                raise SmahcInputError(f"static_shapes[{k}]", f"('{s[0]}', dT) needs a finite dT")
+            out.append(({f"{s[0]}_dT": dT}, (s[0], dT)))
             continue
         try:
             dT, lam = (float(x) for x in s)
@@ -705,15 +721,9 @@ def _fe_flutter_shapes(model, dT: float, what: str) -> tuple[np.ndarray, np.ndar
     +0.2 %); these two shapes make the ROM's boundary at ``dT`` exact in the limit and
     within ~0.3 % for any N >= 8 (measured on paper-plate and paper-shell-1).
     """
-    from solver.flutter import aeroelastic_eigs, flutter_boundary, growth_rates
+    from solver.flutter import aeroelastic_eigs, growth_rates
 
-    fr = flutter_boundary(model, dT, criterion="damped")
-    lam = fr.lambda_cr_damped if np.isfinite(fr.lambda_cr_damped) else fr.lambda_cr
-    if not np.isfinite(lam):
-        raise ConvergenceError(f"{what}: flutter shapes at dT = {dT:g} C",
-                               f"no flutter boundary there (status {fr.status})",
-                               {"status": fr.status})
-    W = _fe_static_W(model, dT, lam, what)
+    lam, W = _fe_critical_state(model, dT, what)
     k, phi = aeroelastic_eigs(model, W, dT, lam, vectors=True)
     n = min(len(k), 8)
     re, _ = growth_rates(k[:n], float(np.sqrt(lam * model.config.aero.C_a)))
@@ -723,6 +733,49 @@ def _fe_flutter_shapes(model, dT: float, what: str) -> tuple[np.ndarray, np.ndar
         v = v.conj()
     v = v / v[_canonical_index(v)]  # fix the complex phase: the largest entry real
     return np.ascontiguousarray(v.real), np.ascontiguousarray(v.imag)
+
+
+_FE_CRITICAL: dict = {}
+_FE_BOUNDARY: dict = {}
+
+
+def fe_boundary(model, dT: float):
+    """:func:`solver.flutter.flutter_boundary` (damped criterion, defaults) at ``dT``,
+    memoised per model in the process (basis shapes and certificate share it)."""
+    from solver.flutter import flutter_boundary
+
+    key = (id(model), float(dT))
+    hit = _FE_BOUNDARY.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    fr = flutter_boundary(model, float(dT), criterion="damped")
+    if len(_FE_BOUNDARY) > 64:
+        _FE_BOUNDARY.clear()
+    _FE_BOUNDARY[key] = (model, fr)
+    return fr
+
+
+def _fe_critical_state(model, dT: float, what: str) -> tuple[float, np.ndarray]:
+    """FE damped boundary ``lambda_cr`` at ``dT`` and the FE static state ``W_s`` there.
+
+    Memoised per model and ``dT`` in the process (the flutter and aerostatic shapes and
+    the certificate of one build share it).
+    """
+    key = (id(model), float(dT))
+    hit = _FE_CRITICAL.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1], hit[2]
+    fr = fe_boundary(model, dT)
+    lam = fr.lambda_cr_damped if np.isfinite(fr.lambda_cr_damped) else fr.lambda_cr
+    if not np.isfinite(lam):
+        raise ConvergenceError(f"{what}: flutter shapes at dT = {dT:g} C",
+                               f"no flutter boundary there (status {fr.status})",
+                               {"status": fr.status})
+    W = _fe_static_W(model, dT, lam, what)
+    if len(_FE_CRITICAL) > 64:
+        _FE_CRITICAL.clear()
+    _FE_CRITICAL[key] = (model, float(lam), W)
+    return float(lam), W
 
 
 def _fe_static_W(model, dT: float, lam: float, what: str) -> np.ndarray:
@@ -755,7 +808,11 @@ def modal_basis(model, n_modes: int = 12, basis_dT: float = 0.0, static_shapes=(
         Each a ``(dT, lambda)`` pair (the FE static ``W_b`` there, by continuation from
         ``dT = 0`` with the postbuckled seed), a ``("flutter", dT)`` pair (the real and
         imaginary parts of the FE critical flutter mode at ``dT``: see
-        :func:`_fe_flutter_shapes`), or a vector ``W_b`` (n_b,) / ``W`` (n,).
+        :func:`_fe_flutter_shapes`), an ``("aerostatic", dT)`` pair (the FE static
+        ``W_b`` at ``(dT, lambda_cr(dT))``, the aerostatic deflection at the FE damped
+        boundary: without it a curved or heated panel's ROM boundary is 0.2-0.9 % high,
+        with it within 1e-4 on the validation family, see ``docs/rom-basis.md``), or a
+        vector ``W_b`` (n_b,) / ``W`` (n,).
         Orthogonalised (twice, modified Gram-Schmidt) in the ``M_b`` inner product
         against the previous columns; a shape whose remainder is below 1e-8 of its
         ``M_b`` norm is dropped and listed in ``info["dropped"]``.
@@ -788,6 +845,9 @@ def modal_basis(model, n_modes: int = 12, basis_dT: float = 0.0, static_shapes=(
         elif payload[0] == "flutter":
             re, im = _fe_flutter_shapes(model, payload[1], f"static_shapes[{k}]")
             vectors += [({**desc, "part": "real"}, re), ({**desc, "part": "imag"}, im)]
+        elif payload[0] == "aerostatic":
+            lam, W = _fe_critical_state(model, payload[1], f"static_shapes[{k}]")
+            vectors.append(({**desc, "lam": lam}, np.array(W[: model.n_b])))
         else:
             vectors.append((desc, _fe_static_Wb(model, payload[0], payload[1],
                                                 f"static_shapes[{k}]")))
@@ -1113,24 +1173,39 @@ def _as_model(config_or_model):
     return build_model(config_or_model)
 
 
-def basis_options(n_modes: int, basis_dT: float, static_shapes, model) -> dict:
+def basis_options(n_modes: int, basis_dT: float, static_shapes, model, certify_dT=None,
+                  tolerance=None, max_basis=None) -> dict:
     """The JSON-able basis options that enter the cache key."""
     specs = _static_shape_specs(static_shapes, model.n_b, model.n)
-    return {"n_modes": int(n_modes), "basis_dT": float(basis_dT),
+    opts = {"n_modes": int(n_modes), "basis_dT": float(basis_dT),
             "static_shapes": [d for d, _ in specs]}
+    if certify_dT is not None:
+        opts["certify"] = {"dT": [float(x) for x in certify_dT], "tolerance": float(tolerance),
+                           "max_basis": int(max_basis)}
+    return opts
 
 
-def build_reduced_model(model, n_modes: int = 12, dT_grid=None, basis_dT: float = 0.0,
-                        static_shapes=(), key: str = "", progress=None) -> ReducedModel:
-    """Build a :class:`ReducedModel` (no cache): basis, operators, coefficients on the grid.
+def _check_certify(certify_dT, tolerance, max_basis, grid):
+    if certify_dT is None:
+        return None, tolerance, max_basis
+    try:
+        temps = sorted({float(x) for x in np.atleast_1d(np.asarray(certify_dT, dtype=float))})
+    except (TypeError, ValueError):
+        raise SmahcInputError("certify_dT", "must be a sequence of temperature rises") from None
+    if not temps or not all(np.isfinite(temps)):
+        raise SmahcInputError("certify_dT", "needs at least one finite temperature rise")
+    if temps[0] < grid[0] or temps[-1] > grid[-1]:
+        raise SmahcInputError("certify_dT", f"{temps} C must lie inside the ROM's grid "
+                              f"[{grid[0]:g}, {grid[-1]:g}] C")
+    if not (np.isfinite(tolerance) and 0 < tolerance < 1):
+        raise SmahcInputError("tolerance", f"must be in (0, 1) (got {tolerance})")
+    return temps, float(tolerance), int(max_basis)
 
-    Parameters as :func:`reduce_model`; ``model`` is a PanelModel; ``progress`` is called
-    with the number of grid temperatures done.
-    """
+
+def _assemble(model, basis, grid, key, progress=None, certificate=None) -> ReducedModel:
+    """The :class:`ReducedModel` of ``basis`` on ``grid`` (coefficients computed exactly)."""
     from solver.config import config_hash
 
-    grid = default_dT_grid(model.config) if dT_grid is None else _check_grid(dT_grid)
-    basis = modal_basis(model, n_modes, basis_dT, static_shapes)
     Phi = basis.Phi
     ops = reduction_operators(model, Phi)
     N, nT = Phi.shape[1], grid.size
@@ -1162,11 +1237,78 @@ def build_reduced_model(model, n_modes: int = 12, dT_grid=None, basis_dT: float 
         omega0=model.omega0, mu_over_M=float(cfg.aero.C_a), a=model.a, b=model.b, h=model.h,
         H=model.H, T_ref=float(cfg.T_ref), rho_h=model.rho_h, D110=model.D110,
         w_nodes=w_nodes, w_center=w_center, basis=Phi, basis_info=basis.info,
+        certificate=certificate or {},
     )
 
 
+def build_reduced_model(model, n_modes: int = 12, dT_grid=None, basis_dT: float = 0.0,
+                        static_shapes=(), key: str = "", progress=None, *, certify_dT=None,
+                        tolerance: float | None = None,
+                        max_basis: int = DEFAULT_MAX_BASIS, warn: bool = True) -> ReducedModel:
+    """Build a :class:`ReducedModel` (no cache): basis, operators, coefficients on the grid.
+
+    Parameters as :func:`reduce_model`; ``model`` is a PanelModel; ``progress`` is called
+    with the number of grid temperatures done.
+    """
+    from solver.rom.certificate import DEFAULT_TOLERANCE, certify, warn_if_failed
+
+    grid = default_dT_grid(model.config) if dT_grid is None else _check_grid(dT_grid)
+    tolerance = DEFAULT_TOLERANCE if tolerance is None else float(tolerance)
+    temps, tolerance, max_basis = _check_certify(certify_dT, tolerance, max_basis, grid)
+    basis = modal_basis(model, n_modes, basis_dT, static_shapes)
+    if temps is None:
+        return _assemble(model, basis, grid, key, progress)
+    # enrichment: certify a trial ROM on the certified temperatures only (exact there),
+    # add in-vacuo modes two at a time until it passes or the basis reaches max_basis
+    fe_results: dict = {}
+    steps = []
+    m = int(n_modes)
+    shapes = list(static_shapes or ())
+    while True:
+        trial = _assemble(model, basis, np.asarray(temps, float), key)
+        cert = certify(trial, model, temps, tolerance=tolerance, fe_results=fe_results)
+        steps.append({"N": trial.N, "n_modes": m, "passed": cert.passed,
+                      "worst_rel_diff": _finite_or_none(cert.worst_rel_diff),
+                      "static_shapes": len(basis.info["static_shapes"])})
+        if cert.passed:
+            break
+        failing = [e["dT"] for e in cert.entries if not e["passed"]]
+        have = {(s[0], float(s[1])) for s in shapes if isinstance(s, tuple | list)
+                and len(s) == 2 and s[0] in ("flutter", "aerostatic")}
+        add = [(kind, d) for d in failing for kind in ("flutter", "aerostatic")
+               if (kind, d) not in have]
+        if add and trial.N + 3 * len(failing) <= max_basis:
+            shapes = shapes + add
+        elif trial.N + 2 <= max_basis and m + 2 <= model.n_b:
+            m += 2
+        else:
+            break
+        try:
+            basis = modal_basis(model, m, basis_dT, shapes)
+        except ConvergenceError as exc:
+            steps.append({"error": str(exc)})
+            break
+    info = dict(basis.info, requested_n_modes=int(n_modes), enrichment=steps,
+                max_basis=int(max_basis))
+    basis = Basis(basis.Phi, basis.n_modes, info)
+    same_grid = np.array_equal(np.asarray(temps, float), grid)
+    rom = trial if same_grid else _assemble(model, basis, grid, key, progress)
+    if not same_grid:
+        cert = certify(rom, model, temps, tolerance=tolerance, fe_results=fe_results)
+    rom = dataclasses.replace(rom, key=key, basis_info=info, certificate=cert.to_dict())
+    if warn:
+        warn_if_failed(cert, "smahc rom")
+    return rom
+
+
+def _finite_or_none(x):
+    return float(x) if x is not None and np.isfinite(x) else None
+
+
 def reduce_model(config_or_model, n_modes: int = 12, dT_grid=None, basis_dT: float = 0.0,
-                 static_shapes=(), cache=True) -> ReducedModel:
+                 static_shapes=(), cache=True, *, certify_dT=None,
+                 tolerance: float | None = None, max_basis: int = DEFAULT_MAX_BASIS
+                 ) -> ReducedModel:
     """The exact cubic ROM of a panel (formulation sec. 7), from the cache when valid.
 
     Parameters
@@ -1175,7 +1317,8 @@ def reduce_model(config_or_model, n_modes: int = 12, dT_grid=None, basis_dT: flo
         A configuration (anything :func:`solver.config.load_config` accepts) or a
         built FE model (its ``config`` sets the hash, so mesh overrides count).
     n_modes : int
-        Number of in-vacuo modes in the basis.
+        Number of in-vacuo modes in the basis (the requested size; the certificate's
+        enrichment may add more).
     dT_grid : array_like (nT,), optional
         Temperature rises (deg C), strictly increasing (default :func:`default_dT_grid`).
     basis_dT : float
@@ -1186,6 +1329,16 @@ def reduce_model(config_or_model, n_modes: int = 12, dT_grid=None, basis_dT: flo
     cache : bool or str or Path
         True: the default cache directory (``$SMAHC_CACHE_DIR`` or ``~/.cache/smahc/rom``);
         a path: that directory; False: build without reading or writing a cache.
+    certify_dT : sequence of float, optional
+        Temperatures (deg C, inside the grid) at which the ROM's linear flutter
+        boundaries are certified against the FE ones (:mod:`solver.rom.certificate`);
+        while the certificate fails, two more in-vacuo modes are added, up to
+        ``max_basis`` columns; a ROM that still fails is returned with a warning on
+        stderr naming the certificate's figure. None: no certificate.
+    tolerance : float, optional
+        Certificate tolerance on the relative boundary difference (default 0.5 %).
+    max_basis : int
+        Largest basis the enrichment builds.
 
     Returns
     -------
@@ -1194,19 +1347,29 @@ def reduce_model(config_or_model, n_modes: int = 12, dT_grid=None, basis_dT: flo
     from solver.config import config_hash
 
     from . import cache as _cache
+    from .certificate import DEFAULT_TOLERANCE
 
     model = _as_model(config_or_model)
     grid = default_dT_grid(model.config) if dT_grid is None else _check_grid(dT_grid)
-    opts = basis_options(n_modes, basis_dT, static_shapes, model)
+    tolerance = DEFAULT_TOLERANCE if tolerance is None else float(tolerance)
+    temps, tolerance, max_basis = _check_certify(certify_dT, tolerance, max_basis, grid)
+    opts = basis_options(n_modes, basis_dT, static_shapes, model, temps, tolerance, max_basis)
     key = _cache.cache_key(config_hash(model.config), int(n_modes), grid, opts)
 
     def build():
-        return build_reduced_model(model, n_modes, grid, basis_dT, static_shapes, key=key)
+        return build_reduced_model(model, n_modes, grid, basis_dT, static_shapes, key=key,
+                                   certify_dT=temps, tolerance=tolerance, max_basis=max_basis,
+                                   warn=False)
 
     if cache is False or cache is None:
         return build()
     directory = None if cache is True else cache
-    return _cache.load_or_build(key, build, directory)
+    rom = _cache.load_or_build(key, build, directory)
+    if rom.certificate:
+        from .certificate import Certificate, warn_if_failed
+
+        warn_if_failed(Certificate.from_dict(rom.certificate), "smahc rom")
+    return rom
 
 
 # ----------------------------------------------------------------------------- diagnostics

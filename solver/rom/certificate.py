@@ -1,0 +1,654 @@
+r"""Certificate of a reduced-order model's flutter boundary (issue 21).
+
+A ROM knows its own error: at each temperature it serves, the ROM's *own* linear
+aeroelastic eigenvalues, over its whole basis, are followed along ``lambda`` and its
+first instability is compared with the FE one (:func:`solver.flutter.flutter_boundary`).
+
+ROM linear problem
+------------------
+About the ROM static state ``q_s(dT, lambda)`` (continued in ``lambda`` from
+:func:`solver.rom.static.rom_static_state_at`), motion ``~ exp(Omega tau)`` of
+``Mq q'' + g_a Mq q' + (J(q_s) + lambda Aq) q = 0`` gives the eigenvalues ``kbar`` of
+``Mq^-1 (J + lambda Aq)`` and ``Omega = (-g_a +- sqrt(g_a^2 - 4 kbar)) / 2``, the same
+``kbar`` as the FE's ``kappa / omega0^2`` (formulation sec. 6). All ``N`` eigenvalues
+count (no window of lowest modes): a spurious pair anywhere in the basis is seen.
+
+Criteria (the FE's, :func:`solver.flutter.indicators`, on every eigenvalue):
+
+* ``damped`` (what a time integration sees): some ``Im(kbar)^2 - g_a^2 Re(kbar) >
+  im_tol^2 |kbar|^2`` (``Re Omega > 0``), ``g_a = sqrt(lambda mu/M)``;
+* ``coalescence``: some ``|Im kbar| > im_tol |kbar|``.
+
+Both boundaries are bracketed on a grid of ``lambda`` and bisected to ``tol``; every
+``lambda`` interval of the grid where a criterion holds below the FE boundary of that
+criterion is an *instability below the FE boundary*, reported with its pair (indices in
+the ``Re kbar`` order, 0-based), ``lambda`` range and ``kbar``. Such an interval is
+*spurious* when the full FE eigenproblem at its mid-point (at the FE static state there)
+has no eigenvalue within ``1e-2 |kbar|`` of the ROM's that satisfies the criterion.
+
+Certificate
+-----------
+:func:`certify` returns a :class:`Certificate` (JSON-able, stored in the ROM and its
+cache file): per temperature the FE and ROM boundaries (both criteria), their relative
+differences and the instabilities below the FE boundary. A temperature *passes* when
+``|rel_diff| <= tolerance`` for the damped boundary (and for the coalescence boundary
+when both exist), and no spurious instability lies below the FE boundary.
+
+Time-domain check
+-----------------
+:func:`time_domain_onset` bisects on the growth of a small perturbation integrated by
+the Newmark kernels. With ``mu/M = 0`` the stable side is *neutral* (growth exactly 0,
+the average-acceleration rule maps the imaginary axis onto the unit circle), so the
+sign of a fitted growth rate is noise; the onset is instead where the growth rate per
+unit ``tau`` exceeds ``growth_tol`` over a record of ``tau_end`` (long against the beat
+period of the merging pair). Because that rule is the trapezoidal rule of the
+first-order system, its stability boundary is the ROM's linear boundary exactly, for
+any step: the check tests the integrator and the static state, not the step size.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from solver.errors import ConvergenceError, SmahcInputError
+
+__all__ = [
+    "CERTIFICATE_VERSION",
+    "CRITERIA",
+    "DEFAULT_TOLERANCE",
+    "Certificate",
+    "RomBoundary",
+    "certify",
+    "rom_linear_boundary",
+    "rom_linear_eigs",
+    "time_domain_onset",
+]
+
+#: Version of the certificate's contents (stored with it).
+CERTIFICATE_VERSION = 1
+#: Default tolerance on ``|lambda_rom - lambda_fe| / lambda_fe`` (the issue's 0.5 %).
+DEFAULT_TOLERANCE = 5e-3
+CRITERIA = ("damped", "coalescence")
+IM_TOL = 1e-6
+
+
+# ----------------------------------------------------------------------------- ROM eigenvalues
+def rom_linear_eigs(rom, dT: float, lam: float, q_s=None, vectors: bool = False):
+    """Eigenvalues ``kbar`` of ``Mq^-1 (J(q_s; dT) + lam Aq)``, sorted by (Re, Im).
+
+    Parameters
+    ----------
+    rom : ReducedModel
+    dT, lam : float
+    q_s : ndarray (N,), optional
+        Static state (default 0).
+    vectors : bool
+        Also return the eigenvectors (columns, modal coordinates).
+
+    Returns
+    -------
+    kbar : ndarray of complex, shape (N,)
+    Y : ndarray of complex, shape (N, N), only with ``vectors``
+    """
+    q = np.zeros(rom.N) if q_s is None else np.asarray(q_s, float)
+    J = rom.tangent(q, float(dT), float(lam))
+    A = np.linalg.solve(rom.Mq, J)
+    if vectors:
+        k, Y = np.linalg.eig(A)
+        o = np.lexsort((k.imag, k.real))
+        return k[o], Y[:, o]
+    k = np.linalg.eigvals(A)
+    return k[np.lexsort((k.imag, k.real))]
+
+
+def _margins(k: np.ndarray, g2: float, im_tol: float = IM_TOL) -> dict:
+    """Per-eigenvalue margins of both criteria (positive: the criterion holds)."""
+    mag2 = np.maximum(np.abs(k) ** 2, 1e-300)
+    return {"damped": (k.imag**2 - g2 * k.real) / mag2 - im_tol**2,
+            "coalescence": k.imag**2 / mag2 - im_tol**2}
+
+
+def _pair_of(k: np.ndarray, j: int) -> tuple[int, int]:
+    """The conjugate pair (indices in the sorted order) of eigenvalue ``j``."""
+    if j + 1 < len(k) and abs(k[j + 1] - np.conj(k[j])) <= 1e-8 * max(abs(k[j]), 1e-300):
+        return (j, j + 1)
+    if j >= 1 and abs(k[j - 1] - np.conj(k[j])) <= 1e-8 * max(abs(k[j]), 1e-300):
+        return (j - 1, j)
+    return (j, j)
+
+
+class _StaticTrack:
+    """ROM static states along ``lambda`` at one ``dT`` (continuation, memoised)."""
+
+    def __init__(self, rom, dT: float):
+        from solver.rom.static import rom_static_state_at
+
+        self.rom, self.dT = rom, float(dT)
+        st, _ = rom_static_state_at(rom, self.dT, 0.0)
+        self.ok = bool(st.converged)
+        self.pts = [(0.0, np.array(st.q))] if self.ok else []
+        # a state with Aq q + pq = 0 balances every lambda (flat panel, unloaded by the
+        # flow): no continuation needed
+        self.fixed = self.ok and not np.any(rom.Aq @ st.q + rom.pq)
+        self.eigs_memo: dict = {}
+
+    def at(self, lam: float):
+        from solver.rom.static import rom_static_path
+
+        if not self.pts:
+            return None
+        if self.fixed:
+            return self.pts[0][1]
+        lams = np.array([p[0] for p in self.pts])
+        i = int(np.argmin(np.abs(lams - lam)))
+        l0, q0 = self.pts[i]
+        if l0 == lam:
+            return q0
+        n = max(1, int(np.ceil(abs(lam - l0) / 25.0)))
+        path = rom_static_path(self.rom, np.linspace(l0, lam, n + 1), "lam", dT=self.dT,
+                               q0=q0, seed=False)
+        st = path.states[-1]
+        if not st.converged:
+            return None
+        self.pts.append((float(lam), np.array(st.q)))
+        return self.pts[-1][1]
+
+
+@dataclass(frozen=True)
+class RomBoundary:
+    """The ROM's linear flutter boundary at one temperature, one criterion.
+
+    Attributes
+    ----------
+    criterion : str
+        ``damped`` or ``coalescence``.
+    dT : float
+    lambda_cr : float
+        First ``lambda`` where the criterion holds (NaN: none up to ``lam_max``).
+    bracket : tuple of float
+        ``(lo, hi)``, ``hi - lo <= tol``.
+    pair : tuple of int or None
+        Eigenvalue indices (sorted by ``Re kbar``) of the pair that drives it.
+    kbar : complex or None
+        That eigenvalue (``Im > 0`` member) at ``hi``.
+    intervals : tuple of dict
+        Every grid interval where the criterion holds: ``{lam_lo, lam_hi, pair, kbar}``.
+    status : str
+        ``flutter``, ``stable`` (none up to ``lam_max``) or ``static_not_converged``.
+    converged : bool
+    """
+
+    criterion: str
+    dT: float
+    lambda_cr: float
+    bracket: tuple
+    pair: tuple | None
+    kbar: complex | None
+    intervals: tuple = ()
+    status: str = "stable"
+    converged: bool = False
+
+
+def rom_linear_boundary(rom, dT: float, criterion: str = "damped", *, lam_max: float = 3000.0,
+                        lam_step: float = 10.0, tol: float = 0.05, im_tol: float = IM_TOL,
+                        _track=None) -> RomBoundary:
+    """The ROM's linear boundary over its whole basis (module docstring).
+
+    Parameters
+    ----------
+    rom : ReducedModel
+    dT : float
+        Temperature rise (deg C), inside ``rom.dT_grid``.
+    criterion : {"damped", "coalescence"}
+    lam_max, lam_step : float
+        Grid ``0, lam_step, ..., lam_max`` on which the criterion is tested.
+    tol : float
+        Width of the final bracket in ``lambda``.
+    im_tol : float
+
+    Returns
+    -------
+    RomBoundary
+    """
+    if criterion not in CRITERIA:
+        raise SmahcInputError("criterion", f"must be one of {CRITERIA} (got {criterion!r})")
+    if not (lam_step > 0 and lam_max > lam_step and tol > 0):
+        raise SmahcInputError("lam_step", "need 0 < lam_step < lam_max and tol > 0")
+    rom.locate(dT)
+    track = _StaticTrack(rom, dT) if _track is None else _track
+    nan = float("nan")
+    if not track.ok:
+        return RomBoundary(criterion, float(dT), nan, (nan, nan), None, None, (),
+                           "static_not_converged", False)
+
+    memo = track.eigs_memo
+
+    def evaluate(lam):
+        k = memo.get(lam)
+        if k is None:
+            q = track.at(lam)
+            if q is None:
+                return None
+            k = memo[lam] = rom_linear_eigs(rom, dT, lam, q)
+        m = _margins(k, lam * rom.mu_over_M, im_tol)[criterion]
+        j = int(np.argmax(m))
+        if m[j] <= 0:
+            return False, None, None
+        pair = _pair_of(k, j)
+        kk = k[pair[1]] if k[pair[1]].imag >= 0 else k[pair[0]]
+        return True, pair, complex(kk)
+
+    grid = np.arange(0.0, lam_max + 0.5 * lam_step, lam_step)
+    intervals, first = [], None
+    prev_lam, prev_unstable = None, False
+    last_ok = 0.0
+    for lam in grid:
+        e = evaluate(float(lam))
+        if e is None:
+            return RomBoundary(criterion, float(dT), nan if first is None else first[0],
+                               (last_ok, float(lam)) if first is None else first[1],
+                               None if first is None else first[2],
+                               None if first is None else first[3], tuple(intervals),
+                               "static_not_converged", first is not None)
+        last_ok = float(lam)
+        un, pair, kk = e
+        if un:
+            if not prev_unstable:
+                intervals.append({"lam_lo": float(lam), "lam_hi": float(lam),
+                                  "pair": list(pair), "kbar": [kk.real, kk.imag]})
+            else:
+                intervals[-1]["lam_hi"] = float(lam)
+            if first is None:
+                lo, hi = (prev_lam if prev_lam is not None else 0.0), float(lam)
+                p_hi, k_hi = pair, kk
+                if prev_lam is None:
+                    first = (0.0, (0.0, 0.0), pair, kk)
+                else:
+                    while hi - lo > tol:
+                        mid = 0.5 * (lo + hi)
+                        em = evaluate(mid)
+                        if em is None:
+                            break
+                        if em[0]:
+                            hi, p_hi, k_hi = mid, em[1], em[2]
+                        else:
+                            lo = mid
+                    first = (0.5 * (lo + hi), (lo, hi), p_hi, k_hi)
+                intervals[-1]["lam_lo"] = first[1][0]
+        prev_lam, prev_unstable = float(lam), un
+    if first is None:
+        return RomBoundary(criterion, float(dT), nan, (nan, nan), None, None, (), "stable",
+                           True)
+    return RomBoundary(criterion, float(dT), float(first[0]), tuple(map(float, first[1])),
+                       tuple(first[2]), first[3], tuple(intervals), "flutter",
+                       first[1][1] - first[1][0] <= tol * (1 + 1e-9))
+
+
+# ----------------------------------------------------------------------------- the certificate
+@dataclass(frozen=True)
+class Certificate:
+    """Comparison of a ROM's linear flutter boundaries with the FE ones.
+
+    Attributes
+    ----------
+    tolerance : float
+        Allowed ``|rel_diff|``.
+    entries : tuple of dict
+        Per temperature: ``dT``; ``fe`` (``lambda_damped``, ``lambda_coalescence``,
+        ``pair``, ``status``); ``rom`` (``lambda_damped``, ``lambda_coalescence``,
+        ``pair_damped``, ``pair_coalescence``, ``kbar_damped``, ``status``);
+        ``rel_diff_damped``, ``rel_diff_coalescence`` (``(rom - fe) / fe``, None when
+        either is missing); ``below_fe`` (instabilities below the FE boundary:
+        ``criterion, lam_lo, lam_hi, pair, kbar, spurious``); ``passed``; ``reasons``.
+    passed : bool
+    N : int
+        Basis size certified.
+    version : int
+    """
+
+    tolerance: float
+    entries: tuple
+    passed: bool
+    N: int
+    version: int = CERTIFICATE_VERSION
+    notes: tuple = field(default=())
+
+    @property
+    def worst_rel_diff(self) -> float:
+        """Largest ``|rel_diff_damped|`` over the temperatures (NaN when none)."""
+        v = [abs(e["rel_diff_damped"]) for e in self.entries
+             if e.get("rel_diff_damped") is not None]
+        return float(max(v)) if v else float("nan")
+
+    def to_dict(self) -> dict:
+        return {"version": self.version, "tolerance": self.tolerance, "passed": self.passed,
+                "N": self.N, "worst_rel_diff": _num(self.worst_rel_diff),
+                "entries": [dict(e) for e in self.entries], "notes": list(self.notes)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Certificate:
+        return cls(float(d["tolerance"]), tuple(d["entries"]), bool(d["passed"]), int(d["N"]),
+                   int(d.get("version", CERTIFICATE_VERSION)), tuple(d.get("notes", ())))
+
+    def summary(self) -> str:
+        """One line: pass/fail, worst difference, spurious instabilities."""
+        spur = sum(1 for e in self.entries for b in e["below_fe"] if b["spurious"])
+        w = self.worst_rel_diff
+        return (f"ROM certificate {'PASSED' if self.passed else 'FAILED'} (N = {self.N}): "
+                f"worst |lambda_rom - lambda_fe| / lambda_fe = "
+                f"{'n/a' if not np.isfinite(w) else f'{100 * w:.3g} %'} (tolerance "
+                f"{100 * self.tolerance:.3g} %), {spur} spurious instabilities below the FE "
+                f"boundary over dT = {[e['dT'] for e in self.entries]} C")
+
+
+def _num(x):
+    if x is None:
+        return None
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def _rel(a, b):
+    a, b = _num(a), _num(b)
+    if a is None or b is None or b == 0:
+        return None
+    return (a - b) / b
+
+
+def _fe_has(model, dT, lam, kbar, criterion, g2) -> bool:
+    """Does the full FE problem at ``(dT, lam)`` have ``kbar`` (1e-2) satisfying ``criterion``?"""
+    from solver.flutter import aeroelastic_eigs
+    from solver.rom.reduce import _fe_static_W
+
+    try:
+        W = _fe_static_W(model, dT, lam, "certificate")
+    except (ConvergenceError, SmahcInputError):  # no FE state: cannot confirm: spurious
+        return False
+    k = aeroelastic_eigs(model, W, dT, lam)
+    m = _margins(k, g2)[criterion]
+    close = np.abs(k - kbar) <= 1e-2 * abs(kbar)
+    return bool(np.any(close & (m > 0)))
+
+
+def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
+            fe_results=None, lam_max: float = 3000.0, lam_step: float = 10.0,
+            tol: float = 0.05) -> Certificate:
+    """Certificate of ``rom`` at ``temperatures`` against the FE model it came from.
+
+    Parameters
+    ----------
+    rom : ReducedModel
+    model : PanelModel
+        The FE model (its ``config.aero`` must give ``rom.mu_over_M``).
+    temperatures : sequence of float
+        Temperature rises (deg C) to certify.
+    tolerance : float
+        Allowed relative difference of the boundaries.
+    fe_results : dict, optional
+        ``{dT: FlutterResult}`` already computed (else :func:`solver.flutter.
+        flutter_boundary` with ``criterion="damped"`` and its defaults, memoised).
+    lam_max, lam_step, tol : float
+        ROM sweep and bisection (:func:`rom_linear_boundary`).
+
+    Returns
+    -------
+    Certificate
+    """
+    from solver.rom.reduce import fe_boundary
+
+    entries = []
+    fe_results = {} if fe_results is None else fe_results
+    for dT in temperatures:
+        dT = float(dT)
+        fe = fe_results.get(dT)
+        if fe is None:
+            fe = fe_boundary(model, dT)
+            fe_results[dT] = fe
+        track = _StaticTrack(rom, dT)
+        fe_top = [x for x in (fe.lambda_cr_damped, fe.lambda_cr) if np.isfinite(x)]
+        # the sweep reaches 25 % past the FE boundary (the instabilities that matter
+        # lie below it), the whole lam_max when the FE has none
+        top = min(lam_max, 1.25 * max(fe_top)) if fe_top else lam_max
+        rb = {c: rom_linear_boundary(rom, dT, c, lam_max=top, lam_step=lam_step, tol=tol,
+                                     _track=track) for c in CRITERIA}
+        fe_lam = {"damped": _num(fe.lambda_cr_damped), "coalescence": _num(fe.lambda_cr)}
+        below = []
+        for c in CRITERIA:
+            ref = fe_lam[c]
+            for iv in rb[c].intervals:
+                if ref is not None and iv["lam_lo"] >= ref * (1 - tolerance):
+                    continue
+                lo = iv["lam_lo"]
+                hi = iv["lam_hi"] if ref is None else min(iv["lam_hi"], ref)
+                mid = 0.5 * (lo + hi)
+                kk = complex(*iv["kbar"])
+                spurious = not _fe_has(model, dT, mid, kk, c, mid * rom.mu_over_M)
+                below.append({"criterion": c, "lam_lo": lo, "lam_hi": iv["lam_hi"],
+                              "pair": iv["pair"], "kbar": iv["kbar"], "spurious": spurious})
+        rel_d = _rel(rb["damped"].lambda_cr, fe_lam["damped"])
+        rel_c = _rel(rb["coalescence"].lambda_cr, fe_lam["coalescence"])
+        reasons = []
+        if fe_lam["damped"] is None:
+            if rb["damped"].status == "flutter":
+                reasons.append(f"the FE has no damped boundary (status {fe.status}) but the "
+                               f"ROM flutters at lambda = {rb['damped'].lambda_cr:.6g}")
+        elif rel_d is None:
+            reasons.append(f"no ROM damped boundary (status {rb['damped'].status})")
+        elif abs(rel_d) > tolerance:
+            reasons.append(f"damped boundary differs by {100 * rel_d:+.3g} %")
+        if rel_c is not None and abs(rel_c) > tolerance:
+            reasons.append(f"coalescence boundary differs by {100 * rel_c:+.3g} %")
+        if any(b["spurious"] for b in below):
+            reasons.append("spurious ROM instability below the FE boundary")
+        k_d = rb["damped"].kbar
+        entries.append({
+            "dT": dT,
+            "fe": {"lambda_damped": fe_lam["damped"], "lambda_coalescence": fe_lam["coalescence"],
+                   "pair": None if fe.pair is None else list(fe.pair),
+                   "omega_cr_damped": _num(fe.omega_cr_damped), "status": fe.status,
+                   "converged": bool(fe.converged), "tol": float(fe.tol)},
+            "rom": {"lambda_damped": _num(rb["damped"].lambda_cr),
+                    "lambda_coalescence": _num(rb["coalescence"].lambda_cr),
+                    "pair_damped": None if rb["damped"].pair is None else list(rb["damped"].pair),
+                    "pair_coalescence": (None if rb["coalescence"].pair is None
+                                         else list(rb["coalescence"].pair)),
+                    "kbar_damped": None if k_d is None else [k_d.real, k_d.imag],
+                    "status": rb["damped"].status, "tol": float(tol)},
+            "rel_diff_damped": rel_d, "rel_diff_coalescence": rel_c,
+            "below_fe": below, "passed": not reasons, "reasons": reasons,
+        })
+    return Certificate(float(tolerance), tuple(entries), all(e["passed"] for e in entries),
+                       int(rom.N))
+
+
+def warn_if_failed(cert: Certificate, what: str = "smahc") -> None:
+    """One line on stderr when the certificate failed (never silent)."""
+    if not cert.passed:
+        print(f"{what}: warning: {cert.summary()}", file=sys.stderr)
+
+
+# ----------------------------------------------------------------------------- time domain
+@dataclass(frozen=True)
+class TimeOnset:
+    """Time-domain flutter onset (bisection on the growth of a small perturbation).
+
+    Attributes
+    ----------
+    dT, lambda_cr : float
+        ``lambda_cr`` NaN when the bracket was not stable/unstable at its ends.
+    bracket : tuple of float
+    growth : tuple of float
+        Growth rates (per unit ``tau``) at the bracket's ends.
+    frequency : float
+        Oscillation frequency ``omega / omega0`` of the growing perturbation at the upper end.
+    growth_tol : float
+    simulations : int
+    tau_end, dtau : float
+    """
+
+    dT: float
+    lambda_cr: float
+    bracket: tuple
+    growth: tuple
+    frequency: float
+    growth_tol: float
+    simulations: int
+    tau_end: float
+    dtau: float
+
+    def to_dict(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else _num(v) if isinstance(v, float) else v)
+                for k, v in dataclasses.asdict(self).items()}
+
+
+def linear_growth(t: np.ndarray, e: np.ndarray, factor: float = 1e3, n_windows: int = 8
+                  ) -> tuple[float, bool]:
+    """Growth rate (per unit ``t``) of a perturbation's size ``e(t)`` in the linear regime.
+
+    When ``e`` grows past ``factor * e[0]`` the record is unstable and the rate is
+    ``log(e_x / e[0]) / t_x`` at the first such sample (the record after it is
+    nonlinear). Otherwise the slope of ``log`` of the maxima of ``e`` over
+    ``n_windows`` equal windows (the first two left out: the initial transient): a
+    neutral oscillation with beats gives nearly equal maxima (slope ~1e-6 on the panels
+    tested), a decaying one a negative slope.
+
+    Returns
+    -------
+    rate : float
+    crossed : bool
+        ``e`` exceeded ``factor * e[0]``.
+    """
+    e0 = max(float(e[0]), 1e-300)
+    idx = np.flatnonzero(e > factor * e0)
+    if idx.size:
+        i = int(idx[0])
+        return float(np.log(e[i] / e0) / max(t[i] - t[0], 1e-300)), True
+    L = len(t) // n_windows
+    if L < 2:
+        return float("nan"), False
+    wm = np.array([e[k * L:(k + 1) * L].max() for k in range(n_windows)])
+    tw = np.array([t[k * L + int(np.argmax(e[k * L:(k + 1) * L]))] for k in range(n_windows)])
+    return float(np.polyfit(tw[2:], np.log(np.maximum(wm[2:], 1e-300)), 1)[0]), False
+
+
+def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: float = 2e-4,
+                      tau_end: float = 150.0, steps_per_period: int = 40,
+                      growth_tol: float = 1e-3, perturbation: float = 1e-6,
+                      omega_hint: float | None = None, seed: int = 0) -> TimeOnset:
+    """Flutter onset of the ROM in the time domain (Newmark kernels, cubic system).
+
+    Each trial integrates ``tau_end`` (nondimensional time) from the ROM static state plus
+    a perturbation of size ``perturbation`` (``w/h``, seeded random direction) with
+    ``dtau = 2 pi / (steps_per_period omega_hint)``; its growth is
+    :func:`linear_growth` of the ``Mq``-norm of ``q - q_s``; unstable when that exceeds
+    ``growth_tol`` per unit ``tau`` (or the run diverges). Bisection until
+    ``hi - lo <= rtol hi``.
+
+    Parameters
+    ----------
+    rom : ReducedModel
+    dT : float
+    lam_lo, lam_hi : float
+        Must be stable and unstable (else ``lambda_cr`` is NaN, the growths say why).
+    rtol : float
+    tau_end : float
+        Record length (the beat period of a merging pair must be much shorter).
+    steps_per_period : int
+    growth_tol : float
+        Growth per unit ``tau`` that counts as unstable.
+    perturbation : float
+    omega_hint : float, optional
+        Frequency ``omega / omega0`` that sets the step (default: ``|Im Omega|`` of the
+        ROM's least stable eigenvalue at ``lam_hi``).
+    seed : int
+
+    Returns
+    -------
+    TimeOnset
+    """
+    from solver.flutter import growth_rates
+    from solver.rom.integrator import NewmarkStepper
+    from solver.rom.simulate import rom_static
+
+    if not (0 <= lam_lo < lam_hi):
+        raise SmahcInputError("lam_lo", f"need 0 <= lam_lo < lam_hi (got {lam_lo}, {lam_hi})")
+    rom.locate(dT)
+    if omega_hint is None:
+        qs, ok = rom_static(rom, dT, lam_hi)
+        k = rom_linear_eigs(rom, dT, lam_hi, qs if ok else None)
+        re, im = growth_rates(k, float(np.sqrt(lam_hi * rom.mu_over_M)))
+        omega_hint = float(max(im[int(np.argmax(re))], 1.0))
+    dtau = 2 * np.pi / (steps_per_period * omega_hint)
+    stepper = NewmarkStepper(rom.cubic_system(), dtau, n_slots=1)
+    n_steps = int(np.ceil(tau_end / dtau))
+    every = max(1, steps_per_period // 20)
+    row = _w075_row(rom)
+    d0 = np.random.default_rng(seed).standard_normal(rom.N)
+    d0 *= perturbation / np.linalg.norm(d0)
+    count = [0]
+    freq = [np.nan]
+
+    def rate(lam):
+        count[0] += 1
+        qs, ok = rom_static(rom, dT, lam)
+        if not ok:
+            qs = np.zeros(rom.N)
+        res = stepper.integrate(qs + d0, np.zeros(rom.N), dT, lam, n_steps=n_steps,
+                                record_every=every)
+        d = res.q_recorded - qs
+        if not np.all(np.isfinite(d)):
+            return np.inf
+        e = np.sqrt(np.maximum(np.einsum("ti,ij,tj->t", d, rom.Mq, d), 0.0))
+        g, _ = linear_growth(res.t_recorded, e)
+        y = d @ row
+        m = int(np.argmax(e > 1e2 * e[0])) if np.any(e > 1e2 * e[0]) else len(y)
+        y = y[:m]
+        sgn = np.signbit(y)
+        cross = np.flatnonzero(sgn[1:] != sgn[:-1])
+        tt = res.t_recorded
+        freq[0] = (np.pi * (len(cross) - 1) / (tt[cross[-1]] - tt[cross[0]])
+                   if len(cross) > 2 else np.nan)
+        return g
+
+    g_lo, g_hi = rate(lam_lo), rate(lam_hi)
+    f_hi = freq[0]
+    nan = float("nan")
+    if not (g_lo <= growth_tol < g_hi):
+        return TimeOnset(float(dT), nan, (float(lam_lo), float(lam_hi)),
+                         (float(g_lo), float(g_hi)), float(f_hi), growth_tol, count[0],
+                         tau_end, dtau)
+    lo, hi = float(lam_lo), float(lam_hi)
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        g = rate(mid)
+        if g > growth_tol:
+            hi, g_hi, f_hi = mid, g, freq[0]
+        else:
+            lo, g_lo = mid, g
+    return TimeOnset(float(dT), 0.5 * (lo + hi), (lo, hi), (float(g_lo), float(g_hi)),
+                     float(f_hi), growth_tol, count[0], tau_end, dtau)
+
+
+def _w075_row(rom) -> np.ndarray:
+    from solver.rom.simulate import _node_index
+
+    j, i = _node_index(rom, 0.75 * rom.a, 0.5 * rom.b)
+    return rom.w_nodes[j, i, :]
+
+
+def pair_of_frequency(rom, dT: float, lam: float, omega: float) -> dict:
+    """The ROM eigenpair whose ``Im Omega`` is nearest ``omega`` at ``(dT, lam)``."""
+    from solver.flutter import growth_rates
+    from solver.rom.static import rom_static_state_at
+
+    st, _ = rom_static_state_at(rom, dT, lam)
+    k = rom_linear_eigs(rom, dT, lam, st.q if st.converged else None)
+    re, im = growth_rates(k, float(np.sqrt(lam * rom.mu_over_M)))
+    j = int(np.argmin(np.abs(im - omega)))
+    pair = _pair_of(k, j)
+    return {"pair": list(pair), "kbar": [float(k[j].real), float(abs(k[j].imag))],
+            "omega": float(im[j]), "growth": float(re[j])}
