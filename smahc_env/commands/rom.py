@@ -1,12 +1,18 @@
-"""Reduced-order-model commands: ``smahc simulate``, ``smahc validate``, ``smahc lco``.
+"""Reduced-order-model commands: ``smahc simulate``, ``validate``, ``rom``, ``lco``.
 
 ``smahc simulate CONFIG --dT X --lam L [--t-end S] [--dt S] [--modes N] [--plot FILE.png] [--json]``
     ``{"wmax_over_h", "growth_rate", "lco_amplitude_over_h", "regime", ...}``
     (regime: stable | flutter_lco | buckled_static | chaotic | diverged).
 ``smahc validate CONFIG --dT X [--modes N] [--json]``
-    Time-domain flutter onset (bisection on the sign of the growth rate of a small
-    perturbation) against the damped frequency-domain boundary of the FE model:
-    ``{"lambda_cr_eigen_damped", "lambda_cr_time", "rel_diff", ...}``.
+    Three numbers, each with the pair that drives it: the FE damped boundary
+    (``fe``), the certified ROM's own linear boundary over its whole basis (``rom``)
+    and the time-domain onset of the Newmark kernels (``time``: bisection on the growth
+    of a small perturbation above ``growth_tol``, its pair the ROM eigenpair of the
+    measured frequency); ``rel_rom_fe`` (a check of the basis, <= 0.5 %) and
+    ``rel_time_rom`` (a check of the integrator, <= 0.1 %) in ``checks``.
+``smahc rom CONFIG --dT 0,30 [--modes N] [--json]``
+    Build or load the certified ROM and print its certificate (FE and ROM boundaries
+    per temperature, their relative difference, ROM instabilities below the FE one).
 ``smahc lco CONFIG --dT X --lam 400:1200:50 [--plot FILE.png] [--json]``
     Limit-cycle amplitude against lambda (bifurcation diagram).
 """
@@ -32,31 +38,29 @@ __all__ = ["register", "load_rom"]
 DEFAULT_MODES = 8
 
 
-def load_rom(cfg, n_modes: int, flutter_dT: float | None = None):
-    """The (disk-cached) reduced model of a configuration.
+def load_rom(cfg, n_modes: int, flutter_dT=None, *, certify: bool = True):
+    """The (disk-cached) certified reduced model of a configuration.
 
-    The basis is the ``n_modes`` lowest in-vacuo modes plus, when ``flutter_dT`` is
-    given and the panel flutters there, the real and imaginary parts of the FE
-    critical flutter mode at that temperature (see
-    :func:`solver.rom.reduce._fe_flutter_shapes`: this makes the ROM's flutter
-    boundary accurate to ~0.3 % with few modes).
+    The basis is the ``n_modes`` lowest in-vacuo modes plus, at each temperature of
+    ``flutter_dT`` (a number or a sequence) where the panel flutters, the real and
+    imaginary parts of the FE critical flutter mode and the FE aerostatic state at the
+    FE boundary (:func:`solver.rom.reduce.modal_basis`); with ``certify`` the ROM's
+    linear flutter boundaries are certified there against the FE ones and the basis
+    enriched while the certificate fails (:mod:`solver.rom.certificate`; a ROM that
+    still fails is returned with a warning on stderr).
     """
     from solver.errors import ConvergenceError
     from solver.rom.reduce import reduce_model
 
-    if flutter_dT is not None:
+    temps = [] if flutter_dT is None else [float(x) for x in np.atleast_1d(flutter_dT)]
+    kw = {"certify_dT": temps} if (certify and temps) else {}
+    if temps:
+        shapes = [(kind, d) for d in temps for kind in ("flutter", "aerostatic")]
         try:
-            return reduce_model(cfg, n_modes=n_modes, static_shapes=[("flutter", flutter_dT)],
-                                cache=True)
+            return reduce_model(cfg, n_modes=n_modes, static_shapes=shapes, cache=True, **kw)
         except ConvergenceError:
             pass
-    return reduce_model(cfg, n_modes=n_modes, cache=True)
-
-
-
-
-
-
+    return reduce_model(cfg, n_modes=n_modes, cache=True, **kw)
 
 
 def _simulate(args) -> dict:
@@ -104,26 +108,68 @@ def _write_rrd(path, rom, r) -> str:
 
 
 def _validate(args) -> dict:
-    from solver.flutter import flutter_boundary
-    from solver.model import build_model
-    from solver.rom.simulate import time_domain_onset
+    from solver.rom.certificate import pair_of_frequency, time_domain_onset
 
     cfg = config_from_args(args)
-    fe = flutter_boundary(build_model(cfg), args.dT, criterion="damped")
-    out = {"dT": args.dT, "lambda_cr_eigen_damped": fe.lambda_cr_damped,
-           "eigen_status": fe.status, "lambda_cr_time": None, "rel_diff": None}
-    if not np.isfinite(fe.lambda_cr_damped):
-        out["note"] = "no damped frequency-domain boundary to compare with"
-        return out
     rom = load_rom(cfg, args.modes, args.dT)
-    lam = fe.lambda_cr_damped
-    on = time_domain_onset(rom, args.dT, 0.85 * lam, 1.15 * lam, rtol=args.rtol, dt=args.dt)
-    out.update(lambda_cr_time=on.lambda_cr_time, bracket=list(on.bracket),
-               growth_at_bracket=list(on.growth), simulations=on.simulations,
-               n_modes=rom.N, dt=args.dt,
-               rel_diff=(on.lambda_cr_time - lam) / lam if np.isfinite(on.lambda_cr_time)
-               else None)
+    ent = rom.certificate["entries"][0] if rom.certificate else None
+    if ent is None:  # cannot happen with certify=True; kept for a clear message
+        raise RuntimeError("validate: the ROM carries no certificate")
+    fe, ro = ent["fe"], ent["rom"]
+    lam_fe, lam_rom = fe["lambda_damped"], ro["lambda_damped"]
+    out = {"dT": args.dT, "n_modes": rom.N,
+           "fe": {"lambda_cr": lam_fe, "pair": fe["pair"], "status": fe["status"],
+                  "omega_cr": fe["omega_cr_damped"], "criterion": "damped"},
+           "rom": {"lambda_cr": lam_rom, "pair": ro["pair_damped"], "kbar": ro["kbar_damped"],
+                   "status": ro["status"], "criterion": "damped"},
+           "time": {"lambda_cr": None, "pair": None},
+           "rel_rom_fe": ent["rel_diff_damped"], "rel_time_rom": None, "rel_time_fe": None,
+           "certificate_passed": ent["passed"], "certificate_reasons": ent["reasons"],
+           "below_fe": ent["below_fe"],
+           # the previous output's names
+           "lambda_cr_eigen_damped": lam_fe, "eigen_status": fe["status"],
+           "lambda_cr_time": None, "rel_diff": None}
+    ref = lam_rom if lam_rom is not None else lam_fe
+    if ref is None:
+        out["note"] = "neither the FE nor the ROM has a damped boundary below lambda_max"
+        return out
+    on = time_domain_onset(rom, args.dT, 0.85 * ref, 1.15 * ref, rtol=args.rtol,
+                           tau_end=args.tau_end, steps_per_period=args.steps_per_period)
+    out["time"] = {"lambda_cr": _f(on.lambda_cr), "bracket": list(on.bracket),
+                   "growth_at_bracket": list(on.growth), "growth_tol": on.growth_tol,
+                   "frequency": _f(on.frequency), "simulations": on.simulations,
+                   "tau_end": on.tau_end, "dtau": on.dtau, "pair": None}
+    if np.isfinite(on.lambda_cr):
+        lt = on.lambda_cr
+        if np.isfinite(on.frequency):
+            out["time"]["pair"] = pair_of_frequency(rom, args.dT, on.bracket[1],
+                                                    on.frequency)["pair"]
+        out["lambda_cr_time"] = lt
+        if lam_rom is not None:
+            out["rel_time_rom"] = (lt - lam_rom) / lam_rom
+        if lam_fe is not None:
+            out["rel_time_fe"] = out["rel_diff"] = (lt - lam_fe) / lam_fe
+    out["checks"] = {
+        "integrator (|time - rom| <= 0.1 %)": out["rel_time_rom"] is not None
+        and abs(out["rel_time_rom"]) <= 1e-3,
+        "basis (|rom - fe| <= 0.5 %)": out["rel_rom_fe"] is not None
+        and abs(out["rel_rom_fe"]) <= 5e-3}
     return out
+
+
+def _f(x):
+    return float(x) if x is not None and np.isfinite(x) else None
+
+
+def _rom(args) -> dict:
+    cfg = config_from_args(args)
+    rom = load_rom(cfg, args.modes, args.dT)
+    return {"config": cfg.name or args.config, "key": rom.key, "N": rom.N,
+            "n_modes": rom.n_modes, "dT_grid": [float(rom.dT_grid[0]), float(rom.dT_grid[-1])],
+            "basis": {k: rom.basis_info.get(k) for k in
+                      ("kind", "requested_n_modes", "static_shapes", "dropped", "enrichment",
+                       "max_basis")},
+            "certificate": rom.certificate}
 
 
 def _lco(args) -> dict:
@@ -154,6 +200,15 @@ def _lam_spec(text: str):
         raise argparse.ArgumentTypeError(exc.reason) from None
 
 
+def _dT_list(text: str):
+    from solver.errors import SmahcInputError
+
+    try:
+        return parse_temperature_spec(text, "--dT")
+    except SmahcInputError as exc:
+        raise argparse.ArgumentTypeError(exc.reason) from None
+
+
 def _common(p, *, t_end=1.0):
     add_config_argument(p)
     p.add_argument("--dT", type=finite_float, default=0.0, help="temperature rise (C)")
@@ -176,9 +231,22 @@ def register(subparsers) -> None:
     p.add_argument("--rrd", default=None, help="write a rerun recording (.rrd)")
 
     p = add_command(subparsers, "validate", func=_validate, kernels=True,
-                    help="time-domain flutter onset against the damped eigen boundary")
+                    help="FE boundary, the ROM's linear boundary and the time-domain onset")
     _common(p)
-    p.add_argument("--rtol", type=positive_float, default=1e-3, help="relative bisection tolerance")
+    p.add_argument("--rtol", type=positive_float, default=2e-4,
+                   help="relative bisection tolerance of the time-domain onset")
+    p.add_argument("--tau-end", dest="tau_end", type=positive_float, default=150.0,
+                   help="record length of each trial in tau = omega0 t (default 150)")
+    p.add_argument("--steps-per-period", dest="steps_per_period", type=int_at_least(8),
+                   default=40, help="Newmark steps per flutter period (validate ignores --dt)")
+
+    p = add_command(subparsers, "rom", func=_rom,
+                    help="build (or load) a certified ROM and print its certificate")
+    add_config_argument(p)
+    p.add_argument("--dT", type=_dT_list, default=(0.0,),
+                   help="temperature rises to certify, e.g. 0,30 or 0:40:10 (default 0)")
+    p.add_argument("--modes", type=int_at_least(1, 48), default=DEFAULT_MODES,
+                   help=f"in-vacuo modes requested (default {DEFAULT_MODES})")
 
     p = add_command(subparsers, "lco", func=_lco, kernels=True,
                     help="limit-cycle amplitude against lambda")

@@ -31,8 +31,19 @@ Certificate
 :func:`certify` returns a :class:`Certificate` (JSON-able, stored in the ROM and its
 cache file): per temperature the FE and ROM boundaries (both criteria), their relative
 differences and the instabilities below the FE boundary. A temperature *passes* when
-``|rel_diff| <= tolerance`` for the damped boundary (and for the coalescence boundary
-when both exist), and no spurious instability lies below the FE boundary.
+``|rel_diff| <= tolerance`` for the damped boundary and no spurious *damped*
+instability (one a time integration would see) lies below the FE boundary. The
+coalescence boundary, its difference and any coalescence below the FE one (spurious or
+not) are reported but do not fail the certificate: with ``mu/M > 0`` a merge of two
+nearly degenerate higher modes with ``|Im kbar| / |kbar| ~ 1e-4`` is no instability
+(formulation sec. 6), and whether such a merge occurs at a given ``lambda`` is
+sensitive to the representation of those modes; with ``mu/M = 0`` the two criteria
+coincide. A ROM
+boundary *below* the FE one whose instability the full FE eigenproblem confirms is not
+a failure: the FE driver looks at its lowest ``n_modes`` eigenvalues only, and higher
+FE modes can merge earlier (with ``mu/M = 0`` such a merge is a genuine, slow,
+instability; with damping a coalescence of higher modes usually is not one); the entry
+then says so (``fe_window_missed``).
 
 Time-domain check
 -----------------
@@ -438,11 +449,18 @@ def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
                                f"ROM flutters at lambda = {rb['damped'].lambda_cr:.6g}")
         elif rel_d is None:
             reasons.append(f"no ROM damped boundary (status {rb['damped'].status})")
-        elif abs(rel_d) > tolerance:
-            reasons.append(f"damped boundary differs by {100 * rel_d:+.3g} %")
-        if rel_c is not None and abs(rel_c) > tolerance:
-            reasons.append(f"coalescence boundary differs by {100 * rel_c:+.3g} %")
-        if any(b["spurious"] for b in below):
+        confirmed = {c: any(b["criterion"] == c and not b["spurious"] for b in below)
+                     for c in CRITERIA}
+        for c, rel in (("damped", rel_d),):
+            if rel is None or abs(rel) <= tolerance:
+                continue
+            if rel < 0 and confirmed[c] and not any(
+                    b["criterion"] == c and b["spurious"] for b in below):
+                # the ROM's earlier instability is in the full FE eigenproblem too: the FE
+                # driver's window of lowest modes left it out (formulation sec. 6)
+                continue
+            reasons.append(f"{c} boundary differs by {100 * rel:+.3g} %")
+        if any(b["spurious"] and b["criterion"] == "damped" for b in below):
             reasons.append("spurious ROM instability below the FE boundary")
         k_d = rb["damped"].kbar
         entries.append({
@@ -460,6 +478,7 @@ def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
                     "status": rb["damped"].status, "tol": float(tol)},
             "rel_diff_damped": rel_d, "rel_diff_coalescence": rel_c,
             "below_fe": below, "passed": not reasons, "reasons": reasons,
+            "fe_window_missed": {c: confirmed[c] for c in CRITERIA},
         })
     return Certificate(float(tolerance), tuple(entries), all(e["passed"] for e in entries),
                        int(rom.N))
