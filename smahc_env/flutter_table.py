@@ -483,3 +483,90 @@ def rom_flutter_boundary(rom, dT: float, *, q_s=None, lam_max: float = 3000.0,
         lo = lam
         lam += lam_step
     return float("nan")
+
+
+# ----------------------------------------------------------------------------- ROM certificate
+#: Stated tolerance of the environment's ROM check (relative boundary difference).
+ENV_ROM_TOLERANCE = 0.02
+
+
+class RomCertificateError(SmahcInputError):
+    """The environment's ROM fails its certificate against the flutter table."""
+
+
+def table_certificate(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE) -> dict:
+    """The ROM's linear damped boundary against the FE table at every table temperature.
+
+    At each ``dT`` of ``table`` (inside the ROM's grid) where the FE boundary is finite,
+    :func:`solver.rom.certificate.rom_linear_boundary` (whole basis, damped criterion,
+    ROM static state continued in ``lambda``) is compared with ``table.lambda_cr``; a ROM
+    instability below the FE boundary shows as a negative difference.
+
+    Returns
+    -------
+    dict
+        ``tolerance``, ``passed``, ``worst_rel_diff``, ``at_dT`` and ``entries``
+        (``dT, lambda_fe, lambda_rom, rel_diff, pair``).
+    """
+    from solver.rom.certificate import rom_linear_boundary
+
+    entries = []
+    g = rom.dT_grid
+    for dT, lf in zip(table.dT, table.lambda_cr, strict=True):
+        if not (np.isfinite(lf) and lf > 0 and g[0] <= dT <= g[-1]):
+            continue
+        rb = rom_linear_boundary(rom, float(dT), "damped", lam_max=1.25 * float(lf),
+                                 lam_step=25.0, tol=0.05)
+        lr = rb.lambda_cr
+        rel = (lr - lf) / lf if np.isfinite(lr) else None
+        entries.append({"dT": float(dT), "lambda_fe": float(lf),
+                        "lambda_rom": float(lr) if np.isfinite(lr) else None,
+                        "rel_diff": None if rel is None else float(rel),
+                        "pair": None if rb.pair is None else list(rb.pair)})
+    worst = max(entries, key=lambda e: math.inf if e["rel_diff"] is None else abs(e["rel_diff"]),
+                default=None)
+    w = None if worst is None else worst["rel_diff"]
+    passed = worst is None or (w is not None and abs(w) <= tolerance)
+    return {"tolerance": float(tolerance), "passed": bool(passed), "worst_rel_diff": w,
+            "at_dT": None if worst is None else worst["dT"], "entries": entries}
+
+
+def check_env_rom(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE,
+                  allow_uncertified: bool = False) -> dict:
+    """Refuse (raise :class:`RomCertificateError`) a ROM whose table certificate fails.
+
+    With ``allow_uncertified`` the failure is reported on stderr instead.
+    """
+    import sys
+
+    from solver.io import write_atomic
+
+    h = hashlib.sha256()
+    h.update(f"{rom.key}|{tolerance!r}|v1".encode())
+    h.update(np.ascontiguousarray(table.dT, "<f8").tobytes())
+    h.update(np.ascontiguousarray(table.lambda_cr, "<f8").tobytes())
+    path = table_cache_dir(None) / f"rom-certificate-{h.hexdigest()}.json"
+    cert = None
+    if rom.key and path.exists():
+        try:
+            cert = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            cert = None
+    if cert is None:
+        cert = table_certificate(rom, table, tolerance=tolerance)
+        if rom.key:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                write_atomic(path, json.dumps(cert, default=float).encode())
+            except OSError:
+                pass
+    if not cert["passed"]:
+        w = cert["worst_rel_diff"]
+        fig = "no ROM boundary" if w is None else f"{100 * w:+.3g} %"
+        msg = (f"the ROM's flutter boundary differs from the FE table by {fig} at dT = "
+               f"{cert['at_dT']:g} C (N = {rom.N}, tolerance {100 * tolerance:g} %): enlarge "
+               "n_modes / rom_flutter_shapes_dT, or pass allow_uncertified_rom=True")
+        if not allow_uncertified:
+            raise RomCertificateError("rom", msg)
+        print(f"smahc env: warning: {msg}", file=sys.stderr)
+    return cert

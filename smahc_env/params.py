@@ -243,6 +243,11 @@ class EnvParams:
     table : TableOptions
     cache : bool or str
         ROM and table cache: True (default directories), a directory, or False.
+    allow_uncertified_rom : bool
+        The environment refuses (:class:`smahc_env.flutter_table.RomCertificateError`) a
+        ROM whose linear damped flutter boundary differs from the FE table by more than
+        ``ENV_ROM_TOLERANCE`` (2 %) at some table temperature
+        (:func:`smahc_env.flutter_table.check_env_rom`); True only warns on stderr.
     """
 
     config: Any = "paper-smahc-plate"
@@ -270,6 +275,7 @@ class EnvParams:
     newton_max_iter: int = 20
     table: TableOptions = field(default_factory=TableOptions)
     cache: Any = True
+    allow_uncertified_rom: bool = False
 
     def __post_init__(self):
         s = object.__setattr__
@@ -283,6 +289,8 @@ class EnvParams:
                                   "must be a mapping of dotted keys to values") from None
         s(self, "config_overrides", ov)
         s(self, "n_modes", _integer("n_modes", self.n_modes, 1))
+        if not isinstance(self.allow_uncertified_rom, bool):
+            raise SmahcInputError("allow_uncertified_rom", "must be true or false")
         s(self, "rom_basis_dT", _real("rom_basis_dT", self.rom_basis_dT))
         try:
             shapes = tuple(float(x) for x in self.rom_flutter_shapes_dT)

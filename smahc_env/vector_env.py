@@ -750,7 +750,7 @@ def load_physics(params) -> PanelPhysics:
     from solver.config import config_hash
     from solver.rom.reduce import reduce_model
 
-    from .flutter_table import flutter_table
+    from .flutter_table import check_env_rom, flutter_table
 
     cfg = _resolve_config(params)
     T_ref = float(cfg.T_ref)
@@ -758,7 +758,7 @@ def load_physics(params) -> PanelPhysics:
     tb = params.table
     key = (config_hash(cfg), params.n_modes, params.rom_basis_dT, params.rom_flutter_shapes_dT,
            tuple(float(x).hex() for x in grid), tb.criterion, tb.tol, tb.lam_step, tb.lam_max,
-           tb.n_modes, str(params.cache))
+           tb.n_modes, str(params.cache), params.allow_uncertified_rom)
     ph = _PHYSICS.get(key)
     if ph is not None:
         return ph
@@ -768,6 +768,7 @@ def load_physics(params) -> PanelPhysics:
     system = rom.cubic_system()
     table = flutter_table(cfg, grid, criterion=tb.criterion, tol=tb.tol, lam_step=tb.lam_step,
                           lam_max=tb.lam_max, n_modes=tb.n_modes, cache=params.cache)
+    check_env_rom(rom, table, allow_uncertified=params.allow_uncertified_rom)  # issue 21
     T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq = system.kernel_arrays()
     MA = np.ascontiguousarray(np.stack([M, Aq]))
     MA.setflags(write=False)
