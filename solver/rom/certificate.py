@@ -578,7 +578,11 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
         Record length (the beat period of a merging pair must be much shorter).
     steps_per_period : int
     growth_tol : float
-        Growth per unit ``tau`` that counts as unstable.
+        Growth per unit ``tau`` that counts as unstable. When the ROM's linear growth
+        ``sigma`` predicted at ``lam_hi`` is positive, ``tau_end`` is raised to
+        ``min(30 / sigma, 3000)`` and ``growth_tol`` lowered to ``sigma / 4``: the
+        prediction sets the record length and the threshold, the decision is the
+        integration's.
     perturbation : float
     omega_hint : float, optional
         Frequency ``omega / omega0`` that sets the step (default: ``|Im Omega|`` of the
@@ -596,11 +600,18 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     if not (0 <= lam_lo < lam_hi):
         raise SmahcInputError("lam_lo", f"need 0 <= lam_lo < lam_hi (got {lam_lo}, {lam_hi})")
     rom.locate(dT)
+    qs, ok = rom_static(rom, dT, lam_hi)
+    k = rom_linear_eigs(rom, dT, lam_hi, qs if ok else None)
+    re, im = growth_rates(k, float(np.sqrt(lam_hi * rom.mu_over_M)))
     if omega_hint is None:
-        qs, ok = rom_static(rom, dT, lam_hi)
-        k = rom_linear_eigs(rom, dT, lam_hi, qs if ok else None)
-        re, im = growth_rates(k, float(np.sqrt(lam_hi * rom.mu_over_M)))
         omega_hint = float(max(im[int(np.argmax(re))], 1.0))
+    sigma_hi = float(np.max(re))
+    if sigma_hi > 0:
+        # a slow instability (two nearly degenerate modes merging) beats slowly on the
+        # stable side: record 30 e-foldings of the growth predicted at lam_hi (at most
+        # 3000) and count a quarter of it as unstable
+        tau_end = float(max(tau_end, min(30.0 / sigma_hi, 3000.0)))
+        growth_tol = float(min(growth_tol, 0.25 * sigma_hi))
     dtau = 2 * np.pi / (steps_per_period * omega_hint)
     stepper = NewmarkStepper(rom.cubic_system(), dtau, n_slots=1)
     n_steps = int(np.ceil(tau_end / dtau))

@@ -647,9 +647,19 @@ def _canonical_index(x: np.ndarray) -> int:
 
 
 def _scale_to_h(model, v: np.ndarray) -> np.ndarray:
-    """``v`` scaled so that its normalising nodal deflection is ``+h`` (sign canonical)."""
+    """``v`` scaled so that its normalising nodal deflection is ``+h`` (sign canonical).
+
+    On a coarse mesh a mode can vanish at every node (``sin(4 pi x / a)`` on 4
+    elements): its nodal maximum is then round-off and scaling it to ``h`` blows it up
+    (``Mq`` condition 1e26 measured). When the nodal maximum is below 0.1 of the rms
+    deflection ``sqrt(v' M_b v / (rho_h a b))`` (a sampled sine gives >= 1.4), the rms is
+    scaled to ``h`` instead, the sign still set by the largest nodal entry.
+    """
     w = _nodal_w(model, v).ravel()
     k = _canonical_index(w)
+    rms = float(np.sqrt(max(v @ (model.M_b @ v), 0.0) / (model.rho_h * model.a * model.b)))
+    if abs(w[k]) < 0.1 * rms:
+        return v * (model.h / rms) * (1.0 if w[k] >= 0 else -1.0)
     if w[k] == 0.0:
         raise ValueError("basis vector with zero nodal deflection")
     return v * (model.h / w[k])
@@ -844,20 +854,26 @@ def modal_basis(model, n_modes: int = 12, basis_dT: float = 0.0, static_shapes=(
             vectors.append((desc, payload))
         elif payload[0] == "flutter":
             re, im = _fe_flutter_shapes(model, payload[1], f"static_shapes[{k}]")
-            vectors += [({**desc, "part": "real"}, re), ({**desc, "part": "imag"}, im)]
+            # each part is tested against the complex vector's norm: at a coalescence
+            # with mu/M = 0 the imaginary part can be round-off, which its own norm
+            # would not reveal
+            ref = float(np.sqrt(re @ (M @ re) + im @ (M @ im)))
+            vectors += [({**desc, "part": "real"}, re, ref), ({**desc, "part": "imag"}, im, ref)]
         elif payload[0] == "aerostatic":
             lam, W = _fe_critical_state(model, payload[1], f"static_shapes[{k}]")
             vectors.append(({**desc, "lam": lam}, np.array(W[: model.n_b])))
         else:
             vectors.append((desc, _fe_static_Wb(model, payload[0], payload[1],
                                                 f"static_shapes[{k}]")))
-    for desc, v in vectors:
-        v = np.array(v, dtype=float)
+    for entry in vectors:
+        desc, v = entry[0], np.array(entry[1], dtype=float)
         norm0 = np.sqrt(v @ (M @ v))
+        ref = entry[2] if len(entry) > 2 else norm0
         for _ in range(2):
             for c in cols:
                 v = v - ((c @ (M @ v)) / (c @ (M @ c))) * c
-        if norm0 == 0.0 or np.sqrt(v @ (M @ v)) <= 1e-8 * norm0:
+        if norm0 == 0.0 or np.sqrt(v @ (M @ v)) <= 1e-8 * max(norm0, ref) or (
+                len(entry) > 2 and np.sqrt(v @ (M @ v)) <= 1e-6 * ref):
             dropped.append(desc)
             continue
         cols.append(_scale_to_h(model, v))
@@ -1362,9 +1378,9 @@ def reduce_model(config_or_model, n_modes: int = 12, dT_grid=None, basis_dT: flo
                                    warn=False)
 
     if cache is False or cache is None:
-        return build()
-    directory = None if cache is True else cache
-    rom = _cache.load_or_build(key, build, directory)
+        rom = build()
+    else:
+        rom = _cache.load_or_build(key, build, None if cache is True else cache)
     if rom.certificate:
         from .certificate import Certificate, warn_if_failed
 

@@ -1,0 +1,193 @@
+"""ROM certificate (issue 21): the ROM's own linear flutter boundary against the FE one.
+
+References are independent computations: the full dense FE eigenproblem
+(:func:`solver.flutter.flutter_boundary`, its final bracket is always the full problem's),
+a brute-force scan of the ROM's eigenvalues on a fine ``lambda`` grid, analytic signals
+for the growth estimator, and time integration with the Newmark kernels.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from solver.config import load_config
+from solver.model import build_model
+from solver.rom.certificate import (
+    Certificate,
+    certify,
+    linear_growth,
+    rom_linear_boundary,
+    rom_linear_eigs,
+    time_domain_onset,
+)
+from solver.rom.family import default_shapes, family_cases, family_config, run_case
+from solver.rom.reduce import reduce_model
+
+ALU = {"name": "alu-ss", "panel": {"a": 0.6, "b": 0.3, "h": 0.001,
+                                   "boundary": "simply_supported", "inplane": "immovable"},
+       "laminate": {"layup": [0.0], "material": "aluminium"},
+       "materials": {"aluminium": {"E1": 71e9, "nu12": 0.3, "rho": 2700.0, "alpha1": 22.5e-6}},
+       "mesh": {"nx": 8, "ny": 8, "membrane": "bilinear"}, "aero": {"mu_over_M": 0.0}}
+
+
+@pytest.fixture(scope="module")
+def alu_small():
+    """The issue's plate on a 4 x 4 mesh: FE model and its certified ROM at dT = 0."""
+    cfg = dict(ALU, mesh={"nx": 4, "ny": 4, "membrane": "bilinear"})
+    model = build_model(load_config(cfg))
+    rom = reduce_model(model, n_modes=6, dT_grid=[0.0, 1.0], static_shapes=default_shapes([0.0]),
+                       certify_dT=[0.0], cache=False)
+    return model, rom
+
+
+def test_linear_growth_neutral_beats_and_exponential():
+    """Analytic signals: two close undamped frequencies (beats, neutral) give |rate| < 1e-4;
+    ``e^{0.01 t}`` times the same beats gives 0.01 within 2 %; a decay gives a negative rate."""
+    t = np.linspace(0.0, 150.0, 60001)
+    beats = np.abs(np.cos(40.0 * t) + 0.9 * np.cos(41.1 * t)) + 1e-3
+    g, crossed = linear_growth(t, beats)
+    assert abs(g) < 1e-4 and not crossed
+    g, _ = linear_growth(t, beats * np.exp(0.01 * t))
+    assert g == pytest.approx(0.01, rel=0.02)
+    g, _ = linear_growth(t, beats * np.exp(-0.01 * t))
+    assert g < -0.005
+    g, crossed = linear_growth(t, beats * np.exp(0.2 * t))
+    assert crossed and g > 0.1
+
+
+def test_rom_boundary_matches_brute_force_scan(alu_small):
+    """rom_linear_boundary (grid + bisection) equals a scan of eig(Mq^-1 (K1 + lam Aq)) on a
+    0.01 grid (flat unheated plate: q_s = 0), to the scan's spacing."""
+    _, rom = alu_small
+    rb = rom_linear_boundary(rom, 0.0, "damped", tol=0.01)
+    lams = np.arange(rb.lambda_cr - 2.0, rb.lambda_cr + 2.0, 0.01)
+    Minv = np.linalg.inv(rom.Mq)
+    first = next(lam for lam in lams
+                 if np.any(np.abs(np.linalg.eigvals(Minv @ (rom.K1[0] + lam * rom.Aq)).imag)
+                           > 1e-6 * 1e3))
+    assert abs(rb.lambda_cr - first) <= 0.02
+    assert rb.pair == (0, 1)
+    k = rom_linear_eigs(rom, 0.0, rb.bracket[1])
+    assert abs(k[0].imag) > 0 and k[0] == pytest.approx(np.conj(k[1]))
+
+
+def test_certificate_of_the_issue_plate_small_mesh(alu_small):
+    """The certified ROM's damped boundary is within 0.5 % of the full FE one (same mesh),
+    with no spurious instability below it; the certificate round-trips through a dict."""
+    model, rom = alu_small
+    cert = Certificate.from_dict(rom.certificate)
+    assert cert.passed, cert.summary()
+    e = cert.entries[0]
+    assert abs(e["rel_diff_damped"]) <= 5e-3
+    assert not any(b["spurious"] for b in e["below_fe"])
+    assert e["fe"]["converged"] and e["fe"]["pair"] == [0, 1]
+    again = certify(rom, model, [0.0])
+    assert again.entries[0]["rom"]["lambda_damped"] == e["rom"]["lambda_damped"]
+
+
+def test_enrichment_warns_when_max_basis_is_too_small(capsys):
+    """Four in-vacuo modes of the 4 x 4 square plate miss the FE boundary by more than 0.5 %
+    (measured: the ROM boundary converges only once the fifth streamwise mode is in); with
+    max_basis = 4 the build cannot enrich and must say so on stderr, with the figure."""
+    case = family_cases()[0]  # ss, a/b = 1, aluminium, flat, mu = 0
+    model = build_model(load_config(family_config(case, 4, 4)))
+    rom = reduce_model(model, n_modes=4, dT_grid=[0.0, 1.0], certify_dT=[0.0], cache=False,
+                       max_basis=4)
+    err = capsys.readouterr().err
+    assert not rom.certificate["passed"]
+    assert "ROM certificate FAILED (N = 4)" in err and "%" in err
+    w = rom.certificate["worst_rel_diff"]
+    assert w is None or abs(w) > 5e-3
+    # and with room to enrich it passes
+    rom2 = reduce_model(model, n_modes=4, dT_grid=[0.0, 1.0], certify_dT=[0.0], cache=False)
+    assert rom2.certificate["passed"] and rom2.N > 4
+    assert rom2.basis_info["enrichment"][0]["N"] == 4
+
+
+@pytest.mark.slow
+def test_issue_plate_time_domain_matches_rom_and_fe():
+    """The issue's plate (8 x 8, mu/M = 0): time-domain onset within 0.1 % of the ROM's linear
+    boundary and the ROM's within 0.5 % of the FE's (the issue saw -7.5 % for the onset: the
+    sign of a growth rate fitted over 7.5 tau of a neutral record is noise)."""
+    model = build_model(load_config(ALU))
+    rom = reduce_model(model, n_modes=8, static_shapes=default_shapes([0.0]),
+                       dT_grid=[0.0, 1.0], certify_dT=[0.0], cache=False)
+    e = rom.certificate["entries"][0]
+    lam_fe, lam_rom = e["fe"]["lambda_damped"], e["rom"]["lambda_damped"]
+    assert abs(lam_rom - lam_fe) / lam_fe <= 5e-3
+    on = time_domain_onset(rom, 0.0, 0.98 * lam_rom, 1.02 * lam_rom)
+    assert np.isfinite(on.lambda_cr)
+    assert abs(on.lambda_cr - lam_rom) / lam_rom <= 1e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", family_cases(), ids=lambda c: c.name)
+def test_validation_family(case):
+    """Issue 21's family on a 4 x 4 mesh, dT = 0 and half the flat panel's buckling rise: the
+    certificate passes (ROM vs FE <= 0.5 %, no spurious damped instability below the FE
+    boundary) and the Newmark integration is stable at (1 - 0.1 %) and unstable at
+    (1 + 0.1 %) of the ROM boundary (so the time-domain onset is within 0.1 % of it)."""
+    rows = run_case(case, nx=4, ny=4, time_check="bracket")
+    for r in rows:
+        assert r["cert_passed"], r
+        if r["rel_rom_fe"] is not None:
+            assert abs(r["rel_rom_fe"]) <= 5e-3 or r["spurious"] == 0, r
+        assert r["spurious"] == 0, r
+        assert r["time_ok"], r
+
+
+def test_cli_rom_json_prints_certificate(tmp_path):
+    """`smahc rom CONFIG --dT 0 --json` prints the certificate (FE and ROM boundaries)."""
+    cfg = tmp_path / "alu.toml"
+    cfg.write_text(
+        'name = "alu"\n[panel]\na = 0.3\nb = 0.3\nh = 0.001\nboundary = "simply_supported"\n'
+        '[laminate]\nlayup = [0]\nmaterial = "al"\n[materials.al]\nE1 = 71e9\nnu12 = 0.3\n'
+        'rho = 2700\nalpha1 = 22.5e-6\n[mesh]\nnx = 4\nny = 4\nmembrane = "bilinear"\n'
+        '[aero]\nmu_over_M = 0.0\n')
+    env = {"SMAHC_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(_root()),
+           "OPENBLAS_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"}
+    p = subprocess.run([sys.executable, "-m", "smahc_env.cli", "rom", str(cfg), "--dT", "0",
+                        "--modes", "6", "--json"], capture_output=True, text=True, env=env,
+                       timeout=600)
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    c = out["certificate"]
+    assert c["passed"] and c["entries"][0]["dT"] == 0.0
+    assert abs(c["entries"][0]["rel_diff_damped"]) <= 5e-3
+    bad = subprocess.run([sys.executable, "-m", "smahc_env.cli", "rom", str(cfg), "--dT", "x"],
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert bad.returncode == 2 and "--dT" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def _root():
+    from pathlib import Path
+
+    return Path(__file__).resolve().parents[1]
+
+
+def test_env_refuses_a_failing_rom():
+    """check_env_rom raises on a ROM whose boundary is off by more than the tolerance, and
+    only warns with allow_uncertified=True (the table here is the FE boundary itself)."""
+    from smahc_env.flutter_table import RomCertificateError, check_env_rom
+
+    case = family_cases()[0]
+    model = build_model(load_config(family_config(case, 4, 4)))
+    rom = reduce_model(model, n_modes=2, dT_grid=[0.0, 1.0], cache=False)
+    from solver.flutter import flutter_boundary
+
+    fe = flutter_boundary(model, 0.0, criterion="damped")
+
+    class Table:
+        dT = np.array([0.0])
+        lambda_cr = np.array([fe.lambda_cr_damped])
+
+    with pytest.raises(RomCertificateError) as exc:
+        check_env_rom(rom, Table(), tolerance=1e-3)
+    assert "allow_uncertified_rom" in str(exc.value)
+    cert = check_env_rom(rom, Table(), tolerance=1e-3, allow_uncertified=True)
+    assert not cert["passed"]
