@@ -242,7 +242,7 @@ TARGETS: tuple[Target, ...] = (
 #: Stages of :func:`run_reproduction`, in report order (``fig8`` is computed with ``fig7``).
 STAGES: tuple[str, ...] = (
     "classical", "refinement", "newmark", "buckling", "fig4", "fig5", "fig6", "fig7", "fig9",
-    "fig10", "fig11", "shell563",
+    "fig10", "fig11", "shell563", "romfamily",
 )
 _STAGE_ALIASES = {"fig8": "fig7", "563": "shell563", "row563": "shell563"}
 
@@ -1437,6 +1437,11 @@ def plan_jobs(settings: ReproduceSettings, stages: Sequence[str]) -> list[_Job]:
                           "periods": s.newmark_periods}))
     if "buckling" in want:
         jobs.append(_Job("paper_buckling", "buckling", "_paper_buckling", {}))
+    if "romfamily" in want:  # issue 21: certified ROM on the validation family
+        from solver.rom.family import family_cases
+
+        jobs += [_Job(f"romfamily_{i:02d}", "romfamily", "_rom_family_job", {"index": i}, 2)
+                 for i in range(len(family_cases()))]
     if "fig4" in want:
         jobs.append(_Job("fig4", "fig4", "_static_job",
                          {"spec": {_P: "fig4-shell"}, "dTs": s.dT_fig4, "label": "fig4-shell"}))
@@ -1539,6 +1544,12 @@ def _shell563_job(meshes, min_meshes, rel_change, bilinear_meshes, flutter_kw):
     return membrane_locking_study({_P: "paper-shell-1"}, 0.0, meshes=meshes,
                                   min_meshes=min_meshes, rel_change=rel_change,
                                   bilinear_meshes=bilinear_meshes, flutter_kw=flutter_kw)
+
+
+def _rom_family_job(**kw):
+    from solver.rom.family import family_job
+
+    return family_job(**kw)
 
 
 def _run_job(job: _Job) -> tuple[str, Any, float]:
@@ -1967,6 +1978,9 @@ def report_markdown(result: ReproduceResult) -> str:
                   f"{_f(f7.get('lambda_cr_at_dT')):.1f}); peak of (w_o + w)/h at x/a = "
                   + ", ".join(f"{_f(p):.3f} (lambda {lam:.0f})"
                               for lam, p in zip(f7["lam"], f7["peak_x_over_a"], strict=True))]
+    from solver.rom.family import family_markdown
+
+    lines += family_markdown([d[k] for k in sorted(d) if k.startswith("romfamily_")])
     if result.errors:
         lines += ["", "## Jobs that raised", ""]
         lines += [f"- `{k}`: {_cell(v['error'])}" for k, v in result.errors.items()]

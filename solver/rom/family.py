@@ -152,3 +152,46 @@ def run_case(case: FamilyCase, *, nx: int = 6, ny: int = 6, n_modes: int = 8,
     for r in rows:
         r["seconds"] = dt / len(rows)
     return rows
+
+
+# ----------------------------------------------------------------------------- reproduce stage
+def family_job(index: int, nx: int = 6, ny: int = 6, time_check: str = "bisect") -> dict:
+    """One reproduce job: :func:`run_case` of ``family_cases()[index]`` (JSON-able)."""
+    case = family_cases()[int(index)]
+    return {"case": case.name, "rows": run_case(case, nx=nx, ny=ny, time_check=time_check)}
+
+
+def family_markdown(results: list[dict]) -> list[str]:
+    """The ``report.md`` section of the family (one line per case and temperature)."""
+    rows = [r for res in results for r in res.get("rows", [])]
+    errors = [res for res in results if "error" in res]
+    if not rows and not errors:
+        return []
+    n_ok = sum(1 for r in rows if r["passed"])
+
+    def num(x, fmt):
+        return "-" if x is None else format(x, fmt)
+
+    def pct(x):
+        return "-" if x is None else f"{100 * x:+.3f} %"
+
+    out = ["", "## Certified ROM: the validation family (issue 21)", "",
+           f"{n_ok} of {len(rows)} cases pass (ROM vs FE damped boundary <= "
+           f"{100 * TOL_ROM:g} %, time-domain onset vs ROM <= {100 * TOL_TIME:g} %, no spurious "
+           "damped ROM instability below the FE boundary); basis: 8 in-vacuo modes + FE "
+           "flutter mode (re, im) + FE aerostatic state at each certified dT, enriched while "
+           "the certificate fails. Pairs: eigenvalue indices in Re(kbar) order.", "",
+           "| case | dT (C) | N | FE lambda (pair) | ROM lambda (pair) | time onset | ROM vs FE "
+           "| time vs ROM | spurious | outcome |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(
+            f"| {r['case']} | {r['dT']:g} | {r['N']} | {num(r['lambda_fe'], '.2f')} "
+            f"({r['pair_fe']}) | {num(r['lambda_rom'], '.2f')} ({r['pair_rom']}) | "
+            f"{num(r.get('lambda_time'), '.2f')} | {pct(r['rel_rom_fe'])} | "
+            f"{pct(r.get('rel_time_rom'))} | {r['spurious']} | "
+            f"**{'pass' if r['passed'] else 'fail'}** |")
+    for e in errors:
+        out.append(f"| {e.get('case', '?')} | - | - | - | - | - | - | - | - | **error**: "
+                   f"{e['error']} |")
+    return out
