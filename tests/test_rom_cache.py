@@ -294,3 +294,17 @@ def test_metadata_is_json(model, tmp_path):
     with np.load(only_file(tmp_path)) as z:
         meta = json.loads(str(z["__meta__"][()]))
     assert meta["format_version"] == rc.FORMAT_VERSION and meta["key"] == fresh.key
+
+
+def test_certificate_stored_and_loaded(tmp_path):
+    """A certified ROM's certificate is written into its file and read back equal; the
+    certification options enter the key (a certified and an uncertified build differ)."""
+    model = build_model("paper-plate", nx=2, ny=2)
+    plain = reduce_model(model, n_modes=2, dT_grid=GRID, cache=tmp_path)
+    cert = reduce_model(model, n_modes=2, dT_grid=GRID, cache=tmp_path, certify_dT=[0.0],
+                        max_basis=2)
+    assert plain.key != cert.key and plain.certificate == {}
+    assert cert.certificate["entries"][0]["dT"] == 0.0
+    again = rc.load_rom(rc.cache_path(cert.key, tmp_path), cert.key)
+    assert again.certificate == cert.certificate and again.same_as(cert)
+    assert rc.FORMAT_VERSION >= 3

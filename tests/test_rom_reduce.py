@@ -554,3 +554,45 @@ def test_rom_does_not_depend_on_blas_threads():
             continue
         scale = max(float(np.max(np.abs(a[name]))), 1e-300)
         assert np.max(np.abs(a[name] - b[name])) <= 1e-9 * scale, name
+
+
+def test_mode_vanishing_at_every_node_is_rms_scaled():
+    """On a 4 x 4 mesh of a 0.6 x 0.3 m simply supported plate a mode can vanish at every
+    node; scaling its (round-off) nodal maximum to h gave Mq a condition number of 1e26 and
+    K1 a negative eigenvalue (a spurious divergence). With the rms fallback Mq is well
+    conditioned and K1 positive definite (its eigenvalues against Mq are the FE modes')."""
+    import scipy.linalg as sla
+
+    from solver.config import load_config
+
+    cfg = load_config({
+        "panel": {"a": 0.6, "b": 0.3, "h": 0.001, "boundary": "simply_supported"},
+        "laminate": {"layup": [0.0], "material": "al"},
+        "materials": {"al": {"E1": 71e9, "nu12": 0.3, "rho": 2700.0, "alpha1": 22.5e-6}},
+        "mesh": {"nx": 4, "ny": 4, "membrane": "bilinear"}})
+    model = build_model(cfg)
+    rom = reduce_model(model, n_modes=6, dT_grid=[0.0, 1.0], cache=False)
+    assert np.linalg.cond(rom.Mq) < 1e3
+    om = np.sqrt(np.sort(sla.eigh(rom.K1[0], rom.Mq, eigvals_only=True)))
+    ref = natural_modes(model, 0.0, None, 6).omega_nondim
+    assert np.allclose(om, ref, rtol=1e-8)
+
+
+def test_aerostatic_shape_is_the_fe_static_state(models):
+    """('aerostatic', dT) appends the FE static W_b at (dT, lambda_cr(dT)) (M_b-orthogonalised
+    against the modes): the ROM's static state there reproduces the FE deflection at the
+    nodes to 1e-6 of its maximum (the state is in the span and the ROM force is the
+    projected FE force, so the FE state solves the ROM's equations)."""
+    from solver.rom.reduce import _fe_critical_state
+    from solver.rom.static import rom_static_state_at
+
+    model = models["paper-shell-1"]
+    rom = reduce_model(model, n_modes=4, dT_grid=[0.0, 10.0],
+                       static_shapes=[("aerostatic", 10.0)], cache=False)
+    assert rom.basis_info["static_shapes"][0]["aerostatic_dT"] == 10.0
+    lam, W = _fe_critical_state(model, 10.0, "test")
+    st, _ = rom_static_state_at(rom, 10.0, lam)
+    assert st.converged
+    w_fe = model.nodal_deflection(W)
+    w_rom = rom.deflection_over_h(st.q) * rom.h
+    assert np.max(np.abs(w_rom - w_fe)) <= 1e-6 * np.max(np.abs(w_fe))

@@ -579,8 +579,8 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     steps_per_period : int
     growth_tol : float
         Growth per unit ``tau`` that counts as unstable. When the ROM's linear growth
-        ``sigma`` predicted at ``lam_hi`` is positive, ``tau_end`` is raised to
-        ``min(30 / sigma, 3000)`` and ``growth_tol`` lowered to ``sigma / 4``: the
+        ``sigma`` predicted at ``lam_hi`` is positive, ``tau_end`` becomes
+        ``12 / sigma`` clipped to ``[30, 1500]`` and ``growth_tol`` lowered to ``sigma / 4``: the
         prediction sets the record length and the threshold, the decision is the
         integration's.
     perturbation : float
@@ -607,10 +607,10 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
         omega_hint = float(max(im[int(np.argmax(re))], 1.0))
     sigma_hi = float(np.max(re))
     if sigma_hi > 0:
-        # a slow instability (two nearly degenerate modes merging) beats slowly on the
-        # stable side: record 30 e-foldings of the growth predicted at lam_hi (at most
-        # 3000) and count a quarter of it as unstable
-        tau_end = float(max(tau_end, min(30.0 / sigma_hi, 3000.0)))
+        # record 12 e-foldings of the growth predicted at lam_hi (tau in [30, 1500]): a
+        # slow instability (two nearly degenerate modes merging) beats as slowly on the
+        # stable side; count a quarter of the predicted growth as unstable
+        tau_end = float(np.clip(12.0 / sigma_hi, 30.0, 1500.0))
         growth_tol = float(min(growth_tol, 0.25 * sigma_hi))
     dtau = 2 * np.pi / (steps_per_period * omega_hint)
     stepper = NewmarkStepper(rom.cubic_system(), dtau, n_slots=1)

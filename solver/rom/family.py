@@ -137,7 +137,7 @@ def run_case(case: FamilyCase, *, nx: int = 6, ny: int = 6, n_modes: int = 8,
         if lr is not None:
             if time_check == "bracket":
                 on = time_domain_onset(rom, dT, (1 - TOL_TIME) * lr, (1 + TOL_TIME) * lr,
-                                       rtol=1.0)
+                                       rtol=1.0, steps_per_period=20)
                 row["time_ok"] = bool(np.isfinite(on.lambda_cr))
                 row["growth_at_bracket"] = list(on.growth)
             else:
