@@ -532,10 +532,12 @@ def table_certificate(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE) -> di
 
 
 def check_env_rom(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE,
-                  allow_uncertified: bool = False) -> dict:
+                  allow_uncertified: bool = False, cache=True) -> dict:
     """Refuse (raise :class:`RomCertificateError`) a ROM whose table certificate fails.
 
-    With ``allow_uncertified`` the failure is reported on stderr instead.
+    With ``allow_uncertified`` the failure is reported on stderr instead. The check is
+    kept as ``rom-certificate-<key>.json`` in the table cache directory (``cache``: True
+    the default one, a path, False none); it costs seconds to minutes to compute.
     """
     import sys
 
@@ -545,16 +547,18 @@ def check_env_rom(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE,
     h.update(f"{rom.key}|{tolerance!r}|v1".encode())
     h.update(np.ascontiguousarray(table.dT, "<f8").tobytes())
     h.update(np.ascontiguousarray(table.lambda_cr, "<f8").tobytes())
-    path = table_cache_dir(None) / f"rom-certificate-{h.hexdigest()}.json"
+    use_disk = bool(rom.key) and cache is not False and cache is not None
+    name = f"rom-certificate-{h.hexdigest()}.json"
+    path = table_cache_dir(None if cache is True else cache) / name
     cert = None
-    if rom.key and path.exists():
+    if use_disk and path.exists():
         try:
             cert = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError):
             cert = None
     if cert is None:
         cert = table_certificate(rom, table, tolerance=tolerance)
-        if rom.key:
+        if use_disk:
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 write_atomic(path, json.dumps(cert, default=float).encode())

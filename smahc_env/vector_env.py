@@ -768,7 +768,8 @@ def load_physics(params) -> PanelPhysics:
     system = rom.cubic_system()
     table = flutter_table(cfg, grid, criterion=tb.criterion, tol=tb.tol, lam_step=tb.lam_step,
                           lam_max=tb.lam_max, n_modes=tb.n_modes, cache=params.cache)
-    check_env_rom(rom, table, allow_uncertified=params.allow_uncertified_rom)  # issue 21
+    check_env_rom(rom, table, allow_uncertified=params.allow_uncertified_rom,  # issue 21
+                  cache=params.cache)
     T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq = system.kernel_arrays()
     MA = np.ascontiguousarray(np.stack([M, Aq]))
     MA.setflags(write=False)

@@ -580,9 +580,10 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     growth_tol : float
         Growth per unit ``tau`` that counts as unstable. When the ROM's linear growth
         ``sigma`` predicted at ``lam_hi`` is positive, ``tau_end`` becomes
-        ``12 / sigma`` clipped to ``[30, 1500]`` and ``growth_tol`` lowered to ``sigma / 4``: the
-        prediction sets the record length and the threshold, the decision is the
-        integration's.
+        ``12 / sigma`` clipped to ``[30, 1500]`` (``[tau_end, 1500]`` when ``mu/M = 0``:
+        the neutral stable side needs the long record) and ``growth_tol`` lowered to
+        ``sigma / 4``: the prediction sets the record length and the threshold, the
+        decision is the integration's.
     perturbation : float
     omega_hint : float, optional
         Frequency ``omega / omega0`` that sets the step (default: ``|Im Omega|`` of the
@@ -607,10 +608,13 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
         omega_hint = float(max(im[int(np.argmax(re))], 1.0))
     sigma_hi = float(np.max(re))
     if sigma_hi > 0:
-        # record 12 e-foldings of the growth predicted at lam_hi (tau in [30, 1500]): a
+        # record 12 e-foldings of the growth predicted at lam_hi (tau in [30, 1500], at
+        # least tau_end when mu/M = 0): a
         # slow instability (two nearly degenerate modes merging) beats as slowly on the
         # stable side; count a quarter of the predicted growth as unstable
-        tau_end = float(np.clip(12.0 / sigma_hi, 30.0, 1500.0))
+        # without damping the stable side is neutral: its beats need the full tau_end
+        lo_tau = tau_end if rom.mu_over_M == 0.0 else 30.0
+        tau_end = float(np.clip(12.0 / sigma_hi, lo_tau, max(lo_tau, 1500.0)))
         growth_tol = float(min(growth_tol, 0.25 * sigma_hi))
     dtau = 2 * np.pi / (steps_per_period * omega_hint)
     stepper = NewmarkStepper(rom.cubic_system(), dtau, n_slots=1)
