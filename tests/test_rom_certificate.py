@@ -135,8 +135,7 @@ def test_validation_family(case):
     rows = run_case(case, nx=4, ny=4, time_check="bracket")
     for r in rows:
         assert r["cert_passed"], r
-        if r["rel_rom_fe"] is not None:
-            assert abs(r["rel_rom_fe"]) <= 5e-3 or r["spurious"] == 0, r
+        assert r["rel_rom_fe"] is not None and abs(r["rel_rom_fe"]) <= 5e-3, r
         assert r["spurious"] == 0, r
         assert r["time_ok"], r
 

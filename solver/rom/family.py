@@ -108,8 +108,10 @@ def run_case(case: FamilyCase, *, nx: int = 6, ny: int = 6, n_modes: int = 8,
     list of dict
         One row per temperature: ``case, dT, lambda_fe, lambda_rom, lambda_time``
         (bisection only), ``rel_rom_fe``, ``time_ok`` (onset within ``TOL_TIME`` of the
-        ROM boundary), ``spurious`` (count below the FE boundary), ``passed``, ``N``,
-        ``pairs`` and ``seconds``.
+        ROM boundary), ``spurious`` (damped ROM instabilities below the FE boundary that
+        the full FE problem does not have), ``spurious_coalescence`` (the same for the
+        coalescence criterion: reported, not a failure), ``passed``, ``N``, ``pairs`` and
+        ``seconds``.
     """
     from solver.config import load_config
     from solver.model import build_model
@@ -130,7 +132,10 @@ def run_case(case: FamilyCase, *, nx: int = 6, ny: int = 6, n_modes: int = 8,
         lr, lf = e["rom"]["lambda_damped"], e["fe"]["lambda_damped"]
         row = {"case": case.name, "dT": dT, "N": rom.N, "lambda_fe": lf, "lambda_rom": lr,
                "rel_rom_fe": e["rel_diff_damped"],
-               "spurious": sum(1 for b in e["below_fe"] if b["spurious"]),
+               "spurious": sum(1 for b in e["below_fe"]
+                               if b["spurious"] and b["criterion"] == "damped"),
+               "spurious_coalescence": sum(1 for b in e["below_fe"]
+                                           if b["spurious"] and b["criterion"] == "coalescence"),
                "pair_fe": e["fe"]["pair"], "pair_rom": e["rom"]["pair_damped"],
                "cert_passed": e["passed"], "lambda_time": None, "rel_time_rom": None,
                "time_ok": False}
@@ -182,14 +187,15 @@ def family_markdown(results: list[dict]) -> list[str]:
            "flutter mode (re, im) + FE aerostatic state at each certified dT, enriched while "
            "the certificate fails. Pairs: eigenvalue indices in Re(kbar) order.", "",
            "| case | dT (C) | N | FE lambda (pair) | ROM lambda (pair) | time onset | ROM vs FE "
-           "| time vs ROM | spurious | outcome |",
+           "| time vs ROM | spurious (damped / coalescence) | outcome |",
            "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(
             f"| {r['case']} | {r['dT']:g} | {r['N']} | {num(r['lambda_fe'], '.2f')} "
             f"({r['pair_fe']}) | {num(r['lambda_rom'], '.2f')} ({r['pair_rom']}) | "
             f"{num(r.get('lambda_time'), '.2f')} | {pct(r['rel_rom_fe'])} | "
-            f"{pct(r.get('rel_time_rom'))} | {r['spurious']} | "
+            f"{pct(r.get('rel_time_rom'))} | {r['spurious']} / "
+            f"{r.get('spurious_coalescence', 0)} | "
             f"**{'pass' if r['passed'] else 'fail'}** |")
     for e in errors:
         out.append(f"| {e.get('case', '?')} | - | - | - | - | - | - | - | - | **error**: "
