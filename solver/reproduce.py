@@ -1602,7 +1602,8 @@ def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = N
     ----------
     settings : ReproduceSettings
     only : sequence of str, optional
-        Stages to run (:data:`STAGES`, ``fig8`` = ``fig7``); default all.
+        Stages to run (:data:`STAGES`, ``fig8`` = ``fig7``); default all (at level
+        ``quick`` all but ``romfamily``, the certified-ROM family of issue 21).
     progress : callable, optional
         ``progress(units_done, job_name)`` after each job; the total is
         ``sum(job.units for job in plan_jobs(...))``.
@@ -1619,6 +1620,8 @@ def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = N
     is recorded in ``errors`` and its rows are ``"error"``; the other jobs complete.
     """
     stages = normalise_stages(only)
+    if only is None and settings.level == "quick":  # the ROM family (issue 21): full or --only
+        stages = tuple(st for st in stages if st != "romfamily")
     jobs = plan_jobs(settings, stages)
     data: dict[str, Any] = {}
     timings: dict[str, float] = {}
