@@ -190,3 +190,19 @@ def test_env_refuses_a_failing_rom():
     assert "allow_uncertified_rom" in str(exc.value)
     cert = check_env_rom(rom, Table(), tolerance=1e-3, allow_uncertified=True)
     assert not cert["passed"]
+
+
+def test_reproduce_stage_is_registered_and_reported():
+    """`romfamily` is a reproduce stage (32 jobs, one per panel), left out of the default
+    quick run, and its table lists every row with its outcome."""
+    import solver.reproduce as R
+    from solver.rom.family import family_markdown
+
+    assert "romfamily" in R.STAGES
+    jobs = R.plan_jobs(R.ReproduceSettings.quick(), ("romfamily",))
+    assert len(jobs) == len(family_cases()) == 32
+    row = {"case": "x", "dT": 0.0, "N": 10, "lambda_fe": 500.0, "lambda_rom": 500.1,
+           "lambda_time": 500.2, "rel_rom_fe": 2e-4, "rel_time_rom": 2e-4, "spurious": 0,
+           "spurious_coalescence": 0, "pair_fe": [0, 1], "pair_rom": [0, 1], "passed": False}
+    text = "\n".join(family_markdown([{"case": "x", "rows": [row]}]))
+    assert "0 of 1 cases pass" in text and "| x | 0 | 10 | 500.00" in text and "**fail**" in text

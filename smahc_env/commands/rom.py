@@ -134,7 +134,8 @@ def _validate(args) -> dict:
         out["note"] = "neither the FE nor the ROM has a damped boundary below lambda_max"
         return out
     on = time_domain_onset(rom, args.dT, 0.85 * ref, 1.15 * ref, rtol=args.rtol,
-                           tau_end=args.tau_end, steps_per_period=args.steps_per_period)
+                           tau_end=args.tau_end, steps_per_period=args.steps_per_period,
+                           sigma_at=1.001 * ref)
     out["time"] = {"lambda_cr": _f(on.lambda_cr), "bracket": list(on.bracket),
                    "growth_at_bracket": list(on.growth), "growth_tol": on.growth_tol,
                    "frequency": _f(on.frequency), "simulations": on.simulations,

@@ -557,7 +557,8 @@ def linear_growth(t: np.ndarray, e: np.ndarray, factor: float = 1e3, n_windows: 
 def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: float = 2e-4,
                       tau_end: float = 150.0, steps_per_period: int = 40,
                       growth_tol: float = 1e-3, perturbation: float = 1e-6,
-                      omega_hint: float | None = None, seed: int = 0) -> TimeOnset:
+                      omega_hint: float | None = None, seed: int = 0,
+                      sigma_at: float | None = None) -> TimeOnset:
     """Flutter onset of the ROM in the time domain (Newmark kernels, cubic system).
 
     Each trial integrates ``tau_end`` (nondimensional time) from the ROM static state plus
@@ -579,7 +580,7 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     steps_per_period : int
     growth_tol : float
         Growth per unit ``tau`` that counts as unstable. When the ROM's linear growth
-        ``sigma`` predicted at ``lam_hi`` is positive, ``tau_end`` becomes
+        ``sigma`` predicted at ``sigma_at`` is positive, ``tau_end`` becomes
         ``12 / sigma`` clipped to ``[30, 1500]`` (``[tau_end, 1500]`` when ``mu/M = 0``:
         the neutral stable side needs the long record) and ``growth_tol`` lowered to
         ``sigma / 4``: the prediction sets the record length and the threshold, the
@@ -589,6 +590,10 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
         Frequency ``omega / omega0`` that sets the step (default: ``|Im Omega|`` of the
         ROM's least stable eigenvalue at ``lam_hi``).
     seed : int
+    sigma_at : float, optional
+        Where the predicted growth that sets ``tau_end`` and ``growth_tol`` is taken
+        (default ``lam_hi``); a bisection that must resolve 0.1 % passes
+        ``1.001 lambda_rom`` (the growth there is what the record must see).
 
     Returns
     -------
@@ -601,14 +606,15 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     if not (0 <= lam_lo < lam_hi):
         raise SmahcInputError("lam_lo", f"need 0 <= lam_lo < lam_hi (got {lam_lo}, {lam_hi})")
     rom.locate(dT)
-    qs, ok = rom_static(rom, dT, lam_hi)
-    k = rom_linear_eigs(rom, dT, lam_hi, qs if ok else None)
-    re, im = growth_rates(k, float(np.sqrt(lam_hi * rom.mu_over_M)))
+    lam_s = float(lam_hi if sigma_at is None else sigma_at)
+    qs, ok = rom_static(rom, dT, lam_s)
+    k = rom_linear_eigs(rom, dT, lam_s, qs if ok else None)
+    re, im = growth_rates(k, float(np.sqrt(lam_s * rom.mu_over_M)))
     if omega_hint is None:
         omega_hint = float(max(im[int(np.argmax(re))], 1.0))
     sigma_hi = float(np.max(re))
     if sigma_hi > 0:
-        # record 12 e-foldings of the growth predicted at lam_hi (tau in [30, 1500], at
+        # record 12 e-foldings of the growth predicted at sigma_at (tau in [30, 1500], at
         # least tau_end when mu/M = 0): a
         # slow instability (two nearly degenerate modes merging) beats as slowly on the
         # stable side; count a quarter of the predicted growth as unstable

@@ -138,6 +138,7 @@ def run_case(case: FamilyCase, *, nx: int = 6, ny: int = 6, n_modes: int = 8,
                                            if b["spurious"] and b["criterion"] == "coalescence"),
                "pair_fe": e["fe"]["pair"], "pair_rom": e["rom"]["pair_damped"],
                "cert_passed": e["passed"], "lambda_time": None, "rel_time_rom": None,
+               "fe_window_missed": bool(e.get("fe_window_missed", {}).get("damped")),
                "time_ok": False}
         if lr is not None:
             if time_check == "bracket":
@@ -146,7 +147,8 @@ def run_case(case: FamilyCase, *, nx: int = 6, ny: int = 6, n_modes: int = 8,
                 row["time_ok"] = bool(np.isfinite(on.lambda_cr))
                 row["growth_at_bracket"] = list(on.growth)
             else:
-                on = time_domain_onset(rom, dT, 0.98 * lr, 1.02 * lr)
+                on = time_domain_onset(rom, dT, 0.98 * lr, 1.02 * lr,
+                                       sigma_at=(1 + TOL_TIME) * lr)
                 if np.isfinite(on.lambda_cr):
                     row["lambda_time"] = on.lambda_cr
                     row["rel_time_rom"] = (on.lambda_cr - lr) / lr
@@ -185,7 +187,11 @@ def family_markdown(results: list[dict]) -> list[str]:
            f"{100 * TOL_ROM:g} %, time-domain onset vs ROM <= {100 * TOL_TIME:g} %, no spurious "
            "damped ROM instability below the FE boundary); basis: 8 in-vacuo modes + FE "
            "flutter mode (re, im) + FE aerostatic state at each certified dT, enriched while "
-           "the certificate fails. Pairs: eigenvalue indices in Re(kbar) order.", "",
+           "the certificate fails. Pairs: eigenvalue indices in Re(kbar) order. "
+           "`(FE window)`: the ROM's earlier instability is in the full FE eigenproblem too "
+           "(confirmed at its mid-point); the FE driver's window of the lowest 6 eigenvalues "
+           "leaves it out, so the FE boundary quoted is not the FE model's first "
+           "instability.", "",
            "| case | dT (C) | N | FE lambda (pair) | ROM lambda (pair) | time onset | ROM vs FE "
            "| time vs ROM | spurious (damped / coalescence) | outcome |",
            "|---|---|---|---|---|---|---|---|---|---|"]
@@ -196,7 +202,8 @@ def family_markdown(results: list[dict]) -> list[str]:
             f"{num(r.get('lambda_time'), '.2f')} | {pct(r['rel_rom_fe'])} | "
             f"{pct(r.get('rel_time_rom'))} | {r['spurious']} / "
             f"{r.get('spurious_coalescence', 0)} | "
-            f"**{'pass' if r['passed'] else 'fail'}** |")
+            f"**{'pass' if r['passed'] else 'fail'}**"
+            f"{' (FE window)' if r.get('fe_window_missed') else ''} |")
     for e in errors:
         out.append(f"| {e.get('case', '?')} | - | - | - | - | - | - | - | - | **error**: "
                    f"{e['error']} |")
