@@ -1437,7 +1437,8 @@ def plan_jobs(settings: ReproduceSettings, stages: Sequence[str]) -> list[_Job]:
                           "periods": s.newmark_periods}))
     if "buckling" in want:
         jobs.append(_Job("paper_buckling", "buckling", "_paper_buckling", {}))
-    if "romfamily" in want:  # issue 21: certified ROM on the validation family
+    # issue 21: the certified ROM on the validation family (level full, or asked for)
+    if "romfamily" in want and not (s.level == "quick" and want == set(STAGES)):
         from solver.rom.family import family_cases
 
         jobs += [_Job(f"romfamily_{i:02d}", "romfamily", "_rom_family_job", {"index": i}, 2)
@@ -1603,7 +1604,8 @@ def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = N
     settings : ReproduceSettings
     only : sequence of str, optional
         Stages to run (:data:`STAGES`, ``fig8`` = ``fig7``); default all (at level
-        ``quick`` all but ``romfamily``, the certified-ROM family of issue 21).
+        ``quick``, all but ``romfamily``: the certified-ROM family of issue 21 runs at
+        level ``full`` or when named).
     progress : callable, optional
         ``progress(units_done, job_name)`` after each job; the total is
         ``sum(job.units for job in plan_jobs(...))``.
@@ -1620,8 +1622,6 @@ def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = N
     is recorded in ``errors`` and its rows are ``"error"``; the other jobs complete.
     """
     stages = normalise_stages(only)
-    if only is None and settings.level == "quick":  # the ROM family (issue 21): full or --only
-        stages = tuple(st for st in stages if st != "romfamily")
     jobs = plan_jobs(settings, stages)
     data: dict[str, Any] = {}
     timings: dict[str, float] = {}
