@@ -15,6 +15,11 @@ and :func:`load_or_build` rejects (and rebuilds) a file written by other FE code
 never outlives the code that produced it (an installed release never changes its code,
 so its caches persist).
 
+A certified ROM's certificate (:mod:`solver.rom.certificate`: FE and ROM flutter boundaries
+per certified temperature) is part of the metadata and read back with the ROM; the
+certification options (temperatures, tolerance, largest basis) are part of the key.
+Format 3 (issue 21) added it; files of format 2 are rebuilt.
+
 ``K2`` and ``K3`` are fully symmetric, so a file stores only their entries at sorted
 index tuples (``i <= j <= k (<= l)``: ``C(N + 3, 4)`` of the ``N^4`` entries of ``K3``,
 18x smaller at N = 20) and the loader expands them; a tensor that is not bitwise

@@ -43,6 +43,18 @@ are *bitwise* fully symmetric (the Newmark kernel's packing relies on it). All
 sums over the ``P = n_elements x n_gauss^2`` points are batched matrix products
 (``(3P, N(N+1)/2)`` blocks over the unique index pairs); nothing is fitted.
 
+Certified bases (issue 21)
+--------------------------
+``reduce_model(..., certify_dT=[...])`` compares the ROM's own linear flutter boundaries
+(every eigenvalue of the basis, along ``lambda``) with the FE ones at those temperatures
+(:mod:`solver.rom.certificate`), stores the comparison in :attr:`ReducedModel.certificate`
+and, while it fails, enlarges the basis: first the FE flutter mode ``("flutter", dT)`` and
+the FE aerostatic state at the FE boundary ``("aerostatic", dT)`` at each failing
+temperature, then two in-vacuo modes at a time, up to ``max_basis``; a ROM that still
+fails is returned with a warning on stderr. The measured effect of each choice is in
+``docs/rom-basis.md`` (flutter + aerostatic shapes: within 2e-4 of the FE boundary on the
+validation family, where in-vacuo modes alone needed N >= 16 on a flat square plate).
+
 Nondimensional form
 -------------------
 Time ``tau = omega0 t`` (``omega0 = sqrt(D110 / (rho h a^4))``); every term is
