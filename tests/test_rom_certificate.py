@@ -163,6 +163,30 @@ def test_cli_rom_json_prints_certificate(tmp_path):
     assert bad.returncode == 2 and "--dT" in bad.stderr and "Traceback" not in bad.stderr
 
 
+@pytest.mark.slow
+def test_cli_validate_reports_three_numbers_with_pairs(tmp_path):
+    """`smahc validate` (SS square aluminium, 4 x 4, mu/M = 0): the FE boundary, the ROM's
+    linear boundary and the time-domain onset, each with its pair; ROM vs FE within 0.5 %
+    and time vs ROM within 0.1 % (the checks it prints)."""
+    cfg = tmp_path / "alu.toml"
+    cfg.write_text(
+        'name = "alu"\n[panel]\na = 0.3\nb = 0.3\nh = 0.001\nboundary = "simply_supported"\n'
+        '[laminate]\nlayup = [0]\nmaterial = "al"\n[materials.al]\nE1 = 71e9\nnu12 = 0.3\n'
+        'rho = 2700\nalpha1 = 22.5e-6\n[mesh]\nnx = 4\nny = 4\nmembrane = "bilinear"\n'
+        '[aero]\nmu_over_M = 0.0\n')
+    env = {"SMAHC_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(_root()),
+           "OPENBLAS_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"}
+    p = subprocess.run([sys.executable, "-m", "smahc_env.cli", "validate", str(cfg), "--dT", "0",
+                        "--modes", "6", "--json"], capture_output=True, text=True, env=env,
+                       timeout=900)
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    for k in ("fe", "rom", "time"):
+        assert out[k]["lambda_cr"] is not None and out[k]["pair"] == [0, 1], out[k]
+    assert abs(out["rel_rom_fe"]) <= 5e-3 and abs(out["rel_time_rom"]) <= 1e-3
+    assert all(out["checks"].values())
+
+
 def _root():
     from pathlib import Path
 
