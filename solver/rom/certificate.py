@@ -530,10 +530,12 @@ def linear_growth(t: np.ndarray, e: np.ndarray, factor: float = 1e3, n_windows: 
 
     When ``e`` grows past ``factor * e[0]`` the record is unstable and the rate is
     ``log(e_x / e[0]) / t_x`` at the first such sample (the record after it is
-    nonlinear). Otherwise the slope of ``log`` of the maxima of ``e`` over
-    ``n_windows`` equal windows (the first two left out: the initial transient): a
-    neutral oscillation with beats gives nearly equal maxima (slope ~1e-6 on the panels
-    tested), a decaying one a negative slope.
+    nonlinear). When the last window's maximum is below ``e[0] / 100`` the record is
+    stable and the rate is ``log(max_last / e[0]) / t_end`` (its tail may sit at the
+    round-off floor of the static state, whose slope is noise). Otherwise the slope of
+    ``log`` of the maxima of ``e`` over ``n_windows`` equal windows (the first two left
+    out: the initial transient): a neutral oscillation with beats gives nearly equal
+    maxima (slope ~1e-6 on the panels tested).
 
     Returns
     -------
@@ -550,6 +552,11 @@ def linear_growth(t: np.ndarray, e: np.ndarray, factor: float = 1e3, n_windows: 
     if L < 2:
         return float("nan"), False
     wm = np.array([e[k * L:(k + 1) * L].max() for k in range(n_windows)])
+    if wm[-1] < e0 / 100.0:
+        # decayed by more than 100: stable; the record's tail may sit at the round-off
+        # floor of the static state (whose log slope is noise), so the rate is the mean
+        # decay over the record
+        return float(np.log(wm[-1] / e0) / max(t[-1] - t[0], 1e-300)), False
     tw = np.array([t[k * L + int(np.argmax(e[k * L:(k + 1) * L]))] for k in range(n_windows)])
     return float(np.polyfit(tw[2:], np.log(np.maximum(wm[2:], 1e-300)), 1)[0]), False
 
