@@ -15,6 +15,11 @@ and :func:`load_or_build` rejects (and rebuilds) a file written by other FE code
 never outlives the code that produced it (an installed release never changes its code,
 so its caches persist).
 
+A certified ROM's certificate (:mod:`solver.rom.certificate`: FE and ROM flutter boundaries
+per certified temperature) is part of the metadata and read back with the ROM; the
+certification options (temperatures, tolerance, largest basis) are part of the key.
+Format 3 (issue 21) added it; files of format 2 are rebuilt.
+
 ``K2`` and ``K3`` are fully symmetric, so a file stores only their entries at sorted
 index tuples (``i <= j <= k (<= l)``: ``C(N + 3, 4)`` of the ``N^4`` entries of ``K3``,
 18x smaller at N = 20) and the loader expands them; a tensor that is not bitwise
@@ -57,7 +62,7 @@ __all__ = [
 ]
 
 #: Version of the file layout (part of the key and stored in every file).
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 
 _log = logging.getLogger(__name__)
 
@@ -157,6 +162,7 @@ def _meta(rom) -> dict:
 
     meta = {name: getattr(rom, name) for name in FLOAT_FIELDS + STR_FIELDS + INT_FIELDS}
     meta["basis_info"] = rom.basis_info
+    meta["certificate"] = rom.certificate
     meta["format_version"] = FORMAT_VERSION
     meta["fe_code"] = fe_code_fingerprint()
     return meta
@@ -318,7 +324,8 @@ def load_rom(path: str | os.PathLike, expected_key: str | None = None, *,
     arrays = _unpack(stored, path)
     try:
         kwargs = {name: meta[name] for name in FLOAT_FIELDS + STR_FIELDS + INT_FIELDS}
-        return ReducedModel(**kwargs, **arrays, basis_info=meta["basis_info"])
+        return ReducedModel(**kwargs, **arrays, basis_info=meta["basis_info"],
+                            certificate=meta.get("certificate", {}))
     except (KeyError, TypeError, ValueError) as exc:
         raise RomCacheError(f"{path}: inconsistent content ({exc})") from None
 
