@@ -4,7 +4,10 @@
 
 Every subcommand prints human-readable text, or with ``--json`` exactly one JSON object on
 stdout (NaN and inf as ``null``). Bad input (a configuration error, a bad argument, a missing
-file) prints one line on stderr and exits with status 2, without a traceback; a solver that
+file, a value beyond a :mod:`solver.limits` limit, a missing optional dependency, an
+output directory that does not exist) prints one line on stderr and exits with status 2,
+without a traceback (:func:`smahc_env.commands.preflight` checks the arguments of every
+command before it runs); a solver that
 could not deliver a required converged value (:class:`~solver.errors.ConvergenceError`)
 exits with status 1 the same way.
 
@@ -109,7 +112,20 @@ def build_parser() -> argparse.ArgumentParser:
     for p in set(sub.choices.values()):
         if "--json" not in p._option_string_actions:
             p.add_argument("--json", action="store_true", help="print one JSON object")
+        _add_limit_options(p)
     return parser
+
+
+def _add_limit_options(p: argparse.ArgumentParser) -> None:
+    """``--max-steps`` on every command with ``--t-end`` and ``--dt`` (time integration)."""
+    from smahc_env.commands import int_at_least
+    from solver.limits import MAX_STEPS
+
+    opts = p._option_string_actions
+    if "--dt" in opts and "--t-end" in opts and "--max-steps" not in opts:
+        p.add_argument("--max-steps", dest="max_steps", type=int_at_least(1), default=MAX_STEPS,
+                       help=f"largest number of time steps t_end / dt accepted "
+                       f"(default {MAX_STEPS})")
 
 
 def _one_line(msg: str) -> str:
@@ -139,11 +155,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else 0
     prog = f"smahc {args.command}"
     try:
+        from smahc_env.commands import preflight
+
+        preflight(args)
         with _blas_threads(), _kernel_notice(prog, getattr(args, "kernels", False)):
             result = args.func(args)
     except (ConfigError, SmahcInputError) as exc:
         print(_one_line(f"{prog}: error: {exc}"), file=sys.stderr)
         return 2
+    except ImportError as exc:  # an optional dependency missing deep inside: name its extra
+        from solver.optional import missing_dependency
+
+        missing = missing_dependency(exc)
+        if missing is None:
+            raise
+        print(_one_line(f"{prog}: error: {missing}"), file=sys.stderr)
+        return 2
+    except MemoryError as exc:
+        print(_one_line(f"{prog}: error: out of memory ({exc or 'MemoryError'}): use a "
+                        f"coarser mesh, fewer modes or fewer steps"), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
     except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as exc:
         where = f" '{exc.filename}'" if getattr(exc, "filename", None) else ""
         print(_one_line(f"{prog}: error: {exc.strerror or exc}{where}"), file=sys.stderr)

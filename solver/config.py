@@ -43,7 +43,8 @@ TOML layout (SI units, temperatures in degC)
                                    #   T_ref (default [temperature].T_ref)
     [mesh]
     nx = 8                         # elements streamwise, >= 1
-    ny = 8                         # elements spanwise, >= 1
+    ny = 8                         # elements spanwise, >= 1; nx * ny <= max_elements
+    # max_elements = 4096          # the limit on nx * ny (solver.limits.MAX_ELEMENTS)
     membrane = "bicubic"           # or "bilinear" (the paper's; presets use it)
     gauss = 4                      # Gauss points per direction, 2..10
     [aero]
@@ -90,6 +91,7 @@ from pathlib import Path
 from typing import Any
 
 from solver.errors import ConfigError
+from solver.limits import MAX_ELEMENTS
 from solver.materials import (
     BUILTIN_MATERIALS,
     MaterialSpec,
@@ -133,7 +135,7 @@ _MATERIAL_KEYS = (
     "E1", "E2", "G12", "nu12", "rho", "alpha1", "alpha2",
     "E1_tc", "E2_tc", "G12_tc", "alpha1_tc", "alpha2_tc", "T_ref",
 )  # fmt: skip
-_MESH_KEYS = ("nx", "ny", "membrane", "gauss")
+_MESH_KEYS = ("nx", "ny", "membrane", "gauss", "max_elements")
 _AERO_KEYS = ("mu_over_M", "mach", "D110")
 _TEMPERATURE_KEYS = ("T_ref",)
 
@@ -217,15 +219,22 @@ class MeshSpec:
         In-plane interpolation, ``"bicubic"`` or ``"bilinear"`` (the paper's).
     gauss : int
         Gauss points per direction (2..10).
+    max_elements : int
+        Largest ``nx * ny`` accepted (a limit, not physics: not part of the config
+        hash); default :data:`solver.limits.MAX_ELEMENTS`.
     """
 
     nx: int
     ny: int
     membrane: str
     gauss: int
+    max_elements: int = MAX_ELEMENTS
 
     def to_dict(self) -> dict:
-        return {"nx": self.nx, "ny": self.ny, "membrane": self.membrane, "gauss": self.gauss}
+        d = {"nx": self.nx, "ny": self.ny, "membrane": self.membrane, "gauss": self.gauss}
+        if self.max_elements != MAX_ELEMENTS:
+            d["max_elements"] = self.max_elements
+        return d
 
 
 @dataclass(frozen=True, slots=True)
@@ -585,11 +594,20 @@ def _parse_sma(sec: Mapping | None, base_dir: Path | None) -> SMASpec | None:
 def _parse_mesh(sec: Mapping | None) -> MeshSpec:
     sec = {} if sec is None else sec
     _check_keys(sec, _MESH_KEYS, "mesh")
+    nx = _integer(sec, "nx", "mesh", 1, None, 8)
+    ny = _integer(sec, "ny", "mesh", 1, None, 8)
+    max_elements = _integer(sec, "max_elements", "mesh", 1, None, MAX_ELEMENTS)
+    if nx * ny > max_elements:
+        raise ConfigError(
+            "mesh.nx", f"a {nx} x {ny} mesh has {nx * ny} elements, above the limit of "
+            f"{max_elements} (raise it with [mesh] max_elements = N; the memory estimate "
+            f"still refuses what does not fit)")
     return MeshSpec(
-        nx=_integer(sec, "nx", "mesh", 1, None, 8),
-        ny=_integer(sec, "ny", "mesh", 1, None, 8),
+        nx=nx,
+        ny=ny,
         membrane=_enum(sec, "membrane", "mesh", MEMBRANES, "bicubic"),
         gauss=_integer(sec, "gauss", "mesh", 2, 10, 4),
+        max_elements=max_elements,
     )
 
 
@@ -742,6 +760,7 @@ def _hash_payload(cfg: PanelConfig) -> dict:
     d = cfg.to_dict()
     d.pop("name", None)
     d.pop("description", None)
+    d["mesh"].pop("max_elements", None)  # a limit, not physics
     if cfg.sma is not None:
         d["sma"].pop("modulus_table", None)
         d["sma"].pop("recovery_table", None)

@@ -11,6 +11,9 @@ ConfigError
     Invalid configuration (TOML file, dict, preset name, user table).
 SmahcInputError
     Invalid non-configuration input (CLI argument, action, temperature, array shape).
+MissingDependencyError
+    An optional package (rerun, torch, stable-baselines3, dask, xarray) is not installed;
+    the message names the extra that installs it.
 ConvergenceError
     A solver was asked for a value it could not compute to the requested tolerance.
     Library results should normally *report* non-convergence in their diagnostics; this
@@ -19,7 +22,13 @@ ConvergenceError
 
 from __future__ import annotations
 
-__all__ = ["SmahcError", "ConfigError", "SmahcInputError", "ConvergenceError"]
+__all__ = [
+    "SmahcError",
+    "ConfigError",
+    "SmahcInputError",
+    "MissingDependencyError",
+    "ConvergenceError",
+]
 
 
 class SmahcError(Exception):
@@ -86,6 +95,30 @@ class SmahcInputError(SmahcError, ValueError):
 
     def __str__(self) -> str:
         return f"input '{self.field}': {self.reason}"
+
+
+class MissingDependencyError(SmahcInputError):
+    """An optional dependency needed by the requested input is not installed.
+
+    Parameters
+    ----------
+    field : str
+        The input that needs it (``"--rrd"``), or ``""``.
+    reason : str
+        E.g. ``"needs the optional package rerun-sdk, which is not installed: pip install
+        'smahc[viz]'"``.
+    module, extra : str, optional
+        The missing top-level module and the extra of ``pyproject.toml`` that installs it.
+    """
+
+    def __init__(self, field: str, reason: str, *, module: str | None = None,
+                 extra: str | None = None) -> None:
+        super().__init__(field, reason)
+        self.module = module
+        self.extra = extra
+
+    def __str__(self) -> str:
+        return f"input '{self.field}': {self.reason}" if self.field else self.reason
 
 
 class ConvergenceError(SmahcError, RuntimeError):

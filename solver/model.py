@@ -216,6 +216,12 @@ def build_model(config, *, nx: int | None = None, ny: int | None = None,
     Returns
     -------
     PanelModel
+
+    Raises
+    ------
+    ConfigError
+        Invalid configuration, or a mesh whose estimated memory
+        (:func:`solver.limits.fe_memory_estimate`) exceeds the available memory.
     """
     from .config import load_config, with_overrides
     from .laminate import d110, laminate_state, reference_frequency
@@ -237,7 +243,10 @@ def build_model(config, *, nx: int | None = None, ny: int | None = None,
 
 
 def _build(config, D110: float, omega0: float, rho_h: float) -> PanelModel:
+    from .limits import check_fe_memory
+
     p, ms = config.panel, config.mesh
+    check_fe_memory(ms.nx, ms.ny, ms.membrane, ms.gauss)  # before any allocation
     a, b, h = float(p.a), float(p.b), float(p.h)
     H = float(p.H)
     mesh = rectangular_mesh(a, b, ms.nx, ms.ny)

@@ -20,6 +20,10 @@ Helpers
     ``"40"`` -> tuple of floats; the second form is an ``argparse`` type.
 ``format_human(result)``
     Default human-readable rendering of a result dict.
+``preflight(args)``
+    The checks the CLI runs on every command's arguments before the command itself
+    (:mod:`solver.limits` limits, optional dependencies named by the arguments, output
+    directories), so that a bad input fails in one line before any work.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ __all__ = [
     "kernel_compile_notice",
     "KERNEL_PACKAGES",
     "MAX_TEMPERATURES",
+    "preflight",
 ]
 
 #: Largest number of temperatures a spec may expand to.
@@ -321,3 +326,108 @@ def format_human(result: Any, indent: int = 0) -> str:
                 lines.append(f"{pad}{k}: {_fmt_scalar(v)}")
         return "\n".join(lines)
     return pad + _fmt_scalar(result)
+
+
+# --------------------------------------------------------------------------------------
+# preflight: limits, optional dependencies, output paths (one place for every command)
+# --------------------------------------------------------------------------------------
+#: argument dest -> option string, for the messages
+_OPTION = {"lam": "--lam", "lam_max": "--lam-max", "lam_step": "--lam-step", "dT": "--dT",
+           "T": "--T", "n": "--n", "modes": "--modes", "n_modes": "--n-modes",
+           "workers": "--workers", "jobs": "--jobs", "rrd": "--rrd", "plot": "--plot",
+           "csv": "--csv", "sweep_plot": "--sweep-plot"}
+
+#: controllers of ``smahc evaluate`` / ``benchmark`` that need no stable-baselines3
+_BASELINES = ("none", "max", "scheduled", "scheduled-standby", "feedback")
+
+
+def _values(v) -> tuple:
+    return tuple(v) if isinstance(v, list | tuple) else (v,)
+
+
+def _check_output_file(path, field: str, *, prefix: bool = False) -> None:
+    """The directory of an output file exists and is writable; the file is not a directory."""
+    import os
+    from pathlib import Path
+
+    p = Path(str(path)).expanduser()
+    if not str(path).strip():
+        raise SmahcInputError(field, "empty path")
+    if not prefix and p.is_dir():
+        raise SmahcInputError(field, f"'{p}' is a directory")
+    parent = p.parent
+    if not parent.is_dir():
+        raise SmahcInputError(field, f"directory '{parent}' does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise SmahcInputError(field, f"directory '{parent}' is not writable")
+
+
+def preflight(args: argparse.Namespace) -> None:
+    """Check a parsed command line before the command runs (see the module docstring).
+
+    Raises
+    ------
+    SmahcInputError
+        A value beyond a :mod:`solver.limits` limit (naming the option, the limit and
+        ``--max-steps`` where it applies), an output directory that is missing or not
+        writable.
+    solver.errors.MissingDependencyError
+        An option that needs an optional package that is not installed.
+    """
+    from solver import limits
+    from solver.optional import require
+
+    get = lambda name: getattr(args, name, None)  # noqa: E731
+    for name in ("lam", "lam_max"):
+        for v in _values(get(name)):
+            if v is not None:
+                limits.check_lambda(v, _OPTION[name])
+    if get("lam_max") is not None and get("lam_step") is not None:
+        pts = get("lam_max") / get("lam_step")
+        if pts > limits.MAX_LAMBDA_POINTS:
+            raise SmahcInputError("--lam-step", f"--lam-max / --lam-step = {pts:.3g} lambda "
+                                  f"points, above the limit of {limits.MAX_LAMBDA_POINTS}")
+    for v in _values(get("dT")):
+        if v is not None:
+            limits.check_temperature_rise(v, "--dT")
+    if get("T") is not None:
+        limits.check_temperature(get("T"), "--T")
+    for name in ("n", "modes", "n_modes"):
+        v = get(name)
+        if isinstance(v, int) and v > limits.MAX_FE_MODES:
+            raise SmahcInputError(_OPTION[name], f"{v} modes is above the limit of "
+                                  f"{limits.MAX_FE_MODES}")
+    for name in ("workers", "jobs"):
+        v = get(name)
+        if isinstance(v, int) and v > limits.MAX_PROCESSES:
+            raise SmahcInputError(_OPTION[name], f"{v} processes is above the limit of "
+                                  f"{limits.MAX_PROCESSES}")
+    if get("t_end") is not None and get("dt") is not None:
+        runs = len(get("lam")) if isinstance(get("lam"), tuple) else 1
+        limits.check_steps(get("t_end"), get("dt"), runs=runs,
+                           max_steps=get("max_steps") or limits.MAX_STEPS)
+
+    # optional dependencies, before any work
+    command = get("command")
+    if get("rrd") is not None:
+        require("rerun", "--rrd", "writing a rerun recording")
+    if command == "train":
+        require(("torch", "stable_baselines3"), "--algo", "training an agent")
+    if command == "evaluate" and get("controller") not in _BASELINES:
+        require(("torch", "stable_baselines3"), "--controller",
+                f"the controller {get('controller')!r}")
+    if command == "sweep":
+        if not get("serial") and get("scheduler") not in (None, "serial"):
+            require(("dask", "distributed"), "--scheduler", "a dask sweep")
+        elif not get("serial") and get("scheduler") is None:
+            require(("dask", "distributed"), "--scheduler",
+                    "a parallel sweep (or run it with --serial)")
+        if str(get("out") or "").endswith(".nc"):
+            require(("xarray", "h5netcdf", "h5py"), "--out", "writing netCDF (or write .csv)")
+
+    # output files: their directory must exist and be writable
+    for name in ("rrd", "plot", "csv"):
+        if get(name) is not None:
+            _check_output_file(get(name), _OPTION[name])
+    if get("sweep_plot") is not None:
+        _check_output_file(get("sweep_plot"), "--sweep-plot", prefix=True)
