@@ -314,6 +314,8 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     lo, hi = lam_lo, lam_hi
     while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:  # the bracket is at float resolution (rtol below it)
+            break
         g = rate(mid)
         if g > 0:
             hi, g_hi = mid, g
