@@ -230,14 +230,19 @@ class PanelFlutterEnv(gym.Env):
 
     # ---- Gymnasium API -----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None and (type(seed) is not int or seed < 0):
+            raise SmahcInputError("seed", f"must be a non-negative integer or None (got "
+                                  f"{seed!r})")
         super().reset(seed=seed)
         self.core.reset_panel(0, self.np_random, options)
         return self._obs[0].copy(), self.core.info(0)
 
     def step(self, action):
-        if type(action) is np.ndarray and action.shape == (1,):
+        if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind in "fiub":
             x = action.item()
         else:
+            if np.iscomplexobj(action):
+                raise SmahcInputError("action", f"must be real (got {action!r})")
             try:
                 arr = np.asarray(action, dtype=np.float64)
             except (TypeError, ValueError):

@@ -117,6 +117,13 @@ class RewardWeights:
         object.__setattr__(self, "termination",
                            _real("reward.termination", self.termination, nonnegative=True,
                                  allow_none=True))
+        from solver.limits import MAX_REWARD_WEIGHT
+
+        for name in ("motion", "heating", "termination"):
+            v = getattr(self, name)
+            if v is not None and v > MAX_REWARD_WEIGHT:
+                raise SmahcInputError(f"reward.{name}", f"must be <= {MAX_REWARD_WEIGHT:g} "
+                                      f"(got {v:g}; rewards must stay finite)")
 
 
 @dataclass(frozen=True)
@@ -295,6 +302,9 @@ class EnvParams:
         s(self, "control_dt", _real("control_dt", self.control_dt, positive=True))
         s(self, "dt", _real("dt", self.dt, positive=True))
         ratio = self.control_dt / self.dt
+        if not ratio <= 1e9:  # inf or absurd: no integer ratio to round
+            raise SmahcInputError("dt", f"control_dt / dt = {ratio:.3g} is above the limit "
+                                  f"of 1e9")
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
             raise SmahcInputError("dt", f"control_dt / dt must be a positive integer (got "
                                   f"{self.control_dt:g} / {self.dt:g} = {ratio:.6g})")
@@ -305,6 +315,7 @@ class EnvParams:
         s(self, "T_max", _real("T_max", self.T_max))
         s(self, "T_init", _real("T_init", self.T_init, allow_none=True))
         s(self, "amplitude_limit", _real("amplitude_limit", self.amplitude_limit, positive=True))
+        _env_limits(self)
         s(self, "lambda_ref", _real("lambda_ref", self.lambda_ref, positive=True, allow_none=True))
         rw = self.reward
         if isinstance(rw, Mapping):
@@ -343,6 +354,7 @@ class EnvParams:
         s(self, "obs_clip", _real("obs_clip", self.obs_clip, positive=True))
         s(self, "perturbation", _real("perturbation", self.perturbation, nonnegative=True))
         s(self, "disturbance", _real("disturbance", self.disturbance, nonnegative=True))
+        _env_amplitudes(self)
         s(self, "newton_tol", _real("newton_tol", self.newton_tol, positive=True))
         s(self, "newton_max_iter", _integer("newton_max_iter", self.newton_max_iter, 1))
         tb = self.table
@@ -372,6 +384,35 @@ class EnvParams:
 
 
 _FIELDS = {f.name for f in fields(EnvParams)}
+
+
+def _env_limits(p) -> None:
+    """:mod:`solver.limits` bounds on the temperatures, the episode length and the
+    amplitude limit (so that every array, observation and reward stays finite)."""
+    from solver.limits import MAX_ABS_DT, MAX_AMPLITUDE_OVER_H, MAX_STEPS
+
+    for name in ("T_max", "T_init"):
+        v = getattr(p, name)
+        if v is not None and abs(v) > MAX_ABS_DT:
+            raise SmahcInputError(name, f"must be within +-{MAX_ABS_DT:g} C (got {v:g})")
+    if p.episode_time / p.dt > MAX_STEPS:
+        raise SmahcInputError("episode_time", f"episode_time / dt = {p.episode_time / p.dt:.3g} "
+                              f"time steps, above the limit of {MAX_STEPS}")
+    if p.amplitude_limit > MAX_AMPLITUDE_OVER_H:
+        raise SmahcInputError("amplitude_limit", f"must be <= {MAX_AMPLITUDE_OVER_H:g} "
+                              f"(units of h; got {p.amplitude_limit:g})")
+
+
+def _env_amplitudes(p) -> None:
+    """The initial perturbation within the amplitude limit; kicks below the global bound."""
+    from solver.limits import MAX_AMPLITUDE_OVER_H
+
+    if p.perturbation > p.amplitude_limit:
+        raise SmahcInputError("perturbation", f"must be <= amplitude_limit = "
+                              f"{p.amplitude_limit:g} (got {p.perturbation:g})")
+    if p.disturbance > MAX_AMPLITUDE_OVER_H:
+        raise SmahcInputError("disturbance", f"must be <= {MAX_AMPLITUDE_OVER_H:g} (got "
+                              f"{p.disturbance:g})")
 
 
 def make_params(params: EnvParams | None = None, **kwargs) -> EnvParams:

@@ -58,7 +58,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic
 
-from solver.errors import SmahcInputError
+from solver.errors import SmahcInputError, real_number
 from solver.rom import newmark as _nm
 from solver.rom import unmanaged as _unmanaged
 from solver.rom.integrator import run_chunks
@@ -933,14 +933,15 @@ class PanelBatch:
         self.SC[b, 1] = trace.T_amb
         ta0, lam0 = float(trace.T_amb[0]), float(trace.lam[0])
         T_init = opts.get("T_init", p.T_init)
-        T0 = ta0 if T_init is None else max(float(T_init), ta0)
-        if not math.isfinite(T0):
-            raise SmahcInputError("T_init", f"must be finite (got {T_init})")
+        T0 = ta0 if T_init is None else max(real_number("T_init", T_init), ta0)
         dT0 = T0 - self.T_ref
         qs, ok = self.physics.static_state(dT0, lam0)
-        pert = float(opts.get("perturbation", p.perturbation))
-        if not (math.isfinite(pert) and pert >= 0):
-            raise SmahcInputError("perturbation", f"must be finite and >= 0 (got {pert})")
+        pert = real_number("perturbation", opts.get("perturbation", p.perturbation),
+                           nonnegative=True)
+        if pert > p.amplitude_limit or abs(T0) > 1000.0:
+            raise SmahcInputError("options", f"perturbation must be <= amplitude_limit = "
+                                  f"{p.amplitude_limit:g} and |T_init| <= 1000 C (got {pert:g}, "
+                                  f"{T0:g})")
         n = self.physics.N
         u = rng.standard_normal(n)
         wmax = float(np.max(np.abs(self._Wn_q @ u)))

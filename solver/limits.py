@@ -15,6 +15,11 @@ absolute ``T``         >= -273.15   fixed: absolute zero
 FE modes (``--n``)     500          fixed
 ``lam_max / lam_step`` 100 000      fixed (a sweep's lambda marching points)
 processes              64           fixed (``--workers``, ``--jobs``)
+env amplitudes         1000 h       fixed (``amplitude_limit``, ``perturbation``,
+                                    ``disturbance``; the perturbation <= the limit)
+env reward weights     1e6          fixed (with the above, every reward is finite)
+env episode steps      2 000 000    fixed (``episode_time / dt``)
+env temperatures       +-1000 C     fixed (``T_max``, ``T_init``)
 =====================  ===========  =======================================================
 
 The FE model (:func:`solver.model.build_model`) also estimates the memory of its
@@ -40,6 +45,8 @@ __all__ = [
     "MAX_FE_MODES",
     "MAX_LAMBDA_POINTS",
     "MAX_PROCESSES",
+    "MAX_AMPLITUDE_OVER_H",
+    "MAX_REWARD_WEIGHT",
     "LIMITS",
     "MemoryEstimate",
     "available_memory",
@@ -66,6 +73,10 @@ MAX_FE_MODES = 500
 MAX_LAMBDA_POINTS = 100_000
 #: largest number of worker processes
 MAX_PROCESSES = 64
+#: largest amplitude (units of h) of the environment's limit, perturbation and kicks
+MAX_AMPLITUDE_OVER_H = 1.0e3
+#: largest reward weight of the environment (rewards stay finite: see docs/reliability.md)
+MAX_REWARD_WEIGHT = 1.0e6
 
 #: name -> (value, how to raise it or None)
 LIMITS: dict[str, tuple[float, str | None]] = {
@@ -76,6 +87,9 @@ LIMITS: dict[str, tuple[float, str | None]] = {
     "FE modes": (MAX_FE_MODES, None),
     "lam_max / lam_step": (MAX_LAMBDA_POINTS, None),
     "processes": (MAX_PROCESSES, None),
+    "env amplitudes (units of h)": (MAX_AMPLITUDE_OVER_H, None),
+    "env reward weights": (MAX_REWARD_WEIGHT, None),
+    "env steps (episode_time / dt)": (MAX_STEPS, None),
 }
 
 

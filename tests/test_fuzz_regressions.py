@@ -35,3 +35,77 @@ def test_onset_bisection_stops_at_float_resolution(monkeypatch):
     r = sim.time_domain_onset(rom, 0.0, 400.0, 600.0, rtol=1e-300)
     assert r.simulations <= 2 + 60
     assert abs(r.lambda_cr_time - 500.0) <= 2 * np.spacing(500.0)
+
+
+# ---------------------------------------------------------------------- environment
+@pytest.fixture(scope="module")
+def env():
+    from smahc_env.env import PanelFlutterEnv
+
+    e = PanelFlutterEnv(episode_time=0.5)
+    e.reset(seed=0)
+    return e
+
+
+@pytest.mark.parametrize("action", [np.array([None], dtype=object), np.array(["x"]),
+                                    np.array([1 + 2j]), 1j])
+def test_env_action_of_wrong_dtype(env, action):
+    """env: actions, ``np.array([None], dtype=object)``: the fast path of ``step`` took
+    any array of shape (1,) and ``math.isfinite`` raised TypeError; string and complex
+    arrays too. Now SmahcInputError naming ``action``, and a real (1,) action still
+    steps."""
+    from solver.errors import SmahcInputError
+
+    with pytest.raises(SmahcInputError, match="action"):
+        env.step(action)
+    obs, *_ = env.step(np.array([0.0], np.float32))
+    assert np.all(np.isfinite(obs))
+    for ok in (np.array([1], np.int64), np.array([True]), np.array([0.5], np.float32)):
+        env.step(ok)
+
+
+@pytest.mark.parametrize("seed", [0.0, -1, "3", np.int64(2) * 1.5, True])
+def test_env_reset_seed_not_an_integer(env, seed):
+    """env: resets, ``seed=0.0``: gymnasium's own ``gymnasium.error.Error`` (not a smahc
+    error). Now SmahcInputError naming ``seed``."""
+    from solver.errors import SmahcInputError
+
+    with pytest.raises(SmahcInputError, match="seed"):
+        env.reset(seed=seed)
+    env.reset(seed=3)
+
+
+@pytest.mark.parametrize("options, field", [
+    ({"perturbation": ""}, "perturbation"), ({"T_init": ""}, "T_init"),
+    ({"perturbation": 1.4e154}, "perturbation"), ({"T_init": 1e300}, "T_init"),
+])
+def test_env_reset_options(env, options, field):
+    """env: resets, ``options={'perturbation': ''}`` (ValueError from float) and
+    ``{'perturbation': 1.4e154}`` (reward -inf, info motion inf): now SmahcInputError;
+    the perturbation is at most ``amplitude_limit`` (3 h)."""
+    from solver.errors import SmahcInputError
+
+    with pytest.raises(SmahcInputError, match=field):
+        env.reset(options=options)
+    obs, _ = env.reset(options={"perturbation": 3.0})
+    assert np.all(np.isfinite(obs))
+    _, r, *_ = env.step(np.zeros(1, np.float32))
+    assert np.isfinite(r)
+
+
+@pytest.mark.parametrize("kw, field", [
+    ({"control_dt": 3.6e304}, "dt"), ({"perturbation": 1e154}, "perturbation"),
+    ({"amplitude_limit": 1e200}, "amplitude_limit"), ({"disturbance": 1e300}, "disturbance"),
+    ({"w_motion": 1e308}, "reward.motion"), ({"episode_time": 1e300}, "episode_time"),
+    ({"T_max": 1e6}, "T_max"),
+])
+def test_env_params_bounded(kw, field):
+    """env: params, ``control_dt = 3.6e304``: OverflowError from ``round(inf)``; and
+    amplitudes or weights whose rewards overflow (``motion * amplitude_limit^2``), an
+    episode whose arrays do not fit: now SmahcInputError naming the field and the
+    :mod:`solver.limits` bound."""
+    from smahc_env.params import make_params
+    from solver.errors import SmahcInputError
+
+    with pytest.raises(SmahcInputError, match=field.split(".")[-1]):
+        make_params(**kw)
