@@ -391,11 +391,24 @@ class AgentSpec:
         p = Path(path)
         try:
             meta = json.loads(p.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, ValueError) as exc:  # ValueError: bad JSON or not UTF-8
             raise SmahcInputError("controller", f"cannot read agent file {p}: {exc}") from None
+        if not isinstance(meta, dict):
+            raise SmahcInputError("controller", f"{p}: agent file is not a JSON object")
         for k in ("algo", "model", "obs_norm", "action_repeat", "observation"):
             if k not in meta:
                 raise SmahcInputError("controller", f"{p}: agent file lacks {k!r}")
+        ar, obs = meta["action_repeat"], meta["observation"]
+        if type(ar) is not int or ar < 1:
+            raise SmahcInputError("controller", f"{p}: action_repeat must be an integer >= 1 "
+                                  f"(got {ar!r})")
+        if not (isinstance(obs, list) and all(isinstance(x, str) for x in obs)):
+            raise SmahcInputError("controller", f"{p}: observation must be a list of group "
+                                  f"names (got {obs!r})")
+        for k in ("algo", "model", "obs_norm"):
+            if not isinstance(meta[k], str):
+                raise SmahcInputError("controller", f"{p}: {k} must be a string "
+                                      f"(got {meta[k]!r})")
         return cls(p, str(meta.get("name", p.parent.name)), str(meta["algo"]),
                    int(meta["action_repeat"]), tuple(meta["observation"]), meta)
 

@@ -109,3 +109,32 @@ def test_env_params_bounded(kw, field):
 
     with pytest.raises(SmahcInputError, match=field.split(".")[-1]):
         make_params(**kw)
+
+
+# ---------------------------------------------------------------------- agents, outputs
+def test_agent_json_not_utf8(tmp_path):
+    """files: damaged agent, agent.json garbled into invalid UTF-8: UnicodeDecodeError
+    traceback from ``AgentSpec.load``; ``action_repeat = "x"``: ValueError. Now one
+    SmahcInputError naming ``controller``."""
+    from agents.sb3 import AgentSpec
+    from solver.errors import SmahcInputError
+
+    p = tmp_path / "agent.json"
+    p.write_bytes(b'{"algo": "ppo", "x": "\x80\x81"}')
+    with pytest.raises(SmahcInputError, match="controller"):
+        AgentSpec.load(p)
+    p.write_text('{"algo": "ppo", "model": "m.zip", "obs_norm": "n.json", '
+                 '"action_repeat": "x", "observation": ["sensors"]}')
+    with pytest.raises(SmahcInputError, match="action_repeat"):
+        AgentSpec.load(p)
+
+
+def test_output_in_unwritable_file_system_refused_up_front():
+    """files: .rrd targets, ``--rrd /proc/F.rrd``: root passes ``os.access`` there, the
+    recording failed after the simulation with a message about a hidden temporary file.
+    Now the preflight writes a probe file and refuses in one line naming ``--rrd``."""
+    from fuzz_support import run_cli
+
+    rc, out, err = run_cli(["simulate", "paper-plate", "--lam", "300", "--rrd",
+                            "/proc/F.rrd", "--json"])
+    assert rc == 2 and out == "" and "--rrd" in err and "/proc" in err

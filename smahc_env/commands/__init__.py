@@ -360,6 +360,14 @@ def _check_output_file(path, field: str, *, prefix: bool = False) -> None:
         raise SmahcInputError(field, f"directory '{parent}' does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise SmahcInputError(field, f"directory '{parent}' is not writable")
+    import tempfile
+
+    try:  # the definitive test (root passes os.access; read-only file systems)
+        with tempfile.TemporaryFile(dir=parent, prefix=".smahc-probe-"):
+            pass
+    except OSError as exc:
+        raise SmahcInputError(field, f"cannot write in directory '{parent}' "
+                              f"({exc.strerror or exc})") from None
 
 
 def preflight(args: argparse.Namespace) -> None:
