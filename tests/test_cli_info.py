@@ -133,7 +133,7 @@ def _bad_toml(tmp_path: Path) -> str:
         (["show", "BAD_TOML"], "panel.h"),
         (["frobnicate"], "invalid choice"),
         ([], "required"),
-        (["laminate", "paper-plate", "--dT", "2000"], "not positive"),
+        (["laminate", "paper-plate", "--dT", "1000"], "not positive"),
     ],
 )
 def test_bad_input_exit_2(capsys, tmp_path, argv, fragment):
