@@ -59,6 +59,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from solver.errors import SmahcInputError, real_number
+from solver.limits import MAX_ABS_DT
 from solver.rom import newmark as _nm
 from solver.rom import unmanaged as _unmanaged
 from solver.rom.integrator import run_chunks
@@ -938,10 +939,11 @@ class PanelBatch:
         qs, ok = self.physics.static_state(dT0, lam0)
         pert = real_number("perturbation", opts.get("perturbation", p.perturbation),
                            nonnegative=True)
-        if pert > p.amplitude_limit or abs(T0) > 1000.0:
-            raise SmahcInputError("options", f"perturbation must be <= amplitude_limit = "
-                                  f"{p.amplitude_limit:g} and |T_init| <= 1000 C (got {pert:g}, "
-                                  f"{T0:g})")
+        if pert > p.amplitude_limit:
+            raise SmahcInputError("perturbation", f"must be <= amplitude_limit = "
+                                  f"{p.amplitude_limit:g} (got {pert:g})")
+        if abs(T0) > MAX_ABS_DT:
+            raise SmahcInputError("T_init", f"must be within +-{MAX_ABS_DT:g} C (got {T0:g})")
         n = self.physics.N
         u = rng.standard_normal(n)
         wmax = float(np.max(np.abs(self._Wn_q @ u)))

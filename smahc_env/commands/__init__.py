@@ -424,6 +424,12 @@ def preflight(args: argparse.Namespace) -> None:
     if command == "evaluate" and get("controller") not in _BASELINES:
         require(("torch", "stable_baselines3"), "--controller",
                 f"the controller {get('controller')!r}")
+    if command == "benchmark":
+        names = [c.strip() for c in (get("controllers") or "").split(",") if c.strip()]
+        if not names or any(n not in _BASELINES for n in names):
+            require(("torch", "stable_baselines3"), "--controllers",
+                    "benchmarking trained agents (the default set includes them; "
+                    "--controllers none,max,scheduled,feedback needs no extra)")
     if command == "sweep":
         if not get("serial") and get("scheduler") not in (None, "serial"):
             require(("dask", "distributed"), "--scheduler", "a dask sweep")
