@@ -244,3 +244,34 @@ def test_output_directory_checked_before_work(tmp_path, monkeypatch):
         check_outcome("limits", [*argv, "--json"], rc, out, err, workdir=tmp_path)
         assert rc == 2 and field in err, (argv, err)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_output_directories_of_reproduce_train_benchmark(tmp_path, monkeypatch):
+    """``--out DIR`` of the commands that create a directory: an existing file, or a place
+    where nothing can be created (``/proc``), is refused before any work."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "file").write_text("x")
+    for argv in (["reproduce", "--out", "file"], ["train", "--algo", "ppo", "--out", "file"],
+                 ["benchmark", "--out", "/proc/smahc-bench", "--controllers", "none"]):
+        rc, out, err = run_cli([*argv, "--json"])
+        check_outcome("limits", [*argv, "--json"], rc, out, err, workdir=tmp_path)
+        assert rc == 2 and "--out" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_memory_error_and_interrupt_are_one_line(monkeypatch):
+    """A MemoryError past every check: one line, exit 2; Ctrl-C: one line, exit 130."""
+    import smahc_env.cli as cli
+
+    parser = cli.build_parser()
+    sub = parser._subparsers._group_actions[0].choices["presets"]
+    monkeypatch.setattr(cli, "build_parser", lambda: parser)
+    for exc, code, text in ((MemoryError("Unable to allocate 74.5 GiB"), 2, "out of memory"),
+                            (KeyboardInterrupt(), 130, "interrupted")):
+        def boom(args, exc=exc):
+            raise exc
+
+        sub.set_defaults(func=boom)
+        rc, out, err = run_cli(["presets", "--json"])
+        assert rc == code and out == "" and text in err
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err

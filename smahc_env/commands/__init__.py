@@ -445,3 +445,21 @@ def preflight(args: argparse.Namespace) -> None:
             _check_output_file(get(name), _OPTION[name])
     if get("sweep_plot") is not None:
         _check_output_file(get("sweep_plot"), "--sweep-plot", prefix=True)
+    if command in ("reproduce", "train", "benchmark") and get("out") is not None:
+        _check_output_dir(get("out"), "--out")
+
+
+def _check_output_dir(path, field: str) -> None:
+    """An output directory: not an existing file; its nearest existing ancestor writable
+    (the command creates what is missing)."""
+    from pathlib import Path
+
+    p = Path(str(path)).expanduser()
+    if not str(path).strip():
+        raise SmahcInputError(field, "empty path")
+    if p.exists() and not p.is_dir():
+        raise SmahcInputError(field, f"'{p}' exists and is not a directory")
+    anc = p if p.exists() else next((a for a in p.absolute().parents if a.exists()), None)
+    if anc is None or not anc.is_dir():
+        raise SmahcInputError(field, f"no directory to create '{p}' in")
+    _check_output_file(anc / ".probe", field)
