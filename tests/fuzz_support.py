@@ -81,7 +81,8 @@ def check_outcome(target: str, argv, rc: int, out: str, err: str, *,
 
     Works (status 0, with ``--json`` one strict JSON object without NaN/inf) or fails in
     one line (status 2, or 1 for non-convergence) naming the command, ``--json`` stdout
-    empty, no traceback, and no temporary file left in ``workdir``.
+    empty, no traceback, and no temporary file (``*.tmp`` of :func:`solver.io.write_atomic`,
+    ``*.partial`` of the rerun recorder) left in ``workdir``.
     """
     lines = [ln for ln in err.splitlines() if ln.strip() and not _NOTICE.match(ln)
              and "\r" not in ln]
@@ -98,7 +99,7 @@ def check_outcome(target: str, argv, rc: int, out: str, err: str, *,
         if "--json" in argv:
             assert out == "", f"{argv}: stdout not empty on failure: {out!r}"
     if workdir is not None:
-        tmp = [p.name for p in Path(workdir).rglob("*.tmp")]
+        tmp = [p.name for pat in ("*.tmp", "*.partial") for p in Path(workdir).rglob(pat)]
         assert not tmp, f"{argv}: temporary files left: {tmp}"
     COUNTS.setdefault(target, Counter())[outcome] += 1
     return outcome
