@@ -138,3 +138,39 @@ def test_output_in_unwritable_file_system_refused_up_front():
     rc, out, err = run_cli(["simulate", "paper-plate", "--lam", "300", "--rrd",
                             "/proc/F.rrd", "--json"])
     assert rc == 2 and out == "" and "--rrd" in err and "/proc" in err
+
+
+def test_rom_cache_with_garbled_npy_header(tmp_path):
+    """files: corrupt ROM cache (long run, SMAHC_FUZZ_SCALE=4): null bytes written into
+    an ``.npy`` header inside the ``.npz`` made numpy's header parser raise
+    ``tokenize.TokenError`` (a SyntaxError first), which ``load_rom`` let through, so
+    that ``load_or_build`` could not rebuild. Now RomCacheError; the cache rebuilds."""
+    import warnings
+
+    from solver.config import load_config
+    from solver.rom.cache import RomCacheError, RomCacheWarning, load_rom
+    from solver.rom.reduce import reduce_model
+
+    cfg = load_config({"panel": {"a": 0.3, "b": 0.25, "h": 1e-3},
+                       "laminate": {"layup": [0, 90, 90, 0]},
+                       "mesh": {"nx": 4, "ny": 4, "membrane": "bilinear", "gauss": 3}})
+    rom = reduce_model(cfg, n_modes=3, cache=str(tmp_path))
+    (path,) = tmp_path.glob("rom-*.npz")
+    import re
+
+    raw = path.read_bytes()
+    kinds = []
+    for m in re.finditer(rb"'fortran_order': False,", raw):  # every array's header
+        bad = bytearray(raw)
+        bad[m.end():m.end() + 11] = b"\x00" * 11  # " 'shape': (" -> nulls
+        path.write_bytes(bytes(bad))
+        with pytest.raises(RomCacheError, match="unreadable") as ei:
+            load_rom(path, expected_key=rom.key)
+        kinds.append("TokenError" in str(ei.value))
+    assert any(kinds)  # the multi-dimensional shapes: numpy's tokenize error
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        again = reduce_model(cfg, n_modes=3, cache=str(tmp_path))
+    assert any(issubclass(x.category, RomCacheWarning) for x in w)
+    assert np.array_equal(again.K3, rom.K3)
+    load_rom(path, expected_key=rom.key)

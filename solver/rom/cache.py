@@ -36,6 +36,7 @@ import io
 import json
 import logging
 import os
+import tokenize
 import warnings
 import zipfile
 from pathlib import Path
@@ -292,7 +293,10 @@ def load_rom(path: str | os.PathLike, expected_key: str | None = None, *,
         raise
     except RomCacheError:
         raise
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile,
+            SyntaxError, tokenize.TokenError, TypeError, OverflowError, MemoryError) as exc:
+        # a garbled .npy header makes numpy raise SyntaxError / TokenError / TypeError, a
+        # garbled shape OverflowError or MemoryError: all mean an unreadable file
         raise RomCacheError(f"{path}: unreadable ({type(exc).__name__}: {exc})") from None
     try:
         meta = json.loads(meta_text)
