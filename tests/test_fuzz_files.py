@@ -148,6 +148,45 @@ def test_fuzz_rom_cache_rebuilt(rom_file, data):
     path.write_bytes(raw)
 
 
+# ---------------------------------------------------------------------- flutter tables
+@pytest.fixture(scope="module")
+def table_file(tmp_path_factory):
+    from smahc_env import flutter_table as ft
+    from solver.config import load_config
+
+    d = tmp_path_factory.mktemp("tables")
+    (d / "tiny.toml").write_text(TINY)
+    cfg = load_config(str(d / "tiny.toml"))
+    table = ft.flutter_table(cfg, [0.0], cache=str(d))
+    (path,) = d.glob("flutter-table-*.json")
+    return cfg, table, path, path.read_bytes()
+
+
+@fuzz_settings(100)
+@given(data=st.data())
+def test_fuzz_flutter_table_cache_never_trusted_when_corrupt(table_file, data,
+                                                             tmp_path_factory):
+    """The environment's ``lambda_cr(T)`` table cache: a damaged file is refused by the
+    loader with the errors ``flutter_table`` turns into a rebuild (ValueError, KeyError,
+    TypeError), or holds the original numbers exactly."""
+    from smahc_env import flutter_table as ft
+
+    cfg, table, path, raw = table_file
+    kind, fn = data.draw(damage(len(raw)))
+    target = tmp_path_factory.mktemp("badtable") / path.name
+    target.write_bytes(fn(raw))
+    key = path.name[len("flutter-table-"):-len(".json")]
+    try:
+        got = ft._load(target, key)
+    except (ValueError, KeyError, TypeError) as exc:
+        assert str(exc)
+        _count("files: corrupt flutter table cache", "refused")
+        return
+    for name in ("dT", "lambda_cr", "lambda_cr_damped", "omega_cr"):
+        assert np.array_equal(getattr(got, name), getattr(table, name), equal_nan=True), kind
+    _count("files: corrupt flutter table cache", "identical content")
+
+
 # ---------------------------------------------------------------------- agent models
 @pytest.fixture(scope="module")
 def agent_dir(tmp_path_factory):

@@ -174,3 +174,27 @@ def test_rom_cache_with_garbled_npy_header(tmp_path):
     assert any(issubclass(x.category, RomCacheWarning) for x in w)
     assert np.array_equal(again.K3, rom.K3)
     load_rom(path, expected_key=rom.key)
+
+
+@pytest.mark.parametrize("flag, message", [(1 << 5, "NotImplementedError"),
+                                           (1 << 0, "RuntimeError")])
+def test_rom_cache_with_garbled_zip_flags(tmp_path, flag, message):
+    """files: corrupt ROM cache (long run, SMAHC_FUZZ_SCALE=8): a bit flipped in a zip
+    member's general-purpose flags made ``zipfile`` raise NotImplementedError
+    ("compressed patched data") or RuntimeError ("encrypted"), which ``load_rom`` let
+    through. Now every parse failure is RomCacheError (the cache rebuilds)."""
+    from solver.config import load_config
+    from solver.rom.cache import RomCacheError, load_rom
+    from solver.rom.reduce import reduce_model
+
+    cfg = load_config({"panel": {"a": 0.3, "b": 0.25, "h": 1e-3},
+                       "laminate": {"layup": [0, 90, 90, 0]},
+                       "mesh": {"nx": 4, "ny": 4, "membrane": "bilinear", "gauss": 3}})
+    rom = reduce_model(cfg, n_modes=3, cache=str(tmp_path))
+    (path,) = tmp_path.glob("rom-*.npz")
+    raw = bytearray(path.read_bytes())
+    i = raw.index(b"PK\x01\x02")  # the first central-directory entry; flags at offset 8
+    raw[i + 8] |= flag
+    path.write_bytes(bytes(raw))
+    with pytest.raises(RomCacheError, match=message):
+        load_rom(path, expected_key=rom.key)

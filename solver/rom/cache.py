@@ -36,9 +36,7 @@ import io
 import json
 import logging
 import os
-import tokenize
 import warnings
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -293,10 +291,11 @@ def load_rom(path: str | os.PathLike, expected_key: str | None = None, *,
         raise
     except RomCacheError:
         raise
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile,
-            SyntaxError, tokenize.TokenError, TypeError, OverflowError, MemoryError) as exc:
-        # a garbled .npy header makes numpy raise SyntaxError / TokenError / TypeError, a
-        # garbled shape OverflowError or MemoryError: all mean an unreadable file
+    except Exception as exc:  # any parse failure of an untrusted file
+        # besides OSError / ValueError / BadZipFile, damaged bytes make zipfile and numpy
+        # raise tokenize.TokenError, SyntaxError (.npy header), NotImplementedError (zip
+        # flags), RuntimeError ("encrypted"), zlib.error, OverflowError, MemoryError
+        # (shape): all mean an unreadable file, to rebuild
         raise RomCacheError(f"{path}: unreadable ({type(exc).__name__}: {exc})") from None
     try:
         meta = json.loads(meta_text)
