@@ -15,6 +15,8 @@ absolute ``T``         >= -273.15   fixed: absolute zero
 FE modes (``--n``)     500          fixed
 ``lam_max / lam_step`` 100 000      fixed (a sweep's lambda marching points)
 processes              64           fixed (``--workers``, ``--jobs``)
+``--tol`` (lambda)     >= 1e-8      fixed (bisections; float resolution is ~1e-13 lambda)
+``--rtol``             >= 1e-12     fixed
 env amplitudes         1000 h       fixed (``amplitude_limit``, ``perturbation``,
                                     ``disturbance``; the perturbation <= the limit)
 env reward weights     1e6          fixed (with the above, every reward is finite)
@@ -45,6 +47,8 @@ __all__ = [
     "MAX_FE_MODES",
     "MAX_LAMBDA_POINTS",
     "MAX_PROCESSES",
+    "MIN_LAMBDA_TOL",
+    "MIN_RTOL",
     "MAX_AMPLITUDE_OVER_H",
     "MAX_REWARD_WEIGHT",
     "LIMITS",
@@ -73,6 +77,10 @@ MAX_FE_MODES = 500
 MAX_LAMBDA_POINTS = 100_000
 #: largest number of worker processes
 MAX_PROCESSES = 64
+#: smallest bisection tolerance in lambda (``--tol``; float resolution is ~1e-13 lambda)
+MIN_LAMBDA_TOL = 1.0e-8
+#: smallest relative bisection tolerance (``--rtol``)
+MIN_RTOL = 1.0e-12
 #: largest amplitude (units of h) of the environment's limit, perturbation and kicks
 MAX_AMPLITUDE_OVER_H = 1.0e3
 #: largest reward weight of the environment (rewards stay finite: see docs/reliability.md)
@@ -87,6 +95,8 @@ LIMITS: dict[str, tuple[float, str | None]] = {
     "FE modes": (MAX_FE_MODES, None),
     "lam_max / lam_step": (MAX_LAMBDA_POINTS, None),
     "processes": (MAX_PROCESSES, None),
+    "bisection --tol (lambda), lowest": (MIN_LAMBDA_TOL, None),
+    "bisection --rtol, lowest": (MIN_RTOL, None),
     "env amplitudes (units of h)": (MAX_AMPLITUDE_OVER_H, None),
     "env reward weights": (MAX_REWARD_WEIGHT, None),
     "env steps (episode_time / dt)": (MAX_STEPS, None),

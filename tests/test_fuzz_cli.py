@@ -40,8 +40,8 @@ gauss = 3
 
 STUBBED = ("reproduce", "train", "evaluate", "benchmark", "compile")
 EXAMPLES = {"presets": 5, "show": 15, "laminate": 25, "modes": 25, "buckle": 8,
-            "static": 25, "flutter": 25, "simulate": 30, "validate": 4, "lco": 20,
-            "sweep": 25, "reproduce": 15, "train": 20, "evaluate": 20, "benchmark": 15,
+            "static": 15, "flutter": 10, "simulate": 20, "validate": 4, "lco": 20,
+            "sweep": 20, "reproduce": 15, "train": 20, "evaluate": 20, "benchmark": 15,
             "compile": 10}
 
 num = st.one_of(

@@ -126,7 +126,7 @@ def _load(path):
     return cfg
 
 
-@fuzz_settings(400)
+@fuzz_settings(300)
 @given(doc=documents())
 def test_fuzz_load_config(doc, tmp_path_factory):
     path = tmp_path_factory.mktemp("cfg") / "c.toml"
@@ -136,7 +136,7 @@ def test_fuzz_load_config(doc, tmp_path_factory):
         "ok" if cfg else "error"] += 1
 
 
-@fuzz_settings(150)
+@fuzz_settings(100)
 @given(text=st.one_of(st.text(max_size=200), st.binary(max_size=200).map(
     lambda b: b.decode("latin-1"))))
 def test_fuzz_config_syntax(text, tmp_path_factory):

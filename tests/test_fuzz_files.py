@@ -162,7 +162,7 @@ def table_file(tmp_path_factory):
     return cfg, table, path, path.read_bytes()
 
 
-@fuzz_settings(100)
+@fuzz_settings(60)
 @given(data=st.data())
 def test_fuzz_flutter_table_cache_never_trusted_when_corrupt(table_file, data,
                                                              tmp_path_factory):

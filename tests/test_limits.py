@@ -140,6 +140,8 @@ def test_check_fe_memory_with_given_available():
     (["sweep", "paper-plate", "--dT", "0", "--out", "x.csv", "--workers", "1000"],
      "--workers"),
     (["reproduce", "--jobs", "1000"], "--jobs"),
+    (["flutter", "paper-plate", "--tol", "1e-300"], "--tol"),
+    (["validate", "paper-plate", "--rtol", "1e-300"], "--rtol"),
     (["simulate", "paper-plate", "--lam", "100", "--t-end", "1e4"], "--max-steps"),
     (["lco", "paper-plate", "--lam", "0:1000:1", "--t-end", "10"], "--max-steps"),
     (["simulate", "paper-plate", "--lam", "100", "--t-end", "1", "--dt", "1e-8",

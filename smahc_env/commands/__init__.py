@@ -410,6 +410,13 @@ def preflight(args: argparse.Namespace) -> None:
         if isinstance(v, int) and v > limits.MAX_PROCESSES:
             raise SmahcInputError(_OPTION[name], f"{v} processes is above the limit of "
                                   f"{limits.MAX_PROCESSES}")
+    if get("tol") is not None and get("tol") < limits.MIN_LAMBDA_TOL:
+        raise SmahcInputError("--tol", f"{get('tol'):g} is below the limit of "
+                              f"{limits.MIN_LAMBDA_TOL:g} (lambda units; a bisection cannot "
+                              f"resolve less)")
+    if get("rtol") is not None and get("rtol") < limits.MIN_RTOL:
+        raise SmahcInputError("--rtol", f"{get('rtol'):g} is below the limit of "
+                              f"{limits.MIN_RTOL:g}")
     if get("t_end") is not None and get("dt") is not None:
         runs = len(get("lam")) if isinstance(get("lam"), tuple) else 1
         limits.check_steps(get("t_end"), get("dt"), runs=runs,
