@@ -226,7 +226,7 @@ def load_train_config(path=None, *, algo: str | None = None, **overrides) -> Tra
         d = tomllib.loads(p.read_text())
     except FileNotFoundError:
         raise SmahcInputError("config", f"file not found: {p}") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SmahcInputError("config", f"{p}: invalid TOML ({exc})") from None
     unknown = sorted(set(d) - _TOP_KEYS)
     if unknown:

@@ -168,3 +168,55 @@ def test_fuzz_config_cli(doc, cmd, tmp_path_factory):
 
 def teardown_module(module):
     write_counts_if_asked()
+
+
+@st.composite
+def train_documents(draw):
+    """The shipped PPO/SAC hyperparameter file with 0-4 random mutations."""
+    import tomllib
+
+    from agents.sb3 import default_config_path
+
+    doc = tomllib.loads(default_config_path(draw(st.sampled_from(["ppo", "sac"]))).read_text())
+    for _ in range(draw(st.sampled_from([0, 1, 1, 2, 3, 4]))):
+        tables = [k for k, v in doc.items() if isinstance(v, dict)]
+        where = draw(st.sampled_from(["top", *tables]))
+        node = doc if where == "top" else doc[where]
+        keys = sorted(k for k in node if not isinstance(node[k], dict)) or ["x"]
+        op = draw(st.integers(0, 3))
+        if op == 0:
+            node.pop(draw(st.sampled_from(keys)), None)
+        elif op == 1:
+            node[draw(st.sampled_from(keys + ["bogus"]))] = draw(values)
+        elif op == 2:
+            node[draw(st.sampled_from(keys))] = draw(numbers)
+        else:
+            doc[draw(st.sampled_from(tables + ["env", "x"]))] = draw(values)
+    return doc
+
+
+@fuzz_settings(150)
+@given(doc=train_documents(), raw=st.one_of(st.none(), st.binary(max_size=40)))
+def test_fuzz_train_config(doc, raw, tmp_path_factory):
+    """``smahc train --config FILE``'s loader (:func:`agents.sb3.load_train_config`):
+    random hyperparameter documents (and a few raw byte files) give a TrainConfig or one
+    SmahcError naming the key."""
+    from agents.sb3 import load_train_config
+    from solver.errors import SmahcError
+
+    path = tmp_path_factory.mktemp("train") / "h.toml"
+    if raw is not None and len(raw) % 4 == 0:
+        path.write_bytes(raw)
+    else:
+        text = to_toml({k: v for k, v in doc.items() if not isinstance(v, dict)} |
+                       {k: v for k, v in doc.items() if isinstance(v, dict)})
+        path.write_text(text, encoding="utf-8")
+    try:
+        load_train_config(path)
+    except SmahcError as exc:
+        assert str(exc)
+        COUNTS.setdefault("config: train hyperparameters", __import__("collections").Counter())[
+            "error"] += 1
+        return
+    COUNTS.setdefault("config: train hyperparameters", __import__("collections").Counter())[
+        "ok"] += 1

@@ -198,3 +198,22 @@ def test_rom_cache_with_garbled_zip_flags(tmp_path, flag, message):
     path.write_bytes(bytes(raw))
     with pytest.raises(RomCacheError, match=message):
         load_rom(path, expected_key=rom.key)
+
+
+def test_train_config_not_utf8(tmp_path):
+    """config: train hyperparameters, a file of bytes ``00 00 00 80``:
+    ``load_train_config`` raised UnicodeDecodeError. Now SmahcInputError naming
+    ``config``; through the CLI, one line and exit 2."""
+    from fuzz_support import run_cli
+
+    from agents.sb3 import load_train_config
+    from solver.errors import SmahcInputError
+
+    p = tmp_path / "h.toml"
+    p.write_bytes(b"\x00\x00\x00\x80")
+    with pytest.raises(SmahcInputError, match="config"):
+        load_train_config(p)
+    rc, out, err = run_cli(["train", "--algo", "ppo", "--config", str(p), "--out",
+                            str(tmp_path / "run"), "--json"])
+    assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "run").exists()
