@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from solver.errors import SmahcInputError
+from solver.errors import SmahcInputError, real_number
 
 from .base import as_action
 
@@ -147,9 +147,7 @@ class TrainConfig:
             object.__setattr__(self, name, int(v))
         tl = self.time_limit_minutes
         if tl is not None:
-            tl = float(tl)
-            if not (math.isfinite(tl) and tl > 0):
-                raise SmahcInputError("time_limit_minutes", f"must be > 0 (got {tl})")
+            tl = real_number("time_limit_minutes", tl, positive=True)
             object.__setattr__(self, "time_limit_minutes", tl)
         if self.structure not in STRUCTURES:
             raise SmahcInputError("structure", f"must be one of {STRUCTURES} (got "

@@ -217,3 +217,15 @@ def test_train_config_not_utf8(tmp_path):
                             str(tmp_path / "run"), "--json"])
     assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("value", [[], "x", {"a": 1}, float("nan"), -1.0])
+def test_train_config_time_limit_type(tmp_path, value):
+    """config: train hyperparameters (long run, SMAHC_FUZZ_SCALE=10),
+    ``time_limit_minutes = []``: TypeError from ``float()`` in TrainConfig. Now
+    SmahcInputError naming the key."""
+    from agents.sb3 import load_train_config
+    from solver.errors import SmahcInputError
+
+    with pytest.raises(SmahcInputError, match="time_limit_minutes"):
+        load_train_config(None, algo="ppo", time_limit_minutes=value)
