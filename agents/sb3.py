@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from solver.errors import SmahcInputError
+from solver.errors import SmahcInputError, real_number
 
 from .base import as_action
 
@@ -147,9 +147,7 @@ class TrainConfig:
             object.__setattr__(self, name, int(v))
         tl = self.time_limit_minutes
         if tl is not None:
-            tl = float(tl)
-            if not (math.isfinite(tl) and tl > 0):
-                raise SmahcInputError("time_limit_minutes", f"must be > 0 (got {tl})")
+            tl = real_number("time_limit_minutes", tl, positive=True)
             object.__setattr__(self, "time_limit_minutes", tl)
         if self.structure not in STRUCTURES:
             raise SmahcInputError("structure", f"must be one of {STRUCTURES} (got "
@@ -226,7 +224,7 @@ def load_train_config(path=None, *, algo: str | None = None, **overrides) -> Tra
         d = tomllib.loads(p.read_text())
     except FileNotFoundError:
         raise SmahcInputError("config", f"file not found: {p}") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SmahcInputError("config", f"{p}: invalid TOML ({exc})") from None
     unknown = sorted(set(d) - _TOP_KEYS)
     if unknown:
@@ -391,11 +389,24 @@ class AgentSpec:
         p = Path(path)
         try:
             meta = json.loads(p.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, ValueError) as exc:  # ValueError: bad JSON or not UTF-8
             raise SmahcInputError("controller", f"cannot read agent file {p}: {exc}") from None
+        if not isinstance(meta, dict):
+            raise SmahcInputError("controller", f"{p}: agent file is not a JSON object")
         for k in ("algo", "model", "obs_norm", "action_repeat", "observation"):
             if k not in meta:
                 raise SmahcInputError("controller", f"{p}: agent file lacks {k!r}")
+        ar, obs = meta["action_repeat"], meta["observation"]
+        if type(ar) is not int or ar < 1:
+            raise SmahcInputError("controller", f"{p}: action_repeat must be an integer >= 1 "
+                                  f"(got {ar!r})")
+        if not (isinstance(obs, list) and all(isinstance(x, str) for x in obs)):
+            raise SmahcInputError("controller", f"{p}: observation must be a list of group "
+                                  f"names (got {obs!r})")
+        for k in ("algo", "model", "obs_norm"):
+            if not isinstance(meta[k], str):
+                raise SmahcInputError("controller", f"{p}: {k} must be a string "
+                                      f"(got {meta[k]!r})")
         return cls(p, str(meta.get("name", p.parent.name)), str(meta["algo"]),
                    int(meta["action_repeat"]), tuple(meta["observation"]), meta)
 
