@@ -1,13 +1,16 @@
 """Flutter command: ``smahc flutter``.
 
 ``smahc flutter CONFIG --dT 0,10,20 [--criterion coalescence|damped] [--plot FILE.png]
-[--csv FILE] [--sweep-plot PREFIX] [--json]``
+[--csv FILE] [--sweep-plot PREFIX] [--rrd FILE.rrd] [--json]``
     Frequency-domain flutter boundary at each temperature rise:
     ``{"dT": [...], "lambda_cr": [...], "lambda_cr_damped": [...], "omega_cr": [...],
     "status": [...]}`` (null where no boundary was found; ``status`` says why).
     ``--plot`` draws the boundary against ``dT``; ``--sweep-plot PREFIX`` draws, for the
     first temperature, the eigenvalue-vs-lambda coalescence curve (Fig. 9) and the V-g
-    style damping curve as ``PREFIX_coalescence.png`` and ``PREFIX_damping.png``.
+    style damping curve as ``PREFIX_coalescence.png`` and ``PREFIX_damping.png``; ``--rrd``
+    records that sweep for the rerun viewer: the V-g and V-f diagrams (``Re(Omega)`` and
+    ``Im(Omega)`` over ``omega_0`` of the tracked modes against ``lambda``, the
+    coalescence marked) and the paths of the eigenvalues ``kbar`` in the complex plane.
 """
 
 from __future__ import annotations
@@ -67,18 +70,49 @@ def _flutter(args) -> dict:
                    xlabel=r"$\Delta T$ (C)", ylabel=r"$\lambda_{cr}$",
                    title=f"{cfg.name or args.config}: flutter boundary")
         out["plot"] = str(args.plot)
-    if args.sweep_plot:
-        out["sweep_plots"] = _sweep_plots(model, float(dTs[0]), res[0], args)
+    if args.sweep_plot or args.rrd:
+        sw = _sweep(model, float(dTs[0]), res[0], args)
+        if args.sweep_plot:
+            out["sweep_plots"] = _sweep_plots(sw, res[0], args)
+        if args.rrd:
+            out["rrd"] = _sweep_rrd(args.rrd, sw, res[0])
     return out
 
 
-def _sweep_plots(model, dT, result, args) -> list[str]:
-    from smahc_env.plots import plot_lines
+def _sweep(model, dT, result, args):
     from solver.flutter import flutter_sweep
 
     lam_end = result.lambda_cr if np.isfinite(result.lambda_cr) else args.lam_max / 3
     lams = np.linspace(0.0, 1.3 * lam_end, 80)
-    sw = flutter_sweep(model, dT, lams, n_modes=args.modes)
+    return flutter_sweep(model, dT, lams, n_modes=args.modes)
+
+
+def _sweep_rrd(path, sw, result) -> dict:
+    """The sweep ``sw`` as a rerun recording (blueprint ``sweep``); its summary."""
+    from smahc_env.viz import PanelRecorder
+
+    coal = None
+    if np.isfinite(result.lambda_cr) and np.isfinite(result.omega_cr):
+        coal = (result.lambda_cr, result.omega_cr)
+    with PanelRecorder(path, application_id="smahc-flutter") as rec:
+        # ticks of the lambda timeline: lambda itself (rounded) unless points are closer
+        step = float(np.min(np.diff(sw.lam))) if sw.lam.size > 1 else 1.0
+        res = 1.0 if step >= 1.5 else 10.0 ** np.floor(np.log10(step / 1.5))
+        rec.log_flutter_eigenvalues(sw.lam, sw.frequency, sw.growth, coalescence=coal,
+                                    lambda_resolution=res)
+        focus = max(result.pair) + 2 if result.pair else None  # the pair and the next mode
+        rec.log_eigenvalue_paths(sw.lam, sw.kbar, lambda_resolution=res,
+                                 focus_modes=None if focus is None
+                                 else min(focus, sw.kbar.shape[1]))
+        rec.send_default_blueprint(kind="sweep")
+    s = rec.close()
+    return {"path": s.path, "status": s.status, "size_bytes": s.size_bytes, "dT": sw.dT}
+
+
+def _sweep_plots(sw, result, args) -> list[str]:
+    from smahc_env.plots import plot_lines
+
+    dT, lams = sw.dT, sw.lam
     freq = np.sqrt(np.abs(sw.kbar.real)) * np.sign(sw.kbar.real)
     marks = {}
     if np.isfinite(result.lambda_cr):
@@ -125,3 +159,6 @@ def register(subparsers) -> None:
     p.add_argument("--csv", default=None, help="write the boundary as CSV")
     p.add_argument("--sweep-plot", dest="sweep_plot", default=None,
                    help="PREFIX for the coalescence and damping plots at the first dT")
+    p.add_argument("--rrd", default=None,
+                   help="rerun recording (.rrd) of the sweep at the first dT: V-g, V-f "
+                   "diagrams and eigenvalue paths")

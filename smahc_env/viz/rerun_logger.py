@@ -111,6 +111,11 @@ DEFORMED_PATH = "panel/deformed"
 INITIAL_SHAPE_PATH = "panel/initial_shape"
 STATIC_SHAPE_PATH = "panel/static_shape"
 LEGEND_PATH = "panel/legend"
+COLOR_BAR_PATH = "panel/colour_scale"
+COLOR_BAR_GAP = 0.08
+"""Gap between the panel edge ``y = 0`` and the colour bar, in units of ``b``."""
+COLOR_BAR_WIDTH = 0.06
+"""Width of the colour bar along ``y``, in units of ``b``."""
 FLUTTER_ROOT = "flutter"
 PHASE_ROOT = "phase"
 
@@ -528,9 +533,10 @@ class RecordingSummary:
     ----------
     path : str or None
         Final ``.rrd`` path (``None`` for a live viewer only).
-    status : {"written", "aborted", "live"}
+    status : {"written", "aborted", "live", "shared"}
         ``written``: the file was completed and renamed to ``path``; ``aborted``: nothing
-        was left at ``path`` (an exception, or ``abort()``); ``live``: viewer only.
+        was left at ``path`` (an exception, or ``abort()``); ``live``: viewer only;
+        ``shared``: a :meth:`PanelRecorder.child`, whose data the parent writes at ``path``.
     application_id, recording_id : str
         rerun identifiers of the recording.
     n_mesh_frames : int
@@ -546,7 +552,7 @@ class RecordingSummary:
     """
 
     path: str | None
-    status: Literal["written", "aborted", "live"]
+    status: Literal["written", "aborted", "live", "shared"]
     application_id: str
     recording_id: str
     n_mesh_frames: int
@@ -554,6 +560,13 @@ class RecordingSummary:
     entity_paths: tuple[str, ...]
     size_bytes: int | None
     mesh_mode: str
+
+
+def _mode_color(j: int) -> Any:
+    """Colour of tracked mode ``j``, the same in every flutter plot."""
+    from smahc_env.viz.blueprints import PANEL_COLORS
+
+    return PANEL_COLORS[j % len(PANEL_COLORS)]
 
 
 def _remove_quietly(path: str) -> None:
@@ -622,6 +635,7 @@ class PanelRecorder:
         flush_every: int = 1000,
         series_prefix: str = "series",
         mesh_mode: Literal["columns", "rows"] = "columns",
+        entity_root: str = "",
     ) -> None:
         if path is None and not spawn:
             raise ValueError("path: give an output .rrd path, or spawn=True for a live viewer")
@@ -635,8 +649,12 @@ class PanelRecorder:
             raise ValueError(f"mesh_mode: must be 'columns' or 'rows', got {mesh_mode!r}")
         self._mesh_every = _positive_int("mesh_every", mesh_every)
         self._flush_every = _positive_int("flush_every", flush_every)
-        self._prefix = _entity_path("series_prefix", "", series_prefix)
+        self._root = _entity_path("entity_root", "", entity_root) if entity_root else ""
+        self._series_name = _entity_path("series_prefix", "", series_prefix)
+        self._prefix = self._p(self._series_name)
         self._mesh_mode = mesh_mode
+        self._parent: PanelRecorder | None = None
+        self._children: list[PanelRecorder] = []
 
         final: Path | None = None
         if path is not None:
@@ -667,6 +685,7 @@ class PanelRecorder:
             # A recorder dropped without close() must not leave a partial file behind.
             self._finalizer = weakref.finalize(self, _remove_quietly, tmp)
         try:
+            self._spawned = bool(spawn)
             if spawn and final is not None:
                 self._rec.spawn(connect=False)
                 self._rec.set_sinks(rr.GrpcSink(), rr.FileSink(self._tmp))
@@ -679,6 +698,9 @@ class PanelRecorder:
                 _remove_quietly(self._tmp)
             raise
 
+        self._init_state()
+
+    def _init_state(self) -> None:
         self._closed = False
         self._summary: RecordingSummary | None = None
         self._grid: PanelGrid | None = None
@@ -688,12 +710,67 @@ class PanelRecorder:
         self._entities: set[str] = set()
         self._styled: set[str] = set()
         self._static_shape_mode: str | None = None
+        self._used_steps = False
+        self._bounds2d: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {}
+        self._blueprint_request: tuple[str | None, str | None] | None = None
         # incremental buffers
         self._step = 0
         self._episode = 0
         self._pending = 0
         self._sbuf: dict[str, tuple[list[float], list[int], list[int], list[float], str]] = {}
         self._mbuf: list[tuple[float, int, int, np.ndarray]] = []
+
+    def child(self, entity_root: str, *, mesh_every: int | None = None) -> PanelRecorder:
+        """A recorder of another panel in the same recording, under ``entity_root/``.
+
+        The child shares this recorder's stream and file: its entities are
+        ``<entity_root>/panel/...``, ``<entity_root>/series/...`` and so on, its series are
+        labelled ``"<entity_root>: <name>"``, and its :meth:`close` only sends its buffered
+        steps (``status="shared"``); the file is written when this (parent) recorder
+        closes. Several panels (controllers of a benchmark, panels of a vector-env batch)
+        are thus side by side in one viewer; :meth:`send_default_blueprint` of the parent
+        lays them out.
+
+        Parameters
+        ----------
+        entity_root : str
+            Entity root of the child (letters, digits, ``_ . -``), unique per parent.
+        mesh_every : int, optional
+            The child's mesh decimation (default the parent's).
+
+        Returns
+        -------
+        PanelRecorder
+        """
+        self._check_open()
+        if self._parent is not None:
+            raise RuntimeError("child: a child recorder cannot have children")
+        root = _entity_path("entity_root", self._root, entity_root)
+        if any(c._root == root for c in self._children) or root == self._root:
+            raise ValueError(f"entity_root: {entity_root!r} is already used in this recording")
+        c = object.__new__(PanelRecorder)
+        c._mesh_every = self._mesh_every if mesh_every is None else _positive_int(
+            "mesh_every", mesh_every)
+        c._flush_every = self._flush_every
+        c._root = root
+        c._series_name = self._series_name
+        c._prefix = c._p(c._series_name)
+        c._mesh_mode = self._mesh_mode
+        c._parent, c._children = self, []
+        c._rr, c._rec = self._rr, self._rec
+        c._application_id, c._recording_id = self._application_id, self._recording_id
+        c._path, c._tmp, c._finalizer = self._path, None, None
+        c._spawned = False
+        c._init_state()
+        self._children.append(c)
+        return c
+
+    def _p(self, rel: str) -> str:
+        """Entity path ``rel`` under this recorder's root."""
+        return f"{self._root}/{rel}" if self._root else rel
+
+    def _label(self, name: str) -> str:
+        return f"{self._root}: {name}" if self._root else name
 
     # ------------------------------------------------------------------ properties
     @property
@@ -755,14 +832,25 @@ class PanelRecorder:
             )
         return idx
 
-    def _style_series(self, path: str, label: str) -> None:
+    def _style_series(self, path: str, label: str, color: Any = None) -> None:
         if path not in self._styled:
-            self._rec.log(path, self._rr.SeriesLines(names=label), static=True)
+            from smahc_env.viz.blueprints import series_color
+
+            panel = None if self._parent is None else self._parent._children.index(self)
+            if color is None:
+                color = series_color(label, panel)
+            self._rec.log(
+                path,
+                self._rr.SeriesLines(names=self._label(label), colors=color),
+                static=True,
+            )
             self._styled.add(path)
 
-    def _send_scalars(self, path: str, label: str, indexes: list[Any], values: np.ndarray) -> None:
+    def _send_scalars(
+        self, path: str, label: str, indexes: list[Any], values: np.ndarray, color: Any = None
+    ) -> None:
         with self._strict():
-            self._style_series(path, label)
+            self._style_series(path, label, color)
             self._rec.send_columns(
                 path, indexes=indexes, columns=self._rr.Scalars.columns(scalars=values)
             )
@@ -794,9 +882,54 @@ class PanelRecorder:
         )
         with self._strict():
             self._rec.log(
-                LEGEND_PATH, self._rr.TextDocument(text, media_type="text/markdown"), static=True
+                self._p(LEGEND_PATH),
+                self._rr.TextDocument(text, media_type="text/markdown"),
+                static=True,
             )
-        self._entities.add(LEGEND_PATH)
+        self._entities.add(self._p(LEGEND_PATH))
+        self._log_color_bar()
+
+    def _log_color_bar(self) -> None:
+        """Colour bar of ``w/h`` beside the panel (``panel/colour_scale``), static.
+
+        A flat strip at ``y`` in ``[-(COLOR_BAR_GAP + COLOR_BAR_WIDTH) b, -COLOR_BAR_GAP b]``
+        along the whole length ``[0, a]`` (``z = 0``), coloured from ``-c`` (``x = 0``) to
+        ``+c`` (``x = a``), with labels ``-c/h``, ``0`` and ``+c/h`` below it.
+        """
+        grid, c = self._grid, self._color_limit
+        if grid is None or c is None:
+            return
+        rr, rec = self._rr, self._rec
+        n = 33
+        xs = np.linspace(0.0, grid.a, n)
+        y0, y1 = -(COLOR_BAR_GAP + COLOR_BAR_WIDTH) * grid.b, -COLOR_BAR_GAP * grid.b
+        pos = np.zeros((2 * n, 3), dtype=np.float32)
+        pos[:n, 0] = pos[n:, 0] = xs
+        pos[:n, 1], pos[n:, 1] = y0, y1
+        i = np.arange(n - 1, dtype=np.uint32)
+        tri = np.concatenate(
+            [np.stack([i, i + 1, i + n + 1], 1), np.stack([i, i + n + 1, i + n], 1)]
+        )
+        col = diverging_rgba(np.tile(np.linspace(-1.0, 1.0, n), 2), 1.0)
+        ch = c / grid.h
+        labels = [f"w/h = {-ch:+.3g}", "w/h = 0", f"w/h = {ch:+.3g}"]
+        lab_pos = np.array(
+            [[0.0, y0, 0.0], [0.5 * grid.a, y0, 0.0], [grid.a, y0, 0.0]], dtype=np.float32
+        )
+        path = self._p(COLOR_BAR_PATH)
+        with self._strict():
+            rec.log(
+                path,
+                rr.Mesh3D(vertex_positions=pos, triangle_indices=tri, vertex_colors=col),
+                static=True,
+            )
+            rec.log(
+                f"{path}/labels",
+                rr.Points3D(lab_pos, labels=labels, radii=-1.0, colors=[230, 230, 230],
+                            show_labels=True),
+                static=True,
+            )
+        self._entities.update((path, f"{path}/labels"))
 
     def _send_mesh_frames(
         self,
@@ -828,7 +961,7 @@ class PanelRecorder:
                         None if steps is None else steps[sl],
                         None if episodes is None else episodes[sl],
                     )
-                    rec.send_columns(DEFORMED_PATH, indexes=idx, columns=cols)
+                    rec.send_columns(self._p(DEFORMED_PATH), indexes=idx, columns=cols)
                 else:
                     for k in range(lo, hi):
                         rec.set_time(TIME_TIMELINE, duration=_ns(t[k : k + 1])[0])
@@ -837,14 +970,14 @@ class PanelRecorder:
                         if episodes is not None:
                             rec.set_time(EPISODE_TIMELINE, sequence=int(episodes[k]))
                         rec.log(
-                            DEFORMED_PATH,
+                            self._p(DEFORMED_PATH),
                             rr.Mesh3D.from_fields(
                                 vertex_positions=pos[k - lo], vertex_colors=col[k - lo]
                             ),
                         )
                     rec.reset_time()
         self._n_mesh_frames += nf
-        self._entities.add(DEFORMED_PATH)
+        self._entities.add(self._p(DEFORMED_PATH))
         return nf
 
     # ------------------------------------------------------------------ panel
@@ -909,20 +1042,24 @@ class PanelRecorder:
             self._color_limit = _positive("color_limit", color_limit)
         rr, rec = self._rr, self._rec
         with self._strict():
-            rec.log(PANEL_ROOT, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+            rec.log(self._p(PANEL_ROOT), rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
             rec.log(
-                DEFORMED_PATH, rr.Mesh3D.from_fields(triangle_indices=grid.triangles), static=True
+                self._p(DEFORMED_PATH),
+                rr.Mesh3D.from_fields(triangle_indices=grid.triangles),
+                static=True,
             )
             zero = np.zeros(grid.shape)
             rec.log(
-                INITIAL_SHAPE_PATH,
+                self._p(INITIAL_SHAPE_PATH),
                 rr.LineStrips3D(
                     grid.wire_strips(zero), colors=_INITIAL_SHAPE_RGBA, radii=_WIRE_RADIUS_UI
                 ),
                 static=True,
             )
         self._grid = grid
-        self._entities.update((PANEL_ROOT, DEFORMED_PATH, INITIAL_SHAPE_PATH))
+        self._entities.update(
+            self._p(q) for q in (PANEL_ROOT, DEFORMED_PATH, INITIAL_SHAPE_PATH)
+        )
         self._log_legend()
         return grid
 
@@ -1002,7 +1139,7 @@ class PanelRecorder:
         with self._strict():
             if t is None:
                 rec.log(
-                    STATIC_SHAPE_PATH,
+                    self._p(STATIC_SHAPE_PATH),
                     rr.LineStrips3D(strips, colors=_STATIC_SHAPE_RGBA, radii=_WIRE_RADIUS_UI),
                     static=True,
                 )
@@ -1010,20 +1147,21 @@ class PanelRecorder:
                 tt = _as_float_array("t", [t], 1)
                 self._style_static_shape()
                 rec.send_columns(
-                    STATIC_SHAPE_PATH,
+                    self._p(STATIC_SHAPE_PATH),
                     indexes=self._indexes(tt),
                     columns=rr.LineStrips3D.columns(strips=strips).partition([len(strips)]),
                 )
-        self._entities.add(STATIC_SHAPE_PATH)
+        self._entities.add(self._p(STATIC_SHAPE_PATH))
 
     def _style_static_shape(self) -> None:
-        if STATIC_SHAPE_PATH not in self._styled:
+        path = self._p(STATIC_SHAPE_PATH)
+        if path not in self._styled:
             self._rec.log(
-                STATIC_SHAPE_PATH,
+                path,
                 self._rr.LineStrips3D.from_fields(colors=_STATIC_SHAPE_RGBA, radii=_WIRE_RADIUS_UI),
                 static=True,
             )
-            self._styled.add(STATIC_SHAPE_PATH)
+            self._styled.add(path)
 
     # ------------------------------------------------------------------ series
     def log_time_series(
@@ -1055,7 +1193,7 @@ class PanelRecorder:
             raise ValueError(
                 f"series: must be a mapping name -> (n,) array, got {type(series).__name__}"
             )
-        pre = self._prefix if prefix is None else _entity_path("prefix", "", prefix)
+        pre = self._prefix if prefix is None else _entity_path("prefix", self._root, prefix)
         ta = _as_float_array("t", t, 1)
         sa = None
         if steps is not None:
@@ -1113,7 +1251,7 @@ class PanelRecorder:
             ``<prefix>/frequency/coalescence``.
         """
         self._check_open()
-        pre = _entity_path("prefix", "", prefix)
+        pre = _entity_path("prefix", self._root, prefix)
         res = _positive("lambda_resolution", lambda_resolution)
         lam = _as_float_array("lams", lams, 1)
         fr = _as_float_array("freq", freq, 2, finite=False)
@@ -1146,7 +1284,8 @@ class PanelRecorder:
                 ok = np.isfinite(arr[:, j])
                 if ok.any():
                     self._send_scalars(
-                        f"{pre}/{name}/mode_{j}", f"{name} mode {j}", lam_index(ok), arr[ok, j]
+                        f"{pre}/{name}/mode_{j}", f"{name} mode {j}", lam_index(ok), arr[ok, j],
+                        color=_mode_color(j),
                     )
         if coalescence is not None:
             try:
@@ -1173,6 +1312,97 @@ class PanelRecorder:
                 )
             self._series_rows[path] = self._series_rows.get(path, 0) + 1
             self._entities.add(path)
+
+    def log_eigenvalue_paths(
+        self,
+        lams: Any,
+        eigenvalues: Any,
+        *,
+        lambda_resolution: float = 1.0,
+        prefix: str = FLUTTER_ROOT,
+        label: str = "kbar",
+        focus_modes: int | None = None,
+    ) -> None:
+        """Log the paths of tracked eigenvalues in the complex plane as ``lambda`` grows.
+
+        Each mode ``j`` is a static 2-D line strip ``<prefix>/eigenvalues/mode_<j>``
+        through ``(Re, Im)`` of its eigenvalue at every ``lambda`` (NaN points split the
+        strip), and ``<prefix>/eigenvalues/current`` a point per mode on the ``lambda``
+        timeline (where the eigenvalues are at the selected ``lambda``). The view is
+        flipped so that ``Im > 0`` is up. Coalescence flutter shows as two paths meeting
+        on the real axis and leaving it as a complex-conjugate pair.
+
+        Parameters
+        ----------
+        lams : array_like
+            ``(m,)`` distinct ``lambda`` values.
+        eigenvalues : array_like of complex
+            ``(m, k)`` tracked eigenvalues (e.g. ``kbar = kappa / omega_0^2``).
+        lambda_resolution : float, default 1.0
+            ``lambda`` per tick of the ``lambda`` timeline.
+        prefix : str, default "flutter"
+        label : str, default "kbar"
+            Name of the eigenvalue in the labels.
+        focus_modes : int, optional
+            The view opens on the paths of the first ``focus_modes`` modes (default all;
+            e.g. the coalescing pair and the next mode, the higher ones being far away).
+        """
+        self._check_open()
+        pre = _entity_path("prefix", self._root, prefix) + "/eigenvalues"
+        res = _positive("lambda_resolution", lambda_resolution)
+        lam = _as_float_array("lams", lams, 1)
+        ev = np.asarray(eigenvalues, dtype=np.complex128)
+        if ev.ndim != 2 or ev.shape[0] != lam.size:
+            raise ValueError(
+                f"eigenvalues: must have shape (m, k) with m = {lam.size}, got {ev.shape}"
+            )
+        ticks = np.rint(lam / res).astype(np.int64)
+        if np.unique(ticks).size != ticks.size:
+            raise ValueError(
+                f"lams: two values share a 'lambda' timeline tick at lambda_resolution={res:g}"
+            )
+        order = np.argsort(ticks, kind="stable")
+        ticks, ev = ticks[order], ev[order]
+        xy = np.stack([ev.real, ev.imag], axis=-1)  # (m, k, 2)
+        rr, rec = self._rr, self._rec
+        with self._strict():
+            rec.log(pre, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+            for j in range(ev.shape[1]):
+                pts = xy[:, j]
+                ok = np.all(np.isfinite(pts), axis=1)
+                if not ok.any():
+                    continue
+                strips = [pts[run] for run in np.split(np.arange(ok.size), np.flatnonzero(
+                    np.diff(ok.astype(np.int8))) + 1) if ok[run[0]]]
+                rec.log(
+                    f"{pre}/mode_{j}",
+                    rr.LineStrips2D(strips, radii=_WIRE_RADIUS_UI, colors=_mode_color(j),
+                                    labels=f"{label} mode {j}"),
+                    static=True,
+                )
+                self._entities.add(f"{pre}/mode_{j}")
+            flat = xy.reshape(-1, 2)
+            ok = np.all(np.isfinite(xy), axis=2)  # (m, k)
+            nf = ev.shape[1] if focus_modes is None else _positive_int("focus_modes",
+                                                                        focus_modes)
+            if ok[:, :nf].any():
+                fin = xy[:, :nf][ok[:, :nf]]
+                lo, hi = fin.min(axis=0), fin.max(axis=0)
+                pad = 0.08 * np.maximum(hi - lo, 1e-12)
+                self._bounds2d[pre] = ((lo[0] - pad[0], hi[0] + pad[0]),
+                                       (-hi[1] - pad[1], -lo[1] + pad[1]))
+            counts = ok.sum(axis=1)
+            keep = counts > 0
+            if keep.any():
+                rec.send_columns(
+                    f"{pre}/current",
+                    indexes=[rr.TimeColumn(LAMBDA_TIMELINE, sequence=ticks[keep])],
+                    columns=rr.Points2D.columns(
+                        positions=flat[ok.reshape(-1)],
+                        radii=np.full(int(counts.sum()), -4.0, np.float32),
+                    ).partition(counts[keep]),
+                )
+                self._entities.add(f"{pre}/current")
 
     # ------------------------------------------------------------------ phase
     def log_phase_portrait(
@@ -1217,7 +1447,7 @@ class PanelRecorder:
             The ``omega_ref`` used (rad/s).
         """
         self._check_open()
-        path = _entity_path("name", PHASE_ROOT, name)
+        path = _entity_path("name", self._p(PHASE_ROOT), name)
         wa = _as_float_array("w", w, 1)
         va = _as_float_array("wdot", wdot, 1)
         if va.shape != wa.shape:
@@ -1244,7 +1474,8 @@ class PanelRecorder:
         with self._strict():
             if y_up:
                 rec.log(path, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
-            rec.log(path, rr.LineStrips2D([xy], labels=label, radii=_WIRE_RADIUS_UI), static=True)
+            rec.log(path, rr.LineStrips2D([xy], radii=_WIRE_RADIUS_UI), static=True)
+            rec.log(f"{path}/about", rr.TextDocument(label), static=True)
             if ta is not None and ta.size:
                 rec.send_columns(
                     f"{path}/state",
@@ -1254,47 +1485,86 @@ class PanelRecorder:
                     ),
                 )
         self._entities.add(path)
+        if xy.size:
+            lo, hi = xy.min(axis=0), xy.max(axis=0)
+            pad = 0.05 * np.maximum(hi - lo, 1e-12)
+            y_lo, y_hi = (-hi[1] - pad[1], -lo[1] + pad[1]) if y_up else (lo[1] - pad[1],
+                                                                          hi[1] + pad[1])
+            self._bounds2d[path] = ((lo[0] - pad[0], hi[0] + pad[0]), (y_lo, y_hi))
         if ta is not None:
             self._entities.add(f"{path}/state")
         return om
 
     # ------------------------------------------------------------------ blueprint
-    def send_default_blueprint(self, *, timeline: str = TIME_TIMELINE) -> None:
-        """Send a blueprint: 3-D panel | time series / flutter / phase portrait.
+    def send_default_blueprint(
+        self, *, timeline: str | None = None, kind: str | None = None
+    ) -> None:
+        """Ask for the viewer layout of this recording kind (sent when the file is closed).
+
+        The blueprint (:func:`smahc_env.viz.blueprints.build_blueprint`) is built from the
+        entities logged by then, so that a view appears only for data the recording
+        holds; with a live viewer (``spawn=True``) a first one is sent at once.
 
         Parameters
         ----------
-        timeline : {"time", "step", "episode", "lambda"}, default "time"
-            Timeline the time panel opens on ("step" for env episodes).
+        timeline : {"time", "step", "episode", "lambda"}, optional
+            Timeline the time panel opens on; default ``"step"`` if :meth:`log_step` was
+            used, ``"lambda"`` for a flutter sweep, else ``"time"``.
+        kind : {"simulation", "episode", "batch", "sweep"}, optional
+            Default: ``batch`` with :meth:`child` recorders, ``sweep`` without a panel but
+            with flutter curves, ``episode`` after :meth:`log_step`, else ``simulation``.
         """
         self._check_open()
-        if timeline not in _TIMELINES:
+        if self._parent is not None:
+            raise RuntimeError("send_default_blueprint: call it on the parent recorder")
+        if timeline is not None and timeline not in _TIMELINES:
             raise ValueError(f"timeline: must be one of {_TIMELINES}, got {timeline!r}")
-        import rerun.blueprint as rrb
+        from smahc_env.viz.blueprints import BLUEPRINT_KINDS
 
-        blueprint = rrb.Blueprint(
-            rrb.Horizontal(
-                rrb.Spatial3DView(origin=PANEL_ROOT, name="Panel (deflection exaggerated)"),
-                rrb.Vertical(
-                    rrb.TimeSeriesView(origin=self._prefix, name="Time series"),
-                    rrb.Horizontal(
-                        rrb.Vertical(
-                            rrb.TimeSeriesView(
-                                origin=f"{FLUTTER_ROOT}/frequency",
-                                name="Flutter frequency (lambda timeline)",
-                            ),
-                            rrb.TimeSeriesView(
-                                origin=f"{FLUTTER_ROOT}/damping",
-                                name="Flutter damping (lambda timeline)",
-                            ),
-                        ),
-                        rrb.Spatial2DView(origin=PHASE_ROOT, name="Phase portrait"),
-                    ),
-                ),
-                column_shares=[3, 2],
-            ),
-            rrb.TimePanel(timeline=timeline),
-        )
+        if kind is not None and kind not in BLUEPRINT_KINDS:
+            raise ValueError(f"kind: must be one of {BLUEPRINT_KINDS}, got {kind!r}")
+        self._blueprint_request = (kind, timeline)
+        if self._spawned:
+            self._send_blueprint()
+
+    def _all(self) -> list[PanelRecorder]:
+        return [self, *self._children]
+
+    def blueprint_kind(self) -> str:
+        """The recording kind :meth:`send_default_blueprint` lays out by default."""
+        if self._children:
+            return "batch"
+        if self._grid is None and any(e.startswith(self._p(FLUTTER_ROOT)) for e in self._entities):
+            return "sweep"
+        return "episode" if self._used_steps else "simulation"
+
+    def build_blueprint(self) -> Any:
+        """The ``rerun.blueprint.Blueprint`` of what this recording holds so far."""
+        from smahc_env.viz.blueprints import PanelLayout, build_blueprint
+
+        kind, timeline = getattr(self, "_blueprint_request", None) or (None, None)
+        kind = kind or self.blueprint_kind()
+        if timeline is None:
+            timeline = (LAMBDA_TIMELINE if kind == "sweep" else
+                        STEP_TIMELINE if any(r._used_steps for r in self._all())
+                        else TIME_TIMELINE)
+        panels = [
+            PanelLayout(
+                root=r._root, a=r._grid.a, b=r._grid.b,
+                bar_offset=(COLOR_BAR_GAP + COLOR_BAR_WIDTH) * r._grid.b,
+                color_limit_over_h=None if r._color_limit is None
+                else r._color_limit / r._grid.h,
+            )
+            for r in self._all()
+            if r._grid is not None
+        ]
+        entities = set().union(*(r._entities for r in self._all()))
+        bounds = {k: v for r in self._all() for k, v in r._bounds2d.items()}
+        return build_blueprint(kind, entities, panels, series_prefix=self._series_name,
+                               timeline=timeline, bounds2d=bounds)
+
+    def _send_blueprint(self) -> None:
+        blueprint = self.build_blueprint()
         with self._strict():
             self._rec.send_blueprint(blueprint, make_active=True, make_default=True)
 
@@ -1324,6 +1594,7 @@ class PanelRecorder:
             (0 first). Rows also carry the ``episode`` timeline.
         """
         self._check_open()
+        self._used_steps = True
         tf = float(t)
         if not math.isfinite(tf):
             raise ValueError(f"t: must be finite, got {t!r}")
@@ -1420,7 +1691,9 @@ class PanelRecorder:
         self._rec.flush()
 
     # ------------------------------------------------------------------ lifecycle
-    def _make_summary(self, status: Literal["written", "aborted", "live"]) -> RecordingSummary:
+    def _make_summary(
+        self, status: Literal["written", "aborted", "live", "shared"]
+    ) -> RecordingSummary:
         size = None
         if status == "written" and self._path is not None:
             size = self._path.stat().st_size
@@ -1448,8 +1721,17 @@ class PanelRecorder:
         if self._closed:
             assert self._summary is not None
             return self._summary
-        try:
+        if self._parent is not None:  # a child: send its steps, the parent writes the file
             self._flush_buffers()
+            self._closed = True
+            self._summary = self._make_summary("shared")
+            return self._summary
+        try:
+            for c in self._children:
+                c.close()
+            self._flush_buffers()
+            if self._blueprint_request is not None:
+                self._send_blueprint()
             self._rec.flush()
         except BaseException:
             self.abort()
@@ -1491,6 +1773,11 @@ class PanelRecorder:
         self._closed = True
         self._sbuf.clear()
         self._mbuf.clear()
+        if self._parent is not None:  # a child drops its buffers; the parent keeps the file
+            self._summary = self._make_summary("aborted")
+            return self._summary
+        for c in self._children:
+            c.abort()
         try:
             self._rec.disconnect()
         finally:
