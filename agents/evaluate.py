@@ -46,6 +46,7 @@ diverged is reported as such and never counted flutter-free.
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -524,7 +525,8 @@ def _save_figure(plt, fig, ax, path) -> str:
 
 def benchmark(controllers=None, *, out_dir, episodes: int = 20,
               seed: int = DEFAULT_EVAL_SEED, env_kwargs: Mapping | None = None,
-              criteria: FlutterCriteria | None = None, progress: bool = False) -> dict:
+              criteria: FlutterCriteria | None = None, progress: bool = False,
+              rrd=None) -> dict:
     """Evaluate several controllers on the same seeds; write a table, JSON and plots.
 
     Parameters
@@ -537,6 +539,10 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
         episode of each controller).
     episodes, seed, env_kwargs, criteria, progress
         As :func:`evaluate`.
+    rrd : str or Path, optional
+        Directory: ``rrd/benchmark.rrd`` records the first episode (seed ``seed``) of every
+        controller, each under ``<controller>/``, side by side in one viewer
+        (:meth:`smahc_env.viz.PanelRecorder.child`).
 
     Returns
     -------
@@ -549,10 +555,20 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
     out.mkdir(parents=True, exist_ok=True)
     names = list(controllers) if controllers else list(default_benchmark_controllers())
     results: dict[str, EvaluationResult] = {}
-    for c in names:
-        r = evaluate(c, episodes=episodes, seed=seed, env_kwargs=env_kwargs, criteria=criteria,
-                     keep_traces=True, progress=progress)
-        results[r.controller] = r
+    rec = _benchmark_recorder(rrd)
+    try:
+        for c in names:
+            sub = None if rec is None else rec.child(re.sub(r"[^A-Za-z0-9_.\-]", "_", str(c)))
+            r = evaluate(c, episodes=episodes, seed=seed, env_kwargs=env_kwargs,
+                         criteria=criteria, keep_traces=True, progress=progress, rrd=sub)
+            results[r.controller] = r
+        if rec is not None:
+            rec.send_default_blueprint(kind="batch", timeline="time")
+            rec.close()
+    except BaseException:
+        if rec is not None:
+            rec.abort()
+        raise
     summaries = {n: r.summary() for n, r in results.items()}
     crit = criteria or FlutterCriteria()
     table = markdown_table(summaries)
@@ -568,6 +584,21 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
                "env_kwargs": dict(env_kwargs or {}), "table": table, "files": files,
                "per_episode": {n: [e.to_dict() for e in r.episodes]
                                for n, r in results.items()}}
+    if rec is not None:
+        payload["rrd"] = str(rec.path)
     write_atomic(out / "benchmark.json", dumps_json(payload, indent=1))
     payload.pop("per_episode")
     return payload
+
+
+def _benchmark_recorder(rrd):
+    """``PanelRecorder`` at ``rrd/benchmark.rrd`` (the directory is created), or None."""
+    if rrd is None:
+        return None
+    from smahc_env.viz import PanelRecorder
+
+    d = Path(rrd)
+    if d.exists() and not d.is_dir():
+        raise SmahcInputError("rrd", f"{d} is not a directory")
+    d.mkdir(parents=True, exist_ok=True)
+    return PanelRecorder(d / "benchmark.rrd", application_id="smahc-benchmark")

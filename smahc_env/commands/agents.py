@@ -21,9 +21,10 @@
     records the first episode.
 
 ``smahc benchmark --out DIR [--episodes K] [--seed S] [--controllers A,B,...] [--env JSON]
-[--json]``
+[--rrd RRD_DIR] [--json]``
     Every controller on the same seeds; ``DIR/benchmark.md``, ``benchmark.json`` and
-    plots (temperature, ``lambda`` with ``lambda_cr(T(t))``, amplitude).
+    plots (temperature, ``lambda`` with ``lambda_cr(T(t))``, amplitude); ``--rrd``
+    records the first episode of each to ``RRD_DIR/benchmark.rrd`` (one viewer).
 """
 
 from __future__ import annotations
@@ -122,11 +123,12 @@ def _benchmark(args) -> dict:
     names = [c.strip() for c in args.controllers.split(",") if c.strip()] \
         if args.controllers else None
     return benchmark(names, out_dir=args.out, episodes=args.episodes, seed=args.seed,
-                     env_kwargs=args.env, criteria=_criteria(args), progress=not args.json)
+                     env_kwargs=args.env, criteria=_criteria(args), progress=not args.json,
+                     rrd=args.rrd)
 
 
 def _human_benchmark(r: dict) -> str:
-    return r["table"] + "\n\nwrote " + ", ".join(r["files"])
+    return r["table"] + "\n\nwrote " + ", ".join(r["files"] + ([r["rrd"]] if r.get("rrd") else []))
 
 
 # ----------------------------------------------------------------------------- register
@@ -185,3 +187,6 @@ def register(subparsers) -> None:
     p.add_argument("--controllers", default=None,
                    help="comma-separated names/paths (default: all baselines and shipped agents)")
     _eval_args(p, 20)
+    p.add_argument("--rrd", default=None, metavar="DIR",
+                   help="record the first episode of every controller (same seed) to "
+                   "DIR/benchmark.rrd, side by side in one viewer")

@@ -59,11 +59,16 @@ class SeriesGroup:
     pattern : str
         Regular expression matched (``fullmatch``) against series names
         (``series/<name>`` without the prefix).
+    shared : str
+        In a recording of several panels, names (regular expression) drawn once, from
+        the first panel that has them (the same for every panel: ``lambda``, ``T_amb``,
+        the threshold); the others are drawn for every panel.
     """
 
     key: str
     title: str
     pattern: str
+    shared: str = ""
 
 
 SERIES_GROUPS: tuple[SeriesGroup, ...] = (
@@ -80,6 +85,31 @@ SERIES_GROUPS: tuple[SeriesGroup, ...] = (
     SeriesGroup("margin", "Flutter margin lambda_cr/lambda", r"flutter_margin"),
 )
 """Plot per quantity scale, in display order. Names matching none get a view each."""
+
+BATCH_GROUPS: tuple[SeriesGroup, ...] = (
+    SeriesGroup("lambda", "lambda_cr(T) of each panel; lambda", r"lambda|lambda_cr",
+                shared=r"lambda"),
+    SeriesGroup("temperature", "Temperature T of each panel; T_amb (C)", r"T|T_amb",
+                shared=r"T_amb"),
+    SeriesGroup("sensors", "Largest deflection |w|/h", r"amplitude|w_\d+"),
+    SeriesGroup(
+        "motion", "Amplitude about the static state |w - w_s|/h; threshold",
+        r"motion_peak|flutter_free_threshold", shared=r"flutter_free_threshold",
+    ),
+    SeriesGroup("heating", "Heating (T - T_amb)/(T_max - T_amb)", r"heating"),
+    SeriesGroup("reward", "Reward", r"reward"),
+    SeriesGroup("action", "Action a", r"action"),
+    SeriesGroup("margin", "Flutter margin lambda_cr/lambda", r"flutter_margin"),
+)
+"""Plots of a recording of several panels: one curve per panel and quantity (colour by
+panel), so fewer quantities per plot; series matching no group are not drawn."""
+
+SHARED_COLORS: dict[str, tuple[int, int, int]] = {
+    "lambda": (235, 235, 235),
+    "T_amb": (150, 150, 150),
+    "flutter_free_threshold": (235, 235, 235),
+}
+"""Colour of the series drawn once in a recording of several panels."""
 
 
 SERIES_COLORS: dict[str, tuple[int, int, int]] = {
@@ -125,7 +155,7 @@ def series_color(name: str, panel: int | None = None) -> tuple[int, int, int] | 
         8-bit RGB, or ``None`` (rerun's automatic colour) for a name of no known group.
     """
     if panel is not None:
-        return PANEL_COLORS[panel % len(PANEL_COLORS)]
+        return SHARED_COLORS.get(name, PANEL_COLORS[panel % len(PANEL_COLORS)])
     return SERIES_COLORS.get(name)
 
 
@@ -225,9 +255,7 @@ def _join(root: str, rel: str) -> str:
 
 def _panel_view(rrb: Any, p: PanelLayout, title: str) -> Any:
     pos, target = panel_eye(p.a, p.b, bar_offset=p.bar_offset)
-    scale = (
-        f" (colour: w/h in +-{p.color_limit_over_h:.3g})" if p.color_limit_over_h else ""
-    )
+    scale = f" (colour w/h, +-{p.color_limit_over_h:.3g})" if p.color_limit_over_h else ""
     return rrb.Spatial3DView(
         origin=_join(p.root, "panel"),
         name=f"{title}{scale}",
@@ -239,7 +267,7 @@ def _panel_view(rrb: Any, p: PanelLayout, title: str) -> Any:
 
 
 def _series_views(
-    rrb: Any, entities: set[str], roots: Sequence[str], prefix: str, timeline: str
+    rrb: Any, entities: set[str], roots: Sequence[str], prefix: str, batch: bool
 ) -> list[Any]:
     names = set()
     for path in entities:
@@ -247,22 +275,27 @@ def _series_views(
             head = _join(root, prefix) + "/"
             if path.startswith(head):
                 names.add(path[len(head):])
+    groups = BATCH_GROUPS if batch else SERIES_GROUPS
+    by_title = {g.title: g for g in groups}
     views = []
-    for title, members in series_groups(names):
-        contents = [
-            _join(root, f"{prefix}/{n}")
-            for root in roots
-            for n in members
-            if _join(root, f"{prefix}/{n}") in entities
-        ]
-        views.append(
-            rrb.TimeSeriesView(
-                origin="/",
-                contents=contents,
-                name=title,
-                plot_legend=rrb.PlotLegend(corner="LeftTop"),
-            )
-        )
+    for title, members in series_groups(names, groups):
+        group = by_title.get(title)
+        if batch and group is None:
+            continue  # ungrouped series of several panels: not drawn
+        contents, shared_done = [], set()
+        for root in roots:
+            for n in members:
+                path = _join(root, f"{prefix}/{n}")
+                if path not in entities:
+                    continue
+                if batch and group.shared and re.fullmatch(group.shared, n):
+                    if n in shared_done:
+                        continue
+                    shared_done.add(n)
+                contents.append(path)
+        legend = rrb.PlotLegend(corner="LeftTop", visible=not batch or not views)
+        views.append(rrb.TimeSeriesView(origin="/", contents=contents, name=title,
+                                        plot_legend=legend))
     return views
 
 
@@ -321,11 +354,11 @@ def build_blueprint(
 
     roots = [p.root for p in panels] or [""]
     panel_views = [
-        _panel_view(rrb, p, f"Panel {p.root}" if p.root else "Panel")
+        _panel_view(rrb, p, p.root.rsplit("/", 1)[-1] if p.root else "Panel")
         for p in panels
         if _join(p.root, "panel/deformed") in ents
     ]
-    plots = _series_views(rrb, ents, roots, series_prefix, timeline)
+    plots = _series_views(rrb, ents, roots, series_prefix, kind == "batch")
     phase = [
         view2d(_join(r, "phase"), "Phase portrait: w/h against wdot/(h omega_ref)")
         for r in roots
@@ -355,9 +388,9 @@ def build_blueprint(
     elif kind == "batch":
         top = _grid(rrb, panel_views, 4) if panel_views else None
         side = plots + phase + flutter
-        bottom = _grid(rrb, side, 3) if side else None
+        bottom = _grid(rrb, side, 4) if side else None
         parts = [v for v in (top, bottom) if v is not None]
-        body = rrb.Vertical(*parts, row_shares=[1, 1]) if len(parts) == 2 else parts[0]
+        body = rrb.Vertical(*parts, row_shares=[2, 3]) if len(parts) == 2 else parts[0]
     else:
         side = plots + phase + flutter
         left = panel_views[0] if panel_views else None

@@ -146,6 +146,8 @@ class RerunRecorderWrapper(gym.Wrapper):
             raise ValueError("env: expected a smahc PanelFlutterEnv (needs .rom and .core)") \
                 from None
         self._core = core
+        if isinstance(path, PanelRecorder):  # e.g. a child recorder handed over as `rrd`
+            path, recorder = None, path
         own = recorder is None
         self.recorder = recorder if not own else PanelRecorder(
             path, spawn=spawn, application_id=application_id, mesh_every=mesh_every,

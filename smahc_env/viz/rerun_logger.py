@@ -794,6 +794,11 @@ class PanelRecorder:
         return self._rec
 
     @property
+    def entity_paths(self) -> tuple[str, ...]:
+        """Entity paths logged so far by this recorder (not its children), sorted."""
+        return tuple(sorted(self._entities))
+
+    @property
     def closed(self) -> bool:
         """Whether :meth:`close` or :meth:`abort` has run."""
         return self._closed
