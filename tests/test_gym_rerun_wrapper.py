@@ -152,3 +152,111 @@ def test_abort_leaves_nothing_and_steps_after_finish_are_ignored(tmp_path):
 
     with pytest.raises(ValueError, match="env"):
         RerunRecorderWrapper(gym.make("CartPole-v1"), tmp_path / "x.rrd")
+
+
+def test_sensor_and_amplitude_series(tmp_path):
+    """``series/sensor_k`` is ``w/h`` of the environment's deflection at sensor ``k``'s
+    nearest FE node (the env's own ``sensor_positions``), ``series/motion_peak`` the env's
+    ``info["motion_peak"]`` and ``series/flutter_free_threshold`` the constant 0.1."""
+    from smahc_env.env import PanelFlutterEnv
+    from smahc_env.viz.gym_wrapper import RerunRecorderWrapper
+
+    env = PanelFlutterEnv(**TINY)
+    rom = env.rom
+    path = tmp_path / "sensors.rrd"
+    wrapped = RerunRecorderWrapper(env, path)
+    ny1, nx1, _ = rom.w_nodes.shape
+    x, y = np.linspace(0, rom.a, nx1), np.linspace(0, rom.b, ny1)
+    nodes = [(int(np.argmin(abs(y - sy))), int(np.argmin(abs(x - sx))))
+             for sx, sy in env.sensor_positions]
+    seen, peaks = [], []
+    _, info = wrapped.reset(seed=2)
+    seen.append([env.core.deflection(0)[j, i] for j, i in nodes])
+    for _ in range(5):
+        _, _, _, _, info = wrapped.step(np.array([0.0], dtype=np.float32))
+        seen.append([env.core.deflection(0)[j, i] for j, i in nodes])
+        peaks.append(info["motion_peak"])
+    wrapped.close()
+    seen = np.array(seen)
+    for k in range(len(nodes)):
+        _, vals = _rows(path, f"series/sensor_{k}", "Scalars:scalars")
+        np.testing.assert_array_equal(np.concatenate(vals), seen[:, k])
+    _, mp = _rows(path, "series/motion_peak", "Scalars:scalars")
+    np.testing.assert_array_equal(np.concatenate(mp)[-5:], peaks)
+    _, thr = _rows(path, "series/flutter_free_threshold", "Scalars:scalars")
+    assert np.all(np.concatenate(thr) == 0.1)
+
+
+def test_vector_wrapper_records_each_panel(tmp_path):
+    """Three panels of a vector env: ``env_<i>/`` entities for the first two
+    (``panels=2``), every vector step on the ``step`` timeline, ``series/T`` of panel ``i``
+    equal to the vector env's ``T`` of panel ``i``; the blueprint lays out two panels."""
+    from smahc_env.vector_env import PanelFlutterVectorEnv
+    from smahc_env.viz.gym_wrapper import RerunVectorRecorderWrapper
+
+    venv = PanelFlutterVectorEnv(3, **TINY)
+    path = tmp_path / "vec.rrd"
+    wrapped = RerunVectorRecorderWrapper(venv, path, panels=2)
+    T = []
+    _, info = wrapped.reset(seed=4)
+    T.append(np.array(info["T"]))
+    for k in range(4):
+        _, _, _, _, info = wrapped.step(np.full((3, 1), 0.5 * (k % 2), np.float32))
+        T.append(np.array(info["T"]))
+    summary = wrapped.finish()
+    wrapped.close()
+    assert summary.status == "written"
+    from rerun.chunk import RrdReader
+
+    paths = {c.entity_path.lstrip("/") for c in RrdReader(path).store().stream()}
+    assert {"env_0/panel/deformed", "env_1/panel/deformed", "env_1/series/T"} <= paths
+    assert not any(p.startswith("env_2") for p in paths)
+    T = np.array(T)
+    for i in range(2):
+        steps, vals = _rows(path, f"env_{i}/series/T", "Scalars:scalars")
+        np.testing.assert_array_equal(steps, np.arange(5))
+        np.testing.assert_array_equal(np.concatenate(vals), T[:, i])
+    assert len(RrdReader(path).blueprints()) == 1
+
+
+def test_wrapper_into_a_child_recorder(tmp_path):
+    """``recorder=`` (or a child passed as ``path``, as ``evaluate(rrd=...)`` does): the
+    wrapper logs under the child's root and the parent writes the file."""
+    from smahc_env.env import PanelFlutterEnv
+    from smahc_env.viz import PanelRecorder
+    from smahc_env.viz.gym_wrapper import RerunRecorderWrapper
+
+    path = tmp_path / "two.rrd"
+    parent = PanelRecorder(path)
+    for name in ("a", "b"):
+        w = RerunRecorderWrapper(PanelFlutterEnv(**TINY), parent.child(name))
+        w.reset(seed=0)
+        w.step(np.array([0.0], dtype=np.float32))
+        assert w.finish().status == "shared"
+    assert not path.exists()
+    parent.send_default_blueprint()
+    assert parent.close().status == "written"
+    for name in ("a", "b"):
+        steps, _ = _rows(path, f"{name}/series/T", "Scalars:scalars")
+        np.testing.assert_array_equal(steps, [0, 1])
+
+
+def test_benchmark_records_every_controller_on_the_same_seed(tmp_path):
+    """``benchmark(rrd=DIR)`` (``smahc benchmark --rrd DIR``): one file
+    ``DIR/benchmark.rrd`` with the first episode of each controller under its name; the
+    same seed gives the same flight ``lambda(t)`` for both, the controllers' actions
+    differ (``none``: -1, ``max``: +1)."""
+    from agents.evaluate import FlutterCriteria, benchmark
+
+    crit = FlutterCriteria(amplitude_threshold=0.1, transient=0.01)
+    out = benchmark(["none", "max"], out_dir=tmp_path / "b", episodes=2, seed=7,
+                    env_kwargs=TINY, criteria=crit, rrd=tmp_path / "rec")
+    path = tmp_path / "rec" / "benchmark.rrd"
+    assert out["rrd"] == str(path) and path.is_file()
+    _, lam_none = _rows(path, "none/series/lambda", "Scalars:scalars")
+    _, lam_max = _rows(path, "max/series/lambda", "Scalars:scalars")
+    np.testing.assert_array_equal(np.concatenate(lam_none), np.concatenate(lam_max))
+    assert len(lam_none) == 6  # one episode (reset + 5 steps), not two
+    _, a_none = _rows(path, "none/series/action", "Scalars:scalars")
+    _, a_max = _rows(path, "max/series/action", "Scalars:scalars")
+    assert np.all(np.concatenate(a_none) == -1.0) and np.all(np.concatenate(a_max) == 1.0)

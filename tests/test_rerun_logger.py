@@ -552,3 +552,136 @@ def test_bad_input_raises_one_clear_error(tmp_path):
     assert rec.close() is first and first.status == "written"
     with pytest.raises(RuntimeError, match="closed"):
         rec.log_step(0.0)
+
+
+# ----------------------------------------------------------------------------- blueprints
+def test_series_groups_one_plot_per_quantity_scale():
+    """The episode's series go to the issue's plots (lambda with lambda_cr; T, T_cmd,
+    T_amb; the sensors; the amplitude with the threshold; heating and reward; the action),
+    empty groups are dropped and an unknown name gets a plot of its own."""
+    from smahc_env.viz.blueprints import series_groups
+
+    names = ["T", "T_cmd", "T_amb", "lambda", "lambda_cr", "sensor_0", "sensor_1",
+             "amplitude", "motion_peak", "flutter_free_threshold", "heating", "reward",
+             "action", "mystery"]
+    groups = dict(series_groups(names))
+    members = sorted(sorted(v) for v in groups.values())
+    assert members == sorted([["lambda", "lambda_cr"], ["T", "T_amb", "T_cmd"],
+                              ["amplitude", "sensor_0", "sensor_1"],
+                              ["flutter_free_threshold", "motion_peak"],
+                              ["heating", "reward"], ["action"], ["mystery"]])
+    assert groups["mystery"] == ["mystery"]
+    assert series_groups([]) == []
+
+
+def test_panel_eye_is_oblique_and_frames_the_panel():
+    """Geometry of the fixed eye: it looks at the panel centre (shifted by half the colour
+    bar), from the given elevation and azimuth, at the given multiple of the diagonal."""
+    from smahc_env.viz.blueprints import panel_eye
+
+    pos, target = panel_eye(A, B, elevation_deg=40.0, azimuth_deg=-75.0, distance=1.25,
+                            bar_offset=0.1)
+    assert target == pytest.approx((A / 2, (B - 0.1) / 2, 0.0))
+    d = np.subtract(pos, target)
+    r = np.linalg.norm(d)
+    assert r == pytest.approx(1.25 * math.hypot(A, B))
+    assert math.degrees(math.asin(d[2] / r)) == pytest.approx(40.0)
+    assert math.degrees(math.atan2(d[1], d[0])) == pytest.approx(-75.0)
+
+
+def _views(node):
+    kind = getattr(node, "kind", None)
+    if kind is None:
+        return [node]
+    return [v for c in node.contents for v in _views(c)]
+
+
+@needs_rerun
+def test_blueprint_has_a_view_only_for_logged_data(tmp_path):
+    """A simulation with a panel and one series: a 3-D view on the panel with the eye set,
+    one plot, no flutter or phase views; adding a phase portrait adds its view."""
+    x, y, _, _, w0 = _panel()
+    t, w = _travelling_wave(10)
+    with PanelRecorder(tmp_path / "a.rrd") as rec:
+        rec.log_panel_topology(x, y, w0, A, B, H, z_per_h=Z_PER_H)
+        rec.log_deflection_frames(t, w)
+        rec.log_time_series(t, {"w_075": w[:, 1, 3] / H})
+        views = _views(rec.build_blueprint().root_container)
+        kinds = sorted(v.class_identifier for v in views)
+        assert kinds == ["3D", "TimeSeries"]
+        panel = next(v for v in views if v.class_identifier == "3D")
+        assert str(panel.origin) == "panel"
+        rec.log_phase_portrait(w[:, 1, 3], np.gradient(w[:, 1, 3], t))
+        kinds = sorted(v.class_identifier for v in _views(rec.build_blueprint().root_container))
+        assert kinds == ["2D", "3D", "TimeSeries"]
+        assert rec.blueprint_kind() == "simulation"
+        rec.send_default_blueprint()
+    from rerun.chunk import RrdReader
+
+    assert len(RrdReader(tmp_path / "a.rrd").blueprints()) == 1
+
+
+@needs_rerun
+def test_child_recorders_share_one_recording(tmp_path):
+    """Two child panels are written under their roots in the parent's file, their series
+    labelled with the root; closing a child does not write the file; the parent's
+    blueprint (``batch``) has one 3-D view per panel and overlays their series."""
+    x, y, _, _, w0 = _panel()
+    t, w = _travelling_wave(6)
+    path = tmp_path / "batch.rrd"
+    rec = PanelRecorder(path)
+    for name, sign in (("left", 1.0), ("right", -1.0)):
+        c = rec.child(name)
+        c.log_panel_topology(x, y, w0, A, B, H, z_per_h=Z_PER_H, color_limit=H)
+        for k in range(t.size):
+            c.log_step(t[k], sign * w[k], {"T": 20.0 + k, "lambda": 500.0})
+        assert c.close().status == "shared"
+    assert not path.exists()
+    with pytest.raises(ValueError, match="already used"):
+        rec.child("left")
+    assert rec.blueprint_kind() == "batch"
+    views = _views(rec.build_blueprint().root_container)
+    assert sorted(str(v.origin) for v in views if v.class_identifier == "3D") == [
+        "left/panel", "right/panel"]
+    rec.send_default_blueprint()
+    assert rec.close().status == "written"
+    paths = _entity_paths(path)
+    assert {"left/panel/deformed", "right/panel/deformed", "left/series/T",
+            "right/series/T", "left/panel/colour_scale"} <= paths
+    ts, rows = _temporal(path, "right/series/T", "Scalars:scalars", timeline="step")
+    np.testing.assert_array_equal(np.concatenate(rows), 20.0 + np.arange(t.size))
+    _, pos = _temporal(path, "right/panel/deformed", "Mesh3D:vertex_positions", timeline="step")
+    zexp = (Z_PER_H / H) * (w0 - w)  # z = g (w_o + w) with w -> -w
+    for k, p in enumerate(pos):
+        np.testing.assert_allclose(p.reshape(-1, 3)[:, 2], zexp[k].ravel().astype(np.float32),
+                                   rtol=1e-6, atol=1e-9)
+    names = _static_components(path, "left/series/T")
+    assert any("SeriesLines:names" in n for n in names)
+
+
+@needs_rerun
+def test_eigenvalue_paths_in_the_complex_plane(tmp_path):
+    """Two eigenvalues that coalesce (kbar = 1 -+ sqrt(1 - lambda), real for lambda < 1,
+    a complex pair beyond): each mode's strip holds (Re, Im) at every lambda in order, and
+    the current points are on the lambda timeline."""
+    lam = np.linspace(0.0, 2.0, 21)
+    s = np.sqrt((1.0 - lam).astype(complex))
+    kbar = np.stack([1.0 - s, 1.0 + s], axis=1)
+    path = tmp_path / "eig.rrd"
+    with PanelRecorder(path) as rec:
+        rec.log_eigenvalue_paths(lam, kbar, lambda_resolution=0.1)
+        assert rec.blueprint_kind() == "sweep" or rec.grid is None
+    for j in range(2):
+        comps = [c.to_record_batch() for c in _chunks(path, f"flutter/eigenvalues/mode_{j}")]
+        rb = next(r for r in comps if "LineStrips2D:strips" in r.schema.names)
+        arr = rb.column("LineStrips2D:strips")[0].values  # the strips of the row
+        while hasattr(arr, "flatten"):
+            arr = arr.flatten()
+        strip = np.asarray(arr.to_numpy(zero_copy_only=False)).reshape(-1, 2)
+        # rerun stores 2-D positions as float32: compare with the rounded values, exactly
+        np.testing.assert_array_equal(strip[:, 0], kbar[:, j].real.astype(np.float32))
+        np.testing.assert_array_equal(strip[:, 1], kbar[:, j].imag.astype(np.float32))
+    ticks, rows = _temporal(path, "flutter/eigenvalues/current", "Points2D:positions",
+                            timeline="lambda")
+    np.testing.assert_array_equal(ticks, np.rint(lam / 0.1))
+    assert all(r.size == 4 for r in rows)  # two points (x, y) per lambda
