@@ -101,8 +101,19 @@ BATCH_GROUPS: tuple[SeriesGroup, ...] = (
     SeriesGroup("action", "Action a", r"action"),
     SeriesGroup("margin", "Flutter margin lambda_cr/lambda", r"flutter_margin"),
 )
-"""Plots of a recording of several panels: one curve per panel and quantity (colour by
-panel), so fewer quantities per plot; series matching no group are not drawn."""
+"""Plots of a recording of several panels on the same scenario (a benchmark: one seed):
+one curve per panel and quantity (colour by panel), the scenario's ``lambda`` and
+``T_amb`` once; series matching no group are not drawn."""
+
+BATCH_GROUPS_OWN_SCENARIO: tuple[SeriesGroup, ...] = (
+    SeriesGroup("lambda", "lambda of each panel", r"lambda"),
+    SeriesGroup("lambda_cr", "lambda_cr(T) of each panel", r"lambda_cr"),
+    SeriesGroup("temperature", "Temperature T of each panel (C)", r"T"),
+    SeriesGroup("ambient", "Ambient temperature T_amb of each panel (C)", r"T_amb"),
+    *BATCH_GROUPS[2:],
+)
+"""As :data:`BATCH_GROUPS` for panels on their own scenarios (a vector-env batch: seed
+``seed + i``): ``lambda`` and ``T_amb`` differ per panel, so each gets its own plot."""
 
 SHARED_COLORS: dict[str, tuple[int, int, int]] = {
     "lambda": (235, 235, 235),
@@ -139,7 +150,9 @@ PANEL_COLORS: tuple[tuple[int, int, int], ...] = (
 """Line colour per panel when several panels share a plot (matplotlib's tab10)."""
 
 
-def series_color(name: str, panel: int | None = None) -> tuple[int, int, int] | None:
+def series_color(
+    name: str, panel: int | None = None, *, shared: bool = True
+) -> tuple[int, int, int] | None:
     """Colour of series ``name``: per quantity for one panel, per panel for several.
 
     Parameters
@@ -148,6 +161,9 @@ def series_color(name: str, panel: int | None = None) -> tuple[int, int, int] | 
         Series name (without the ``series/`` prefix).
     panel : int, optional
         Index of the panel among several in one recording.
+    shared : bool
+        With ``panel``: the panels fly one scenario, whose series drawn once
+        (:data:`SHARED_COLORS`) keep a neutral colour.
 
     Returns
     -------
@@ -155,7 +171,10 @@ def series_color(name: str, panel: int | None = None) -> tuple[int, int, int] | 
         8-bit RGB, or ``None`` (rerun's automatic colour) for a name of no known group.
     """
     if panel is not None:
-        return SHARED_COLORS.get(name, PANEL_COLORS[panel % len(PANEL_COLORS)])
+        own = PANEL_COLORS[panel % len(PANEL_COLORS)]
+        if name == "flutter_free_threshold":  # the same for every panel, always
+            return SHARED_COLORS[name]
+        return SHARED_COLORS.get(name, own) if shared else own
     return SERIES_COLORS.get(name)
 
 
@@ -267,7 +286,8 @@ def _panel_view(rrb: Any, p: PanelLayout, title: str) -> Any:
 
 
 def _series_views(
-    rrb: Any, entities: set[str], roots: Sequence[str], prefix: str, batch: bool
+    rrb: Any, entities: set[str], roots: Sequence[str], prefix: str, batch: bool,
+    same_scenario: bool = True,
 ) -> list[Any]:
     names = set()
     for path in entities:
@@ -275,7 +295,8 @@ def _series_views(
             head = _join(root, prefix) + "/"
             if path.startswith(head):
                 names.add(path[len(head):])
-    groups = BATCH_GROUPS if batch else SERIES_GROUPS
+    groups = (SERIES_GROUPS if not batch else BATCH_GROUPS if same_scenario
+              else BATCH_GROUPS_OWN_SCENARIO)
     by_title = {g.title: g for g in groups}
     views = []
     for title, members in series_groups(names, groups):
@@ -313,6 +334,7 @@ def build_blueprint(
     series_prefix: str = "series",
     timeline: str = "time",
     bounds2d: Mapping[str, tuple[tuple[float, float], tuple[float, float]]] | None = None,
+    same_scenario: bool = True,
 ) -> Any:
     """Blueprint of a recording kind, with views only for the entities logged.
 
@@ -331,6 +353,9 @@ def build_blueprint(
     bounds2d : mapping, optional
         ``entity path -> ((x_min, x_max), (y_min, y_max))`` of 2-D data in view
         coordinates; a 2-D view opens on the union of those under its origin.
+    same_scenario : bool
+        ``batch``: the panels fly the same scenario (:data:`BATCH_GROUPS`, a benchmark)
+        or each their own (:data:`BATCH_GROUPS_OWN_SCENARIO`, a vector-env batch).
 
     Returns
     -------
@@ -358,7 +383,7 @@ def build_blueprint(
         for p in panels
         if _join(p.root, "panel/deformed") in ents
     ]
-    plots = _series_views(rrb, ents, roots, series_prefix, kind == "batch")
+    plots = _series_views(rrb, ents, roots, series_prefix, kind == "batch", same_scenario)
     phase = [
         view2d(_join(r, "phase"), "Phase portrait: w/h against wdot/(h omega_ref)")
         for r in roots

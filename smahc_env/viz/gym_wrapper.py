@@ -16,7 +16,9 @@ in the recording, ``env_<i>/...``). They log, through :class:`smahc_env.viz.Pane
   ``series/sensor_<k>`` (``w/h`` at sensor ``k``, its nearest FE node),
   ``series/motion_peak`` (largest sensor ``|w - w_s|/h`` about the static state over the
   step) with ``series/flutter_free_threshold`` (the benchmark's amplitude threshold, in
-  ``h``), ``series/action``, ``series/reward``, ``series/heating``.
+  ``h``), ``series/action``, ``series/reward``, ``series/heating``; the static state
+  ``w_s(T, lambda)`` as the wireframe ``panel/static_shape`` (with a mesh frame, when it
+  has moved by more than ``STATIC_SHAPE_TOLERANCE`` h).
 
 Frames are on the ``time`` (episode time, s), ``step`` (running over episodes) and
 ``episode`` timelines. The deflection colour scale is fixed for the whole recording
@@ -50,6 +52,10 @@ SERIES_KEYS = ("T", "T_cmd", "T_amb", "lambda", "lambda_cr", "flutter_margin", "
 #: default flutter-free amplitude threshold (units of h), as agents.evaluate.FlutterCriteria
 DEFAULT_THRESHOLD = 0.1
 
+#: the static state ``w_s`` (wireframe ``panel/static_shape``) is logged again, with a mesh
+#: frame, once it has moved by more than this (units of h) since it was last logged
+STATIC_SHAPE_TOLERANCE = 0.01
+
 
 class _PanelLog:
     """Topology and per-step logging of panel ``b`` of a :class:`PanelBatch` to a recorder."""
@@ -74,6 +80,9 @@ class _PanelLog:
                           else float(amplitude_threshold))
         self.last_time = -math.inf
         self.logged = False
+        self.every = recorder.mesh_every
+        self.n = 0
+        self.last_static: np.ndarray | None = None
 
     def log(self, info: dict, action: float, reward: float, step: int | None = None) -> None:
         scalars = {}
@@ -93,7 +102,17 @@ class _PanelLog:
         if self.threshold is not None:
             scalars["flutter_free_threshold"] = self.threshold
         t = float(info["time"])
-        self.recorder.log_step(t, w_h * self.h if ok else None, scalars, step=step)
+        rec = self.recorder
+        rec.log_step(t, w_h * self.h if ok else None, scalars, step=step)
+        if self.n % self.every == 0:  # with the mesh frames: the static state, if it moved
+            ws = self.core.rom.deflection_over_h(self.core.X[self.b, 3])
+            if np.all(np.isfinite(ws)) and (
+                    self.last_static is None
+                    or np.max(np.abs(ws - self.last_static)) > STATIC_SHAPE_TOLERANCE):
+                rec.log_static_shape(ws * self.h, t=t, step=rec.last_step,
+                                     episode=rec.episode)
+                self.last_static = ws
+        self.n += 1
         self.last_time = t
         self.logged = True
 
@@ -242,7 +261,8 @@ class RerunVectorRecorderWrapper(gym.vector.VectorWrapper):
                 _PanelLog(self.recorder.child(f"env_{i}"), core, i, color_limit=color_limit,
                           z_per_h=z_per_h, amplitude_threshold=amplitude_threshold)
                 for i in range(n)]
-            self.recorder.send_default_blueprint(kind="batch", timeline="step")
+            self.recorder.send_default_blueprint(kind="batch", timeline="step",
+                                                 same_scenario=False)
         except BaseException:
             self.recorder.abort()
             raise

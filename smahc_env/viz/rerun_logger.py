@@ -540,7 +540,7 @@ class RecordingSummary:
     application_id, recording_id : str
         rerun identifiers of the recording.
     n_mesh_frames : int
-        Mesh frames sent on ``panel/deformed``.
+        Mesh frames sent on ``panel/deformed`` (a parent: with its children's).
     series_rows : tuple of (str, int)
         Rows sent per scalar entity path, sorted by path.
     entity_paths : tuple of str
@@ -713,6 +713,7 @@ class PanelRecorder:
         self._used_steps = False
         self._bounds2d: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {}
         self._blueprint_request: tuple[str | None, str | None] | None = None
+        self._same_scenario = True
         # incremental buffers
         self._step = 0
         self._episode = 0
@@ -794,6 +795,21 @@ class PanelRecorder:
         return self._rec
 
     @property
+    def mesh_every(self) -> int:
+        """Mesh decimation of the incremental API (a frame every ``mesh_every`` steps)."""
+        return self._mesh_every
+
+    @property
+    def last_step(self) -> int:
+        """Step index of the last :meth:`log_step` (-1 before the first)."""
+        return self._step - 1
+
+    @property
+    def episode(self) -> int:
+        """Current episode index (``episode`` timeline)."""
+        return self._episode
+
+    @property
     def entity_paths(self) -> tuple[str, ...]:
         """Entity paths logged so far by this recorder (not its children), sorted."""
         return tuple(sorted(self._entities))
@@ -841,9 +857,12 @@ class PanelRecorder:
         if path not in self._styled:
             from smahc_env.viz.blueprints import series_color
 
-            panel = None if self._parent is None else self._parent._children.index(self)
+            panel = shared = None
+            if self._parent is not None:
+                panel = self._parent._children.index(self)
+                shared = self._parent._same_scenario
             if color is None:
-                color = series_color(label, panel)
+                color = series_color(label, panel, shared=bool(shared))
             self._rec.log(
                 path,
                 self._rr.SeriesLines(names=self._label(label), colors=color),
@@ -1114,7 +1133,10 @@ class PanelRecorder:
             self._fix_color_limit(wa)  # limit from all frames, not only the decimated ones
         return self._send_mesh_frames(ta[::every], wa[::every], sa)
 
-    def log_static_shape(self, w_s: Any, *, t: float | None = None) -> None:
+    def log_static_shape(
+        self, w_s: Any, *, t: float | None = None, step: int | None = None,
+        episode: int | None = None,
+    ) -> None:
         """Log the static aerothermal state as an orange wireframe.
 
         Parameters
@@ -1126,6 +1148,9 @@ class PanelRecorder:
             If given, log it at this time (s) on the ``time`` timeline (the static state
             changes with ``T`` and ``lambda``); otherwise as static data. Keep one mode per
             recording (rerun's static data would hide the temporal ones).
+        step, episode : int, optional
+            With ``t``: also on the ``step`` and ``episode`` timelines (as the incremental
+            API's rows).
         """
         self._check_open()
         grid = self._require_grid("log_static_shape")
@@ -1153,7 +1178,11 @@ class PanelRecorder:
                 self._style_static_shape()
                 rec.send_columns(
                     self._p(STATIC_SHAPE_PATH),
-                    indexes=self._indexes(tt),
+                    indexes=self._indexes(
+                        tt,
+                        None if step is None else [int(step)],
+                        None if episode is None else [int(episode)],
+                    ),
                     columns=rr.LineStrips3D.columns(strips=strips).partition([len(strips)]),
                 )
         self._entities.add(self._p(STATIC_SHAPE_PATH))
@@ -1502,7 +1531,8 @@ class PanelRecorder:
 
     # ------------------------------------------------------------------ blueprint
     def send_default_blueprint(
-        self, *, timeline: str | None = None, kind: str | None = None
+        self, *, timeline: str | None = None, kind: str | None = None,
+        same_scenario: bool = True,
     ) -> None:
         """Ask for the viewer layout of this recording kind (sent when the file is closed).
 
@@ -1518,6 +1548,9 @@ class PanelRecorder:
         kind : {"simulation", "episode", "batch", "sweep"}, optional
             Default: ``batch`` with :meth:`child` recorders, ``sweep`` without a panel but
             with flutter curves, ``episode`` after :meth:`log_step`, else ``simulation``.
+        same_scenario : bool, default True
+            ``batch``: whether the panels fly the same scenario (a benchmark: ``lambda``
+            and ``T_amb`` drawn once) or each their own (a vector-env batch).
         """
         self._check_open()
         if self._parent is not None:
@@ -1529,6 +1562,7 @@ class PanelRecorder:
         if kind is not None and kind not in BLUEPRINT_KINDS:
             raise ValueError(f"kind: must be one of {BLUEPRINT_KINDS}, got {kind!r}")
         self._blueprint_request = (kind, timeline)
+        self._same_scenario = bool(same_scenario)
         if self._spawned:
             self._send_blueprint()
 
@@ -1566,7 +1600,8 @@ class PanelRecorder:
         entities = set().union(*(r._entities for r in self._all()))
         bounds = {k: v for r in self._all() for k, v in r._bounds2d.items()}
         return build_blueprint(kind, entities, panels, series_prefix=self._series_name,
-                               timeline=timeline, bounds2d=bounds)
+                               timeline=timeline, bounds2d=bounds,
+                               same_scenario=self._same_scenario)
 
     def _send_blueprint(self) -> None:
         blueprint = self.build_blueprint()
@@ -1702,14 +1737,16 @@ class PanelRecorder:
         size = None
         if status == "written" and self._path is not None:
             size = self._path.stat().st_size
+        parts = self._all()  # a parent's summary covers its children
+        rows = {k: v for r in parts for k, v in r._series_rows.items()}
         return RecordingSummary(
             path=None if self._path is None else str(self._path),
             status=status,
             application_id=self._application_id,
             recording_id=self._recording_id,
-            n_mesh_frames=self._n_mesh_frames,
-            series_rows=tuple(sorted(self._series_rows.items())),
-            entity_paths=tuple(sorted(self._entities)),
+            n_mesh_frames=sum(r._n_mesh_frames for r in parts),
+            series_rows=tuple(sorted(rows.items())),
+            entity_paths=tuple(sorted(set().union(*(r._entities for r in parts)))),
             size_bytes=size,
             mesh_mode=self._mesh_mode,
         )
