@@ -17,8 +17,9 @@ in the recording, ``env_<i>/...``). They log, through :class:`smahc_env.viz.Pane
   ``series/motion_peak`` (largest sensor ``|w - w_s|/h`` about the static state over the
   step) with ``series/flutter_free_threshold`` (the benchmark's amplitude threshold, in
   ``h``), ``series/action``, ``series/reward``, ``series/heating``; the static state
-  ``w_s(T, lambda)`` as the wireframe ``panel/static_shape`` (with a mesh frame, when it
-  has moved by more than ``STATIC_SHAPE_TOLERANCE`` h).
+  ``w_s(T, lambda)`` as the wireframe ``panel/static_shape`` (looked at every
+  ``STATIC_SHAPE_EVERY`` steps, logged when it has moved by more than
+  ``STATIC_SHAPE_TOLERANCE`` h).
 
 Frames are on the ``time`` (episode time, s), ``step`` (running over episodes) and
 ``episode`` timelines. The deflection colour scale is fixed for the whole recording
@@ -52,8 +53,11 @@ SERIES_KEYS = ("T", "T_cmd", "T_amb", "lambda", "lambda_cr", "flutter_margin", "
 #: default flutter-free amplitude threshold (units of h), as agents.evaluate.FlutterCriteria
 DEFAULT_THRESHOLD = 0.1
 
-#: the static state ``w_s`` (wireframe ``panel/static_shape``) is logged again, with a mesh
-#: frame, once it has moved by more than this (units of h) since it was last logged
+#: the static state ``w_s`` (wireframe ``panel/static_shape``) is looked at every
+#: ``lcm(mesh_every, STATIC_SHAPE_EVERY)`` steps (it follows ``T`` and ``lambda``, slow
+#: beside the control step) and logged again once it has moved by more than
+#: ``STATIC_SHAPE_TOLERANCE`` (units of h) since it was last logged
+STATIC_SHAPE_EVERY = 10
 STATIC_SHAPE_TOLERANCE = 0.01
 
 
@@ -80,7 +84,7 @@ class _PanelLog:
                           else float(amplitude_threshold))
         self.last_time = -math.inf
         self.logged = False
-        self.every = recorder.mesh_every
+        self.every = math.lcm(recorder.mesh_every, STATIC_SHAPE_EVERY)
         self.n = 0
         self.last_static: np.ndarray | None = None
 
@@ -102,16 +106,16 @@ class _PanelLog:
         if self.threshold is not None:
             scalars["flutter_free_threshold"] = self.threshold
         t = float(info["time"])
-        rec = self.recorder
-        rec.log_step(t, w_h * self.h if ok else None, scalars, step=step)
-        if self.n % self.every == 0:  # with the mesh frames: the static state, if it moved
+        w_static = None
+        if self.n % self.every == 0:  # with a mesh frame: the static state, if it moved
             ws = self.core.rom.deflection_over_h(self.core.X[self.b, 3])
             if np.all(np.isfinite(ws)) and (
                     self.last_static is None
                     or np.max(np.abs(ws - self.last_static)) > STATIC_SHAPE_TOLERANCE):
-                rec.log_static_shape(ws * self.h, t=t, step=rec.last_step,
-                                     episode=rec.episode)
+                w_static = ws * self.h
                 self.last_static = ws
+        self.recorder.log_step(t, w_h * self.h if ok else None, scalars, step=step,
+                               w_static=w_static)
         self.n += 1
         self.last_time = t
         self.logged = True

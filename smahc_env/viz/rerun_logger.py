@@ -720,6 +720,7 @@ class PanelRecorder:
         self._pending = 0
         self._sbuf: dict[str, tuple[list[float], list[int], list[int], list[float], str]] = {}
         self._mbuf: list[tuple[float, int, int, np.ndarray]] = []
+        self._ssbuf: list[tuple[float, int, int, np.ndarray]] = []
 
     def child(self, entity_root: str, *, mesh_every: int | None = None) -> PanelRecorder:
         """A recorder of another panel in the same recording, under ``entity_root/``.
@@ -1616,6 +1617,7 @@ class PanelRecorder:
         scalars: Mapping[str, float] | None = None,
         *,
         step: int | None = None,
+        w_static: Any = None,
     ) -> None:
         """Buffer one step (for an env wrapper); sent in columns every ``flush_every`` steps.
 
@@ -1632,6 +1634,10 @@ class PanelRecorder:
         step : int, optional
             Step index (``step`` timeline); default one more than the previous step
             (0 first). Rows also carry the ``episode`` timeline.
+        w_static : array_like, optional
+            ``(ny+1, nx+1)`` static state ``W_s`` from ``w_o`` (m) at this step: the
+            ``panel/static_shape`` wireframe (temporal; buffered and sent in columns like
+            the mesh frames). Give it only when it changed.
         """
         self._check_open()
         self._used_steps = True
@@ -1670,6 +1676,17 @@ class PanelRecorder:
             if not np.all(np.isfinite(wa)):
                 raise ValueError("w_nodes: contains NaN or infinite values")
             self._mbuf.append((tf, k, ep, wa))
+        if w_static is not None:
+            grid = self._require_grid("log_step(w_static=...)")
+            ws = _as_float_array("w_static", w_static, 2)
+            if ws.shape != grid.shape:
+                raise ValueError(
+                    f"w_static: must have shape (ny+1, nx+1) = {grid.shape}, got {ws.shape}"
+                )
+            if self._static_shape_mode == "static":
+                raise ValueError("w_static: the static shape was first logged as static data")
+            self._static_shape_mode = "temporal"
+            self._ssbuf.append((tf, k, ep, ws))
         self._pending += 1
         if self._pending >= self._flush_every:
             self._flush_buffers()
@@ -1715,6 +1732,25 @@ class PanelRecorder:
             )
             for lst in (ts, ks, eps, vs):
                 lst.clear()
+        if self._ssbuf:
+            grid = self._require_grid("static shapes")
+            rr = self._rr
+            strips = [s for m in self._ssbuf for s in grid.wire_strips(m[3])]
+            per = len(strips) // len(self._ssbuf)
+            idx = self._indexes(
+                np.array([m[0] for m in self._ssbuf]),
+                np.array([m[1] for m in self._ssbuf], dtype=np.int64),
+                np.array([m[2] for m in self._ssbuf], dtype=np.int64),
+            )
+            with self._strict():
+                self._style_static_shape()
+                self._rec.send_columns(
+                    self._p(STATIC_SHAPE_PATH), indexes=idx,
+                    columns=rr.LineStrips3D.columns(strips=strips).partition(
+                        [per] * len(self._ssbuf)),
+                )
+            self._entities.add(self._p(STATIC_SHAPE_PATH))
+            self._ssbuf.clear()
         if self._mbuf:
             ts = np.array([m[0] for m in self._mbuf])
             ks = np.array([m[1] for m in self._mbuf], dtype=np.int64)
@@ -1815,6 +1851,7 @@ class PanelRecorder:
         self._closed = True
         self._sbuf.clear()
         self._mbuf.clear()
+        self._ssbuf.clear()
         if self._parent is not None:  # a child drops its buffers; the parent keeps the file
             self._summary = self._make_summary("aborted")
             return self._summary
