@@ -552,10 +552,10 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
     from solver.io import dumps_json, write_atomic
 
     out = Path(out_dir)
+    rec = _benchmark_recorder(rrd)  # checks rrd before anything is written
     out.mkdir(parents=True, exist_ok=True)
     names = list(controllers) if controllers else list(default_benchmark_controllers())
     results: dict[str, EvaluationResult] = {}
-    rec = _benchmark_recorder(rrd)
     try:
         for c in names:
             sub = None if rec is None else rec.child(re.sub(r"[^A-Za-z0-9_.\-]", "_", str(c)))

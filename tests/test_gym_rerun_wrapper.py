@@ -260,3 +260,15 @@ def test_benchmark_records_every_controller_on_the_same_seed(tmp_path):
     _, a_none = _rows(path, "none/series/action", "Scalars:scalars")
     _, a_max = _rows(path, "max/series/action", "Scalars:scalars")
     assert np.all(np.concatenate(a_none) == -1.0) and np.all(np.concatenate(a_max) == 1.0)
+
+
+def test_benchmark_rrd_not_a_directory(tmp_path):
+    """``--rrd`` naming a file: one clear error naming ``rrd``, nothing written."""
+    from agents.evaluate import benchmark
+    from solver.errors import SmahcInputError
+
+    f = tmp_path / "file.rrd"
+    f.write_text("x")
+    with pytest.raises(SmahcInputError, match="rrd"):
+        benchmark(["none"], out_dir=tmp_path / "out", episodes=1, env_kwargs=TINY, rrd=f)
+    assert not (tmp_path / "out").exists() and f.read_text() == "x"

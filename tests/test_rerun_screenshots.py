@@ -56,7 +56,7 @@ PANEL_MAP_FRACTION = 0.05
 PLOT_INK_FRACTION = 0.002
 MAX_EPISODE_RRD_BYTES = 1_000_000
 """Limit on a whole benchmark episode's recording at the default decimation (400 steps,
-a mesh frame per control step, 8 x 8 panel): measured 0.50 MB (sac-default, seed 1000)."""
+a mesh frame per control step, 8 x 8 panel): measured 0.53 MB (none and sac-default, seed 1000)."""
 
 # viewport of the viewer's window, as fractions of the image: below the top bar, above
 # the collapsed time panel (both fixed heights in logical points at 1280 x 720)
@@ -382,7 +382,7 @@ def test_benchmark_episode_recording_size(tmp_path):
     ``action``, ``reward``, 3 sensors, the threshold) every step. The recording is made
     with the recorder calls the wrapper makes, on noisy data (compresses worse than an
     episode's smooth fields); the real one, ``smahc evaluate --controller sac-default
-    --episodes 1 --rrd``, measured 0.50 MB."""
+    --episodes 1 --rrd``, measured 0.53 MB."""
     from smahc_env.viz import PanelRecorder
     from smahc_env.viz.gym_wrapper import SERIES_KEYS
 

@@ -8,11 +8,17 @@ Public API
 ----------
 PanelRecorder
     Headless ``.rrd`` writer (atomic) or live viewer for panel deflection, time series,
-    flutter eigenvalue curves and phase portraits.
+    flutter eigenvalue curves and paths and phase portraits; ``child(name)`` records
+    another panel into the same file (controllers or sub-environments side by side).
+    The viewer layout is built on close from what was logged
+    (:mod:`smahc_env.viz.blueprints`: ``simulation``, ``episode``, ``batch``, ``sweep``).
 PanelGrid, RecordingSummary
     Frozen data passed in and out of the recorder.
 grid_triangles, diverging_rgba, pack_rgba, default_z_per_h, rerun_available
     Small numpy-only helpers (no rerun needed).
+
+The Gymnasium wrappers are in :mod:`smahc_env.viz.gym_wrapper`
+(``RerunRecorderWrapper``, ``RerunVectorRecorderWrapper``); see ``docs/recordings.md``.
 """
 
 from smahc_env.viz.rerun_logger import (

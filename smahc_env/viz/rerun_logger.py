@@ -38,9 +38,12 @@ Entity paths and timelines
 --------------------------
 ``panel/deformed`` (Mesh3D: static ``triangle_indices``, temporal ``vertex_positions`` and
 ``vertex_colors``), ``panel/initial_shape`` and ``panel/static_shape`` (wireframes),
+``panel/colour_scale`` (the ``w/h`` colour bar beside the panel, with labels),
 ``series/<name>`` (Scalars), ``flutter/frequency/mode_<k>``, ``flutter/damping/mode_<k>``,
 ``flutter/frequency/coalescence``, ``flutter/lambda`` (Scalars on the ``lambda`` timeline),
-``phase/<name>`` (LineStrips2D) and ``phase/<name>/state`` (Points2D).
+``flutter/eigenvalues/mode_<k>`` (LineStrips2D) and ``flutter/eigenvalues/current``,
+``phase/<name>`` (LineStrips2D) and ``phase/<name>/state`` (Points2D). A
+:meth:`PanelRecorder.child` puts all of these under its own root (``<root>/panel/...``).
 Timelines: ``time`` (duration, seconds), ``step`` and ``episode`` (sequences, incremental
 API), ``lambda`` (sequence, ``round(lambda / lambda_resolution)``).
 
