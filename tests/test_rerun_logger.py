@@ -685,3 +685,24 @@ def test_eigenvalue_paths_in_the_complex_plane(tmp_path):
                             timeline="lambda")
     np.testing.assert_array_equal(ticks, np.rint(lam / 0.1))
     assert all(r.size == 4 for r in rows)  # two points (x, y) per lambda
+
+
+@pytest.mark.parametrize("argv, reason", [
+    (["flutter", "paper-plate", "--rrd", "{missing}/x.rrd"], "does not exist"),
+    (["simulate", "paper-plate", "--lam", "600", "--rrd", "{tmp}"], "is a directory"),
+    (["evaluate", "--controller", "none", "--rrd", "{missing}/x.rrd"], "does not exist"),
+    (["benchmark", "--out", "{tmp}/out", "--rrd", "{file}"], "is a file"),
+])
+def test_bad_rrd_option_one_line_exit_2(argv, reason, tmp_path, capsys):
+    """A ``--rrd`` that cannot be written: exit 2, one stderr line naming ``--rrd`` and
+    the reason, nothing computed or written."""
+    from smahc_env.cli import main
+
+    (tmp_path / "f.txt").write_text("x")
+    argv = [a.format(missing=tmp_path / "nope", tmp=tmp_path, file=tmp_path / "f.txt")
+            for a in argv]
+    code = main([*argv, "--json"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    assert "--rrd" in err[0] and reason in err[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.txt"]

@@ -178,7 +178,10 @@ def register(subparsers) -> None:
                    help="none, max, scheduled, scheduled-standby, feedback, ppo-default, "
                    "sac-default, or a training directory / agent.json")
     _eval_args(p, 20)
-    p.add_argument("--rrd", default=None, help="record the first episode to this .rrd")
+    from smahc_env.viz import rrd_dir_arg, rrd_file_arg
+
+    p.add_argument("--rrd", default=None, type=rrd_file_arg,
+                   help="record the first episode to this .rrd")
 
     p = add_command(subparsers, "benchmark", func=_benchmark, human=_human_benchmark,
                     kernels=True,
@@ -187,6 +190,6 @@ def register(subparsers) -> None:
     p.add_argument("--controllers", default=None,
                    help="comma-separated names/paths (default: all baselines and shipped agents)")
     _eval_args(p, 20)
-    p.add_argument("--rrd", default=None, metavar="DIR",
+    p.add_argument("--rrd", default=None, metavar="DIR", type=rrd_dir_arg,
                    help="record the first episode of every controller (same seed) to "
                    "DIR/benchmark.rrd, side by side in one viewer")

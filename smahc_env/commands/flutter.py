@@ -159,6 +159,8 @@ def register(subparsers) -> None:
     p.add_argument("--csv", default=None, help="write the boundary as CSV")
     p.add_argument("--sweep-plot", dest="sweep_plot", default=None,
                    help="PREFIX for the coalescence and damping plots at the first dT")
-    p.add_argument("--rrd", default=None,
+    from smahc_env.viz import rrd_file_arg
+
+    p.add_argument("--rrd", default=None, type=rrd_file_arg,
                    help="rerun recording (.rrd) of the sweep at the first dT: V-g, V-f "
                    "diagrams and eigenvalue paths")

@@ -173,7 +173,10 @@ def register(subparsers) -> None:
     p.add_argument("--perturbation", type=positive_float, default=1e-2,
                    help="initial perturbation about the static state (~w/h)")
     p.add_argument("--plot", default=None, help="PNG of w/h at (0.75a, 0.5b) against time")
-    p.add_argument("--rrd", default=None, help="write a rerun recording (.rrd)")
+    from smahc_env.viz import rrd_file_arg
+
+    p.add_argument("--rrd", default=None, type=rrd_file_arg,
+                   help="write a rerun recording (.rrd)")
 
     p = add_command(subparsers, "validate", func=_validate, kernels=True,
                     help="time-domain flutter onset against the damped eigen boundary")

@@ -15,7 +15,8 @@ PanelRecorder
 PanelGrid, RecordingSummary
     Frozen data passed in and out of the recorder.
 grid_triangles, diverging_rgba, pack_rgba, default_z_per_h, rerun_available
-    Small numpy-only helpers (no rerun needed).
+    Small numpy-only helpers (no rerun needed); ``rrd_file_arg`` / ``rrd_dir_arg``:
+    ``argparse`` types of the commands' ``--rrd`` options.
 
 The Gymnasium wrappers are in :mod:`smahc_env.viz.gym_wrapper`
 (``RerunRecorderWrapper``, ``RerunVectorRecorderWrapper``); see ``docs/recordings.md``.
@@ -31,6 +32,8 @@ from smahc_env.viz.rerun_logger import (
     grid_triangles,
     pack_rgba,
     rerun_available,
+    rrd_dir_arg,
+    rrd_file_arg,
 )
 
 __all__ = [
@@ -43,4 +46,6 @@ __all__ = [
     "grid_triangles",
     "pack_rgba",
     "rerun_available",
+    "rrd_dir_arg",
+    "rrd_file_arg",
 ]

@@ -93,6 +93,8 @@ __all__ = [
     "grid_triangles",
     "pack_rgba",
     "rerun_available",
+    "rrd_dir_arg",
+    "rrd_file_arg",
 ]
 
 RERUN_MISSING_MESSAGE = "rerun-sdk is not installed: pip install 'smahc[viz]'"
@@ -379,6 +381,36 @@ def _entity_path(field: str, prefix: str, name: str) -> str:
                 "use letters, digits, '_', '.', '-'"
             )
     return "/".join(parts)
+
+
+def rrd_file_arg(text: str) -> str:
+    """``argparse`` type of a ``--rrd FILE`` option: the file's directory must exist.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        ``FILE`` is a directory or its directory does not exist (one line, exit 2).
+    """
+    import argparse
+
+    p = Path(text).expanduser()
+    if p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a directory, expected a .rrd file")
+    if not p.resolve().parent.is_dir():
+        raise argparse.ArgumentTypeError(f"directory {str(p.parent)!r} does not exist")
+    return text
+
+
+def rrd_dir_arg(text: str) -> str:
+    """``argparse`` type of a ``--rrd DIR`` option: not a file, its parent must exist."""
+    import argparse
+
+    p = Path(text).expanduser()
+    if p.exists() and not p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a file, expected a directory")
+    if not p.exists() and not p.resolve().parent.is_dir():
+        raise argparse.ArgumentTypeError(f"directory {str(p.parent)!r} does not exist")
+    return text
 
 
 def _ns(t: np.ndarray) -> np.ndarray:
