@@ -377,9 +377,10 @@ def evaluate(controller, *, episodes: int = 20, seed: int = DEFAULT_EVAL_SEED,
     env_kwargs : Mapping, optional
         Environment keyword arguments (default: the benchmark's default environment).
     criteria : FlutterCriteria, optional
-    rrd : str or Path, optional
+    rrd : str or Path or PanelRecorder, optional
         Record the first episode to this ``.rrd`` file
-        (:class:`smahc_env.viz.gym_wrapper.RerunRecorderWrapper`).
+        (:class:`smahc_env.viz.gym_wrapper.RerunRecorderWrapper`), or into this
+        :meth:`smahc_env.viz.PanelRecorder.child` (as :func:`benchmark` does).
     keep_traces : bool
         Keep per-step traces in every :class:`EpisodeResult`.
     progress : bool

@@ -749,6 +749,7 @@ class PanelRecorder:
         self._bounds2d: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {}
         self._blueprint_request: tuple[str | None, str | None] | None = None
         self._same_scenario = True
+        self._sent_entities = 0
         # incremental buffers
         self._step = 0
         self._episode = 0
@@ -1574,7 +1575,8 @@ class PanelRecorder:
 
         The blueprint (:func:`smahc_env.viz.blueprints.build_blueprint`) is built from the
         entities logged by then, so that a view appears only for data the recording
-        holds; with a live viewer (``spawn=True``) a first one is sent at once.
+        holds; with a live viewer (``spawn=True``) a first one is sent at once, and again
+        at each flush of buffered steps that brought new entities.
 
         Parameters
         ----------
@@ -1643,6 +1645,14 @@ class PanelRecorder:
         blueprint = self.build_blueprint()
         with self._strict():
             self._rec.send_blueprint(blueprint, make_active=True, make_default=True)
+        self._sent_entities = sum(len(r._entities) for r in self._all())
+
+    def _resend_blueprint_if_grown(self) -> None:
+        """Live viewer: send the layout again once new entities were logged (at flushes)."""
+        root = self._parent or self
+        if root._spawned and root._blueprint_request is not None and not root._closed:
+            if sum(len(r._entities) for r in root._all()) != root._sent_entities:
+                root._send_blueprint()
 
     # ------------------------------------------------------------------ incremental
     def log_step(
@@ -1794,6 +1804,7 @@ class PanelRecorder:
             self._mbuf.clear()
             self._send_mesh_frames(ts, ws, ks, eps)
         self._pending = 0
+        self._resend_blueprint_if_grown()
 
     def flush(self) -> None:
         """Send buffered steps and wait until rerun has written everything so far."""
