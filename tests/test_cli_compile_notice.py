@@ -98,10 +98,13 @@ def test_other_commands_do_not(argv):
 
 @pytest.mark.slow
 def test_first_simulation_from_an_empty_cache_says_what_it_compiles(tmp_path):
-    """``smahc simulate --json`` with an empty ``NUMBA_CACHE_DIR``: stderr has the header
+    """``smahc simulate --json`` with an empty ``NUMBA_CACHE_DIR`` (and ROM cache): stderr has the header
     and a line for the serial engine (``panels_run``), stdout exactly one JSON object; the
     same command again loads everything from the cache and writes nothing on stderr."""
+    # a private ROM cache too: an entry left by other source versions would add its own
+    # "rejected, rebuilding" line on stderr
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"),
+               SMAHC_CACHE_DIR=str(tmp_path / "rom"),
                PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH"))
                                           if p))
     cmd = [sys.executable, "-m", "smahc_env.cli", "simulate", "paper-plate", "--dT", "0",
