@@ -128,6 +128,8 @@ class EpisodeResult:
     unknown_boundary_time : float
         Time (s) where the table had no boundary at ``T``.
     total_reward : float
+    oracle_heating_energy : float
+        The oracle's heating of the same episode (:mod:`agents.oracle`; NaN if not solved).
     traces : dict or None
         Per-step arrays (shape (steps,)): ``t`` (s), ``T``, ``T_cmd``, ``T_amb`` (deg C),
         ``lambda``, ``lambda_cr``, ``amplitude`` (``A_k``), ``action``, ``reward``.
@@ -145,13 +147,24 @@ class EpisodeResult:
     unknown_boundary_time: float
     total_reward: float
     traces: dict | None = None
+    oracle_heating_energy: float = math.nan
+    oracle_traces: dict | None = None
+
+    @property
+    def heating_over_oracle(self) -> float:
+        """``heating_energy / oracle_heating_energy`` (NaN without the oracle or if it is 0)."""
+        o = self.oracle_heating_energy
+        return self.heating_energy / o if (math.isfinite(o) and o > 0) else math.nan
 
     def to_dict(self) -> dict:
         """JSON-able summary (without the traces)."""
-        return {k: getattr(self, k) for k in (
+        d = {k: getattr(self, k) for k in (
             "seed", "steps", "end", "integration_status", "flutter_free",
             "max_amplitude_over_h", "mean_amplitude_over_h", "heating_energy",
-            "time_beyond_lambda_cr", "unknown_boundary_time", "total_reward")}
+            "time_beyond_lambda_cr", "unknown_boundary_time", "total_reward",
+            "oracle_heating_energy")}
+        d["heating_over_oracle"] = self.heating_over_oracle
+        return d
 
 
 @dataclass(frozen=True, eq=False)
@@ -193,6 +206,46 @@ class EvaluationResult:
     def flutter_free_fraction(self) -> float:
         return float(np.mean([e.flutter_free for e in self.episodes])) if self.n else math.nan
 
+    def oracle_statistics(self) -> dict:
+        """Heating against the oracle and the flutter-free confidence interval.
+
+        ``flutter_free_ci95``: Wilson score interval of the flutter-free fraction;
+        ``heating_over_oracle``: mean over episodes of the per-episode ratio,
+        ``heating_over_oracle_ci95``: the mean's normal 95 % interval (``1.96 s/sqrt(n)``),
+        ``heating_over_oracle_range95``: 2.5 and 97.5 percentiles of the ratios;
+        ``heating_over_oracle_total``: total heating over the total oracle heating;
+        ``oracle_heating_energy``: the oracle's mean heating (C s).
+        """
+        n = self.n
+        k = sum(e.flutter_free for e in self.episodes)
+        z = 1.959963984540054
+        if n:
+            p = k / n
+            den = 1 + z * z / n
+            mid = (p + z * z / (2 * n)) / den
+            half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+            ci = [max(0.0, mid - half), min(1.0, mid + half)]
+        else:
+            ci = [math.nan, math.nan]
+        r = np.array([e.heating_over_oracle for e in self.episodes], dtype=float)
+        r = r[np.isfinite(r)]
+        oh = np.array([e.oracle_heating_energy for e in self.episodes], dtype=float)
+        h = np.array([e.heating_energy for e in self.episodes], dtype=float)
+        ok = np.isfinite(oh)
+        out = {"flutter_free_ci95": ci,
+               "oracle_heating_energy": float(oh[ok].mean()) if ok.any() else math.nan,
+               "heating_over_oracle": float(r.mean()) if r.size else math.nan,
+               "heating_over_oracle_ci95": [math.nan, math.nan],
+               "heating_over_oracle_range95": [math.nan, math.nan],
+               "heating_over_oracle_total": (float(h[ok].sum() / oh[ok].sum())
+                                             if ok.any() and oh[ok].sum() > 0 else math.nan)}
+        if r.size:
+            se = float(r.std(ddof=1) / math.sqrt(r.size)) if r.size > 1 else math.nan
+            out["heating_over_oracle_ci95"] = [float(r.mean() - z * se), float(r.mean() + z * se)]
+            out["heating_over_oracle_range95"] = [float(np.percentile(r, 2.5)),
+                                                  float(np.percentile(r, 97.5))]
+        return out
+
     def summary(self) -> dict:
         """The evaluation's JSON contract (see the module docstring for definitions)."""
         amax = [e.max_amplitude_over_h for e in self.episodes
@@ -215,6 +268,7 @@ class EvaluationResult:
             "amplitude_threshold": self.criteria.amplitude_threshold,
             "transient": self.criteria.transient,
             "wall_time": self.wall_time,
+            **self.oracle_statistics(),
         }
 
     def to_dict(self) -> dict:
@@ -245,8 +299,8 @@ _TRACE_KEYS = ("t", "T", "T_cmd", "T_amb", "lambda", "lambda_cr", "amplitude", "
 
 
 def run_episode(env, controller: Controller, seed: int, *,
-                criteria: FlutterCriteria | None = None, keep_traces: bool = False
-                ) -> EpisodeResult:
+                criteria: FlutterCriteria | None = None, keep_traces: bool = False,
+                oracle: bool = False) -> EpisodeResult:
     """Run one episode of ``controller`` on ``env`` from ``env.reset(seed=seed)``.
 
     Parameters
@@ -258,6 +312,9 @@ def run_episode(env, controller: Controller, seed: int, *,
     criteria : FlutterCriteria, optional
     keep_traces : bool
         Keep the per-step arrays (for plots).
+    oracle : bool
+        Solve the episode's oracle LP after the reset (``oracle_heating_energy``; with
+        ``keep_traces`` also ``oracle_traces``: ``t``, ``T``, ``T_cmd``, ``T_amb``).
 
     Returns
     -------
@@ -266,6 +323,18 @@ def run_episode(env, controller: Controller, seed: int, *,
     crit = criteria or FlutterCriteria()
     dt = float(env.unwrapped.params.control_dt)
     obs, info = env.reset(seed=int(seed))
+    oracle_heat = math.nan
+    oracle_tr = None
+    if oracle:
+        from .oracle import episode_problem, solve_oracle
+
+        prob = episode_problem(env)
+        ores = solve_oracle(prob)
+        if ores.feasible:
+            oracle_heat = ores.played_heating_energy
+        if keep_traces:
+            oracle_tr = {"t": dt * np.arange(1, prob.n + 1), "T": ores.T[1:],
+                         "T_cmd": ores.T_cmd, "T_amb": prob.T_amb[1:]}
     controller.reset(int(seed), info)
     rec: dict[str, list] = {k: [] for k in _TRACE_KEYS} if keep_traces else {}
     amps: list[float] = []
@@ -307,7 +376,8 @@ def run_episode(env, controller: Controller, seed: int, *,
                          flutter_free=bool(free), max_amplitude_over_h=amax,
                          mean_amplitude_over_h=amean, heating_energy=heat,
                          time_beyond_lambda_cr=beyond, unknown_boundary_time=unknown,
-                         total_reward=total, traces=traces)
+                         total_reward=total, traces=traces, oracle_heating_energy=oracle_heat,
+                         oracle_traces=oracle_tr)
 
 
 # ----------------------------------------------------------------------------- controllers
@@ -362,7 +432,8 @@ def resolve_controller(spec):
 
 def evaluate(controller, *, episodes: int = 20, seed: int = DEFAULT_EVAL_SEED,
              env_kwargs: Mapping | None = None, criteria: FlutterCriteria | None = None,
-             rrd=None, keep_traces: bool = False, progress: bool = False) -> EvaluationResult:
+             rrd=None, keep_traces: bool = False, progress: bool = False,
+             env_id: str | None = None, oracle: bool = True) -> EvaluationResult:
     """Evaluate a controller on episodes ``seed, seed + 1, ..., seed + episodes - 1``.
 
     Parameters
@@ -383,6 +454,12 @@ def evaluate(controller, *, episodes: int = 20, seed: int = DEFAULT_EVAL_SEED,
         Keep per-step traces in every :class:`EpisodeResult`.
     progress : bool
         tqdm bar over episodes (stderr).
+    env_id : str, optional
+        Environment version (default ``smahc/PanelFlutter-v1``, :data:`smahc_env.
+        DEFAULT_ENV_ID`); ``env_kwargs`` apply on top of its keyword arguments.
+    oracle : bool
+        Solve the oracle LP of every episode (:mod:`agents.oracle`, tens of ms each) for
+        ``heating_over_oracle``.
 
     Returns
     -------
@@ -392,9 +469,11 @@ def evaluate(controller, *, episodes: int = 20, seed: int = DEFAULT_EVAL_SEED,
         raise SmahcInputError("episodes", f"must be an integer >= 1 (got {episodes!r})")
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise SmahcInputError("seed", f"must be an integer >= 0 (got {seed!r})")
+    from smahc_env import env_version_kwargs
+
     crit = criteria or FlutterCriteria()
     factory, overrides, name = resolve_controller(controller)
-    kw = dict(env_kwargs or {})
+    kw = env_version_kwargs(env_id, env_kwargs)
     t0 = time.perf_counter()
     env = make_env(kw, overrides)
     T_ep = env.unwrapped.params.episode_steps * env.unwrapped.params.control_dt
@@ -419,7 +498,7 @@ def evaluate(controller, *, episodes: int = 20, seed: int = DEFAULT_EVAL_SEED,
                 wrapped = RerunRecorderWrapper(env, rrd, application_id="smahc-evaluate")
                 try:
                     results.append(run_episode(wrapped, ctrl, s, criteria=crit,
-                                               keep_traces=keep_traces))
+                                               keep_traces=keep_traces, oracle=oracle))
                 except BaseException:
                     wrapped.abort()
                     raise
@@ -429,7 +508,8 @@ def evaluate(controller, *, episodes: int = 20, seed: int = DEFAULT_EVAL_SEED,
                                "entity_paths": list(summ.entity_paths),
                                "size_bytes": summ.size_bytes}
             else:
-                results.append(run_episode(env, ctrl, s, criteria=crit, keep_traces=keep_traces))
+                results.append(run_episode(env, ctrl, s, criteria=crit, keep_traces=keep_traces,
+                                           oracle=oracle))
     finally:
         env.close()
     kw.update(overrides)

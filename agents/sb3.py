@@ -70,7 +70,7 @@ __all__ = [
 ALGOS = ("ppo", "sac")
 STRUCTURES = ("direct", "standby")
 MODELS_DIR = Path(__file__).resolve().parent / "models"
-_TOP_KEYS = {"algo", "timesteps", "seed", "n_envs", "action_repeat", "time_limit_minutes",
+_TOP_KEYS = {"algo", "env_id", "timesteps", "seed", "n_envs", "action_repeat", "time_limit_minutes",
              "parallel", "structure", "env", "normalize", "eval", "checkpoint", "algo_kwargs",
              "policy"}
 
@@ -119,6 +119,9 @@ class TrainConfig:
         ``policy_kwargs`` (``net_arch``, ``activation_fn`` as ``"tanh"``/``"relu"``, ...).
     source : str
         Where the configuration came from.
+    env_id : str
+        Registered environment version (:data:`smahc_env.ENV_VERSIONS`); ``env`` is applied
+        on top of its keyword arguments. Default ``smahc/PanelFlutter-v1``.
     """
 
     algo: str
@@ -136,10 +139,14 @@ class TrainConfig:
     algo_kwargs: dict = field(default_factory=dict)
     policy: dict = field(default_factory=dict)
     source: str = ""
+    env_id: str = "smahc/PanelFlutter-v1"
 
     def __post_init__(self):
         if self.algo not in ALGOS:
             raise SmahcInputError("algo", f"must be one of {ALGOS} (got {self.algo!r})")
+        from smahc_env import env_version_kwargs
+
+        env_version_kwargs(self.env_id)  # a known version
         for name, lo in (("timesteps", 1), ("seed", 0), ("n_envs", 1), ("action_repeat", 1)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < lo:
@@ -187,7 +194,7 @@ class TrainConfig:
 
     def to_dict(self) -> dict:
         return {k: getattr(self, k) for k in (
-            "algo", "timesteps", "seed", "n_envs", "action_repeat", "time_limit_minutes",
+            "algo", "env_id", "timesteps", "seed", "n_envs", "action_repeat", "time_limit_minutes",
             "parallel", "structure", "env", "normalize", "eval", "checkpoint", "algo_kwargs",
             "policy", "source")}
 
@@ -569,14 +576,16 @@ def build_train_env(cfg: TrainConfig, *, training: bool = True):
     """``VecNormalize(ActionRepeatVecEnv([StandbySchedulerVecEnv](SB3VecEnv(...))))``."""
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from smahc_env import env_version_kwargs
     from smahc_env.sb3 import SB3VecEnv
 
+    kw = env_version_kwargs(cfg.env_id, cfg.env)
     if cfg.structure == "standby":
         venv = SB3VecEnv(num_envs=cfg.n_envs, parallel=cfg.parallel,
-                         info_keywords=("lambda", "T", "T_amb"), **cfg.env)
+                         info_keywords=("lambda", "T", "T_amb"), **kw)
         venv = _standby_class()(venv)
     else:
-        venv = SB3VecEnv(num_envs=cfg.n_envs, parallel=cfg.parallel, **cfg.env)
+        venv = SB3VecEnv(num_envs=cfg.n_envs, parallel=cfg.parallel, **kw)
     if cfg.action_repeat > 1:
         venv = _action_repeat_class()(venv, cfg.action_repeat)
     nkw = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
@@ -703,6 +712,7 @@ def _save_agent(model, vn, cfg: TrainConfig, d: Path, meta: dict) -> None:
     m = {"name": meta.get("name", d.name), "algo": cfg.algo, "model": "model.zip",
          "obs_norm": "obs_norm.json", "vecnormalize": "vecnormalize.pkl",
          "action_repeat": cfg.action_repeat, "observation": list(_observation(cfg)),
+         "env_id": cfg.env_id,
          "structure": cfg.structure,
          "train_env": _jsonable(cfg.env), "config": _jsonable(cfg.to_dict()),
          **physics_keys(_panel_core(vn)), **_CODE_VERSION}
@@ -813,7 +823,7 @@ def train(cfg: TrainConfig, out_dir, *, progress: bool = True, verbose: int = 0)
 
         def _evaluate(self, n):
             res = evaluate(_Snapshot, episodes=cfg.eval["episodes"], seed=cfg.eval["seed"],
-                           env_kwargs=eval_env)
+                           env_kwargs=eval_env, env_id=cfg.env_id, oracle=False)
             s = res.summary()
             row = {"timesteps": n, "wall_time": time.perf_counter() - t_start,
                    **{k: s[k] for k in ("flutter_free_fraction", "heating_energy",

@@ -1,6 +1,7 @@
 """smahc_env: the Gymnasium flutter-suppression benchmark and the ``smahc`` command line.
 
-Importing this package registers ``smahc/PanelFlutter-v0`` with Gymnasium (it imports
+Importing this package registers ``smahc/PanelFlutter-v0`` and ``smahc/PanelFlutter-v1``
+with Gymnasium (it imports
 ``gymnasium.envs.registration``, about 60 ms); numba, the solver, torch and
 stable-baselines3 load only on ``gym.make``.
 
@@ -14,7 +15,37 @@ Modules
 ``smahc_env.viz``          rerun recordings (optional ``rerun-sdk``)
 """
 
-__all__: list[str] = []
+__all__: list[str] = ["DEFAULT_ENV_ID", "ENV_VERSIONS", "env_version_kwargs"]
+
+#: Keyword arguments that make each registered version (``gym.make`` merges them with the
+#: caller's): v1 = v0's panel with the persistent excitation and the sensor noise of
+#: :mod:`smahc_env.disturbance` (see the env docstring's version history).
+ENV_VERSIONS: dict[str, dict] = {
+    "smahc/PanelFlutter-v0": {},
+    "smahc/PanelFlutter-v1": {"excitation": "default", "sensor_noise": "default"},
+}
+#: The benchmark's environment.
+DEFAULT_ENV_ID = "smahc/PanelFlutter-v1"
+
+
+def env_version_kwargs(env_id: str | None = None, kwargs=None) -> dict:
+    """The keyword arguments of ``env_id`` (default :data:`DEFAULT_ENV_ID`) updated by ``kwargs``.
+
+    Raises
+    ------
+    solver.errors.SmahcInputError
+        ``env_id`` is not a version of the panel-flutter environment.
+    """
+    eid = DEFAULT_ENV_ID if env_id is None else str(env_id)
+    if eid not in ENV_VERSIONS:
+        from solver.errors import SmahcInputError
+
+        raise SmahcInputError("env_id", f"unknown environment {eid!r}; choose from "
+                              f"{sorted(ENV_VERSIONS)}")
+    out = dict(ENV_VERSIONS[eid])
+    out.update(dict(kwargs or {}))
+    return out
+
 
 # --- Gymnasium environment registration ------------------------------------------------
 # ``smahc/PanelFlutter-v0`` (entry points are strings: nothing heavy is imported here; the
@@ -31,6 +62,14 @@ def _register_envs() -> None:
             entry_point="smahc_env.env:PanelFlutterEnv",
             vector_entry_point="smahc_env.vector_env:PanelFlutterVectorEnv",
             max_episode_steps=400,
+        )
+    if "smahc/PanelFlutter-v1" not in registry:
+        register(
+            id="smahc/PanelFlutter-v1",
+            entry_point="smahc_env.env:PanelFlutterEnv",
+            vector_entry_point="smahc_env.vector_env:PanelFlutterVectorEnv",
+            max_episode_steps=400,
+            kwargs=dict(ENV_VERSIONS["smahc/PanelFlutter-v1"]),
         )
 
 

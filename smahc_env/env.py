@@ -1,4 +1,4 @@
-r"""``smahc/PanelFlutter-v0``: supersonic panel flutter suppressed by SMA activation heating."""
+r"""``smahc/PanelFlutter-v0`` and ``-v1``: supersonic panel flutter suppressed by SMA heating."""
 
 from __future__ import annotations
 
@@ -133,6 +133,9 @@ class PanelFlutterEnv(gym.Env):
     | `obs_clip`         | `10`                  | observation bound                        |
     | `perturbation`     | `0.01`                | initial `|w|/h`                          |
     | `disturbance`      | `0`                   | velocity kick each interval (`(dw/dtau)/h`) |
+    | `excitation`       | v0 None, v1 `"default"` | TBL pressure (`smahc_env.disturbance`)   |
+    | `sensor_noise`     | v0 None, v1 `"default"` | observation noise                        |
+    | `randomization`    | `None`                | `"train"`, `"test"`: lag, `T_amb` offset   |
     | `table`            | damped, `tol = 0.5`   | flutter-table options (`TableOptions`)   |
     | `cache`            | `True`                | ROM/table disk cache (or a dir, False)   |
     | `render_mode`      | `None`                | or `"rgb_array"`                         |
@@ -172,7 +175,20 @@ class PanelFlutterEnv(gym.Env):
 
     * v0: initial version (the optional ``disturbance``, off by default, and
       ``info["motion_peak"]`` were added before the first release; with the defaults
-      the dynamics are unchanged).
+      the dynamics are unchanged). A stable panel is perfectly quiet: the initial
+      perturbation decays to round-off (about 1e-30 h after 4 s), so the sensors carry
+      a clock and no information about the margin; kept registered, unchanged, so that
+      published v0 results stay reproducible.
+    * v1: v0's panel, scenario, reward and spaces with, by default, a persistent
+      turbulent-boundary-layer excitation (``excitation="default"``: rain-on-the-roof
+      wall pressure, white over the panel's band, kicks of area-rms 0.05 ``(dw/dtau)/h``
+      per interval) and sensor noise (``sensor_noise="default"``: 1e-3 ``h`` on the
+      deflections, 1e-3 on the velocities, 0.1 C on ``T`` and ``T_amb``), both from
+      ``self.np_random`` (:mod:`smahc_env.disturbance`, which documents the models, their
+      spectra and variances); ``info`` adds ``T_measured`` / ``T_amb_measured`` (the noisy
+      temperatures of the observation). Optional domain randomisation
+      (``randomization="train"`` or the held-out ``"test"``: thermal lag and ``T_amb``
+      offset per episode). Every knob is also accepted by v0 (off there).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
@@ -196,6 +212,7 @@ class PanelFlutterEnv(gym.Env):
         self._obs0 = self.core.obs[0]
         self._out = self.core.out[0]
         self._renderer = None
+        self._noisy = self.core.noise is not None
 
     # ---- convenience -----------------------------------------------------------------
     @property
@@ -232,7 +249,7 @@ class PanelFlutterEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self.core.reset_panel(0, self.np_random, options)
-        return self._obs[0].copy(), self.core.info(0)
+        return self.core.observed((0,))[0], self.core.info(0)
 
     def step(self, action):
         if type(action) is np.ndarray and action.shape == (1,):
@@ -251,6 +268,11 @@ class PanelFlutterEnv(gym.Env):
         self._act[0] = x
         self._kernel(*self._kernel_args)
         o = self._out.tolist()
+        if self._noisy:  # v1: the observation carries the sensor noise
+            info = info_dict(o)
+            info.update(self.core.measured(0))
+            return (self.core.observed((0,))[0], o[O_REWARD], o[O_TERMINATED] != 0.0,
+                    o[O_TRUNCATED] != 0.0, info)
         return (self._obs0.copy(), o[O_REWARD], o[O_TERMINATED] != 0.0,
                 o[O_TRUNCATED] != 0.0, info_dict(o))
 

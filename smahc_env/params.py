@@ -232,6 +232,18 @@ class EnvParams:
         modes) scaled so that its largest nodal ``(dw/dtau)/h`` is ``disturbance``
         (``tau = omega0 t``): an impulsive gust. A stable panel then keeps moving at a
         level set by ``disturbance`` instead of decaying to round-off.
+    excitation : Excitation or None
+        Persistent random pressure load of ``PanelFlutter-v1`` (rain-on-the-roof turbulent
+        boundary layer, :class:`smahc_env.disturbance.Excitation`; a preset name
+        ``"default"``, a mapping of its fields, or None: off, the v0 default). Not together
+        with ``disturbance``.
+    sensor_noise : SensorNoise or None
+        Observation noise (:class:`smahc_env.disturbance.SensorNoise`; ``"default"``, a
+        mapping, or None: off, the v0 default).
+    randomization : Randomization or None
+        Per-episode domain randomisation of the thermal lag and ``T_amb``
+        (:class:`smahc_env.disturbance.Randomization`; ``"train"``, ``"test"``, a mapping,
+        or None: off, the default of v0 and v1).
     newton_tol : float
         Newmark Newton tolerance on the increment, relative to ``1 + max|q|`` (see
         :class:`solver.rom.integrator.NewmarkStepper`). Default 1e-8: five orders below
@@ -266,6 +278,9 @@ class EnvParams:
     obs_clip: float = 10.0
     perturbation: float = 0.01
     disturbance: float = 0.0
+    excitation: Any = None
+    sensor_noise: Any = None
+    randomization: Any = None
     newton_tol: float = 1e-8
     newton_max_iter: int = 20
     table: TableOptions = field(default_factory=TableOptions)
@@ -343,6 +358,14 @@ class EnvParams:
         s(self, "obs_clip", _real("obs_clip", self.obs_clip, positive=True))
         s(self, "perturbation", _real("perturbation", self.perturbation, nonnegative=True))
         s(self, "disturbance", _real("disturbance", self.disturbance, nonnegative=True))
+        from .disturbance import make_excitation, make_noise, make_randomization
+
+        s(self, "excitation", make_excitation(self.excitation))
+        s(self, "sensor_noise", make_noise(self.sensor_noise))
+        s(self, "randomization", make_randomization(self.randomization))
+        if self.excitation is not None and self.disturbance > 0:
+            raise SmahcInputError("excitation", "give either the v0 'disturbance' kicks or the "
+                                  "v1 'excitation', not both")
         s(self, "newton_tol", _real("newton_tol", self.newton_tol, positive=True))
         s(self, "newton_max_iter", _integer("newton_max_iter", self.newton_max_iter, 1))
         tb = self.table

@@ -16,7 +16,7 @@ One control interval, per panel (formulation secs. 5-7; ``dT = T - T_ref``)
 ---------------------------------------------------------------------------
 1. Action ``x`` clipped to ``[-1, 1]``; ``T_cmd = T_amb(t_k) + (x + 1)/2 (T_max -
    T_amb(t_k))``.
-2. Thermal lag (exact exponential over ``Delta = control_dt``): ``T(t_k+1) = T_cmd +
+2. Thermal lag (``tau`` per panel, the episode's: drawn at reset under randomisation; exact exponential over ``Delta = control_dt``): ``T(t_k+1) = T_cmd +
    (T(t_k) - T_cmd) e^{-Delta/tau}``; the integration holds its interval mean
    ``T_cmd + (T(t_k) - T_cmd) (tau/Delta) (1 - e^{-Delta/tau})``; neither falls below
    ``T_amb``.
@@ -25,7 +25,8 @@ One control interval, per panel (formulation secs. 5-7; ``dT = T - T_ref``)
    continued from the previous interval's ``q_s`` (skipped when ``dT`` and ``lambda``
    did not change); at reset :func:`solver.rom.static.rom_static_state` from a memoised
    anchor state (:meth:`PanelPhysics.static_state`).
-5. Optional disturbance (``disturbance > 0``): the modal velocity receives the interval's
+5. Optional disturbance (``disturbance > 0``, v0) or excitation (``excitation``, v1:
+   :mod:`smahc_env.disturbance`): the modal velocity receives the interval's
    kick ``Delta q'`` (drawn at reset, see :meth:`PanelBatch.reset_panel`) and the
    acceleration ``-g_a Delta q'`` (the damping term stays consistent).
 6. Newmark average acceleration over the interval (:func:`solver.rom.newmark.panels_run`,
@@ -78,8 +79,8 @@ __all__ = [
 
 # ----------------------------------------------------------------------------- layouts
 # per-panel float state `pan` (B, N_PAN)
-P_T, P_K, P_TCMD, P_SKIP, P_DONE, P_QS_DT, P_QS_LAM = range(7)
-N_PAN = 7
+P_T, P_K, P_TCMD, P_SKIP, P_DONE, P_QS_DT, P_QS_LAM, P_TAU = range(8)
+N_PAN = 8
 # per-panel outputs `out` (B, N_OUT): the info numbers first, in INFO_KEYS order
 (O_TIME, O_LAM, O_T, O_TCMD, O_TAMB, O_LAMCR, O_MARGIN, O_R_MOTION, O_R_HEAT, O_R_TERM,
  O_MOTION, O_HEATING, O_AMPLITUDE, O_MOTION_PEAK, O_NEWTON, O_REWARD, O_STATUS, O_TERMINATED,
@@ -415,7 +416,7 @@ def _panel_step(b, act, X, SC, pan, out, obs, T_grid, K1g, r0g, Kstg, Kbg, K2d, 
     if Tmax > ta0:
         T_cmd = ta0 + 0.5 * (x + 1.0) * (Tmax - ta0)
     T0 = pan[b, P_T]
-    tau = prm[PRM_TAU]
+    tau = pan[b, P_TAU]  # the episode's thermal lag (prm[PRM_TAU] unless randomised)
     cdt = prm[PRM_CDT]
     if tau > 0.0:
         e = math.exp(-cdt / tau)
@@ -733,6 +734,8 @@ def table_grid_for(params, T_ref: float) -> np.ndarray:
     if params.table.dT is not None:
         return np.asarray(params.table.dT, dtype=float)
     lo, hi = make_scenario(params.scenario).T_amb_bounds()
+    if params.randomization is not None:
+        hi += params.randomization.max_T_amb_offset
     T_lo = min(lo, T_ref)
     T_hi = max(hi, params.T_max)
     if params.T_init is not None:
@@ -832,6 +835,8 @@ class PanelBatch:
                                   f"(got {params.T_max:g})")
         g = ph.rom.dT_grid
         lo, hi = self.scenario.T_amb_bounds()
+        if params.randomization is not None:
+            hi += params.randomization.max_T_amb_offset
         for name, T in (("T_max", params.T_max), ("scenario T_amb", lo), ("scenario T_amb", hi),
                         ("T_init", params.T_init)):
             if T is not None and not (g[0] <= T - self.T_ref <= g[-1]):
@@ -847,7 +852,19 @@ class PanelBatch:
         self.parallel = (B > 1) if parallel is None else bool(parallel)
         self.X = np.zeros((B, 4, n))
         # exogenous inputs per control instant: lambda, T_amb, then the disturbance kicks
-        self.SC = np.zeros((B, 2 + (n if params.disturbance > 0 else 0), self.n_episode + 1))
+        kicks = params.disturbance > 0 or params.excitation is not None
+        self.SC = np.zeros((B, 2 + (n if kicks else 0), self.n_episode + 1))
+        # v1: the excitation's kick factor and the observation noise (drawn at reset)
+        self._exc_L = None
+        if params.excitation is not None:
+            from .disturbance import excitation_factor
+
+            self._exc_L = excitation_factor(ph.rom.w_nodes, ph.MA[0], params.excitation.rms)
+        self.noise = None  # (B, n_episode + 1, dim) float32, added to the observations
+        self._noise_std = None
+        if params.sensor_noise is not None:
+            self.noise = np.zeros((B, self.n_episode + 1, self.spec.dim), dtype=np.float32)
+            self._noise_std = self._noise_scales(params.sensor_noise)
         self.pan = np.zeros((B, N_PAN))
         self.out = np.zeros((B, N_OUT))
         self.obs = np.zeros((B, self.spec.dim), dtype=np.float32)
@@ -905,8 +922,52 @@ class PanelBatch:
         prm[PRM_NS] = self.spec.n_sensors
         prm[PRM_OFLAGS:PRM_OFLAGS + 5] = self.spec.flags
         prm[PRM_OSCALES:PRM_OSCALES + 5] = self.spec.scales
-        prm[PRM_DIST] = p.disturbance
+        prm[PRM_DIST] = 1.0 if p.excitation is not None else p.disturbance
         return prm
+
+    def _noise_scales(self, sn) -> np.ndarray:
+        """Std of each observation component (observation units), shape (dim,)."""
+        from .observations import SC_TSPAN
+
+        sp = self.spec
+        std = np.zeros(sp.dim)
+        k = 0
+        if sp.flags[0]:
+            std[:sp.n_sensors] = sn.w
+            std[sp.n_sensors:2 * sp.n_sensors] = sn.v
+            k = 2 * sp.n_sensors
+        self._iT = None
+        if sp.flags[1]:
+            std[k:k + 2] = sn.T / sp.scales[SC_TSPAN]
+            self._iT = k
+        return std
+
+    # ---- observation noise (v1) --------------------------------------------------------
+    def observed(self, rows=None) -> np.ndarray:
+        """The observations the agents see: ``obs`` plus this instant's noise, clipped (a copy).
+
+        ``rows``: panel indices (default all). Without sensor noise, ``obs[rows]`` copied.
+        """
+        idx = np.arange(self.num_envs) if rows is None else np.asarray(rows, dtype=np.int64)
+        o = self.obs[idx]
+        if self.noise is None:
+            return o.copy()
+        k = np.minimum(self.pan[idx, P_K].astype(np.int64), self.n_episode)
+        o = o + self.noise[idx, k]
+        c = np.float32(self.params.obs_clip)
+        return np.clip(o, -c, c, out=o)
+
+    def measured(self, b: int) -> dict:
+        """``{"T_measured", "T_amb_measured"}`` of panel ``b`` (deg C; empty without noise)."""
+        if self.noise is None or self._iT is None:
+            return {}
+        from .observations import SC_TSPAN
+
+        k = min(int(self.pan[b, P_K]), self.n_episode)
+        span = float(self.spec.scales[SC_TSPAN])
+        o = self.out[b]
+        return {"T_measured": float(o[O_T]) + float(self.noise[b, k, self._iT]) * span,
+                "T_amb_measured": float(o[O_TAMB]) + float(self.noise[b, k, self._iT + 1]) * span}
 
     # ---- reset ---------------------------------------------------------------------
     def reset_panel(self, b: int, rng: np.random.Generator, options: dict | None = None) -> None:
@@ -931,7 +992,11 @@ class PanelBatch:
         trace = scen.sample(rng, self.n_episode, p.control_dt, self.lambda_ref)
         self.SC[b, 0] = trace.lam
         self.SC[b, 1] = trace.T_amb
-        ta0, lam0 = float(trace.T_amb[0]), float(trace.lam[0])
+        tau = p.thermal_tau
+        if p.randomization is not None:  # v1: the episode's lag and T_amb offset
+            tau, offset = p.randomization.sample(rng, p.thermal_tau)
+            self.SC[b, 1] += offset
+        ta0, lam0 = float(self.SC[b, 1, 0]), float(trace.lam[0])
         T_init = opts.get("T_init", p.T_init)
         T0 = ta0 if T_init is None else max(float(T_init), ta0)
         if not math.isfinite(T0):
@@ -953,13 +1018,21 @@ class PanelBatch:
             vmax = np.max(np.abs(U @ self._Wn_q.T), axis=1)
             vmax[vmax == 0.0] = 1.0
             self.SC[b, 2:, :self.n_episode] = (U * (p.disturbance / vmax)[:, None]).T
+        if p.excitation is not None:
+            from .disturbance import sample_excitation
+
+            self.SC[b, 2:, :self.n_episode] = sample_excitation(
+                rng, self._exc_L, self.n_episode, p.excitation.correlation).T
+        if self.noise is not None:
+            self.noise[b] = (rng.standard_normal((self.n_episode + 1, self.spec.dim))
+                             * self._noise_std).astype(np.float32)
         R = self.rom.force(q, dT0, lam0)
         acc = -np.linalg.solve(self.physics.MA[0], R)
         self.X[b, 0] = q
         self.X[b, 1] = v
         self.X[b, 2] = acc
         self.X[b, 3] = qs
-        self.pan[b] = (T0, 0.0, T0, 0.0, 0.0, dT0, lam0)
+        self.pan[b] = (T0, 0.0, T0, 0.0, 0.0, dT0, lam0, tau)
         lcr = float(self.physics.table.at_dT(dT0))
         margin = lcr / lam0 if lam0 > 0 else (math.inf if lcr == lcr else math.nan)
         o = self.out[b]
@@ -1002,7 +1075,10 @@ class PanelBatch:
     # ---- info ----------------------------------------------------------------------
     def info(self, b: int) -> dict:
         """The info dict of panel ``b`` (new objects every call)."""
-        return info_dict(self.out[b].tolist())
+        d = info_dict(self.out[b].tolist())
+        if self.noise is not None:
+            d.update(self.measured(b))
+        return d
 
     def info_batch(self) -> dict:
         """Vector info: ``{key: array (B,)}`` and Gymnasium's ``_key`` masks (new arrays)."""
@@ -1027,6 +1103,16 @@ class PanelBatch:
         d["_integration_status"] = masks[N_INFO + 1]
         d["static_converged"] = out[:, O_STATIC] == 0.0
         d["_static_converged"] = masks[N_INFO + 2]
+        if self.noise is not None and self._iT is not None:
+            from .observations import SC_TSPAN
+
+            k = np.minimum(self.pan[:, P_K].astype(np.int64), self.n_episode)
+            span = float(self.spec.scales[SC_TSPAN])
+            nz = self.noise[np.arange(B), k]
+            d["T_measured"] = out[:, O_T] + nz[:, self._iT].astype(np.float64) * span
+            d["T_amb_measured"] = out[:, O_TAMB] + nz[:, self._iT + 1].astype(np.float64) * span
+            d["_T_measured"] = masks[N_INFO]
+            d["_T_amb_measured"] = masks[N_INFO]
         return d
 
     def deflection(self, b: int) -> np.ndarray:
@@ -1221,7 +1307,7 @@ class PanelFlutterVectorEnv(_vector_env_base()):
             for k in list(info):
                 if k.startswith("_"):
                     info[k] = mask.copy()
-        return self.core.obs.copy(), info
+        return self.core.observed(), info
 
     def _actions(self, actions) -> np.ndarray:
         a = np.asarray(actions, dtype=np.float64)
@@ -1264,17 +1350,19 @@ class PanelFlutterVectorEnv(_vector_env_base()):
             terminated[reset_now] = False
             truncated[reset_now] = False
         done = terminated | truncated
+        obs = core.observed()
         if mode == AutoresetMode.SAME_STEP and done.any():
             idx = np.flatnonzero(done)
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in idx:
-                final_obs[i] = core.obs[i].copy()
+                final_obs[i] = obs[i].copy()
             final_info = core.info_batch()
             for k in list(final_info):
                 if k.startswith("_"):
                     final_info[k] = done.copy()
             for i in idx:
                 core.reset_panel(int(i), self._rng(int(i)))
+            obs[idx] = core.observed(idx)
             info = core.info_batch()
             info["final_obs"] = final_obs
             info["_final_obs"] = done.copy()
@@ -1284,7 +1372,6 @@ class PanelFlutterVectorEnv(_vector_env_base()):
         else:
             info = core.info_batch()
             self._autoreset = done.copy()
-        obs = core.obs.copy()
         self.step_time += time.perf_counter() - t0
         return obs, rewards, terminated, truncated, info
 
