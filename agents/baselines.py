@@ -1,5 +1,6 @@
 r"""Baseline controllers: ``none``, ``max``, ``scheduled`` (model-based, also with a stand-by
-temperature), ``feedback``.
+temperature), ``feedback``; registered here too: ``oracle`` (:mod:`agents.oracle`), ``mpc``
+and ``mpc-perfect`` (:mod:`agents.mpc`).
 
 Symbols: ``T`` panel (SMA) temperature, ``T_amb`` ambient, ``T_cmd`` commanded
 temperature, ``T_max`` the largest command (deg C); ``lambda`` the nondimensional dynamic
@@ -325,13 +326,35 @@ def _scheduled_standby(env):
     return ScheduledController.from_env(env, standby=STANDBY_T, name="scheduled-standby")
 
 
-#: Baseline name -> ``env -> Controller``.
+def _oracle(env):
+    from .oracle import OracleController
+
+    return OracleController(env)
+
+
+def _mpc(env):
+    from .mpc import mpc_controller
+
+    return mpc_controller(env)
+
+
+def _mpc_perfect(env):
+    from .mpc import mpc_perfect_controller
+
+    return mpc_perfect_controller(env)
+
+
+#: Baseline name -> ``env -> Controller`` (``oracle``: :mod:`agents.oracle`, it reads the
+#: whole episode; ``mpc``, ``mpc-perfect``: :mod:`agents.mpc`).
 BASELINES = {
     "none": _none,
     "max": _max,
     "scheduled": ScheduledController.from_env,
     "scheduled-standby": _scheduled_standby,
     "feedback": FeedbackController.from_env,
+    "oracle": _oracle,
+    "mpc": _mpc,
+    "mpc-perfect": _mpc_perfect,
 }
 
 

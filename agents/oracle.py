@@ -184,6 +184,37 @@ def safe_intervals(T_grid, lcr_grid, lam, T_floor, T_max, margin: float = 0.0
     Lg = np.asarray(lcr_grid, dtype=float)
     lam = np.atleast_1d(np.asarray(lam, dtype=float))
     floor = np.broadcast_to(np.asarray(T_floor, dtype=float), lam.shape)
+    fast = _unimodal_intervals(Tg, Lg, lam, floor, float(T_max), margin)
+    if fast is not None:
+        return fast
+    return _walk_intervals(Tg, Lg, lam, floor, float(T_max), margin)
+
+
+def _unimodal_intervals(Tg, Lg, lam, floor, T_max, margin):
+    """:func:`safe_intervals` for a table that strictly rises to its peak node, then strictly
+    falls (vectorised inverse of each branch); None for any other table."""
+    if not np.all(np.isfinite(Lg)) or Tg.size < 2:
+        return None
+    d = np.diff(Lg)
+    ip = int(np.argmax(Lg))
+    if not (np.all(d[:ip] > 0) and np.all(d[ip:] < 0)):
+        return None
+    req = (1.0 + margin) * lam
+    t_lo = np.interp(req, Lg[:ip + 1], Tg[:ip + 1], left=-np.inf, right=np.nan)
+    t_hi = np.interp(-req, -Lg[ip:], Tg[ip:], left=np.nan, right=np.inf) if ip < Tg.size - 1 \
+        else np.where(req <= Lg[ip], np.inf, np.nan)
+    top = np.maximum(T_max, floor)
+    lo = np.maximum(floor, t_lo)
+    hi = np.minimum(np.minimum(top, t_hi), Tg[-1])
+    lo = np.where(lo <= Tg[0], np.where(np.interp(lo, Tg, Lg) >= req, lo, np.nan), lo)
+    bad = ~(lo <= hi)
+    lo[bad] = np.nan
+    hi[bad] = np.nan
+    return lo, hi
+
+
+def _walk_intervals(Tg, Lg, lam, floor, T_max, margin):
+    """:func:`safe_intervals` by walking the table up from ``T_floor`` (any table)."""
     lo = np.full(lam.shape, np.nan)
     hi = np.full(lam.shape, np.nan)
     for k in range(lam.size):
@@ -325,7 +356,6 @@ def solve_oracle(problem: HeatingProblem, *, margin: float = 0.0) -> OracleResul
         Relative margin on the boundary (0: the bound itself).
     """
     P = problem
-    n = P.n
     lo, hi = safe_intervals(P.T_grid, P.lcr_grid, P.lam, P.T_amb, P.T_max, margin)
     lo_lp = np.where(lo > P.T_amb, lo + T_TOL, lo)
     t0 = time.perf_counter()

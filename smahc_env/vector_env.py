@@ -16,7 +16,8 @@ One control interval, per panel (formulation secs. 5-7; ``dT = T - T_ref``)
 ---------------------------------------------------------------------------
 1. Action ``x`` clipped to ``[-1, 1]``; ``T_cmd = T_amb(t_k) + (x + 1)/2 (T_max -
    T_amb(t_k))``.
-2. Thermal lag (``tau`` per panel, the episode's: drawn at reset under randomisation; exact exponential over ``Delta = control_dt``): ``T(t_k+1) = T_cmd +
+2. Thermal lag (``tau`` per panel: the episode's, drawn at reset under randomisation;
+   exact exponential over ``Delta = control_dt``): ``T(t_k+1) = T_cmd +
    (T(t_k) - T_cmd) e^{-Delta/tau}``; the integration holds its interval mean
    ``T_cmd + (T(t_k) - T_cmd) (tau/Delta) (1 - e^{-Delta/tau})``; neither falls below
    ``T_amb``.

@@ -1,0 +1,188 @@
+r"""``mpc``: receding-horizon control on the oracle's linear program, with a causal forecast.
+
+Every ``replan`` control intervals the controller solves the oracle's LP
+(:func:`agents.oracle.solve_heating_lp`: least heating subject to ``lambda_hat(t_j) <=
+lambda_cr(T_j) / (1 + margin)`` through the exact linear lag) over the next ``H =
+horizon / dt`` intervals from the *measured* state, and plays the first ``replan``
+commands of the plan. It knows only what an agent may know:
+
+* the observed ``lambda`` and its rate ``lambda_dot`` (backward difference over the last
+  interval), ``T`` and ``T_amb`` (``info["T_measured"]`` / ``info["T_amb_measured"]``
+  when the environment adds sensor noise, v1; else ``info["T"]``, ``info["T_amb"]``);
+* the flutter table ``lambda_cr(T)``, ``T_max``, the control interval and the lag model
+  (``thermal_tau``: the environment's nominal one, also under domain randomisation).
+
+Forecast (causal): ``T_amb`` stays at its measured value; ``lambda`` follows the
+envelope
+
+.. math:: \hat\lambda(t + s) = \max\big(\lambda + \max(\dot\lambda, 0)\, s,\;
+          \min(\lambda + r\, s,\; \lambda_{env})\big),
+
+the larger of the measured climb extrapolated and a *prior* climb at rate ``r``
+(``climb_rate``, in ``lambda_ref`` per s) to the envelope's top ``lambda_env``
+(``climb_level`` times ``lambda_ref``): it always holds the temperature from which such
+a climb, started now, could be met through the lag. ``climb_rate = 0`` is the pure
+extrapolation (a reactive controller). The defaults (``climb_rate = 0.5``,
+``climb_level = 1.3``, ``margin = 0.03``) are the cheapest of a small grid with every
+validation episode (seeds 5000-5049) of the default v1 environment flutter-free
+(docs/benchmark.md); they are tuned to that scenario, as ``scheduled-standby`` is.
+
+``mpc-perfect`` is the same controller given a perfect forecast of ``lambda`` and
+``T_amb`` over its horizon (read from the episode): the gap between ``mpc`` and
+``mpc-perfect`` is what the causal forecast costs, the gap between ``mpc-perfect`` and
+the oracle what the finite horizon, the margin and the noise cost.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from solver.errors import SmahcInputError
+
+from .base import action_for_temperature
+from .oracle import episode_problem, safe_intervals, solve_heating_lp
+
+__all__ = ["MPCController"]
+
+
+class MPCController:
+    """Receding-horizon LP controller (module docstring).
+
+    Parameters
+    ----------
+    T_grid, lcr_grid : array_like
+        The flutter table ``lambda_cr(T)``.
+    T_max, control_dt, thermal_tau : float
+    lambda_ref : float
+        Scale of ``climb_rate`` and ``climb_level``.
+    horizon : float
+        Prediction horizon (s), default 2.0 (the lag's time constant: heating for the
+        top level starts about 1.2 s ahead).
+    replan : int
+        Control intervals between solutions (default 5: 50 ms, the agents' decision
+        interval).
+    margin : float
+        Relative margin on the boundary.
+    climb_rate, climb_level : float
+        The forecast's prior climb (``lambda_ref`` per s) and its top (``lambda_ref``).
+    perfect : bool
+        Use the episode's true future (``env`` required): ``mpc-perfect``.
+    env : gymnasium.Env, optional
+        For ``perfect``.
+    name : str
+    """
+
+    def __init__(self, T_grid, lcr_grid, *, T_max: float, control_dt: float,
+                 thermal_tau: float, lambda_ref: float, horizon: float = 2.0,
+                 replan: int = 5, margin: float = 0.03, climb_rate: float = 0.5,
+                 climb_level: float = 1.3, perfect: bool = False, env=None,
+                 name: str = "mpc"):
+        for nm, v in (("horizon", horizon), ("control_dt", control_dt),
+                      ("lambda_ref", lambda_ref)):
+            if not (math.isfinite(float(v)) and float(v) > 0):
+                raise SmahcInputError(nm, f"must be finite and > 0 (got {v})")
+        for nm, v in (("margin", margin), ("climb_rate", climb_rate),
+                      ("climb_level", climb_level), ("thermal_tau", thermal_tau)):
+            if not (math.isfinite(float(v)) and float(v) >= 0):
+                raise SmahcInputError(nm, f"must be finite and >= 0 (got {v})")
+        if isinstance(replan, bool) or not isinstance(replan, int) or replan < 1:
+            raise SmahcInputError("replan", f"must be an integer >= 1 (got {replan!r})")
+        if perfect and env is None:
+            raise SmahcInputError("perfect", "a perfect forecast needs the environment")
+        self.T_grid = np.asarray(T_grid, dtype=float)
+        self.lcr_grid = np.asarray(lcr_grid, dtype=float)
+        self.T_max = float(T_max)
+        self.dt = float(control_dt)
+        self.tau = float(thermal_tau)
+        self.lambda_ref = float(lambda_ref)
+        self.H = max(1, int(round(float(horizon) / self.dt)))
+        self.replan = int(replan)
+        self.margin = float(margin)
+        self.climb_rate = float(climb_rate)
+        self.climb_level = float(climb_level)
+        self.perfect = bool(perfect)
+        self.env = env
+        self.name = name
+        self.env_overrides = {}
+        self.failures = 0
+        self.reset()
+
+    @classmethod
+    def from_env(cls, env, **kwargs) -> MPCController:
+        """Table, ``T_max``, ``control_dt``, ``thermal_tau`` and ``lambda_ref`` of ``env``."""
+        base = env.unwrapped
+        tab = base.flutter_table
+        p = base.params
+        if kwargs.get("perfect"):
+            kwargs.setdefault("env", env)
+        return cls(tab.T, tab.lambda_cr, T_max=p.T_max, control_dt=p.control_dt,
+                   thermal_tau=p.thermal_tau, lambda_ref=base.lambda_ref, **kwargs)
+
+    def reset(self, seed=None, info=None) -> None:
+        self._lam_prev = None if info is None else float(info["lambda"])
+        self._k = 0
+        self._plan: np.ndarray | None = None
+        self._plan_at = 0
+        self._problem = episode_problem(self.env) if (self.perfect and info is not None) \
+            else None
+
+    # ---- forecast -------------------------------------------------------------------
+    def forecast(self, lam: float, rate: float, T_amb: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(lambda_hat, T_amb_hat)`` at ``t + j dt``, ``j = 0..H`` (shape (H + 1,))."""
+        H = self.H
+        if self._problem is not None:  # perfect: the episode's future, held past its end
+            P = self._problem
+            idx = np.minimum(self._k + np.arange(H + 1), P.n)
+            return P.lam[idx], P.T_amb[idx]
+        s = self.dt * np.arange(H + 1)
+        ext = lam + max(rate, 0.0) * s
+        top = self.climb_level * self.lambda_ref
+        prior = np.minimum(lam + self.climb_rate * self.lambda_ref * s, max(top, lam))
+        return np.maximum(ext, prior), np.full(H + 1, T_amb)
+
+    def plan(self, T: float, lam_hat: np.ndarray, ta_hat: np.ndarray) -> np.ndarray:
+        """Commands (deg C) of the LP from ``T`` over the forecast (least violation if none
+        is safe)."""
+        lo, hi = safe_intervals(self.T_grid, self.lcr_grid, lam_hat, ta_hat, self.T_max,
+                                self.margin)
+        T0 = max(float(T), float(ta_hat[0]))
+        res, u, _ = solve_heating_lp(T0, ta_hat, lo, hi, self.T_max, self.dt, self.tau)
+        if u is None or res.status != 0:
+            self.failures += 1
+            res, u, _ = solve_heating_lp(T0, ta_hat, lo, hi, self.T_max, self.dt, self.tau,
+                                         soft=True)
+            if u is None:  # nothing solved: full heating is the safe fallback
+                return np.full(self.H, self.T_max)
+        return u
+
+    def act(self, obs, info) -> np.ndarray:
+        lam = float(info["lambda"])
+        T = float(info.get("T_measured", info["T"]))
+        ta = float(info.get("T_amb_measured", info["T_amb"]))
+        rate = 0.0 if self._lam_prev is None else (lam - self._lam_prev) / self.dt
+        self._lam_prev = lam
+        j = self._k - self._plan_at
+        if self._plan is None or j >= self.replan:
+            lam_hat, ta_hat = self.forecast(lam, rate, ta)
+            if self._problem is None:
+                ta_hat = np.full_like(ta_hat, ta)
+            self._plan = self.plan(T, lam_hat, ta_hat)
+            self._plan_at = self._k
+            j = 0
+        self._k += 1
+        T_cmd = float(self._plan[min(j, self._plan.size - 1)])
+        a = action_for_temperature(T_cmd, ta, self.T_max)
+        return np.array([a], dtype=np.float64)
+
+
+def mpc_controller(env, **kwargs) -> MPCController:
+    """``mpc`` (causal forecast) bound to ``env``."""
+    return MPCController.from_env(env, **kwargs)
+
+
+def mpc_perfect_controller(env, **kwargs) -> MPCController:
+    """``mpc-perfect`` (the episode's true future over the horizon) bound to ``env``."""
+    kwargs.setdefault("name", "mpc-perfect")
+    return MPCController.from_env(env, perfect=True, **kwargs)
