@@ -521,9 +521,13 @@ def evaluate(controller, *, episodes: int = 20, seed: int = DEFAULT_EVAL_SEED,
 # ----------------------------------------------------------------------------- benchmark
 _TABLE_COLUMNS = (
     ("flutter_free_fraction", "flutter-free", "{:.2f}"),
+    ("flutter_free_ci95", "95 % CI", "[{:.2f}, {:.2f}]"),
     ("mean_amplitude_over_h", "mean A/h", "{:.3g}"),
     ("max_amplitude_over_h", "max A/h", "{:.3g}"),
     ("heating_energy", "heating (C s)", "{:.1f}"),
+    ("heating_over_oracle", "heating / oracle", "{:.2f}"),
+    ("heating_over_oracle_ci95", "mean's 95 % CI", "[{:.2f}, {:.2f}]"),
+    ("heating_over_oracle_range95", "95 % of episodes", "[{:.2f}, {:.2f}]"),
     ("time_beyond_lambda_cr", "beyond lambda_cr (s)", "{:.3f}"),
 )
 
@@ -542,6 +546,10 @@ def markdown_table(summaries: Mapping[str, dict]) -> str:
         cells = []
         for key, _, fmt in _TABLE_COLUMNS:
             v = s.get(key)
+            if isinstance(v, list | tuple):
+                bad = any(not isinstance(x, int | float) or math.isnan(x) for x in v)
+                cells.append("n/a" if bad else fmt.format(*v))
+                continue
             cells.append("n/a" if v is None or (isinstance(v, float) and math.isnan(v))
                          else fmt.format(v))
         ends = ", ".join(f"{k} {v}" for k, v in sorted(s.get("ends", {}).items()))
@@ -564,8 +572,15 @@ def _plots(results: Mapping[str, EvaluationResult], out: Path) -> list[str]:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     amb = None
     for n, tr in first.items():
+        if n == "oracle":
+            continue
         ax.plot(tr["t"], tr["T"], label=f"T, {n}")
         amb = tr
+    otr = next((r.episodes[0].oracle_traces for r in results.values()
+                if r.episodes and r.episodes[0].oracle_traces is not None), None)
+    if otr is not None:
+        ax.plot(otr["t"], otr["T"], color="k", lw=2.2, alpha=0.8,
+                label="T, oracle (least safe heating)")
     if amb is not None:
         ax.plot(amb["t"], amb["T_amb"], "k--", lw=1, label="T_amb")
     ax.set(xlabel="t (s)", ylabel="temperature (C)",
@@ -604,7 +619,8 @@ def _save_figure(plt, fig, ax, path) -> str:
 
 def benchmark(controllers=None, *, out_dir, episodes: int = 20,
               seed: int = DEFAULT_EVAL_SEED, env_kwargs: Mapping | None = None,
-              criteria: FlutterCriteria | None = None, progress: bool = False) -> dict:
+              criteria: FlutterCriteria | None = None, progress: bool = False,
+              env_id: str | None = None) -> dict:
     """Evaluate several controllers on the same seeds; write a table, JSON and plots.
 
     Parameters
@@ -615,8 +631,10 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
         Receives ``benchmark.md``, ``benchmark.json``, ``temperature.png``,
         ``lambda.png`` (``lambda`` and ``lambda_cr(T(t))``), ``amplitude.png`` (first
         episode of each controller).
-    episodes, seed, env_kwargs, criteria, progress
-        As :func:`evaluate`.
+    episodes, seed, env_kwargs, criteria, progress, env_id
+        As :func:`evaluate`. Every controller's heating is also given as a ratio to the
+        oracle's on the same episode (:mod:`agents.oracle`); ``temperature.png`` shows the
+        oracle's trajectory of the first episode beside each controller's.
 
     Returns
     -------
@@ -631,20 +649,27 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
     results: dict[str, EvaluationResult] = {}
     for c in names:
         r = evaluate(c, episodes=episodes, seed=seed, env_kwargs=env_kwargs, criteria=criteria,
-                     keep_traces=True, progress=progress)
+                     keep_traces=True, progress=progress, env_id=env_id)
         results[r.controller] = r
     summaries = {n: r.summary() for n, r in results.items()}
     crit = criteria or FlutterCriteria()
     table = markdown_table(summaries)
+    from smahc_env import DEFAULT_ENV_ID
+
+    eid = env_id or DEFAULT_ENV_ID
     md = (f"# Flutter-suppression benchmark\n\n{episodes} episodes, seeds {seed}.."
-          f"{seed + episodes - 1}, environment {dict(env_kwargs or {}) or 'default'}.\n\n"
+          f"{seed + episodes - 1}, `{eid}`, parameters "
+          f"{dict(env_kwargs or {}) or 'default'}.\n\n"
           f"{table}\n\nflutter-free: not terminated and sensor amplitude about the static "
           f"state below {crit.amplitude_threshold:g} h after {crit.transient:g} s; heating: "
           "integral of (T - T_amb) dt (C s); beyond lambda_cr: time with lambda > "
-          "lambda_cr(T(t)) (s); means over episodes (max A/h: the largest).\n")
+          "lambda_cr(T(t)) (s); means over episodes (max A/h: the largest); 95 % CI of "
+          "the flutter-free fraction: Wilson; heating / oracle: mean of the per-episode "
+          "ratios to the oracle's least safe heating (agents.oracle), the mean's normal 95 % "
+          "interval and the 2.5-97.5 percentiles of the episodes.\n")
     write_atomic(out / "benchmark.md", md)
     files = [str(out / "benchmark.md"), str(out / "benchmark.json")] + _plots(results, out)
-    payload = {"controllers": summaries, "episodes": episodes, "seed": seed,
+    payload = {"controllers": summaries, "episodes": episodes, "seed": seed, "env_id": eid,
                "env_kwargs": dict(env_kwargs or {}), "table": table, "files": files,
                "per_episode": {n: [e.to_dict() for e in r.episodes]
                                for n, r in results.items()}}

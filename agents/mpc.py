@@ -42,7 +42,7 @@ import numpy as np
 from solver.errors import SmahcInputError
 
 from .base import action_for_temperature
-from .oracle import episode_problem, safe_intervals, solve_heating_lp
+from .oracle import T_TOL, episode_problem, safe_intervals, solve_heating_lp
 
 __all__ = ["MPCController"]
 
@@ -75,9 +75,9 @@ class MPCController:
     """
 
     def __init__(self, T_grid, lcr_grid, *, T_max: float, control_dt: float,
-                 thermal_tau: float, lambda_ref: float, horizon: float = 2.0,
-                 replan: int = 5, margin: float = 0.03, climb_rate: float = 0.5,
-                 climb_level: float = 1.3, perfect: bool = False, env=None,
+                 thermal_tau: float, lambda_ref: float, horizon: float = 1.5,
+                 replan: int = 5, margin: float = 0.03, climb_rate: float = 3.67,
+                 climb_level: float = 1.6, perfect: bool = False, env=None,
                  name: str = "mpc"):
         for nm, v in (("horizon", horizon), ("control_dt", control_dt),
                       ("lambda_ref", lambda_ref)):
@@ -147,6 +147,7 @@ class MPCController:
         is safe)."""
         lo, hi = safe_intervals(self.T_grid, self.lcr_grid, lam_hat, ta_hat, self.T_max,
                                 self.margin)
+        lo = np.where(lo > ta_hat, lo + T_TOL, lo)  # as the oracle: round-off stays safe
         T0 = max(float(T), float(ta_hat[0]))
         res, u, _ = solve_heating_lp(T0, ta_hat, lo, hi, self.T_max, self.dt, self.tau)
         if u is None or res.status != 0:

@@ -12,16 +12,18 @@
     ``DIR/evaluations.json``; a tqdm bar on stderr.
 
 ``smahc evaluate --controller NAME|PATH [--episodes K] [--seed S] [--rrd FILE]
-[--env JSON] [--threshold A] [--transient T] [--json]``
-    Run ``K`` episodes from seeds ``S, S + 1, ...`` (:func:`agents.evaluate.evaluate`):
+[--env-id ID] [--env JSON] [--threshold A] [--transient T] [--json]``
+    Run ``K`` episodes from seeds ``S, S + 1, ...`` (:func:`agents.evaluate.evaluate`) of
+    ``ID`` (default ``smahc/PanelFlutter-v1``; ``--env`` on top of its parameters):
     ``{"flutter_free_fraction", "mean_amplitude_over_h", "max_amplitude_over_h",
-    "heating_energy", "time_beyond_lambda_cr", "episodes", ...}``. ``NAME``: ``none``,
-    ``max``, ``scheduled``, ``scheduled-standby``, ``feedback``, ``ppo-default``,
-    ``sac-default``; ``PATH``: a training directory or its ``agent.json``. ``--rrd``
-    records the first episode.
+    "heating_energy", "time_beyond_lambda_cr", "episodes", ..., "heating_over_oracle"
+    (mean of the per-episode ratios), "oracle_heating_energy", "flutter_free_ci95"}``.
+    ``NAME``: ``none``, ``max``, ``scheduled``, ``scheduled-standby``, ``feedback``,
+    ``oracle``, ``mpc``, ``mpc-perfect``, ``ppo-default``, ``sac-default``; ``PATH``: a
+    training directory or its ``agent.json``. ``--rrd`` records the first episode.
 
-``smahc benchmark --out DIR [--episodes K] [--seed S] [--controllers A,B,...] [--env JSON]
-[--json]``
+``smahc benchmark --out DIR [--episodes K] [--seed S] [--controllers A,B,...] [--env-id ID]
+[--env JSON] [--json]``
     Every controller on the same seeds; ``DIR/benchmark.md``, ``benchmark.json`` and
     plots (temperature, ``lambda`` with ``lambda_cr(T(t))``, amplitude).
 """
@@ -95,7 +97,7 @@ def _evaluate(args) -> dict:
 
     res = evaluate(args.controller, episodes=args.episodes, seed=args.seed,
                    env_kwargs=args.env, criteria=_criteria(args), rrd=args.rrd,
-                   progress=not args.json)
+                   progress=not args.json, env_id=args.env_id)
     d = res.summary()
     if res.rrd is not None:
         d["rrd"] = res.rrd
@@ -108,6 +110,8 @@ def _human_evaluate(r: dict) -> str:
          f"  mean amplitude / h     {r['mean_amplitude_over_h']:.4g}\n"
          f"  max amplitude / h      {r['max_amplitude_over_h']:.4g}\n"
          f"  heating energy         {r['heating_energy']:.2f} C s\n"
+         f"  oracle heating         {r['oracle_heating_energy']:.2f} C s\n"
+         f"  heating / oracle       {r['heating_over_oracle']:.2f} (mean of episodes)\n"
          f"  time beyond lambda_cr  {r['time_beyond_lambda_cr']:.3f} s\n"
          f"  episode ends           {r['ends']}")
     if r.get("rrd"):
@@ -122,7 +126,8 @@ def _benchmark(args) -> dict:
     names = [c.strip() for c in args.controllers.split(",") if c.strip()] \
         if args.controllers else None
     return benchmark(names, out_dir=args.out, episodes=args.episodes, seed=args.seed,
-                     env_kwargs=args.env, criteria=_criteria(args), progress=not args.json)
+                     env_kwargs=args.env, criteria=_criteria(args), progress=not args.json,
+                     env_id=args.env_id)
 
 
 def _human_benchmark(r: dict) -> str:
@@ -143,6 +148,10 @@ def _eval_args(p, default_episodes: int) -> None:
                    help="flutter-free amplitude threshold (units of h, default 0.1)")
     p.add_argument("--transient", type=_nonneg, default=0.5,
                    help="initial time not counted in the amplitude (s, default 0.5)")
+    from smahc_env import DEFAULT_ENV_ID, ENV_VERSIONS
+
+    p.add_argument("--env-id", default=DEFAULT_ENV_ID, choices=sorted(ENV_VERSIONS),
+                   dest="env_id", help=f"environment version (default {DEFAULT_ENV_ID})")
 
 
 def register(subparsers) -> None:
@@ -173,8 +182,9 @@ def register(subparsers) -> None:
                     kernels=True,
                     help="evaluate a controller on fixed seeds")
     p.add_argument("--controller", required=True,
-                   help="none, max, scheduled, scheduled-standby, feedback, ppo-default, "
-                   "sac-default, or a training directory / agent.json")
+                   help="none, max, scheduled, scheduled-standby, feedback, oracle, mpc, "
+                   "mpc-perfect, ppo-default, sac-default, or a training directory / "
+                   "agent.json")
     _eval_args(p, 20)
     p.add_argument("--rrd", default=None, help="record the first episode to this .rrd")
 
