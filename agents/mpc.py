@@ -42,7 +42,13 @@ import numpy as np
 from solver.errors import SmahcInputError
 
 from .base import action_for_temperature
-from .oracle import T_TOL, episode_problem, safe_intervals, solve_heating_lp
+from .oracle import (
+    T_TOL,
+    episode_problem,
+    least_temperatures,
+    safe_intervals,
+    solve_heating_lp,
+)
 
 __all__ = ["MPCController"]
 
@@ -69,6 +75,11 @@ class MPCController:
         The forecast's prior climb (``lambda_ref`` per s) and its top (``lambda_ref``).
     perfect : bool
         Use the episode's true future (``env`` required): ``mpc-perfect``.
+    fast : bool
+        Solve the LP by its closed form when it applies (default): the pointwise least
+        trajectory (:func:`agents.oracle.least_temperatures`) is the optimum whenever it
+        also stays below the upper ends of the safe intervals (then it is optimal for the
+        relaxation without them); HiGHS otherwise. ``False``: always HiGHS.
     env : gymnasium.Env, optional
         For ``perfect``.
     name : str
@@ -78,7 +89,7 @@ class MPCController:
                  thermal_tau: float, lambda_ref: float, horizon: float = 1.5,
                  replan: int = 5, margin: float = 0.03, climb_rate: float = 3.67,
                  climb_level: float = 1.6, perfect: bool = False, env=None,
-                 name: str = "mpc"):
+                 fast: bool = True, name: str = "mpc"):
         for nm, v in (("horizon", horizon), ("control_dt", control_dt),
                       ("lambda_ref", lambda_ref)):
             if not (math.isfinite(float(v)) and float(v) > 0):
@@ -103,6 +114,7 @@ class MPCController:
         self.climb_rate = float(climb_rate)
         self.climb_level = float(climb_level)
         self.perfect = bool(perfect)
+        self.fast = bool(fast)
         self.env = env
         self.name = name
         self.env_overrides = {}
@@ -149,6 +161,17 @@ class MPCController:
                                 self.margin)
         lo = np.where(lo > ta_hat, lo + T_TOL, lo)  # as the oracle: round-off stays safe
         T0 = max(float(T), float(ta_hat[0]))
+        if self.fast:
+            # the pointwise least trajectory is the LP's optimum whenever it also keeps
+            # below the upper ends (tests/test_oracle.py checks it against HiGHS)
+            e = math.exp(-self.dt / self.tau) if self.tau > 0 else 0.0
+            Tg = least_temperatures(T0, ta_hat, lo, self.T_max, e)
+            if Tg is not None and np.all(Tg[1:] <= np.where(np.isfinite(hi[1:]), hi[1:],
+                                                             np.inf) + 1e-12):
+                if e >= 1.0 or e == 0.0:
+                    return np.clip(Tg[1:], ta_hat[:-1], self.T_max)
+                u = (Tg[1:] - e * Tg[:-1]) / (1.0 - e)
+                return np.clip(u, ta_hat[:-1], max(self.T_max, float(ta_hat.max())))
         res, u, _ = solve_heating_lp(T0, ta_hat, lo, hi, self.T_max, self.dt, self.tau)
         if u is None or res.status != 0:
             self.failures += 1

@@ -61,6 +61,7 @@ __all__ = [
     "OracleController",
     "OracleResult",
     "episode_problem",
+    "least_temperatures",
     "least_trajectory",
     "play_lag",
     "safe_intervals",
@@ -392,25 +393,43 @@ def least_trajectory(problem: HeatingProblem, *, margin: float = 0.0) -> np.ndar
     LP's optimum when the upper ends never bind. Raises if ``T_0 < R_0`` (infeasible).
     """
     P = problem
-    n = P.n
-    e = P.decay
     lo, _ = safe_intervals(P.T_grid, P.lcr_grid, P.lam, P.T_amb, P.T_max, margin)
-    L = np.where(np.isfinite(lo), lo, np.inf)
-    L[0] = -np.inf
-    R = np.empty(n + 1)
+    T = least_temperatures(P.T0, P.T_amb, lo, P.T_max, P.decay)
+    if T is None:
+        raise SmahcInputError("oracle", "infeasible episode: full heating cannot keep it safe")
+    return T
+
+
+def least_temperatures(T0: float, T_amb, T_lo, T_max: float, e: float):
+    """The pointwise least ``T_0..T_n`` above ``T_lo`` (index 0 ignored; NaN: unreachable)
+    through the lag ``T_{k+1} = max(e T_k + (1 - e) u_k, T_amb,k+1)``, or None if even full
+    heating from ``T0`` cannot stay above ``T_lo`` (see :func:`least_trajectory`)."""
+    ta = np.asarray(T_amb, dtype=float).tolist()
+    L = np.where(np.isfinite(T_lo), T_lo, np.inf).tolist()
+    n = len(ta) - 1
+    L[0] = -math.inf
+    R = [0.0] * (n + 1)
     R[n] = L[n]
+    c = (1.0 - e) * T_max
     for k in range(n - 1, -1, -1):
-        if P.T_amb[k + 1] >= R[k + 1]:  # the ambient alone lifts the panel there
+        r1 = R[k + 1]
+        if ta[k + 1] >= r1:  # the ambient alone lifts the panel there
             R[k] = L[k]
         else:
-            R[k] = max(L[k], (R[k + 1] - (1.0 - e) * P.T_max) / e if e > 0 else -np.inf)
-    if P.T0 < R[0] - 1e-9:
-        raise SmahcInputError("oracle", "infeasible episode: full heating cannot keep it safe")
-    T = np.empty(n + 1)
-    T[0] = P.T0
+            b = (r1 - c) / e if e > 0 else -math.inf
+            R[k] = L[k] if L[k] > b else b
+    if not T0 >= R[0] - 1e-9:  # also R[0] = inf: a level no temperature is safe at
+        return None
+    T = [0.0] * (n + 1)
+    T[0] = float(T0)
     for k in range(n):
-        T[k + 1] = max(e * T[k] + (1.0 - e) * P.T_amb[k], P.T_amb[k + 1], R[k + 1])
-    return T
+        t = e * T[k] + (1.0 - e) * ta[k]
+        if ta[k + 1] > t:
+            t = ta[k + 1]
+        if R[k + 1] > t:
+            t = R[k + 1]
+        T[k + 1] = t
+    return np.array(T)
 
 
 class OracleController:

@@ -357,9 +357,11 @@ def _cli(*args):
 
 @pytest.mark.slow
 def test_cli_evaluate_and_benchmark_contract(tmp_path):
-    """``smahc evaluate --json`` prints one JSON object with the documented keys;
-    ``smahc benchmark`` writes the table, JSON and three plots; a bad controller exits 2
-    with one line on stderr."""
+    """``smahc evaluate --json`` prints one JSON object with the documented keys (today's,
+    plus ``heating_over_oracle`` and ``oracle_heating_energy``: ``max`` heats more than the
+    oracle), on v1 by default and on v0 with ``--env-id``; ``smahc benchmark`` writes the
+    table (with the oracle ratio), JSON and three plots; a bad controller or environment
+    id exits 2 with one line on stderr."""
     env = json.dumps({**TINY, "episode_time": 0.6})
     p = _cli("evaluate", "--controller", "max", "--episodes", "1", "--seed", "4",
              "--env", env, "--json")
@@ -367,8 +369,19 @@ def test_cli_evaluate_and_benchmark_contract(tmp_path):
     d = json.loads(p.stdout)
     assert d["episodes"] == 1 and d["flutter_free_fraction"] in (0.0, 1.0)
     for k in ("mean_amplitude_over_h", "max_amplitude_over_h", "heating_energy",
-              "time_beyond_lambda_cr"):
+              "time_beyond_lambda_cr", "heating_over_oracle", "oracle_heating_energy"):
         assert isinstance(d[k], float)
+    assert d["heating_over_oracle"] > 1.0
+    assert d["heating_over_oracle"] == pytest.approx(d["heating_energy"]
+                                                     / d["oracle_heating_energy"])
+    p0 = _cli("evaluate", "--controller", "max", "--episodes", "1", "--seed", "4",
+              "--env", env, "--env-id", "smahc/PanelFlutter-v0", "--json")
+    assert p0.returncode == 0, p0.stderr
+    d0 = json.loads(p0.stdout)
+    assert d0["oracle_heating_energy"] == pytest.approx(d["oracle_heating_energy"])  # same trace
+    assert d0["max_amplitude_over_h"] < d["max_amplitude_over_h"]  # v0: no excitation
+    p = _cli("evaluate", "--controller", "max", "--env-id", "smahc/PanelFlutter-v7", "--json")
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
     p = _cli("evaluate", "--controller", "bogus", "--env", env, "--json")
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
     assert "controller" in p.stderr
@@ -381,7 +394,8 @@ def test_cli_evaluate_and_benchmark_contract(tmp_path):
     for f in ("benchmark.md", "benchmark.json", "temperature.png", "lambda.png",
               "amplitude.png"):
         assert (out / f).is_file(), f
-    assert "| none |" in (out / "benchmark.md").read_text()
+    md = (out / "benchmark.md").read_text()
+    assert "| none |" in md and "heating / oracle" in md
 
 
 @pytest.mark.slow
@@ -455,6 +469,7 @@ def test_shipped_agent_is_small_loadable_and_documented(name):
     for f in (spec.path, base / spec.meta["model"], base / spec.meta["obs_norm"]):
         assert f.is_file() and f.stat().st_size < 1_000_000, f
     assert spec.meta["reproduce"].startswith(f"smahc train --algo {spec.algo} ")
+    assert spec.meta["env_id"] == "smahc/PanelFlutter-v1"  # retrained on v1 (issue 22)
     default_env = make_env({}, spec.env_overrides)
     with warnings.catch_warnings():
         warnings.simplefilter("error", AgentModelWarning)

@@ -45,15 +45,17 @@ def test_mpc_is_never_less_safe_than_max(kw):
         assert em.heating_energy < ex.heating_energy
 
 
-def test_mpc_with_a_perfect_forecast_over_the_episode_is_the_oracle(kw):
+@pytest.mark.parametrize("fast", [True, False])
+def test_mpc_with_a_perfect_forecast_over_the_episode_is_the_oracle(kw, fast):
     """Principle of optimality: with the true future, a horizon covering the episode, no
     margin, replanning every interval and no noise (v0), the receding-horizon plan is the
     oracle's: the same heating within 1e-3 C s and the temperatures within 1e-3 C, on 2
     seeds (the first solution already is the oracle's LP; the later ones re-solve its
-    tails)."""
+    tails). Both solvers of the plan: the closed form (``fast``) and HiGHS."""
     env = make_env({**kw, "episode_time": 1.0})
     for seed in (0, 1):
-        ctrl = MPCController.from_env(env, perfect=True, horizon=1.0, replan=1, margin=0.0)
+        ctrl = MPCController.from_env(env, perfect=True, horizon=1.0, replan=1, margin=0.0,
+                                      fast=fast)
         res = run_episode(env, ctrl, seed, keep_traces=True)
         env.reset(seed=seed)
         o = solve_oracle(episode_problem(env))
