@@ -225,7 +225,10 @@ class ScheduledController:
         return T
 
     def act(self, obs, info) -> np.ndarray:
-        lam, T, Ta = float(info["lambda"]), float(info["T"]), float(info["T_amb"])
+        lam = float(info["lambda"])
+        # the measured (noisy, v1) temperatures where the environment reports them
+        T = float(info.get("T_measured", info["T"]))
+        Ta = float(info.get("T_amb_measured", info["T_amb"]))
         rate = 0.0 if self._lam_prev is None else (lam - self._lam_prev) / self.dt
         self._lam_prev = lam
         Ts = self.target(lam, rate, Ta)
