@@ -22,13 +22,13 @@ the larger of the measured climb extrapolated and a *prior* climb at rate ``r``
 (``climb_rate``, in ``lambda_ref`` per s) to the envelope's top ``lambda_env``
 (``climb_level`` times ``lambda_ref``): it always holds the temperature from which such
 a climb, started now, could be met through the lag. ``climb_rate = 0`` is the pure
-extrapolation (a reactive controller). The defaults (``climb_rate = 2.0``,
-``climb_level = 1.45``, ``margin = 0.03``, ``horizon = 1.5`` s) are the cheapest of a
-small grid (rate 1.0-3.67, level 1.3-1.6) with every validation episode (seeds
-5000-5029) of the default v1 environment flutter-free (docs/benchmark.md); they are
-tuned to that scenario, as ``scheduled-standby`` is. The scenario's own envelope (its
-steepest climb, 3.67 ``lambda_ref``/s, to its top level 1.6) is safe too and costs half
-as much again (48.8 against 32.2 C s on those seeds).
+extrapolation (a reactive controller). The defaults (``climb_rate = 3.67``,
+``climb_level = 1.6``, ``margin = 0.03``, ``horizon = 1.5`` s) are the default
+scenario's own envelope (its steepest climb, from the lowest descent level 0.5 to the top
+level 1.6 in the shortest ramp, 0.3 s; :mod:`smahc_env.scenarios`): a robust MPC, not
+tuned on episodes. Cheaper priors were tried on the validation seeds 5000-5029
+(docs/benchmark.md): rate 2 to level 1.45 was flutter-free there at two thirds of the
+heating, but only in 95 of the 100 held-out benchmark episodes, worse than ``max``.
 
 ``mpc-perfect`` is the same controller given a perfect forecast of ``lambda`` and
 ``T_amb`` over its horizon (read from the episode): the gap between ``mpc`` and
@@ -90,8 +90,8 @@ class MPCController:
 
     def __init__(self, T_grid, lcr_grid, *, T_max: float, control_dt: float,
                  thermal_tau: float, lambda_ref: float, horizon: float = 1.5,
-                 replan: int = 5, margin: float = 0.03, climb_rate: float = 2.0,
-                 climb_level: float = 1.45, perfect: bool = False, env=None,
+                 replan: int = 5, margin: float = 0.03, climb_rate: float = 3.67,
+                 climb_level: float = 1.6, perfect: bool = False, env=None,
                  fast: bool = True, name: str = "mpc"):
         for nm, v in (("horizon", horizon), ("control_dt", control_dt),
                       ("lambda_ref", lambda_ref)):

@@ -362,7 +362,7 @@ def test_cli_evaluate_and_benchmark_contract(tmp_path):
     oracle), on v1 by default and on v0 with ``--env-id``; ``smahc benchmark`` writes the
     table (with the oracle ratio), JSON and three plots; a bad controller or environment
     id exits 2 with one line on stderr."""
-    env = json.dumps({**TINY, "episode_time": 0.6})
+    env = json.dumps({**SHORT, "episode_time": 0.6})  # the climb needs heating
     p = _cli("evaluate", "--controller", "max", "--episodes", "1", "--seed", "4",
              "--env", env, "--json")
     assert p.returncode == 0, p.stderr
