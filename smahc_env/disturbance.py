@@ -35,12 +35,12 @@ rho^2) / (1 - 2 rho cos(2 pi f Delta) + rho^2)``), stationary with unit variance
 constant ``c`` makes ``rms`` the area-weighted rms of the nodal velocity kick,
 ``sqrt(E[sum_n W_n (Phi Delta q')_n^2]) = rms``, in ``(dw/dtau)/h`` (``tau = omega0 t``).
 
-Default ``rms = 0.05``: on the default panel a stable panel in cruise (``lambda`` about
-0.7 ``lambda_ref``) then moves with a sensor rms of a few thousandths of ``h`` (about 4
-micrometres on the 1.3 mm panel), measurable next to the 1e-3 ``h`` sensor noise, and
-the amplitude stays far below the 0.1 ``h`` flutter-free threshold until the margin to
-the boundary is a few per cent (the aerodynamic damping vanishes at the boundary: the
-response grows as the boundary nears, which a controller can read).
+Default ``rms = 0.05``: on the default panel fully heated (margin to the boundary >= 1.18)
+the sensors then move with an rms of 1-2e-3 ``h`` (1.3-2.6 micrometres on the 1.3 mm
+panel; interval peaks about 3e-3 ``h``), measurable next to the 1e-3 ``h`` sensor noise
+and far below the 0.1 ``h`` flutter-free threshold; the response grows as the margin
+closes (the aerodynamic damping vanishes at the boundary: riding it exactly, the oracle's
+trajectory peaks at 0.094 ``h`` over 100 episodes), which a controller can read.
 
 Sensor noise (:class:`SensorNoise`)
 -----------------------------------
