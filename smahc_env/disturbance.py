@@ -1,8 +1,9 @@
 r"""Excitation, sensor noise and domain randomisation of ``smahc/PanelFlutter-v1``.
 
 Everything here is drawn once per episode at reset, from the environment's own seeded
-generator (``env.np_random``), after the scenario and the initial perturbation, in the
-order: randomisation, excitation, noise. The same seed gives the same episode, bit for bit.
+generator (``env.np_random``), in the order: the scenario trace, the randomisation, the
+initial perturbation, the excitation, the noise (:meth:`smahc_env.vector_env.PanelBatch.
+reset_panel`). The same seed gives the same episode, bit for bit.
 
 Excitation (:class:`Excitation`): turbulent-boundary-layer pressure, rain-on-the-roof
 -------------------------------------------------------------------------------------

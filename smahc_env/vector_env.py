@@ -974,12 +974,14 @@ class PanelBatch:
     def reset_panel(self, b: int, rng: np.random.Generator, options: dict | None = None) -> None:
         """Start a new episode of panel ``b`` from the generator ``rng``.
 
-        Draws, in this order: the scenario trace, then the perturbation direction
+        Draws, in this order: the scenario trace, then (``randomization``, v1) the episode's
+        thermal lag and ``T_amb`` offset, then the perturbation direction
         (standard normal over the modes, scaled so its largest nodal ``|w|/h`` is
         ``perturbation``), then, if ``disturbance > 0``, one velocity kick per control
         interval (standard normal over the modes, scaled so its largest nodal
-        ``(dw/dtau)/h`` is ``disturbance``). ``options`` may hold ``scenario``, ``T_init``,
-        ``perturbation`` for this episode.
+        ``(dw/dtau)/h`` is ``disturbance``), then (v1) the excitation's kicks and the
+        observation noise of every instant (:mod:`smahc_env.disturbance`). ``options`` may
+        hold ``scenario``, ``T_init``, ``perturbation`` for this episode.
         """
         from .scenarios import make_scenario
 
