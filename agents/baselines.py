@@ -1,5 +1,6 @@
 r"""Baseline controllers: ``none``, ``max``, ``scheduled`` (model-based, also with a stand-by
-temperature), ``feedback``.
+temperature), ``feedback``; registered here too: ``oracle`` (:mod:`agents.oracle`), ``mpc``
+and ``mpc-perfect`` (:mod:`agents.mpc`).
 
 Symbols: ``T`` panel (SMA) temperature, ``T_amb`` ambient, ``T_cmd`` commanded
 temperature, ``T_max`` the largest command (deg C); ``lambda`` the nondimensional dynamic
@@ -224,7 +225,10 @@ class ScheduledController:
         return T
 
     def act(self, obs, info) -> np.ndarray:
-        lam, T, Ta = float(info["lambda"]), float(info["T"]), float(info["T_amb"])
+        lam = float(info["lambda"])
+        # the measured (noisy, v1) temperatures where the environment reports them
+        T = float(info.get("T_measured", info["T"]))
+        Ta = float(info.get("T_amb_measured", info["T_amb"]))
         rate = 0.0 if self._lam_prev is None else (lam - self._lam_prev) / self.dt
         self._lam_prev = lam
         Ts = self.target(lam, rate, Ta)
@@ -325,13 +329,35 @@ def _scheduled_standby(env):
     return ScheduledController.from_env(env, standby=STANDBY_T, name="scheduled-standby")
 
 
-#: Baseline name -> ``env -> Controller``.
+def _oracle(env):
+    from .oracle import OracleController
+
+    return OracleController(env)
+
+
+def _mpc(env):
+    from .mpc import mpc_controller
+
+    return mpc_controller(env)
+
+
+def _mpc_perfect(env):
+    from .mpc import mpc_perfect_controller
+
+    return mpc_perfect_controller(env)
+
+
+#: Baseline name -> ``env -> Controller`` (``oracle``: :mod:`agents.oracle`, it reads the
+#: whole episode; ``mpc``, ``mpc-perfect``: :mod:`agents.mpc`).
 BASELINES = {
     "none": _none,
     "max": _max,
     "scheduled": ScheduledController.from_env,
     "scheduled-standby": _scheduled_standby,
     "feedback": FeedbackController.from_env,
+    "oracle": _oracle,
+    "mpc": _mpc,
+    "mpc-perfect": _mpc_perfect,
 }
 
 
