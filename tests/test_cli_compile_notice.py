@@ -98,8 +98,9 @@ def test_other_commands_do_not(argv):
 
 @pytest.mark.slow
 def test_first_simulation_from_an_empty_cache_says_what_it_compiles(tmp_path):
-    """``smahc simulate --json`` with an empty ``NUMBA_CACHE_DIR`` (and ROM cache): stderr has the header
-    and a line for the serial engine (``panels_run``), stdout exactly one JSON object; the
+    """``smahc simulate --json`` with an empty ``NUMBA_CACHE_DIR`` (and ROM cache): stderr has
+    the header and a line for the serial engine (``panels_run``), stdout exactly one JSON
+    object; the
     same command again loads everything from the cache and writes nothing on stderr."""
     # a private ROM cache too: an entry left by other source versions would add its own
     # "rejected, rebuilding" line on stderr
