@@ -555,9 +555,12 @@ class FlutterResult:
     dT : float
         Temperature rise (deg C).
     lambda_cr : float
-        Coalescence boundary (NaN when not found); the paper's ``lambda_cr``.
+        Coalescence boundary (NaN when not found); the paper's ``lambda_cr``. With
+        ``scan="intervals"``: the start of the first interval under the coalescence
+        criterion, whatever its kind (flutter, fold or divergence).
     lambda_cr_damped : float
-        Damped boundary ``Im(kbar)^2 > g_a^2 Re(kbar)`` (NaN when not found).
+        Damped boundary ``Im(kbar)^2 > g_a^2 Re(kbar)`` (NaN when not found); with
+        ``scan="intervals"`` the first interval under the damped criterion.
     lambda_div : float
         Divergence (real ``kbar < 0``) below the flutter boundary, else NaN.
     omega_cr : float
@@ -566,14 +569,18 @@ class FlutterResult:
     omega_cr_damped : float
         ``Im(Omega)/omega0`` of the unstable root at ``lambda_cr_damped``.
     pair : tuple of int or None
-        0-based indices (in ``Re kbar`` order) of the pair that merged at ``lambda_cr``.
+        0-based indices (in ``Re kbar`` order) of the pair that merged at ``lambda_cr``
+        (the tracked mode labels are in ``intervals``).
     status : str
-        ``"flutter"``, ``"flutter_postbuckled"`` (the panel is postbuckled at
-        ``lambda = 0``; its aerostatic state at ``lambda_cr`` may have returned to flat),
-        ``"divergence"``, ``"static_not_converged"`` (no stable aerostatic state at
-        ``lambda = 0``, or the branch ended below any boundary: see
-        ``lambda_static_limit``), ``"no_flutter_below_lam_max"``, ``"unstable_at_zero"``,
-        ``"not_converged"`` (the full eigenproblem did not confirm the bracket).
+        The kind of the first interval under ``criterion``: ``"flutter"``,
+        ``"flutter_postbuckled"`` (the panel is postbuckled at ``lambda = 0``; its
+        aerostatic state at ``lambda_cr`` may have returned to flat), ``"fold"`` (the
+        aerostatic branch turns back: snap-through), ``"divergence"``; or
+        ``"no_flutter_below_lam_max"``, ``"unstable_at_zero"``, ``"static_not_converged"``
+        (no static state at ``lambda = 0``, or arc-length continuation failed before any
+        interval: see ``static_failure``), ``"not_converged"`` (the full eigenproblem did
+        not confirm the bracket). With ``scan="grid"`` (the former driver) a fold is
+        reported ``"static_not_converged"`` with ``lambda_static_limit``.
     criterion : str
         The criterion used for ``status`` (``"coalescence"`` or ``"damped"``).
     tol : float
@@ -596,6 +603,18 @@ class FlutterResult:
     wmax_over_h : float
         Signed largest aerostatic deflection ``w / h`` at ``lambda_cr`` (at
         ``lambda_cr_damped`` for the damped criterion).
+    intervals : tuple of solver.stability.StabilityInterval
+        (``scan="intervals"``) every unstable interval found up to ``lambda_scanned``:
+        flutter under each criterion, folds and divergence (:mod:`solver.stability`).
+    lambda_fold : float
+        First fold of the aerostatic branch (NaN when none was met).
+    lambda_flutter : float
+        Start of the first flutter interval under ``criterion`` (NaN when none).
+    static_failure : str
+        Why arc-length continuation failed (``status == "static_not_converged"``).
+    lambda_scanned : float
+        How far in ``lambda`` the scan went (it stops once both criteria have an
+        interval unless ``complete``, and at a fold beyond which no state exists).
     """
 
     dT: float
@@ -617,6 +636,16 @@ class FlutterResult:
     full_evaluations: int = 0
     lambda_static_limit: float = float("nan")
     wmax_over_h: float = float("nan")
+    intervals: tuple = ()
+    lambda_fold: float = float("nan")
+    lambda_flutter: float = float("nan")
+    static_failure: str = ""
+    lambda_scanned: float = float("nan")
+
+    def intervals_for(self, criterion: str | None = None) -> tuple:
+        """The intervals under ``criterion`` (default: the result's own)."""
+        c = criterion or self.criterion
+        return tuple(i for i in self.intervals if i.applies_to(c))
 
     def boundary(self, criterion: str | None = None) -> float:
         """The boundary of ``criterion`` (default: the result's own)."""
@@ -976,8 +1005,9 @@ def _check_inputs(criterion, tol, lam_max, lam_step, n_modes, im_tol, n_basis, m
 def flutter_boundary(model: PanelModel, dT: float = 0.0, *, criterion: str = "coalescence",
                      lam_max: float = 3000.0, lam_step: float = 50.0, tol: float = 0.1,
                      n_modes: int = 6, im_tol: float = 1e-6, W0: np.ndarray | None = None,
-                     n_basis: int = 30, method: str = "auto") -> FlutterResult:
-    """Flutter boundaries (coalescence, damped, divergence) at one temperature.
+                     n_basis: int = 30, method: str = "auto", scan: str = "intervals",
+                     complete: bool = False) -> FlutterResult:
+    """Flutter boundaries (coalescence, damped, divergence, fold) at one temperature.
 
     Parameters
     ----------
@@ -1003,6 +1033,14 @@ def flutter_boundary(model: PanelModel, dT: float = 0.0, *, criterion: str = "co
         throughout.
     method : {"auto", "dense", "arnoldi"}
         Full eigensolver (``auto``: dense for ``n_b <= 400``).
+    scan : {"intervals", "grid"}
+        ``"intervals"`` (default): :func:`solver.stability.stability_along_lambda`, an
+        adaptive step (at most ``min(lam_step, 25)``) with the margins at every converged
+        state and arc length through folds; ``"grid"``: the former driver (margins on the
+        grid ``0, lam_step, ...`` only; kept for comparison).
+    complete : bool
+        ``scan="intervals"`` only: scan all of ``[0, lam_max]`` (every interval) instead
+        of stopping once both criteria have an interval.
 
     Returns
     -------
@@ -1018,10 +1056,78 @@ def flutter_boundary(model: PanelModel, dT: float = 0.0, *, criterion: str = "co
         W0 = np.asarray(W0, dtype=float)
         if W0.shape != (model.n,):
             raise SmahcInputError("W0", f"must have shape ({model.n},) (got {W0.shape})")
+    if scan not in ("intervals", "grid"):
+        raise SmahcInputError("scan", f"must be 'intervals' or 'grid' (got {scan!r})")
+    if scan == "intervals":
+        from .stability import stability_along_lambda
+
+        st = stability_along_lambda(model, float(dT), lam_max=float(lam_max), tol=float(tol),
+                                    n_modes=int(n_modes), im_tol=float(im_tol), W0=W0,
+                                    n_basis=int(n_basis), method=method,
+                                    dlam_max=float(min(lam_step, 25.0)),
+                                    dlam_min=float(min(0.05, lam_step)),
+                                    stop_after=None if complete else CRITERIA)
+        return result_from_scan(model, st, criterion)
     with blas_threads(1):
         return _flutter_boundary(model, float(dT), criterion, float(lam_max), float(lam_step),
                                  float(tol), int(n_modes), float(im_tol), W0, int(n_basis),
                                  method)
+
+
+def result_from_scan(model: PanelModel, st, criterion: str) -> FlutterResult:
+    """:class:`FlutterResult` of a :class:`solver.stability.StabilityScan` under ``criterion``.
+
+    ``lambda_cr`` / ``lambda_cr_damped`` are the starts of the first intervals under the
+    coalescence / damped criterion whatever their kind; ``status`` is the kind of the first
+    interval under ``criterion``.
+    """
+    nan = float("nan")
+    first = {c: st.first(c) for c in CRITERIA}
+    flut = {c: min((i for i in st.intervals if i.kind == "flutter" and i.criterion == c),
+                   key=lambda i: i.start, default=None) for c in CRITERIA}
+    f = first[criterion]
+    log = list(st.log)
+    lam_static = nan
+    if f is None:
+        status = {"complete": "no_flutter_below_lam_max"}.get(st.status, "static_not_converged")
+        if st.status != "complete":
+            lam_static = float(st.lam_scanned)
+            log.append(st.static_failure or st.status)
+    elif f.start <= 0.0 and f.note.startswith("unstable from the start"):
+        status = "unstable_at_zero"
+    elif not f.verified:
+        status = "not_converged"
+    elif f.kind == "flutter":
+        status = "flutter_postbuckled" if st.postbuckled else "flutter"
+    else:
+        status = f.kind
+    if f is not None and f.kind == "fold":
+        lam_static = float(f.start_bracket[0])
+    wmax = nan
+    if f is not None and f.kind != "fold":
+        near = st.state_near(f.start_bracket[1], f.branch)
+        if near is not None:
+            wmax = _wmax_over_h(model, near[1])
+    fc, fd = flut["coalescence"], flut["damped"]
+    pair = None
+    omega_cr = omega_d = nan
+    if fc is not None:
+        pair = fc.pair_at_start
+        omega_cr = fc.frequency
+    if fd is not None:
+        omega_d = fd.frequency
+    first_c, first_d = first["coalescence"], first["damped"]
+    return FlutterResult(
+        st.dT, st.lambda_cr("coalescence"), st.lambda_cr("damped"), st.lambda_div,
+        omega_cr if first_c is not None and first_c.kind == "flutter" else nan,
+        omega_d if first_d is not None and first_d.kind == "flutter" else nan,
+        pair if first_c is not None and first_c.kind == "flutter" else None,
+        status, criterion, st.tol, st.n_modes, st.evaluations, tuple(log),
+        bool(f is not None and f.verified and status != "unstable_at_zero"),
+        first_c.start_bracket if first_c is not None else (nan, nan),
+        first_d.start_bracket if first_d is not None else (nan, nan),
+        st.full_evaluations, lam_static, wmax, st.intervals, st.lambda_fold,
+        st.lambda_flutter(criterion), st.static_failure, st.lam_scanned)
 
 
 def _flutter_boundary(model, dT, criterion, lam_max, lam_step, tol, n_modes, im_tol, W0,

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from .model import PanelModel, banded_solver, internal_force, residual
 
@@ -485,8 +486,8 @@ def _dpsi_dp(model, W, parameter, dT, lam, pressure):
 
 def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: float,
                     n_steps: int, *, direction: float = 1.0, p_scale: float | None = None,
-                    tol: float = 1e-9, max_iter: int = 25, p_stop: float | None = None
-                    ) -> ArcLengthPath:
+                    tol: float = 1e-9, max_iter: int = 25, p_stop: float | None = None,
+                    stop=None, sparse_above: int = 800) -> ArcLengthPath:
     """Pseudo-arc-length continuation from a converged state.
 
     Unknowns ``(W, p)`` in scaled form ``(W_i / s_i, p / p_scale)``; each step
@@ -510,6 +511,13 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
         Scale of the parameter (default: 10 C, 100, or ``D110 h / a^4``).
     p_stop : float, optional
         Stop once ``p`` passes this value.
+    stop : callable, optional
+        ``stop(p, W) -> str or None`` after each converged step; a string stops the
+        path with the message ``"stopped: <string>"`` (``converged`` stays True).
+    sparse_above : int
+        Above this many DOFs the bordered systems are solved by block elimination
+        (Keller's bordering algorithm) with a sparse LU of ``J`` instead of a dense
+        solve of the bordered matrix.
 
     Returns
     -------
@@ -532,14 +540,25 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
         g = _dpsi_dp(model, W, parameter, args["dT"], args["lam"], args["pressure"])
         return Psi, J, g
 
+    sparse = n > sparse_above
+
     def tangent_at(W, p, prev):
         _, J, g = psi_jac(W, p)
         # scaled: J~ = J diag(s), g~ = g p_scale; solve J~ z = -g~ (dp~ = 1)
-        Jd = J.toarray() * s[None, :]
-        try:
-            z = sla.solve(Jd, -g * p_scale)
-        except sla.LinAlgError:
-            z = sla.lstsq(Jd, -g * p_scale)[0]
+        z = None
+        if sparse:
+            try:
+                z = spla.splu(sp.csc_matrix(J @ sp.diags(s))).solve(-g * p_scale)
+            except RuntimeError:
+                z = None
+            if z is not None and not np.all(np.isfinite(z)):
+                z = None
+        if z is None:
+            Jd = J.toarray() * s[None, :]
+            try:
+                z = sla.solve(Jd, -g * p_scale)
+            except sla.LinAlgError:
+                z = sla.lstsq(Jd, -g * p_scale)[0]
         t = np.concatenate([z, [1.0]])
         t /= np.linalg.norm(t)
         if prev is not None and np.dot(t, prev) < 0:
@@ -551,15 +570,29 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
         for it in range(1, max_iter + 1):
             Wc, pc = x[:n] * s, x[n] * p_scale
             Psi, J, g = psi_jac(Wc, pc)
-            Jb = np.zeros((n + 1, n + 1))
-            Jb[:n, :n] = J.toarray() * s[None, :]
-            Jb[:n, n] = g * p_scale
-            Jb[n, :] = t
-            rhs = -np.concatenate([Psi, [np.dot(x - x0, t) - ds]])
-            try:
-                dx = sla.solve(Jb, rhs)
-            except sla.LinAlgError:
-                return False, x, it
+            r = np.dot(x - x0, t) - ds
+            if sparse:
+                # bordering (Keller): J~ a = -Psi, J~ b = g~; dp = -(r + t_W a) / (t_p - t_W b)
+                try:
+                    lu = spla.splu(sp.csc_matrix(J @ sp.diags(s)))
+                    ab = lu.solve(np.column_stack([-Psi, g * p_scale]))
+                except RuntimeError:
+                    return False, x, it
+                den = t[n] - np.dot(t[:n], ab[:, 1])
+                if not np.isfinite(den) or den == 0.0:
+                    return False, x, it
+                dp = -(r + np.dot(t[:n], ab[:, 0])) / den
+                dx = np.concatenate([ab[:, 0] - dp * ab[:, 1], [dp]])
+            else:
+                Jb = np.zeros((n + 1, n + 1))
+                Jb[:n, :n] = J.toarray() * s[None, :]
+                Jb[:n, n] = g * p_scale
+                Jb[n, :] = t
+                rhs = -np.concatenate([Psi, [r]])
+                try:
+                    dx = sla.solve(Jb, rhs)
+                except sla.LinAlgError:
+                    return False, x, it
             if not np.all(np.isfinite(dx)):
                 return False, x, it
             x = x + dx
@@ -599,6 +632,10 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
         its.append(it)
         if p_stop is not None and (p - p_stop) * direction >= 0:
             message = f"reached {parameter} = {p_stop:g}"
+            break
+        why = stop(p, W) if stop is not None else None
+        if why:
+            message = f"stopped: {why}"
             break
     return _arc_result(model, parameter, Ps, Ws, its, ok, message)
 

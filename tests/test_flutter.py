@@ -72,9 +72,11 @@ def preset_boundary(name, dT, criterion="coalescence"):
     return flutter_boundary(m, dT, criterion=criterion, W0=W0)
 
 
-def stability_limit(r):
-    """Lowest lambda at which the aerostatic state is lost or flutters (coalescence)."""
-    return r.lambda_cr if np.isfinite(r.lambda_cr) else r.lambda_static_limit
+def stability_limit(r, criterion="coalescence"):
+    """Lowest lambda at which the aerostatic state is lost or flutters (first interval of any
+    kind under ``criterion``, or where the branch ended)."""
+    lam = r.boundary(criterion)
+    return lam if np.isfinite(lam) else r.lambda_static_limit
 
 
 # ----------------------------------------------------------------------------- classical
@@ -394,18 +396,23 @@ def test_boundary_finite_at_buckling_temperature():
     assert r.lambda_cr > 0.4 * preset_boundary("paper-plate", 0.0).lambda_cr
 
 
-def test_plate_fold_is_reported_not_converged():
+def test_plate_fold_is_reported_as_fold():
     """paper-plate at dT = 30: the postbuckled aerostatic branch ends at a fold, lambda =
     138.51 (pseudo-arc-length limit point, arc_length_path ds = 0.05, measured in this
     work); the flat state there is an equilibrium but dynamically unstable (its two lowest
-    kbar have merged), so no stable static state exists past the fold: status
-    'static_not_converged', lambda_cr NaN, and lambda_static_limit within 0.2 below the fold.
-    At the last converged state the lowest kbar has almost vanished (saddle-node: < 5 % of
-    its lambda = 0 value)."""
+    kbar have merged), so no stable static state exists past the fold: status 'fold', the
+    first interval under both criteria starts at the fold (lambda_cr = lambda_cr_damped =
+    lambda_fold within 0.05 of 138.51, the arc-length path has a limit point) and
+    lambda_static_limit (last converged state) lies within 0.2 below it. At the last
+    converged state the lowest kbar has almost vanished (saddle-node: < 5 % of its
+    lambda = 0 value). (Before issue 20 this point was 'static_not_converged'.)"""
     r = preset_boundary("paper-plate", 30.0)
-    assert r.status == "static_not_converged"
-    assert np.isnan(r.lambda_cr) and np.isnan(r.lambda_cr_damped)
-    assert 138.51 - 0.2 < r.lambda_static_limit <= 138.51 + 0.05
+    assert r.status == "fold"
+    assert abs(r.lambda_fold - 138.51) < 0.05
+    assert r.lambda_cr == r.lambda_fold and r.lambda_cr_damped == r.lambda_fold
+    folds = [i for i in r.intervals if i.kind == "fold"]
+    assert len(folds) == 1 and folds[0].verified
+    assert 138.51 - 0.2 < r.lambda_static_limit <= r.lambda_fold
     assert any("not taken" in s for s in r.log)
     m = preset_model("paper-plate")
     kf = aeroelastic_eigs(m, prebuckling_state(m, 30.0), 30.0, 140.0)[:2]
@@ -433,13 +440,16 @@ def test_smahc_plate_above_composite_at_elevated_temperature():
 @pytest.mark.slow
 def test_curved_panels_beat_flat_at_elevated_temperature():
     """Fig. 11: at dT = 30 and 60 the curved composite panels (H/h = 1, 3) stay stable to a
-    higher lambda than the flat one (coalescence boundary or end of the aerostatic branch,
-    whichever comes first)."""
+    higher lambda than the flat one under the damped criterion (what a time integration
+    sees; the first interval of any kind: flutter, fold or divergence). Under the pure
+    coalescence criterion this no longer holds at dT = 60 for H/h = 3: the interval scan of
+    issue 20 finds a window [114.6, 129.0] where modes 3 and 4 merge (aerodynamically damped,
+    so no damped interval), which the former lam_step = 50 grid walked over."""
     for dT in (30.0, 60.0):
-        flat = stability_limit(preset_boundary("paper-plate", dT))
+        flat = stability_limit(preset_boundary("paper-plate", dT, "damped"), "damped")
         for name in ("paper-shell-1", "paper-shell-3"):
-            r = preset_boundary(name, dT)
-            assert stability_limit(r) > flat, (name, dT, r.status)
+            r = preset_boundary(name, dT, "damped")
+            assert stability_limit(r, "damped") > flat, (name, dT, r.status)
 
 
 def test_smahc_boundary_against_environment_spec():
