@@ -560,7 +560,7 @@ class _Scanner:
 
     def _scan_branch(self, label, lam0, W0, bi):
         """Scan one branch from ``(lam0, W0)``; recurse onto the branch beyond a fold."""
-        ev, tr, model = self.ev, self.tracker, self.model
+        ev, tr = self.ev, self.tracker
         pts: list[_Point] = [ev.point(W0, lam0, label)]
         self.branches.append(pts)
         h = min(self.dlam_max, 1.0)
