@@ -51,7 +51,9 @@ Algorithm
    three path points around the largest ``lambda``); a path that goes on in ``lambda``
    without turning (Newton only had trouble) resumes the natural continuation; a
    corrector failure ends the scan with ``static_failure`` (the only case of
-   ``"static_not_converged"``).
+   ``"static_not_converged"``). Beyond a fold the path is followed (at most ``arc_steps``
+   steps) until it rises past ``lambda_fold`` again (a remote branch), or goes back below
+   ``lambda_fold / 2`` or ``0`` (no remote branch looked for further).
 4. **Interval ends.** Every sign change of a criterion's margin between consecutive
    evaluated states is shrunk on the projected problem (Illinois method, to ``tol / 2``)
    and verified on the full condensed problem (dense ``eig`` for ``n_b <= 400``), the end
@@ -681,6 +683,8 @@ class _Scanner:
                 state["turned"] = True
             if p < 0.0:
                 return "below zero"
+            if state["turned"] and p < 0.5 * state["pmax"]:
+                return "back below half the fold's lambda"
             return None
 
         path = arc_length_path(model, "lam", start, self.arc_ds, self.arc_steps, stop=stop)
@@ -855,3 +859,198 @@ def _labelled(labels, idx):
 def _wmaxh(model, W):
     from .flutter import _wmax_over_h
     return _wmax_over_h(model, W)
+
+
+# ----------------------------------------------------------------------------- over dT
+@dataclass(frozen=True)
+class StabilityMap:
+    """Stability over the ``(dT, lambda)`` plane: one :class:`StabilityScan` per ``dT``.
+
+    Attributes
+    ----------
+    dT : ndarray, shape (m,)
+        Temperature rises (deg C), in continuation order.
+    lam_max : float
+    scans : tuple of StabilityScan or None
+        None where the static state at ``lambda = 0`` did not converge.
+    log : tuple of str
+    """
+
+    dT: np.ndarray
+    lam_max: float
+    scans: tuple
+    log: tuple = ()
+
+    def lambda_cr(self, criterion: str) -> np.ndarray:
+        """First instability under ``criterion`` at each ``dT`` (NaN when none)."""
+        return np.array([np.nan if s is None else s.lambda_cr(criterion) for s in self.scans])
+
+    @property
+    def lambda_fold(self) -> np.ndarray:
+        return np.array([np.nan if s is None else s.lambda_fold for s in self.scans])
+
+    def to_dict(self) -> dict:
+        """JSON-ready: per ``dT`` the intervals, first boundaries, fold and status."""
+        out = {"dT": [float(t) for t in self.dT], "lam_max": self.lam_max,
+               "intervals": [[] if s is None else [i.to_dict() for i in s.intervals]
+                             for s in self.scans],
+               "status": ["static_not_converged" if s is None else s.status
+                          for s in self.scans],
+               "static_failure": ["static state at lambda = 0 did not converge" if s is None
+                                  else s.static_failure for s in self.scans],
+               "lambda_fold": [_num(v) for v in self.lambda_fold]}
+        for c in CRITERIA:
+            out[f"lambda_cr_{c}"] = [_num(v) for v in self.lambda_cr(c)]
+        return out
+
+    def rows(self) -> list[tuple]:
+        """``(dT, kind, criterion, start, end, pair, frequency, branch)`` per interval."""
+        rows = []
+        for t, s in zip(self.dT, self.scans, strict=True):
+            for i in (() if s is None else s.intervals):
+                rows.append((float(t), i.kind, i.criterion, i.start, i.end, i.pair,
+                             i.frequency, i.branch))
+        return rows
+
+
+def _num(v):
+    return None if v is None or not np.isfinite(v) else float(v)
+
+
+def stability_map(model: PanelModel, dTs, *, lam_max: float = 1200.0, progress=None,
+                  **kwargs) -> StabilityMap:
+    """:func:`stability_along_lambda` at each temperature (the ``(dT, lambda)`` plane).
+
+    Each temperature's state at ``lambda = 0`` is continued from the previous one's (steps
+    of at most 5 C, as :func:`solver.flutter.boundary_over_temperature` does), so the
+    postbuckled branch is kept along the sweep.
+
+    Parameters
+    ----------
+    model : PanelModel
+    dTs : array_like, shape (m,)
+        Temperature rises (deg C), in continuation order, finite, at least one.
+    lam_max : float
+    progress : callable, optional
+        Called with the number of temperatures done.
+    **kwargs
+        Passed to :func:`stability_along_lambda`.
+
+    Returns
+    -------
+    StabilityMap
+    """
+    from .static import static_path
+
+    dTs = np.asarray(dTs, dtype=float).ravel()
+    if dTs.size == 0 or not np.all(np.isfinite(dTs)):
+        raise SmahcInputError("dT", "must be a non-empty list of finite numbers")
+    if isinstance(lam_max, bool) or not np.isfinite(lam_max) or lam_max <= 0:
+        raise SmahcInputError("lam_max", f"must be a positive finite number (got {lam_max!r})")
+    scans, log = [], []
+    W, prev = None, 0.0
+    with blas_threads(1):
+        for i, dT in enumerate(dTs):
+            values = np.linspace(prev, dT, max(1, int(np.ceil(abs(dT - prev) / 5.0))) + 1)
+            path = static_path(model, values, "dT", W0=W)
+            st = path.states[-1]
+            if st.converged:
+                W, prev = st.W, float(dT)
+                s = stability_along_lambda(model, float(dT), lam_max=lam_max, W0=st.W,
+                                           **kwargs)
+                if _is_postbuckled(model, W) and not s.postbuckled:
+                    from dataclasses import replace
+
+                    s = replace(s, postbuckled=True)
+                scans.append(s)
+            else:
+                scans.append(None)
+                log.append(f"dT = {dT:g}: static state at lambda = 0 did not converge")
+            if progress is not None:
+                progress(i + 1)
+    return StabilityMap(dTs, float(lam_max), tuple(scans), tuple(log))
+
+
+#: colours of the map's regions
+MAP_COLOURS = {"coalescence": "#f6c177", "damped": "#d1495b", "divergence": "#6a4c93",
+               "fold": "#7f7f7f"}
+
+
+def plot_stability_map(smap: StabilityMap, path, *, title: str = "",
+                       criterion: str = "damped"):
+    """PNG of the ``(dT, lambda)`` plane (Dowell-style stability diagram).
+
+    Stable: white; flutter under the coalescence criterion only: light orange; flutter
+    under the damped criterion: red; divergence: purple; beyond a fold (the branch from
+    ``lambda = 0`` is lost: snap-through): grey hatching from the fold up, the intervals of
+    the branch the panel snaps onto drawn over it; a fold: a black marker. The line is the
+    first instability under ``criterion``.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.patches as mpatches
+    import matplotlib.pyplot as plt
+
+    from smahc_env.plots import save_figure
+
+    dT = np.asarray(smap.dT, dtype=float)
+    order = np.argsort(dT)
+    ds = np.diff(dT[order])
+    half = 0.5 * (np.min(ds[ds > 0]) if np.any(ds > 0) else 5.0)
+    fig, ax = plt.subplots(figsize=(7.0, 4.6))
+    top = smap.lam_max
+    for t, s in zip(dT, smap.scans, strict=True):
+        if s is None:
+            ax.add_patch(mpatches.Rectangle((t - half, 0), 2 * half, top, color="#dddddd",
+                                            hatch="xx", fill=False))
+            continue
+        for i in s.intervals:
+            end = top if i.end is None else min(i.end, top)
+            if i.kind == "fold":
+                if i.end is None:
+                    ax.add_patch(mpatches.Rectangle((t - half, i.start), 2 * half,
+                                                    top - i.start, facecolor="#e6e6e6",
+                                                    edgecolor=MAP_COLOURS["fold"], hatch="//",
+                                                    lw=0))
+                else:
+                    ax.add_patch(mpatches.Rectangle((t - half, i.start), 2 * half,
+                                                    top - i.start, facecolor="none",
+                                                    edgecolor=MAP_COLOURS["fold"], hatch="//",
+                                                    lw=0, alpha=0.5))
+                continue
+        for kind, crit in (("flutter", "coalescence"), ("flutter", "damped"),
+                           ("divergence", None)):
+            for i in s.intervals:
+                if i.kind != kind or i.criterion != crit:
+                    continue
+                end = top if i.end is None else min(i.end, top)
+                colour = MAP_COLOURS["divergence" if kind == "divergence" else crit]
+                ax.add_patch(mpatches.Rectangle((t - half, i.start), 2 * half,
+                                                max(end - i.start, top * 2e-3), color=colour,
+                                                lw=0))
+        for i in s.intervals:
+            if i.kind == "fold":
+                ax.plot([t], [i.start], "k_", ms=10, mew=2)
+    lam_cr = smap.lambda_cr(criterion)
+    ax.plot(dT[order], lam_cr[order], "k-", lw=1.0, label=f"first instability ({criterion})")
+    handles = [mpatches.Patch(color=MAP_COLOURS["coalescence"], label="flutter (coalescence)"),
+               mpatches.Patch(color=MAP_COLOURS["damped"], label="flutter (damped)"),
+               mpatches.Patch(color=MAP_COLOURS["divergence"], label="divergence"),
+               mpatches.Patch(facecolor="#e6e6e6", edgecolor=MAP_COLOURS["fold"], hatch="//",
+                              label="beyond a fold"),
+               plt.Line2D([], [], color="k", marker="_", ls="", ms=10, mew=2, label="fold")]
+    handles.append(ax.get_lines()[-1])
+    ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.9)
+    ax.set_xlim(dT.min() - half, dT.max() + half)
+    ax.set_ylim(0, top)
+    ax.set_xlabel(r"$\Delta T$ (C)")
+    ax.set_ylabel(r"$\lambda$")
+    ax.set_title(title or "stability map")
+    out = save_figure(fig, path)
+    plt.close(fig)
+    return out

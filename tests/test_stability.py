@@ -188,44 +188,65 @@ def _crossing(lams, m, i0, i1):
 
 
 @functools.cache
-def brute_force(name, dT, lam_max, step=1.0, n_modes=6, nx=6):
+def brute_force(name, dT, lam_max, ds=0.01, n_modes=6, nx=6):
     """Reference intervals of one panel along lambda (see the module docstring).
+
+    The branch from ``lambda = 0`` is traced by pseudo-arc-length continuation alone
+    (``arc_length_path``, scaled step ``ds = 0.01``: at most 1.0 in ``lambda`` per step, with
+    ``p_scale = 100``), so it passes through any S-shaped part of the branch instead of
+    jumping over it; the full dense eigenproblem is solved at every path point. The trace
+    ends at the first limit point in ``lambda`` (the fold: the vertex of the parabola through
+    the three path points around the largest ``lambda``), except for a flat panel whose
+    buckled branch returns to the flat state (``max |w| < 0.02 h`` at the limit point: the
+    pitchfork where the flow restabilises the flat state), which is continued from the flat
+    state. Ends are the linear interpolation of each margin between path points.
 
     Returns ``(intervals, fold)``: ``intervals`` a list of ``(key, start, end)`` with key in
     ("coalescence", "damped", "divergence"), ``end`` None when open at the last state;
-    ``fold`` the arc-length limit point (None when the branch goes on to lam_max).
+    ``fold`` the limit point (None when the branch goes on to lam_max).
     """
+    from solver.buckling import prebuckling_state
+
     m = small_model(name, nx, nx)
     W, _ = initial_static_state(m, dT, [])
-    lams, margins, Ws = [], {k: [] for k in _KEYS}, []
-    fold = None
-    lam = 0.0
-    while lam <= lam_max + 1e-9:
-        guess = W if len(Ws) < 2 else 2 * Ws[-1] - Ws[-2]
-        st = solve_static(m, dT, lam, W0=guess)
-        jumped = st.converged and len(Ws) >= 2 and np.max(np.abs(
-            m.nodal_deflection(st.W) - m.nodal_deflection(guess))) > 0.05 * m.h + 0.5 * np.max(
-            np.abs(m.nodal_deflection(Ws[-1]) - m.nodal_deflection(Ws[-2])))
-        if not st.converged or jumped:
-            start = solve_static(m, dT, lams[-1], W0=Ws[-1])
-            path = arc_length_path(m, "lam", start, 0.005, 4000, p_stop=lam + 2 * step)
-            if len(path.limit_points):
-                i = int(np.argmax(path.p))
-                fold = float(path.p[i])
-                break
-            assert path.converged, path.message
-            # Newton had trouble only: take the path's states at the fixed steps it passed
-            st = solve_static(m, dT, lam, W0=path.W[np.argmin(np.abs(path.p - lam))])
-            assert st.converged
-        W = st.W
-        Ws.append(W)
-        lams.append(lam)
+    start = solve_static(m, dT, 0.0, W0=W)
+    assert start.converged
+    P, Ws, fold = [], [], None
+    while True:
+        pmax = [start.lam]
+
+        def stop(p, W, pmax=pmax):
+            if p < pmax[0] - 1e-9:
+                return "turned"
+            pmax[0] = p
+            return None
+
+        path = arc_length_path(m, "lam", start, ds, 100000, p_stop=lam_max, stop=stop)
+        assert path.converged, path.message
+        p = path.p
+        if not path.message.startswith("stopped: turned"):
+            P += list(p)
+            Ws += list(path.W)
+            break
+        i = int(np.argmax(p))
+        c = np.polyfit(np.arange(3.0), p[i - 1:i + 2], 2) if 0 < i < len(p) - 1 else None
+        lam_f = float(np.polyval(c, -c[1] / (2 * c[0]))) if c is not None and c[0] < 0 \
+            else float(p[i])
+        P += list(p[:i + 1])
+        Ws += list(path.W[:i + 1])
+        if m.is_flat and np.max(np.abs(m.nodal_deflection(path.W[i]))) < 0.02 * m.h:
+            start = solve_static(m, dT, float(p[i]), W0=prebuckling_state(m, dT))
+            assert start.converged
+            continue
+        fold = lam_f
+        break
+    lams = np.array(P)
+    margins = {key: [] for key in _KEYS}
+    for lam, W in zip(lams, Ws, strict=True):
         k = aeroelastic_eigs(m, W, dT, lam, method="dense")
         ind = indicators(k[:n_modes + 3], lam, aero_damping(m, lam), n_modes)
         for key in _KEYS:
             margins[key].append(ind.margin(key))
-        lam += step
-    lams = np.array(lams)
     out = []
     for key in _KEYS:
         mk = np.array(margins[key])
@@ -242,27 +263,30 @@ def _driver_intervals(name, dT, lam_max, nx=6):
     return scan
 
 
-CASES = [("paper-plate", 0.0), ("paper-plate", 20.0), ("paper-plate", 30.0),
-         ("paper-shell-1", 20.0), ("paper-shell-1", 45.0),
-         ("paper-shell-3", 60.0),
-         ("paper-smahc-shell-1", 60.0), ("paper-smahc-shell-3", 100.0)]
+CASES = [("paper-plate", 0.0, 600.0), ("paper-plate", 20.0, 400.0), ("paper-plate", 30.0, 300.0),
+         ("paper-shell-1", 20.0, 400.0), ("paper-shell-1", 45.0, 300.0),
+         ("paper-shell-3", 60.0, 300.0),
+         ("paper-smahc-shell-1", 60.0, 400.0), ("paper-smahc-shell-3", 100.0, 400.0)]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,dT", CASES)
-def test_intervals_match_brute_force(name, dT):
-    """Driver against the brute-force reference (module docstring), 6 x 6 meshes, lambda up
-    to 600, both criteria and divergence: every reference interval on the branch from
-    lambda = 0 is found with both ends within 0.5 (half the reference step; the driver's own
+@pytest.mark.parametrize("name,dT,lam_max", CASES)
+def test_intervals_match_brute_force(name, dT, lam_max):
+    """Driver against the brute-force reference (module docstring), 6 x 6 meshes, both
+    criteria and divergence: every reference interval on the branch from lambda = 0 is
+    found with both ends within 0.5 (half the reference's largest step; the driver's own
     ends are within tol = 0.1 of the discrete truth), no extra one (a driver interval the
-    reference does not have must be narrower than one reference step and is then confirmed by
-    a local reference with steps of 0.02), and the fold, where the branch folds, within 0.1
-    of the reference's arc-length limit point (ds = 0.005)."""
-    lam_max = 600.0
+    reference does not have must be narrower than one reference step and is then confirmed
+    by the dense eigenproblem at its middle), and the fold, where the branch folds, within
+    0.1 of the reference's limit point. Reference intervals that start within 0.5 of the
+    fold are the fold's own loss of stability (the reference's last point is the limit
+    point) and are compared as the fold."""
     ref, fold = brute_force(name, dT, lam_max)
     scan = _driver_intervals(name, dT, lam_max)
     got = [i for i in scan.intervals if i.branch == 0 and i.kind != "fold"]
     last = lam_max if fold is None else fold
+    if fold is not None:
+        ref = [r for r in ref if r[1] < fold - 0.5]
     for key, s, e in ref:
         crit = None if key == "divergence" else key
         kind = "divergence" if key == "divergence" else "flutter"

@@ -8,6 +8,20 @@
     ``--plot`` draws the boundary against ``dT``; ``--sweep-plot PREFIX`` draws, for the
     first temperature, the eigenvalue-vs-lambda coalescence curve (Fig. 9) and the V-g
     style damping curve as ``PREFIX_coalescence.png`` and ``PREFIX_damping.png``.
+    ``lambda_cr`` / ``lambda_cr_damped`` are the first instability of any kind (flutter,
+    fold, divergence) under each criterion; ``intervals`` lists, per temperature, every
+    unstable interval found (``{"kind", "criterion", "start", "end", "pair", ...}``, ``end``
+    null when open at ``lam_max``) up to where the scan stopped (``lambda_scanned``: once
+    both criteria have an interval, or ``lam_max`` with ``--complete``); ``lambda_fold`` the
+    first fold of the aerostatic branch.
+
+``smahc stability-map CONFIG --dT 0:120:5 [--lam-max L] [--criterion ...] [--plot F.png]
+[--csv F] [--json]``
+    Every unstable interval of ``lambda`` in ``[0, lam_max]`` at each temperature
+    (:func:`solver.stability.stability_map`): ``{"dT", "intervals", "lambda_cr",
+    "lambda_cr_coalescence", "lambda_cr_damped", "lambda_fold", "status", ...}``;
+    ``--plot`` draws the ``(dT, lambda)`` plane (stable, flutter under each criterion,
+    divergence, beyond a fold), ``--csv`` writes one row per interval.
 """
 
 from __future__ import annotations
@@ -22,6 +36,7 @@ from smahc_env.commands import (
     positive_float,
     temperature_spec_arg,
 )
+from solver.errors import SmahcInputError
 
 __all__ = ["register"]
 
@@ -34,7 +49,8 @@ def _flutter(args) -> dict:
     model = build_model(cfg)
     dTs = np.asarray(args.dT, dtype=float)
     res = boundary_over_temperature(model, dTs, criterion=args.criterion, tol=args.tol,
-                                    lam_max=args.lam_max, n_modes=args.modes)
+                                    lam_max=args.lam_max, n_modes=args.modes,
+                                    complete=args.complete)
     out = {
         "dT": dTs,
         "lambda_cr": [r.lambda_cr for r in res],
@@ -43,6 +59,11 @@ def _flutter(args) -> dict:
         "omega_cr": [r.omega_cr for r in res],
         "status": [r.status for r in res],
         "pair": [list(r.pair) if r.pair else None for r in res],
+        "lambda_fold": [r.lambda_fold for r in res],
+        "lambda_flutter": [r.lambda_flutter for r in res],
+        "lambda_scanned": [r.lambda_scanned for r in res],
+        "intervals": [[i.to_dict() for i in r.intervals] for r in res],
+        "static_failure": [r.static_failure for r in res],
         "criterion": args.criterion,
         "tol": args.tol,
         "n_modes": args.modes,
@@ -104,10 +125,67 @@ def _human(r: dict) -> str:
     return "\n".join(lines)
 
 
+def _fmt(v) -> str:
+    return "open" if v is None else f"{v:.2f}"
 
 
+def _stability_map(args) -> dict:
+    from solver.model import build_model
+    from solver.stability import plot_stability_map, stability_map
+
+    if args.lam_max is None or not np.isfinite(args.lam_max) or args.lam_max <= 0:
+        raise SmahcInputError("--lam-max", f"must be a positive finite number (got "
+                              f"{args.lam_max!r})")
+    cfg = config_from_args(args)
+    model = build_model(cfg)
+    dTs = np.asarray(args.dT, dtype=float)
+    bar = None
+    if not args.json:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(dTs), desc="stability-map", unit="dT", leave=False)
+    try:
+        smap = stability_map(model, dTs, lam_max=args.lam_max, tol=args.tol,
+                             n_modes=args.modes,
+                             progress=None if bar is None else (lambda i: bar.update(1)))
+    finally:
+        if bar is not None:
+            bar.close()
+    out = smap.to_dict()
+    out.update(config=cfg.name or str(args.config), criterion=args.criterion, tol=args.tol,
+               n_modes=args.modes, mu_over_M=cfg.aero.mu_over_M,
+               lambda_cr=out[f"lambda_cr_{args.criterion}"])
+    if args.csv:
+        from solver.io import write_atomic
+
+        lines = ["dT,kind,criterion,start,end,pair,frequency,branch"]
+        for t, kind, crit, a, b, pair, freq, br in smap.rows():
+            pr = "" if pair is None else f"{pair[0]}-{pair[1]}"
+            fq = "" if not np.isfinite(freq) else f"{freq:.6g}"
+            lines.append(f"{t:g},{kind},{crit or ''},{a:.6g},{'' if b is None else f'{b:.6g}'},"
+                         f"{pr},{fq},{br}")
+        write_atomic(args.csv, "\n".join(lines) + "\n")
+        out["csv"] = str(args.csv)
+    if args.plot:
+        plot_stability_map(smap, args.plot, criterion=args.criterion,
+                           title=f"{cfg.name or args.config}: stability map "
+                                 f"(mu/M = {cfg.aero.mu_over_M:g})")
+        out["plot"] = str(args.plot)
+    return out
 
 
+def _human_map(r: dict) -> str:
+    lines = [f"{r['config']}: stability along lambda in [0, {r['lam_max']:g}] "
+             f"(first instability under {r['criterion']})",
+             "   dT  lambda_cr  intervals"]
+    for t, lc, ivs, st in zip(r["dT"], r["lambda_cr"], r["intervals"], r["status"],
+                              strict=True):
+        txt = "; ".join(f"{i['kind']}{'/' + i['criterion'] if i['criterion'] else ''} "
+                        f"[{_fmt(i['start'])}, {_fmt(i['end'])}]" for i in ivs) or "stable"
+        if st != "complete":
+            txt += f" ({st})"
+        lines.append(f"{t:6.1f}  {_fmt(lc):>9}  {txt}")
+    return "\n".join(lines)
 
 
 def register(subparsers) -> None:
@@ -125,3 +203,22 @@ def register(subparsers) -> None:
     p.add_argument("--csv", default=None, help="write the boundary as CSV")
     p.add_argument("--sweep-plot", dest="sweep_plot", default=None,
                    help="PREFIX for the coalescence and damping plots at the first dT")
+    p.add_argument("--complete", action="store_true",
+                   help="scan all of [0, lam-max] (every interval), not only up to the first "
+                        "boundaries")
+
+    q = add_command(subparsers, "stability-map", func=_stability_map, human=_human_map,
+                    help="every unstable interval of lambda over a range of dT (stability map)")
+    add_config_argument(q)
+    q.add_argument("--dT", type=temperature_spec_arg("--dT"), default=(0.0,),
+                   help="temperature rises: '0:120:5', '0,10,20' or '40' (default 0)")
+    q.add_argument("--lam-max", dest="lam_max", type=positive_float, default=1200.0,
+                   help="end of the scan in lambda (default 1200)")
+    q.add_argument("--criterion", choices=("coalescence", "damped"), default="coalescence",
+                   help="criterion of lambda_cr and of the plot's line")
+    q.add_argument("--tol", type=positive_float, default=0.1,
+                   help="bracket width of the interval ends in lambda")
+    q.add_argument("--modes", type=int_at_least(2), default=6,
+                   help="lowest eigenvalues the criteria consider (default 6)")
+    q.add_argument("--plot", default=None, help="PNG of the (dT, lambda) plane")
+    q.add_argument("--csv", default=None, help="write one row per interval as CSV")
