@@ -46,7 +46,8 @@ Algorithm
 3. **Failures of the continuation.** The converged states the tracker found before a
    failure are all evaluated (the last one before the failure included). A flat panel
    whose buckled branch rejoins the flat state takes the flat state when it is stable
-   there. Otherwise arc-length continuation starts from the last converged state: a limit
+   there. Otherwise arc-length continuation starts from the last converged state: its
+   states up to the largest ``lambda`` are evaluated as well, and a limit
    point in ``lambda`` is a fold (``lambda_fold``: the vertex of the parabola through the
    three path points around the largest ``lambda``); a path that goes on in ``lambda``
    without turning (Newton only had trouble) resumes the natural continuation; a
@@ -715,6 +716,14 @@ class _Scanner:
         else:
             lam_f = float(P[i])
         lam_f = max(lam_f, last.lam)
+        # the path's states up to the fold are converged states of this branch: watched too
+        for j in range(1, i + 1):
+            if P[j] > pts[-1].lam + 1e-9:
+                Wj = path.W[j].copy()
+                Wj.setflags(write=False)
+                tr._add(float(P[j]), Wj, last.branch)
+                pts.append(self.ev.point(Wj, float(P[j]), last.branch, pts[-1]))
+        last = pts[-1]
         if not np.isfinite(self.lambda_fold):
             self.lambda_fold, self.fold_path = lam_f, path
         self.log.append(f"fold of the aerostatic branch at lambda = {lam_f:.6g} (arc length: "

@@ -357,3 +357,58 @@ def test_bad_input():
         with pytest.raises(SmahcInputError) as e:
             stability_along_lambda(m, 0.0, **kw)
         assert e.value.field == field
+
+
+# ----------------------------------------------------------------------------- issue 20 case
+@pytest.mark.slow
+def test_issue_case_paper_shell_1_bicubic_first_instability_below_220():
+    """Issue 20: paper-shell-1, nx = ny = 12, membrane bicubic, mu/M = 0.01, dT = 40. The
+    former grid driver answered static_not_converged (no state beyond 229.9); the issue found
+    by continuation in steps of 5 that the branch goes on smoothly (centre deflection 0.25 h
+    at lambda = 210) and that the full problem already has a complex pair below 220. Now the
+    first instability under both criteria is a flutter interval starting below 220 (measured
+    207.7 coalescence, 209.6 damped: modes 3 and 4 merge before the lowest pair). Checked
+    independently: at lambda_cr_damped + 1 the static state (Newton from the scan's nearest
+    state) has the issue's centre deflection at lambda = 210 within 0.03 h (same branch) and
+    the dense full eigenproblem has Re(Omega) > 0 among the lowest six roots."""
+    from solver.flutter import growth_rates
+
+    cfg = with_overrides(load_config("paper-shell-1"), {"mesh.nx": 12, "mesh.ny": 12,
+                                                         "mesh.membrane": "bicubic",
+                                                         "aero.mu_over_M": 0.01})
+    m = build_model(cfg)
+    r = flutter_boundary(m, 40.0, criterion="damped")
+    assert r.status == "flutter"
+    assert r.lambda_cr < 220.0 and r.lambda_cr_damped < 220.0
+    assert r.intervals and min(i.start for i in r.intervals) < 220.0
+    lam = r.lambda_cr_damped + 1.0
+    W = None
+    from solver.stability import stability_along_lambda as sal
+
+    scan = sal(m, 40.0, lam_max=lam + 1.0)
+    lam_i, W = scan.state_near(lam)
+    st = solve_static(m, 40.0, lam, W0=W)
+    assert st.converged
+    assert abs(st.w_center_over_h - 0.25) < 0.03, st.w_center_over_h
+    k = aeroelastic_eigs(m, st.W, 40.0, lam, method="dense")[:6]
+    assert growth_rates(k, aero_damping(m, lam))[0].max() > 0
+
+
+def test_shell_fold_with_snap_through_confirmed_by_arc_length():
+    """paper-shell-1 (preset mesh) at dT = 45: the aerostatic branch folds (the docstring of
+    solver.flutter: lambda ~ 227). Kind 'fold', the arc-length path's largest lambda within
+    0.05 of lambda_fold and a limit point on it, the last converged state of the branch within
+    0.5 below the fold, and the path reaches a remote branch going on past the fold, which
+    the scan then maps (branch 1): the fold interval is the snap-through point."""
+    m = build_model("paper-shell-1")
+    scan = stability_along_lambda(m, 45.0, lam_max=300.0)
+    folds = [i for i in scan.intervals if i.kind == "fold"]
+    assert len(folds) == 1
+    f = folds[0]
+    assert 220.0 < f.start < 235.0
+    assert f.end == f.start and f.verified
+    path = scan.fold_path
+    assert len(path.limit_points) >= 1 and abs(np.max(path.p) - f.start) < 0.05
+    assert 0 <= f.start - f.start_bracket[0] < 0.5
+    assert path.message == "stopped: remote"
+    assert np.any(scan.branch == 1) and scan.lam[scan.branch == 1].min() >= f.start - 1e-9
