@@ -1035,9 +1035,10 @@ def flutter_boundary(model: PanelModel, dT: float = 0.0, *, criterion: str = "co
         Full eigensolver (``auto``: dense for ``n_b <= 400``).
     scan : {"intervals", "grid"}
         ``"intervals"`` (default): :func:`solver.stability.stability_along_lambda`, an
-        adaptive step (at most ``min(lam_step, 25)``) with the margins at every converged
-        state and arc length through folds; ``"grid"``: the former driver (margins on the
-        grid ``0, lam_step, ...`` only; kept for comparison).
+        adaptive step (at most ``lam_step``, the former grid's step; the stability map
+        uses 25) with the margins at every converged state and arc length through
+        folds; ``"grid"``: the former driver (margins on the grid ``0, lam_step, ...``
+        only; kept for comparison).
     complete : bool
         ``scan="intervals"`` only: scan all of ``[0, lam_max]`` (every interval) instead
         of stopping once both criteria have an interval.
@@ -1064,7 +1065,7 @@ def flutter_boundary(model: PanelModel, dT: float = 0.0, *, criterion: str = "co
         st = stability_along_lambda(model, float(dT), lam_max=float(lam_max), tol=float(tol),
                                     n_modes=int(n_modes), im_tol=float(im_tol), W0=W0,
                                     n_basis=int(n_basis), method=method,
-                                    dlam_max=float(min(lam_step, 25.0)),
+                                    dlam_max=float(lam_step),
                                     dlam_min=float(min(0.05, lam_step)),
                                     stop_after=None if complete else CRITERIA)
         return result_from_scan(model, st, criterion)

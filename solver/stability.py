@@ -300,6 +300,7 @@ class _Point:
     vecs: np.ndarray     # bending vectors (n_b, n_track)
     labels: np.ndarray   # mode label of each sorted eigenvalue (n_track,)
     mon: np.ndarray      # monitored margins (fixed length)
+    mac: np.ndarray | None = None  # MAC with the previous point (n_track, n_track)
 
 
 def _monitored(ind, n_modes: int) -> np.ndarray:
@@ -349,8 +350,12 @@ class _Evaluator:
             return _full_eigs(lin, lam, nt, self.method), None
         P = self._basis(W)
         self.count["proj"] += 1
-        Kr = lin.reduce(P.V)
-        A = (Kr + lam * P.Ar) / self.model.omega0**2
+        hit = P._reduced.get(id(lin))
+        if hit is None or hit[0] is not lin:  # V' Kbar_tan V once per state and basis
+            if len(P._reduced) > 256:
+                P._reduced.clear()
+            hit = P._reduced[id(lin)] = (lin, lin.reduce(P.V))
+        A = (hit[1] + lam * P.Ar) / self.model.omega0**2
         if vectors:
             k, y = sla.eig(A, check_finite=False)
             order = np.lexsort((k.imag, k.real))[:nt]
@@ -366,6 +371,7 @@ class _Evaluator:
     def point(self, W, lam, branch, prev=None):
         k, phi = self.eigs(W, lam, vectors=True)
         ind = indicators(k, lam, aero_damping(self.model, lam), self.n_modes, self.im_tol)
+        mac = None
         if prev is None or prev.branch != branch:
             labels = np.arange(len(k))
         else:
@@ -373,7 +379,8 @@ class _Evaluator:
             _, col = linear_sum_assignment(-mac)
             labels = np.empty(len(k), dtype=int)
             labels[col] = prev.labels
-        return _Point(float(lam), W, branch, ind, k, phi, labels, _monitored(ind, self.n_modes))
+        return _Point(float(lam), W, branch, ind, k, phi, labels, _monitored(ind, self.n_modes),
+                      mac)
 
 
 def _ambiguous(prev: _Point, cur: _Point, M, n_modes: int, mac_min: float,
@@ -382,7 +389,7 @@ def _ambiguous(prev: _Point, cur: _Point, M, n_modes: int, mac_min: float,
     eigenvalue is not within ``cluster`` (relative) of another one."""
     if prev.branch != cur.branch:
         return False
-    mac = _mac(prev.vecs, cur.vecs, M)
+    mac = cur.mac if cur.mac is not None else _mac(prev.vecs, cur.vecs, M)
     best = mac.max(axis=0)
     k = cur.kbar
     for j in range(min(n_modes, len(k))):
@@ -505,6 +512,7 @@ class _Scanner:
         self.fold_path = None
         self.lambda_fold = float("nan")
         self.stopped_at = None
+        self._seen: set = set()
 
     # -- helpers
     def _stable_full(self, W, lam):
@@ -566,7 +574,7 @@ class _Scanner:
         ev, tr = self.ev, self.tracker
         pts: list[_Point] = [ev.point(W0, lam0, label)]
         self.branches.append(pts)
-        h = min(self.dlam_max, 1.0)
+        h = self.dlam_max  # refused (and cut) at once where the margins move fast
         while pts[-1].lam < self.lam_max:
             if self._stop_early(pts):
                 break
@@ -598,9 +606,9 @@ class _Scanner:
     def _stop_early(self, pts):
         if not self.stop_after or len(pts) < 2:
             return False
-        seen = {key: any(p.ind.flag(key) or p.ind.divergent for p in pts[1:])
-                for key in self.stop_after}
-        if all(seen.values()):
+        ind = pts[-1].ind
+        self._seen.update(key for key in self.stop_after if ind.flag(key) or ind.divergent)
+        if len(self._seen) == len(self.stop_after):
             self.stopped_at = pts[-1].lam
             return True
         return False

@@ -1,0 +1,149 @@
+"""Benchmark the stability driver along lambda (``solver.stability``, issue 20).
+
+Cases:
+
+* ``map/paper-shell-1``: :func:`~solver.stability.stability_map` of the preset mesh (8 x 8,
+  bilinear membrane) at 25 temperatures (0, 5, ..., 120 C) up to ``lambda = 1200``
+  (target: 60 s on 2 cores);
+* ``map/paper-shell-1-bicubic`` (``--bicubic``): the same on the converged mesh
+  (``nx = ny = 12``, bicubic membrane), reported (no target); ``--bicubic-dT`` restricts it
+  to a few temperatures (the figure is then per temperature and extrapolated to 25);
+* ``point/<flat preset>``: one :func:`~solver.flutter.flutter_boundary` at ``dT = 0`` on
+  ``paper-plate`` and ``paper-smahc-plate`` (what ``smahc flutter CFG --dT 0`` runs after
+  building the model), with the new driver (``scan="intervals"``, the default) against the
+  former one in the same process (``scan="grid"``, the code of before issue 20, kept), the
+  two interleaved ``--repeats`` times; medians and the ratio ``new / old`` (target: <= 1).
+
+Each case runs after a warm-up on another temperature (caches filled). The machine is
+shared: the load average (``os.getloadavg``) before and after each case and the CPU count
+are reported.
+
+Run: ``python scripts/bench_stability.py [--repeats 7] [--bicubic] [--bicubic-dT 40,50]
+[--json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+
+def _load() -> list[float]:
+    return [round(v, 2) for v in os.getloadavg()]
+
+
+def bench_map(model, dTs, lam_max=1200.0) -> dict:
+    from solver.stability import stability_map
+
+    stability_map(model, [3.0], lam_max=100.0)  # warm-up: caches
+    load0 = _load()
+    t = time.perf_counter()
+    smap = stability_map(model, dTs, lam_max=lam_max)
+    wall = time.perf_counter() - t
+    n_int = sum(len(s.intervals) for s in smap.scans if s is not None)
+    return {"seconds": wall, "per_temperature": wall / len(dTs), "temperatures": len(dTs),
+            "intervals": n_int, "folds": int(np.sum(np.isfinite(smap.lambda_fold))),
+            "status": [s.status if s is not None else "no_state" for s in smap.scans],
+            "load_before": load0, "load_after": _load()}
+
+
+def bench_point(name: str, repeats: int) -> dict:
+    from solver.flutter import flutter_boundary
+    from solver.model import build_model
+
+    m = build_model(name)
+    flutter_boundary(m, 1.0, lam_max=100.0)
+    flutter_boundary(m, 1.0, lam_max=100.0, scan="grid")
+    load0 = _load()
+    new, old = [], []
+    r_new = r_old = None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        r_old = flutter_boundary(m, 0.0, scan="grid")
+        old.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        r_new = flutter_boundary(m, 0.0)
+        new.append(time.perf_counter() - t)
+    return {"new_median": statistics.median(new), "old_median": statistics.median(old),
+            "ratio_new_over_old": statistics.median(new) / statistics.median(old),
+            "new_all": new, "old_all": old,
+            "lambda_cr": {"new": r_new.lambda_cr, "old": r_old.lambda_cr},
+            "lambda_cr_damped": {"new": r_new.lambda_cr_damped, "old": r_old.lambda_cr_damped},
+            "load_before": load0, "load_after": _load()}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--bicubic", action="store_true")
+    ap.add_argument("--bicubic-dT", default=None,
+                    help="comma-separated temperatures of the bicubic map (default all 25)")
+    ap.add_argument("--no-map", action="store_true", help="skip the preset map")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+
+    from solver.config import load_config, with_overrides
+    from solver.flutter_kernels import blas_threads
+    from solver.model import build_model
+
+    out = {"host": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                    "load_start": _load()}}
+    dTs = np.arange(0.0, 121.0, 5.0)
+    with blas_threads(1):
+        for name in ("paper-plate", "paper-smahc-plate"):
+            out[f"point/{name}"] = bench_point(name, args.repeats)
+            _say(args, f"point/{name}", out[f"point/{name}"])
+        if not args.no_map:
+            out["map/paper-shell-1"] = bench_map(build_model("paper-shell-1"), dTs)
+            _say(args, "map/paper-shell-1", out["map/paper-shell-1"])
+        if args.bicubic:
+            cfg = with_overrides(load_config("paper-shell-1"),
+                                 {"mesh.nx": 12, "mesh.ny": 12, "mesh.membrane": "bicubic"})
+            sub = dTs if not args.bicubic_dT else np.array(
+                [float(v) for v in args.bicubic_dT.split(",")])
+            r = bench_map(build_model(cfg), sub)
+            r["extrapolated_25"] = r["per_temperature"] * 25
+            out["map/paper-shell-1-bicubic"] = r
+            _say(args, "map/paper-shell-1-bicubic", r)
+    out["host"]["load_end"] = _load()
+    if "map/paper-shell-1" in out:
+        out["target_map_60s"] = "met" if out["map/paper-shell-1"]["seconds"] <= 60 else "NOT MET"
+    out["target_point_no_slower"] = {
+        k: ("met" if v["ratio_new_over_old"] <= 1.0 else "NOT MET")
+        for k, v in out.items() if k.startswith("point/")}
+    if args.json:
+        print(json.dumps(out, indent=1, default=float))
+    else:
+        print(f"host: {out['host']}")
+        print(f"targets: map <= 60 s: {out.get('target_map_60s')}; "
+              f"point no slower: {out['target_point_no_slower']}")
+    return 0
+
+
+def _say(args, name, r):
+    if args.json:
+        return
+    if name.startswith("point/"):
+        print(f"{name}: new {r['new_median']:.3f} s, old {r['old_median']:.3f} s, "
+              f"new/old {r['ratio_new_over_old']:.2f} (load {r['load_before']} -> "
+              f"{r['load_after']})", flush=True)
+    else:
+        print(f"{name}: {r['seconds']:.1f} s for {r['temperatures']} temperatures "
+              f"({r['per_temperature']:.2f} s each), {r['intervals']} intervals, "
+              f"{r['folds']} folds (load {r['load_before']} -> {r['load_after']})", flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
