@@ -34,9 +34,12 @@ Results
 -------
 Variables over (one dimension per parameter, in the given order, then ``dT``):
 ``lambda_cr`` (coalescence), ``lambda_cr_damped``, ``lambda_div``, ``omega_cr``,
-``wmax_over_h`` (signed static deflection at ``lambda = 0``), ``lambda_static_limit`` and
-``status`` (string: :class:`solver.flutter.FlutterResult` statuses). NaN wherever a
-point has no such value; ``status`` says why.
+``wmax_over_h`` (signed static deflection at ``lambda = 0``), ``lambda_static_limit``,
+``lambda_fold`` (first fold of the aerostatic branch), ``status`` (string:
+:class:`solver.flutter.FlutterResult` statuses) and ``intervals`` (string: the JSON list of
+every unstable interval found at the point, ``{"kind", "criterion", "start", "end", "pair",
+...}``, :mod:`solver.stability`). NaN wherever a point has no such value; ``status`` says
+why.
 
 Only this module imports dask, and only inside the functions that need it.
 """
@@ -80,10 +83,10 @@ __all__ = [
 ]
 
 #: Version of the task definition and part-file layout (enters every task key).
-SWEEP_FORMAT = 1
+SWEEP_FORMAT = 2
 #: Numeric result variables (each with dims ``(*parameters, "dT")``).
 VARIABLES = ("lambda_cr", "lambda_cr_damped", "lambda_div", "omega_cr", "wmax_over_h",
-             "lambda_static_limit")
+             "lambda_static_limit", "lambda_fold")
 _PART_RE = re.compile(r"^[0-9a-f]{64}\.json$")
 _FLUTTER_DEFAULTS = {"criterion": "damped", "n_modes": 4, "lam_step": 50.0, "lam_max": 3000.0,
                      "tol": 0.1}
@@ -200,6 +203,9 @@ class SweepResult:
         shape = self.plan.shape
         if name == "status":
             return np.array([r["status"] for r in self.results], dtype=str).reshape(shape)
+        if name == "intervals":  # JSON text per point
+            return np.array([[json.dumps(v) for v in r.get("intervals") or [[]] * len(r["status"])]
+                             for r in self.results], dtype=str).reshape(shape)
         vals = [[np.nan if v is None else float(v) for v in r[name]] for r in self.results]
         return np.asarray(vals, dtype=float).reshape(shape)
 
@@ -230,11 +236,14 @@ class SweepResult:
         coords["dT"] = np.asarray(p.dT, dtype=float)
         data = {v: (dims, self.array(v)) for v in VARIABLES}
         data["status"] = (dims, self.array("status"))
+        data["intervals"] = (dims, self.array("intervals"))
         ds = xr.Dataset(data, coords=coords, attrs=self.attrs())
         names = {"lambda_cr": "coalescence flutter boundary, lambda = 2 q a^3 / (beta D110)",
                  "lambda_cr_damped": "damped flutter boundary (Re Omega > 0)",
                  "wmax_over_h": "signed largest |w|/h of the static state at lambda = 0",
-                 "lambda_static_limit": "end of the aerostatic branch below any boundary"}
+                 "lambda_static_limit": "end of the aerostatic branch below any boundary",
+                 "lambda_fold": "first fold of the aerostatic branch (snap-through)",
+                 "intervals": "JSON list of the unstable intervals of lambda at the point"}
         for k, v in names.items():
             ds[k].attrs["long_name"] = v
         ds["dT"].attrs["units"] = "degC (rise above T_ref)"
@@ -250,6 +259,7 @@ class SweepResult:
                 for v in VARIABLES:
                     row[v] = res[v][j]
                 row["status"] = res["status"][j]
+                row["intervals"] = json.dumps((res.get("intervals") or [[]] * (j + 1))[j])
                 out.append(row)
         return out
 
@@ -438,7 +448,8 @@ def run_task(task: SweepTask) -> dict:
     -------
     dict
         JSON-able: ``key``, one list over ``dT`` per variable of :data:`VARIABLES` (None for
-        NaN), ``status``, ``pair``, ``seconds``, ``pid``, ``log``.
+        NaN), ``status``, ``pair``, ``intervals`` (per ``dT`` a list of interval dicts),
+        ``seconds``, ``pid``, ``log``.
     """
     from solver.io import to_jsonable
     from solver.reproduce import boundary_series, limit_blas_threads
@@ -448,6 +459,7 @@ def run_task(task: SweepTask) -> dict:
     s = boundary_series(task.config, task.dT, label=task.config.name, **task.flutter)
     out = {v: getattr(s, v) for v in VARIABLES}
     out.update(key=task.key, status=list(s.status), pair=[list(p) if p else None for p in s.pair],
+               intervals=[list(v) for v in s.intervals] or [[] for _ in s.status],
                seconds=time.perf_counter() - t0, pid=os.getpid(), log=list(s.log))
     return to_jsonable(out)
 

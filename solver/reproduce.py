@@ -353,6 +353,12 @@ class BoundarySeries:
     criterion : str
     n_modes : int
     log : tuple of str
+    intervals : tuple of list of dict
+        Per point, every unstable interval of ``lambda`` found (issue 20:
+        :meth:`solver.stability.StabilityInterval.to_dict`, flutter under each criterion,
+        folds, divergence), up to where the scan stopped.
+    lambda_fold : ndarray, shape (m,)
+        First fold of the aerostatic branch (NaN when none).
     """
 
     label: str
@@ -370,6 +376,8 @@ class BoundarySeries:
     criterion: str
     n_modes: int
     log: tuple
+    intervals: tuple = ()
+    lambda_fold: np.ndarray | None = None
 
     def boundary(self, criterion: str | None = None) -> np.ndarray:
         """``lambda_cr`` or ``lambda_cr_damped`` (default: the series' criterion)."""
@@ -623,8 +631,8 @@ def static_series(source, dTs: Sequence[float], label: str = "",
 def boundary_series(source, dTs: Sequence[float], *, label: str = "",
                     spec: Mapping | None = None, criterion: str = "coalescence",
                     n_modes: int = 4, lam_step: float = 50.0, lam_max: float = 3000.0,
-                    tol: float = 0.1, progress: Callable[[int], None] | None = None
-                    ) -> BoundarySeries:
+                    tol: float = 0.1, progress: Callable[[int], None] | None = None,
+                    complete: bool = False) -> BoundarySeries:
     """Flutter boundary and static state over ``dT`` (paper Figs. 10-11).
 
     The static state at ``lambda = 0`` is continued in ``dT`` from one point to the next
@@ -641,8 +649,9 @@ def boundary_series(source, dTs: Sequence[float], *, label: str = "",
     label : str
     spec : Mapping, optional
         Recorded as ``config``.
-    criterion, n_modes, lam_step, lam_max, tol
-        As :func:`solver.flutter.flutter_boundary`.
+    criterion, n_modes, lam_step, lam_max, tol, complete
+        As :func:`solver.flutter.flutter_boundary` (``complete``: every interval up to
+        ``lam_max``, the stability map, instead of stopping at the first boundaries).
     progress : callable, optional
         Called with the number of points done.
 
@@ -657,7 +666,8 @@ def boundary_series(source, dTs: Sequence[float], *, label: str = "",
     dT = np.asarray(dTs, dtype=float)
     m = len(dT)
     nan = np.full(m, np.nan)
-    lam_cr, lam_d, lam_div, om, wmax, lim = (nan.copy() for _ in range(6))
+    lam_cr, lam_d, lam_div, om, wmax, lim, fold = (nan.copy() for _ in range(7))
+    intervals: list[list] = []
     status: list[str] = []
     pairs: list = []
     switch = np.zeros(m, dtype=bool)
@@ -673,6 +683,7 @@ def boundary_series(source, dTs: Sequence[float], *, label: str = "",
         if not st.converged:
             status.append("static_not_converged")
             pairs.append(None)
+            intervals.append([])
             log.append(f"dT={t:g}: static state at lambda = 0 did not converge ({st.status})")
         else:
             W, prev = st.W, float(t)
@@ -680,7 +691,10 @@ def boundary_series(source, dTs: Sequence[float], *, label: str = "",
             postbuckled = bool(model.is_flat and np.max(np.abs(model.nodal_deflection(W)))
                                > 1e-3 * model.h)
             r = flutter_boundary(model, float(t), criterion=criterion, W0=W, n_modes=n_modes,
-                                 lam_step=lam_step, lam_max=lam_max, tol=tol)
+                                 lam_step=lam_step, lam_max=lam_max, tol=tol,
+                                 complete=complete)
+            intervals.append([i.to_dict() for i in getattr(r, "intervals", ())])
+            fold[i] = getattr(r, "lambda_fold", np.nan)
             s = r.status
             if postbuckled and s == "flutter":
                 s = "flutter_postbuckled"
@@ -695,7 +709,8 @@ def boundary_series(source, dTs: Sequence[float], *, label: str = "",
             progress(i + 1)
     return BoundarySeries(label, dict(spec or (source if isinstance(source, Mapping) else {})),
                           dT, lam_cr, lam_d, lam_div, om, wmax, tuple(status), tuple(pairs),
-                          lim, switch, criterion, int(n_modes), tuple(log))
+                          lim, switch, criterion, int(n_modes), tuple(log), tuple(intervals),
+                          fold)
 
 
 def _static_at(model, dT: float, W0=None):
@@ -1862,12 +1877,33 @@ def _fmt_lam(v, status: str, lim=None, switch: bool = False) -> str:
     v = _f(v)
     if np.isfinite(v):
         return f"{v:.1f}" + ("*" if switch else "") + ("pb" if status == "flutter_postbuckled"
-                                                      else "")
+                                                      else "f" if status == "fold" else "")
     if status == "static_not_converged":
         lim = _f(lim)
         return f"snc(>{lim:.0f})" if np.isfinite(lim) else "snc"
     return {"divergence": "div", "no_flutter_below_lam_max": "none",
             "unstable_at_zero": "unst0"}.get(status, status)
+
+
+def _interval_lines(d: Mapping, keys: Sequence[str]) -> list[str]:
+    """Every interval of each Figs. 10-11 series, one line per temperature (issue 20)."""
+    lines: list[str] = []
+    for k in keys:
+        ser = d[k]
+        ivs = ser.get("intervals") or []
+        if not ivs:
+            continue
+        lines += ["", f"- {ser['label']}:"]
+        for t, row in zip(ser["dT"], ivs, strict=False):
+            txt = "; ".join(
+                f"{i['kind']}{'/' + i['criterion'] if i.get('criterion') else ''} "
+                f"[{_f(i['start']):.1f}, "
+                f"{'open' if i.get('end') is None else format(_f(i['end']), '.1f')}]"
+                + (f" pair {tuple(i['pair'])}" if i.get("pair") else "")
+                + (f" (branch {i['branch']})" if i.get("branch") else "")
+                for i in row) or "none"
+            lines.append(f"  - dT = {float(t):g}: {txt}")
+    return lines
 
 
 def report_markdown(result: ReproduceResult) -> str:
@@ -1935,8 +1971,9 @@ def report_markdown(result: ReproduceResult) -> str:
     if fl:
         grid = sorted({float(t) for k in fl for t in d[k]["dT"]})
         lines += ["", "## Flutter boundaries lambda_cr(dT) (Figs. 10-11)", "",
-                  "`pb`: postbuckled at lambda = 0; `*`: boundary on the flat branch after the "
-                  "aerostatic branch ended; `snc(>L)`: no stable aerostatic state beyond "
+                  "`pb`: postbuckled at lambda = 0; `f`: the first instability is a fold of "
+                  "the aerostatic branch (snap-through); `*`: boundary on the flat branch "
+                  "after the aerostatic branch ended; `snc(>L)`: no stable aerostatic state beyond "
                   "lambda = L (snap-through); `snc`: static state at lambda = 0 not converged.",
                   "", "| dT (C) | " + " | ".join(d[k]["label"] for k in fl) + " |",
                   "|---" * (len(fl) + 1) + "|"]
@@ -1953,6 +1990,13 @@ def report_markdown(result: ReproduceResult) -> str:
                                       (ser.get("lambda_static_limit") or [None] * (j + 1))[j],
                                       bool((ser.get("branch_switch") or [False] * (j + 1))[j])))
             lines.append(f"| {t:g} | " + " | ".join(cells) + " |")
+        more = _interval_lines(d, fl)
+        if more:
+            lines += ["", "### Every unstable interval (issue 20)", "",
+                      "Per temperature, each interval of lambda where the aerostatic state is "
+                      "unstable (flutter under each criterion, fold, divergence; `open`: "
+                      "still unstable where the scan stopped), up to the first boundaries "
+                      "of both criteria (`smahc stability-map` scans to lam_max)."] + more
     f6 = d.get("fig6")
     if f6:
         lines += ["", "## SMAHC static crossovers (Fig. 6)", "",
