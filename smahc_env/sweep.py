@@ -678,7 +678,7 @@ def write_result(result: SweepResult, out: str | Path) -> Path:
     p = check_output_path(out)
     if p.suffix == ".csv":
         buf = io.StringIO()
-        cols = [q.key for q in result.plan.params] + ["dT", *VARIABLES, "status"]
+        cols = [q.key for q in result.plan.params] + ["dT", *VARIABLES, "status", "intervals"]
         w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
         w.writeheader()
         for row in result.rows():

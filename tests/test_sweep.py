@@ -148,7 +148,10 @@ def test_serial_sweep_matches_the_library_and_writes_csv(tmp_path):
     rows = S.read_result(tmp_path / "s.csv")
     assert len(rows) == 2 * len(DT)
     assert list(rows[0]) == ["mesh.nx", "mesh.ny", "sma.prestrain", "dT", *S.VARIABLES,
-                             "status"]
+                             "status", "intervals"]
+    # issue 20: each point's intervals (JSON) are those of the direct call
+    assert [json.loads(r["intervals"]) for r in rows[len(DT):]] == [list(v) for v in
+                                                                    direct.intervals]
 
 
 @pytest.mark.slow
