@@ -717,15 +717,18 @@ class _Scanner:
             self.log.append(why)
             return "static_not_converged", why
         i = int(np.argmax(P))
+        before = i  # path points up to this one lie before the limit point
         if 0 < i < len(P) - 1:
             s = np.arange(3.0)
             c = np.polyfit(s, P[i - 1:i + 2], 2)
             lam_f = float(np.polyval(c, -c[1] / (2 * c[0]))) if c[0] < 0 else float(P[i])
+            if c[0] < 0 and -c[1] / (2 * c[0]) < 1.0:
+                before = i - 1  # the largest lambda is already past the limit point
         else:
             lam_f = float(P[i])
         lam_f = max(lam_f, last.lam)
         # the path's states up to the fold are converged states of this branch: watched too
-        for j in range(1, i + 1):
+        for j in range(1, before + 1):
             if P[j] > pts[-1].lam + 1e-9:
                 Wj = path.W[j].copy()
                 Wj.setflags(write=False)
