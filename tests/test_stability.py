@@ -278,15 +278,17 @@ def test_intervals_match_brute_force(name, dT, lam_max):
     ends are within tol = 0.1 of the discrete truth), no extra one (a driver interval the
     reference does not have must be narrower than one reference step and is then confirmed
     by the dense eigenproblem at its middle), and the fold, where the branch folds, within
-    0.1 of the reference's limit point. Reference intervals that start within 0.5 of the
-    fold are the fold's own loss of stability (the reference's last point is the limit
-    point) and are compared as the fold."""
+    0.1 of the reference's limit point. Intervals of either that start within 0.5 of the
+    fold are the fold's own loss of stability (the lowest pair going unstable as the
+    branch turns, e.g. paper-shell-1 at dT = 45: a damped interval from 230.286, 0.005
+    below the fold, in both) and are compared as the fold."""
     ref, fold = brute_force(name, dT, lam_max)
     scan = _driver_intervals(name, dT, lam_max)
     got = [i for i in scan.intervals if i.branch == 0 and i.kind != "fold"]
     last = lam_max if fold is None else fold
     if fold is not None:
         ref = [r for r in ref if r[1] < fold - 0.5]
+        got = [i for i in got if i.start < fold - 0.5]
     for key, s, e in ref:
         crit = None if key == "divergence" else key
         kind = "divergence" if key == "divergence" else "flutter"
