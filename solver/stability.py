@@ -53,8 +53,9 @@ Algorithm
    without turning (Newton only had trouble) resumes the natural continuation; a
    corrector failure ends the scan with ``static_failure`` (the only case of
    ``"static_not_converged"``). Beyond a fold the path is followed (at most ``arc_steps``
-   steps) until it rises past ``lambda_fold`` again (a remote branch), or goes back below
-   ``lambda_fold / 2`` or ``0`` (no remote branch looked for further).
+   steps, 5 times longer than up to the fold) until it rises past ``lambda_fold`` again (a
+   remote branch), or goes back below ``lambda_fold / 2`` or ``0`` (no remote branch looked
+   for further).
 4. **Interval ends.** Every sign change of a criterion's margin between consecutive
    evaluated states is shrunk on the projected problem (Illinois method, to ``tol / 2``)
    and verified on the full condensed problem (dense ``eig`` for ``n_b <= 400``), the end
@@ -433,7 +434,7 @@ def stability_along_lambda(model: PanelModel, dT: float = 0.0, *, lam_max: float
                            method: str = "auto", dlam_max: float = 25.0,
                            dlam_min: float = 0.05, margin_res: float = 0.02,
                            mac_min: float = 0.9, dw_max: float = 0.02,
-                           stop_after=None, arc_steps: int = 400,
+                           stop_after=None, arc_steps: int = 200,
                            arc_ds: float = 0.02) -> StabilityScan:
     """Every interval of ``lambda`` in ``[0, lam_max]`` where the aerostatic state is unstable.
 
@@ -683,21 +684,34 @@ class _Scanner:
 
         def stop(p, W):
             if p > state["pmax"]:
-                if state["turned"]:
-                    return "remote"
                 state["pmax"] = p
                 if p > target + self.dlam_max:
                     return "through"
             elif p < state["pmax"] - 1e-9 * max(1.0, abs(state["pmax"])):
                 state["turned"] = True
-            if p < 0.0:
-                return "below zero"
-            if state["turned"] and p < 0.5 * state["pmax"]:
-                return "back below half the fold's lambda"
+                return "turned"
             return None
 
-        path = arc_length_path(model, "lam", start, self.arc_ds, self.arc_steps, stop=stop)
+        # 1. small steps up to just past the limit point (where the fold is located)
+        path = arc_length_path(model, "lam", start, self.arc_ds, self.arc_steps, stop=stop,
+                               sparse_above=0)
         P = path.p
+        beyond = None
+        if state["turned"]:
+            # 2. beyond it, steps 5 times longer, until a remote branch rises past the fold
+            def stop2(p, W):
+                if p > state["pmax"]:
+                    return "remote"
+                if p < 0.0:
+                    return "below zero"
+                if p < 0.5 * state["pmax"]:
+                    return "back below half the fold's lambda"
+                return None
+
+            st2 = solve_static(model, self.dT, float(P[-1]), W0=path.W[-1])
+            if st2.converged:
+                beyond = arc_length_path(model, "lam", st2, 5 * self.arc_ds, self.arc_steps,
+                                         direction=-1.0, stop=stop2, sparse_above=0)
         if len(path.limit_points) == 0 or not state["turned"]:
             if path.message.startswith("stopped: through") or (path.converged and P[-1] > target):
                 # Newton had trouble only: resume from the last path point
@@ -737,17 +751,18 @@ class _Scanner:
         last = pts[-1]
         if not np.isfinite(self.lambda_fold):
             self.lambda_fold, self.fold_path = lam_f, path
+        msg = "no path beyond it" if beyond is None else beyond.message
         self.log.append(f"fold of the aerostatic branch at lambda = {lam_f:.6g} (arc length: "
                         f"limit point after the last converged lambda = {last.lam:.6g}; "
-                        f"path {path.message})")
+                        f"path beyond it: {msg})")
         self._close(pts, bi)
-        remote = path.message.startswith("stopped: remote")
+        remote = beyond is not None and beyond.message.startswith("stopped: remote")
         if remote and lam_f < self.lam_max:
-            j = len(P) - 1
-            W_r = path.W[j].copy()
+            j = len(beyond.p) - 1
+            W_r = beyond.W[j].copy()
             W_r.setflags(write=False)
             label = f"beyond-fold-{len(self.branches)}"
-            tr.points.append((float(P[j]), W_r, label))
+            tr.points.append((float(beyond.p[j]), W_r, label))
             W_f = tr.state(lam_f, label)
             if W_f is not None:
                 self.intervals.append(StabilityInterval(
@@ -759,7 +774,7 @@ class _Scanner:
         self.intervals.append(StabilityInterval(
             "fold", None, lam_f, None, None, float("nan"), (last.lam, lam_f),
             (float("nan"), float("nan")), True, bi,
-            "no static state found beyond the fold (arc length: " + path.message + ")"))
+            "no static state found beyond the fold (arc length: " + msg + ")"))
         return "complete", ""
 
     # -- intervals of one branch
