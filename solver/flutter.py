@@ -25,8 +25,8 @@ near ``kbar = 10490`` merge at ``lambda = 39`` with ``|Im kbar| / |kbar| < 2e-3`
 aerodynamic damping suppresses them, but a pure coalescence test would call them
 flutter. The result names the pair that merged.
 
-Algorithm
----------
+Algorithm (``scan="grid"``; the default ``scan="intervals"`` is :mod:`solver.stability`)
+------------------------------------------------------------------------------------------
 Every criterion is the sign of a smooth *margin* (:class:`Indicators`): for the
 coalescence, ``max_j -Re[(k_{j+1} - k_j)^2] / (|k_j| + |k_{j+1}|)^2 - im_tol^2`` over
 adjacent pairs (the discriminant of the merging pair, analytic through the merge);
@@ -68,13 +68,21 @@ with a symmetric layup, but it is a valid continuation only when it is *stable* 
 (no divergence, no coalescence and no damped instability among the lowest modes). At
 ``dT = 30`` it is not: its two lowest eigenvalues have merged into a complex pair
 with negative real part (``kbar = -76 +- 102 i`` at ``lambda = 140``), so past the fold
-no stable static state exists (snap-through into a dynamic motion). Such a point is
-reported ``static_not_converged`` with ``lambda_static_limit`` (the last converged
-``lambda`` on the branch, a lower bound of the fold within ``min(tol/2, 0.5)`` of the
-last failure; 0.08 below the arc-length limit point at ``dT = 30``), never with a
-boundary taken on another branch. The same holds for curved panels whose aerostatic
-branch snaps (``paper-shell-1`` at ``dT = 45``: ``lambda ~ 227``); no fallback is tried
-for them.
+no stable static state exists (snap-through into a dynamic motion). With the default
+``scan="intervals"`` (:mod:`solver.stability`, issue 20) such a point is a ``fold``
+boundary located by arc length (``lambda_fold``, 138.51 at ``dT = 30``); with
+``scan="grid"`` (the former driver, described above) it is reported
+``static_not_converged`` with ``lambda_static_limit`` (the last converged ``lambda`` on
+the branch, a lower bound of the fold within ``min(tol/2, 0.5)`` of the last failure;
+0.08 below the arc-length limit point at ``dT = 30``), never with a boundary taken on
+another branch. The same holds for curved panels whose aerostatic branch snaps
+(``paper-shell-1`` at ``dT = 45``: ``lambda ~ 227``, where the interval scan also follows
+the arc-length path onto the branch the panel snaps onto).
+
+The grid driver evaluates the margins on the grid only and ends the scan at a failed
+static step; it can walk over a window of instability narrower than ``lam_step`` and it
+misses the converged states between the last grid point and a failure (issue 20). The
+interval scan (:func:`solver.stability.stability_along_lambda`) is the default.
 """
 
 from __future__ import annotations
