@@ -828,8 +828,10 @@ class _Scanner:
             inds[x] = r
             return sign * r.margin(key, ref)
 
-        lo_b = a.lam
-        hi_b = b.lam
+        # the full problem's crossing may lie outside the scan's (projected) bracket: search
+        # from the branch's start to lam_max (states beyond the scanned ones are continued)
+        lo_b = min(p[0] for p in tr.points if p[2] == branch)
+        hi_b = self.lam_max
         if b.lam - a.lam <= self.tol:
             fa_f, fb_f = full(a.lam), full(b.lam)
             ok = fa_f is not None and fb_f is not None and fa_f <= 0 < fb_f
