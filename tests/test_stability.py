@@ -412,5 +412,6 @@ def test_shell_fold_with_snap_through_confirmed_by_arc_length():
     path = scan.fold_path
     assert len(path.limit_points) >= 1 and abs(np.max(path.p) - f.start) < 0.05
     assert 0 <= f.start - f.start_bracket[0] < 0.5
-    assert path.message == "stopped: remote"
+    assert path.message == "stopped: turned"  # the path to just past the limit point
+    assert any("path beyond it: stopped: remote" in line for line in scan.log)
     assert np.any(scan.branch == 1) and scan.lam[scan.branch == 1].min() >= f.start - 1e-9
