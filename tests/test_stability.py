@@ -266,7 +266,7 @@ def _driver_intervals(name, dT, lam_max, nx=6):
 CASES = [("paper-plate", 0.0, 600.0), ("paper-plate", 20.0, 400.0), ("paper-plate", 30.0, 300.0),
          ("paper-shell-1", 20.0, 400.0), ("paper-shell-1", 45.0, 300.0),
          ("paper-shell-3", 60.0, 300.0),
-         ("paper-smahc-shell-1", 60.0, 400.0), ("paper-smahc-shell-3", 100.0, 400.0)]
+         ("paper-smahc-shell-1", 160.0, 300.0), ("paper-smahc-shell-3", 200.0, 300.0)]
 
 
 @pytest.mark.slow
