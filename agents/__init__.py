@@ -10,7 +10,9 @@ Modules
                       lag anticipation), ``feedback`` (bang-bang on the sensor amplitude)
 ``agents.evaluate``   fixed-seed evaluation (flutter-free fraction, amplitudes, heating
                       energy, time beyond ``lambda_cr``) and the benchmark table / plots
-``agents.sb3``        PPO / SAC training on the native vector env, saved agents
-                      (``ppo-default``, ``sac-default`` in ``agents/models``)
+``agents.saved``      a saved agent as a controller (``agent.json``, observation
+                      statistics, the policy): ``ppo-default``, ``sac-default`` in
+                      ``agents/models`` or a run directory of ``smahc train``
+``agents.sb3``        PPO / SAC training on the native vector env (writes saved agents)
 ``agents.hyperparams``  default TOML hyperparameters (``ppo.toml``, ``sac.toml``)
 """

@@ -57,6 +57,7 @@ import numpy as np
 from solver.errors import SmahcInputError
 
 from .base import Controller, check_env_overrides
+from .saved import AgentSpec, shipped_agents
 
 __all__ = [
     "DEFAULT_EVAL_SEED",
@@ -385,7 +386,6 @@ def run_episode(env, controller: Controller, seed: int, *,
 def controller_names() -> tuple[str, ...]:
     """Names accepted by :func:`resolve_controller` (shipped agents only when present)."""
     from .baselines import BASELINES
-    from .sb3 import shipped_agents
 
     return tuple(BASELINES) + tuple(shipped_agents())
 
@@ -425,8 +425,6 @@ def resolve_controller(spec):
     s = str(spec)
     if s in BASELINES:
         return (lambda env: make_baseline(s, env)), {}, s
-    from .sb3 import AgentSpec
-
     agent = AgentSpec.locate(s)
     return agent.controller, check_env_overrides(agent.env_overrides), agent.name
 

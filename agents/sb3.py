@@ -26,11 +26,11 @@ deterministic policy runs ``eval.episodes`` episodes from seeds ``eval.seed ..``
 the default environment; seeds held out from training and from the benchmark's);
 ``best`` is the highest flutter-free fraction, ties broken by the least heating energy.
 
-Loading: :class:`AgentSpec` (``AgentSpec.locate("ppo-default")`` or a directory / json /
-zip path) gives an :class:`SB3Controller`.
+Loading: :class:`agents.saved.AgentSpec` (``AgentSpec.locate("ppo-default")`` or a
+directory / json / zip path) gives an :class:`agents.saved.SB3Controller`.
 
-This module and :mod:`smahc_env.sb3` are the only ones importing stable-baselines3/torch;
-importing it is deferred to the functions that need them.
+This module, :mod:`agents.saved` and :mod:`smahc_env.sb3` are the only ones importing
+stable-baselines3/torch; importing it is deferred to the functions that need them.
 """
 
 from __future__ import annotations
@@ -41,7 +41,6 @@ import math
 import shlex
 import time
 import tomllib
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -51,25 +50,17 @@ import numpy as np
 
 from solver.errors import SmahcInputError, real_number
 
-from .base import as_action
+from .saved import ALGOS, NormStats, SB3Controller, _algo_class, physics_keys, standby_temperature
 
 __all__ = [
-    "ALGOS",
-    "AgentModelWarning",
-    "AgentSpec",
-    "NormStats",
-    "SB3Controller",
     "TrainConfig",
     "TrainResult",
     "default_config_path",
     "load_train_config",
-    "shipped_agents",
     "train",
 ]
 
-ALGOS = ("ppo", "sac")
 STRUCTURES = ("direct", "standby")
-MODELS_DIR = Path(__file__).resolve().parent / "models"
 _TOP_KEYS = {"algo", "env_id", "timesteps", "seed", "n_envs", "action_repeat", "time_limit_minutes",
              "parallel", "structure", "env", "normalize", "eval", "checkpoint", "algo_kwargs",
              "policy"}
@@ -247,245 +238,6 @@ def load_train_config(path=None, *, algo: str | None = None, **overrides) -> Tra
     d.update({k: v for k, v in overrides.items() if v is not None})
     d["source"] = str(p)
     return TrainConfig(**d)
-
-
-class AgentModelWarning(UserWarning):
-    """A saved agent is evaluated on a panel model other than the one it was trained on."""
-
-
-# ----------------------------------------------------------------------------- normalisation
-@dataclass(frozen=True, eq=False)
-class NormStats:
-    """Observation normalisation of ``VecNormalize``: ``clip((o - mean)/sqrt(var + eps))``.
-
-    Attributes
-    ----------
-    mean, var : ndarray, shape (dim,)
-    count : float
-    clip_obs, epsilon : float
-    enabled : bool
-        False: observations pass unchanged (``norm_obs = false``).
-    """
-
-    mean: np.ndarray
-    var: np.ndarray
-    count: float
-    clip_obs: float
-    epsilon: float
-    enabled: bool = True
-
-    def __post_init__(self):
-        for name in ("mean", "var"):
-            a = np.array(getattr(self, name), dtype=np.float64).ravel()
-            a.setflags(write=False)
-            object.__setattr__(self, name, a)
-        if self.mean.shape != self.var.shape:
-            raise SmahcInputError("obs_norm", "mean and var have different lengths")
-
-    @classmethod
-    def from_vecnormalize(cls, vn) -> NormStats:
-        rms = vn.obs_rms
-        return cls(rms.mean.copy(), rms.var.copy(), float(rms.count), float(vn.clip_obs),
-                   float(vn.epsilon), bool(vn.norm_obs))
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        o = np.asarray(obs, dtype=np.float64)
-        if not self.enabled:
-            return o.astype(np.float32)
-        return np.clip((o - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip_obs,
-                       self.clip_obs).astype(np.float32)
-
-    def to_dict(self) -> dict:
-        return {"mean": self.mean.tolist(), "var": self.var.tolist(), "count": self.count,
-                "clip_obs": self.clip_obs, "epsilon": self.epsilon, "enabled": self.enabled}
-
-    @classmethod
-    def load(cls, path) -> NormStats:
-        try:
-            d = json.loads(Path(path).read_text())
-            return cls(d["mean"], d["var"], float(d["count"]), float(d["clip_obs"]),
-                       float(d["epsilon"]), bool(d.get("enabled", True)))
-        except (OSError, json.JSONDecodeError, KeyError, TypeError) as exc:
-            raise SmahcInputError("obs_norm", f"cannot read {path}: {exc}") from None
-
-
-# ----------------------------------------------------------------------------- controller
-class SB3Controller:
-    """A trained SB3 policy as a :class:`agents.base.Controller` (deterministic actions).
-
-    Parameters
-    ----------
-    model : stable_baselines3 BaseAlgorithm
-    norm : NormStats
-        Observation statistics of training.
-    action_repeat : int
-        Control intervals per decision (the action is held in between, as in training).
-    observation : tuple of str
-        Observation groups the policy was trained on (its ``env_overrides``).
-    scheduler : ScheduledController, optional
-        ``structure = "standby"``: the policy's action sets the scheduler's stand-by
-        temperature (held over ``action_repeat`` intervals), the scheduler acts.
-    name : str
-    """
-
-    def __init__(self, model, norm: NormStats, *, action_repeat: int = 1,
-                 observation=None, scheduler=None, name: str = "sb3"):
-        self.model = model
-        self.norm = norm
-        self.action_repeat = int(action_repeat)
-        self.scheduler = scheduler
-        self.name = name
-        self.env_overrides = {} if observation is None else {"observation": tuple(observation)}
-        self._k = 0
-        self._a = as_action(-1.0)
-
-    def reset(self, seed=None, info=None) -> None:
-        self._k = 0
-        if self.scheduler is not None:
-            self.scheduler.reset(seed, info)
-
-    def act(self, obs, info) -> np.ndarray:
-        if self._k % self.action_repeat == 0:
-            a, _ = self.model.predict(self.norm(obs), deterministic=True)
-            self._a = as_action(np.asarray(a).reshape(-1)[0])
-        self._k += 1
-        if self.scheduler is None:
-            return self._a
-        self.scheduler.standby = standby_temperature(float(self._a[0]), float(info["T_amb"]),
-                                                     self.scheduler.T_max)
-        return self.scheduler.act(obs, info)
-
-
-def standby_temperature(a: float, T_amb: float, T_max: float) -> float:
-    """Stand-by temperature of the ``standby`` structure: ``T_amb + (a + 1)/2 (T_max - T_amb)``."""
-    a = min(max(a, -1.0), 1.0)
-    return T_amb + 0.5 * (a + 1.0) * max(T_max - T_amb, 0.0)
-
-
-def _algo_class(algo: str):
-    from stable_baselines3 import PPO, SAC
-
-    return {"ppo": PPO, "sac": SAC}[algo]
-
-
-@dataclass(frozen=True)
-class AgentSpec:
-    """A saved agent: ``agent.json`` and the files it names (``model``, ``obs_norm``).
-
-    Attributes
-    ----------
-    path : Path
-        The ``agent.json`` (or ``<name>.json`` of a shipped agent).
-    name : str
-    algo : str
-    action_repeat : int
-    observation : tuple of str
-    meta : dict
-        The whole JSON.
-    """
-
-    path: Path
-    name: str
-    algo: str
-    action_repeat: int
-    observation: tuple
-    meta: dict
-
-    @classmethod
-    def load(cls, path) -> AgentSpec:
-        p = Path(path)
-        try:
-            meta = json.loads(p.read_text())
-        except (OSError, ValueError) as exc:  # ValueError: bad JSON or not UTF-8
-            raise SmahcInputError("controller", f"cannot read agent file {p}: {exc}") from None
-        if not isinstance(meta, dict):
-            raise SmahcInputError("controller", f"{p}: agent file is not a JSON object")
-        for k in ("algo", "model", "obs_norm", "action_repeat", "observation"):
-            if k not in meta:
-                raise SmahcInputError("controller", f"{p}: agent file lacks {k!r}")
-        ar, obs = meta["action_repeat"], meta["observation"]
-        if type(ar) is not int or ar < 1:
-            raise SmahcInputError("controller", f"{p}: action_repeat must be an integer >= 1 "
-                                  f"(got {ar!r})")
-        if not (isinstance(obs, list) and all(isinstance(x, str) for x in obs)):
-            raise SmahcInputError("controller", f"{p}: observation must be a list of group "
-                                  f"names (got {obs!r})")
-        for k in ("algo", "model", "obs_norm"):
-            if not isinstance(meta[k], str):
-                raise SmahcInputError("controller", f"{p}: {k} must be a string "
-                                      f"(got {meta[k]!r})")
-        return cls(p, str(meta.get("name", p.parent.name)), str(meta["algo"]),
-                   int(meta["action_repeat"]), tuple(meta["observation"]), meta)
-
-    @classmethod
-    def locate(cls, spec: str) -> AgentSpec:
-        """A shipped agent name, a run directory (``final/`` inside), a json or a model zip."""
-        shipped = shipped_agents()
-        if spec in shipped:
-            return cls.load(shipped[spec])
-        p = Path(spec)
-        if p.is_dir():
-            for cand in (p / "agent.json", p / "final" / "agent.json"):
-                if cand.is_file():
-                    return cls.load(cand)
-            raise SmahcInputError("controller", f"{p}: no agent.json (nor final/agent.json)")
-        if p.suffix == ".zip" and p.is_file():
-            for cand in (p.with_suffix(".json"), p.parent / "agent.json"):
-                if cand.is_file():
-                    return cls.load(cand)
-            raise SmahcInputError("controller", f"{p}: no agent json next to the model")
-        if p.suffix == ".json" and p.is_file():
-            return cls.load(p)
-        from .baselines import BASELINES
-
-        raise SmahcInputError("controller", f"unknown controller {spec!r}: not one of "
-                              f"{list(BASELINES) + list(shipped)} nor an agent path")
-
-    @property
-    def env_overrides(self) -> dict:
-        return {"observation": self.observation}
-
-    def controller(self, env=None) -> SB3Controller:
-        """Load the model (CPU) and statistics; ``env`` only checks the observation size."""
-        import torch
-
-        torch.set_num_threads(1)
-        base = self.path.parent
-        model = _algo_class(self.algo).load(str(base / self.meta["model"]), device="cpu")
-        norm = NormStats.load(base / self.meta["obs_norm"])
-        if env is not None:
-            got = physics_keys(getattr(env.unwrapped, "core", None))
-            for k, v in got.items():
-                want = self.meta.get(k)
-                if want and v and want != v:
-                    warnings.warn(f"{self.name}: trained on another panel model ({k} "
-                                  f"{want[:12]}..., this environment {v[:12]}...): the solver "
-                                  "or configuration changed since training; retrain for "
-                                  "trustworthy numbers", AgentModelWarning, stacklevel=2)
-            dim = env.observation_space.shape[0]
-            if model.observation_space.shape[0] != dim or norm.mean.size != dim:
-                raise SmahcInputError("controller", f"{self.name}: trained on observations of "
-                                      f"size {norm.mean.size}, the environment gives {dim}")
-        scheduler = None
-        if self.meta.get("structure", "direct") == "standby":
-            if env is None:
-                raise SmahcInputError("controller", f"{self.name}: a 'standby' agent needs the "
-                                      "environment (its flutter table and thermal lag)")
-            from .baselines import ScheduledController
-
-            scheduler = ScheduledController.from_env(env, **self.meta.get("scheduler", {}))
-        return SB3Controller(model, norm, action_repeat=self.action_repeat,
-                             observation=self.observation, scheduler=scheduler, name=self.name)
-
-
-def shipped_agents() -> dict[str, Path]:
-    """``{"ppo-default": path, ...}``: the agents shipped in ``agents/models`` (json present)."""
-    out = {}
-    for algo in ALGOS:
-        p = MODELS_DIR / f"{algo}-default.json"
-        if p.is_file():
-            out[f"{algo}-default"] = p
-    return out
 
 
 # ----------------------------------------------------------------------------- env wrappers
@@ -689,13 +441,6 @@ def _panel_core(venv):
             break
     return None
 
-
-def physics_keys(core) -> dict:
-    """Cache keys of the ROM and the flutter table an environment runs on."""
-    if core is None:
-        return {}
-    return {"rom_key": str(getattr(core.rom, "key", "")),
-            "table_key": str(getattr(core.physics.table, "key", ""))}
 
 
 def code_version() -> dict:

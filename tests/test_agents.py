@@ -310,7 +310,8 @@ def test_learning_smoke_saves_and_reloads_with_normalisation(algo, tmp_path):
     deterministic actions are identical (exact) after reload on 20 observations; a
     reloaded agent evaluated twice on the same seed gives the same numbers.
     """
-    from agents.sb3 import AgentSpec, NormStats, SB3Controller, _algo_class, load_train_config
+    from agents.saved import AgentSpec, NormStats, SB3Controller, _algo_class
+    from agents.sb3 import load_train_config
     from agents.sb3 import train as train_agent
 
     cfg_path = tmp_path / f"{algo}.toml"
@@ -408,7 +409,8 @@ def test_time_limited_run_is_reproduced_by_its_step_count(algo, tmp_path):
     """
     import torch
 
-    from agents.sb3 import _algo_class, load_train_config
+    from agents.saved import _algo_class
+    from agents.sb3 import load_train_config
     from agents.sb3 import train as train_agent
 
     cfg_path = tmp_path / f"{algo}.toml"
@@ -434,7 +436,7 @@ def test_time_limited_run_is_reproduced_by_its_step_count(algo, tmp_path):
 def test_cli_train_writes_a_loadable_agent(tmp_path, capsys):
     """``smahc train --json`` (in process) trains, prints one JSON object and the output
     directory is a valid ``--controller`` path."""
-    from agents.sb3 import AgentSpec
+    from agents.saved import AgentSpec
     from smahc_env.cli import main
 
     cfg_path = tmp_path / "ppo.toml"
@@ -460,7 +462,7 @@ def test_shipped_agent_is_small_loadable_and_documented(name):
     """
     import warnings
 
-    from agents.sb3 import AgentModelWarning, AgentSpec, shipped_agents
+    from agents.saved import AgentModelWarning, AgentSpec, shipped_agents
 
     if name not in shipped_agents():
         pytest.skip(f"{name} is not shipped in agents/models")
@@ -496,7 +498,8 @@ def test_standby_structure_training_wrapper_matches_the_evaluation_controller():
     so with a constant agent action ``a = -0.4`` (stand-by ``T_amb + 0.3 (T_max -
     T_amb)``) the two paths give identical ``T`` traces (exact) over 60 steps.
     """
-    from agents.sb3 import _standby_class, standby_temperature
+    from agents.saved import standby_temperature
+    from agents.sb3 import _standby_class
     from smahc_env.sb3 import SB3VecEnv
 
     kw = {**TINY, "episode_time": 1.0}

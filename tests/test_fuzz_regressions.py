@@ -116,7 +116,7 @@ def test_agent_json_not_utf8(tmp_path):
     """files: damaged agent, agent.json garbled into invalid UTF-8: UnicodeDecodeError
     traceback from ``AgentSpec.load``; ``action_repeat = "x"``: ValueError. Now one
     SmahcInputError naming ``controller``."""
-    from agents.sb3 import AgentSpec
+    from agents.saved import AgentSpec
     from solver.errors import SmahcInputError
 
     p = tmp_path / "agent.json"
