@@ -9,7 +9,8 @@ Modules
 ``agents.baselines``  ``none``, ``max``, ``scheduled`` (boundary-table gain scheduling with
                       lag anticipation), ``feedback`` (bang-bang on the sensor amplitude)
 ``agents.evaluate``   fixed-seed evaluation (flutter-free fraction, amplitudes, heating
-                      energy, time beyond ``lambda_cr``) and the benchmark table / plots
+                      energy, time beyond ``lambda_cr``)
+``agents.benchmark``  several controllers on the same seeds: the table, JSON and plots
 ``agents.saved``      a saved agent as a controller (``agent.json``, observation
                       statistics, the policy): ``ppo-default``, ``sac-default`` in
                       ``agents/models`` or a run directory of ``smahc train``

@@ -246,7 +246,8 @@ def test_benchmark_records_every_controller_on_the_same_seed(tmp_path):
     ``DIR/benchmark.rrd`` with the first episode of each controller under its name; the
     same seed gives the same flight ``lambda(t)`` for both, the controllers' actions
     differ (``none``: -1, ``max``: +1)."""
-    from agents.evaluate import FlutterCriteria, benchmark
+    from agents.benchmark import benchmark
+    from agents.evaluate import FlutterCriteria
 
     crit = FlutterCriteria(amplitude_threshold=0.1, transient=0.01)
     out = benchmark(["none", "max"], out_dir=tmp_path / "b", episodes=2, seed=7,
@@ -264,7 +265,7 @@ def test_benchmark_records_every_controller_on_the_same_seed(tmp_path):
 
 def test_benchmark_rrd_not_a_directory(tmp_path):
     """``--rrd`` naming a file: one clear error naming ``rrd``, nothing written."""
-    from agents.evaluate import benchmark
+    from agents.benchmark import benchmark
     from solver.errors import SmahcInputError
 
     f = tmp_path / "file.rrd"

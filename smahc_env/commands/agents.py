@@ -122,7 +122,7 @@ def _human_evaluate(r: dict) -> str:
 
 # ----------------------------------------------------------------------------- benchmark
 def _benchmark(args) -> dict:
-    from agents.evaluate import benchmark
+    from agents.benchmark import benchmark
 
     names = [c.strip() for c in args.controllers.split(",") if c.strip()] \
         if args.controllers else None
