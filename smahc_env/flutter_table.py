@@ -548,14 +548,19 @@ def check_env_rom(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE,
     h.update(np.ascontiguousarray(table.dT, "<f8").tobytes())
     h.update(np.ascontiguousarray(table.lambda_cr, "<f8").tobytes())
     use_disk = bool(rom.key) and cache is not False and cache is not None
-    name = f"rom-certificate-{h.hexdigest()}.json"
-    path = table_cache_dir(None if cache is True else cache) / name
+    path = None
+    if use_disk:  # cache=False: no disk at all (table_cache_dir takes a directory or None)
+        name = f"rom-certificate-{h.hexdigest()}.json"
+        path = table_cache_dir(None if cache is True else cache) / name
     cert = None
     if use_disk and path.exists():
         try:
             cert = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError):
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
             cert = None
+        if not (isinstance(cert, dict) and isinstance(cert.get("passed"), bool)
+                and "worst_rel_diff" in cert and "at_dT" in cert):
+            cert = None  # damaged or foreign: recompute, never trust it
     if cert is None:
         cert = table_certificate(rom, table, tolerance=tolerance)
         if use_disk:

@@ -193,27 +193,54 @@ def _root():
     return Path(__file__).resolve().parents[1]
 
 
-def test_env_refuses_a_failing_rom():
-    """check_env_rom raises on a ROM whose boundary is off by more than the tolerance, and
-    only warns with allow_uncertified=True (the table here is the FE boundary itself)."""
-    from smahc_env.flutter_table import RomCertificateError, check_env_rom
+@pytest.fixture(scope="module")
+def poor_rom_and_table():
+    """A 2-mode ROM of the family's first 4 x 4 panel and a one-point table holding its FE
+    damped boundary: the ROM misses that boundary by more than 0.1 %."""
+    from solver.flutter import flutter_boundary
 
     case = family_cases()[0]
     model = build_model(load_config(family_config(case, 4, 4)))
     rom = reduce_model(model, n_modes=2, dT_grid=[0.0, 1.0], cache=False)
-    from solver.flutter import flutter_boundary
-
     fe = flutter_boundary(model, 0.0, criterion="damped")
 
     class Table:
         dT = np.array([0.0])
         lambda_cr = np.array([fe.lambda_cr_damped])
 
+    return rom, Table
+
+
+def test_env_refuses_a_failing_rom(poor_rom_and_table):
+    """check_env_rom raises on a ROM whose boundary is off by more than the tolerance, and
+    only warns with allow_uncertified=True (the table here is the FE boundary itself)."""
+    from smahc_env.flutter_table import RomCertificateError, check_env_rom
+
+    rom, Table = poor_rom_and_table
     with pytest.raises(RomCertificateError) as exc:
         check_env_rom(rom, Table(), tolerance=1e-3)
     assert "allow_uncertified_rom" in str(exc.value)
     cert = check_env_rom(rom, Table(), tolerance=1e-3, allow_uncertified=True)
     assert not cert["passed"]
+
+
+def test_env_rom_check_without_disk_and_with_a_forged_certificate(poor_rom_and_table,
+                                                                 tmp_path):
+    """Regression (found by the env warm-up, ``cache=False``): the check then touches no disk
+    instead of raising TypeError; a certificate file that is damaged or forged (a bare
+    ``{"passed": true}``) is recomputed, never trusted."""
+    from smahc_env.flutter_table import RomCertificateError, check_env_rom
+
+    rom, Table = poor_rom_and_table
+    cert = check_env_rom(rom, Table(), tolerance=1e-3, allow_uncertified=True, cache=False)
+    assert not cert["passed"]
+    check_env_rom(rom, Table(), tolerance=1e-3, allow_uncertified=True, cache=tmp_path)
+    files = list(tmp_path.glob("rom-certificate-*.json"))
+    assert len(files) == 1
+    for text in ('{"passed": true}', "{not json", "\udcff"):
+        files[0].write_text(text, errors="surrogateescape")
+        with pytest.raises(RomCertificateError):
+            check_env_rom(rom, Table(), tolerance=1e-3, cache=tmp_path)
 
 
 def test_reproduce_stage_is_registered_and_reported():
