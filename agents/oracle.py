@@ -268,7 +268,7 @@ def episode_problem(env) -> HeatingProblem:
     Reads the scenario trace (with any randomised ``T_amb`` offset), the initial
     temperature and the episode's lag from the environment's panel batch (panel 0).
     """
-    from smahc_env.vector_env import P_T, P_TAU
+    from smahc_env.layout import P_T, P_TAU
 
     base = env.unwrapped
     core = base.core

@@ -59,7 +59,7 @@ def bench_single(kwargs: dict, steps: int, repeats: int) -> dict:
 
     import smahc_env  # noqa: F401
     from smahc_env.env import PanelFlutterEnv
-    from smahc_env.vector_env import P_SKIP
+    from smahc_env.layout import P_SKIP
 
     env = PanelFlutterEnv(**kwargs)
     env.reset(seed=0)

@@ -122,7 +122,7 @@ class PanelRenderer:
 
     def draw_panel(self, core, b: int) -> np.ndarray:
         """The frame of panel ``b`` of a :class:`smahc_env.vector_env.PanelBatch`."""
-        from .vector_env import O_LAM, O_LAMCR, O_T, O_TAMB, O_TCMD
+        from .layout import O_LAM, O_LAMCR, O_T, O_TAMB, O_TCMD
 
         o = core.out[b]
         tr, span = core.T_ref, core.params.T_max - core.T_ref

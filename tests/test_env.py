@@ -484,7 +484,7 @@ def test_info_dict_maps_every_out_column_to_its_key():
     regime "diverged" on a failed integration, else from the margin lambda_cr / lambda
     ("stable" >= 1, "flutter" < 1, "unknown" for NaN); static_converged when the static
     status is 0."""
-    from smahc_env.vector_env import INFO_NAMES, N_OUT, O_MARGIN, O_STATIC, O_STATUS, info_dict
+    from smahc_env.layout import INFO_NAMES, N_OUT, O_MARGIN, O_STATIC, O_STATUS, info_dict
 
     row = np.arange(N_OUT, dtype=float) + 0.5
     row[O_STATUS] = 0.0

@@ -23,8 +23,9 @@ from smahc_env.disturbance import (
     excitation_factor,
 )
 from smahc_env.env import PanelFlutterEnv
+from smahc_env.layout import P_TAU
 from smahc_env.observations import SC_TSPAN
-from smahc_env.vector_env import P_TAU, PanelFlutterVectorEnv
+from smahc_env.vector_env import PanelFlutterVectorEnv
 from solver.errors import SmahcInputError
 
 V1 = "smahc/PanelFlutter-v1"

@@ -17,7 +17,8 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import smahc_env  # noqa: F401
-from smahc_env.vector_env import INFO_KEYS, PanelFlutterVectorEnv
+from smahc_env.layout import INFO_KEYS
+from smahc_env.vector_env import PanelFlutterVectorEnv
 from solver.errors import SmahcInputError
 
 ENV_ID = "smahc/PanelFlutter-v0"
@@ -330,7 +331,7 @@ def test_info_batch_regimes_and_status_names(tiny):
     row: four rows set by hand to stable (margin >= 1), flutter (< 1), unknown (NaN
     margin) and diverged (status 2, whatever the margin), every numeric column and every
     _mask (all True)."""
-    from smahc_env.vector_env import N_INFO, O_MARGIN, O_STATIC, O_STATUS, info_dict
+    from smahc_env.layout import N_INFO, O_MARGIN, O_STATIC, O_STATUS, info_dict
 
     venv = PanelFlutterVectorEnv(num_envs=4, **tiny)
     venv.reset(seed=0)
