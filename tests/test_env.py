@@ -511,7 +511,7 @@ def test_static_zero_shortcut_matches_the_full_test_at_q_zero():
     q = 0: the same verdict for a load-free panel (converged) and a loaded one (not), on
     and between grid nodes and clamped outside; static_newton then returns q = 0 exactly
     or solves the loaded case (R(q_s) ~ 0)."""
-    from smahc_env.vector_env import (
+    from smahc_env.kernel import (
         _static_zero_converged,
         static_newton,
         static_residual_jacobian,

@@ -57,11 +57,11 @@ def test_real_kernels_are_stamped():
     cache directory, as in CI)."""
     from pathlib import Path
 
-    from smahc_env import vector_env
+    from smahc_env import kernel as env_kernel
     from solver.rom import newmark
 
     for kernel, name in [(newmark.panels_run, "solver_rom_newmark.deps"),
-                         (vector_env._step, "smahc_env_vector_env.deps")]:
+                         (env_kernel._step, "smahc_env_kernel.deps")]:
         path = getattr(getattr(kernel, "_cache", None), "cache_path", None)
         assert path is not None
         assert (Path(path) / name).exists()

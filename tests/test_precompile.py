@@ -162,7 +162,7 @@ def test_compile_warms_every_engine_for_a_fresh_process(tmp_path):
             assert a == b or not (sets[a] & sets[b]), (a, b, sets[a] & sets[b])
     assert sets["serial"] == {"solver.rom.newmark.panels_run"}
     assert sets["lanes"] == {"solver.rom.lanes.lanes_run"}
-    assert "smahc_env.vector_env._step" in sets["env"]
+    assert "smahc_env.kernel._step" in sets["env"]
     assert all(n.startswith("smahc_env.") for n in sets["env"]), sets["env"]
     assert all(not _ours(p["load_compiled"]) for p in first["parts"])
 
