@@ -420,7 +420,7 @@ def bench_panel(steps, repeats, numpy_steps):
     a decaying perturbation at 0.8 lambda_cr and the limit cycle at 1.15 lambda_cr (after
     20,000 untimed steps). Default kernel, "predictor" and the numpy baseline, interleaved."""
     from smahc_env.params import make_params
-    from smahc_env.vector_env import load_physics
+    from smahc_env.physics import load_physics
 
     prm = make_params()
     ph = load_physics(prm)
