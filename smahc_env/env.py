@@ -10,9 +10,9 @@ from gymnasium import spaces
 
 from solver.errors import SmahcInputError
 
+from .batch import PanelBatch
 from .layout import O_REWARD, O_TAMB, O_TERMINATED, O_TRUNCATED, info_dict
 from .params import make_params
-from .vector_env import PanelBatch
 
 __all__ = ["PanelFlutterEnv"]
 

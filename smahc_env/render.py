@@ -121,7 +121,7 @@ class PanelRenderer:
         return img
 
     def draw_panel(self, core, b: int) -> np.ndarray:
-        """The frame of panel ``b`` of a :class:`smahc_env.vector_env.PanelBatch`."""
+        """The frame of panel ``b`` of a :class:`smahc_env.batch.PanelBatch`."""
         from .layout import O_LAM, O_LAMCR, O_T, O_TAMB, O_TCMD
 
         o = core.out[b]

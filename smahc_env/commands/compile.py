@@ -3,7 +3,7 @@
 Compiles the Newmark engines (:func:`solver.rom.precompile.precompile`): the shared
 functions and the first engine here, the other engine's helpers and kernel in a worker
 process at the same time; then here the environments' kernel
-(:func:`smahc_env.vector_env.warm_kernels`, part ``env``; ``--no-env`` skips it), which
+(:func:`smahc_env.batch.warm_kernels`, part ``env``; ``--no-env`` skips it), which
 calls the serial engine. Afterwards every process loads them from numba's cache
 (``NUMBA_CACHE_DIR`` when set). Progress lines go to stderr; the result (per part: where,
 seconds, functions compiled) to stdout.
@@ -32,7 +32,7 @@ def _compile(args: argparse.Namespace) -> dict:
 
     extra = ()
     if args.env:
-        from smahc_env.vector_env import warm_kernels
+        from smahc_env.batch import warm_kernels
 
         extra = (("env", warm_kernels),)
     res = precompile(args.engines, jobs=args.jobs, progress=progress, extra=extra)

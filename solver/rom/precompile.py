@@ -24,7 +24,7 @@ files. After the worker ends its parts load here from the cache in well under a 
 and any process (a sweep, the CLI) loads both engines from it (``NUMBA_CACHE_DIR`` when
 set, else next to the sources). Further warm-ups (``extra``) then run here, once every
 engine is in the cache: ``smahc compile`` adds the environments' kernel
-(:func:`smahc_env.vector_env.warm_kernels`, which calls the serial engine; this package does
+(:func:`smahc_env.batch.warm_kernels`, which calls the serial engine; this package does
 not import the environments itself). The FE model has no numba kernels.
 
 ``smahc compile [--engines serial,lanes] [--no-env] [--jobs N] --json`` is the command-line
@@ -335,7 +335,7 @@ def precompile(engines: Sequence[str] = PRECOMPILE_ENGINES, *, jobs: int | None 
     here the first engine's kernel while the worker compiles the other's, which then loads
     here from the cache. With one: all of them here, in that order. Then, here, the
     ``extra`` warm-ups (e.g. ``smahc compile``'s environment kernels, which call the serial
-    engine: :func:`smahc_env.vector_env.warm_kernels`), once every engine is in the cache.
+    engine: :func:`smahc_env.batch.warm_kernels`), once every engine is in the cache.
 
     Parameters
     ----------
