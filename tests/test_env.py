@@ -484,7 +484,7 @@ def test_info_dict_maps_every_out_column_to_its_key():
     regime "diverged" on a failed integration, else from the margin lambda_cr / lambda
     ("stable" >= 1, "flutter" < 1, "unknown" for NaN); static_converged when the static
     status is 0."""
-    from smahc_env.vector_env import INFO_NAMES, N_OUT, O_MARGIN, O_STATIC, O_STATUS, info_dict
+    from smahc_env.layout import INFO_NAMES, N_OUT, O_MARGIN, O_STATIC, O_STATUS, info_dict
 
     row = np.arange(N_OUT, dtype=float) + 0.5
     row[O_STATUS] = 0.0
@@ -511,7 +511,7 @@ def test_static_zero_shortcut_matches_the_full_test_at_q_zero():
     q = 0: the same verdict for a load-free panel (converged) and a loaded one (not), on
     and between grid nodes and clamped outside; static_newton then returns q = 0 exactly
     or solves the loaded case (R(q_s) ~ 0)."""
-    from smahc_env.vector_env import (
+    from smahc_env.kernel import (
         _static_zero_converged,
         static_newton,
         static_residual_jacobian,
