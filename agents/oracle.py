@@ -3,7 +3,7 @@ r"""The oracle: the least heating that safety allows, a linear program per episo
 With the whole episode known in advance (the flight condition ``lambda(t_k)``, ``T_amb(t_k)``
 at the control instants ``t_k = k dt``, the initial temperature ``T_0`` and the thermal
 lag ``tau``), the temperature trajectory follows the environment's exact lag over each
-interval (:mod:`smahc_env.vector_env`, step 2), with ``e = exp(-dt/tau)``::
+interval (:mod:`smahc_env.kernel`, step 2), with ``e = exp(-dt/tau)``::
 
     T_{k+1} = max(e T_k + (1 - e) u_k, T_amb(t_{k+1})),   T_amb(t_k) <= u_k <= T_max,
 

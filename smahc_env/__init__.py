@@ -8,7 +8,12 @@ stable-baselines3 load only on ``gym.make``.
 Modules
 -------
 ``smahc_env.env``          ``PanelFlutterEnv`` (the env docstring has spaces, reward, versions)
-``smahc_env.vector_env``   the native vector env on the batched Newmark kernel
+``smahc_env.vector_env``   the native vector env (``PanelFlutterVectorEnv``)
+``smahc_env.batch``        its batch of panels (``PanelBatch``) and the kernels' warm-up
+``smahc_env.kernel``       the numba step kernel shared by the single and the vector env
+``smahc_env.physics``      the panel's ROM, flutter table and kernel arrays (``load_physics``)
+``smahc_env.layout``       the column layout of the per-panel arrays
+``smahc_env.disturbance``  v1's excitation, sensor noise and domain randomisation
 ``smahc_env.sb3``          a stable-baselines3 ``VecEnv`` over it
 ``smahc_env.cli``          the ``smahc`` command (``main(argv) -> int``)
 ``smahc_env.commands``     its subcommands and shared argument helpers

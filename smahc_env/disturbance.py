@@ -2,7 +2,7 @@ r"""Excitation, sensor noise and domain randomisation of ``smahc/PanelFlutter-v1
 
 Everything here is drawn once per episode at reset, from the environment's own seeded
 generator (``env.np_random``), in the order: the scenario trace, the randomisation, the
-initial perturbation, the excitation, the noise (:meth:`smahc_env.vector_env.PanelBatch.
+initial perturbation, the excitation, the noise (:meth:`smahc_env.batch.PanelBatch.
 reset_panel`). The same seed gives the same episode, bit for bit.
 
 Excitation (:class:`Excitation`): turbulent-boundary-layer pressure, rain-on-the-roof
