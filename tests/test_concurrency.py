@@ -47,7 +47,8 @@ while not os.path.exists(go):
 
 ROM_JOB = WAIT + """
 import hashlib, json
-from solver.rom.reduce import ARRAY_FIELDS, reduce_model
+from solver.rom.model import ARRAY_FIELDS
+from solver.rom.reduce import reduce_model
 rom = reduce_model(sys.argv[2], n_modes=3, cache=sys.argv[3])
 h = {f: hashlib.sha256(getattr(rom, f).tobytes()).hexdigest() for f in ARRAY_FIELDS}
 print(json.dumps({"key": rom.key, "hash": h}))
@@ -80,7 +81,7 @@ def _together(code: str, args_list: list[list[str]], go: Path, timeout: float = 
 
 
 def _rom_hashes(rom) -> dict:
-    from solver.rom.reduce import ARRAY_FIELDS
+    from solver.rom.model import ARRAY_FIELDS
 
     return {f: hashlib.sha256(getattr(rom, f).tobytes()).hexdigest() for f in ARRAY_FIELDS}
 

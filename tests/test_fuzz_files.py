@@ -97,7 +97,7 @@ def rom_file(tmp_path_factory):
 
 
 def _same_rom(a, b) -> bool:
-    from solver.rom.reduce import ARRAY_FIELDS
+    from solver.rom.model import ARRAY_FIELDS
 
     return all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ARRAY_FIELDS)
 

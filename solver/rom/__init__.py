@@ -34,7 +34,7 @@ __all__ = [
 ]
 
 _LAZY = {
-    "ReducedModel": "solver.rom.reduce",
+    "ReducedModel": "solver.rom.model",
     "reduce_model": "solver.rom.reduce",
     "rom_static_state": "solver.rom.static",
     "rom_static_path": "solver.rom.static",

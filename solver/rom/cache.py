@@ -1,6 +1,6 @@
 """On-disk cache of reduced-order models (validated ``.npz`` files).
 
-A :class:`~solver.rom.reduce.ReducedModel` costs seconds to build; the cache keeps it
+A :class:`~solver.rom.model.ReducedModel` costs seconds to build; the cache keeps it
 under ``$SMAHC_CACHE_DIR`` (or ``~/.cache/smahc/rom``) as ``rom-<key>.npz``, where
 ``key`` is the sha256 of
 
@@ -47,6 +47,14 @@ from pathlib import Path
 import numpy as np
 
 from solver.io import write_atomic
+from solver.rom.model import (
+    ALGORITHM_VERSION,
+    ARRAY_FIELDS,
+    FLOAT_FIELDS,
+    INT_FIELDS,
+    STR_FIELDS,
+    ReducedModel,
+)
 
 __all__ = [
     "FORMAT_VERSION",
@@ -134,8 +142,6 @@ def cache_key(config_hash: str, n_modes: int, dT_grid, basis_options: dict) -> s
     """
     import solver
 
-    from .reduce import ALGORITHM_VERSION
-
     grid = np.ascontiguousarray(np.asarray(dT_grid, dtype="<f8"))
     payload = {
         "format_version": FORMAT_VERSION,
@@ -157,8 +163,6 @@ def cache_path(key: str, directory: str | os.PathLike | None = None) -> Path:
 
 
 def _meta(rom) -> dict:
-    from .reduce import FLOAT_FIELDS, INT_FIELDS, STR_FIELDS
-
     meta = {name: getattr(rom, name) for name in FLOAT_FIELDS + STR_FIELDS + INT_FIELDS}
     meta["basis_info"] = rom.basis_info
     meta["certificate"] = rom.certificate
@@ -234,8 +238,6 @@ def _unpack(arrays: dict, path) -> dict:
 
 
 def _serialize(rom) -> bytes:
-    from .reduce import ARRAY_FIELDS
-
     arrays = _pack({name: np.ascontiguousarray(getattr(rom, name), dtype="<f8")
                     for name in ARRAY_FIELDS})
     meta_text = json.dumps(_meta(rom), sort_keys=True, allow_nan=False)
@@ -277,8 +279,6 @@ def load_rom(path: str | os.PathLike, expected_key: str | None = None, *,
     FileNotFoundError
         No file at ``path``.
     """
-    from .reduce import ARRAY_FIELDS, FLOAT_FIELDS, INT_FIELDS, STR_FIELDS, ReducedModel
-
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as z:
