@@ -521,7 +521,7 @@ def test_basis_normalisation_ignores_round_off_ties():
     argmax lets round-off (1e-15 here, BLAS threads in practice) pick either and flips the
     column's sign. The canonical index is the first entry within 1e-6 of the largest, so
     both perturbed copies normalise to the same sign (and argmax would not)."""
-    from solver.rom.reduce import _canonical_index
+    from solver.rom.basis import _canonical_index
 
     w = np.array([0.2, 1.0, -0.5, -1.0, 0.3])
     up, down = w.copy(), w.copy()
@@ -583,7 +583,7 @@ def test_aerostatic_shape_is_the_fe_static_state(models):
     against the modes): the ROM's static state there reproduces the FE deflection at the
     nodes to 1e-6 of its maximum (the state is in the span and the ROM force is the
     projected FE force, so the FE state solves the ROM's equations)."""
-    from solver.rom.reduce import _fe_critical_state
+    from solver.rom.basis import _fe_critical_state
     from solver.rom.static import rom_static_state_at
 
     model = models["paper-shell-1"]

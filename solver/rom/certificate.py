@@ -373,7 +373,7 @@ def _rel(a, b):
 def _fe_has(model, dT, lam, kbar, criterion, g2) -> bool:
     """Does the full FE problem at ``(dT, lam)`` have ``kbar`` (1e-2) satisfying ``criterion``?"""
     from solver.flutter import aeroelastic_eigs
-    from solver.rom.reduce import _fe_static_W
+    from solver.rom.basis import _fe_static_W
 
     try:
         W = _fe_static_W(model, dT, lam, "certificate")
@@ -409,7 +409,7 @@ def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
     -------
     Certificate
     """
-    from solver.rom.reduce import fe_boundary
+    from solver.rom.basis import fe_boundary
 
     entries = []
     fe_results = {} if fe_results is None else fe_results
