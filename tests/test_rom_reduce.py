@@ -23,13 +23,8 @@ import pytest
 from solver.buckling import natural_modes
 from solver.errors import SmahcInputError
 from solver.model import build_model, internal_force, residual, strain_energy
-from solver.rom.reduce import (
-    coefficients_at,
-    default_dT_grid,
-    interpolation_error,
-    reduce_model,
-    reduction_operators,
-)
+from solver.rom.coefficients import coefficients_at, reduction_operators
+from solver.rom.reduce import default_dT_grid, interpolation_error, reduce_model
 from solver.rom.static import rom_static_path, rom_static_state, rom_static_state_at
 from solver.static import condensed_tangent, static_path
 

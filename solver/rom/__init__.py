@@ -3,8 +3,11 @@
 Modules
 -------
 ``solver.rom.reduce``
-    :func:`reduce_model` -> :class:`ReducedModel`: modal basis, exact membrane
-    condensation, the cubic coefficients ``r0, K1, K2, K3`` on a temperature grid.
+    :func:`reduce_model` -> :class:`ReducedModel`: the temperature grid, the (certified)
+    build, through the cache; its pieces are ``solver.rom.basis`` (modal basis and FE
+    shapes), ``solver.rom.coefficients`` (exact membrane condensation, the cubic
+    coefficients ``r0, K1, K2, K3`` at one temperature) and ``solver.rom.model``
+    (:class:`ReducedModel`, ``ALGORITHM_VERSION``).
 ``solver.rom.static``
     :func:`rom_static_state`, :func:`rom_static_path`, :func:`rom_static_state_at`:
     Newton and continuation on the ROM's static equations.

@@ -97,9 +97,10 @@ def cache_dir(directory: str | os.PathLike | None = None) -> Path:
 
 #: files (relative to the ``solver`` package) whose content determines FE results: the
 #: element, assembly, model, laminate and materials, static, buckling and flutter solvers,
-#: the reduction (its builder, basis, and the ROM type with its temperature interpolation),
-#: and the material tables (not the ROM time integration or reporting)
-FE_SOURCE_PATTERNS = ("*.py", "data/*.csv", "rom/reduce.py", "rom/model.py", "rom/basis.py")
+#: the reduction (its builder, basis, coefficients, and the ROM type with its temperature
+#: interpolation), and the material tables (not the ROM time integration or reporting)
+FE_SOURCE_PATTERNS = ("*.py", "data/*.csv", "rom/reduce.py", "rom/model.py", "rom/basis.py",
+                      "rom/coefficients.py")
 _FE_SOURCE_EXCLUDE = ("reproduce.py",)
 
 
