@@ -4,7 +4,7 @@ stamp is missing or a dependency's source changed, and never on an unwritable ca
 
 from __future__ import annotations
 
-from solver.rom.kernel_cache import flush_if_stale
+from solver.rom.kernel_cache import declare_parts, flush_if_stale
 
 
 class _FakeCache:
@@ -37,6 +37,21 @@ def test_flushes_when_missing_or_changed_only(tmp_path):
     assert [k._cache.flushes for k in kernels] == [2, 2]
     # another module's stamp is independent
     assert flush_if_stale(kernels, [dep], "other.deps") is True
+
+
+def test_a_declared_part_of_a_dependency_counts_as_the_dependency(tmp_path):
+    """A module split into parts (``declare_parts``): a kernel listing only the module's file
+    is flushed when a part changes, and not when nothing changed."""
+    dep, part = tmp_path / "dep.py", tmp_path / "part.py"
+    dep.write_text("x = 1\n")
+    part.write_text("y = 1\n")
+    declare_parts(dep, [part])
+    k = _FakeKernel(tmp_path / "cache")
+    assert flush_if_stale([k], [dep], "m.deps") is True
+    assert flush_if_stale([k], [dep], "m.deps") is False
+    part.write_text("y = 2\n")
+    assert flush_if_stale([k], [dep], "m.deps") is True
+    assert k._cache.flushes == 2
 
 
 def test_no_cache_or_unreadable_dependency_is_not_an_error(tmp_path):

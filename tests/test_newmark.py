@@ -19,6 +19,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as hst
 from scipy.special import ellipk
 
+from solver.rom.codes import REMEASURE_EVERY
 from solver.rom.integrator import (
     CubicSystem,
     NewmarkStepper,
@@ -28,7 +29,6 @@ from solver.rom.integrator import (
     potential_energy,
     total_energy,
 )
-from solver.rom.newmark import REMEASURE_EVERY
 
 
 # --------------------------------------------------------------------------- helpers

@@ -57,6 +57,7 @@ import numba
 import numpy as np
 
 from solver.errors import SmahcInputError, real_number
+from solver.rom import codes as _codes
 from solver.rom import lanes as _lanes
 from solver.rom import newmark as _nm
 
@@ -82,9 +83,9 @@ __all__ = [
 
 #: status code -> name, as reported per panel
 STATUS_NAMES = {
-    _nm.STATUS_OK: "ok",
-    _nm.STATUS_NEWTON: "newton_not_converged",
-    _nm.STATUS_NONFINITE: "nonfinite",
+    _codes.STATUS_OK: "ok",
+    _codes.STATUS_NEWTON: "newton_not_converged",
+    _codes.STATUS_NONFINITE: "nonfinite",
 }
 
 #: Jacobian policy name -> kernel mode (see :mod:`solver.rom.newmark`)
@@ -93,10 +94,10 @@ _PAD = 4
 
 #: predictor name -> kernel code
 PREDICTORS = {
-    "linearised": _nm.PREDICTOR_LINEARISED,
-    "adaptive": _nm.PREDICTOR_ADAPTIVE,
-    "extrapolated": _nm.PREDICTOR_EXTRAPOLATED,
-    "constant": _nm.PREDICTOR_CONSTANT,
+    "linearised": _codes.PREDICTOR_LINEARISED,
+    "adaptive": _codes.PREDICTOR_ADAPTIVE,
+    "extrapolated": _codes.PREDICTOR_EXTRAPOLATED,
+    "constant": _codes.PREDICTOR_CONSTANT,
 }
 
 #: the policy ``jacobian="auto"`` picks: with the linearised predictor and the predicted
@@ -108,9 +109,9 @@ AUTO_JACOBIAN = "adaptive"
 
 #: stopping-test name -> kernel code
 STOP_RULES = {
-    "plain": _nm.STOP_PLAIN,
-    "contraction": _nm.STOP_CONTRACTION,
-    "predicted": _nm.STOP_PREDICTED,
+    "plain": _codes.STOP_PLAIN,
+    "contraction": _codes.STOP_CONTRACTION,
+    "predicted": _codes.STOP_PREDICTED,
 }
 
 #: kernels of :meth:`NewmarkStepper.advance` (see its ``engine`` parameter)
@@ -121,10 +122,10 @@ ENGINES = ("auto", "serial", "lanes")
 AUTO_LANES_MIN_BATCH = 64
 
 JACOBIAN_MODES = {
-    "adaptive": _nm.MODE_ADAPTIVE,
-    "full": _nm.MODE_FULL,
-    "predictor": _nm.MODE_PREDICTOR,
-    "reuse": _nm.MODE_REUSE,
+    "adaptive": _codes.MODE_ADAPTIVE,
+    "full": _codes.MODE_FULL,
+    "predictor": _codes.MODE_PREDICTOR,
+    "reuse": _codes.MODE_REUSE,
 }
 
 
@@ -382,7 +383,7 @@ class BatchResult:
     @property
     def all_ok(self) -> bool:
         """True when every panel completed every step."""
-        return bool(np.all(self.status_code == _nm.STATUS_OK))
+        return bool(np.all(self.status_code == _codes.STATUS_OK))
 
     @property
     def newton_iterations_mean(self) -> np.ndarray:
@@ -808,9 +809,9 @@ class NewmarkStepper:
         if engine not in ENGINES:
             raise SmahcInputError("engine", f"expected one of {list(ENGINES)}, got {engine!r}")
         self.engine = engine
-        self._lanes_ok = (self._mode == _nm.MODE_ADAPTIVE
-                          and self._predictor == _nm.PREDICTOR_LINEARISED
-                          and self._stop == _nm.STOP_PREDICTED)
+        self._lanes_ok = (self._mode == _codes.MODE_ADAPTIVE
+                          and self._predictor == _codes.PREDICTOR_LINEARISED
+                          and self._stop == _codes.STOP_PREDICTED)
         self._lane_work = {}
         n = system.N
         npair = system.n_pairs
@@ -826,10 +827,10 @@ class NewmarkStepper:
         self._wpiv = np.zeros((S, n), dtype=np.int64)
         self._wA0iT = np.zeros((S, n, n))
         self._wpiv0 = np.zeros((S, n), dtype=np.int64)
-        self._wvecN = np.zeros((S, _nm.N_VEC_N, n))
-        self._wvecX = np.zeros((S, _nm.N_VEC_X, max(n + npair, npad)))
+        self._wvecN = np.zeros((S, _codes.N_VEC_N, n))
+        self._wvecX = np.zeros((S, _codes.N_VEC_X, max(n + npair, npad)))
         self._rec_dummy = np.zeros((1, n))
-        self._info1 = np.zeros((1, _nm.INFO_SIZE), dtype=np.int64)
+        self._info1 = np.zeros((1, _codes.INFO_SIZE), dtype=np.int64)
 
     def _work(self, w):
         """Work slot ``w``: ``(Kst, A0T, QT, LU, piv, A0iT, piv0, vecN, vecX)`` as
@@ -846,7 +847,7 @@ class NewmarkStepper:
 
     def make_info(self, B):
         """Preallocated ``info`` (B, INFO_SIZE) int64 array for :meth:`advance`."""
-        return np.zeros((B, _nm.INFO_SIZE), dtype=np.int64)
+        return np.zeros((B, _codes.INFO_SIZE), dtype=np.int64)
 
     def _state(self, name, arr, B=None):
         n = self.system.N
@@ -897,7 +898,7 @@ class NewmarkStepper:
                              *works[s], info)
 
         run_chunks(chunk, n_chunks)
-        left = np.flatnonzero(info[:, _nm.INFO_STATUS] == _lanes.STATUS_FALLBACK)
+        left = np.flatnonzero(info[:, _codes.INFO_STATUS] == _lanes.STATUS_FALLBACK)
         if left.size:
             full = (self.dt, n_steps, *self._settings())
             for b in left:
@@ -944,9 +945,9 @@ class NewmarkStepper:
         if info is None:
             info = self.make_info(B)
         elif (not isinstance(info, np.ndarray) or info.dtype != np.int64
-              or info.shape != (B, _nm.INFO_SIZE) or not info.flags.c_contiguous):
+              or info.shape != (B, _codes.INFO_SIZE) or not info.flags.c_contiguous):
             raise SmahcInputError("info", f"expected a C-contiguous int64 array of shape "
-                                          f"({B}, {_nm.INFO_SIZE})")
+                                          f"({B}, {_codes.INFO_SIZE})")
         if B > 0 and n_steps > 0 and self._use_lanes(B):
             self._advance_lanes(q, v, a, T, lam, c, n_steps, info)
         elif B > 0:
@@ -960,12 +961,12 @@ class NewmarkStepper:
 
             run_chunks(chunk, n_chunks)
         return BatchResult(
-            status_code=info[:, _nm.INFO_STATUS],
-            steps_done=info[:, _nm.INFO_STEPS],
-            newton_iterations_max=info[:, _nm.INFO_ITER_MAX],
-            newton_iterations_total=info[:, _nm.INFO_ITER_TOTAL],
-            jacobian_refreshes=info[:, _nm.INFO_REFRESHES],
-            T_clamped=info[:, _nm.INFO_CLAMPED].astype(bool),
+            status_code=info[:, _codes.INFO_STATUS],
+            steps_done=info[:, _codes.INFO_STEPS],
+            newton_iterations_max=info[:, _codes.INFO_ITER_MAX],
+            newton_iterations_total=info[:, _codes.INFO_ITER_TOTAL],
+            jacobian_refreshes=info[:, _codes.INFO_REFRESHES],
+            T_clamped=info[:, _codes.INFO_CLAMPED].astype(bool),
             n_steps=n_steps,
         )
 
@@ -1021,7 +1022,7 @@ class NewmarkStepper:
                        0, 1, *self._work(0),
                        record_every, rec_q, rec_v, info)
         info = info[0]
-        steps = int(info[_nm.INFO_STEPS])
+        steps = int(info[_codes.INFO_STEPS])
         if record_every > 0:
             n_fill = steps // record_every + 1
             rec_q = rec_q[:n_fill]
@@ -1033,13 +1034,13 @@ class NewmarkStepper:
             t_rec = np.empty(0)
         return IntegrationResult(
             q=q, v=v, a=a, t=t0 + steps * self.dt, t_recorded=t_rec, q_recorded=rec_q,
-            v_recorded=rec_v, status=STATUS_NAMES[int(info[_nm.INFO_STATUS])],
+            v_recorded=rec_v, status=STATUS_NAMES[int(info[_codes.INFO_STATUS])],
             steps_done=steps, n_steps=n_steps,
-            newton_iterations_max=int(info[_nm.INFO_ITER_MAX]),
-            newton_iterations_mean=(float(info[_nm.INFO_ITER_TOTAL]) / steps if steps
+            newton_iterations_max=int(info[_codes.INFO_ITER_MAX]),
+            newton_iterations_mean=(float(info[_codes.INFO_ITER_TOTAL]) / steps if steps
                                     else float("nan")),
-            jacobian_refreshes=int(info[_nm.INFO_REFRESHES]),
-            T_clamped=bool(info[_nm.INFO_CLAMPED]), dt=self.dt,
+            jacobian_refreshes=int(info[_codes.INFO_REFRESHES]),
+            T_clamped=bool(info[_codes.INFO_CLAMPED]), dt=self.dt,
         )
 
 

@@ -52,6 +52,19 @@ from numba import njit
 from solver.rom import lanevec as _lanevec
 from solver.rom import newmark as _nm
 from solver.rom import unmanaged as _unmanaged
+from solver.rom.codes import (
+    INFO_CLAMPED,
+    INFO_ITER_MAX,
+    INFO_ITER_TOTAL,
+    INFO_REFRESHES,
+    INFO_STATUS,
+    INFO_STEPS,
+    NOISE_FLOOR,
+    REMEASURE_EVERY,
+    STATUS_NEWTON,
+    STATUS_NONFINITE,
+    STATUS_OK,
+)
 from solver.rom.kernel_cache import flush_if_stale
 from solver.rom.lanevec import (
     vabs,
@@ -79,21 +92,7 @@ from solver.rom.lanevec import (
     vsti,
     vsub,
 )
-from solver.rom.newmark import (
-    INFO_CLAMPED,
-    INFO_ITER_MAX,
-    INFO_ITER_TOTAL,
-    INFO_REFRESHES,
-    INFO_STATUS,
-    INFO_STEPS,
-    NOISE_FLOOR,
-    REMEASURE_EVERY,
-    STATUS_NEWTON,
-    STATUS_NONFINITE,
-    STATUS_OK,
-    linear_coefficients,
-    linearised_setup,
-)
+from solver.rom.newmark import linear_coefficients, linearised_setup
 from solver.rom.unmanaged import borrowed
 
 __all__ = ["LANES", "LANE_WORK_DTYPES", "STATUS_FALLBACK", "lane_work_shapes", "lanes_run"]
@@ -917,5 +916,5 @@ def lanes_run(Q, V, A, T, lam, c, h, n_steps,
 # the intrinsics of solver.rom.lanevec;
 # numba's cache keys on this file only
 flush_if_stale((lanes_run,), (Path(_nm.__file__), Path(_unmanaged.__file__),
-                              Path(_lanevec.__file__)),
+                              Path(_lanevec.__file__)),  # newmark's parts included
                "solver_rom_lanes.deps")

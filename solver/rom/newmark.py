@@ -154,10 +154,40 @@ from pathlib import Path
 import numpy as np
 from numba import njit, uintp
 
+from solver.rom import codes as _codes
 from solver.rom import unmanaged as _unmanaged
-from solver.rom.kernel_cache import flush_if_stale
+from solver.rom.codes import (
+    INFO_CLAMPED,
+    INFO_ITER_MAX,
+    INFO_ITER_TOTAL,
+    INFO_REFRESHES,
+    INFO_SIZE,
+    INFO_STATUS,
+    INFO_STEPS,
+    MODE_ADAPTIVE,
+    MODE_FULL,
+    MODE_PREDICTOR,
+    MODE_REUSE,
+    N_VEC_N,
+    N_VEC_X,
+    NOISE_FLOOR,
+    PREDICTOR_ADAPTIVE,
+    PREDICTOR_CONSTANT,
+    PREDICTOR_EXTRAPOLATED,
+    PREDICTOR_LINEARISED,
+    REMEASURE_EVERY,
+    STATUS_NEWTON,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STOP_CONTRACTION,
+    STOP_PLAIN,
+    STOP_PREDICTED,
+)
+from solver.rom.kernel_cache import declare_parts, flush_if_stale
 from solver.rom.unmanaged import borrowed
 
+# the codes of solver.rom.codes are part of this module's interface too: the environment's
+# kernel (smahc_env.vector_env) reads them as ``newmark.X``
 __all__ = [
     "INFO_CLAMPED",
     "INFO_ITER_MAX",
@@ -196,44 +226,6 @@ __all__ = [
     "packed_E",
     "nonlinear_force",
 ]
-
-STATUS_OK = 0
-STATUS_NEWTON = 1
-STATUS_NONFINITE = 2
-
-MODE_FULL = 0
-MODE_PREDICTOR = 1
-MODE_REUSE = 2
-MODE_ADAPTIVE = 3
-
-PREDICTOR_CONSTANT = 0  # a_{n+1} ~ a_n
-PREDICTOR_EXTRAPOLATED = 1  # a_{n+1} ~ 2 a_n - a_{n-1}
-PREDICTOR_ADAPTIVE = 2  # per coordinate, whichever of the two was better at the last step
-PREDICTOR_LINEARISED = 3  # linear part solved exactly, nonlinear force extrapolated
-
-STOP_PLAIN = 0  # ||du_k|| <= tol (q_scale + ||q||) only
-STOP_CONTRACTION = 1  # ... or the contraction estimate of the remaining error
-STOP_PREDICTED = 2  # ... or, after one Newton step, the Newton constant of a recent step
-
-#: with ``STOP_PREDICTED``, at least every this many steps one step takes a second
-#: iteration, which re-measures the Newton constant used for the one-iteration test
-REMEASURE_EVERY = 8
-#: the Newton constant is measured as max(||du_2||, NOISE_FLOOR * bound) / ||du_1||^2, so a
-#: second correction lost in round-off cannot make the estimate arbitrarily small
-NOISE_FLOOR = 0.01
-
-# layout of the per-panel integer info record (int64, INFO_SIZE,)
-INFO_STATUS = 0
-INFO_STEPS = 1
-INFO_ITER_MAX = 2
-INFO_ITER_TOTAL = 3
-INFO_REFRESHES = 4
-INFO_CLAMPED = 5
-INFO_SIZE = 6
-
-# number of rows in the (.., N) and (.., N + P) vector work arrays
-N_VEC_N = 16
-N_VEC_X = 3
 
 
 @njit(cache=True)
@@ -1321,6 +1313,9 @@ def panels_run(Q, V, A, T, lam, c, h, n_steps,
         info_b[INFO_CLAMPED] = clamped
 
 
-# panels_run calls solver.rom.unmanaged.borrowed, a change of which numba's cache would not
-# see (it keys on this file only)
-flush_if_stale((panels_run,), (Path(_unmanaged.__file__),), "solver_rom_newmark.deps")
+# panels_run calls solver.rom.unmanaged.borrowed and reads the codes of solver.rom.codes, a
+# change of which numba's cache would not see (it keys on this file only); callers that list
+# this file as a dependency depend on its parts too (declare_parts)
+_PARTS = (Path(_codes.__file__),)
+declare_parts(__file__, _PARTS)
+flush_if_stale((panels_run,), (Path(_unmanaged.__file__), *_PARTS), "solver_rom_newmark.deps")
