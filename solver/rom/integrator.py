@@ -58,6 +58,7 @@ import numpy as np
 
 from solver.errors import SmahcInputError, real_number
 from solver.rom import codes as _codes
+from solver.rom import interp as _interp
 from solver.rom import lanes as _lanes
 from solver.rom import newmark as _nm
 
@@ -521,7 +522,7 @@ class CubicSystem:
         """
         T = self._T(T)
         lam = _finite_scalar("lam", lam)
-        idx, theta, clamped = _nm.locate(self.T_grid, T)
+        idx, theta, clamped = _interp.locate(self.T_grid, T)
         j = min(idx + 1, self.T_grid.shape[0] - 1)
 
         def interp(g):
@@ -589,10 +590,10 @@ class CubicSystem:
         x = np.empty((3, max(kst.shape)))  # [q; q_j q_k], E, G_2 (as the kernels' vecX)
         # h = inf: a0 = 4/h^2 + 2c/h = 0, so A0T = K_l^T (nonlinear_force multiplies it by
         # zero)
-        idx, theta, _ = _nm.linear_coefficients(T, lam, 0.0, np.inf, self.T_grid, self.K1_grid,
+        idx, theta, _ = _interp.linear_coefficients(T, lam, 0.0, np.inf, self.T_grid, self.K1_grid,
                                                 self.r0_grid, self.M, self.Aq, self.pq, A0T,
                                                 KlT, vec[0])
-        _nm.interpolate_packed(idx, theta, self.Kst_grid, kst)
+        _interp.interpolate_packed(idx, theta, self.Kst_grid, kst)
         _nm.nonlinear_force(kst, A0T, q, x[0], x[1], x[2], vec[1], vec[2])
         P = self.n_pairs
         S = np.zeros((n, n))

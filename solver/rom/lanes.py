@@ -65,6 +65,7 @@ from solver.rom.codes import (
     STATUS_NONFINITE,
     STATUS_OK,
 )
+from solver.rom.interp import linear_coefficients
 from solver.rom.kernel_cache import flush_if_stale
 from solver.rom.lanevec import (
     vabs,
@@ -92,7 +93,7 @@ from solver.rom.lanevec import (
     vsti,
     vsub,
 )
-from solver.rom.newmark import linear_coefficients, linearised_setup
+from solver.rom.newmark import linearised_setup
 from solver.rom.unmanaged import borrowed
 
 __all__ = ["LANES", "LANE_WORK_DTYPES", "STATUS_FALLBACK", "lane_work_shapes", "lanes_run"]

@@ -141,17 +141,18 @@ def _warm_shared(system) -> None:
     ``tests/test_precompile.py`` checks that the kernels then compile none of these again:
     a drift of the types here from the kernels' would show there.
     """
+    from solver.rom import interp
     from solver.rom import newmark as nm
     from solver.rom.integrator import NewmarkStepper
 
     n = system.N
     T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq = system.kernel_arrays()
     kst, A0T, QT, LU, _, A0iT, piv0, vecN, vecX = NewmarkStepper(system, 0.01)._work(0)
-    idx, theta, _ = nm.linear_coefficients(0.5, 0.0, 0.0, 0.01, T_grid, K1g, r0g, M, Aq, pq,
-                                           A0T, QT, vecN[0])
+    idx, theta, _ = interp.linear_coefficients(0.5, 0.0, 0.0, 0.01, T_grid, K1g, r0g, M, Aq,
+                                               pq, A0T, QT, vecN[0])
     nm.linearised_setup(A0T, M, vecN[0], Kbg, idx, theta, LU, piv0, vecN[1], A0iT, vecN[2],
                         QT, vecN[3])
-    nm.interpolate_packed(idx, theta, Kstg, kst)
+    interp.interpolate_packed(idx, theta, Kstg, kst)
     q = np.ones(n)
     nm.packed_E(kst, q, vecX[0], vecX[1], vecX[2])
     nm.nonlinear_force(kst, A0T, q, vecX[0], vecX[1], vecX[2], vecN[4], vecN[5])
