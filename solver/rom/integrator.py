@@ -61,6 +61,7 @@ from solver.rom import codes as _codes
 from solver.rom import interp as _interp
 from solver.rom import lanes as _lanes
 from solver.rom import newmark as _nm
+from solver.rom import packed as _packed
 
 __all__ = [
     "BatchResult",
@@ -594,7 +595,7 @@ class CubicSystem:
                                                 self.r0_grid, self.M, self.Aq, self.pq, A0T,
                                                 KlT, vec[0])
         _interp.interpolate_packed(idx, theta, self.Kst_grid, kst)
-        _nm.nonlinear_force(kst, A0T, q, x[0], x[1], x[2], vec[1], vec[2])
+        _packed.nonlinear_force(kst, A0T, q, x[0], x[1], x[2], vec[1], vec[2])
         P = self.n_pairs
         S = np.zeros((n, n))
         S[self.pair_i, self.pair_l] = 3.0 * x[1, :P] - x[2, :P]  # the packed pairs (i <= l)

@@ -152,11 +152,12 @@ import math
 from pathlib import Path
 
 import numpy as np
-from numba import njit, uintp
+from numba import njit
 
 from solver.rom import codes as _codes
 from solver.rom import dense_lu as _dense_lu
 from solver.rom import interp as _interp
+from solver.rom import packed as _packed
 from solver.rom import unmanaged as _unmanaged
 from solver.rom.codes import (
     INFO_CLAMPED,
@@ -188,6 +189,13 @@ from solver.rom.codes import (
 from solver.rom.dense_lu import lu_factor, lu_inverse_transposed, lu_solve
 from solver.rom.interp import interpolate_packed, linear_coefficients, locate
 from solver.rom.kernel_cache import declare_parts, flush_if_stale
+from solver.rom.packed import (
+    _accumulate_rows,
+    _assemble_jacobian,
+    _residual,
+    nonlinear_force,
+    packed_E,
+)
 from solver.rom.unmanaged import borrowed
 
 # the codes of solver.rom.codes, the LU of solver.rom.dense_lu and solver.rom.interp.locate
@@ -224,135 +232,7 @@ __all__ = [
     "lu_factor",
     "lu_solve",
     "panels_run",
-    "packed_E",
-    "nonlinear_force",
 ]
-
-
-@njit(cache=True, inline="always")
-def _accumulate_rows(K, x, r0, r1, y):
-    """``y += K[r0:r1].T @ x[r0:r1]``, eight then four rows per pass (one load and store of
-    ``y`` per pass; fixed summation order: deterministic)."""
-    npair = K.shape[1]
-    r = r0
-    while r + 8 <= r1:
-        x0 = x[r]
-        x1 = x[r + 1]
-        x2 = x[r + 2]
-        x3 = x[r + 3]
-        x4 = x[r + 4]
-        x5 = x[r + 5]
-        x6 = x[r + 6]
-        x7 = x[r + 7]
-        k0 = K[r]
-        k1 = K[r + 1]
-        k2 = K[r + 2]
-        k3 = K[r + 3]
-        k4 = K[r + 4]
-        k5 = K[r + 5]
-        k6 = K[r + 6]
-        k7 = K[r + 7]
-        for p in range(npair):
-            y[p] += (((k0[p] * x0 + k1[p] * x1) + (k2[p] * x2 + k3[p] * x3))
-                     + ((k4[p] * x4 + k5[p] * x5) + (k6[p] * x6 + k7[p] * x7)))
-        r += 8
-    while r + 4 <= r1:
-        x0 = x[r]
-        x1 = x[r + 1]
-        x2 = x[r + 2]
-        x3 = x[r + 3]
-        k0 = K[r]
-        k1 = K[r + 1]
-        k2 = K[r + 2]
-        k3 = K[r + 3]
-        for p in range(npair):
-            y[p] += (k0[p] * x0 + k1[p] * x1) + (k2[p] * x2 + k3[p] * x3)
-        r += 4
-    while r < r1:
-        xr = x[r]
-        kr = K[r]
-        for p in range(npair):
-            y[p] += kr[p] * xr
-        r += 1
-
-
-@njit(cache=True)
-def packed_E(Kst, q, x, E, g2):
-    """Packed :math:`E(q) = G_2(q) + G_3(q)` and :math:`G_2(q)`, one pass.
-
-    ``G_2`` is always kept (a copy of ``Pp`` values): a flag for it, passed as a constant by
-    some callers, made numba compile one specialisation per literal value (4-5 s each).
-
-    Parameters
-    ----------
-    Kst : ndarray (N + P, Pp)
-        Interpolated packed coefficients (``Pp >= P`` padded columns).
-    q : ndarray (N,)
-    x : ndarray (>= N + P,), work
-        ``[q ; q_j q_k (j <= k)]``.
-    E : ndarray (>= Pp,), out
-        Unique entries ``(i <= l)`` of :math:`E(q)` (then zeros in the padding).
-    g2 : ndarray (>= Pp,), out
-        Unique entries of :math:`G_2(q) = K_2(q, .)`.
-    """
-    n = q.shape[0]
-    nr = Kst.shape[0]
-    npair = Kst.shape[1]
-    for j in range(n):
-        x[j] = q[j]
-    m = n
-    for j in range(n):
-        qj = q[j]
-        for k in range(j, n):
-            x[m] = qj * q[k]
-            m += 1
-    for p in range(npair):
-        E[p] = 0.0
-    _accumulate_rows(Kst, x, 0, n, E)
-    for p in range(npair):
-        g2[p] = E[p]
-    _accumulate_rows(Kst, x, n, nr, E)
-
-
-@njit(cache=True)
-def _assemble_jacobian(A0T, E, g2, J):
-    """``J = A0T.T + unpack(3 E - G2)`` (N, N): the Newton iteration matrix."""
-    n = A0T.shape[0]
-    for i in range(n):
-        for j in range(n):
-            J[i, j] = A0T[j, i]
-    p = 0
-    for i in range(n):
-        for l in range(i, n):
-            e = 3.0 * E[p] - g2[p]
-            J[i, l] += e
-            if l != i:
-                J[l, i] += e
-            p += 1
-
-
-@njit(cache=True, inline="always")
-def _residual(A0T, d, E, u, q, R):
-    """``R = d + A0T.T u + unpack(E) q`` (N,)."""
-    n = A0T.shape[0]
-    for i in range(n):
-        R[i] = d[i]
-    for l in range(n):
-        ul = u[l]
-        row = A0T[l]
-        for i in range(n):
-            R[i] += row[i] * ul
-    p0 = 0
-    for i in range(n):
-        qi = q[i]
-        s = E[p0] * qi
-        for l in range(i + 1, n):
-            lu = uintp(l)
-            e = E[uintp(p0 + l - i)]
-            s += e * q[lu]
-            R[lu] += e * qi
-        R[i] += s
-        p0 += n - i
 
 
 # Inline twins of the functions the Newton loop of panels_run calls every iteration: a call
@@ -400,30 +280,6 @@ def linear_step_constants(Kstg, n):
     out[:, 0] = (a_p @ holds).max(axis=1)
     out[:, 1] = (b_p @ holds).max(axis=1)
     return out
-
-
-@njit(cache=True)
-def nonlinear_force(Kst, A0T, q, x, E, g2, zero, out):
-    """Nonlinear restoring force :math:`r_{nl}(q) = E(q) q = K_2(q, q) + K_3(q, q, q)`.
-
-    Parameters
-    ----------
-    Kst : ndarray (N + P, Pp)
-        Interpolated packed coefficients (:func:`interpolate_packed`).
-    A0T : ndarray (N, N)
-        Any finite matrix: the kernels' residual adds ``A0T.T @ zero`` (zero).
-    q : ndarray (N,)
-    x, E, g2 : ndarray (>= max(N + P, Pp),), work and out
-        As :func:`packed_E`: on exit ``E`` and ``g2`` hold :math:`E(q)` and :math:`G_2(q)`.
-    zero : ndarray (N,), work
-        Zeroed.
-    out : ndarray (N,), out
-        :math:`r_{nl}(q)`.
-    """
-    packed_E(Kst, q, x, E, g2)
-    for i in range(zero.shape[0]):
-        zero[i] = 0.0
-    _residual(A0T, zero, E, zero, q, out)
 
 
 @njit(cache=True, inline="always")
@@ -1017,10 +873,11 @@ def panels_run(Q, V, A, T, lam, c, h, n_steps,
         info_b[INFO_CLAMPED] = clamped
 
 
-# panels_run calls solver.rom.unmanaged.borrowed, solver.rom.dense_lu and solver.rom.interp
-# and reads the codes of solver.rom.codes, a change of which numba's cache would not see (it
-# keys on this file only); callers that list this file as a dependency depend on its parts
-# too (declare_parts)
-_PARTS = (Path(_codes.__file__), Path(_dense_lu.__file__), Path(_interp.__file__))
+# panels_run calls solver.rom.unmanaged.borrowed, solver.rom.dense_lu, solver.rom.interp and
+# solver.rom.packed and reads the codes of solver.rom.codes, a change of which numba's cache
+# would not see (it keys on this file only); callers that list this file as a dependency
+# depend on its parts too (declare_parts)
+_PARTS = (Path(_codes.__file__), Path(_dense_lu.__file__), Path(_interp.__file__),
+          Path(_packed.__file__))
 declare_parts(__file__, _PARTS)
 flush_if_stale((panels_run,), (Path(_unmanaged.__file__), *_PARTS), "solver_rom_newmark.deps")

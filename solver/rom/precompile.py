@@ -141,7 +141,7 @@ def _warm_shared(system) -> None:
     ``tests/test_precompile.py`` checks that the kernels then compile none of these again:
     a drift of the types here from the kernels' would show there.
     """
-    from solver.rom import interp
+    from solver.rom import interp, packed
     from solver.rom import newmark as nm
     from solver.rom.integrator import NewmarkStepper
 
@@ -154,8 +154,8 @@ def _warm_shared(system) -> None:
                         QT, vecN[3])
     interp.interpolate_packed(idx, theta, Kstg, kst)
     q = np.ones(n)
-    nm.packed_E(kst, q, vecX[0], vecX[1], vecX[2])
-    nm.nonlinear_force(kst, A0T, q, vecX[0], vecX[1], vecX[2], vecN[4], vecN[5])
+    packed.packed_E(kst, q, vecX[0], vecX[1], vecX[2])
+    packed.nonlinear_force(kst, A0T, q, vecX[0], vecX[1], vecX[2], vecN[4], vecN[5])
     system.consistent_acceleration(q, np.zeros(n), 0.5)  # compiles nothing more
 
 
