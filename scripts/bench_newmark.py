@@ -74,7 +74,8 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from solver.rom import newmark as nm  # noqa: E402
-from solver.rom.integrator import CubicSystem, NewmarkStepper  # noqa: E402
+from solver.rom.integrator import NewmarkStepper  # noqa: E402
+from solver.rom.system import CubicSystem  # noqa: E402
 
 DT = 0.004
 T_RUN = 47.0
@@ -486,7 +487,8 @@ _COMPILE_SNIPPET = textwrap.dedent("""
     import numba  # noqa: F401
     sys.path.insert(0, {repo!r})
     t1, c1 = time.perf_counter(), time.process_time()
-    from solver.rom.integrator import CubicSystem, NewmarkStepper
+    from solver.rom.integrator import NewmarkStepper
+    from solver.rom.system import CubicSystem
     n = 3
     K3 = np.zeros((2, n, n, n, n)); K3[:, 0, 0, 0, 0] = 1.0
     s = CubicSystem(np.eye(n), np.zeros((n, n)), np.zeros(n), [0.0, 1.0],

@@ -17,7 +17,8 @@ from test_newmark import _random_system, _sdof
 from solver.errors import SmahcInputError
 from solver.rom import lanes
 from solver.rom import lanevec as lv
-from solver.rom.integrator import AUTO_LANES_MIN_BATCH, CubicSystem, NewmarkStepper
+from solver.rom.integrator import AUTO_LANES_MIN_BATCH, NewmarkStepper
+from solver.rom.system import CubicSystem
 
 
 @pytest.fixture

@@ -21,7 +21,6 @@ from scipy.special import ellipk
 
 from solver.rom.codes import REMEASURE_EVERY
 from solver.rom.integrator import (
-    CubicSystem,
     NewmarkStepper,
     consistent_acceleration,
     integrate,
@@ -29,6 +28,7 @@ from solver.rom.integrator import (
     potential_energy,
     total_energy,
 )
+from solver.rom.system import CubicSystem
 
 
 # --------------------------------------------------------------------------- helpers

@@ -87,7 +87,8 @@ _WORKFLOW = textwrap.dedent("""
             compiled.append(f.__module__ + "." + f.__qualname__)
 
     event.register("numba:compile", Names())
-    from solver.rom.integrator import CubicSystem, NewmarkStepper
+    from solver.rom.integrator import NewmarkStepper
+    from solver.rom.system import CubicSystem
     n, nT = 6, 4
     rng = np.random.default_rng(0)
     K1 = np.stack([np.diag(30.0 * np.arange(1, n + 1) ** 1.3) ** 2] * nT)

@@ -14,7 +14,11 @@ Modules
 ``solver.rom.cache``
     On-disk cache of reduced models (validated ``.npz``).
 ``solver.rom.newmark``, ``solver.rom.lanes``, ``solver.rom.integrator``
-    Numba Newmark kernels (serial and lane engines) and their wrappers (time integration).
+    Numba Newmark kernels (serial and lane engines) and their wrappers (time integration);
+    the serial kernel's pieces are ``solver.rom.codes`` (status codes and record layouts),
+    ``solver.rom.interp`` (temperature interpolation), ``solver.rom.dense_lu`` and
+    ``solver.rom.packed`` (the cubic product); ``solver.rom.system`` holds
+    :class:`~solver.rom.system.CubicSystem`, the ROM as the kernels take it.
 ``solver.rom.precompile``
     :func:`precompile`: numba's cache of both engines warmed in two processes
     (``smahc compile``).

@@ -389,12 +389,12 @@ class ReducedModel:
 
     # ---- interop ---------------------------------------------------------------------
     def cubic_system(self):
-        """The :class:`solver.rom.integrator.CubicSystem` of this ROM (imports numba).
+        """The :class:`solver.rom.system.CubicSystem` of this ROM (imports numba).
 
         Its temperature argument ``T`` is this ROM's temperature *rise* ``dT``
         (``T_grid = dT_grid``).
         """
-        from solver.rom.integrator import CubicSystem
+        from solver.rom.system import CubicSystem
 
         return CubicSystem(self.Mq, self.Aq, self.pq, self.dT_grid, self.K1, self.K2, self.K3,
                            self.r0, mu_over_M=self.mu_over_M)

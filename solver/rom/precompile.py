@@ -121,7 +121,7 @@ class PrecompileResult:
 # ------------------------------------------------------------------------------ warm-ups
 def _tiny_system():
     """A 3-mode ROM with two temperature nodes: the kernels' argument types, no physics."""
-    from solver.rom.integrator import CubicSystem
+    from solver.rom.system import CubicSystem
 
     n = 3
     K3 = np.zeros((2, n, n, n, n))
@@ -135,8 +135,8 @@ def _warm_shared(system) -> None:
     arrays (:meth:`~solver.rom.integrator.NewmarkStepper._work`, the rows the kernels pass):
     the per-panel coefficients, the linearised predictor's setup, the packed coefficients'
     interpolation, ``E(q)`` and the nonlinear force (the serial kernel's, and
-    :meth:`~solver.rom.integrator.CubicSystem.residual_jacobian`'s, which
-    :meth:`~solver.rom.integrator.CubicSystem.consistent_acceleration` calls).
+    :meth:`~solver.rom.system.CubicSystem.residual_jacobian`'s, which
+    :meth:`~solver.rom.system.CubicSystem.consistent_acceleration` calls).
 
     ``tests/test_precompile.py`` checks that the kernels then compile none of these again:
     a drift of the types here from the kernels' would show there.
