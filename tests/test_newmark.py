@@ -19,8 +19,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as hst
 from scipy.special import ellipk
 
+from solver.rom.codes import REMEASURE_EVERY
 from solver.rom.integrator import (
-    CubicSystem,
     NewmarkStepper,
     consistent_acceleration,
     integrate,
@@ -28,7 +28,7 @@ from solver.rom.integrator import (
     potential_energy,
     total_energy,
 )
-from solver.rom.newmark import REMEASURE_EVERY
+from solver.rom.system import CubicSystem
 
 
 # --------------------------------------------------------------------------- helpers

@@ -152,12 +152,55 @@ import math
 from pathlib import Path
 
 import numpy as np
-from numba import njit, uintp
+from numba import njit
 
+from solver.rom import codes as _codes
+from solver.rom import dense_lu as _dense_lu
+from solver.rom import interp as _interp
+from solver.rom import packed as _packed
 from solver.rom import unmanaged as _unmanaged
-from solver.rom.kernel_cache import flush_if_stale
+from solver.rom.codes import (
+    INFO_CLAMPED,
+    INFO_ITER_MAX,
+    INFO_ITER_TOTAL,
+    INFO_REFRESHES,
+    INFO_SIZE,
+    INFO_STATUS,
+    INFO_STEPS,
+    MODE_ADAPTIVE,
+    MODE_FULL,
+    MODE_PREDICTOR,
+    MODE_REUSE,
+    N_VEC_N,
+    N_VEC_X,
+    NOISE_FLOOR,
+    PREDICTOR_ADAPTIVE,
+    PREDICTOR_CONSTANT,
+    PREDICTOR_EXTRAPOLATED,
+    PREDICTOR_LINEARISED,
+    REMEASURE_EVERY,
+    STATUS_NEWTON,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STOP_CONTRACTION,
+    STOP_PLAIN,
+    STOP_PREDICTED,
+)
+from solver.rom.dense_lu import lu_factor, lu_inverse_transposed, lu_solve
+from solver.rom.interp import interpolate_packed, linear_coefficients, locate
+from solver.rom.kernel_cache import declare_parts, flush_if_stale
+from solver.rom.packed import (
+    _accumulate_rows,
+    _assemble_jacobian,
+    _residual,
+    nonlinear_force,
+    packed_E,
+)
 from solver.rom.unmanaged import borrowed
 
+# the codes of solver.rom.codes, the LU of solver.rom.dense_lu and solver.rom.interp.locate
+# are part of this module's interface too: the environment's kernel (smahc_env.vector_env)
+# reads them as ``newmark.X``
 __all__ = [
     "INFO_CLAMPED",
     "INFO_ITER_MAX",
@@ -183,480 +226,13 @@ __all__ = [
     "STATUS_NEWTON",
     "STATUS_NONFINITE",
     "STATUS_OK",
-    "linear_coefficients",
     "linearised_setup",
     "linear_step_constants",
-    "interpolate_packed",
     "locate",
-    "lu_inverse_transposed",
     "lu_factor",
     "lu_solve",
-    "panel_coefficients",
     "panels_run",
-    "packed_E",
-    "nonlinear_force",
 ]
-
-STATUS_OK = 0
-STATUS_NEWTON = 1
-STATUS_NONFINITE = 2
-
-MODE_FULL = 0
-MODE_PREDICTOR = 1
-MODE_REUSE = 2
-MODE_ADAPTIVE = 3
-
-PREDICTOR_CONSTANT = 0  # a_{n+1} ~ a_n
-PREDICTOR_EXTRAPOLATED = 1  # a_{n+1} ~ 2 a_n - a_{n-1}
-PREDICTOR_ADAPTIVE = 2  # per coordinate, whichever of the two was better at the last step
-PREDICTOR_LINEARISED = 3  # linear part solved exactly, nonlinear force extrapolated
-
-STOP_PLAIN = 0  # ||du_k|| <= tol (q_scale + ||q||) only
-STOP_CONTRACTION = 1  # ... or the contraction estimate of the remaining error
-STOP_PREDICTED = 2  # ... or, after one Newton step, the Newton constant of a recent step
-
-#: with ``STOP_PREDICTED``, at least every this many steps one step takes a second
-#: iteration, which re-measures the Newton constant used for the one-iteration test
-REMEASURE_EVERY = 8
-#: the Newton constant is measured as max(||du_2||, NOISE_FLOOR * bound) / ||du_1||^2, so a
-#: second correction lost in round-off cannot make the estimate arbitrarily small
-NOISE_FLOOR = 0.01
-
-# layout of the per-panel integer info record (int64, INFO_SIZE,)
-INFO_STATUS = 0
-INFO_STEPS = 1
-INFO_ITER_MAX = 2
-INFO_ITER_TOTAL = 3
-INFO_REFRESHES = 4
-INFO_CLAMPED = 5
-INFO_SIZE = 6
-
-# number of rows in the (.., N) and (.., N + P) vector work arrays
-N_VEC_N = 16
-N_VEC_X = 3
-
-
-@njit(cache=True)
-def locate(T_grid, T):
-    """Interval and weight for linear interpolation in a temperature grid, clamped.
-
-    Parameters
-    ----------
-    T_grid : ndarray, shape (nT,)
-        Strictly increasing temperatures (deg C).
-    T : float
-        Temperature (deg C).
-
-    Returns
-    -------
-    idx : int
-        Lower node, ``0 <= idx <= nT - 2`` (0 when ``nT == 1``).
-    theta : float
-        Weight of node ``idx + 1`` in ``[0, 1]``: coefficient ``= (1 - theta) C[idx] +
-        theta C[idx + 1]`` (exactly ``C[idx]`` when ``theta == 0``).
-    clamped : int
-        1 when ``T`` lies outside ``[T_grid[0], T_grid[-1]]`` and was clamped, else 0.
-    """
-    nT = T_grid.shape[0]
-    if nT == 1:
-        return 0, 0.0, 0 if T == T_grid[0] else 1
-    if T <= T_grid[0]:
-        return 0, 0.0, 0 if T == T_grid[0] else 1
-    if T >= T_grid[nT - 1]:
-        return nT - 2, 1.0, 0 if T == T_grid[nT - 1] else 1
-    lo = 0
-    hi = nT - 1
-    while hi - lo > 1:  # bisection: T_grid[lo] <= T < T_grid[hi]
-        mid = (lo + hi) // 2
-        if T_grid[mid] <= T:
-            lo = mid
-        else:
-            hi = mid
-    theta = (T - T_grid[lo]) / (T_grid[lo + 1] - T_grid[lo])
-    return lo, theta, 0
-
-
-@njit(cache=True)
-def linear_coefficients(T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq, A0T, KlT, f0):
-    """Interpolate the linear coefficients of one panel for one call (not per step).
-
-    Parameters
-    ----------
-    T, lam, c, h : float
-        Temperature (deg C), dynamic pressure :math:`\\lambda`, damping :math:`c`, step
-        :math:`h = \\Delta\\tau` (``h > 0``; ``h`` and ``c`` only enter ``A0T``).
-    T_grid : ndarray (nT,)
-    K1g : ndarray (nT, N, N)
-    r0g : ndarray (nT, N)
-    M, Aq : ndarray (N, N)
-    pq : ndarray (N,)
-    A0T : ndarray (N, N), out
-        Transpose of the linear iteration matrix ``a0 M + K_l``, ``a0 = 4/h^2 + 2c/h``.
-    KlT : ndarray (N, N), out
-        Transpose of :math:`K_l = K_1(T) + \\lambda A_q`.
-    f0 : ndarray (N,), out
-        :math:`r_0(T) + \\lambda p_q`.
-
-    Returns
-    -------
-    idx, theta, clamped :
-        As :func:`locate` returns them (for :func:`interpolate_packed`).
-    """
-    idx, theta, clamped = locate(T_grid, T)
-    n = M.shape[0]
-    # K1 and M are exactly symmetric (CubicSystem symmetrizes them): row j of K1^T and M^T
-    # is row j of K1 and M, read contiguously; only A_q (not symmetric) is read by columns
-    a0 = 4.0 / (h * h) + 2.0 * c / h
-    if T_grid.shape[0] == 1 or theta == 0.0:
-        for i in range(n):
-            f0[i] = r0g[idx, i] + lam * pq[i]
-        for j in range(n):
-            k1 = K1g[idx, j]
-            kl = KlT[j]
-            for i in range(n):
-                kl[i] = k1[i] + lam * Aq[i, j]
-    else:
-        w0 = 1.0 - theta
-        w1 = theta
-        for i in range(n):
-            f0[i] = (w0 * r0g[idx, i] + w1 * r0g[idx + 1, i]) + lam * pq[i]
-        for j in range(n):
-            k0 = K1g[idx, j]
-            k1 = K1g[idx + 1, j]
-            kl = KlT[j]
-            for i in range(n):
-                kl[i] = (w0 * k0[i] + w1 * k1[i]) + lam * Aq[i, j]
-    for j in range(n):
-        mj = M[j]
-        kl = KlT[j]
-        a0r = A0T[j]
-        for i in range(n):
-            a0r[i] = a0 * mj[i] + kl[i]
-    return idx, theta, clamped
-
-
-@njit(cache=True)
-def interpolate_packed(idx, theta, Kstg, Kst):
-    """``Kst = (1 - theta) Kstg[idx] + theta Kstg[idx + 1]`` (exactly ``Kstg[idx]`` when
-    ``theta == 0``): the packed quadratic and cubic coefficients at one temperature.
-
-    Parameters
-    ----------
-    idx, theta :
-        From :func:`locate`.
-    Kstg : ndarray (nT, N + P, Pp)
-    Kst : ndarray (N + P, Pp), out
-    """
-    nr = Kst.shape[0]
-    npair = Kst.shape[1]
-    if Kstg.shape[0] == 1 or theta == 0.0:
-        for r in range(nr):
-            for p in range(npair):
-                Kst[r, p] = Kstg[idx, r, p]
-    else:
-        w0 = 1.0 - theta
-        w1 = theta
-        for r in range(nr):
-            for p in range(npair):
-                Kst[r, p] = w0 * Kstg[idx, r, p] + w1 * Kstg[idx + 1, r, p]
-
-
-@njit(cache=True)
-def panel_coefficients(T, lam, c, h, T_grid, K1g, r0g, Kstg, M, Aq, pq, Kst, A0T, KlT, f0):
-    """Interpolate and pack all the coefficients of one panel at once
-    (:func:`linear_coefficients` and :func:`interpolate_packed`).
-
-    Parameters
-    ----------
-    T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq, A0T, KlT, f0 :
-        See :func:`linear_coefficients`.
-    Kstg : ndarray (nT, N + P, Pp)
-        Packed quadratic (rows ``0..N-1``) and cubic (rows ``N..``) coefficients, columns
-        zero-padded to ``Pp >= P``.
-    Kst : ndarray (N + P, Pp), out
-        Interpolated packed coefficients.
-
-    Returns
-    -------
-    clamped : int
-        1 if ``T`` was outside the grid (clamped to the nearest end).
-    """
-    idx, theta, clamped = linear_coefficients(T, lam, c, h, T_grid, K1g, r0g, M, Aq, pq,
-                                              A0T, KlT, f0)
-    interpolate_packed(idx, theta, Kstg, Kst)
-    return clamped
-
-
-@njit(cache=True)
-def lu_factor(A, piv, dinv):
-    """In-place LU factorisation with partial pivoting (LAPACK ``getrf`` convention).
-
-    Parameters
-    ----------
-    A : ndarray (n, n), in/out
-        The matrix; on exit L (strict lower, unit diagonal) and U (upper).
-    piv : ndarray (n,) int64, out
-        Row swapped with row ``k`` at step ``k``.
-    dinv : ndarray (n,), out
-        ``1 / U[k, k]``.
-
-    Returns
-    -------
-    status : int
-        ``STATUS_OK``, ``STATUS_NEWTON`` (zero pivot: singular) or ``STATUS_NONFINITE``.
-    """
-    n = A.shape[0]
-    for k in range(n):
-        p = k
-        amax = abs(A[k, k])
-        for i in range(k + 1, n):
-            t = abs(A[i, k])
-            if t > amax:
-                amax = t
-                p = i
-        piv[k] = p
-        if not math.isfinite(amax):
-            return STATUS_NONFINITE
-        if amax == 0.0:
-            return STATUS_NEWTON
-        if p != k:
-            for j in range(n):
-                t = A[k, j]
-                A[k, j] = A[p, j]
-                A[p, j] = t
-        d = 1.0 / A[k, k]
-        dinv[k] = d
-        ku = uintp(k)  # unsigned indices: no negative-index wraparound code in the loop
-        for i in range(k + 1, n):
-            iu = uintp(i)
-            lik = A[iu, ku] * d
-            A[iu, ku] = lik
-            for j in range(k + 1, n):
-                ju = uintp(j)
-                A[iu, ju] -= lik * A[ku, ju]
-    return STATUS_OK
-
-
-@njit(cache=True, inline="always")
-def lu_solve(LU, piv, dinv, b):
-    """Solve ``A x = b`` in place from :func:`lu_factor` output.
-
-    Parameters
-    ----------
-    LU : ndarray (n, n)
-    piv : ndarray (n,) int64
-    dinv : ndarray (n,)
-    b : ndarray (n,), in/out
-        Right-hand side; the solution on exit.
-    """
-    n = LU.shape[0]
-    for k in range(n):
-        p = piv[k]
-        if p != k:
-            t = b[k]
-            b[k] = b[p]
-            b[p] = t
-    for i in range(n):
-        iu = uintp(i)
-        s = b[iu]
-        for j in range(i):
-            ju = uintp(j)
-            s -= LU[iu, ju] * b[ju]
-        b[iu] = s
-    for i in range(n - 1, -1, -1):
-        iu = uintp(i)
-        s = b[iu]
-        for j in range(i + 1, n):
-            ju = uintp(j)
-            s -= LU[iu, ju] * b[ju]
-        b[iu] = s * dinv[iu]
-
-
-@njit(cache=True)
-def lu_inverse_transposed(LU, piv, dinv, X, rowsum):
-    """``X = (A^-1)^T`` from :func:`lu_factor` output, and the absolute row sums of
-    ``A^-1`` (``max(rowsum) = ||A^-1||_inf``).
-
-    All N right-hand sides of ``A X = I`` are carried together, so each substitution step
-    is one AXPY over a row of ``X`` (vectorised). Every column of ``X`` sees exactly the
-    operations of :func:`lu_solve` on that column of the identity, in the same order: the
-    result equals N calls of it bit for bit, at a fraction of the latency.
-
-    Parameters
-    ----------
-    LU, piv, dinv :
-        From :func:`lu_factor` (n, n), (n,), (n,).
-    X : ndarray (n, n), out
-        ``(A^-1)^T`` (built as ``A^-1``, transposed in place at the end).
-    rowsum : ndarray (n,), out
-    """
-    n = LU.shape[0]
-    for i in range(n):
-        for j in range(n):
-            X[i, j] = 0.0
-        X[i, i] = 1.0
-    for k in range(n):  # the row swaps of P
-        p = piv[k]
-        if p != k:
-            for j in range(n):
-                t = X[k, j]
-                X[k, j] = X[p, j]
-                X[p, j] = t
-    for i in range(n):  # forward: L Y = P I
-        iu = uintp(i)
-        xi = X[iu]
-        for j in range(i):
-            ju = uintp(j)
-            lij = LU[iu, ju]
-            xj = X[ju]
-            for c in range(n):
-                xi[c] -= lij * xj[c]
-    for i in range(n - 1, -1, -1):  # back: U X = Y
-        iu = uintp(i)
-        xi = X[iu]
-        for j in range(i + 1, n):
-            ju = uintp(j)
-            uij = LU[iu, ju]
-            xj = X[ju]
-            for c in range(n):
-                xi[c] -= uij * xj[c]
-        d = dinv[iu]
-        s = 0.0
-        for c in range(n):
-            xi[c] *= d
-            s += abs(xi[c])
-        rowsum[iu] = s
-    for i in range(n):
-        for j in range(i + 1, n):
-            t = X[i, j]
-            X[i, j] = X[j, i]
-            X[j, i] = t
-
-
-@njit(cache=True, inline="always")
-def _accumulate_rows(K, x, r0, r1, y):
-    """``y += K[r0:r1].T @ x[r0:r1]``, eight then four rows per pass (one load and store of
-    ``y`` per pass; fixed summation order: deterministic)."""
-    npair = K.shape[1]
-    r = r0
-    while r + 8 <= r1:
-        x0 = x[r]
-        x1 = x[r + 1]
-        x2 = x[r + 2]
-        x3 = x[r + 3]
-        x4 = x[r + 4]
-        x5 = x[r + 5]
-        x6 = x[r + 6]
-        x7 = x[r + 7]
-        k0 = K[r]
-        k1 = K[r + 1]
-        k2 = K[r + 2]
-        k3 = K[r + 3]
-        k4 = K[r + 4]
-        k5 = K[r + 5]
-        k6 = K[r + 6]
-        k7 = K[r + 7]
-        for p in range(npair):
-            y[p] += (((k0[p] * x0 + k1[p] * x1) + (k2[p] * x2 + k3[p] * x3))
-                     + ((k4[p] * x4 + k5[p] * x5) + (k6[p] * x6 + k7[p] * x7)))
-        r += 8
-    while r + 4 <= r1:
-        x0 = x[r]
-        x1 = x[r + 1]
-        x2 = x[r + 2]
-        x3 = x[r + 3]
-        k0 = K[r]
-        k1 = K[r + 1]
-        k2 = K[r + 2]
-        k3 = K[r + 3]
-        for p in range(npair):
-            y[p] += (k0[p] * x0 + k1[p] * x1) + (k2[p] * x2 + k3[p] * x3)
-        r += 4
-    while r < r1:
-        xr = x[r]
-        kr = K[r]
-        for p in range(npair):
-            y[p] += kr[p] * xr
-        r += 1
-
-
-@njit(cache=True)
-def packed_E(Kst, q, x, E, g2):
-    """Packed :math:`E(q) = G_2(q) + G_3(q)` and :math:`G_2(q)`, one pass.
-
-    ``G_2`` is always kept (a copy of ``Pp`` values): a flag for it, passed as a constant by
-    some callers, made numba compile one specialisation per literal value (4-5 s each).
-
-    Parameters
-    ----------
-    Kst : ndarray (N + P, Pp)
-        Interpolated packed coefficients (``Pp >= P`` padded columns).
-    q : ndarray (N,)
-    x : ndarray (>= N + P,), work
-        ``[q ; q_j q_k (j <= k)]``.
-    E : ndarray (>= Pp,), out
-        Unique entries ``(i <= l)`` of :math:`E(q)` (then zeros in the padding).
-    g2 : ndarray (>= Pp,), out
-        Unique entries of :math:`G_2(q) = K_2(q, .)`.
-    """
-    n = q.shape[0]
-    nr = Kst.shape[0]
-    npair = Kst.shape[1]
-    for j in range(n):
-        x[j] = q[j]
-    m = n
-    for j in range(n):
-        qj = q[j]
-        for k in range(j, n):
-            x[m] = qj * q[k]
-            m += 1
-    for p in range(npair):
-        E[p] = 0.0
-    _accumulate_rows(Kst, x, 0, n, E)
-    for p in range(npair):
-        g2[p] = E[p]
-    _accumulate_rows(Kst, x, n, nr, E)
-
-
-@njit(cache=True)
-def _assemble_jacobian(A0T, E, g2, J):
-    """``J = A0T.T + unpack(3 E - G2)`` (N, N): the Newton iteration matrix."""
-    n = A0T.shape[0]
-    for i in range(n):
-        for j in range(n):
-            J[i, j] = A0T[j, i]
-    p = 0
-    for i in range(n):
-        for l in range(i, n):
-            e = 3.0 * E[p] - g2[p]
-            J[i, l] += e
-            if l != i:
-                J[l, i] += e
-            p += 1
-
-
-@njit(cache=True, inline="always")
-def _residual(A0T, d, E, u, q, R):
-    """``R = d + A0T.T u + unpack(E) q`` (N,)."""
-    n = A0T.shape[0]
-    for i in range(n):
-        R[i] = d[i]
-    for l in range(n):
-        ul = u[l]
-        row = A0T[l]
-        for i in range(n):
-            R[i] += row[i] * ul
-    p0 = 0
-    for i in range(n):
-        qi = q[i]
-        s = E[p0] * qi
-        for l in range(i + 1, n):
-            lu = uintp(l)
-            e = E[uintp(p0 + l - i)]
-            s += e * q[lu]
-            R[lu] += e * qi
-        R[i] += s
-        p0 += n - i
 
 
 # Inline twins of the functions the Newton loop of panels_run calls every iteration: a call
@@ -704,30 +280,6 @@ def linear_step_constants(Kstg, n):
     out[:, 0] = (a_p @ holds).max(axis=1)
     out[:, 1] = (b_p @ holds).max(axis=1)
     return out
-
-
-@njit(cache=True)
-def nonlinear_force(Kst, A0T, q, x, E, g2, zero, out):
-    """Nonlinear restoring force :math:`r_{nl}(q) = E(q) q = K_2(q, q) + K_3(q, q, q)`.
-
-    Parameters
-    ----------
-    Kst : ndarray (N + P, Pp)
-        Interpolated packed coefficients (:func:`interpolate_packed`).
-    A0T : ndarray (N, N)
-        Any finite matrix: the kernels' residual adds ``A0T.T @ zero`` (zero).
-    q : ndarray (N,)
-    x, E, g2 : ndarray (>= max(N + P, Pp),), work and out
-        As :func:`packed_E`: on exit ``E`` and ``g2`` hold :math:`E(q)` and :math:`G_2(q)`.
-    zero : ndarray (N,), work
-        Zeroed.
-    out : ndarray (N,), out
-        :math:`r_{nl}(q)`.
-    """
-    packed_E(Kst, q, x, E, g2)
-    for i in range(zero.shape[0]):
-        zero[i] = 0.0
-    _residual(A0T, zero, E, zero, q, out)
 
 
 @njit(cache=True, inline="always")
@@ -1321,6 +873,11 @@ def panels_run(Q, V, A, T, lam, c, h, n_steps,
         info_b[INFO_CLAMPED] = clamped
 
 
-# panels_run calls solver.rom.unmanaged.borrowed, a change of which numba's cache would not
-# see (it keys on this file only)
-flush_if_stale((panels_run,), (Path(_unmanaged.__file__),), "solver_rom_newmark.deps")
+# panels_run calls solver.rom.unmanaged.borrowed, solver.rom.dense_lu, solver.rom.interp and
+# solver.rom.packed and reads the codes of solver.rom.codes, a change of which numba's cache
+# would not see (it keys on this file only); callers that list this file as a dependency
+# depend on its parts too (declare_parts)
+_PARTS = (Path(_codes.__file__), Path(_dense_lu.__file__), Path(_interp.__file__),
+          Path(_packed.__file__))
+declare_parts(__file__, _PARTS)
+flush_if_stale((panels_run,), (Path(_unmanaged.__file__), *_PARTS), "solver_rom_newmark.deps")
