@@ -211,7 +211,7 @@ class PanelFlutterEnv(gym.Env):
     # ---- convenience -----------------------------------------------------------------
     @property
     def rom(self):
-        """The :class:`solver.rom.reduce.ReducedModel`."""
+        """The :class:`solver.rom.model.ReducedModel`."""
         return self.core.rom
 
     @property

@@ -200,7 +200,7 @@ def static_residual_jacobian(q, dT, lam, dT_grid, K1g, K2g, K3g, r0g, Aq, pq, r,
     q : ndarray (N,)
     dT, lam : float
     dT_grid, K1g, K2g, K3g, r0g : ndarray
-        :class:`solver.rom.reduce.ReducedModel` arrays (nT,), (nT, N, N), (nT, N, N, N),
+        :class:`solver.rom.model.ReducedModel` arrays (nT,), (nT, N, N), (nT, N, N, N),
         (nT, N, N, N, N), (nT, N).
     Aq : ndarray (N, N)
     pq : ndarray (N,)

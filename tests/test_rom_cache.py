@@ -184,7 +184,8 @@ def test_fe_code_fingerprint_sees_fe_code_and_data_only(tmp_path, monkeypatch):
             rc.fe_code_fingerprint.cache_clear()
 
     for rel in ("element.py", "assembly.py", "flutter.py", "rom/reduce.py", "rom/model.py",
-                "rom/basis.py", "rom/coefficients.py", "data/nitinol_recovery_stress.csv"):
+                "rom/basis.py", "rom/coefficients.py", "rom/certificate.py",
+                "data/nitinol_recovery_stress.csv"):
         assert touched(rel) != base, rel
     for rel in ("rom/newmark.py", "rom/integrator.py", "reproduce.py"):
         assert touched(rel) == base, rel

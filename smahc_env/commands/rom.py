@@ -44,7 +44,7 @@ def load_rom(cfg, n_modes: int, flutter_dT=None, *, certify: bool = True):
     The basis is the ``n_modes`` lowest in-vacuo modes plus, at each temperature of
     ``flutter_dT`` (a number or a sequence) where the panel flutters, the real and
     imaginary parts of the FE critical flutter mode and the FE aerostatic state at the
-    FE boundary (:func:`solver.rom.reduce.modal_basis`); with ``certify`` the ROM's
+    FE boundary (:func:`solver.rom.basis.modal_basis`); with ``certify`` the ROM's
     linear flutter boundaries are certified there against the FE ones and the basis
     enriched while the certificate fails (:mod:`solver.rom.certificate`; a ROM that
     still fails is returned with a warning on stderr).

@@ -100,7 +100,7 @@ def cache_dir(directory: str | os.PathLike | None = None) -> Path:
 #: the reduction (its builder, basis, coefficients, and the ROM type with its temperature
 #: interpolation), and the material tables (not the ROM time integration or reporting)
 FE_SOURCE_PATTERNS = ("*.py", "data/*.csv", "rom/reduce.py", "rom/model.py", "rom/basis.py",
-                      "rom/coefficients.py")
+                      "rom/coefficients.py", "rom/certificate.py")
 _FE_SOURCE_EXCLUDE = ("reproduce.py",)
 
 

@@ -4,7 +4,7 @@ The ROM's static equations are the cubic system
 
     R(q) = r(q; dT) + lam (Aq q + pq) = 0,    J(q) = dr/dq + lam Aq,
 
-(:class:`~solver.rom.reduce.ReducedModel`), solved by Newton-Raphson. Contract as
+(:class:`~solver.rom.model.ReducedModel`), solved by Newton-Raphson. Contract as
 :mod:`solver.static`: every result carries ``converged``, ``iterations``, ``residual``,
 ``step`` and ``status``; a state that did not converge has ``q`` all NaN (the last
 iterate is kept in ``last_iterate``), so a failure is never mistaken for a number.
