@@ -91,23 +91,17 @@ import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
 
 from .errors import SmahcInputError
-from .flutter import (
-    _KEYS,
-    CRITERIA,
+from .flutter.aeroelastic import (
     EIG_METHODS,
     ProjectedEigs,
-    _bracket_from,
     _full_eigs,
-    _interp_root,
-    _is_postbuckled,
     _mac,
-    _shrink,
-    _StaticTracker,
     aero_damping,
     growth_rates,
-    indicators,
-    initial_static_state,
 )
+from .flutter.aerostatic import _is_postbuckled, _StaticTracker, initial_static_state
+from .flutter.criteria import _KEYS, CRITERIA, indicators
+from .flutter.roots import _bracket_from, _interp_root, _shrink
 from .flutter_kernels import blas_threads
 from .model import PanelModel
 
@@ -533,7 +527,7 @@ class _Scanner:
                                    "damped": p.ind.damped_margin,
                                    "divergence": p.ind.divergence_margin}[key] for p in pts])
                    for key in _KEYS}
-        from .flutter import _wmax_over_h
+        from .flutter.aerostatic import _wmax_over_h
         return StabilityScan(
             self.dT, self.lam_max, tuple(sorted(self.intervals, key=lambda i: (i.start, i.kind))),
             status, failure, np.array([p.lam for p in pts]),
@@ -894,7 +888,7 @@ def _labelled(labels, idx):
 
 
 def _wmaxh(model, W):
-    from .flutter import _wmax_over_h
+    from .flutter.aerostatic import _wmax_over_h
     return _wmax_over_h(model, W)
 
 

@@ -183,7 +183,9 @@ def test_fe_code_fingerprint_sees_fe_code_and_data_only(tmp_path, monkeypatch):
             p.write_bytes(old)
             rc.fe_code_fingerprint.cache_clear()
 
-    for rel in ("element.py", "assembly.py", "flutter.py", "rom/reduce.py",
+    flutter = tuple(f"flutter/{p.name}" for p in sorted((src / "flutter").glob("*.py")))
+    assert len(flutter) > 1
+    for rel in ("element.py", "assembly.py", *flutter, "rom/reduce.py",
                 "data/nitinol_recovery_stress.csv"):
         assert touched(rel) != base, rel
     for rel in ("rom/newmark.py", "rom/integrator.py", "reproduce.py"):

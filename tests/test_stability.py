@@ -27,13 +27,13 @@ import pytest
 from solver.config import load_config, with_overrides
 from solver.errors import SmahcInputError
 from solver.flutter import (
-    _KEYS,
     aero_damping,
     aeroelastic_eigs,
     flutter_boundary,
     indicators,
     initial_static_state,
 )
+from solver.flutter.criteria import _KEYS
 from solver.flutter_kernels import blas_threads
 from solver.model import build_model
 from solver.stability import _Scanner, stability_along_lambda

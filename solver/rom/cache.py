@@ -90,7 +90,7 @@ def cache_dir(directory: str | os.PathLike | None = None) -> Path:
 #: files (relative to the ``solver`` package) whose content determines FE results: the
 #: element, assembly, model, laminate and materials, static, buckling and flutter solvers,
 #: the reduction, and the material tables (not the ROM time integration or reporting)
-FE_SOURCE_PATTERNS = ("*.py", "data/*.csv", "rom/reduce.py")
+FE_SOURCE_PATTERNS = ("*.py", "data/*.csv", "rom/reduce.py", "flutter/*.py")
 _FE_SOURCE_EXCLUDE = ("reproduce.py",)
 
 
