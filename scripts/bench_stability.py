@@ -1,8 +1,8 @@
-"""Benchmark the stability driver along lambda (``solver.stability``, issue 20).
+"""Benchmark the stability driver along lambda (``solver.flutter.stability``, issue 20).
 
 Cases:
 
-* ``map/paper-shell-1``: :func:`~solver.stability.stability_map` of the preset mesh (8 x 8,
+* ``map/paper-shell-1``: :func:`~solver.flutter.stability_map` of the preset mesh (8 x 8,
   bilinear membrane) at 25 temperatures (0, 5, ..., 120 C) up to ``lambda = 1200``
   (target: 60 s on 2 cores);
 * ``map/paper-shell-1-bicubic`` (``--bicubic``): the same on the converged mesh
@@ -45,7 +45,7 @@ def _load() -> list[float]:
 
 
 def bench_map(model, dTs, lam_max=1200.0) -> dict:
-    from solver.stability import stability_map
+    from solver.flutter import stability_map
 
     stability_map(model, [3.0], lam_max=100.0)  # warm-up: caches
     load0 = _load()

@@ -1,4 +1,4 @@
-"""Verification of the stability driver along lambda (solver.stability, issue 20).
+"""Verification of the stability driver along lambda (solver.flutter.stability, issue 20).
 
 * What the driver may miss, on an analytic two-mode model whose windows are known in closed
   form (the driver's own scanner run with an analytic evaluator).
@@ -34,9 +34,9 @@ from solver.flutter import (
     initial_static_state,
 )
 from solver.flutter.criteria import _KEYS
+from solver.flutter.stability import _Scanner, stability_along_lambda
 from solver.flutter_kernels import blas_threads
 from solver.model import build_model
-from solver.stability import _Scanner, stability_along_lambda
 from solver.static import arc_length_path, solve_static
 
 
@@ -93,7 +93,7 @@ class _AnalyticEvaluator:
         return indicators(k, lam, 0.0, self.n_modes)
 
     def point(self, W, lam, branch, prev=None):
-        from solver.stability import _Evaluator
+        from solver.flutter.stability import _Evaluator
 
         return _Evaluator.point(self, W, lam, branch, prev)
 
@@ -385,7 +385,7 @@ def test_issue_case_paper_shell_1_bicubic_first_instability_below_220():
     assert r.intervals and min(i.start for i in r.intervals) < 220.0
     lam = r.lambda_cr_damped + 1.0
     W = None
-    from solver.stability import stability_along_lambda as sal
+    from solver.flutter import stability_along_lambda as sal
 
     scan = sal(m, 40.0, lam_max=lam + 1.0)
     lam_i, W = scan.state_near(lam)

@@ -13,8 +13,8 @@ import pytest
 
 from smahc_env.cli import main
 from solver.config import load_config
+from solver.flutter import stability_map
 from solver.model import build_model
-from solver.stability import stability_map
 
 
 @pytest.fixture(scope="module")

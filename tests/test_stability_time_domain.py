@@ -11,8 +11,8 @@ import functools
 import numpy as np
 import pytest
 
+from solver.flutter import stability_along_lambda
 from solver.model import build_model
-from solver.stability import stability_along_lambda
 
 
 @functools.cache

@@ -21,7 +21,7 @@
 ``smahc stability-map CONFIG --dT 0:120:5 [--lam-max L] [--criterion ...] [--plot F.png]
 [--csv F] [--json]``
     Every unstable interval of ``lambda`` in ``[0, lam_max]`` at each temperature
-    (:func:`solver.stability.stability_map`): ``{"dT", "intervals", "lambda_cr",
+    (:func:`solver.flutter.stability_map`): ``{"dT", "intervals", "lambda_cr",
     "lambda_cr_coalescence", "lambda_cr_damped", "lambda_fold", "status", ...}``;
     ``--plot`` draws the ``(dT, lambda)`` plane (stable, flutter under each criterion,
     divergence, beyond a fold), ``--csv`` writes one row per interval.
@@ -164,8 +164,9 @@ def _fmt(v) -> str:
 
 
 def _stability_map(args) -> dict:
+    from smahc_env.stability_plot import plot_stability_map
+    from solver.flutter import stability_map
     from solver.model import build_model
-    from solver.stability import plot_stability_map, stability_map
 
     if args.lam_max is None or not np.isfinite(args.lam_max) or args.lam_max <= 0:
         raise SmahcInputError("--lam-max", f"must be a positive finite number (got "

@@ -4,8 +4,10 @@ The package's modules: :mod:`~solver.flutter.aeroelastic` (operators, linearisat
 eigen-solvers), :mod:`~solver.flutter.criteria` (criteria, :class:`FlutterResult`),
 :mod:`~solver.flutter.aerostatic` (the static state along ``lambda``),
 :mod:`~solver.flutter.roots` (bracketing, Illinois), :mod:`~solver.flutter.boundary`
-(:func:`flutter_boundary`) and :mod:`~solver.flutter.sweep` (over ``lambda`` and over
-temperature). The public names are re-exported here.
+(:func:`flutter_boundary`), :mod:`~solver.flutter.sweep` (over ``lambda`` and over
+temperature), the stability driver along ``lambda`` :mod:`~solver.flutter.stability`
+(issue 20), its result :mod:`~solver.flutter.intervals` and the map over temperature
+:mod:`~solver.flutter.stability_map`. The public names are re-exported here.
 
 At the converged aerostatic state ``W_s(T, lambda)`` the motion is linearised,
 ``K_t = K_tan(W_s) + lambda A_a``, the membrane DOFs are condensed,
@@ -32,7 +34,7 @@ near ``kbar = 10490`` merge at ``lambda = 39`` with ``|Im kbar| / |kbar| < 2e-3`
 aerodynamic damping suppresses them, but a pure coalescence test would call them
 flutter. The result names the pair that merged.
 
-Algorithm (``scan="grid"``; the default ``scan="intervals"`` is :mod:`solver.stability`)
+Algorithm (``scan="grid"``; the default ``scan="intervals"`` is :mod:`solver.flutter.stability`)
 ------------------------------------------------------------------------------------------
 Every criterion is the sign of a smooth *margin* (:class:`Indicators`): for the
 coalescence, ``max_j -Re[(k_{j+1} - k_j)^2] / (|k_j| + |k_{j+1}|)^2 - im_tol^2`` over
@@ -76,7 +78,7 @@ with a symmetric layup, but it is a valid continuation only when it is *stable* 
 ``dT = 30`` it is not: its two lowest eigenvalues have merged into a complex pair
 with negative real part (``kbar = -76 +- 102 i`` at ``lambda = 140``), so past the fold
 no stable static state exists (snap-through into a dynamic motion). With the default
-``scan="intervals"`` (:mod:`solver.stability`, issue 20) such a point is a ``fold``
+``scan="intervals"`` (:mod:`solver.flutter.stability`, issue 20) such a point is a ``fold``
 boundary located by arc length (``lambda_fold``, 138.51 at ``dT = 30``); with
 ``scan="grid"`` (the former driver, described above) it is reported
 ``static_not_converged`` with ``lambda_static_limit`` (the last converged ``lambda`` on
@@ -89,7 +91,7 @@ the arc-length path onto the branch the panel snaps onto).
 The grid driver evaluates the margins on the grid only and ends the scan at a failed
 static step; it can walk over a window of instability narrower than ``lam_step`` and it
 misses the converged states between the last grid point and a failure (issue 20). The
-interval scan (:func:`solver.stability.stability_along_lambda`) is the default.
+interval scan (:func:`solver.flutter.stability.stability_along_lambda`) is the default.
 """
 
 from .aeroelastic import (
@@ -104,6 +106,9 @@ from .aeroelastic import (
 from .aerostatic import initial_static_state
 from .boundary import flutter_boundary, result_from_scan
 from .criteria import CRITERIA, FlutterResult, Indicators, indicators
+from .intervals import KINDS, StabilityInterval, StabilityScan
+from .stability import stability_along_lambda
+from .stability_map import StabilityMap, stability_map
 from .sweep import FlutterSweep, boundary_over_temperature, flutter_sweep
 
 __all__ = [
@@ -112,9 +117,13 @@ __all__ = [
     "EIG_METHODS",
     "FlutterResult",
     "FlutterSweep",
+    "KINDS",
     "Indicators",
     "Linearisation",
     "ProjectedEigs",
+    "StabilityInterval",
+    "StabilityMap",
+    "StabilityScan",
     "aero_damping",
     "aeroelastic_eigs",
     "boundary_over_temperature",
@@ -124,4 +133,6 @@ __all__ = [
     "indicators",
     "initial_static_state",
     "result_from_scan",
+    "stability_along_lambda",
+    "stability_map",
 ]

@@ -21,6 +21,7 @@ from .aeroelastic import EIG_METHODS, ProjectedEigs, _full_eigs, aero_damping, g
 from .aerostatic import _is_postbuckled, _StaticTracker, _wmax_over_h, initial_static_state
 from .criteria import _KEYS, CRITERIA, FlutterResult, indicators
 from .roots import _bracket_from, _interp_root, _shrink
+from .stability import stability_along_lambda
 
 
 # ----------------------------------------------------------------------------- boundary
@@ -78,7 +79,7 @@ def flutter_boundary(model: PanelModel, dT: float = 0.0, *, criterion: str = "co
     method : {"auto", "dense", "arnoldi"}
         Full eigensolver (``auto``: dense for ``n_b <= 400``).
     scan : {"intervals", "grid"}
-        ``"intervals"`` (default): :func:`solver.stability.stability_along_lambda`, an
+        ``"intervals"`` (default): :func:`solver.flutter.stability.stability_along_lambda`, an
         adaptive step (at most ``lam_step``, the former grid's step; the stability map
         uses 25) with the margins at every converged state and arc length through
         folds; ``"grid"``: the former driver (margins on the grid ``0, lam_step, ...``
@@ -104,8 +105,6 @@ def flutter_boundary(model: PanelModel, dT: float = 0.0, *, criterion: str = "co
     if scan not in ("intervals", "grid"):
         raise SmahcInputError("scan", f"must be 'intervals' or 'grid' (got {scan!r})")
     if scan == "intervals":
-        from ..stability import stability_along_lambda
-
         st = stability_along_lambda(model, float(dT), lam_max=float(lam_max), tol=float(tol),
                                     n_modes=int(n_modes), im_tol=float(im_tol), W0=W0,
                                     n_basis=int(n_basis), method=method,
@@ -120,7 +119,8 @@ def flutter_boundary(model: PanelModel, dT: float = 0.0, *, criterion: str = "co
 
 
 def result_from_scan(model: PanelModel, st, criterion: str) -> FlutterResult:
-    """:class:`FlutterResult` of a :class:`solver.stability.StabilityScan` under ``criterion``.
+    """:class:`FlutterResult` of a :class:`~solver.flutter.intervals.StabilityScan` under
+    ``criterion``.
 
     ``lambda_cr`` / ``lambda_cr_damped`` are the starts of the first intervals under the
     coalescence / damped criterion whatever their kind; ``status`` is the kind of the first

@@ -225,9 +225,9 @@ class FlutterResult:
     wmax_over_h : float
         Signed largest aerostatic deflection ``w / h`` at ``lambda_cr`` (at
         ``lambda_cr_damped`` for the damped criterion).
-    intervals : tuple of solver.stability.StabilityInterval
+    intervals : tuple of solver.flutter.intervals.StabilityInterval
         (``scan="intervals"``) every unstable interval found up to ``lambda_scanned``:
-        flutter under each criterion, folds and divergence (:mod:`solver.stability`).
+        flutter under each criterion, folds and divergence (:mod:`solver.flutter.stability`).
     lambda_fold : float
         First fold of the aerostatic branch (NaN when none was met).
     lambda_flutter : float

@@ -23,7 +23,7 @@ Algorithm
 ---------
 1. **Continuation with an adaptive step.** From the last accepted state ``(lam_i, W_i)``
    a step ``h`` (``dlam_min <= h <= dlam_max``) is tried: the state at ``lam_i + h`` by
-   Newton from a secant predictor (:class:`solver.flutter._StaticTracker`, which refuses
+   Newton from a secant predictor (:class:`solver.flutter.aerostatic._StaticTracker`, which refuses
    a Newton solution that jumped to another equilibrium), then the eigenvalues of the
    projected problem (:class:`solver.flutter.ProjectedEigs`, basis rebuilt whenever the
    state has moved by more than ``0.25 h``). The step is **refused** (halved, or cut in
@@ -84,14 +84,16 @@ verifications, are outside what it watches.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
 
-from .errors import SmahcInputError
-from .flutter.aeroelastic import (
+from ..errors import SmahcInputError
+from ..flutter_kernels import blas_threads
+from ..model import PanelModel
+from .aeroelastic import (
     EIG_METHODS,
     ProjectedEigs,
     _full_eigs,
@@ -99,189 +101,10 @@ from .flutter.aeroelastic import (
     aero_damping,
     growth_rates,
 )
-from .flutter.aerostatic import _is_postbuckled, _StaticTracker, initial_static_state
-from .flutter.criteria import _KEYS, CRITERIA, indicators
-from .flutter.roots import _bracket_from, _interp_root, _shrink
-from .flutter_kernels import blas_threads
-from .model import PanelModel
-
-KINDS = ("flutter", "fold", "divergence")
-
-
-# ----------------------------------------------------------------------------- results
-@dataclass(frozen=True)
-class StabilityInterval:
-    """One interval of ``lambda`` where the aerostatic state is unstable.
-
-    Attributes
-    ----------
-    kind : {"flutter", "fold", "divergence"}
-    criterion : {"coalescence", "damped"} or None
-        The flutter criterion; None for a fold or divergence (they count under both).
-    start, end : float
-        Ends in ``lambda``; ``end`` None when the interval is still open at ``lam_max``
-        (or, for a fold, when no state was found beyond it).
-    pair : tuple of int or None
-        Mode labels (0-based, in ``Re kbar`` order at the start of the branch, followed
-        by MAC) of the pair that merged (flutter) or of the mode whose ``kbar`` crossed
-        zero (divergence: ``(j, j)``).
-    frequency : float
-        ``omega / omega0`` at ``start``: ``sqrt(Re kbar)`` of the merged pair
-        (coalescence), ``Im(Omega) / omega0`` of the unstable root (damped); NaN for a
-        fold or divergence.
-    start_bracket, end_bracket : tuple of float
-        Brackets ``(lo, hi)`` of the ends (full problem, width ``<= tol``; for a fold
-        the last converged ``lambda`` on the branch and the fold); NaN when open.
-    verified : bool
-        Both ends confirmed by the full condensed eigenproblem (a fold: by the
-        arc-length path's limit point).
-    branch : int
-        Static branch (0 from ``lambda = 0``; 1, 2, ... after each fold).
-    note : str
-    pair_at_start : tuple of int or None
-        The same pair as 0-based indices in ``Re kbar`` order at ``start`` (what
-        :attr:`solver.flutter.FlutterResult.pair` reports).
-    """
-
-    kind: str
-    criterion: str | None
-    start: float
-    end: float | None
-    pair: tuple | None = None
-    frequency: float = float("nan")
-    start_bracket: tuple = (float("nan"), float("nan"))
-    end_bracket: tuple = (float("nan"), float("nan"))
-    verified: bool = False
-    branch: int = 0
-    note: str = ""
-    pair_at_start: tuple | None = None
-
-    def applies_to(self, criterion: str) -> bool:
-        """True when the interval counts under ``criterion``."""
-        return self.criterion is None or self.criterion == criterion
-
-    def to_dict(self) -> dict:
-        """JSON-ready ``{"kind", "criterion", "start", "end", "pair", ...}``."""
-        def num(v):
-            return None if v is None or not np.isfinite(v) else float(v)
-        return {"kind": self.kind, "criterion": self.criterion, "start": num(self.start),
-                "end": num(self.end), "pair": None if self.pair is None else list(self.pair),
-                "frequency": num(self.frequency), "branch": self.branch,
-                "verified": bool(self.verified),
-                "start_bracket": [num(v) for v in self.start_bracket],
-                "end_bracket": [num(v) for v in self.end_bracket], "note": self.note}
-
-
-@dataclass(frozen=True)
-class StabilityScan:
-    """Stability of one panel at one temperature along ``lambda`` in ``[0, lam_max]``.
-
-    Attributes
-    ----------
-    dT, lam_max : float
-    intervals : tuple of StabilityInterval
-        Every unstable interval found, sorted by start.
-    status : str
-        ``"complete"`` (scanned to ``lam_max``, or to a fold beyond which no state was
-        found), ``"static_not_converged"`` (arc-length continuation failed: see
-        ``static_failure``), ``"no_initial_state"``.
-    static_failure : str
-        Why the continuation failed ("" otherwise).
-    lam : ndarray, shape (m,)
-        ``lambda`` of every evaluated converged state, in scan order (sorted within a
-        branch).
-    branch : ndarray of int, shape (m,)
-    margins : dict of str to ndarray, shape (m,)
-        ``"coalescence"``, ``"damped"``, ``"divergence"`` margins (positive: unstable) at
-        each state (projected problem).
-    kbar : ndarray of complex, shape (m, n_modes)
-        Lowest eigenvalues at each state (projected problem), sorted by ``Re``.
-    wmax_over_h : ndarray, shape (m,)
-    lambda_fold : float
-        First fold (NaN when none).
-    fold_path : object or None
-        The :class:`solver.static.ArcLengthPath` through the first fold.
-    tol, margin_res, dlam_max, dlam_min, mac_min : float
-    n_modes : int
-    evaluations, full_evaluations, refused_steps, forced_steps, inserted : int
-    log : tuple of str
-    postbuckled : bool
-        The panel is flat and buckled at ``lambda = 0``.
-    lam_scanned : float
-        Largest ``lambda`` scanned (``lam_max`` unless the scan ended at a fold, failed,
-        or stopped early: ``stop_after``).
-    states : tuple of ndarray
-        Static state ``W`` at each of ``lam``.
-    """
-
-    dT: float
-    lam_max: float
-    intervals: tuple
-    status: str
-    static_failure: str
-    lam: np.ndarray
-    branch: np.ndarray
-    margins: dict
-    kbar: np.ndarray
-    wmax_over_h: np.ndarray
-    lambda_fold: float
-    fold_path: object = field(default=None, repr=False)
-    tol: float = 0.1
-    margin_res: float = 0.02
-    dlam_max: float = 10.0
-    dlam_min: float = 0.05
-    mac_min: float = 0.9
-    n_modes: int = 6
-    evaluations: int = 0
-    full_evaluations: int = 0
-    refused_steps: int = 0
-    forced_steps: int = 0
-    inserted: int = 0
-    log: tuple = ()
-    postbuckled: bool = False
-    lam_scanned: float = float("nan")
-    states: tuple = field(default=(), repr=False)
-
-    def state_near(self, lam: float, branch: int = 0):
-        """The evaluated static state of ``branch`` nearest to ``lam`` (``(lam_i, W_i)``)."""
-        idx = np.flatnonzero(self.branch == branch)
-        if idx.size == 0:
-            return None
-        i = idx[np.argmin(np.abs(self.lam[idx] - lam))]
-        return float(self.lam[i]), self.states[i]
-
-    def intervals_for(self, criterion: str) -> tuple:
-        """The intervals that count under ``criterion`` (its flutter, every fold/divergence)."""
-        return tuple(i for i in self.intervals if i.applies_to(criterion))
-
-    def lambda_cr(self, criterion: str) -> float:
-        """Start of the first interval under ``criterion``, whatever its kind (NaN if none)."""
-        s = [i.start for i in self.intervals_for(criterion)]
-        return float(min(s)) if s else float("nan")
-
-    def first(self, criterion: str):
-        """The first interval under ``criterion`` (None if none)."""
-        iv = self.intervals_for(criterion)
-        return min(iv, key=lambda i: i.start) if iv else None
-
-    def lambda_flutter(self, criterion: str) -> float:
-        s = [i.start for i in self.intervals if i.kind == "flutter" and i.criterion == criterion]
-        return float(min(s)) if s else float("nan")
-
-    @property
-    def lambda_div(self) -> float:
-        s = [i.start for i in self.intervals if i.kind == "divergence"]
-        return float(min(s)) if s else float("nan")
-
-    def unstable(self, criterion: str, lam) -> np.ndarray:
-        """Whether ``lam`` (array) lies in an interval under ``criterion`` (beyond an open
-        fold counts as unstable)."""
-        lam = np.asarray(lam, dtype=float)
-        out = np.zeros(lam.shape, dtype=bool)
-        for i in self.intervals_for(criterion):
-            end = np.inf if i.end is None else i.end
-            out |= (lam >= i.start) & (lam <= end)
-        return out
+from .aerostatic import _is_postbuckled, _StaticTracker, initial_static_state
+from .criteria import _KEYS, CRITERIA, indicators
+from .intervals import StabilityInterval, StabilityScan
+from .roots import _bracket_from, _interp_root, _shrink
 
 
 # ----------------------------------------------------------------------------- points
@@ -527,7 +350,7 @@ class _Scanner:
                                    "damped": p.ind.damped_margin,
                                    "divergence": p.ind.divergence_margin}[key] for p in pts])
                    for key in _KEYS}
-        from .flutter.aerostatic import _wmax_over_h
+        from .aerostatic import _wmax_over_h
         return StabilityScan(
             self.dT, self.lam_max, tuple(sorted(self.intervals, key=lambda i: (i.start, i.kind))),
             status, failure, np.array([p.lam for p in pts]),
@@ -667,7 +490,7 @@ class _Scanner:
         last = pts[-1]
         self.log.append(f"lambda = {target:.6g}: natural continuation failed (last state at "
                         f"lambda = {last.lam:.6g}); arc-length continuation from there")
-        from .static import arc_length_path, solve_static
+        from ..static import arc_length_path, solve_static
 
         start = solve_static(model, self.dT, last.lam, W0=last.W)
         if not start.converged:
@@ -888,200 +711,7 @@ def _labelled(labels, idx):
 
 
 def _wmaxh(model, W):
-    from .flutter.aerostatic import _wmax_over_h
+    from .aerostatic import _wmax_over_h
     return _wmax_over_h(model, W)
 
 
-# ----------------------------------------------------------------------------- over dT
-@dataclass(frozen=True)
-class StabilityMap:
-    """Stability over the ``(dT, lambda)`` plane: one :class:`StabilityScan` per ``dT``.
-
-    Attributes
-    ----------
-    dT : ndarray, shape (m,)
-        Temperature rises (deg C), in continuation order.
-    lam_max : float
-    scans : tuple of StabilityScan or None
-        None where the static state at ``lambda = 0`` did not converge.
-    log : tuple of str
-    """
-
-    dT: np.ndarray
-    lam_max: float
-    scans: tuple
-    log: tuple = ()
-
-    def lambda_cr(self, criterion: str) -> np.ndarray:
-        """First instability under ``criterion`` at each ``dT`` (NaN when none)."""
-        return np.array([np.nan if s is None else s.lambda_cr(criterion) for s in self.scans])
-
-    @property
-    def lambda_fold(self) -> np.ndarray:
-        return np.array([np.nan if s is None else s.lambda_fold for s in self.scans])
-
-    def to_dict(self) -> dict:
-        """JSON-ready: per ``dT`` the intervals, first boundaries, fold and status."""
-        out = {"dT": [float(t) for t in self.dT], "lam_max": self.lam_max,
-               "intervals": [[] if s is None else [i.to_dict() for i in s.intervals]
-                             for s in self.scans],
-               "status": ["static_not_converged" if s is None else s.status
-                          for s in self.scans],
-               "static_failure": ["static state at lambda = 0 did not converge" if s is None
-                                  else s.static_failure for s in self.scans],
-               "lambda_fold": [_num(v) for v in self.lambda_fold]}
-        for c in CRITERIA:
-            out[f"lambda_cr_{c}"] = [_num(v) for v in self.lambda_cr(c)]
-        return out
-
-    def rows(self) -> list[tuple]:
-        """``(dT, kind, criterion, start, end, pair, frequency, branch)`` per interval."""
-        rows = []
-        for t, s in zip(self.dT, self.scans, strict=True):
-            for i in (() if s is None else s.intervals):
-                rows.append((float(t), i.kind, i.criterion, i.start, i.end, i.pair,
-                             i.frequency, i.branch))
-        return rows
-
-
-def _num(v):
-    return None if v is None or not np.isfinite(v) else float(v)
-
-
-def stability_map(model: PanelModel, dTs, *, lam_max: float = 1200.0, progress=None,
-                  **kwargs) -> StabilityMap:
-    """:func:`stability_along_lambda` at each temperature (the ``(dT, lambda)`` plane).
-
-    Each temperature's state at ``lambda = 0`` is continued from the previous one's (steps
-    of at most 5 C, as :func:`solver.flutter.boundary_over_temperature` does), so the
-    postbuckled branch is kept along the sweep.
-
-    Parameters
-    ----------
-    model : PanelModel
-    dTs : array_like, shape (m,)
-        Temperature rises (deg C), in continuation order, finite, at least one.
-    lam_max : float
-    progress : callable, optional
-        Called with the number of temperatures done.
-    **kwargs
-        Passed to :func:`stability_along_lambda`.
-
-    Returns
-    -------
-    StabilityMap
-    """
-    from .static import static_path
-
-    dTs = np.asarray(dTs, dtype=float).ravel()
-    if dTs.size == 0 or not np.all(np.isfinite(dTs)):
-        raise SmahcInputError("dT", "must be a non-empty list of finite numbers")
-    if isinstance(lam_max, bool) or not np.isfinite(lam_max) or lam_max <= 0:
-        raise SmahcInputError("lam_max", f"must be a positive finite number (got {lam_max!r})")
-    scans, log = [], []
-    W, prev = None, 0.0
-    with blas_threads(1):
-        for i, dT in enumerate(dTs):
-            values = np.linspace(prev, dT, max(1, int(np.ceil(abs(dT - prev) / 5.0))) + 1)
-            path = static_path(model, values, "dT", W0=W)
-            st = path.states[-1]
-            if st.converged:
-                W, prev = st.W, float(dT)
-                s = stability_along_lambda(model, float(dT), lam_max=lam_max, W0=st.W,
-                                           **kwargs)
-                if _is_postbuckled(model, W) and not s.postbuckled:
-                    from dataclasses import replace
-
-                    s = replace(s, postbuckled=True)
-                scans.append(s)
-            else:
-                scans.append(None)
-                log.append(f"dT = {dT:g}: static state at lambda = 0 did not converge")
-            if progress is not None:
-                progress(i + 1)
-    return StabilityMap(dTs, float(lam_max), tuple(scans), tuple(log))
-
-
-#: colours of the map's regions
-MAP_COLOURS = {"coalescence": "#f6c177", "damped": "#d1495b", "divergence": "#6a4c93",
-               "fold": "#7f7f7f"}
-
-
-def plot_stability_map(smap: StabilityMap, path, *, title: str = "",
-                       criterion: str = "damped"):
-    """PNG of the ``(dT, lambda)`` plane (Dowell-style stability diagram).
-
-    Stable: white; flutter under the coalescence criterion only: light orange; flutter
-    under the damped criterion: red; divergence: purple; beyond a fold (the branch from
-    ``lambda = 0`` is lost: snap-through): grey hatching from the fold up, the intervals of
-    the branch the panel snaps onto drawn over it; a fold: a black marker. The line is the
-    first instability under ``criterion``.
-
-    Returns
-    -------
-    pathlib.Path
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.patches as mpatches
-    import matplotlib.pyplot as plt
-
-    from smahc_env.plots import save_figure
-
-    dT = np.asarray(smap.dT, dtype=float)
-    order = np.argsort(dT)
-    ds = np.diff(dT[order])
-    half = 0.5 * (np.min(ds[ds > 0]) if np.any(ds > 0) else 5.0)
-    fig, ax = plt.subplots(figsize=(7.0, 4.6))
-    top = smap.lam_max
-    for t, s in zip(dT, smap.scans, strict=True):
-        if s is None:
-            ax.add_patch(mpatches.Rectangle((t - half, 0), 2 * half, top, color="#dddddd",
-                                            hatch="xx", fill=False))
-            continue
-        for i in s.intervals:
-            end = top if i.end is None else min(i.end, top)
-            if i.kind == "fold":
-                if i.end is None:
-                    ax.add_patch(mpatches.Rectangle((t - half, i.start), 2 * half,
-                                                    top - i.start, facecolor="#e6e6e6",
-                                                    edgecolor=MAP_COLOURS["fold"], hatch="//",
-                                                    lw=0))
-                else:
-                    ax.add_patch(mpatches.Rectangle((t - half, i.start), 2 * half,
-                                                    top - i.start, facecolor="none",
-                                                    edgecolor=MAP_COLOURS["fold"], hatch="//",
-                                                    lw=0, alpha=0.5))
-                continue
-        for kind, crit in (("flutter", "coalescence"), ("flutter", "damped"),
-                           ("divergence", None)):
-            for i in s.intervals:
-                if i.kind != kind or i.criterion != crit:
-                    continue
-                end = top if i.end is None else min(i.end, top)
-                colour = MAP_COLOURS["divergence" if kind == "divergence" else crit]
-                ax.add_patch(mpatches.Rectangle((t - half, i.start), 2 * half,
-                                                max(end - i.start, top * 2e-3), color=colour,
-                                                lw=0))
-        for i in s.intervals:
-            if i.kind == "fold":
-                ax.plot([t], [i.start], "k_", ms=10, mew=2)
-    lam_cr = smap.lambda_cr(criterion)
-    ax.plot(dT[order], lam_cr[order], "k-", lw=1.0, label=f"first instability ({criterion})")
-    handles = [mpatches.Patch(color=MAP_COLOURS["coalescence"], label="flutter (coalescence)"),
-               mpatches.Patch(color=MAP_COLOURS["damped"], label="flutter (damped)"),
-               mpatches.Patch(color=MAP_COLOURS["divergence"], label="divergence"),
-               mpatches.Patch(facecolor="#e6e6e6", edgecolor=MAP_COLOURS["fold"], hatch="//",
-                              label="beyond a fold"),
-               plt.Line2D([], [], color="k", marker="_", ls="", ms=10, mew=2, label="fold")]
-    handles.append(ax.get_lines()[-1])
-    ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.9)
-    ax.set_xlim(dT.min() - half, dT.max() + half)
-    ax.set_ylim(0, top)
-    ax.set_xlabel(r"$\Delta T$ (C)")
-    ax.set_ylabel(r"$\lambda$")
-    ax.set_title(title or "stability map")
-    out = save_figure(fig, path)
-    plt.close(fig)
-    return out
