@@ -9,7 +9,7 @@ Cases (8 x 8 meshes, the presets' bilinear membrane), each timed as the median o
 * ``boundary/paper-plate`` (20 temperatures, 0..60 C) and ``boundary/paper-smahc-plate``
   (20 temperatures, 0..140 C): :func:`~solver.flutter.boundary_over_temperature`.
 
-The baseline is the implementation of the last commit (``git show HEAD:solver/flutter.py``,
+The baseline is the implementation of the last commit (``git show HEAD:solver/flutter/``,
 loaded as ``solver._flutter_baseline``), timed in the same run twice: as it runs (BLAS
 threads as configured by the environment) and inside
 :func:`solver.flutter_kernels.blas_threads` (one BLAS thread), which separates the gain
@@ -54,17 +54,25 @@ CASES = {
 
 
 def load_baseline():
-    """The committed ``solver/flutter.py`` as module ``solver._flutter_baseline`` (or None)."""
+    """The committed ``solver/flutter/`` package as ``solver._flutter_baseline`` (or None)."""
     try:
-        src = subprocess.run(["git", "-C", str(ROOT), "show", "HEAD:solver/flutter.py"],
-                             check=True, capture_output=True, text=True).stdout
+        names = subprocess.run(["git", "-C", str(ROOT), "ls-tree", "--name-only", "HEAD",
+                                "solver/flutter/"], check=True, capture_output=True,
+                               text=True).stdout.split()
+        tmp = Path(tempfile.mkdtemp()) / "_flutter_baseline"
+        tmp.mkdir()
+        for name in names:
+            if name.endswith(".py"):
+                src = subprocess.run(["git", "-C", str(ROOT), "show", f"HEAD:{name}"],
+                                     check=True, capture_output=True, text=True).stdout
+                (tmp / Path(name).name).write_text(src)
     except (OSError, subprocess.CalledProcessError):
         return None
-    tmp = Path(tempfile.mkdtemp()) / "_flutter_baseline.py"
-    tmp.write_text(src)
-    spec = importlib.util.spec_from_file_location("solver._flutter_baseline", tmp)
+    if not (tmp / "__init__.py").is_file():
+        return None
+    spec = importlib.util.spec_from_file_location(
+        "solver._flutter_baseline", tmp / "__init__.py", submodule_search_locations=[str(tmp)])
     mod = importlib.util.module_from_spec(spec)
-    mod.__package__ = "solver"
     sys.modules["solver._flutter_baseline"] = mod
     spec.loader.exec_module(mod)
     return mod
