@@ -38,7 +38,7 @@ Variables over (one dimension per parameter, in the given order, then ``dT``):
 ``lambda_fold`` (first fold of the aerostatic branch), ``status`` (string:
 :class:`solver.flutter.FlutterResult` statuses) and ``intervals`` (string: the JSON list of
 every unstable interval found at the point, ``{"kind", "criterion", "start", "end", "pair",
-...}``, :mod:`solver.stability`). NaN wherever a point has no such value; ``status`` says
+...}``, :mod:`solver.flutter.stability`). NaN wherever a point has no such value; ``status`` says
 why.
 
 Only this module imports dask, and only inside the functions that need it.

@@ -355,7 +355,7 @@ class BoundarySeries:
     log : tuple of str
     intervals : tuple of list of dict
         Per point, every unstable interval of ``lambda`` found (issue 20:
-        :meth:`solver.stability.StabilityInterval.to_dict`, flutter under each criterion,
+        :meth:`solver.flutter.StabilityInterval.to_dict`, flutter under each criterion,
         folds, divergence), up to where the scan stopped.
     lambda_fold : ndarray, shape (m,)
         First fold of the aerostatic branch (NaN when none).
