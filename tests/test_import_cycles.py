@@ -1,4 +1,4 @@
-"""No import cycle among the project's modules (issue 23; phase 2 moves this into ``tests/``).
+"""No import cycle among the project's modules (issue 23).
 
 The test walks every ``import`` statement of ``solver/``, ``smahc_env/`` and ``agents/``
 with :mod:`ast` (no module is imported), builds the graph "module A imports module B" of the
@@ -21,9 +21,10 @@ Imports by name at run time (``importlib.import_module``: the CLI's ``COMMAND_MO
 lazy attributes of ``solver.rom``) are not seen; they point from a registry down to its
 entries, which do not import it back.
 
-Run: ``python -m pytest -q docs/phase2/test_import_cycles.py`` (not collected by the default
-run: ``testpaths = ["tests"]``). Today it fails on the three known cycles; see
-``docs/phase2/plan.md``.
+The three cycles it found when it was written (``agents.evaluate <-> agents.sb3``,
+``smahc_env.render <-> smahc_env.vector_env``, ``solver.rom.cache <-> solver.rom.reduce``)
+were broken by moving the shared piece down (``agents.saved``, ``smahc_env.layout``,
+``solver.rom.model``); ``docs/phase2/plan.md`` has the record.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("solver", "smahc_env", "agents")
 
 
