@@ -3,7 +3,7 @@
 A sweep is the Cartesian product of dotted configuration parameters
 (``sma.volume_fraction``, ``sma.prestrain``, ``panel.H_over_h``, ``panel.boundary``, ...)
 times a list of temperature rises. For every parameter combination one **task** computes
-the whole boundary over ``dT`` with :func:`solver.reproduce.boundary_series`: the static
+the whole boundary over ``dT`` with :func:`solver.series.boundary_series`: the static
 state at ``lambda = 0`` is continued in ``dT`` from one temperature to the next, which
 keeps the postbuckled branch of a flat panel and makes each point cheap (one short
 continuation instead of a path from ``dT = 0``). Independent points would each redo that
@@ -451,8 +451,9 @@ def run_task(task: SweepTask) -> dict:
         NaN), ``status``, ``pair``, ``intervals`` (per ``dT`` a list of interval dicts),
         ``seconds``, ``pid``, ``log``.
     """
+    from solver.flutter_kernels import limit_blas_threads
     from solver.io import to_jsonable
-    from solver.reproduce import boundary_series, limit_blas_threads
+    from solver.series import boundary_series
 
     limit_blas_threads(1)
     t0 = time.perf_counter()
@@ -587,7 +588,7 @@ def run_sweep(plan: SweepPlan, out: str | Path | None = None, *, scheduler: str 
     Notes
     -----
     The serial scheduler caps this process's BLAS threads at 1
-    (:func:`solver.reproduce.limit_blas_threads`): the FE matrices are small, and the
+    (:func:`solver.flutter_kernels.limit_blas_threads`): the FE matrices are small, and the
     thread pool only slows them down.
     """
     log: list[str] = []
@@ -624,7 +625,7 @@ def run_sweep(plan: SweepPlan, out: str | Path | None = None, *, scheduler: str 
     try:
         if todo:
             if scheduler == "serial":
-                from solver.reproduce import limit_blas_threads
+                from solver.flutter_kernels import limit_blas_threads
 
                 limit_blas_threads(1)
                 _execute_serial(todo, on_done)

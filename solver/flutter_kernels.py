@@ -13,6 +13,10 @@ The thread count is set through the OpenBLAS libraries already loaded in the pro
 ``threadpoolctl`` is used when installed, otherwise nothing is changed. The
 environment variable ``SMAHC_BLAS_THREADS`` overrides the count (``0`` or ``keep``:
 leave BLAS alone).
+
+:func:`limit_blas_threads` caps the threads of every loaded BLAS (OpenBLAS and MKL) for the
+rest of the process, without restoring them: the worker initialiser of a process pool and
+the serial runs of ``smahc reproduce`` and ``smahc sweep`` use it.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import ctypes
 import os
 import threading
 
-__all__ = ["blas_threads", "openblas_libraries"]
+__all__ = ["blas_threads", "limit_blas_threads", "openblas_libraries"]
 
 _SET_NAMES = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
               "openblas_set_num_threads64_", "openblas_set_num_threads")
@@ -122,3 +126,61 @@ def blas_threads(n: int | None = 1):
                 set_fn(old)
             if tpc is not None:  # pragma: no cover
                 tpc.restore_original_limits()
+
+
+_BLAS_SYMBOLS = (
+    "scipy_openblas_set_num_threads64_",  # numpy's ILP64 scipy-openblas
+    "scipy_openblas_set_num_threads",  # scipy's LP64 scipy-openblas
+    "openblas_set_num_threads64_",
+    "openblas_set_num_threads",
+    "MKL_Set_Num_Threads",
+)
+
+
+def limit_blas_threads(n: int = 1) -> list[str]:
+    """Cap the threads of every BLAS library loaded in this process at ``n``.
+
+    The FE matrices are a few hundred to a few thousand wide: OpenBLAS's thread pool makes
+    their factorisations and eigen-solves 10-30x slower when the cores are shared (measured
+    on the project's 2-core machine: ``eigvals`` of a 196 x 196 matrix 0.37 s with the
+    default pool, 0.038 s with one thread). Environment variables
+    (``OPENBLAS_NUM_THREADS``) only act before numpy is imported; this acts at run time,
+    like ``threadpoolctl`` (which is not a dependency), through the libraries'
+    ``*_set_num_threads`` entry points found in ``/proc/self/maps``.
+
+    Parameters
+    ----------
+    n : int
+        Threads per library (>= 1).
+
+    Returns
+    -------
+    list of str
+        Paths of the libraries that were capped (empty where ``/proc`` is unavailable).
+    """
+    import numpy  # noqa: F401  (load the BLAS libraries first)
+    import scipy.linalg  # noqa: F401
+
+    n = max(1, int(n))
+    done: list[str] = []
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {line.split()[-1] for line in fh}
+        paths = {p for p in paths if os.path.basename(p).startswith(("libscipy_openblas",
+                                                                      "libopenblas", "libmkl_rt"))}
+    except OSError:
+        return done
+    for path in sorted(paths):
+        if not os.path.isfile(path):
+            continue
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for sym in _BLAS_SYMBOLS:
+            fn = getattr(lib, sym, None)
+            if fn is not None:
+                fn(ctypes.c_int(n))
+                done.append(path)
+                break
+    return done

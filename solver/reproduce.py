@@ -9,9 +9,9 @@ Pieces
 :data:`TARGETS`
     Every row of ``shared/reference/targets.md`` (case and quantity verbatim), with the
     stages that compute it. The package never reads ``shared/`` at run time.
-:func:`static_series`, :func:`boundary_series`
+:func:`solver.series.static_series`, :func:`solver.series.boundary_series`
     Static path ``w/h`` vs ``dT`` (Figs. 4-6) and the flutter boundary vs ``dT`` with the
-    static state and a status per point (Figs. 10-11, ``smahc sweep``).
+    static state and a status per point (Figs. 10-11, ``smahc sweep``): in the library.
 :func:`centreline_deflections`, :func:`coalescence_curve`, :func:`membrane_locking_study`
     Figs. 7-8, Fig. 9 and the ``lambda_cr = 563`` row.
 Classical checks
@@ -24,7 +24,7 @@ Trend checks
 :func:`run_reproduction`
     Runs the selected stages (optionally on a process pool) and evaluates every row:
     :class:`ReproduceResult`.
-:func:`limit_blas_threads`
+:func:`solver.flutter_kernels.limit_blas_threads`
     Caps OpenBLAS threads at run time (the FE matrices are small: multi-threaded BLAS is
     10-30x *slower* on a shared 2-core machine).
 
@@ -47,15 +47,16 @@ symbol          meaning                                                         
 
 from __future__ import annotations
 
-import ctypes
 import math
-import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from solver.flutter_kernels import limit_blas_threads
+from solver.series import _model, _static_at, boundary_series, make_config, static_series
 
 __all__ = [
     "TARGETS",
@@ -64,14 +65,8 @@ __all__ = [
     "Check",
     "RowResult",
     "ReproduceSettings",
-    "StaticSeries",
-    "BoundarySeries",
     "ReproduceResult",
-    "limit_blas_threads",
     "isotropic_config",
-    "make_config",
-    "static_series",
-    "boundary_series",
     "centreline_deflections",
     "coalescence_curve",
     "membrane_locking_study",
@@ -94,67 +89,6 @@ __all__ = [
 ]
 
 PAPER_563 = 563.0
-
-
-# ======================================================================================
-# BLAS threads
-# ======================================================================================
-_BLAS_SYMBOLS = (
-    "scipy_openblas_set_num_threads64_",  # numpy's ILP64 scipy-openblas
-    "scipy_openblas_set_num_threads",  # scipy's LP64 scipy-openblas
-    "openblas_set_num_threads64_",
-    "openblas_set_num_threads",
-    "MKL_Set_Num_Threads",
-)
-
-
-def limit_blas_threads(n: int = 1) -> list[str]:
-    """Cap the threads of every BLAS library loaded in this process at ``n``.
-
-    The FE matrices are a few hundred to a few thousand wide: OpenBLAS's thread pool makes
-    their factorisations and eigen-solves 10-30x slower when the cores are shared (measured
-    on the project's 2-core machine: ``eigvals`` of a 196 x 196 matrix 0.37 s with the
-    default pool, 0.038 s with one thread). Environment variables
-    (``OPENBLAS_NUM_THREADS``) only act before numpy is imported; this acts at run time,
-    like ``threadpoolctl`` (which is not a dependency), through the libraries'
-    ``*_set_num_threads`` entry points found in ``/proc/self/maps``.
-
-    Parameters
-    ----------
-    n : int
-        Threads per library (>= 1).
-
-    Returns
-    -------
-    list of str
-        Paths of the libraries that were capped (empty where ``/proc`` is unavailable).
-    """
-    import numpy  # noqa: F401  (load the BLAS libraries first)
-    import scipy.linalg  # noqa: F401
-
-    n = max(1, int(n))
-    done: list[str] = []
-    try:
-        with open("/proc/self/maps") as fh:
-            paths = {line.split()[-1] for line in fh}
-        paths = {p for p in paths if os.path.basename(p).startswith(("libscipy_openblas",
-                                                                      "libopenblas", "libmkl_rt"))}
-    except OSError:
-        return done
-    for path in sorted(paths):
-        if not os.path.isfile(path):
-            continue
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for sym in _BLAS_SYMBOLS:
-            fn = getattr(lib, sym, None)
-            if fn is not None:
-                fn(ctypes.c_int(n))
-                done.append(path)
-                break
-    return done
 
 
 # ======================================================================================
@@ -288,111 +222,6 @@ class RowResult:
                 "target": t.value, "tolerance": t.tolerance, "source": t.source,
                 "computed": c.computed, "criterion": c.criterion, "outcome": c.outcome,
                 "note": c.note, "values": c.values}
-
-
-@dataclass(frozen=True)
-class StaticSeries:
-    """Static path at ``lambda = 0`` over ``dT`` (Figs. 4-6).
-
-    Attributes
-    ----------
-    label : str
-    config : dict
-        ``{"preset": ..., "overrides": {...}}`` or ``{"config": <TOML-layout dict>}``.
-    dT : ndarray, shape (m,)
-        Temperature rises (C).
-    wmax_over_h : ndarray, shape (m,)
-        Signed largest ``|w|/h`` (NaN where Newton did not converge).
-    w_center_over_h : ndarray, shape (m,)
-        ``w/h`` at ``(a/2, b/2)`` (NaN where not converged).
-    converged : ndarray of bool, shape (m,)
-    log : tuple of str
-    """
-
-    label: str
-    config: dict
-    dT: np.ndarray
-    wmax_over_h: np.ndarray
-    w_center_over_h: np.ndarray
-    converged: np.ndarray
-    log: tuple
-
-    def to_dict(self) -> dict:
-        return {"label": self.label, "config": self.config, "dT": self.dT,
-                "wmax_over_h": self.wmax_over_h, "w_center_over_h": self.w_center_over_h,
-                "converged": self.converged, "log": list(self.log)}
-
-
-@dataclass(frozen=True)
-class BoundarySeries:
-    """Flutter boundary over ``dT`` with the static state and a status per point.
-
-    Attributes
-    ----------
-    label : str
-    config : dict
-    dT : ndarray, shape (m,)
-    lambda_cr, lambda_cr_damped, lambda_div, omega_cr : ndarray, shape (m,)
-        Coalescence boundary, damped boundary, divergence below flutter and the
-        nondimensional flutter frequency (NaN where not found).
-    wmax_over_h : ndarray, shape (m,)
-        Signed largest ``|w|/h`` of the static state at ``lambda = 0`` (NaN if failed).
-    status : tuple of str
-        Per point: :class:`solver.flutter.FlutterResult` statuses
-        (``"flutter"``, ``"flutter_postbuckled"``, ``"divergence"``,
-        ``"static_not_converged"``, ``"no_flutter_below_lam_max"``, ``"unstable_at_zero"``).
-    pair : tuple
-        Per point, the 0-based pair of eigenvalues that merged (or None).
-    lambda_static_limit : ndarray, shape (m,)
-        Where the aerostatic branch ended below any boundary (a fold: snap-through), the
-        point then being ``"static_not_converged"``; NaN otherwise (and with a
-        :mod:`solver.flutter` that does not report it).
-    branch_switch : ndarray of bool, shape (m,)
-        The aerostatic branch ended and the flat state was taken (:mod:`solver.flutter`
-        log): the boundary there lies on the flat branch.
-    criterion : str
-    n_modes : int
-    log : tuple of str
-    intervals : tuple of list of dict
-        Per point, every unstable interval of ``lambda`` found (issue 20:
-        :meth:`solver.stability.StabilityInterval.to_dict`, flutter under each criterion,
-        folds, divergence), up to where the scan stopped.
-    lambda_fold : ndarray, shape (m,)
-        First fold of the aerostatic branch (NaN when none).
-    """
-
-    label: str
-    config: dict
-    dT: np.ndarray
-    lambda_cr: np.ndarray
-    lambda_cr_damped: np.ndarray
-    lambda_div: np.ndarray
-    omega_cr: np.ndarray
-    wmax_over_h: np.ndarray
-    status: tuple
-    pair: tuple
-    lambda_static_limit: np.ndarray
-    branch_switch: np.ndarray
-    criterion: str
-    n_modes: int
-    log: tuple
-    intervals: tuple = ()
-    lambda_fold: np.ndarray | None = None
-
-    def boundary(self, criterion: str | None = None) -> np.ndarray:
-        """``lambda_cr`` or ``lambda_cr_damped`` (default: the series' criterion)."""
-        c = criterion or self.criterion
-        return self.lambda_cr if c == "coalescence" else self.lambda_cr_damped
-
-    def to_dict(self) -> dict:
-        return {"label": self.label, "config": self.config, "dT": self.dT,
-                "lambda_cr": self.lambda_cr, "lambda_cr_damped": self.lambda_cr_damped,
-                "lambda_div": self.lambda_div, "omega_cr": self.omega_cr,
-                "wmax_over_h": self.wmax_over_h, "status": list(self.status),
-                "pair": [list(p) if p else None for p in self.pair],
-                "lambda_static_limit": self.lambda_static_limit,
-                "branch_switch": self.branch_switch, "criterion": self.criterion,
-                "n_modes": self.n_modes, "log": list(self.log)}
 
 
 def _grid(start: float, stop: float, step: float) -> tuple[float, ...]:
@@ -571,154 +400,6 @@ def isotropic_config(a: float = 0.3, b: float = 0.3, h: float = 1e-3, *,
         "mesh": {"nx": nx, "ny": ny, "membrane": membrane, "gauss": 4},
         "aero": {"mu_over_M": mu_over_M},
     })
-
-
-def make_config(spec: Mapping[str, Any]):
-    """A :class:`~solver.config.PanelConfig` from a JSON-able spec.
-
-    Parameters
-    ----------
-    spec : Mapping
-        ``{"preset": NAME, "overrides": {dotted: value}}`` or ``{"config": dict}`` (the
-        TOML layout) with optional ``"overrides"``.
-    """
-    from solver.config import from_dict, load_config, with_overrides
-
-    base = load_config(spec["preset"]) if "preset" in spec else from_dict(spec["config"])
-    over = spec.get("overrides") or {}
-    return with_overrides(base, over) if over else base
-
-
-# ======================================================================================
-# Series
-# ======================================================================================
-def _model(source):
-    from solver.model import PanelModel, build_model
-
-    if isinstance(source, PanelModel):
-        return source
-    if isinstance(source, Mapping) and ("preset" in source or "config" in source):
-        return build_model(make_config(source))
-    return build_model(source)
-
-
-def static_series(source, dTs: Sequence[float], label: str = "",
-                  spec: Mapping | None = None) -> StaticSeries:
-    """Static path at ``lambda = 0`` over ``dT`` (continuation, postbuckled seed for plates).
-
-    Parameters
-    ----------
-    source : PanelModel, PanelConfig, preset name or spec mapping (:func:`make_config`)
-    dTs : sequence of float, shape (m,)
-        Increasing temperature rises (C), starting at 0 for a path from rest.
-    label : str
-    spec : Mapping, optional
-        Recorded as the series' ``config`` (default: `source` when it is a mapping).
-
-    Returns
-    -------
-    StaticSeries
-    """
-    from solver.static import static_path
-
-    model = _model(source)
-    dT = np.asarray(dTs, dtype=float)
-    path = static_path(model, dT, "dT")
-    return StaticSeries(label, dict(spec or (source if isinstance(source, Mapping) else {})), dT,
-                        path.wmax_over_h, path.w_center_over_h, path.converged, path.log)
-
-
-def boundary_series(source, dTs: Sequence[float], *, label: str = "",
-                    spec: Mapping | None = None, criterion: str = "coalescence",
-                    n_modes: int = 4, lam_step: float = 50.0, lam_max: float = 3000.0,
-                    tol: float = 0.1, progress: Callable[[int], None] | None = None,
-                    complete: bool = False) -> BoundarySeries:
-    """Flutter boundary and static state over ``dT`` (paper Figs. 10-11).
-
-    The static state at ``lambda = 0`` is continued in ``dT`` from one point to the next
-    (steps of at most 5 C, the postbuckled branch of a flat panel seeded), as
-    :func:`solver.flutter.boundary_over_temperature` does; a point whose static state does
-    not converge is reported ``"static_not_converged"`` with NaN boundaries, and the next
-    point continues from the last converged state.
-
-    Parameters
-    ----------
-    source : PanelModel, PanelConfig, preset name or spec mapping
-    dTs : sequence of float, shape (m,)
-        Increasing temperature rises (C).
-    label : str
-    spec : Mapping, optional
-        Recorded as ``config``.
-    criterion, n_modes, lam_step, lam_max, tol, complete
-        As :func:`solver.flutter.flutter_boundary` (``complete``: every interval up to
-        ``lam_max``, the stability map, instead of stopping at the first boundaries).
-    progress : callable, optional
-        Called with the number of points done.
-
-    Returns
-    -------
-    BoundarySeries
-    """
-    from solver.flutter import flutter_boundary
-    from solver.static import static_path
-
-    model = _model(source)
-    dT = np.asarray(dTs, dtype=float)
-    m = len(dT)
-    nan = np.full(m, np.nan)
-    lam_cr, lam_d, lam_div, om, wmax, lim, fold = (nan.copy() for _ in range(7))
-    intervals: list[list] = []
-    status: list[str] = []
-    pairs: list = []
-    switch = np.zeros(m, dtype=bool)
-    log: list[str] = []
-    W = None
-    prev = 0.0
-    postbuckled = False
-    for i, t in enumerate(dT):
-        n = max(1, int(math.ceil(abs(t - prev) / 5.0)))
-        path = static_path(model, np.linspace(prev, t, n + 1), "dT", W0=W)
-        log.extend(f"dT={t:g}: {s}" for s in path.log)
-        st = path.states[-1]
-        if not st.converged:
-            status.append("static_not_converged")
-            pairs.append(None)
-            intervals.append([])
-            log.append(f"dT={t:g}: static state at lambda = 0 did not converge ({st.status})")
-        else:
-            W, prev = st.W, float(t)
-            wmax[i] = st.wmax_over_h
-            postbuckled = bool(model.is_flat and np.max(np.abs(model.nodal_deflection(W)))
-                               > 1e-3 * model.h)
-            r = flutter_boundary(model, float(t), criterion=criterion, W0=W, n_modes=n_modes,
-                                 lam_step=lam_step, lam_max=lam_max, tol=tol,
-                                 complete=complete)
-            intervals.append([i.to_dict() for i in getattr(r, "intervals", ())])
-            fold[i] = getattr(r, "lambda_fold", np.nan)
-            s = r.status
-            if postbuckled and s == "flutter":
-                s = "flutter_postbuckled"
-            status.append(s)
-            pairs.append(tuple(int(k) for k in r.pair) if r.pair else None)
-            lam_cr[i], lam_d[i], lam_div[i], om[i] = (r.lambda_cr, r.lambda_cr_damped,
-                                                      r.lambda_div, r.omega_cr)
-            lim[i] = getattr(r, "lambda_static_limit", np.nan)
-            switch[i] = any("took the flat state" in s_ for s_ in r.log)
-            log.extend(f"dT={t:g}: {s_}" for s_ in r.log)
-        if progress is not None:
-            progress(i + 1)
-    return BoundarySeries(label, dict(spec or (source if isinstance(source, Mapping) else {})),
-                          dT, lam_cr, lam_d, lam_div, om, wmax, tuple(status), tuple(pairs),
-                          lim, switch, criterion, int(n_modes), tuple(log), tuple(intervals),
-                          fold)
-
-
-def _static_at(model, dT: float, W0=None):
-    """Static state at ``(dT, lambda = 0)`` by continuation from ``dT = 0`` (<= 5 C steps)."""
-    from solver.static import static_path
-
-    n = max(1, int(math.ceil(abs(dT) / 5.0)))
-    return static_path(model, np.linspace(0.0, dT, n + 1), "dT", W0=W0).states[-1]
 
 
 def centreline_deflections(source, dT: float, lams: Sequence[float], n_points: int = 81

@@ -135,9 +135,9 @@ def test_task_keys_hash_the_physics_and_the_definition():
 
 # ------------------------------------------------------------------------- execution
 def test_serial_sweep_matches_the_library_and_writes_csv(tmp_path):
-    """Each task equals a direct solver.reproduce.boundary_series call on the same
+    """Each task equals a direct solver.series.boundary_series call on the same
     configuration (consistency); the CSV is tidy: one row per (combination, dT)."""
-    from solver.reproduce import boundary_series
+    from solver.series import boundary_series
 
     plan = _plan()
     res = S.run_sweep(plan, tmp_path / "s.csv", scheduler="serial", progress=False)
