@@ -1,4 +1,4 @@
-"""Tests of ``smahc reproduce`` and :mod:`solver.reproduce`.
+"""Tests of ``smahc reproduce`` and :mod:`smahc_env.reproduce`.
 
 The pipeline smoke test runs a reduced subset (hidden ``--only fig4,fig9``, 3-5 s). The
 whole ``--quick`` run (about 25 s on 2 free cores, up to 3 minutes on a loaded machine) is
@@ -15,8 +15,8 @@ import re
 import numpy as np
 import pytest
 
+from smahc_env import reproduce as R
 from smahc_env.cli import main
-from solver import reproduce as R
 
 
 def _targets_md_rows(shared_dir):
@@ -210,7 +210,7 @@ def test_a_job_that_raises_is_reported_not_returned_as_numbers(monkeypatch):
     def boom(**kw):
         raise RuntimeError("synthetic failure")
 
-    monkeypatch.setattr(R, "classical_modes", boom)
+    monkeypatch.setattr("smahc_env.reproduce.jobs.classical_modes", boom)  # resolved by name
     res = R.run_reproduction(R.ReproduceSettings.quick(jobs=1), ["buckling", "classical"])
     rows = {r.target.id: r.check for r in res.rows}
     assert rows["ss-modes"].outcome == "error" and "synthetic failure" in rows["ss-modes"].note

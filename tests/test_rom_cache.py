@@ -186,7 +186,7 @@ def test_fe_code_fingerprint_sees_fe_code_and_data_only(tmp_path, monkeypatch):
     for rel in ("element.py", "assembly.py", "flutter.py", "rom/reduce.py",
                 "data/nitinol_recovery_stress.csv"):
         assert touched(rel) != base, rel
-    for rel in ("rom/newmark.py", "rom/integrator.py", "reproduce.py"):
+    for rel in ("rom/newmark.py", "rom/integrator.py"):
         assert touched(rel) == base, rel
 
 

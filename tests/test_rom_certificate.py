@@ -219,8 +219,8 @@ def test_env_refuses_a_failing_rom():
 def test_reproduce_stage_is_registered_and_reported():
     """`romfamily` is a reproduce stage (32 jobs, one per panel), left out of the default
     quick run, and its table lists every row with its outcome."""
-    import solver.reproduce as R
-    from solver.rom.family import family_markdown
+    import smahc_env.reproduce as R
+    from smahc_env.reproduce.romfamily import family_markdown
 
     assert "romfamily" in R.STAGES
     jobs = R.plan_jobs(R.ReproduceSettings.quick(), ("romfamily",))

@@ -2,7 +2,7 @@
 
 ``smahc reproduce [--out DIR] [--quick] [--jobs N] [--json]``
     Computes the paper's Figs. 4-11 and every row of the validation targets with the
-    library (:mod:`solver.reproduce`) and writes, atomically, under ``DIR`` (default
+    reproduction (:mod:`smahc_env.reproduce`) and writes, atomically, under ``DIR`` (default
     ``./smahc-reproduce``): ``fig04.png`` ... ``fig11.png``, ``results.json`` (every computed
     series, the settings, the rows and the timings) and ``report.md`` (a table of every
     target row: computed value, tolerance, outcome, and one line of explanation where it
@@ -12,7 +12,7 @@
     one object with the paths, the outcome counts and the rows.
 
 A hidden ``--only STAGE[,STAGE...]`` runs a subset of the stages
-(:data:`solver.reproduce.STAGES`, e.g. ``fig4,fig9``); the report still lists every row,
+(:data:`smahc_env.reproduce.STAGES`, e.g. ``fig4,fig9``); the report still lists every row,
 the others as ``not computed``.
 """
 
@@ -47,7 +47,7 @@ def reproduce(out: str | Path = "smahc-reproduce", *, quick: bool = False,
     out : str or Path
         Output directory (created).
     quick : bool
-        Coarse grids (:meth:`solver.reproduce.ReproduceSettings.quick`).
+        Coarse grids (:meth:`smahc_env.reproduce.ReproduceSettings.quick`).
     only : str, optional
         Comma-separated stages.
     jobs : int, optional
@@ -68,15 +68,15 @@ def reproduce(out: str | Path = "smahc-reproduce", *, quick: bool = False,
         Unknown stage, or ``out`` exists and is not a directory.
     """
     from smahc_env.figures import write_figures
-    from solver.errors import SmahcInputError
-    from solver.io import dumps_json, write_atomic
-    from solver.reproduce import (
+    from smahc_env.reproduce import (
         ReproduceSettings,
         normalise_stages,
         plan_jobs,
         report_markdown,
         run_reproduction,
     )
+    from solver.errors import SmahcInputError
+    from solver.io import dumps_json, write_atomic
 
     outdir = Path(out)
     if outdir.exists() and not outdir.is_dir():

@@ -1,0 +1,289 @@
+"""The job plan of the reproduction and its run (in this process or a process pool).
+
+Contract
+--------
+:func:`plan_jobs` turns :class:`~smahc_env.reproduce.settings.ReproduceSettings` and the
+selected stages into independent :class:`_Job` s (a function named by string, its keyword
+arguments, a size in progress units); :func:`run_reproduction` runs them, records a job
+that raises in ``errors`` (its rows are ``"error"``), and evaluates every row:
+:class:`~smahc_env.reproduce.settings.ReproduceResult`.
+
+Why a module of its own: the jobs are pickled into a ``spawn`` process pool and resolved by
+name in :func:`_run_job`, so every job function is importable from here.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+# the classical job functions are resolved by name (``_Job.func``) in _run_job
+from smahc_env.reproduce.classical import (  # noqa: F401
+    classical_buckling,
+    classical_flutter,
+    classical_modes,
+    newmark_energy_drift,
+    refinement_study,
+)
+from smahc_env.reproduce.paper import (
+    centreline_deflections,
+    coalescence_curve,
+    crossing,
+    membrane_locking_study,
+    refine_crossing,
+)
+from smahc_env.reproduce.rows import evaluate_rows
+from smahc_env.reproduce.settings import ReproduceResult, ReproduceSettings
+from smahc_env.reproduce.targets import STAGES, normalise_stages
+from solver.flutter_kernels import limit_blas_threads
+from solver.series import _static_at, boundary_series, make_config, static_series
+
+
+@dataclass(frozen=True)
+class _Job:
+    name: str
+    stage: str
+    func: str
+    kwargs: dict
+    units: int = 1
+
+
+_P = "preset"
+_FIG10 = {
+    "fig10_plate": ({_P: "paper-plate"}, "composite plate"),
+    "fig10_smahc3": ({_P: "paper-smahc-plate"}, "SMAHC plate, 3 % prestrain"),
+    "fig10_smahc5": ({_P: "paper-smahc-plate", "overrides": {"sma.prestrain": 0.05}},
+                     "SMAHC plate, 5 % prestrain"),
+}
+
+
+_FIG11 = {
+    "fig11_shell1": ({_P: "paper-shell-1"}, "composite shell H/h = 1"),
+    "fig11_shell3": ({_P: "paper-shell-3"}, "composite shell H/h = 3"),
+    "fig11_smahc_shell1": ({_P: "paper-smahc-shell-1"}, "SMAHC shell H/h = 1"),
+    "fig11_smahc_shell3": ({_P: "paper-smahc-shell-3"}, "SMAHC shell H/h = 3"),
+}
+
+
+def plan_jobs(settings: ReproduceSettings, stages: Sequence[str]) -> list[_Job]:
+    """The jobs of the selected stages (independent of each other; any order)."""
+    s = settings
+    fk = s.flutter_kw
+    jobs: list[_Job] = []
+    want = set(stages)
+    if "classical" in want:
+        jobs += [_Job("classical_modes", "classical", "classical_modes", {}),
+                 _Job("classical_buckling", "classical", "classical_buckling", {}),
+                 _Job("classical_flutter", "classical", "classical_flutter", {})]
+    if "refinement" in want:
+        jobs.append(_Job("refinement", "refinement", "refinement_study",
+                         {"modes_meshes": s.refine_modes_meshes,
+                          "flutter_meshes": s.refine_flutter_meshes, "tol": s.refine_tol}))
+    if "newmark" in want:
+        jobs.append(_Job("newmark", "newmark", "newmark_energy_drift",
+                         {"steps_per_period": s.newmark_steps_per_period,
+                          "periods": s.newmark_periods}))
+    if "buckling" in want:
+        jobs.append(_Job("paper_buckling", "buckling", "_paper_buckling", {}))
+    # issue 21: the certified ROM on the validation family (level full, or asked for)
+    if "romfamily" in want and not (s.level == "quick" and want == set(STAGES)):
+        from solver.rom.family import family_cases
+
+        jobs += [_Job(f"romfamily_{i:02d}", "romfamily", "_rom_family_job", {"index": i}, 2)
+                 for i in range(len(family_cases()))]
+    if "fig4" in want:
+        jobs.append(_Job("fig4", "fig4", "_static_job",
+                         {"spec": {_P: "fig4-shell"}, "dTs": s.dT_fig4, "label": "fig4-shell"}))
+    if "fig5" in want:
+        for name, preset in (("plate", "paper-plate"), ("shell1", "paper-shell-1"),
+                             ("shell3", "paper-shell-3")):
+            jobs.append(_Job(f"fig5_{name}", "fig5", "_static_job",
+                             {"spec": {_P: preset}, "dTs": s.dT_fig5, "label": preset}))
+    if "fig6" in want:
+        jobs.append(_Job("fig6", "fig6", "_fig6_job", {"dTs": s.dT_fig6}))
+    if "fig7" in want:
+        jobs.append(_Job("fig7", "fig7", "_fig7_job",
+                         {"n_lambda": s.n_lambda_fig7, "flutter_kw": fk}))
+    if "fig9" in want:
+        jobs.append(_Job("fig9", "fig9", "_fig9_job",
+                         {"n_lambda": s.n_lambda_fig9, "flutter_kw": fk}))
+    for stage, table, grid_of in (("fig10", _FIG10, lambda k: s.dT_plate if k == "fig10_plate"
+                                   else s.dT_boundary),
+                                  ("fig11", _FIG11, lambda k: s.dT_boundary)):
+        if stage in want:
+            for name, (spec, label) in table.items():
+                dts = grid_of(name)
+                jobs.append(_Job(name, stage, "_boundary_job",
+                                 {"spec": spec, "dTs": dts, "label": label, "flutter_kw": fk},
+                                 units=len(dts)))
+    if "shell563" in want:
+        fk563 = {k: v for k, v in fk.items() if k != "criterion"}
+        jobs.append(_Job("shell563", "shell563", "_shell563_job",
+                         {"meshes": s.shell563_meshes, "min_meshes": s.shell563_min_meshes,
+                          "rel_change": s.shell563_rel_change,
+                          "bilinear_meshes": s.shell563_bilinear_meshes,
+                          "flutter_kw": fk563}, units=4))
+    return jobs
+
+
+def _static_job(spec, dTs, label):
+    return static_series(spec, dTs, label, spec).to_dict()
+
+
+def _boundary_job(spec, dTs, label, flutter_kw):
+    return boundary_series(spec, dTs, label=label, spec=spec, **flutter_kw).to_dict()
+
+
+def _paper_buckling():
+    from solver.buckling import buckling_temperature
+    from solver.model import build_model
+
+    out = {}
+    for key, preset in (("plate", "paper-plate"), ("smahc_plate", "paper-smahc-plate")):
+        r = buckling_temperature(build_model(preset))
+        out[key] = {"preset": preset, "dT_cr": r.dT_cr if r.converged else float("nan"),
+                    "converged": r.converged, "message": r.message}
+    return out
+
+
+def _fig6_job(dTs):
+    out = {}
+    for key, preset in (("plate", "paper-smahc-plate"), ("shell1", "paper-smahc-shell-1"),
+                        ("shell3", "paper-smahc-shell-3")):
+        ser = static_series({_P: preset}, dTs, preset, {_P: preset}).to_dict()
+        if key != "plate":
+            x = crossing(ser["dT"], ser["w_center_over_h"])
+            if np.isfinite(x):
+                d = np.asarray(ser["dT"])
+                lo = float(d[d <= x].max())
+                hi = float(d[d >= x].min())
+                x = refine_crossing({_P: preset}, lo, hi) if hi > lo else x
+            ser["crossover_dT"] = x
+        out[key] = ser
+    return out
+
+
+def _fig7_job(n_lambda, flutter_kw, dT=20.0):
+    from solver.model import build_model
+
+    spec = {_P: "paper-shell-1"}
+    model = build_model(make_config(spec))
+    st = _static_at(model, dT)
+    from solver.flutter import flutter_boundary
+
+    r = flutter_boundary(model, dT, W0=st.W, **flutter_kw) if st.converged else None
+    top = r.lambda_cr if r is not None and np.isfinite(r.lambda_cr) else 500.0
+    top = 10.0 * math.floor(0.95 * top / 10.0)
+    lams = np.linspace(0.0, top, n_lambda)
+    out = centreline_deflections(model, dT, lams)
+    out["lambda_cr_at_dT"] = r.lambda_cr if r is not None else float("nan")
+    out["config"] = spec
+    return out
+
+
+def _fig9_job(n_lambda, flutter_kw):
+    kw = {k: v for k, v in flutter_kw.items() if k != "n_modes"}
+    out = coalescence_curve({_P: "paper-shell-1"}, 0.0, n_modes=flutter_kw["n_modes"],
+                            n_lambda=n_lambda, flutter_kw=kw)
+    out["config"] = {_P: "paper-shell-1"}
+    return out
+
+
+def _shell563_job(meshes, min_meshes, rel_change, bilinear_meshes, flutter_kw):
+    return membrane_locking_study({_P: "paper-shell-1"}, 0.0, meshes=meshes,
+                                  min_meshes=min_meshes, rel_change=rel_change,
+                                  bilinear_meshes=bilinear_meshes, flutter_kw=flutter_kw)
+
+
+def _rom_family_job(**kw):
+    from solver.rom.family import family_job
+
+    return family_job(**kw)
+
+
+def _run_job(job: _Job) -> tuple[str, Any, float]:
+    """Run one job (top level: picklable for the process pool)."""
+    from solver.io import to_jsonable
+
+    t0 = time.perf_counter()
+    fn = globals()[job.func]
+    try:
+        out = to_jsonable(fn(**job.kwargs))
+    except Exception as exc:  # reported in the rows, never as a number
+        import traceback
+
+        out = {"error": f"{type(exc).__name__}: {exc}",
+               "traceback": traceback.format_exc(limit=6)}
+    return job.name, out, time.perf_counter() - t0
+
+
+def _worker_init():
+    limit_blas_threads(1)
+
+
+def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = None, *,
+                     progress: Callable[[int, str], None] | None = None) -> ReproduceResult:
+    """Run the selected stages and evaluate every target row.
+
+    Parameters
+    ----------
+    settings : ReproduceSettings
+    only : sequence of str, optional
+        Stages to run (:data:`STAGES`, ``fig8`` = ``fig7``); default all (at level
+        ``quick``, all but ``romfamily``: the certified-ROM family of issue 21 runs at
+        level ``full`` or when named).
+    progress : callable, optional
+        ``progress(units_done, job_name)`` after each job; the total is
+        ``sum(job.units for job in plan_jobs(...))``.
+
+    Returns
+    -------
+    ReproduceResult
+
+    Notes
+    -----
+    With ``settings.jobs <= 1`` the jobs run in this process, whose BLAS threads are capped
+    at 1 (:func:`limit_blas_threads`); otherwise in a ``spawn`` process pool (the caller's
+    main module must be import-safe: ``if __name__ == "__main__":``). A job that raises
+    is recorded in ``errors`` and its rows are ``"error"``; the other jobs complete.
+    """
+    stages = normalise_stages(only)
+    jobs = plan_jobs(settings, stages)
+    data: dict[str, Any] = {}
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    units = {j.name: j.units for j in jobs}
+    if settings.jobs <= 1 or len(jobs) <= 1:
+        limit_blas_threads(1)
+        for job in jobs:
+            name, out, dt = _run_job(job)
+            data[name], timings[name] = out, dt
+            if progress is not None:
+                progress(units[name], name)
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # heaviest first keeps the pool busy to the end
+        order = sorted(jobs, key=lambda j: -j.units)
+        ctx = mp.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=settings.jobs, mp_context=ctx,
+                                 initializer=_worker_init) as pool:
+            futs = [pool.submit(_run_job, j) for j in order]
+            for fut in as_completed(futs):
+                name, out, dt = fut.result()
+                data[name], timings[name] = out, dt
+                if progress is not None:
+                    progress(units[name], name)
+    timings["total"] = time.perf_counter() - t0
+    stage_of = {j.name: j.stage for j in jobs}
+    errors = {k: v for k, v in data.items() if isinstance(v, dict) and "error" in v}
+    good = {k: v for k, v in data.items() if k not in errors}
+    failed = {stage_of[k]: f"{k}: {v['error']}" for k, v in errors.items()}
+    rows = evaluate_rows(good, stages, failed)
+    return ReproduceResult(settings, stages, good, tuple(rows), timings, errors)
