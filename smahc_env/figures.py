@@ -1,6 +1,6 @@
 """Figures of ``smahc reproduce``: the paper's Figs. 4-11 drawn from computed series.
 
-Every function takes the JSON-able series of :func:`solver.reproduce.run_reproduction`
+Every function takes the JSON-able series of :func:`smahc_env.reproduce.run_reproduction`
 (``ReproduceResult.data`` entries: lists, ``None`` for NaN), draws one figure with
 matplotlib (Agg, imported lazily) and writes it atomically with
 :func:`smahc_env.plots.save_figure`. :func:`write_figures` draws every figure whose data

@@ -1,4 +1,4 @@
-"""Tests of ``smahc reproduce`` and :mod:`solver.reproduce`.
+"""Tests of ``smahc reproduce`` and :mod:`smahc_env.reproduce`.
 
 The pipeline smoke test runs a reduced subset (hidden ``--only fig4,fig9``, 3-5 s). The
 whole ``--quick`` run (about 25 s on 2 free cores, up to 3 minutes on a loaded machine) is
@@ -15,8 +15,8 @@ import re
 import numpy as np
 import pytest
 
+from smahc_env import reproduce as R
 from smahc_env.cli import main
-from solver import reproduce as R
 
 
 def _targets_md_rows(shared_dir):
@@ -118,6 +118,21 @@ def test_check_plate_boundary_trend():
     assert c.outcome == "fail" and c.values["first_static_failure"] == 30.0
 
 
+def test_check_plate_boundary_trend_counts_a_fold_as_the_lost_state():
+    """Regression (issue 20 turned the plate's Newton failures into folds): a fold at 30 C is
+    where the aerostatic state is first lost (fail, said with the fold's lambda), not
+    "nowhere ... Newton did not converge at lambda = 0"; a first fold at 45 C passes."""
+    dT = [0.0, 10.0, 20.0, 30.0, 40.0, 45.0]
+    lam = [537.0, 430.0, 294.0, 138.5, 150.1, 155.0]
+    st = ["flutter"] * 3 + ["fold"] * 3
+    c = R.check_plate_boundary_trend(dT, lam, st, 22.4, fold=[None] * 3 + [138.5, 150.1, 155.0])
+    assert c.outcome == "fail" and c.values["first_static_failure"] == 30.0
+    assert "folds at lambda = 138.5" in c.computed and "between 20 and 30 C" in c.note
+    assert "lambda = 0" not in c.note
+    st2 = ["flutter"] * 5 + ["fold"]
+    assert R.check_plate_boundary_trend(dT, lam, st2, 22.4).outcome == "pass"
+
+
 def test_unknown_stage_is_refused():
     """--only with an unknown stage: exit 2, the message names --only (no traceback)."""
     assert main(["reproduce", "--only", "fig99", "--out", "x"]) == 2
@@ -210,7 +225,7 @@ def test_a_job_that_raises_is_reported_not_returned_as_numbers(monkeypatch):
     def boom(**kw):
         raise RuntimeError("synthetic failure")
 
-    monkeypatch.setattr(R, "classical_modes", boom)
+    monkeypatch.setattr("smahc_env.reproduce.jobs.classical_modes", boom)  # resolved by name
     res = R.run_reproduction(R.ReproduceSettings.quick(jobs=1), ["buckling", "classical"])
     rows = {r.target.id: r.check for r in res.rows}
     assert rows["ss-modes"].outcome == "error" and "synthetic failure" in rows["ss-modes"].note
