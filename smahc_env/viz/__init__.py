@@ -22,8 +22,9 @@ The Gymnasium wrappers are in :mod:`smahc_env.viz.gym_wrapper`
 (``RerunRecorderWrapper``, ``RerunVectorRecorderWrapper``); see ``docs/recordings.md``.
 """
 
+from smahc_env.viz._rerun import RERUN_MISSING_MESSAGE, rerun_available
+from smahc_env.viz.checks import rrd_dir_arg, rrd_file_arg
 from smahc_env.viz.rerun_logger import (
-    RERUN_MISSING_MESSAGE,
     PanelGrid,
     PanelRecorder,
     RecordingSummary,
@@ -31,9 +32,6 @@ from smahc_env.viz.rerun_logger import (
     diverging_rgba,
     grid_triangles,
     pack_rgba,
-    rerun_available,
-    rrd_dir_arg,
-    rrd_file_arg,
 )
 
 __all__ = [

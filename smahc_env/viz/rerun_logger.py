@@ -66,25 +66,22 @@ and removed); use ``rerun.chunk.RrdReader(path).store()`` / ``.stream()`` and
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import os
-import re
 import tempfile
 import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 
-if TYPE_CHECKING:  # pragma: no cover - typing only, never imports rerun at run time
-    from types import ModuleType
+from smahc_env.viz._rerun import import_rerun
+from smahc_env.viz.checks import as_float_array, entity_path, positive, positive_int
 
 __all__ = [
     "DEFAULT_DISPLAY_FRACTION",
-    "RERUN_MISSING_MESSAGE",
     "PanelGrid",
     "PanelRecorder",
     "RecordingSummary",
@@ -92,16 +89,7 @@ __all__ = [
     "diverging_rgba",
     "grid_triangles",
     "pack_rgba",
-    "rerun_available",
-    "rrd_dir_arg",
-    "rrd_file_arg",
 ]
-
-RERUN_MISSING_MESSAGE = "rerun-sdk is not installed: pip install 'smahc[viz]'"
-"""Message of the :class:`ImportError` raised when ``rerun`` cannot be imported."""
-
-MIN_RERUN_VERSION = (0, 41)
-"""Oldest rerun-sdk (major, minor) whose API this module is written against."""
 
 DEFAULT_DISPLAY_FRACTION = 0.05
 """Default display height of a 1-``h`` deflection, as a fraction of ``max(a, b)``."""
@@ -126,7 +114,6 @@ PHASE_ROOT = "phase"
 
 _CHUNK_BYTES = 1 << 20  # target payload of one mesh send_columns call (bytes)
 _BYTES_PER_VERTEX = 16  # 3 float32 positions + 1 packed uint32 colour
-_NAME_PART = re.compile(r"^[A-Za-z0-9_.\-]+$")
 _TIMELINES = (TIME_TIMELINE, STEP_TIMELINE, EPISODE_TIMELINE, LAMBDA_TIMELINE)
 
 # Blue-white-red diverging map: the "cool to warm" map of K. Moreland, "Diverging Color
@@ -174,42 +161,6 @@ _CMAP_RGB = np.array(
 _INITIAL_SHAPE_RGBA = np.array([150, 150, 150, 255], dtype=np.uint8)
 _STATIC_SHAPE_RGBA = np.array([255, 140, 0, 255], dtype=np.uint8)
 _WIRE_RADIUS_UI = -0.75  # negative radii are UI points in rerun
-
-
-# ----------------------------------------------------------------------------------------
-# rerun import
-# ----------------------------------------------------------------------------------------
-def rerun_available() -> bool:
-    """Whether ``rerun-sdk`` can be imported, checked without importing it.
-
-    Returns
-    -------
-    bool
-        ``True`` if a ``rerun`` package is on the import path.
-    """
-    return importlib.util.find_spec("rerun") is not None
-
-
-def _import_rerun() -> ModuleType:
-    """Import ``rerun`` (lazily) and check its version.
-
-    Raises
-    ------
-    ImportError
-        With :data:`RERUN_MISSING_MESSAGE` when the SDK is absent, or when it is older than
-        :data:`MIN_RERUN_VERSION`.
-    """
-    try:
-        import rerun as rr
-    except ImportError as exc:
-        raise ImportError(RERUN_MISSING_MESSAGE) from exc
-    version = tuple(getattr(rr, "__version_info__", (0, 0))[:2])
-    if version < MIN_RERUN_VERSION:
-        raise ImportError(
-            f"rerun-sdk {getattr(rr, '__version__', '?')} is too old: smahc's logger needs "
-            f">= {MIN_RERUN_VERSION[0]}.{MIN_RERUN_VERSION[1]} (pip install 'smahc[viz]')"
-        )
-    return rr
 
 
 # ----------------------------------------------------------------------------------------
@@ -340,79 +291,6 @@ def _deflection_colors(w: np.ndarray, limit: float) -> np.ndarray:
     return _packed_lut()[np.rint(s).astype(np.intp)]
 
 
-def _as_float_array(name: str, value: Any, ndim: int, *, finite: bool = True) -> np.ndarray:
-    """Convert to a float64 array of the given ndim; raise naming ``name`` otherwise."""
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: cannot be converted to a float array ({exc})") from exc
-    if arr.ndim != ndim:
-        raise ValueError(f"{name}: must be {ndim}-D, got shape {arr.shape}")
-    if finite and not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: contains NaN or infinite values")
-    return arr
-
-
-def _positive(name: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: must be a number, got {value!r}") from exc
-    if not (math.isfinite(v) and v > 0.0):
-        raise ValueError(f"{name}: must be finite and > 0, got {value!r}")
-    return v
-
-
-def _positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
-    return int(value)
-
-
-def _entity_path(field: str, prefix: str, name: str) -> str:
-    """Build ``prefix/name`` after checking every part is a plain identifier."""
-    if not isinstance(name, str) or not name.strip("/"):
-        raise ValueError(f"{field}: entity name must be a non-empty string, got {name!r}")
-    parts = [p for p in f"{prefix}/{name}".split("/") if p]
-    for part in parts:
-        if not _NAME_PART.match(part):
-            raise ValueError(
-                f"{field}: entity name {name!r} has part {part!r}; "
-                "use letters, digits, '_', '.', '-'"
-            )
-    return "/".join(parts)
-
-
-def rrd_file_arg(text: str) -> str:
-    """``argparse`` type of a ``--rrd FILE`` option: the file's directory must exist.
-
-    Raises
-    ------
-    argparse.ArgumentTypeError
-        ``FILE`` is a directory or its directory does not exist (one line, exit 2).
-    """
-    import argparse
-
-    p = Path(text).expanduser()
-    if p.is_dir():
-        raise argparse.ArgumentTypeError(f"{text!r} is a directory, expected a .rrd file")
-    if not p.resolve().parent.is_dir():
-        raise argparse.ArgumentTypeError(f"directory {str(p.parent)!r} does not exist")
-    return text
-
-
-def rrd_dir_arg(text: str) -> str:
-    """``argparse`` type of a ``--rrd DIR`` option: not a file, its parent must exist."""
-    import argparse
-
-    p = Path(text).expanduser()
-    if p.exists() and not p.is_dir():
-        raise argparse.ArgumentTypeError(f"{text!r} is a file, expected a directory")
-    if not p.exists() and not p.resolve().parent.is_dir():
-        raise argparse.ArgumentTypeError(f"directory {str(p.parent)!r} does not exist")
-    return text
-
-
 def _ns(t: np.ndarray) -> np.ndarray:
     """Seconds to ``timedelta64[ns]`` (rounded, not truncated)."""
     return np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64).astype("timedelta64[ns]")
@@ -469,9 +347,9 @@ class PanelGrid:
         include_initial_shape: bool = True,
     ) -> PanelGrid:
         """Validate node arrays and build the grid (see the class attributes)."""
-        a, b, h = _positive("a", a), _positive("b", b), _positive("h", h)
-        x = _as_float_array("x_nodes", x_nodes, 1)
-        y = _as_float_array("y_nodes", y_nodes, 1)
+        a, b, h = positive("a", a), positive("b", b), positive("h", h)
+        x = as_float_array("x_nodes", x_nodes, 1)
+        y = as_float_array("y_nodes", y_nodes, 1)
         for name, arr, length in (("x_nodes", x, a), ("y_nodes", y, b)):
             if arr.size < 2:
                 raise ValueError(f"{name}: needs at least 2 nodes, got {arr.size}")
@@ -482,12 +360,12 @@ class PanelGrid:
                 raise ValueError(
                     f"{name}: must span [0, {length:g}] m, got [{arr[0]:g}, {arr[-1]:g}]"
                 )
-        w0a = _as_float_array("w0", w0, 2)
+        w0a = as_float_array("w0", w0, 2)
         if w0a.shape != (y.size, x.size):
             raise ValueError(
                 f"w0: must have shape (ny+1, nx+1) = {(y.size, x.size)}, got {w0a.shape}"
             )
-        zph = default_z_per_h(a, b) if z_per_h is None else _positive("z_per_h", z_per_h)
+        zph = default_z_per_h(a, b) if z_per_h is None else positive("z_per_h", z_per_h)
         tri = grid_triangles(x.size - 1, y.size - 1)
         arrays = [x.copy(), y.copy(), w0a.copy(), tri]
         for arr in arrays:
@@ -682,10 +560,10 @@ class PanelRecorder:
             )
         if mesh_mode not in ("columns", "rows"):
             raise ValueError(f"mesh_mode: must be 'columns' or 'rows', got {mesh_mode!r}")
-        self._mesh_every = _positive_int("mesh_every", mesh_every)
-        self._flush_every = _positive_int("flush_every", flush_every)
-        self._root = _entity_path("entity_root", "", entity_root) if entity_root else ""
-        self._series_name = _entity_path("series_prefix", "", series_prefix)
+        self._mesh_every = positive_int("mesh_every", mesh_every)
+        self._flush_every = positive_int("flush_every", flush_every)
+        self._root = entity_path("entity_root", "", entity_root) if entity_root else ""
+        self._series_name = entity_path("series_prefix", "", series_prefix)
         self._prefix = self._p(self._series_name)
         self._mesh_mode = mesh_mode
         self._parent: PanelRecorder | None = None
@@ -699,7 +577,7 @@ class PanelRecorder:
             if not final.parent.is_dir():
                 raise ValueError(f"path: directory {final.parent} does not exist")
 
-        rr = _import_rerun()
+        rr = import_rerun()
         self._rr = rr
         self._rec = rr.RecordingStream(application_id, recording_id=recording_id)
         if not self._rec.is_enabled():
@@ -783,11 +661,11 @@ class PanelRecorder:
         self._check_open()
         if self._parent is not None:
             raise RuntimeError("child: a child recorder cannot have children")
-        root = _entity_path("entity_root", self._root, entity_root)
+        root = entity_path("entity_root", self._root, entity_root)
         if any(c._root == root for c in self._children) or root == self._root:
             raise ValueError(f"entity_root: {entity_root!r} is already used in this recording")
         c = object.__new__(PanelRecorder)
-        c._mesh_every = self._mesh_every if mesh_every is None else _positive_int(
+        c._mesh_every = self._mesh_every if mesh_every is None else positive_int(
             "mesh_every", mesh_every)
         c._flush_every = self._flush_every
         c._root = root
@@ -1100,7 +978,7 @@ class PanelRecorder:
             include_initial_shape=include_initial_shape,
         )
         if color_limit is not None:
-            self._color_limit = _positive("color_limit", color_limit)
+            self._color_limit = positive("color_limit", color_limit)
         rr, rec = self._rr, self._rec
         with self._strict():
             rec.log(self._p(PANEL_ROOT), rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -1153,9 +1031,9 @@ class PanelRecorder:
         """
         self._check_open()
         grid = self._require_grid("log_deflection_frames")
-        every = _positive_int("every", every)
-        ta = _as_float_array("t", t, 1)
-        wa = _as_float_array("w", w, 3)
+        every = positive_int("every", every)
+        ta = as_float_array("t", t, 1)
+        wa = as_float_array("w", w, 3)
         if wa.shape != (ta.size,) + grid.shape:
             raise ValueError(
                 f"w: must have shape (n, ny+1, nx+1) = {(ta.size,) + grid.shape}, got {wa.shape}"
@@ -1191,7 +1069,7 @@ class PanelRecorder:
         """
         self._check_open()
         grid = self._require_grid("log_static_shape")
-        ws = _as_float_array("w_s", w_s, 2)
+        ws = as_float_array("w_s", w_s, 2)
         if ws.shape != grid.shape:
             raise ValueError(f"w_s: must have shape (ny+1, nx+1) = {grid.shape}, got {ws.shape}")
         mode = "static" if t is None else "temporal"
@@ -1211,7 +1089,7 @@ class PanelRecorder:
                     static=True,
                 )
             else:
-                tt = _as_float_array("t", [t], 1)
+                tt = as_float_array("t", [t], 1)
                 self._style_static_shape()
                 rec.send_columns(
                     self._p(STATIC_SHAPE_PATH),
@@ -1264,8 +1142,8 @@ class PanelRecorder:
             raise ValueError(
                 f"series: must be a mapping name -> (n,) array, got {type(series).__name__}"
             )
-        pre = self._prefix if prefix is None else _entity_path("prefix", self._root, prefix)
-        ta = _as_float_array("t", t, 1)
+        pre = self._prefix if prefix is None else entity_path("prefix", self._root, prefix)
+        ta = as_float_array("t", t, 1)
         sa = None
         if steps is not None:
             sa = np.asarray(steps)
@@ -1273,8 +1151,8 @@ class PanelRecorder:
                 raise ValueError(f"steps: must be {ta.shape} integers, got {sa.shape} {sa.dtype}")
         prepared = []
         for name, values in series.items():
-            path = _entity_path(f"series[{name!r}]", pre, name)
-            v = _as_float_array(f"series[{name!r}]", values, 1, finite=False)
+            path = entity_path(f"series[{name!r}]", pre, name)
+            v = as_float_array(f"series[{name!r}]", values, 1, finite=False)
             if v.shape != ta.shape:
                 raise ValueError(
                     f"series[{name!r}]: must have shape {ta.shape} like t, got {v.shape}"
@@ -1322,15 +1200,15 @@ class PanelRecorder:
             ``<prefix>/frequency/coalescence``.
         """
         self._check_open()
-        pre = _entity_path("prefix", self._root, prefix)
-        res = _positive("lambda_resolution", lambda_resolution)
-        lam = _as_float_array("lams", lams, 1)
-        fr = _as_float_array("freq", freq, 2, finite=False)
+        pre = entity_path("prefix", self._root, prefix)
+        res = positive("lambda_resolution", lambda_resolution)
+        lam = as_float_array("lams", lams, 1)
+        fr = as_float_array("freq", freq, 2, finite=False)
         if fr.shape[0] != lam.size:
             raise ValueError(f"freq: must have shape (m, k) with m = {lam.size}, got {fr.shape}")
         dm = None
         if damping is not None:
-            dm = _as_float_array("damping", damping, 2, finite=False)
+            dm = as_float_array("damping", damping, 2, finite=False)
             if dm.shape != fr.shape:
                 raise ValueError(f"damping: must have the shape of freq {fr.shape}, got {dm.shape}")
         ticks = np.rint(lam / res).astype(np.int64)
@@ -1419,9 +1297,9 @@ class PanelRecorder:
             e.g. the coalescing pair and the next mode, the higher ones being far away).
         """
         self._check_open()
-        pre = _entity_path("prefix", self._root, prefix) + "/eigenvalues"
-        res = _positive("lambda_resolution", lambda_resolution)
-        lam = _as_float_array("lams", lams, 1)
+        pre = entity_path("prefix", self._root, prefix) + "/eigenvalues"
+        res = positive("lambda_resolution", lambda_resolution)
+        lam = as_float_array("lams", lams, 1)
         ev = np.asarray(eigenvalues, dtype=np.complex128)
         if ev.ndim != 2 or ev.shape[0] != lam.size:
             raise ValueError(
@@ -1454,7 +1332,7 @@ class PanelRecorder:
                 self._entities.add(f"{pre}/mode_{j}")
             flat = xy.reshape(-1, 2)
             ok = np.all(np.isfinite(xy), axis=2)  # (m, k)
-            nf = ev.shape[1] if focus_modes is None else _positive_int("focus_modes",
+            nf = ev.shape[1] if focus_modes is None else positive_int("focus_modes",
                                                                         focus_modes)
             if ok[:, :nf].any():
                 fin = xy[:, :nf][ok[:, :nf]]
@@ -1518,9 +1396,9 @@ class PanelRecorder:
             The ``omega_ref`` used (rad/s).
         """
         self._check_open()
-        path = _entity_path("name", self._p(PHASE_ROOT), name)
-        wa = _as_float_array("w", w, 1)
-        va = _as_float_array("wdot", wdot, 1)
+        path = entity_path("name", self._p(PHASE_ROOT), name)
+        wa = as_float_array("w", w, 1)
+        va = as_float_array("wdot", wdot, 1)
         if va.shape != wa.shape:
             raise ValueError(f"wdot: must have the shape of w {wa.shape}, got {va.shape}")
         if h is None:
@@ -1528,16 +1406,16 @@ class PanelRecorder:
                 raise ValueError("h: unknown; call log_panel_topology() first or pass h")
             hh = self._grid.h
         else:
-            hh = _positive("h", h)
+            hh = positive("h", h)
         if omega_ref is None:
             sw, sv = float(np.std(wa)), float(np.std(va))
             om = sv / sw if sw > 0.0 and sv > 0.0 else 1.0
         else:
-            om = _positive("omega_ref", omega_ref)
+            om = positive("omega_ref", omega_ref)
         xy = np.stack([wa / hh, va / (hh * om)], axis=1)
         ta = None
         if t is not None:
-            ta = _as_float_array("t", t, 1)
+            ta = as_float_array("t", t, 1)
             if ta.shape != wa.shape:
                 raise ValueError(f"t: must have the shape of w {wa.shape}, got {ta.shape}")
         rr, rec = self._rr, self._rec
@@ -1701,7 +1579,7 @@ class PanelRecorder:
             for name, value in scalars.items():
                 buf = self._sbuf.get(name)
                 if buf is None:
-                    path = _entity_path(f"scalars[{name!r}]", self._prefix, name)
+                    path = entity_path(f"scalars[{name!r}]", self._prefix, name)
                     buf = self._sbuf[name] = ([], [], [], [], path)
                 try:
                     v = float(value)
@@ -1723,7 +1601,7 @@ class PanelRecorder:
             self._mbuf.append((tf, k, ep, wa))
         if w_static is not None:
             grid = self._require_grid("log_step(w_static=...)")
-            ws = _as_float_array("w_static", w_static, 2)
+            ws = as_float_array("w_static", w_static, 2)
             if ws.shape != grid.shape:
                 raise ValueError(
                     f"w_static: must have shape (ny+1, nx+1) = {grid.shape}, got {ws.shape}"
