@@ -171,7 +171,7 @@ def test_diverging_colormap_matches_coolwarm_and_is_symmetric():
     with pytest.raises(ValueError, match="limit"):
         diverging_rgba(v, 0.0)
     # The recorder's 4097-entry table look-up agrees with the direct map to one level.
-    from smahc_env.viz.rerun_logger import _deflection_colors
+    from smahc_env.viz.geometry import deflection_colors as _deflection_colors
 
     packed = _deflection_colors(v, c)
     lut = np.stack([(packed >> s) & 0xFF for s in (24, 16, 8)], axis=1).astype(int)

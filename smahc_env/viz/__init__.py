@@ -24,15 +24,14 @@ The Gymnasium wrappers are in :mod:`smahc_env.viz.gym_wrapper`
 
 from smahc_env.viz._rerun import RERUN_MISSING_MESSAGE, rerun_available
 from smahc_env.viz.checks import rrd_dir_arg, rrd_file_arg
-from smahc_env.viz.rerun_logger import (
+from smahc_env.viz.geometry import (
     PanelGrid,
-    PanelRecorder,
-    RecordingSummary,
     default_z_per_h,
     diverging_rgba,
     grid_triangles,
     pack_rgba,
 )
+from smahc_env.viz.rerun_logger import PanelRecorder, RecordingSummary
 
 __all__ = [
     "RERUN_MISSING_MESSAGE",
