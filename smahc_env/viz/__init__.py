@@ -31,7 +31,7 @@ from smahc_env.viz.geometry import (
     grid_triangles,
     pack_rgba,
 )
-from smahc_env.viz.rerun_logger import PanelRecorder, RecordingSummary
+from smahc_env.viz.recorder import PanelRecorder, RecordingSummary
 
 __all__ = [
     "RERUN_MISSING_MESSAGE",

@@ -41,7 +41,7 @@ import math
 import gymnasium as gym
 import numpy as np
 
-from .rerun_logger import PanelRecorder, RecordingSummary
+from .recorder import PanelRecorder, RecordingSummary
 
 __all__ = ["SERIES_KEYS", "RerunRecorderWrapper", "RerunVectorRecorderWrapper"]
 
