@@ -18,11 +18,11 @@ from typing import Any
 
 from smahc_env.viz.geometry import COLOR_BAR_GAP, COLOR_BAR_WIDTH
 from smahc_env.viz.recorder_state import (
-    _TIMELINES,
     FLUTTER_ROOT,
     LAMBDA_TIMELINE,
     STEP_TIMELINE,
     TIME_TIMELINE,
+    TIMELINES,
     RecorderState,
 )
 
@@ -58,8 +58,8 @@ class BlueprintRequest(RecorderState):
         self._check_open()
         if self._parent is not None:
             raise RuntimeError("send_default_blueprint: call it on the parent recorder")
-        if timeline is not None and timeline not in _TIMELINES:
-            raise ValueError(f"timeline: must be one of {_TIMELINES}, got {timeline!r}")
+        if timeline is not None and timeline not in TIMELINES:
+            raise ValueError(f"timeline: must be one of {TIMELINES}, got {timeline!r}")
         from smahc_env.viz.blueprints import BLUEPRINT_KINDS
 
         if kind is not None and kind not in BLUEPRINT_KINDS:

@@ -40,7 +40,7 @@ from smahc_env.viz.geometry import PanelGrid
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from smahc_env.viz.recorder import PanelRecorder, RecordingSummary
 
-__all__ = ["RecorderState"]
+__all__ = ["TIMELINES", "RecorderState", "to_ns"]
 
 TIME_TIMELINE = "time"
 STEP_TIMELINE = "step"
@@ -56,12 +56,10 @@ COLOR_BAR_PATH = "panel/colour_scale"
 FLUTTER_ROOT = "flutter"
 PHASE_ROOT = "phase"
 
-_CHUNK_BYTES = 1 << 20  # target payload of one mesh send_columns call (bytes)
-_BYTES_PER_VERTEX = 16  # 3 float32 positions + 1 packed uint32 colour
-_TIMELINES = (TIME_TIMELINE, STEP_TIMELINE, EPISODE_TIMELINE, LAMBDA_TIMELINE)
+TIMELINES = (TIME_TIMELINE, STEP_TIMELINE, EPISODE_TIMELINE, LAMBDA_TIMELINE)
 
 
-def _ns(t: np.ndarray) -> np.ndarray:
+def to_ns(t: np.ndarray) -> np.ndarray:
     """Seconds to ``timedelta64[ns]`` (rounded, not truncated)."""
     return np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64).astype("timedelta64[ns]")
 
@@ -145,7 +143,7 @@ class RecorderState:
         rr = self._rr
         idx = []
         if t is not None:
-            idx.append(rr.TimeColumn(TIME_TIMELINE, duration=_ns(t)))
+            idx.append(rr.TimeColumn(TIME_TIMELINE, duration=to_ns(t)))
         if steps is not None:
             idx.append(rr.TimeColumn(STEP_TIMELINE, sequence=np.asarray(steps, dtype=np.int64)))
         if episodes is not None:

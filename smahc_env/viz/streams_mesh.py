@@ -48,7 +48,7 @@ from smahc_env.viz.recorder_state import (
     STEP_TIMELINE,
     TIME_TIMELINE,
     RecorderState,
-    _ns,
+    to_ns,
 )
 
 __all__ = ["MeshStream"]
@@ -167,7 +167,7 @@ class MeshStream(RecorderState):
                     rec.send_columns(self._p(DEFORMED_PATH), indexes=idx, columns=cols)
                 else:
                     for k in range(lo, hi):
-                        rec.set_time(TIME_TIMELINE, duration=_ns(t[k : k + 1])[0])
+                        rec.set_time(TIME_TIMELINE, duration=to_ns(t[k : k + 1])[0])
                         if steps is not None:
                             rec.set_time(STEP_TIMELINE, sequence=int(steps[k]))
                         if episodes is not None:
