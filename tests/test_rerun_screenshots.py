@@ -92,13 +92,8 @@ def display():
             proc.kill()
 
 
-def screenshots(display: str, jobs: dict[str, tuple[Path, Path]]) -> dict[str, np.ndarray]:
-    """Open each ``rrd`` in its own new viewer (``--new``: never an already running one),
-    all at once (the viewer idles most of its ~20 s before it saves the screenshot), and
-    return ``{key: (H, W, 3) image}``; each PNG is also copied to ``$SMAHC_SCREENSHOT_DIR``
-    when that is set (e.g. to refresh ``docs/screenshots``)."""
-    from PIL import Image
-
+def _open_viewers(display: str, jobs: dict[str, tuple[Path, Path]]) -> dict[str, str]:
+    """Run one new viewer per job at once; ``{key: stderr}`` of those that saved no PNG."""
     procs = {}
     for key, (rrd, png) in jobs.items():
         env = dict(os.environ, DISPLAY=display, RUST_LOG="error",
@@ -107,24 +102,46 @@ def screenshots(display: str, jobs: dict[str, tuple[Path, Path]]) -> dict[str, n
             [RERUN_BIN, str(rrd), "--new", "--screenshot-to", str(png),
              "--window-size", f"{WINDOW[0]}x{WINDOW[1]}"],
             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    images, errors = {}, {}
+    errors = {}
     try:
         for key, proc in procs.items():
             _, err = proc.communicate(timeout=240)
-            png = jobs[key][1]
-            if proc.returncode != 0 or not png.is_file():
-                errors[key] = err[-1500:]
-                continue
-            keep = os.environ.get("SMAHC_SCREENSHOT_DIR")
-            if keep:
-                shutil.copy(png, Path(keep) / png.name)
-            images[key] = np.asarray(Image.open(png).convert("RGB"))
+            if proc.returncode != 0 or not jobs[key][1].is_file():
+                errors[key] = f"exit {proc.returncode}: {err[-1500:]}"
     finally:
         for proc in procs.values():
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
+    return errors
+
+
+def screenshots(display: str, jobs: dict[str, tuple[Path, Path]]) -> dict[str, np.ndarray]:
+    """Open each ``rrd`` in its own new viewer (``--new``: never an already running one),
+    all at once (the viewer idles most of its ~20 s before it saves the screenshot), and
+    return ``{key: (H, W, 3) image}``; each PNG is also copied to ``$SMAHC_SCREENSHOT_DIR``
+    when that is set (e.g. to refresh ``docs/screenshots``).
+
+    A viewer that exits without a screenshot is started once more, alone: in the full
+    suite on 2 cores, two of five concurrent software-rendered viewers once exited without
+    saving (each passed alone). The retry only repeats the screenshot; every check of the
+    image still applies, and a second failure is an error."""
+    from PIL import Image
+
+    errors = _open_viewers(display, jobs)
+    for key in list(errors):
+        again = _open_viewers(display, {key: jobs[key]})
+        if again:
+            errors[key] += " | again: " + again[key]
+        else:
+            del errors[key]
     assert not errors, errors
+    images = {}
+    for key, (_, png) in jobs.items():
+        keep = os.environ.get("SMAHC_SCREENSHOT_DIR")
+        if keep:
+            shutil.copy(png, Path(keep) / png.name)
+        images[key] = np.asarray(Image.open(png).convert("RGB"))
     return images
 
 
