@@ -7,7 +7,14 @@ Modules
 ``agents.base``       the :class:`~agents.base.Controller` protocol (``reset(seed, info)``,
                       ``act(obs, info) -> action``) and action/temperature helpers
 ``agents.baselines``  ``none``, ``max``, ``scheduled`` (boundary-table gain scheduling with
-                      lag anticipation), ``feedback`` (bang-bang on the sensor amplitude)
+                      lag anticipation), ``feedback`` (bang-bang on the sensor amplitude);
+                      the registry of controller names (:data:`~agents.baselines.BASELINES`)
+``agents.oracle``     ``oracle``: the least heating that safety allows, an LP per episode
+                      with the future known (HiGHS)
+``agents.mpc``        ``mpc`` / ``mpc-perfect``: receding horizon on the oracle's LP with a
+                      causal (or a perfect) forecast of ``lambda``
+``agents.causal_bound``  the least heating of any causal controller safe on every episode
+                      (a lower bound, from the scenario's admissible continuations)
 ``agents.evaluate``   fixed-seed evaluation (flutter-free fraction, amplitudes, heating
                       energy, time beyond ``lambda_cr``)
 ``agents.benchmark``  several controllers on the same seeds: the table, JSON and plots

@@ -41,6 +41,9 @@ __all__ = [
 ]
 
 
+#: the benchmark table's row of :mod:`agents.causal_bound` (not a controller)
+CAUSAL_BOUND_ROW = "causal bound"
+
 _TABLE_COLUMNS = (
     ("flutter_free_fraction", "flutter-free", "{:.2f}"),
     ("flutter_free_ci95", "95 % CI", "[{:.2f}, {:.2f}]"),
@@ -142,7 +145,7 @@ def _save_figure(plt, fig, ax, path) -> str:
 def benchmark(controllers=None, *, out_dir, episodes: int = 20,
               seed: int = DEFAULT_EVAL_SEED, env_kwargs: Mapping | None = None,
               criteria: FlutterCriteria | None = None, progress: bool = False,
-              rrd=None, env_id: str | None = None) -> dict:
+              rrd=None, env_id: str | None = None, causal_bound: bool = True) -> dict:
     """Evaluate several controllers on the same seeds; write a table, JSON and plots.
 
     Parameters
@@ -189,8 +192,17 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
             rec.abort()
         raise
     summaries = {n: r.summary() for n, r in results.items()}
+    bound = None
+    if causal_bound:
+        from .causal_bound import evaluate_bound
+
+        bound = evaluate_bound(episodes=episodes, seed=seed, env_kwargs=env_kwargs,
+                               env_id=env_id, progress=progress)
+    bound_summary = None if bound is None else {k: v for k, v in bound.items()
+                                                if k != "per_episode"}
     crit = criteria or FlutterCriteria()
-    table = markdown_table(summaries)
+    table = markdown_table(summaries if bound is None
+                           else {**summaries, CAUSAL_BOUND_ROW: bound_summary})
     from smahc_env import DEFAULT_ENV_ID
 
     eid = env_id or DEFAULT_ENV_ID
@@ -203,13 +215,19 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
           "lambda_cr(T(t)) (s); means over episodes (max A/h: the largest); 95 % CI of "
           "the flutter-free fraction: Wilson; heating / oracle: mean of the per-episode "
           "ratios to the oracle's least safe heating (agents.oracle), the mean's normal 95 % "
-          "interval and the 2.5-97.5 percentiles of the episodes.\n")
+          "interval and the 2.5-97.5 percentiles of the episodes."
+          + (f" {CAUSAL_BOUND_ROW}: not a controller; no causal controller that keeps "
+             "lambda <= lambda_cr at every instant of every episode the scenario can draw "
+             "heats less on these episodes (agents.causal_bound)." if bound else "") + "\n")
     write_atomic(out / "benchmark.md", md)
     files = [str(out / "benchmark.md"), str(out / "benchmark.json")] + _plots(results, out)
     payload = {"controllers": summaries, "episodes": episodes, "seed": seed, "env_id": eid,
                "env_kwargs": dict(env_kwargs or {}), "table": table, "files": files,
                "per_episode": {n: [e.to_dict() for e in r.episodes]
                                for n, r in results.items()}}
+    if bound is not None:
+        payload["causal_bound"] = bound_summary
+        payload["per_episode"][CAUSAL_BOUND_ROW] = bound["per_episode"]
     if rec is not None:
         payload["rrd"] = str(rec.path)
     write_atomic(out / "benchmark.json", dumps_json(payload, indent=1))

@@ -23,10 +23,11 @@
     training directory or its ``agent.json``. ``--rrd`` records the first episode.
 
 ``smahc benchmark --out DIR [--episodes K] [--seed S] [--controllers A,B,...] [--env-id ID]
-[--env JSON] [--rrd RRD_DIR] [--json]``
+[--env JSON] [--rrd RRD_DIR] [--no-causal-bound] [--json]``
     Every controller on the same seeds; ``DIR/benchmark.md``, ``benchmark.json`` and
     plots (temperature, ``lambda`` with ``lambda_cr(T(t))``, amplitude); ``--rrd``
-    records the first episode of each to ``RRD_DIR/benchmark.rrd`` (one viewer).
+    records the first episode of each to ``RRD_DIR/benchmark.rrd`` (one viewer). The
+    table ends with the row ``causal bound`` (:mod:`agents.causal_bound`).
 """
 
 from __future__ import annotations
@@ -128,7 +129,7 @@ def _benchmark(args) -> dict:
         if args.controllers else None
     return benchmark(names, out_dir=args.out, episodes=args.episodes, seed=args.seed,
                      env_kwargs=args.env, criteria=_criteria(args), progress=not args.json,
-                     rrd=args.rrd, env_id=args.env_id)
+                     rrd=args.rrd, env_id=args.env_id, causal_bound=not args.no_causal_bound)
 
 
 def _human_benchmark(r: dict) -> str:
@@ -202,3 +203,6 @@ def register(subparsers) -> None:
     p.add_argument("--rrd", default=None, metavar="DIR", type=rrd_dir_arg,
                    help="record the first episode of every controller (same seed) to "
                    "DIR/benchmark.rrd, side by side in one viewer")
+    p.add_argument("--no-causal-bound", action="store_true", dest="no_causal_bound",
+                   help="leave out the row 'causal bound' (the least heating of any causal "
+                   "controller safe on every episode; ~2 s per episode)")

@@ -1,0 +1,390 @@
+r"""A lower bound on the heating of any *causal* controller that is safe on every episode.
+
+The oracle (:mod:`agents.oracle`) knows the whole episode in advance. A causal controller
+(an agent, the MPC) knows only the past. This module bounds what that costs, from below,
+for the random piecewise scenario of the benchmark
+(:class:`smahc_env.scenarios.RandomPiecewiseScenario`).
+
+The argument
+------------
+Let a causal controller keep ``lambda(t_j) <= lambda_cr(T_j)`` at every control instant of
+*every* episode the scenario can draw. At an instant ``t_k`` of an episode, take any other
+episode ``c`` that the scenario can draw and that coincides with this one up to ``t_k``
+(an *admissible continuation*). Up to ``t_k`` the controller has seen the same thing in
+both, so its temperature ``T_k`` is the same in both. In ``c`` it must still be able to
+stay safe, even with full heating from ``t_k`` on, so ``T_k >= R_c(t_k)``: the least
+temperature from which full heating (``u = T_max``) through the environment's exact lag
+``T_{j+1} = max(e T_j + (1 - e) u_j, T_amb,j+1)`` keeps every later ``T_j`` above the
+least safe temperature ``T_lo,j`` of ``c`` (the backward pass of
+:func:`agents.oracle.least_temperatures`). Hence on the true episode
+
+.. math:: T_k \ge F_k = \max\big(T_{lo,k},\ \max_c R_c(t_k)\big)
+
+at every ``k``, and the controller's heating ``dt sum_k (T_k - T_amb,k)`` is at least
+that of the pointwise least trajectory above ``F`` through the lag
+(:func:`agents.oracle.least_temperatures`). Any finite set of admissible continuations
+gives a valid bound (more continuations, a tighter one); with no uncertainty left (every
+range of the scenario of zero width) the bound is the oracle's heating.
+
+Continuations used
+------------------
+Built from the episode's own knots (:meth:`RandomPiecewiseScenario.knots`, reproduced from
+the seed and checked against the environment's trace): the knots before ``t_k`` are kept;
+the segment in progress may end at the earliest or the latest time the scenario's ranges
+and the past allow (a ramp in progress keeps its rate, so its level follows from its
+duration; both must be in their ranges); the next two segments take the shortest or the
+longest duration; later ones follow one of two fixed patterns. Every future level is the
+top of its range (a higher ``lambda`` never needs less heating: ``T_lo`` rises with
+``lambda``, and so does ``T_amb``). Every drawn value is kept ``eps`` inside its range so
+that each continuation has neighbours of positive probability (the bound is then one that
+holds for a controller safe with probability one). The continuations are looked at for
+``span`` seconds after ``t_k`` (dropping later constraints only lowers the bound).
+
+What it assumes (like the oracle): safety means ``lambda <= lambda_cr(T)`` at the control
+instants with the environment's damped table, the temperature and the lag are known
+exactly, and the controller is safe on *every* episode (a controller that accepts some
+flutter, or some time beyond ``lambda_cr``, may heat less). It is not the least causal
+heating (that is a stochastic control problem); it is below it.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from solver.errors import SmahcInputError
+
+from .oracle import HeatingProblem, least_temperatures, safe_intervals
+
+__all__ = ["CausalBound", "admissible_continuations", "causal_bound", "causal_floor",
+           "episode_knots", "evaluate_bound"]
+
+
+@dataclass(frozen=True, eq=False)
+class CausalBound:
+    """The bound for one episode.
+
+    Attributes
+    ----------
+    heating_energy : float
+        Least heating of any causal controller safe on every episode (deg C s, a bound;
+        inf if no causal controller can be: some admissible continuation is out of reach
+        from the start).
+    oracle_heating_energy : float
+        The oracle's (pointwise least trajectory above ``T_lo``), deg C s.
+    T_floor : ndarray, shape (n + 1,)
+        ``F_k``: the temperature every such controller has at ``t_k`` at least (deg C).
+    T : ndarray, shape (n + 1,)
+        The least trajectory above ``T_floor`` through the lag (deg C).
+    continuations : int
+        Admissible continuations examined (all instants).
+    span, eps : float
+        Look-ahead (s) and the margin inside the scenario's ranges.
+    """
+
+    heating_energy: float
+    oracle_heating_energy: float
+    T_floor: np.ndarray
+    T: np.ndarray
+    continuations: int
+    span: float
+    eps: float
+
+    @property
+    def ratio(self) -> float:
+        """``heating_energy / oracle_heating_energy``."""
+        o = self.oracle_heating_energy
+        return self.heating_energy / o if o > 0 else math.nan
+
+
+def episode_knots(scenario, seed: int, duration: float, lam_trace=None, lambda_ref=None):
+    """The knots ``(t, level)`` of the episode the environment draws with ``reset(seed)``.
+
+    The environment draws the scenario first from ``gymnasium``'s seeded generator
+    (:meth:`smahc_env.batch.PanelBatch.reset_panel`); this draws them again. With
+    ``lam_trace`` (the environment's ``lambda`` at the control instants) and
+    ``lambda_ref``, the knots are checked against it (``SmahcInputError`` if they differ).
+    """
+    from gymnasium.utils import seeding
+
+    rng, _ = seeding.np_random(int(seed))
+    kt, kl = scenario.knots(rng, float(duration))
+    if lam_trace is not None:
+        lam = np.asarray(lam_trace, dtype=float)
+        t = np.linspace(0.0, duration, lam.size)
+        scale = float(lambda_ref) if scenario.relative else 1.0
+        if not np.allclose(np.interp(t, kt, kl) * scale, lam, rtol=1e-12, atol=1e-9):
+            raise SmahcInputError("scenario", "the knots drawn again from the seed do not "
+                                  "give the environment's trace (another scenario or draw order)")
+    return kt, kl
+
+
+def _inside(lo: float, hi: float, eps: float) -> tuple[float, float]:
+    """``[lo + eps, hi - eps]`` (the midpoint for a range narrower than ``2 eps``)."""
+    if hi - lo <= 2 * eps:
+        m = 0.5 * (lo + hi)
+        return m, m
+    return lo + eps, hi - eps
+
+
+def _chains(scen, t0: float, level: float, ramp_index: int, t_end: float, eps: float,
+            branch: int = 2) -> list[tuple[list, list]]:
+    """Future knots from the start of ramp ``ramp_index`` at ``t0`` (from ``level``) to past
+    ``t_end``: the first ``branch`` ramp+hold pairs take each extreme duration, later ones one
+    of two patterns (climbs short, holds at the top long; descents short or long)."""
+    r_lo, r_hi = _inside(*scen.ramp, eps)
+    h_lo, h_hi = _inside(*scen.hold, eps)
+    out = []
+    n_lev = len(scen.levels)
+
+    def top(i):
+        return _inside(*scen.levels[i % n_lev], eps)[1]
+
+    def extend(t, i, depth, ts, ls, pattern):
+        while t <= t_end:
+            up = top(i) >= (ls[-1] if ls else level)
+            if depth < branch:
+                for r, h in itertools.product((r_lo, r_hi), (h_lo, h_hi)):
+                    extend(t + r + h, i + 1, depth + 1, ts + [t + r, t + r + h],
+                           ls + [top(i)] * 2, pattern)
+                return
+            r = r_lo if (up or pattern == 0) else r_hi
+            h = h_hi if up else h_lo
+            ts = ts + [t + r, t + r + h]
+            ls = ls + [top(i)] * 2
+            t, i = t + r + h, i + 1
+        out.append((ts, ls))
+
+    for pattern in (0, 1):
+        extend(t0, ramp_index, 0, [], [], pattern)
+    # the branched prefixes are shared by both patterns: keep each distinct chain once
+    seen, uniq = set(), []
+    for ts, ls in out:
+        key = (tuple(round(x, 12) for x in ts), tuple(round(x, 12) for x in ls))
+        if key not in seen:
+            seen.add(key)
+            uniq.append((ts, ls))
+    return uniq
+
+
+def admissible_continuations(scen, kt, kl, t: float, span: float, eps: float = 1e-3
+                             ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Knot sequences the scenario can draw that coincide with ``(kt, kl)`` on ``[0, t]``.
+
+    Parameters
+    ----------
+    scen : RandomPiecewiseScenario
+    kt, kl : ndarray
+        The episode's knots (times in s, relative levels).
+    t : float
+        The instant (s).
+    span : float
+        How far past ``t`` the continuations must reach (s).
+    eps : float
+        Margin inside every range (s or relative level).
+
+    Returns
+    -------
+    list of (times, levels)
+        Each piecewise linear through its knots; equal to the episode on ``[0, t]``.
+    """
+    kt = np.asarray(kt, dtype=float)
+    kl = np.asarray(kl, dtype=float)
+    s = int(np.searchsorted(kt, t, side="right") - 1)  # kt[s] <= t < kt[s + 1]
+    s = min(max(s, 0), kt.size - 2)
+    past_t, past_l = list(kt[:s + 1]), list(kl[:s + 1])
+    t_end = t + span
+    n_lev = len(scen.levels)
+    cands = []
+    if s == 0 or s % 2 == 0:  # a hold (the first, or the one after ramp s/2 - 1)
+        lo, hi = scen.first_hold if s == 0 else scen.hold
+        lo, hi = _inside(lo, hi, eps)
+        start = kt[s]
+        ends = sorted({max(t, start + lo), max(t, start + hi)})
+        ramp_index = 0 if s == 0 else s // 2
+        for e in ends:
+            for ts, ls in _chains(scen, e, kl[s], ramp_index, t_end, eps):
+                cands.append((past_t + [e] + ts, past_l + [kl[s]] + ls))
+    else:  # ramp i = (s - 1) // 2 from (kt[s], kl[s]) to (kt[s + 1], kl[s + 1])
+        i = (s - 1) // 2
+        rate = (kl[s + 1] - kl[s]) / (kt[s + 1] - kt[s])
+        d_lo, d_hi = _inside(*scen.ramp, eps)
+        l_lo, l_hi = _inside(*scen.levels[i % n_lev], eps)
+        d_lo = max(d_lo, t - kt[s])
+        if rate != 0.0:  # the level kl[s] + rate d must be in [l_lo, l_hi]
+            a, b = sorted(((l_lo - kl[s]) / rate, (l_hi - kl[s]) / rate))
+            d_lo, d_hi = max(d_lo, a), min(d_hi, b)
+        elif not (l_lo <= kl[s] <= l_hi):
+            d_hi = -1.0
+        if d_lo <= d_hi:
+            for d in sorted({d_lo, d_hi}):
+                lev = kl[s] + rate * d
+                e = kt[s] + d
+                h_lo, h_hi = _inside(*scen.hold, eps)
+                for h in sorted({h_lo, h_hi}):
+                    for ts, ls in _chains(scen, e + h, lev, i + 1, t_end, eps):
+                        cands.append((past_t + [e, e + h] + ts, past_l + [lev, lev] + ls))
+    cands.append((list(kt), list(kl)))  # the episode itself
+    return [(np.asarray(a), np.asarray(b)) for a, b in cands]
+
+
+def _requirement(L: np.ndarray, ta: np.ndarray, T_max: float, e: float) -> np.ndarray:
+    """Least ``T_0`` per row from which full heating keeps ``T_j >= L_j`` (``j >= 1``) through
+    the clipped lag; rows of ``L`` and ``ta`` shape (m, H + 1) (NaN in ``L``: unreachable)."""
+    L = np.where(np.isfinite(L), L, np.inf)
+    R = L[:, -1].copy()
+    c = (1.0 - e) * T_max
+    for j in range(L.shape[1] - 2, -1, -1):
+        lift = ta[:, j + 1] >= R
+        b = (R - c) / e if e > 0 else np.full_like(R, -np.inf)
+        Lj = L[:, j] if j > 0 else np.full_like(R, -np.inf)
+        R = np.where(lift, Lj, np.maximum(Lj, b))
+    return R
+
+
+def causal_floor(problem: HeatingProblem, scen, kt, kl, lambda_ref: float, *,
+                 span: float = 3.0, eps: float = 1e-3, margin: float = 0.0
+                 ) -> tuple[np.ndarray, int]:
+    """``F_k`` of the module docstring at every control instant, shape (n + 1,), and the
+    number of continuations examined.
+
+    ``T_amb`` along a continuation is the scenario's (rising with ``lambda``) plus the
+    episode's offset (the difference between the problem's ``T_amb`` and the scenario's
+    own, constant over the episode).
+    """
+    P = problem
+    n = P.n
+    t = P.dt * np.arange(n + 1)
+    scale = float(lambda_ref) if scen.relative else 1.0
+    lo_lev, hi_lev = scen.level_bounds
+    Ta0, Ta1 = scen.T_amb_range
+
+    def ambient(rel):
+        s = np.clip((rel - lo_lev) / (hi_lev - lo_lev), 0.0, 1.0) if hi_lev > lo_lev \
+            else np.zeros_like(rel)
+        return Ta0 + (Ta1 - Ta0) * s
+
+    offset = float(np.mean(P.T_amb - ambient(P.lam / scale)))
+    H = int(math.ceil(span / P.dt))
+    e = P.decay
+    floor = np.full(n + 1, -np.inf)
+    count = 0
+    for k in range(n):
+        j = np.arange(k, min(k + H, n) + 1)
+        conts = admissible_continuations(scen, kt, kl, float(t[k]), span, eps)
+        count += len(conts)
+        rel = np.array([np.interp(t[j], a, b) for a, b in conts])
+        ta = ambient(rel) + offset
+        T_lo = safe_intervals(P.T_grid, P.lcr_grid, (rel * scale).ravel(), ta.ravel(),
+                              P.T_max, margin)[0].reshape(rel.shape)
+        floor[k] = float(np.max(_requirement(T_lo, ta, P.T_max, e)))
+    return floor, count
+
+
+def causal_bound(problem: HeatingProblem, scen, kt, kl, lambda_ref: float, *,
+                 span: float = 3.0, eps: float = 1e-3, margin: float = 0.0) -> CausalBound:
+    """The bound of the module docstring for one episode.
+
+    Parameters
+    ----------
+    problem : HeatingProblem
+        The episode (:func:`agents.oracle.episode_problem`).
+    scen : RandomPiecewiseScenario
+    kt, kl : ndarray
+        The episode's knots (:func:`episode_knots`).
+    lambda_ref : float
+    span, eps : float
+        Look-ahead (s) and the margin inside the scenario's ranges.
+    margin : float
+        Safety is ``lambda_cr(T) >= (1 + margin) lambda`` (default 0; ``-0.05``: a controller
+        allowed 5 % beyond the boundary), for the bound and for its oracle alike.
+
+    Raises
+    ------
+    SmahcInputError
+        Not a random piecewise scenario, or full heating cannot keep the episode safe.
+    """
+    from smahc_env.scenarios import RandomPiecewiseScenario
+
+    if not isinstance(scen, RandomPiecewiseScenario):
+        raise SmahcInputError("scenario", "the causal bound needs a 'random' scenario "
+                              f"(got {getattr(scen, 'kind', scen)!r})")
+    P = problem
+    T_lo = safe_intervals(P.T_grid, P.lcr_grid, P.lam, P.T_amb, P.T_max, margin)[0]
+    oracle_T = least_temperatures(P.T0, P.T_amb, T_lo, P.T_max, P.decay)
+    if oracle_T is None:
+        raise SmahcInputError("oracle", "infeasible episode: full heating cannot keep it safe")
+    floor, count = causal_floor(P, scen, kt, kl, lambda_ref, span=span, eps=eps, margin=margin)
+    F = np.fmax(T_lo, floor)
+    F[0] = -np.inf
+    T = least_temperatures(P.T0, P.T_amb, F, P.T_max, P.decay)
+    if T is None:  # already too cold at the start for some continuation: nobody is safe
+        T = np.full(P.n + 1, np.inf)
+        T[0] = P.T0
+    heat = float(P.dt * np.sum(T[1:] - P.T_amb[1:]))
+    oheat = float(P.dt * np.sum(oracle_T[1:] - P.T_amb[1:]))
+    return CausalBound(heating_energy=heat, oracle_heating_energy=oheat, T_floor=floor, T=T,
+                       continuations=count, span=float(span), eps=float(eps))
+
+
+def evaluate_bound(*, episodes: int = 20, seed: int | None = None, env_kwargs=None,
+                   env_id: str | None = None, span: float = 3.0, eps: float = 1e-3,
+                   margin: float = 0.0, progress: bool = False) -> dict | None:
+    """The bound on the episodes of an evaluation (``seed .. seed + episodes - 1``).
+
+    Returns
+    -------
+    dict or None
+        None if the environment's scenario is not a random piecewise one. Otherwise the
+        mean ``heating_energy`` (deg C s), ``heating_over_oracle`` (mean of the per-episode
+        ratios), its normal 95 % interval ``heating_over_oracle_ci95``, the 2.5-97.5
+        percentiles ``heating_over_oracle_range95``, ``oracle_heating_energy`` (mean),
+        ``episodes``, ``span``, ``eps`` and ``per_episode``
+        (``[{"seed", "heating_energy", "oracle_heating_energy"}]``).
+    """
+    from smahc_env import env_version_kwargs
+    from smahc_env.scenarios import RandomPiecewiseScenario
+
+    from .evaluate import DEFAULT_EVAL_SEED, make_env
+    from .oracle import episode_problem
+
+    seed = DEFAULT_EVAL_SEED if seed is None else int(seed)
+    env = make_env(env_version_kwargs(env_id, env_kwargs))
+    try:
+        base = env.unwrapped
+        scen = base.core.scenario
+        if not isinstance(scen, RandomPiecewiseScenario):
+            return None
+        duration = base.params.control_dt * base.core.n_episode
+        it = range(int(episodes))
+        if progress:
+            from tqdm import tqdm
+
+            it = tqdm(it, desc="causal bound", unit="ep", leave=False)
+        rows = []
+        for i in it:
+            s = seed + i
+            env.reset(seed=s)
+            P = episode_problem(env)
+            kt, kl = episode_knots(scen, s, duration, P.lam, base.lambda_ref)
+            b = causal_bound(P, scen, kt, kl, base.lambda_ref, span=span, eps=eps,
+                             margin=margin)
+            rows.append({"seed": s, "heating_energy": b.heating_energy,
+                         "oracle_heating_energy": b.oracle_heating_energy})
+    finally:
+        env.close()
+    h = np.array([r["heating_energy"] for r in rows])
+    o = np.array([r["oracle_heating_energy"] for r in rows])
+    ok = o > 0
+    r = h[ok] / o[ok]
+    half = 1.96 * float(r.std(ddof=1)) / math.sqrt(r.size) if r.size > 1 else math.nan
+    m = float(r.mean()) if r.size else math.nan
+    return {"heating_energy": float(h.mean()), "oracle_heating_energy": float(o.mean()),
+            "heating_over_oracle": m, "heating_over_oracle_ci95": [m - half, m + half],
+            "heating_over_oracle_range95": ([float(v) for v in np.percentile(r, [2.5, 97.5])]
+                                            if r.size else [math.nan, math.nan]),
+            "episodes": len(rows), "span": float(span), "eps": float(eps),
+            "margin": float(margin), "per_episode": rows}

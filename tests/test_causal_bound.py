@@ -1,0 +1,203 @@
+"""The causal lower bound (:mod:`agents.causal_bound`): admissible, exact where nothing is
+uncertain, and below every controller that is safe on every episode.
+
+Tiny panel of ``tests/test_oracle.py`` (4 x 4 mesh, table at dT = 0, 10, 20 C,
+T_max = 41 C, lag 0.5 s, episodes of 2 s) and its random scenario.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.causal_bound import (
+    _requirement,
+    admissible_continuations,
+    causal_bound,
+    episode_knots,
+    evaluate_bound,
+)
+from agents.evaluate import evaluate, make_env
+from agents.mpc import MPCController
+from agents.oracle import episode_problem, play_lag
+from smahc_env.scenarios import RandomPiecewiseScenario, make_scenario
+from solver.errors import SmahcInputError
+
+SCEN = {"kind": "random", "levels": [[1.15, 1.45], [0.5, 1.0]], "start": [0.5, 0.9],
+        "first_hold": [0.4, 0.6], "hold": [0.2, 0.5], "ramp": [0.2, 0.5],
+        "T_amb_range": [21.0, 23.0]}
+#: the same scenario with every range of zero width: the future is known from the start
+FIXED = {"kind": "random", "levels": [[1.4, 1.4], [0.7, 0.7]], "start": [0.8, 0.8],
+         "first_hold": [0.5, 0.5], "hold": [0.3, 0.3], "ramp": [0.25, 0.25],
+         "T_amb_range": [21.0, 23.0]}
+
+
+@pytest.fixture(scope="module")
+def kw(tmp_path_factory):
+    d = tmp_path_factory.getbasetemp() / "smahc_env_cache"
+    d.mkdir(exist_ok=True)
+    return dict(config_overrides={"mesh.nx": 4, "mesh.ny": 4}, table={"dT": (0.0, 10.0, 20.0)},
+                T_max=41.0, episode_time=2.0, thermal_tau=0.5, scenario=SCEN, cache=str(d))
+
+
+def _episode(env, seed):
+    env.reset(seed=seed)
+    base = env.unwrapped
+    P = episode_problem(env)
+    scen = base.core.scenario
+    kt, kl = episode_knots(scen, seed, base.params.control_dt * base.core.n_episode, P.lam,
+                           base.lambda_ref)
+    return P, scen, kt, kl, base.lambda_ref
+
+
+def _in(v, rng, tol=1e-9):
+    return rng[0] - tol <= v <= rng[1] + tol
+
+
+def _admissible(scen: RandomPiecewiseScenario, ts, ls) -> bool:
+    """Independent reading of the scenario's draw rules (its docstring): start level in
+    ``start``, first hold in ``first_hold``, then (ramp in ``ramp`` to a level in
+    ``levels[i % n]``, hold in ``hold`` at that level) repeated."""
+    ts, ls = list(ts), list(ls)
+    if ts[0] != 0.0 or not _in(ls[0], scen.start) or ls[1] != ls[0]:
+        return False
+    if not _in(ts[1] - ts[0], scen.first_hold):
+        return False
+    i = 0
+    for a in range(1, len(ts) - 2, 2):
+        if not (_in(ts[a + 1] - ts[a], scen.ramp) and _in(ls[a + 1], scen.levels[i % 2])):
+            return False
+        if not (_in(ts[a + 2] - ts[a + 1], scen.hold) and ls[a + 2] == ls[a + 1]):
+            return False
+        i += 1
+    return True
+
+
+def test_continuations_are_admissible_and_agree_with_the_past():
+    """Every continuation built at an instant ``t`` follows the scenario's draw rules
+    (checked by an independent reading of them, to 1e-9) and coincides with the episode's
+    own profile on ``[0, t]`` (on a grid of 1 ms, to 1e-12), on 30 episodes x 8 instants;
+    each reaches ``span`` past ``t``."""
+    from gymnasium.utils import seeding
+
+    scen = make_scenario(SCEN)
+    checked = 0
+    for seed in range(30):
+        rng, _ = seeding.np_random(seed)
+        kt, kl = scen.knots(rng, 4.0)
+        assert _admissible(scen, kt, kl)
+        for t in np.random.default_rng(seed).uniform(0.0, 3.5, 8):
+            past = np.linspace(0.0, t, max(2, int(t / 1e-3)))
+            for ts, ls in admissible_continuations(scen, kt, kl, float(t), span=1.5):
+                assert _admissible(scen, ts, ls), (seed, t, ts, ls)
+                assert np.allclose(np.interp(past, ts, ls), np.interp(past, kt, kl),
+                                   rtol=0, atol=1e-12)
+                assert ts[-1] >= t + 1.5 or np.array_equal(ts, kt)
+                checked += 1
+    assert checked > 1000
+
+
+def test_requirement_equals_a_bisection_on_full_heating():
+    """``_requirement`` (a backward pass) against bisection on ``T_0`` with full heating
+    played forward through the clipped lag (:func:`agents.oracle.play_lag`): 200 random
+    rows of floors and ambients, agreement to 1e-7 C."""
+    rng = np.random.default_rng(3)
+    T_max, dt, tau = 41.0, 0.01, 0.5
+    e = math.exp(-dt / tau)
+    m, H = 200, 60
+    ta = 21.0 + np.cumsum(rng.uniform(-0.05, 0.1, (m, H + 1)), axis=1)
+    L = ta + np.where(rng.random((m, H + 1)) < 0.2, rng.uniform(0, 12, (m, H + 1)), 0.0)
+    R = _requirement(L, ta, T_max, e)
+    for r in range(m):
+        def ok(T0, r=r):
+            T = play_lag(T0, np.full(H, T_max), ta[r], dt, tau)
+            return bool(np.all(T[1:] >= L[r, 1:] - 1e-12))
+        lo, hi = -200.0, T_max
+        assert ok(hi)
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+        # below ambient the clip lifts the panel: any T0 that low is as good as ambient
+        assert (R[r] <= -199.0 and lo < -199.0) or abs(R[r] - hi) < 1e-7, (r, R[r], hi)
+
+
+def test_bound_equals_the_oracle_when_nothing_is_uncertain(kw):
+    """With every range of the scenario of zero width the only admissible continuation is
+    the episode itself: the bound is the oracle's heating (to 1e-9 C s) on 3 seeds."""
+    env = make_env({**kw, "scenario": FIXED})
+    try:
+        for seed in (0, 1, 2):
+            b = causal_bound(*_episode(env, seed))
+            assert b.oracle_heating_energy > 0.5
+            assert b.heating_energy == pytest.approx(b.oracle_heating_energy, abs=1e-9)
+    finally:
+        env.close()
+
+
+def test_bound_is_below_controllers_safe_on_every_episode(kw):
+    """An MPC whose prior climb dominates every admissible continuation (the scenario's
+    steepest climb, 4.75 ``lambda_ref``/s, to its top level 1.45) is safe on every episode
+    by construction; played in the environment it is never beyond ``lambda_cr`` here, and
+    on every episode it heats at least the bound, which is at least the oracle's; so does
+    ``max``. The bound is well above the oracle on these episodes (uncertainty costs)."""
+    env = make_env(kw)
+    try:
+        bounds = [causal_bound(*_episode(env, s)) for s in range(6)]
+        base = env.unwrapped
+        mpc = MPCController.from_env(env, climb_rate=4.75, climb_level=1.45)
+        del base
+    finally:
+        env.close()
+    r_mpc = evaluate(mpc, episodes=6, seed=0, env_kwargs=kw)
+    r_max = evaluate("max", episodes=6, seed=0, env_kwargs=kw)
+    ratios = []
+    for b, em, ex in zip(bounds, r_mpc.episodes, r_max.episodes, strict=True):
+        assert b.heating_energy >= b.oracle_heating_energy - 1e-9
+        assert em.time_beyond_lambda_cr == 0.0
+        assert em.heating_energy >= b.heating_energy - 1e-6
+        assert ex.heating_energy >= b.heating_energy - 1e-6
+        assert em.oracle_heating_energy == pytest.approx(b.oracle_heating_energy, abs=1e-3)
+        ratios.append(b.ratio)
+    assert np.mean(ratios) > 1.2
+
+
+def test_evaluate_bound_and_bad_input(kw):
+    """``evaluate_bound`` on 2 episodes gives the per-episode bounds of ``causal_bound``
+    (same seeds); a scenario that is not random gets ``None``, and ``causal_bound`` itself
+    a one-line input error."""
+    r = evaluate_bound(episodes=2, seed=5, env_kwargs=kw)
+    env = make_env(kw)
+    try:
+        direct = [causal_bound(*_episode(env, s)).heating_energy for s in (5, 6)]
+    finally:
+        env.close()
+    assert [e["heating_energy"] for e in r["per_episode"]] == pytest.approx(direct, abs=1e-12)
+    assert r["heating_over_oracle"] >= 1.0
+    assert evaluate_bound(episodes=1, env_kwargs={**kw, "scenario": "constant"}) is None
+    env = make_env({**kw, "scenario": "constant"})
+    try:
+        env.reset(seed=0)
+        with pytest.raises(SmahcInputError, match="scenario"):
+            causal_bound(episode_problem(env), env.unwrapped.core.scenario, [0, 1], [1, 1],
+                         1.0)
+    finally:
+        env.close()
+
+
+def test_benchmark_reports_the_bound_row(kw, tmp_path):
+    """``benchmark`` (random scenario) ends its table with the row ``causal bound``: its
+    heating below that of ``max`` (safe on every episode) and at least the oracle's; the
+    JSON carries it apart from the controllers; ``causal_bound=False`` leaves it out."""
+    from agents.benchmark import CAUSAL_BOUND_ROW, benchmark
+
+    d = benchmark(["max"], out_dir=tmp_path / "b", episodes=2, seed=3, env_kwargs=kw)
+    assert set(d["controllers"]) == {"max"}
+    cb = d["causal_bound"]
+    assert 1.0 <= cb["heating_over_oracle"]
+    assert cb["heating_energy"] <= d["controllers"]["max"]["heating_energy"]
+    assert f"| {CAUSAL_BOUND_ROW} |" in (tmp_path / "b" / "benchmark.md").read_text()
+    d = benchmark(["max"], out_dir=tmp_path / "c", episodes=1, seed=3, env_kwargs=kw,
+                  causal_bound=False)
+    assert "causal_bound" not in d and CAUSAL_BOUND_ROW not in d["table"]
