@@ -53,7 +53,7 @@ from .oracle import (
     solve_heating_lp,
 )
 
-__all__ = ["MPCController"]
+__all__ = ["MPCController", "StructuredMPC"]
 
 
 class MPCController:
@@ -213,3 +213,70 @@ def mpc_perfect_controller(env, **kwargs) -> MPCController:
     """``mpc-perfect`` (the episode's true future over the horizon) bound to ``env``."""
     kwargs.setdefault("name", "mpc-perfect")
     return MPCController.from_env(env, perfect=True, **kwargs)
+
+
+class StructuredMPC(MPCController):
+    """``mpc-structure``: the MPC whose forecast knows the scenario's structure.
+
+    The forecast over the horizon is the pointwise largest ``lambda`` of the admissible
+    continuations of :mod:`agents.causal_bound` (what the random scenario can still draw
+    given the past: the segment in progress ends at its earliest or latest, the next
+    ramps and holds at their extremes, every level at the top of its range), built from
+    the knots of the past that :class:`agents.knots.KnotTracker` infers from the observed
+    ``lambda`` alone. While a ramp has just started and its rate is not known yet (one
+    control interval) the forecast is :class:`MPCController`'s envelope. It knows what
+    ``mpc`` knows plus the scenario's documented ranges (``mpc`` knows their envelope).
+    For a scenario that is not a random piecewise one it is ``mpc``.
+
+    Robust only to the continuations it looks at (a finite set, not every draw): its
+    safety is measured, not guaranteed (docs/benchmark.md, section 6).
+    """
+
+    def __init__(self, *args, scenario=None, **kwargs):
+        from smahc_env.scenarios import RandomPiecewiseScenario
+
+        self.scenario = scenario if isinstance(scenario, RandomPiecewiseScenario) else None
+        kwargs.setdefault("name", "mpc-structure")
+        super().__init__(*args, **kwargs)
+
+    @classmethod
+    def from_env(cls, env, **kwargs) -> StructuredMPC:
+        kwargs.setdefault("scenario", env.unwrapped.core.scenario)
+        return super().from_env(env, **kwargs)
+
+    def _scale(self) -> float:
+        return self.lambda_ref if self.scenario.relative else 1.0
+
+    def reset(self, seed=None, info=None) -> None:
+        from .knots import KnotTracker
+
+        super().reset(seed, info)
+        self._tracker = None
+        if self.scenario is not None and info is not None:
+            self._tracker = KnotTracker(self.dt)
+            self._tracker.reset(float(info["lambda"]) / self._scale())
+
+    def act(self, obs, info) -> np.ndarray:
+        if self._tracker is not None and self._k > 0:
+            self._tracker.update(self._k * self.dt, float(info["lambda"]) / self._scale())
+        return super().act(obs, info)
+
+    def forecast(self, lam: float, rate: float, T_amb: float) -> tuple[np.ndarray, np.ndarray]:
+        knots = None if self._tracker is None else self._tracker.knots(self._k * self.dt)
+        if knots is None:
+            return super().forecast(lam, rate, T_amb)
+        from .causal_bound import admissible_continuations
+
+        t = self._k * self.dt
+        ts = t + self.dt * np.arange(self.H + 1)
+        conts = admissible_continuations(self.scenario, *knots, t, span=self.H * self.dt
+                                         + 0.5)[:-1]  # the last: the tracker's own guess
+        if not conts:
+            return super().forecast(lam, rate, T_amb)
+        rel = np.max([np.interp(ts, a, b) for a, b in conts], axis=0)
+        return np.maximum(rel * self._scale(), lam), np.full(self.H + 1, T_amb)
+
+
+def mpc_structure_controller(env, **kwargs) -> StructuredMPC:
+    """``mpc-structure`` bound to ``env``."""
+    return StructuredMPC.from_env(env, **kwargs)

@@ -201,3 +201,42 @@ def test_benchmark_reports_the_bound_row(kw, tmp_path):
     d = benchmark(["max"], out_dir=tmp_path / "c", episodes=1, seed=3, env_kwargs=kw,
                   causal_bound=False)
     assert "causal_bound" not in d and CAUSAL_BOUND_ROW not in d["table"]
+
+
+def test_knot_tracker_rebuilds_the_past_from_the_samples():
+    """:class:`agents.knots.KnotTracker`, fed the profile's samples one by one (10 ms), has
+    after every sample the episode's knots up to that instant (times to 1e-9 s, levels to
+    1e-12), plus one continuing the segment in progress on the true profile (where no knot
+    comes before the next sample), except for
+    exactly one interval after each ramp start (pending); 20 episodes of 6 s."""
+    from gymnasium.utils import seeding
+
+    from agents.knots import KnotTracker
+
+    scen = make_scenario(SCEN)
+    dt = 0.01
+    pendings = ramps = 0
+    for seed in range(20):
+        rng, _ = seeding.np_random(seed)
+        kt, kl = scen.knots(rng, 6.0)
+        t = dt * np.arange(601)
+        x = np.interp(t, kt, kl)
+        tr = KnotTracker(dt)
+        tr.reset(x[0])
+        for k in range(1, t.size):
+            tr.update(t[k], x[k])
+            got = tr.knots(t[k])
+            past = int(np.searchsorted(kt, t[k], side="right"))  # knots at or before t_k
+            if got is None:
+                pendings += 1
+                # a ramp started in (t_k-1, t_k]: the knot just passed is a hold's end
+                assert past % 2 == 0 and t[k - 1] < kt[past - 1] <= t[k] + 1e-12
+                continue
+            ts, xs = got
+            assert ts.size == past + 1
+            assert np.allclose(ts[:-1], kt[:past], atol=1e-9, rtol=0)
+            assert np.allclose(xs[:-1], kl[:past], atol=1e-12, rtol=0)
+            if not np.any((kt > t[k]) & (kt <= t[k] + dt)):  # no knot before the next sample
+                assert xs[-1] == pytest.approx(np.interp(t[k] + dt, kt, kl), abs=1e-9)
+        ramps += int(np.sum((kt[1:] < 6.0) & (np.arange(1, kt.size) % 2 == 1)))
+    assert pendings == ramps > 40
