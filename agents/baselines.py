@@ -1,6 +1,6 @@
 r"""Baseline controllers: ``none``, ``max``, ``scheduled`` (model-based, also with a stand-by
-temperature), ``feedback``; registered here too: ``oracle`` (:mod:`agents.oracle`), ``mpc``
-and ``mpc-perfect`` (:mod:`agents.mpc`).
+temperature), ``feedback``; registered here too: ``oracle`` (:mod:`agents.oracle`), ``mpc``,
+``mpc-perfect`` and ``mpc-structure`` (:mod:`agents.mpc`).
 
 Symbols: ``T`` panel (SMA) temperature, ``T_amb`` ambient, ``T_cmd`` commanded
 temperature, ``T_max`` the largest command (deg C); ``lambda`` the nondimensional dynamic
@@ -347,8 +347,14 @@ def _mpc_perfect(env):
     return mpc_perfect_controller(env)
 
 
+def _mpc_structure(env):
+    from .mpc import mpc_structure_controller
+
+    return mpc_structure_controller(env)
+
+
 #: Baseline name -> ``env -> Controller`` (``oracle``: :mod:`agents.oracle`, it reads the
-#: whole episode; ``mpc``, ``mpc-perfect``: :mod:`agents.mpc`).
+#: whole episode; ``mpc``, ``mpc-perfect``, ``mpc-structure``: :mod:`agents.mpc`).
 BASELINES = {
     "none": _none,
     "max": _max,
@@ -358,6 +364,7 @@ BASELINES = {
     "oracle": _oracle,
     "mpc": _mpc,
     "mpc-perfect": _mpc_perfect,
+    "mpc-structure": _mpc_structure,
 }
 
 

@@ -34,6 +34,11 @@ heating, but only in 95 of the 100 held-out benchmark episodes, worse than ``max
 ``T_amb`` over its horizon (read from the episode): the gap between ``mpc`` and
 ``mpc-perfect`` is what the causal forecast costs, the gap between ``mpc-perfect`` and
 the oracle what the finite horizon, the margin and the noise cost.
+
+``mpc-structure`` (:class:`StructuredMPC`) forecasts with what the scenario can still draw
+given the past (the admissible continuations of :mod:`agents.causal_bound`, from knots
+inferred causally by :mod:`agents.knots`) instead of the envelope: the causal controller
+closest to the causal lower bound measured here (docs/benchmark.md, section 6).
 """
 
 from __future__ import annotations
@@ -228,6 +233,11 @@ class StructuredMPC(MPCController):
     ``mpc`` knows plus the scenario's documented ranges (``mpc`` knows their envelope).
     For a scenario that is not a random piecewise one it is ``mpc``.
 
+    Margin 1 % by default (``mpc``: 3 %): the sensor noise of v1 (0.1 C on ``T``) moves
+    ``lambda_cr`` by about 2 (the table's slope, 10-20 per C) in 600-1000, 0.3 %; 1 % is
+    three of those. On the validation seeds 5000-5049: margin 0 was 0.014 s beyond
+    ``lambda_cr`` (still flutter-free), 1 % and 2 % never beyond, at 34.7 and 36.6 C s.
+
     Robust only to the continuations it looks at (a finite set, not every draw): its
     safety is measured, not guaranteed (docs/benchmark.md, section 6).
     """
@@ -237,6 +247,7 @@ class StructuredMPC(MPCController):
 
         self.scenario = scenario if isinstance(scenario, RandomPiecewiseScenario) else None
         kwargs.setdefault("name", "mpc-structure")
+        kwargs.setdefault("margin", 0.01)
         super().__init__(*args, **kwargs)
 
     @classmethod

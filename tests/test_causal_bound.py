@@ -240,3 +240,43 @@ def test_knot_tracker_rebuilds_the_past_from_the_samples():
                 assert xs[-1] == pytest.approx(np.interp(t[k] + dt, kt, kl), abs=1e-9)
         ramps += int(np.sum((kt[1:] < 6.0) & (np.arange(1, kt.size) % 2 == 1)))
     assert pendings == ramps > 40
+
+
+def test_structured_mpc_between_the_bound_and_the_envelope_mpc(kw):
+    """``mpc-structure`` (the MPC forecasting the largest admissible continuation from the
+    knots it infers) on 6 episodes of the tiny panel, with the envelope MPC's margin (3 %):
+    never beyond ``lambda_cr`` and flutter-free wherever ``max`` is; on every episode it
+    heats at least the causal bound and at most the MPC whose prior envelope dominates
+    every continuation (its forecast is pointwise below that envelope); less in total.
+    (With its default 1 % margin one of these episodes, seed 2, is never beyond
+    ``lambda_cr`` but not flutter-free: so close to the damped boundary the excitation's
+    response on this tiny panel passes the 0.1 h threshold.)"""
+    from agents.mpc import StructuredMPC
+
+    env = make_env(kw)
+    try:
+        bounds = [causal_bound(*_episode(env, s)).heating_energy for s in range(6)]
+    finally:
+        env.close()
+
+    def structured(env):
+        return StructuredMPC.from_env(env, margin=0.03)
+
+    def envelope(env):
+        return MPCController.from_env(env, climb_rate=4.75, climb_level=1.45)
+
+    r_s = evaluate(structured, episodes=6, seed=0, env_kwargs=kw)
+    r_e = evaluate(envelope, episodes=6, seed=0, env_kwargs=kw)
+    r_x = evaluate("max", episodes=6, seed=0, env_kwargs=kw)
+    for b, es, ee, ex in zip(bounds, r_s.episodes, r_e.episodes, r_x.episodes, strict=True):
+        assert es.time_beyond_lambda_cr == 0.0
+        assert es.flutter_free or not ex.flutter_free
+        assert b - 1e-6 <= es.heating_energy <= ee.heating_energy + 1e-6
+    assert sum(e.heating_energy for e in r_s.episodes) < sum(e.heating_energy
+                                                            for e in r_e.episodes)
+    env = make_env(kw)
+    try:
+        with pytest.raises(SmahcInputError, match="margin"):
+            StructuredMPC.from_env(env, margin=-1.0)
+    finally:
+        env.close()

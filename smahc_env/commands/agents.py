@@ -19,8 +19,9 @@
     "heating_energy", "time_beyond_lambda_cr", "episodes", ..., "heating_over_oracle"
     (mean of the per-episode ratios), "oracle_heating_energy", "flutter_free_ci95"}``.
     ``NAME``: ``none``, ``max``, ``scheduled``, ``scheduled-standby``, ``feedback``,
-    ``oracle``, ``mpc``, ``mpc-perfect``, ``ppo-default``, ``sac-default``; ``PATH``: a
-    training directory or its ``agent.json``. ``--rrd`` records the first episode.
+    ``oracle``, ``mpc``, ``mpc-perfect``, ``mpc-structure``, ``ppo-default``,
+    ``sac-default``; ``PATH``: a training directory or its ``agent.json``. ``--rrd``
+    records the first episode.
 
 ``smahc benchmark --out DIR [--episodes K] [--seed S] [--controllers A,B,...] [--env-id ID]
 [--env JSON] [--rrd RRD_DIR] [--no-causal-bound] [--json]``
@@ -185,8 +186,8 @@ def register(subparsers) -> None:
                     help="evaluate a controller on fixed seeds")
     p.add_argument("--controller", required=True,
                    help="none, max, scheduled, scheduled-standby, feedback, oracle, mpc, "
-                   "mpc-perfect, ppo-default, sac-default, or a training directory / "
-                   "agent.json")
+                   "mpc-perfect, mpc-structure, ppo-default, sac-default, or a training "
+                   "directory / agent.json")
     _eval_args(p, 20)
     from smahc_env.viz import rrd_dir_arg, rrd_file_arg
 
