@@ -237,6 +237,11 @@ class StructuredMPC(MPCController):
     ``lambda_cr`` by about 2 (the table's slope, 10-20 per C) in 600-1000, 0.3 %; 1 % is
     three of those. On the validation seeds 5000-5049: margin 0 was 0.014 s beyond
     ``lambda_cr`` (still flutter-free), 1 % and 2 % never beyond, at 34.7 and 36.6 C s.
+    Riding that close to the damped boundary, where the aerodynamic damping vanishes, lets
+    the excitation's response grow: on the default panel the largest amplitude of the 100
+    held-out episodes was 0.038 h (threshold 0.1 h), but on the 4 x 4 test panel of
+    ``tests/test_causal_bound.py`` one episode at 1 % passed the threshold without ever
+    being beyond ``lambda_cr``.
 
     Robust only to the continuations it looks at (a finite set, not every draw): its
     safety is measured, not guaranteed (docs/benchmark.md, section 6).
