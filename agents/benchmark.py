@@ -75,7 +75,9 @@ def markdown_table(summaries: Mapping[str, dict]) -> str:
             cells.append("n/a" if v is None or (isinstance(v, float) and math.isnan(v))
                          else fmt.format(v))
         ends = ", ".join(f"{k} {v}" for k, v in sorted(s.get("ends", {}).items()))
-        rows.append(f"| {name} | " + " | ".join(cells) + f" | {ends} |")
+        label = name if not s.get("randomization") else \
+            f"{name} (randomised: {s['randomization']})"
+        rows.append(f"| {label} | " + " | ".join(cells) + f" | {ends} |")
     return "\n".join(rows)
 
 
@@ -194,9 +196,16 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
     from smahc_env import DEFAULT_ENV_ID
 
     eid = env_id or DEFAULT_ENV_ID
+    from .evaluate import randomization_label
+
+    rz = randomization_label(env_kwargs)
+    rz_text = "" if rz is None else (
+        f" Domain randomisation `{rz}` (smahc_env.disturbance): every episode draws its "
+        "thermal lag, `T_amb` offset and panel (`V_s`, prestrain); the oracle knows the "
+        "episode's panel, the other controllers only the nominal one.")
     md = (f"# Flutter-suppression benchmark\n\n{episodes} episodes, seeds {seed}.."
           f"{seed + episodes - 1}, `{eid}`, parameters "
-          f"{dict(env_kwargs or {}) or 'default'}.\n\n"
+          f"{dict(env_kwargs or {}) or 'default'}.{rz_text}\n\n"
           f"{table}\n\nflutter-free: not terminated and sensor amplitude about the static "
           f"state below {crit.amplitude_threshold:g} h after {crit.transient:g} s; heating: "
           "integral of (T - T_amb) dt (C s); beyond lambda_cr: time with lambda > "
@@ -207,6 +216,7 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
     write_atomic(out / "benchmark.md", md)
     files = [str(out / "benchmark.md"), str(out / "benchmark.json")] + _plots(results, out)
     payload = {"controllers": summaries, "episodes": episodes, "seed": seed, "env_id": eid,
+               "randomization": rz,
                "env_kwargs": dict(env_kwargs or {}), "table": table, "files": files,
                "per_episode": {n: [e.to_dict() for e in r.episodes]
                                for n, r in results.items()}}

@@ -66,6 +66,7 @@ __all__ = [
     "controller_names",
     "evaluate",
     "make_env",
+    "randomization_label",
     "resolve_controller",
     "run_episode",
 ]
@@ -131,6 +132,9 @@ class EpisodeResult:
     traces : dict or None
         Per-step arrays (shape (steps,)): ``t`` (s), ``T``, ``T_cmd``, ``T_amb`` (deg C),
         ``lambda``, ``lambda_cr``, ``amplitude`` (``A_k``), ``action``, ``reward``.
+    drawn : dict or None
+        With domain randomisation, the episode's draws (``V_s``, ``prestrain``,
+        ``thermal_tau``, ``T_amb_offset``, from the reset's ``info``); else None.
     """
 
     seed: int
@@ -147,6 +151,7 @@ class EpisodeResult:
     traces: dict | None = None
     oracle_heating_energy: float = math.nan
     oracle_traces: dict | None = None
+    drawn: dict | None = None
 
     @property
     def heating_over_oracle(self) -> float:
@@ -162,6 +167,8 @@ class EpisodeResult:
             "time_beyond_lambda_cr", "unknown_boundary_time", "total_reward",
             "oracle_heating_energy")}
         d["heating_over_oracle"] = self.heating_over_oracle
+        if self.drawn is not None:
+            d["drawn"] = dict(self.drawn)
         return d
 
 
@@ -266,6 +273,7 @@ class EvaluationResult:
             "amplitude_threshold": self.criteria.amplitude_threshold,
             "transient": self.criteria.transient,
             "wall_time": self.wall_time,
+            "randomization": randomization_label(self.env_kwargs),
             **self.oracle_statistics(),
         }
 
@@ -275,6 +283,15 @@ class EvaluationResult:
         if self.rrd is not None:
             d["rrd"] = self.rrd
         return d
+
+
+def randomization_label(env_kwargs: Mapping | None) -> str | None:
+    """The domain randomisation of ``env_kwargs``: its preset name (``"test"``, ...),
+    ``"custom"`` for a mapping or an instance, None without."""
+    r = (env_kwargs or {}).get("randomization")
+    if r is None or r is False:
+        return None
+    return r if isinstance(r, str) else "custom"
 
 
 # ----------------------------------------------------------------------------- env access
@@ -292,6 +309,8 @@ def make_env(env_kwargs: Mapping | None = None, overrides: Mapping | None = None
 
 
 # ----------------------------------------------------------------------------- episodes
+#: the reset info's randomised values (:meth:`smahc_env.batch.PanelBatch.drawn_info`)
+_DRAWN_KEYS = ("V_s", "prestrain", "thermal_tau", "T_amb_offset")
 _TRACE_KEYS = ("t", "T", "T_cmd", "T_amb", "lambda", "lambda_cr", "amplitude", "action",
                "reward")
 
@@ -321,6 +340,7 @@ def run_episode(env, controller: Controller, seed: int, *,
     crit = criteria or FlutterCriteria()
     dt = float(env.unwrapped.params.control_dt)
     obs, info = env.reset(seed=int(seed))
+    drawn = {k: float(info[k]) for k in _DRAWN_KEYS} if _DRAWN_KEYS[0] in info else None
     oracle_heat = math.nan
     oracle_tr = None
     if oracle:
@@ -375,7 +395,7 @@ def run_episode(env, controller: Controller, seed: int, *,
                          mean_amplitude_over_h=amean, heating_energy=heat,
                          time_beyond_lambda_cr=beyond, unknown_boundary_time=unknown,
                          total_reward=total, traces=traces, oracle_heating_energy=oracle_heat,
-                         oracle_traces=oracle_tr)
+                         oracle_traces=oracle_tr, drawn=drawn)
 
 
 # ----------------------------------------------------------------------------- controllers

@@ -10,7 +10,11 @@ commands of the plan. It knows only what an agent may know:
   interval), ``T`` and ``T_amb`` (``info["T_measured"]`` / ``info["T_amb_measured"]``
   when the environment adds sensor noise, v1; else ``info["T"]``, ``info["T_amb"]``);
 * the flutter table ``lambda_cr(T)``, ``T_max``, the control interval and the lag model
-  (``thermal_tau``: the environment's nominal one, also under domain randomisation).
+  (``thermal_tau``: the environment's nominal one, also under domain randomisation; the
+  table likewise: the nominal panel's, read when the controller is built, also when the
+  episodes draw another panel, ``V_s`` and prestrain, :mod:`smahc_env.family`. An agent
+  does not know which panel it flies; ``mpc-perfect`` has the perfect forecast of the
+  flight only, not of the panel).
 
 Forecast (causal): ``T_amb`` stays at its measured value; ``lambda`` follows the
 envelope

@@ -266,7 +266,9 @@ def episode_problem(env) -> HeatingProblem:
     """The :class:`HeatingProblem` of the episode ``env`` was just reset to (``env.unwrapped``).
 
     Reads the scenario trace (with any randomised ``T_amb`` offset), the initial
-    temperature and the episode's lag from the environment's panel batch (panel 0).
+    temperature, the episode's lag and the episode's flutter table (under panel
+    randomisation the drawn member's, :mod:`smahc_env.family`: the oracle knows the
+    panel) from the environment's panel batch (panel 0).
     """
     from smahc_env.layout import P_T, P_TAU
 

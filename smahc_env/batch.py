@@ -28,6 +28,7 @@ from solver.errors import SmahcInputError, real_number
 from solver.limits import MAX_ABS_DT
 from solver.rom.integrator import run_chunks
 
+from .family import panel_family
 from .kernel import _COUNTER_AT, CHUNKS_PER_THREAD, _observe, _step, check_engine, work_sizes
 from .layout import (
     _INFO_BATCH_KEYS,
@@ -76,6 +77,9 @@ from .layout import (
 )
 from .physics import load_physics
 
+#: info keys of the randomised values of an episode (:meth:`PanelBatch.drawn_info`)
+_DRAWN_KEYS = ("V_s", "prestrain", "thermal_tau", "T_amb_offset")
+
 __all__ = [
     "PanelBatch",
     "WARM_UP_PARAMS",
@@ -120,6 +124,14 @@ class PanelBatch:
             raise SmahcInputError("num_envs", f"must be >= 1 (got {num_envs})")
         self.physics = ph = load_physics(params)
         self.rom = ph.rom
+        # domain randomisation of the panel (smahc_env.family): one member per episode
+        rz = params.randomization
+        if rz is not None and rz.randomizes_panel and B > 1:
+            raise SmahcInputError("randomization", "panel members (V_s, prestrain) need one "
+                                  "panel per batch (num_envs = 1): use gym.make (or a "
+                                  "SyncVectorEnv of them), or 'train-actuator' / "
+                                  "'test-actuator'")
+        self.family = panel_family(params)
         self.scenario = make_scenario(params.scenario)
         self.T_ref = ph.T_ref
         if params.lambda_ref is not None:
@@ -183,6 +195,61 @@ class PanelBatch:
         self._kernel = _step
         self._serial_args = self._args + (0, B)
         self._Wn_q = ph.W_nodes
+        # the episode's randomised values per panel: V_s, prestrain, thermal_tau, T_amb offset
+        self.drawn = None
+        self._members = None
+        if params.randomization is not None:
+            sma = ph.config.sma
+            self.drawn = np.full((B, 4), math.nan)
+            if sma is not None:
+                self.drawn[:, 0] = sma.volume_fraction
+                self.drawn[:, 1] = sma.prestrain
+            self.drawn[:, 2] = params.thermal_tau
+            self.drawn[:, 3] = 0.0
+        if self.family is not None:
+            self._members = [self._member_state(m) for m in self.family]
+            self._member = -1
+
+    # ---- panel members (domain randomisation) -----------------------------------------
+    def _member_state(self, member) -> tuple:
+        """What one member changes: its physics, observation spec, ``W``, ``exc_L``, ``h``,
+        ``mu/M`` and the kernel's argument tuple (the member's arrays, the batch's state)."""
+        from .observations import observation_spec
+
+        ph, p, nom = member.physics, self.params, self.physics
+        for name in ("T_grid", "K1g", "r0g", "Kstg", "Kbg", "pq", "MA", "W_nodes", "tab"):
+            if getattr(ph, name).shape != getattr(nom, name).shape:
+                raise SmahcInputError("randomization", f"panel member V_s = "
+                                      f"{member.volume_fraction:g}, prestrain = "
+                                      f"{member.prestrain:g}: its {name} has shape "
+                                      f"{getattr(ph, name).shape}, the nominal panel's "
+                                      f"{getattr(nom, name).shape}")
+        spec = observation_spec(
+            ph.rom, p.observation, p.sensors, T_ref=self.T_ref, T_max=p.T_max,
+            lambda_ref=self.lambda_ref, velocity_scale=p.velocity_scale, obs_clip=p.obs_clip)
+        W = np.ascontiguousarray(np.vstack([spec.S, ph.W_nodes]))
+        L = None
+        if p.excitation is not None:
+            from .disturbance import excitation_factor
+
+            L = excitation_factor(ph.rom.w_nodes, ph.MA[0], p.excitation.rms)
+        args = (self.X, self.SC, self.pan, self.out, self.obs, ph.T_grid, ph.K1g, ph.r0g,
+                ph.Kstg, ph.Kbg, ph.rom.K2, ph.rom.K3, ph.MA, ph.pq, W, ph.tab, self.prm,
+                self._wf, self._wi, self._counter)
+        return (ph, spec, W, L, ph.rom.omega0 * p.dt, ph.rom.mu_over_M, args)
+
+    def _use_member(self, m: int) -> None:
+        """Run the next episode on panel member ``m`` (binds its arrays; no copies)."""
+        if m == self._member:
+            return
+        ph, spec, W, L, h, mu, args = self._members[m]
+        self.physics, self.rom, self.spec, self.W, self._exc_L = ph, ph.rom, spec, W, L
+        self._Wn_q = ph.W_nodes
+        self.prm[PRM_H] = h
+        self.prm[PRM_MU] = mu
+        self._args = args
+        self._serial_args = args + (0, self.num_envs)
+        self._member = m
 
     @staticmethod
     def _stepper_defaults(ph) -> dict:
@@ -297,6 +364,11 @@ class PanelBatch:
         if p.randomization is not None:  # v1: the episode's lag and T_amb offset
             tau, offset = p.randomization.sample(rng, p.thermal_tau)
             self.SC[b, 1] += offset
+            self.drawn[b, 2:] = (tau, offset)
+            if self.family is not None:  # and its panel member
+                m = p.randomization.sample_member(rng, len(self.family))
+                self._use_member(m)
+                self.drawn[b, :2] = (self.family[m].volume_fraction, self.family[m].prestrain)
         ta0, lam0 = float(self.SC[b, 1, 0]), float(trace.lam[0])
         T_init = opts.get("T_init", p.T_init)
         T0 = ta0 if T_init is None else max(real_number("T_init", T_init), ta0)
@@ -381,7 +453,19 @@ class PanelBatch:
         d = info_dict(self.out[b].tolist())
         if self.noise is not None:
             d.update(self.measured(b))
+        if self.drawn is not None:
+            d.update(self.drawn_info(b))
         return d
+
+    def drawn_info(self, b: int) -> dict:
+        """``{"V_s", "prestrain", "thermal_tau", "T_amb_offset"}`` of panel ``b``'s episode
+        (with ``randomization``; else empty): the member's SMA volume fraction and
+        prestrain (the configuration's when the panel is not randomised), the lag (s) and
+        the ``T_amb`` offset (deg C)."""
+        if self.drawn is None:
+            return {}
+        v = self.drawn[b].tolist()
+        return dict(zip(_DRAWN_KEYS, v, strict=True))
 
     def info_batch(self) -> dict:
         """Vector info: ``{key: array (B,)}`` and Gymnasium's ``_key`` masks (new arrays)."""
@@ -416,6 +500,10 @@ class PanelBatch:
             d["T_amb_measured"] = out[:, O_TAMB] + nz[:, self._iT + 1].astype(np.float64) * span
             d["_T_measured"] = masks[N_INFO]
             d["_T_amb_measured"] = masks[N_INFO]
+        if self.drawn is not None:
+            for j, key in enumerate(_DRAWN_KEYS):
+                d[key] = self.drawn[:, j].copy()
+                d["_" + key] = masks[N_INFO].copy()
         return d
 
     def deflection(self, b: int) -> np.ndarray:

@@ -59,12 +59,36 @@ Domain randomisation (:class:`Randomization`)
 ---------------------------------------------
 Per episode, uniform draws of the thermal lag ``thermal_tau`` (s) and an offset added to
 the scenario's ambient temperature ``T_amb(t)`` (deg C, >= 0: the flutter table starts at
-``T_ref``). Two fixed distributions: :data:`RANDOMIZATION_TRAIN` (``tau`` in [1.5, 2.5]
-s, offset in [0, 2] C) and the held-out, wider :data:`RANDOMIZATION_TEST` (``tau`` in
-[1.0, 3.0] s, offset in [0, 3] C): a controller tuned or trained on the first and
-evaluated on the second shows whether it generalises. The SMA volume fraction ``V_s`` and
-the prestrain are not randomised per episode: each value is another FE panel, with its
-own ROM and flutter table (minutes to build); evaluate on another ``config`` instead.
+``T_ref``), and, optionally, of the panel: its SMA volume fraction ``V_s`` and prestrain,
+each uniformly from a finite set of values. Each ``(V_s, prestrain)`` pair is another FE
+panel with its own ROM and flutter table, a *member* of the panel family
+(:mod:`smahc_env.family`), built once and cached like the nominal panel's; the episode
+then runs on that member's ROM, table and ``lambda_cr``. Fixed distributions:
+
+=====================  ===========  ==========  ========================  =====================
+preset                 ``tau`` (s)  offset (C)  ``V_s``                   prestrain
+=====================  ===========  ==========  ========================  =====================
+``"train"``            U[1.5, 2.5]  U[0, 2]     {0.095, 0.10, 0.105}      {0.03, 0.0325, 0.035}
+``"test"`` (held out)  U[1.0, 3.0]  U[0, 3]     {0.0925, 0.0975, 0.1075}  {0.03375, 0.0375}
+``"train-actuator"``   U[1.5, 2.5]  U[0, 2]     nominal                   nominal
+``"test-actuator"``    U[1.0, 3.0]  U[0, 3]     nominal                   nominal
+=====================  ===========  ==========  ========================  =====================
+
+The test distribution is wider and its panels are none of the training ones: ``V_s``
+between the training values (0.0975) and slightly outside them on both sides (0.0925,
+0.1075), the prestrain between them (3.375 %) and above them (3.75 %; the built-in
+recovery table starts at 3 %, the nominal value, so nothing lies below). On the default
+panel the heated boundary's peak rises with ``V_s`` (about +9 % per +0.01) and *falls*
+with the prestrain (about -4 % per +0.5 %: the recovery-stress columns of the built-in
+table); the ranges are such that every member, held at its best temperature, stays above
+the default scenario's top level ``1.6 lambda_ref`` (the weakest test member, ``V_s =
+0.0925`` at 3.75 %, by about 2 %: the oracle stays feasible, but with little margin).
+A controller tuned or trained on the first and evaluated on the second shows whether it
+generalises. The nominal panel (``V_s = 0.1``, 3 %) is the
+training set's centre value of ``V_s`` and its lowest prestrain. ``"train-actuator"`` and
+``"test-actuator"`` (the first two without the panel) keep every episode on the nominal
+panel: the native vector environment runs those (it takes one panel for all its
+sub-environments; panel members need ``num_envs = 1``, see :mod:`smahc_env.family`).
 """
 
 from __future__ import annotations
@@ -79,7 +103,9 @@ from solver.errors import SmahcInputError, real_number
 
 __all__ = [
     "RANDOMIZATION_TEST",
+    "RANDOMIZATION_TEST_ACTUATOR",
     "RANDOMIZATION_TRAIN",
+    "RANDOMIZATION_TRAIN_ACTUATOR",
     "Excitation",
     "Randomization",
     "SensorNoise",
@@ -161,10 +187,18 @@ class Randomization:
         Range of the thermal lag (s, > 0); None: the environment's ``thermal_tau``.
     T_amb_offset : (float, float) or None
         Range of the ambient-temperature offset (deg C, >= 0); None: 0.
+    volume_fraction : tuple of float or None
+        Values of the SMA volume fraction ``V_s`` (each in ``[0, 1)``), drawn uniformly;
+        None: the configuration's.
+    prestrain : tuple of float or None
+        Values of the SMA prestrain (-, >= 0, inside the recovery table's columns: checked
+        when the family is built), drawn uniformly; None: the configuration's.
     """
 
     thermal_tau: tuple | None = (1.5, 2.5)
     T_amb_offset: tuple | None = (0.0, 2.0)
+    volume_fraction: tuple | None = None
+    prestrain: tuple | None = None
 
     def __post_init__(self):
         for name, positive in (("thermal_tau", True), ("T_amb_offset", False)):
@@ -181,10 +215,28 @@ class Randomization:
             if hi < lo:
                 raise SmahcInputError(f"randomization.{name}", f"high < low ({hi:g} < {lo:g})")
             object.__setattr__(self, name, (lo, hi))
+        for name in ("volume_fraction", "prestrain"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            key = f"randomization.{name}"
+            if isinstance(v, str) or not hasattr(v, "__len__") or len(v) == 0:
+                raise SmahcInputError(key, f"must be a non-empty sequence of values (got {v!r})")
+            vals = tuple(real_number(key, x, nonnegative=True) for x in v)
+            if name == "volume_fraction" and any(x >= 1.0 for x in vals):
+                raise SmahcInputError(key, f"every V_s must be in [0, 1) (got {max(vals):g})")
+            if len(set(vals)) != len(vals):
+                raise SmahcInputError(key, f"values must be distinct (got {vals})")
+            object.__setattr__(self, name, vals)
 
     @property
     def max_T_amb_offset(self) -> float:
         return 0.0 if self.T_amb_offset is None else self.T_amb_offset[1]
+
+    @property
+    def randomizes_panel(self) -> bool:
+        """Whether episodes draw a panel member (``V_s`` or prestrain given)."""
+        return self.volume_fraction is not None or self.prestrain is not None
 
     def sample(self, rng: np.random.Generator, thermal_tau: float) -> tuple[float, float]:
         """``(thermal_tau, T_amb_offset)`` of one episode (two uniform draws, always both)."""
@@ -195,12 +247,26 @@ class Randomization:
             self.T_amb_offset[0] + u[1] * (self.T_amb_offset[1] - self.T_amb_offset[0])
         return float(tau), float(off)
 
+    def sample_member(self, rng: np.random.Generator, n_members: int) -> int:
+        """Index of the episode's panel member in ``0 .. n_members - 1`` (one uniform integer
+        draw; the members are the ``(V_s, prestrain)`` pairs, ``V_s`` major, so ``V_s`` and
+        the prestrain are independent and uniform over their values)."""
+        return int(rng.integers(n_members))
 
-#: training distribution of the randomisation
-RANDOMIZATION_TRAIN = Randomization()
-#: held-out test distribution (wider)
-RANDOMIZATION_TEST = Randomization(thermal_tau=(1.0, 3.0), T_amb_offset=(0.0, 3.0))
-_RANDOMIZATIONS = {"train": RANDOMIZATION_TRAIN, "test": RANDOMIZATION_TEST}
+
+#: training distribution of the randomisation (actuator and panel)
+RANDOMIZATION_TRAIN = Randomization(volume_fraction=(0.095, 0.10, 0.105),
+                                    prestrain=(0.03, 0.0325, 0.035))
+#: held-out test distribution (wider; none of its panels is a training one)
+RANDOMIZATION_TEST = Randomization(thermal_tau=(1.0, 3.0), T_amb_offset=(0.0, 3.0),
+                                   volume_fraction=(0.0925, 0.0975, 0.1075),
+                                   prestrain=(0.03375, 0.0375))
+#: the two without the panel (every episode on the nominal panel)
+RANDOMIZATION_TRAIN_ACTUATOR = Randomization()
+RANDOMIZATION_TEST_ACTUATOR = Randomization(thermal_tau=(1.0, 3.0), T_amb_offset=(0.0, 3.0))
+_RANDOMIZATIONS = {"train": RANDOMIZATION_TRAIN, "test": RANDOMIZATION_TEST,
+                   "train-actuator": RANDOMIZATION_TRAIN_ACTUATOR,
+                   "test-actuator": RANDOMIZATION_TEST_ACTUATOR}
 
 
 def _make(cls, name: str, spec, presets: Mapping):
@@ -239,7 +305,8 @@ def make_noise(spec) -> SensorNoise | None:
 
 
 def make_randomization(spec) -> Randomization | None:
-    """None (off), ``"train"`` / ``"default"``, ``"test"``, a mapping or an instance."""
+    """None (off), ``"train"`` / ``"default"``, ``"test"``, ``"train-actuator"``,
+    ``"test-actuator"``, a mapping or an instance."""
     return _make(Randomization, "randomization", spec,
                  {**_RANDOMIZATIONS, "default": RANDOMIZATION_TRAIN})
 

@@ -129,7 +129,9 @@ class PanelFlutterEnv(gym.Env):
     | `disturbance`      | `0`                   | velocity kick each interval (`(dw/dtau)/h`) |
     | `excitation`       | v0 None, v1 `"default"` | TBL pressure (`smahc_env.disturbance`)   |
     | `sensor_noise`     | v0 None, v1 `"default"` | observation noise                        |
-    | `randomization`    | `None`                | `"train"`, `"test"`: lag, `T_amb` offset   |
+    | `randomization`    | `None`                | `"train"`, `"test"`: lag, `T_amb` offset,  |
+    |                    |                       | panel `V_s`, prestrain (`"train-actuator"`, |
+    |                    |                       | `"test-actuator"`: lag and offset only)   |
     | `table`            | damped, `tol = 0.5`   | flutter-table options (`TableOptions`)   |
     | `cache`            | `True`                | ROM/table disk cache (or a dir, False)   |
     | `render_mode`      | `None`                | or `"rgb_array"`                         |
@@ -145,6 +147,19 @@ class PanelFlutterEnv(gym.Env):
 
     ``reset(options=...)`` accepts ``scenario``, ``T_init`` and ``perturbation`` for
     one episode.
+
+    Domain randomisation (``randomization``, :mod:`smahc_env.disturbance`): per episode
+    the thermal lag, an offset of ``T_amb`` and (``"train"``, ``"test"``) the panel, one
+    member of a finite family of FE panels, ``V_s`` x prestrain (:mod:`smahc_env.family`:
+    each member has its own ROM and flutter table, built once and cached, about a minute
+    each on 8 x 8 with an empty cache). The scenario and the observed ``lambda`` stay
+    relative to the nominal panel's ``lambda_ref`` and every member sees the nominal
+    flight (its ``D110`` and mass ratio are set so that ``lambda`` is the same dynamic
+    pressure): a weaker member is really at risk, and the observation does not say which
+    member runs. ``info`` adds the episode's ``V_s``, ``prestrain``, ``thermal_tau`` (s) and
+    ``T_amb_offset`` (C); ``flutter_table``, ``rom`` and ``info["lambda_cr"]`` are the
+    episode's member's. Panel members need one panel per batch: the native vector env
+    accepts them with ``num_envs = 1`` only (one-line error otherwise).
 
     ``info`` (values at the end of the step; the step itself held the interval means of
     ``lambda``, ``T_amb`` and ``T``): ``time``, ``lambda``, ``T``, ``T_cmd``, ``T_amb``,
@@ -183,6 +198,12 @@ class PanelFlutterEnv(gym.Env):
       temperatures of the observation). Optional domain randomisation
       (``randomization="train"`` or the held-out ``"test"``: thermal lag and ``T_amb``
       offset per episode). Every knob is also accepted by v0 (off there).
+    * v1, later (issue 22, panel randomisation): ``"train"`` and ``"test"`` also draw the
+      panel (``V_s`` in {0.095, 0.10, 0.105} x prestrain in {3, 3.25, 3.5} % for training;
+      the held-out {0.0925, 0.0975, 0.1075} x {3.375, 3.75} %), after the lag and the
+      offset (which are drawn as before); the former lag-and-offset distributions are
+      ``"train-actuator"`` / ``"test-actuator"``; ``info`` adds the drawn values. The
+      defaults (no randomisation) and v0 are unchanged, bit for bit.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
@@ -207,6 +228,7 @@ class PanelFlutterEnv(gym.Env):
         self._out = self.core.out[0]
         self._renderer = None
         self._noisy = self.core.noise is not None
+        self._drawn = self.core.drawn is not None
 
     # ---- convenience -----------------------------------------------------------------
     @property
@@ -246,6 +268,8 @@ class PanelFlutterEnv(gym.Env):
                                   f"{seed!r})")
         super().reset(seed=seed)
         self.core.reset_panel(0, self.np_random, options)
+        if self.core.family is not None:  # the episode's panel member: its arrays
+            self._kernel_args = (self._act, *self.core._serial_args)
         return self.core.observed((0,))[0], self.core.info(0)
 
     def step(self, action):
@@ -270,7 +294,14 @@ class PanelFlutterEnv(gym.Env):
         if self._noisy:  # v1: the observation carries the sensor noise
             info = info_dict(o)
             info.update(self.core.measured(0))
+            if self._drawn:
+                info.update(self.core.drawn_info(0))
             return (self.core.observed((0,))[0], o[O_REWARD], o[O_TERMINATED] != 0.0,
+                    o[O_TRUNCATED] != 0.0, info)
+        if self._drawn:
+            info = info_dict(o)
+            info.update(self.core.drawn_info(0))
+            return (self._obs0.copy(), o[O_REWARD], o[O_TERMINATED] != 0.0,
                     o[O_TRUNCATED] != 0.0, info)
         return (self._obs0.copy(), o[O_REWARD], o[O_TERMINATED] != 0.0,
                 o[O_TRUNCATED] != 0.0, info_dict(o))

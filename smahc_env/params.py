@@ -248,9 +248,10 @@ class EnvParams:
         Observation noise (:class:`smahc_env.disturbance.SensorNoise`; ``"default"``, a
         mapping, or None: off, the v0 default).
     randomization : Randomization or None
-        Per-episode domain randomisation of the thermal lag and ``T_amb``
-        (:class:`smahc_env.disturbance.Randomization`; ``"train"``, ``"test"``, a mapping,
-        or None: off, the default of v0 and v1).
+        Per-episode domain randomisation of the thermal lag, ``T_amb`` and the panel's
+        ``V_s`` and prestrain (:class:`smahc_env.disturbance.Randomization`; ``"train"``,
+        ``"test"``, ``"train-actuator"``, ``"test-actuator"``, a mapping, or None: off,
+        the default of v0 and v1; the panel family: :mod:`smahc_env.family`).
     newton_tol : float
         Newmark Newton tolerance on the increment, relative to ``1 + max|q|`` (see
         :class:`solver.rom.integrator.NewmarkStepper`). Default 1e-8: five orders below

@@ -68,7 +68,10 @@ class PanelFlutterVectorEnv(_vector_env_base()):
         Step in several threads (default when ``num_envs > 1``; see
         :meth:`smahc_env.batch.PanelBatch.step`).
     **kwargs
-        Environment parameters (:func:`smahc_env.params.make_params`).
+        Environment parameters (:func:`smahc_env.params.make_params`). A panel
+        randomisation (``randomization="train"`` / ``"test"``, :mod:`smahc_env.family`)
+        needs ``num_envs = 1`` (the kernel takes one panel's arrays per call); the
+        actuator-only ``"train-actuator"`` / ``"test-actuator"`` run at any size.
 
     Attributes
     ----------

@@ -12,7 +12,7 @@
     ``DIR/evaluations.json``; a tqdm bar on stderr.
 
 ``smahc evaluate --controller NAME|PATH [--episodes K] [--seed S] [--rrd FILE]
-[--env-id ID] [--env JSON] [--threshold A] [--transient T] [--json]``
+[--env-id ID] [--env JSON] [--randomization R] [--threshold A] [--transient T] [--json]``
     Run ``K`` episodes from seeds ``S, S + 1, ...`` (:func:`agents.evaluate.evaluate`) of
     ``ID`` (default ``smahc/PanelFlutter-v1``; ``--env`` on top of its parameters):
     ``{"flutter_free_fraction", "mean_amplitude_over_h", "max_amplitude_over_h",
@@ -21,12 +21,16 @@
     ``NAME``: ``none``, ``max``, ``scheduled``, ``scheduled-standby``, ``feedback``,
     ``oracle``, ``mpc``, ``mpc-perfect``, ``ppo-default``, ``sac-default``; ``PATH``: a
     training directory or its ``agent.json``. ``--rrd`` records the first episode.
+    ``--randomization train|test|train-actuator|test-actuator``: per-episode domain
+    randomisation (``test``: the held-out distribution of lag, ``T_amb`` offset and panel,
+    :mod:`smahc_env.disturbance`); the summary's ``randomization`` says which.
 
 ``smahc benchmark --out DIR [--episodes K] [--seed S] [--controllers A,B,...] [--env-id ID]
-[--env JSON] [--rrd RRD_DIR] [--json]``
+[--env JSON] [--randomization R] [--rrd RRD_DIR] [--json]``
     Every controller on the same seeds; ``DIR/benchmark.md``, ``benchmark.json`` and
     plots (temperature, ``lambda`` with ``lambda_cr(T(t))``, amplitude); ``--rrd``
     records the first episode of each to ``RRD_DIR/benchmark.rrd`` (one viewer).
+    With ``--randomization`` every row says so (``mpc (randomised: test)``).
 """
 
 from __future__ import annotations
@@ -97,7 +101,7 @@ def _evaluate(args) -> dict:
     from agents.evaluate import evaluate
 
     res = evaluate(args.controller, episodes=args.episodes, seed=args.seed,
-                   env_kwargs=args.env, criteria=_criteria(args), rrd=args.rrd,
+                   env_kwargs=_env_kwargs(args), criteria=_criteria(args), rrd=args.rrd,
                    progress=not args.json, env_id=args.env_id)
     d = res.summary()
     if res.rrd is not None:
@@ -127,7 +131,7 @@ def _benchmark(args) -> dict:
     names = [c.strip() for c in args.controllers.split(",") if c.strip()] \
         if args.controllers else None
     return benchmark(names, out_dir=args.out, episodes=args.episodes, seed=args.seed,
-                     env_kwargs=args.env, criteria=_criteria(args), progress=not args.json,
+                     env_kwargs=_env_kwargs(args), criteria=_criteria(args), progress=not args.json,
                      rrd=args.rrd, env_id=args.env_id)
 
 
@@ -153,6 +157,17 @@ def _eval_args(p, default_episodes: int) -> None:
 
     p.add_argument("--env-id", default=DEFAULT_ENV_ID, choices=sorted(ENV_VERSIONS),
                    dest="env_id", help=f"environment version (default {DEFAULT_ENV_ID})")
+    p.add_argument("--randomization", default=None,
+                   choices=("train", "test", "train-actuator", "test-actuator"),
+                   help="domain randomisation of the lag, T_amb and the panel (V_s, "
+                   "prestrain); test: the held-out distribution (smahc_env.disturbance)")
+
+
+def _env_kwargs(args) -> dict | None:
+    """``--env`` with ``--randomization`` on top."""
+    if args.randomization is None:
+        return args.env
+    return {**(args.env or {}), "randomization": args.randomization}
 
 
 def register(subparsers) -> None:
