@@ -215,3 +215,39 @@ def test_bad_panel_randomisation_gives_one_line_errors_naming_the_field(small):
     vec = PanelFlutterVectorEnv(num_envs=1, **{**small, "randomization": FAMILY})
     _, info = vec.reset(seed=0)
     assert info["V_s"][0] in FAMILY["volume_fraction"] and math.isfinite(info["thermal_tau"][0])
+
+
+@pytest.mark.slow
+def test_cli_benchmark_on_the_held_out_distribution_says_so(small, tmp_path):
+    """``smahc benchmark --randomization test``: every row and the JSON say which
+    distribution ran, each episode records its draws (from the test family, within the
+    test ranges), the oracle solves the drawn panel's problem (its heating is finite and
+    ``max`` heats more); a bad ``--randomization`` exits 2 with one line on stderr."""
+    import json
+    import subprocess
+    import sys
+
+    env = json.dumps({k: v for k, v in small.items()})
+    out = tmp_path / "bench"
+    args = [sys.executable, "-m", "smahc_env.cli", "benchmark", "--controllers", "max,oracle",
+            "--episodes", "3", "--env", env, "--randomization", "test", "--out", str(out),
+            "--json"]
+    p = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    assert d["randomization"] == "test"
+    assert all(s["randomization"] == "test" for s in d["controllers"].values())
+    md = (out / "benchmark.md").read_text()
+    assert "| max (randomised: test) |" in md and "| oracle (randomised: test) |" in md
+    per = json.loads((out / "benchmark.json").read_text())["per_episode"]
+    for e in per["oracle"]:
+        dr = e["drawn"]
+        assert dr["V_s"] in RANDOMIZATION_TEST.volume_fraction
+        assert dr["prestrain"] in RANDOMIZATION_TEST.prestrain
+        assert 1.0 <= dr["thermal_tau"] <= 3.0 and 0.0 <= dr["T_amb_offset"] <= 3.0
+        assert math.isfinite(e["oracle_heating_energy"])
+    assert [e["drawn"] for e in per["max"]] == [e["drawn"] for e in per["oracle"]]
+    assert d["controllers"]["max"]["heating_over_oracle"] > 1.0
+    bad = subprocess.run(args[:-5] + ["--randomization", "bogus", "--out", str(out), "--json"],
+                         capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
