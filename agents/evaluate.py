@@ -219,7 +219,11 @@ class EvaluationResult:
         ``heating_over_oracle_ci95``: the mean's normal 95 % interval (``1.96 s/sqrt(n)``),
         ``heating_over_oracle_range95``: 2.5 and 97.5 percentiles of the ratios;
         ``heating_over_oracle_total``: total heating over the total oracle heating;
-        ``oracle_heating_energy``: the oracle's mean heating (C s).
+        ``oracle_heating_energy``: the oracle's mean heating (C s);
+        ``oracle_feasible_fraction``: the episodes where the oracle found a trajectory that
+        never exceeds ``lambda_cr`` (elsewhere no controller can: under domain
+        randomisation a weak panel with a slow lag may meet an early climb; NaN without
+        the oracle).
         """
         n = self.n
         k = sum(e.flutter_free for e in self.episodes)
@@ -239,6 +243,7 @@ class EvaluationResult:
         ok = np.isfinite(oh)
         out = {"flutter_free_ci95": ci,
                "oracle_heating_energy": float(oh[ok].mean()) if ok.any() else math.nan,
+               "oracle_feasible_fraction": float(ok.mean()) if (n and ok.any()) else math.nan,
                "heating_over_oracle": float(r.mean()) if r.size else math.nan,
                "heating_over_oracle_ci95": [math.nan, math.nan],
                "heating_over_oracle_range95": [math.nan, math.nan],

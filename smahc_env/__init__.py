@@ -14,6 +14,7 @@ Modules
 ``smahc_env.physics``      the panel's ROM, flutter table and kernel arrays (``load_physics``)
 ``smahc_env.layout``       the column layout of the per-panel arrays
 ``smahc_env.disturbance``  v1's excitation, sensor noise and domain randomisation
+``smahc_env.family``       the panel family of that randomisation (one FE panel per V_s, prestrain)
 ``smahc_env.sb3``          a stable-baselines3 ``VecEnv`` over it
 ``smahc_env.cli``          the ``smahc`` command (``main(argv) -> int``)
 ``smahc_env.commands``     its subcommands and shared argument helpers

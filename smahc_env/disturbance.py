@@ -69,26 +69,34 @@ then runs on that member's ROM, table and ``lambda_cr``. Fixed distributions:
 preset                 ``tau`` (s)  offset (C)  ``V_s``                   prestrain
 =====================  ===========  ==========  ========================  =====================
 ``"train"``            U[1.5, 2.5]  U[0, 2]     {0.095, 0.10, 0.105}      {0.03, 0.0325, 0.035}
-``"test"`` (held out)  U[1.0, 3.0]  U[0, 3]     {0.0925, 0.0975, 0.1075}  {0.03375, 0.0375}
+``"test"`` (held out)  U[1.0, 3.0]  U[0, 3]     {0.0925, 0.0975, 0.1075}  {0.03375, 0.03625}
 ``"train-actuator"``   U[1.5, 2.5]  U[0, 2]     nominal                   nominal
 ``"test-actuator"``    U[1.0, 3.0]  U[0, 3]     nominal                   nominal
 =====================  ===========  ==========  ========================  =====================
 
 The test distribution is wider and its panels are none of the training ones: ``V_s``
 between the training values (0.0975) and slightly outside them on both sides (0.0925,
-0.1075), the prestrain between them (3.375 %) and above them (3.75 %; the built-in
-recovery table starts at 3 %, the nominal value, so nothing lies below). On the default
-panel the heated boundary's peak rises with ``V_s`` (about +9 % per +0.01) and *falls*
-with the prestrain (about -4 % per +0.5 %: the recovery-stress columns of the built-in
-table); the ranges are such that every member, held at its best temperature, stays above
-the default scenario's top level ``1.6 lambda_ref`` (the weakest test member, ``V_s =
-0.0925`` at 3.75 %, by about 2 %: the oracle stays feasible, but with little margin).
-A controller tuned or trained on the first and evaluated on the second shows whether it
-generalises. The nominal panel (``V_s = 0.1``, 3 %) is the
-training set's centre value of ``V_s`` and its lowest prestrain. ``"train-actuator"`` and
-``"test-actuator"`` (the first two without the panel) keep every episode on the nominal
-panel: the native vector environment runs those (it takes one panel for all its
-sub-environments; panel members need ``num_envs = 1``, see :mod:`smahc_env.family`).
+0.1075), the prestrain between them (3.375 %) and above them (3.625 %; the built-in
+recovery table starts at 3 %, the nominal value, so nothing lies below). A controller
+tuned or trained on the first and evaluated on the second shows whether it generalises.
+
+On the default panel the heated boundary rises with ``V_s`` (its peak about +9 % per
++0.01) and, with more prestrain, rises more slowly with the temperature (the
+recovery-stress columns of the built-in table; peak about -4 % per +0.5 %), so a panel
+with less SMA or more prestrain must be heated earlier and hotter. Every member's peak
+stays above the default scenario's top level ``1.6 lambda_ref`` (the weakest, ``V_s =
+0.0925`` at 3.625 %, by 3 %: 904 against 875), but through the lag from ambient a climb
+can come too early for a member with a slow lag: the oracle (which knows the future)
+finds no trajectory that keeps ``lambda <= lambda_cr`` in 2 of the 100 benchmark episodes
+(seeds 1000-1099) of ``"train"`` and 10 of ``"test"`` (all at the highest prestrain of
+each, with lags of 1.8-2.9 s); no controller can be safe there, which the benchmark
+reports (``oracle_feasible_fraction``, :mod:`agents.evaluate`).
+
+The nominal panel (``V_s = 0.1``, 3 %) is the training set's centre value of ``V_s`` and
+its lowest prestrain. ``"train-actuator"`` and ``"test-actuator"`` (the first two without
+the panel) keep every episode on the nominal panel: the native vector environment runs
+those (it takes one panel for all its sub-environments; panel members need ``num_envs =
+1``, see :mod:`smahc_env.family`).
 """
 
 from __future__ import annotations
@@ -260,7 +268,7 @@ RANDOMIZATION_TRAIN = Randomization(volume_fraction=(0.095, 0.10, 0.105),
 #: held-out test distribution (wider; none of its panels is a training one)
 RANDOMIZATION_TEST = Randomization(thermal_tau=(1.0, 3.0), T_amb_offset=(0.0, 3.0),
                                    volume_fraction=(0.0925, 0.0975, 0.1075),
-                                   prestrain=(0.03375, 0.0375))
+                                   prestrain=(0.03375, 0.03625))
 #: the two without the panel (every episode on the nominal panel)
 RANDOMIZATION_TRAIN_ACTUATOR = Randomization()
 RANDOMIZATION_TEST_ACTUATOR = Randomization(thermal_tau=(1.0, 3.0), T_amb_offset=(0.0, 3.0))

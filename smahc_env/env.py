@@ -200,7 +200,7 @@ class PanelFlutterEnv(gym.Env):
       offset per episode). Every knob is also accepted by v0 (off there).
     * v1, later (issue 22, panel randomisation): ``"train"`` and ``"test"`` also draw the
       panel (``V_s`` in {0.095, 0.10, 0.105} x prestrain in {3, 3.25, 3.5} % for training;
-      the held-out {0.0925, 0.0975, 0.1075} x {3.375, 3.75} %), after the lag and the
+      the held-out {0.0925, 0.0975, 0.1075} x {3.375, 3.625} %), after the lag and the
       offset (which are drawn as before); the former lag-and-offset distributions are
       ``"train-actuator"`` / ``"test-actuator"``; ``info`` adds the drawn values. The
       defaults (no randomisation) and v0 are unchanged, bit for bit.

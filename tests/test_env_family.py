@@ -51,8 +51,9 @@ def _rollout(env, n, actions):
 def test_draws_are_deterministic_by_seed_and_cover_the_documented_values(small):
     """``"train"`` draws ``V_s`` from {0.095, 0.10, 0.105} and the prestrain from {3, 3.25,
     3.5} % (each pair of the 3 x 3 family within 60 episodes), ``"test"`` from {0.0925,
-    0.0975, 0.1075} x {3.375, 3.75} %, none a training value; ``info`` carries them with the lag and
-    the offset (which stay in their ranges); the same seed draws the same member."""
+    0.0975, 0.1075} x {3.375, 3.625} %, none a training value; ``info`` carries them with
+    the lag and the offset (which stay in their ranges); the same seed draws the same
+    member."""
     for name, preset in (("train", RANDOMIZATION_TRAIN), ("test", RANDOMIZATION_TEST)):
         env = _v1(small, randomization=name)
         seen = set()
@@ -227,11 +228,14 @@ def test_cli_benchmark_on_the_held_out_distribution_says_so(small, tmp_path):
     import subprocess
     import sys
 
-    env = json.dumps({k: v for k, v in small.items()})
+    # a climb above the unheated boundary that the oracle must heat for
+    env = json.dumps({**small, "episode_time": 0.6, "scenario": {
+        "kind": "ramp", "lam0": 0.8, "lam1": 1.03, "t0": 0.3, "t1": 0.4, "T_amb0": 21.0,
+        "T_amb1": 21.0}})
     out = tmp_path / "bench"
     args = [sys.executable, "-m", "smahc_env.cli", "benchmark", "--controllers", "max,oracle",
-            "--episodes", "3", "--env", env, "--randomization", "test", "--out", str(out),
-            "--json"]
+            "--episodes", "3", "--transient", "0.1", "--env", env, "--randomization", "test",
+            "--out", str(out), "--json"]
     p = subprocess.run(args, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)
@@ -248,6 +252,7 @@ def test_cli_benchmark_on_the_held_out_distribution_says_so(small, tmp_path):
         assert math.isfinite(e["oracle_heating_energy"])
     assert [e["drawn"] for e in per["max"]] == [e["drawn"] for e in per["oracle"]]
     assert d["controllers"]["max"]["heating_over_oracle"] > 1.0
+    assert d["controllers"]["oracle"]["oracle_feasible_fraction"] == 1.0
     bad = subprocess.run(args[:-5] + ["--randomization", "bogus", "--out", str(out), "--json"],
                          capture_output=True, text=True, timeout=600)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
