@@ -11,6 +11,7 @@ Modules
 ``smahc_env.vector_env``   the native vector env (``PanelFlutterVectorEnv``)
 ``smahc_env.batch``        its batch of panels (``PanelBatch``) and the kernels' warm-up
 ``smahc_env.kernel``       the numba step kernel shared by the single and the vector env
+``smahc_env.kernel_members`` its variant for a vector env whose panels run different members
 ``smahc_env.physics``      the panel's ROM, flutter table and kernel arrays (``load_physics``)
 ``smahc_env.layout``       the column layout of the per-panel arrays
 ``smahc_env.disturbance``  v1's excitation, sensor noise and domain randomisation

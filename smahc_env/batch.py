@@ -125,12 +125,6 @@ class PanelBatch:
         self.physics = ph = load_physics(params)
         self.rom = ph.rom
         # domain randomisation of the panel (smahc_env.family): one member per episode
-        rz = params.randomization
-        if rz is not None and rz.randomizes_panel and B > 1:
-            raise SmahcInputError("randomization", "panel members (V_s, prestrain) need one "
-                                  "panel per batch (num_envs = 1): use gym.make (or a "
-                                  "SyncVectorEnv of them), or 'train-actuator' / "
-                                  "'test-actuator'")
         self.family = panel_family(params)
         self.scenario = make_scenario(params.scenario)
         self.T_ref = ph.T_ref
@@ -209,6 +203,47 @@ class PanelBatch:
         if self.family is not None:
             self._members = [self._member_state(m) for m in self.family]
             self._member = -1
+            #: member of each panel's episode
+            self.lane_member = np.zeros(B, dtype=np.int64)
+            if B > 1:  # every panel on its own member: the members' arrays stacked
+                self._stack_members()
+
+    def _stack_members(self) -> None:
+        """The members' kernel arrays on a leading member axis, the argument tuple of
+        :func:`smahc_env.kernel_members._step_members` (several panels, own members)."""
+        from .kernel_members import _step_members
+
+        st = [m[6] for m in self._members]  # each member's _step argument tuple
+
+        def stack(i):
+            return np.ascontiguousarray(np.stack([a[i] for a in st]))
+
+        self._prm_members = np.stack([self.prm] * len(st))
+        for j, (_, _, _, _, h, mu, _) in enumerate(self._members):
+            self._prm_members[j, PRM_H] = h
+            self._prm_members[j, PRM_MU] = mu
+        self._args = (self.X, self.SC, self.pan, self.out, self.obs,
+                      *(stack(i) for i in range(5, 16)), self._prm_members, self.lane_member,
+                      self._wf, self._wi, self._counter)
+        self._kernel = _step_members
+        self._serial_args = self._args + (0, self.num_envs)
+
+    def sync_params(self) -> None:
+        """Copy ``prm`` (e.g. a changed ``PRM_NEP``) to the members' rows (keeping each
+        member's ``h`` and ``mu/M``); nothing to do without a stacked family."""
+        P = getattr(self, "_prm_members", None)
+        if P is None:
+            return
+        for j in range(P.shape[0]):
+            h, mu = P[j, PRM_H], P[j, PRM_MU]
+            P[j] = self.prm
+            P[j, PRM_H], P[j, PRM_MU] = h, mu
+
+    def lane_physics(self, b: int):
+        """The :class:`~smahc_env.physics.PanelPhysics` panel ``b``'s episode runs on."""
+        if self.family is None:
+            return self.physics
+        return self.family[int(self.lane_member[b])].physics
 
     # ---- panel members (domain randomisation) -----------------------------------------
     def _member_state(self, member) -> tuple:
@@ -340,7 +375,10 @@ class PanelBatch:
         """Start a new episode of panel ``b`` from the generator ``rng``.
 
         Draws, in this order: the scenario trace, then (``randomization``, v1) the episode's
-        thermal lag and ``T_amb`` offset, then the perturbation direction
+        thermal lag and ``T_amb`` offset and (panel randomisation) its member of the panel
+        family (:mod:`smahc_env.family`; with one panel its arrays are bound to the
+        kernel's call, with several the panel's entry of ``lane_member`` selects them in
+        :func:`smahc_env.kernel_members._step_members`), then the perturbation direction
         (standard normal over the modes, scaled so its largest nodal ``|w|/h`` is
         ``perturbation``), then, if ``disturbance > 0``, one velocity kick per control
         interval (standard normal over the modes, scaled so its largest nodal
@@ -367,13 +405,19 @@ class PanelBatch:
             self.drawn[b, 2:] = (tau, offset)
             if self.family is not None:  # and its panel member
                 m = p.randomization.sample_member(rng, len(self.family))
-                self._use_member(m)
+                self.lane_member[b] = m
+                if self.num_envs == 1:  # the serial kernel on the member's arrays
+                    self._use_member(m)
                 self.drawn[b, :2] = (self.family[m].volume_fraction, self.family[m].prestrain)
+        ph, W, L = self.physics, self.W, self._exc_L
+        if self.family is not None and self.num_envs > 1:
+            ph, _, W, L = self._members[int(self.lane_member[b])][:4]
+        Wn = ph.W_nodes
         ta0, lam0 = float(self.SC[b, 1, 0]), float(trace.lam[0])
         T_init = opts.get("T_init", p.T_init)
         T0 = ta0 if T_init is None else max(real_number("T_init", T_init), ta0)
         dT0 = T0 - self.T_ref
-        qs, ok = self.physics.static_state(dT0, lam0)
+        qs, ok = ph.static_state(dT0, lam0)
         pert = real_number("perturbation", opts.get("perturbation", p.perturbation),
                            nonnegative=True)
         if pert > p.amplitude_limit:
@@ -381,34 +425,34 @@ class PanelBatch:
                                   f"{p.amplitude_limit:g} (got {pert:g})")
         if abs(T0) > MAX_ABS_DT:
             raise SmahcInputError("T_init", f"must be within +-{MAX_ABS_DT:g} C (got {T0:g})")
-        n = self.physics.N
+        n = ph.N
         u = rng.standard_normal(n)
-        wmax = float(np.max(np.abs(self._Wn_q @ u)))
+        wmax = float(np.max(np.abs(Wn @ u)))
         q = qs + (pert / wmax) * u if (pert > 0 and wmax > 0) else qs.copy()
         v = np.zeros(n)
         if p.disturbance > 0:
             # kick k: standard normal over the modes, scaled to a largest nodal
             # (dw/dtau)/h of `disturbance`
             U = rng.standard_normal((self.n_episode, n))
-            vmax = np.max(np.abs(U @ self._Wn_q.T), axis=1)
+            vmax = np.max(np.abs(U @ Wn.T), axis=1)
             vmax[vmax == 0.0] = 1.0
             self.SC[b, 2:, :self.n_episode] = (U * (p.disturbance / vmax)[:, None]).T
         if p.excitation is not None:
             from .disturbance import sample_excitation
 
             self.SC[b, 2:, :self.n_episode] = sample_excitation(
-                rng, self._exc_L, self.n_episode, p.excitation.correlation).T
+                rng, L, self.n_episode, p.excitation.correlation).T
         if self.noise is not None:
             self.noise[b] = (rng.standard_normal((self.n_episode + 1, self.spec.dim))
                              * self._noise_std).astype(np.float32)
-        R = self.rom.force(q, dT0, lam0)
-        acc = -np.linalg.solve(self.physics.MA[0], R)
+        R = ph.rom.force(q, dT0, lam0)
+        acc = -np.linalg.solve(ph.MA[0], R)
         self.X[b, 0] = q
         self.X[b, 1] = v
         self.X[b, 2] = acc
         self.X[b, 3] = qs
         self.pan[b] = (T0, 0.0, T0, 0.0, 0.0, dT0, lam0, tau)
-        lcr = float(self.physics.table.at_dT(dT0))
+        lcr = float(ph.table.at_dT(dT0))
         margin = lcr / lam0 if lam0 > 0 else (math.inf if lcr == lcr else math.nan)
         o = self.out[b]
         o[:] = 0.0
@@ -418,9 +462,9 @@ class PanelBatch:
         o[O_LAM] = lam0
         o[O_LAMCR] = lcr
         o[O_MARGIN] = margin
-        o[O_AMPLITUDE] = float(np.max(np.abs(self._Wn_q @ q)))
+        o[O_AMPLITUDE] = float(np.max(np.abs(Wn @ q)))
         o[O_STATIC] = 0.0 if ok else 1.0
-        if not _observe(self.obs[b], q, v, self.W[:self.spec.n_sensors], T0, ta0, lam0, 0.0,
+        if not _observe(self.obs[b], q, v, W[:self.spec.n_sensors], T0, ta0, lam0, 0.0,
                         self.prm):
             raise SmahcInputError("reset", "the initial state is not finite")
 
@@ -435,15 +479,16 @@ class PanelBatch:
         """
         B = self.num_envs
         nth = max(1, min(B, numba.get_num_threads(), self._wf.shape[0])) if self.parallel else 1
+        kernel = self._kernel
         if nth == 1:
-            _step(actions, *self._serial_args)
+            kernel(actions, *self._serial_args)
             return
         size = max(1, B // (CHUNKS_PER_THREAD * nth))
         args = self._args
         self._counter[_COUNTER_AT] = 0
 
         def chunk(s):
-            _step(actions, *args, s, size)
+            kernel(actions, *args, s, size)
 
         run_chunks(chunk, nth)
 
@@ -508,7 +553,7 @@ class PanelBatch:
 
     def deflection(self, b: int) -> np.ndarray:
         """``w/h`` at the FE nodes of panel ``b``, shape (ny + 1, nx + 1)."""
-        return self.rom.deflection_over_h(self.X[b, 0])
+        return self.lane_physics(b).rom.deflection_over_h(self.X[b, 0])
 
 
 #: the small panel :func:`warm_kernels` builds (the kernels' argument types do not depend on

@@ -94,9 +94,7 @@ reports (``oracle_feasible_fraction``, :mod:`agents.evaluate`).
 
 The nominal panel (``V_s = 0.1``, 3 %) is the training set's centre value of ``V_s`` and
 its lowest prestrain. ``"train-actuator"`` and ``"test-actuator"`` (the first two without
-the panel) keep every episode on the nominal panel: the native vector environment runs
-those (it takes one panel for all its sub-environments; panel members need ``num_envs =
-1``, see :mod:`smahc_env.family`).
+the panel) keep every episode on the nominal panel.
 """
 
 from __future__ import annotations

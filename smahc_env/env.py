@@ -158,8 +158,8 @@ class PanelFlutterEnv(gym.Env):
     pressure): a weaker member is really at risk, and the observation does not say which
     member runs. ``info`` adds the episode's ``V_s``, ``prestrain``, ``thermal_tau`` (s) and
     ``T_amb_offset`` (C); ``flutter_table``, ``rom`` and ``info["lambda_cr"]`` are the
-    episode's member's. Panel members need one panel per batch: the native vector env
-    accepts them with ``num_envs = 1`` only (one-line error otherwise).
+    episode's member's. The native vector env runs every sub-environment on its own
+    member (:mod:`smahc_env.kernel_members`), bit for bit as the single envs.
 
     ``info`` (values at the end of the step; the step itself held the interval means of
     ``lambda``, ``T_amb`` and ``T``): ``time``, ``lambda``, ``T``, ``T_cmd``, ``T_amb``,

@@ -70,8 +70,8 @@ class PanelFlutterVectorEnv(_vector_env_base()):
     **kwargs
         Environment parameters (:func:`smahc_env.params.make_params`). A panel
         randomisation (``randomization="train"`` / ``"test"``, :mod:`smahc_env.family`)
-        needs ``num_envs = 1`` (the kernel takes one panel's arrays per call); the
-        actuator-only ``"train-actuator"`` / ``"test-actuator"`` run at any size.
+        runs each sub-environment on its own panel member (the members' arrays stacked,
+        :func:`smahc_env.kernel_members._step_members`; compiled on first use).
 
     Attributes
     ----------
@@ -124,6 +124,7 @@ class PanelFlutterVectorEnv(_vector_env_base()):
                                       f"must be >= 1 (got {max_episode_steps})")
             self.max_episode_steps = min(m, self.core.n_episode)
         self.core.prm[PRM_NEP] = self.max_episode_steps
+        self.core.sync_params()  # the members' rows too (panel randomisation)
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.single_observation_space = self.core.spec.space()
         self.action_space = batch_space(self.single_action_space, self.num_envs)

@@ -198,8 +198,8 @@ def test_default_and_actuator_only_randomisation_are_unchanged(small):
 
 
 def test_bad_panel_randomisation_gives_one_line_errors_naming_the_field(small):
-    """``V_s`` outside [0, 1), a prestrain the recovery table does not cover, an empty set
-    and a panel family in a vector env of several panels are refused, naming the field."""
+    """``V_s`` outside [0, 1), a prestrain the recovery table does not cover and an empty
+    set are refused, naming the field, in one line."""
     for spec, field in (({"volume_fraction": (0.1, 1.0)}, "randomization.volume_fraction"),
                         ({"volume_fraction": (-0.1,)}, "randomization.volume_fraction"),
                         ({"volume_fraction": ()}, "randomization.volume_fraction"),
@@ -209,13 +209,46 @@ def test_bad_panel_randomisation_gives_one_line_errors_naming_the_field(small):
             _v1(small, randomization=spec)
         assert ei.value.field == field, (spec, ei.value.field)
         assert "\n" not in str(ei.value)
-    with pytest.raises(SmahcInputError) as ei:
-        PanelFlutterVectorEnv(num_envs=2, **{**small, "randomization": FAMILY})
-    assert ei.value.field == "randomization" and "num_envs = 1" in ei.value.reason
     assert Randomization(volume_fraction=[0.1]).randomizes_panel
-    vec = PanelFlutterVectorEnv(num_envs=1, **{**small, "randomization": FAMILY})
-    _, info = vec.reset(seed=0)
-    assert info["V_s"][0] in FAMILY["volume_fraction"] and math.isfinite(info["thermal_tau"][0])
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_vector_env_runs_each_panel_on_its_own_member(small, parallel):
+    """The native vector env (4 panels, serial and threaded kernel) equals 4 single envs
+    reset with seeds ``seed + i``, with panel randomisation: observations, rewards,
+    terminations and every info column bit for bit over 25 steps, through an autoreset
+    (each sub-environment draws its own member; both members run at once)."""
+    kw = smahc_env.env_version_kwargs(V1, {**small, "randomization": FAMILY,
+                                           "episode_time": 0.15})
+    vec = PanelFlutterVectorEnv(num_envs=4, parallel=parallel, **kw)
+    singles = [PanelFlutterEnv(**kw) for _ in range(4)]
+    obs, info = vec.reset(seed=10)
+    refs = [e.reset(seed=10 + i) for i, e in enumerate(singles)]
+    assert len(set(info["V_s"])) == 2
+    for i, (o, inf) in enumerate(refs):
+        np.testing.assert_array_equal(obs[i], o)
+        assert info["V_s"][i] == inf["V_s"] and info["thermal_tau"][i] == inf["thermal_tau"]
+    rng = np.random.default_rng(0)
+    ended = np.zeros(4, dtype=bool)
+    resets = 0
+    for _ in range(25):
+        a = rng.uniform(-1, 1, (4, 1))
+        obs, r, term, trunc, info = vec.step(a)
+        for i, e in enumerate(singles):
+            if ended[i]:  # next-step autoreset: the single env resets with its own stream
+                o, inf = e.reset()
+                resets += 1
+                np.testing.assert_array_equal(obs[i], o)
+                assert info["V_s"][i] == inf["V_s"]
+                continue
+            o, ri, ti, ui, inf = e.step(a[i])
+            np.testing.assert_array_equal(obs[i], o)
+            assert (r[i], term[i], trunc[i]) == (ri, ti, ui)
+            for k in ("T", "lambda_cr", "motion_peak", "amplitude", "V_s", "T_measured"):
+                assert info[k][i] == inf[k] or (info[k][i] != info[k][i] and inf[k] != inf[k])
+        ended = term | trunc
+    assert resets >= 4
+    vec.close()
 
 
 @pytest.mark.slow

@@ -247,10 +247,12 @@ def test_excited_stable_panel_moves_measurably_and_v0_decays(tiny):
 def test_domain_randomisation_draws_lag_and_offset_in_range(tiny):
     """``randomization="train"``: per episode ``tau`` in [1.5, 2.5] s (in the kernel's
     per-panel state) and ``T_amb`` shifted by an offset in [0, 2] C; ``"test"`` is wider
-    (1-3 s, 0-3 C) and draws outside the train ranges; same seed, same draw."""
+    (1-3 s, 0-3 C) and draws outside the train ranges; same seed, same draw. (The
+    actuator-only presets: ``"train"`` / ``"test"`` draw the same lag and offset and a panel
+    on top, tests/test_env_family.py.)"""
     base = dict(tiny, scenario={"kind": "constant", "lam": 0.5, "T_amb": 21.0})
     taus, offs = [], []
-    env = _v1(base, randomization="train")
+    env = _v1(base, randomization="train-actuator")
     for s in range(30):
         _, info = env.reset(seed=s)
         taus.append(env.unwrapped.core.pan[0, P_TAU])
@@ -262,7 +264,7 @@ def test_domain_randomisation_draws_lag_and_offset_in_range(tiny):
     env.reset(seed=4)
     assert env.unwrapped.core.pan[0, P_TAU] == t4
     assert RANDOMIZATION_TEST.thermal_tau[0] < RANDOMIZATION_TRAIN.thermal_tau[0]
-    env = _v1(base, randomization="test")
+    env = _v1(base, randomization="test-actuator")
     tt = []
     for s in range(40):
         env.reset(seed=s)
