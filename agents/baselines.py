@@ -206,7 +206,7 @@ class ScheduledController:
     def from_env(cls, env, **kwargs) -> ScheduledController:
         """Read the table, ``T_max``, ``control_dt`` and ``thermal_tau`` of ``env.unwrapped``."""
         base = env.unwrapped
-        tab = base.flutter_table
+        tab = base.nominal_flutter_table  # the nominal panel's, also under randomisation
         p = base.params
         return cls(tab.T, tab.lambda_cr, T_max=p.T_max, control_dt=p.control_dt,
                    thermal_tau=p.thermal_tau, **kwargs)

@@ -132,7 +132,7 @@ class MPCController:
     def from_env(cls, env, **kwargs) -> MPCController:
         """Table, ``T_max``, ``control_dt``, ``thermal_tau`` and ``lambda_ref`` of ``env``."""
         base = env.unwrapped
-        tab = base.flutter_table
+        tab = base.nominal_flutter_table  # what an agent may know, also under randomisation
         p = base.params
         if kwargs.get("perfect"):
             kwargs.setdefault("env", env)

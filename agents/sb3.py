@@ -303,7 +303,7 @@ def _standby_class():
         def __init__(self, venv):
             super().__init__(venv)
             core = venv.venv
-            tab, p = core.core.physics.table, core.params
+            tab, p = core.core.nominal_physics.table, core.params
             self.ctrls = [ScheduledController(tab.T, tab.lambda_cr, T_max=p.T_max,
                                               control_dt=p.control_dt,
                                               thermal_tau=p.thermal_tau)

@@ -123,6 +123,9 @@ class PanelBatch:
         if B < 1:
             raise SmahcInputError("num_envs", f"must be >= 1 (got {num_envs})")
         self.physics = ph = load_physics(params)
+        #: the configuration's own panel (``physics`` is the episode's member's under panel
+        #: randomisation with one panel)
+        self.nominal_physics = ph
         self.rom = ph.rom
         # domain randomisation of the panel (smahc_env.family): one member per episode
         self.family = panel_family(params)

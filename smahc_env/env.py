@@ -238,8 +238,15 @@ class PanelFlutterEnv(gym.Env):
 
     @property
     def flutter_table(self):
-        """The :class:`smahc_env.flutter_table.FlutterTable` of the panel."""
+        """The :class:`smahc_env.flutter_table.FlutterTable` of the panel (the episode's
+        member's under panel randomisation)."""
         return self.core.physics.table
+
+    @property
+    def nominal_flutter_table(self):
+        """The flutter table of the configuration's own panel (the same as
+        :attr:`flutter_table` unless the episode runs another member of a panel family)."""
+        return self.core.nominal_physics.table
 
     @property
     def lambda_ref(self) -> float:

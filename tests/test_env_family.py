@@ -161,7 +161,7 @@ def test_check_env_is_clean_with_panel_randomisation(small):
 
 def test_oracle_uses_the_members_table_and_mpc_the_nominal_one(small):
     """The oracle's problem carries the drawn member's table (it knows the panel); the MPC
-    keeps the nominal table it was built with (it knows what an agent may know)."""
+    reads the nominal table (what an agent may know), also when built mid-run."""
     from agents.mpc import mpc_controller
     from agents.oracle import episode_problem
 
@@ -176,6 +176,9 @@ def test_oracle_uses_the_members_table_and_mpc_the_nominal_one(small):
         np.testing.assert_array_equal(prob.lcr_grid, m.physics.table.lambda_cr)
         assert np.max(np.abs(prob.lcr_grid - nominal)) > 1.0
         np.testing.assert_array_equal(mpc.lcr_grid, nominal)
+        # built after a reset on another member: still the nominal table
+        np.testing.assert_array_equal(mpc_controller(env).lcr_grid, nominal)
+        np.testing.assert_array_equal(env.unwrapped.nominal_flutter_table.lambda_cr, nominal)
 
 
 def test_default_and_actuator_only_randomisation_are_unchanged(small):
