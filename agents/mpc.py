@@ -10,7 +10,11 @@ commands of the plan. It knows only what an agent may know:
   interval), ``T`` and ``T_amb`` (``info["T_measured"]`` / ``info["T_amb_measured"]``
   when the environment adds sensor noise, v1; else ``info["T"]``, ``info["T_amb"]``);
 * the flutter table ``lambda_cr(T)``, ``T_max``, the control interval and the lag model
-  (``thermal_tau``: the environment's nominal one, also under domain randomisation).
+  (``thermal_tau``: the environment's nominal one, also under domain randomisation; the
+  table likewise: the nominal panel's, read when the controller is built, also when the
+  episodes draw another panel, ``V_s`` and prestrain, :mod:`smahc_env.family`. An agent
+  does not know which panel it flies; ``mpc-perfect`` has the perfect forecast of the
+  flight only, not of the panel).
 
 Forecast (causal): ``T_amb`` stays at its measured value; ``lambda`` follows the
 envelope
@@ -38,7 +42,7 @@ the oracle what the finite horizon, the margin and the noise cost.
 ``mpc-structure`` (:class:`StructuredMPC`) forecasts with what the scenario can still draw
 given the past (the admissible continuations of :mod:`agents.causal_bound`, from knots
 inferred causally by :mod:`agents.knots`) instead of the envelope: the causal controller
-closest to the causal lower bound measured here (docs/benchmark.md, section 6).
+closest to the causal lower bound measured here (docs/benchmark.md, section 7).
 """
 
 from __future__ import annotations
@@ -133,7 +137,7 @@ class MPCController:
     def from_env(cls, env, **kwargs) -> MPCController:
         """Table, ``T_max``, ``control_dt``, ``thermal_tau`` and ``lambda_ref`` of ``env``."""
         base = env.unwrapped
-        tab = base.flutter_table
+        tab = base.nominal_flutter_table  # what an agent may know, also under randomisation
         p = base.params
         if kwargs.get("perfect"):
             kwargs.setdefault("env", env)
@@ -244,7 +248,7 @@ class StructuredMPC(MPCController):
     being beyond ``lambda_cr``.
 
     Robust only to the continuations it looks at (a finite set, not every draw): its
-    safety is measured, not guaranteed (docs/benchmark.md, section 6).
+    safety is measured, not guaranteed (docs/benchmark.md, section 7).
     """
 
     def __init__(self, *args, scenario=None, **kwargs):
