@@ -338,11 +338,13 @@ def evaluate_bound(*, episodes: int = 20, seed: int | None = None, env_kwargs=No
     Returns
     -------
     dict or None
-        None if the environment's scenario is not a random piecewise one. Otherwise the
-        mean ``heating_energy`` (deg C s), ``heating_over_oracle`` (mean of the per-episode
-        ratios), its normal 95 % interval ``heating_over_oracle_ci95``, the 2.5-97.5
-        percentiles ``heating_over_oracle_range95``, ``oracle_heating_energy`` (mean),
-        ``episodes``, ``span``, ``eps`` and ``per_episode``
+        None if the environment's scenario is not a random piecewise one. Otherwise, over
+        the episodes the oracle can keep safe (``feasible_episodes``; a weak randomised
+        panel may leave none): the mean ``heating_energy`` (deg C s),
+        ``heating_over_oracle`` (mean of the per-episode ratios), its normal 95 % interval
+        ``heating_over_oracle_ci95``, the 2.5-97.5 percentiles
+        ``heating_over_oracle_range95``, ``oracle_heating_energy`` (mean); and
+        ``episodes``, ``span``, ``eps``, ``margin`` and ``per_episode``
         (``[{"seed", "heating_energy", "oracle_heating_energy"}]``).
     """
     from smahc_env import env_version_kwargs
@@ -370,19 +372,31 @@ def evaluate_bound(*, episodes: int = 20, seed: int | None = None, env_kwargs=No
             env.reset(seed=s)
             P = episode_problem(env)
             kt, kl = episode_knots(scen, s, duration, P.lam, base.lambda_ref)
-            b = causal_bound(P, scen, kt, kl, base.lambda_ref, span=span, eps=eps,
-                             margin=margin)
+            try:
+                b = causal_bound(P, scen, kt, kl, base.lambda_ref, span=span, eps=eps,
+                                 margin=margin)
+            except SmahcInputError as err:
+                if err.field != "oracle":
+                    raise
+                # even the oracle cannot keep this episode safe (a weak randomised panel):
+                # no bound, the episode is left out of the statistics
+                rows.append({"seed": s, "heating_energy": math.nan,
+                             "oracle_heating_energy": math.nan})
+                continue
             rows.append({"seed": s, "heating_energy": b.heating_energy,
                          "oracle_heating_energy": b.oracle_heating_energy})
     finally:
         env.close()
     h = np.array([r["heating_energy"] for r in rows])
     o = np.array([r["oracle_heating_energy"] for r in rows])
-    ok = o > 0
+    feasible = np.isfinite(o)
+    ok = feasible & (o > 0)
     r = h[ok] / o[ok]
     half = 1.96 * float(r.std(ddof=1)) / math.sqrt(r.size) if r.size > 1 else math.nan
     m = float(r.mean()) if r.size else math.nan
-    return {"heating_energy": float(h.mean()), "oracle_heating_energy": float(o.mean()),
+    mean = (lambda a: float(a.mean()) if a.size else math.nan)  # noqa: E731
+    return {"heating_energy": mean(h[feasible]), "oracle_heating_energy": mean(o[feasible]),
+            "feasible_episodes": int(feasible.sum()),
             "heating_over_oracle": m, "heating_over_oracle_ci95": [m - half, m + half],
             "heating_over_oracle_range95": ([float(v) for v in np.percentile(r, [2.5, 97.5])]
                                             if r.size else [math.nan, math.nan]),

@@ -280,3 +280,13 @@ def test_structured_mpc_between_the_bound_and_the_envelope_mpc(kw):
             StructuredMPC.from_env(env, margin=-1.0)
     finally:
         env.close()
+
+
+def test_evaluate_bound_leaves_out_episodes_nobody_can_keep_safe(kw):
+    """With ``T_max`` too low for the climbs even the oracle is infeasible: the bound
+    leaves those episodes out (``feasible_episodes``) and does not fail."""
+    r = evaluate_bound(episodes=2, seed=0, env_kwargs={**kw, "T_max": 22.5})
+    assert r["feasible_episodes"] < 2
+    bad = [e for e in r["per_episode"] if not math.isfinite(e["oracle_heating_energy"])]
+    assert len(bad) == 2 - r["feasible_episodes"]
+    assert all(math.isnan(e["heating_energy"]) for e in bad)
