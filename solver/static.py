@@ -487,7 +487,8 @@ def _dpsi_dp(model, W, parameter, dT, lam, pressure):
 def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: float,
                     n_steps: int, *, direction: float = 1.0, p_scale: float | None = None,
                     tol: float = 1e-9, max_iter: int = 25, p_stop: float | None = None,
-                    stop=None, sparse_above: int = 800) -> ArcLengthPath:
+                    stop=None, sparse_above: int = 800, ds_max: float | None = None,
+                    fast_iter: int = 4, toward=None) -> ArcLengthPath:
     """Pseudo-arc-length continuation from a converged state.
 
     Unknowns ``(W, p)`` in scaled form ``(W_i / s_i, p / p_scale)``; each step
@@ -542,8 +543,8 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
 
     sparse = n > sparse_above
 
-    def tangent_at(W, p, prev):
-        _, J, g = psi_jac(W, p)
+    def tangent_at(W, p, prev, Jg=None):
+        _, J, g = psi_jac(W, p) if Jg is None else (None, *Jg)
         # scaled: J~ = J diag(s), g~ = g p_scale; solve J~ z = -g~ (dp~ = 1)
         z = None
         if sparse:
@@ -567,9 +568,9 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
 
     def _corrector(x0, x, t, ds):
         """Newton on the bordered system from the predictor ``x``: (converged, x, iterations)."""
+        pre = None
         for it in range(1, max_iter + 1):
-            Wc, pc = x[:n] * s, x[n] * p_scale
-            Psi, J, g = psi_jac(Wc, pc)
+            Psi, J, g = pre if pre is not None else psi_jac(x[:n] * s, x[n] * p_scale)
             r = np.dot(x - x0, t) - ds
             if sparse:
                 # bordering (Keller): J~ a = -Psi, J~ b = g~; dp = -(r + t_W a) / (t_p - t_W b)
@@ -577,10 +578,10 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
                     lu = spla.splu(sp.csc_matrix(J @ sp.diags(s)))
                     ab = lu.solve(np.column_stack([-Psi, g * p_scale]))
                 except RuntimeError:
-                    return False, x, it
+                    return False, x, it, None
                 den = t[n] - np.dot(t[:n], ab[:, 1])
                 if not np.isfinite(den) or den == 0.0:
-                    return False, x, it
+                    return False, x, it, None
                 dp = -(r + np.dot(t[:n], ab[:, 0])) / den
                 dx = np.concatenate([ab[:, 0] - dp * ab[:, 1], [dp]])
             else:
@@ -592,31 +593,34 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
                 try:
                     dx = sla.solve(Jb, rhs)
                 except sla.LinAlgError:
-                    return False, x, it
+                    return False, x, it, None
             if not np.all(np.isfinite(dx)):
-                return False, x, it
+                return False, x, it, None
             x = x + dx
             if np.max(np.abs(dx)) <= tol:
-                args = {**fixed, parameter: x[n] * p_scale}
-                Psi, _ = residual(model, x[:n] * s, args["dT"], args["lam"], args["pressure"],
-                                  tangent=False)
-                if _scaled_residual(model, Psi) <= DEFAULT_RTOL:
-                    return True, x, it
-        return False, x, max_iter
+                pre = psi_jac(x[:n] * s, x[n] * p_scale)
+                if _scaled_residual(model, pre[0]) <= DEFAULT_RTOL:
+                    return True, x, it, pre[1:]  # J, g at the converged point: its tangent
+            else:
+                pre = None
+        return False, x, max_iter, None
 
     W = start.W.copy()
     p = getattr(start, parameter)
     t = tangent_at(W, p, None)
-    if t[-1] * direction < 0:
+    if toward is not None:
+        if np.dot(t, np.concatenate([(toward[0] - W) / s, [(toward[1] - p) / p_scale]])) < 0:
+            t = -t
+    elif t[-1] * direction < 0:
         t = -t
     Ps, Ws, its = [p], [W.copy()], [0]
     message = "completed"
     ok = True
-    ds_full = ds
+    ds_full = ds if ds_max is None else max(float(ds_max), ds)
     for _ in range(n_steps):
         x0 = np.concatenate([W / s, [p / p_scale]])
         for _halving in range(6):  # a failed corrector halves the step (up to 5 times)
-            converged, x, it = _corrector(x0, x0 + ds * t, t, ds)
+            converged, x, it, Jg = _corrector(x0, x0 + ds * t, t, ds)
             if converged:
                 break
             ds *= 0.5
@@ -624,9 +628,10 @@ def arc_length_path(model: PanelModel, parameter: str, start: StaticState, ds: f
             ok = False
             message = f"corrector did not converge after {len(Ps) - 1} steps (ds down to {ds:.3g})"
             break
-        ds = min(2.0 * ds, ds_full)
+        if ds_max is None or it <= fast_iter:
+            ds = min(2.0 * ds, ds_full)
         W, p = x[:n] * s, x[n] * p_scale
-        t = tangent_at(W, p, t)
+        t = tangent_at(W, p, t, Jg)
         Ps.append(p)
         Ws.append(W.copy())
         its.append(it)

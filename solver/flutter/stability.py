@@ -106,6 +106,11 @@ from .criteria import _KEYS, CRITERIA, indicators
 from .intervals import StabilityInterval, StabilityScan
 from .roots import _bracket_from, _interp_root, _shrink
 
+#: largest arc-length step of the continuation at a failure, in units of ``arc_ds`` (the
+#: steps grow where the corrector converges fast; a limit point is traced again with steps
+#: of ``arc_ds``)
+ARC_GROW = 16
+
 
 # ----------------------------------------------------------------------------- points
 @dataclass
@@ -509,38 +514,51 @@ class _Scanner:
                 return "turned"
             return None
 
-        # 1. small steps up to just past the limit point (where the fold is located)
+        state["stop"] = stop  # reused (with state reset) by _fine_turn
+        # 1. up to just past the limit point: steps that grow where the corrector converges
+        # fast (up to ARC_GROW arc_ds); a turn is then located again with steps of arc_ds
         path = arc_length_path(model, "lam", start, self.arc_ds, self.arc_steps, stop=stop,
-                               sparse_above=0)
+                               sparse_above=0, ds_max=ARC_GROW * self.arc_ds)
+        early = []  # states before the turn of the coarser paths
+        if state["turned"]:
+            path, early = self._fine_turn(path, state)
         P = path.p
         beyond = None
         if state["turned"]:
-            # 2. beyond it, steps 5 times longer, until a remote branch rises past the fold
+            # 2. beyond it, steps 5 times longer (growing), until a remote branch rises past
+            # the fold, for an arc length of at most arc_steps x 5 arc_ds
+            reach = {"W": path.W[-1], "p": float(P[-1]), "s": 0.0}
+
             def stop2(p, W):
+                reach["s"] += float(np.linalg.norm(np.concatenate(
+                    [(W - reach["W"]) / model.dof_scale, [(p - reach["p"]) / 100.0]])))
+                reach["W"], reach["p"] = W, p
                 if p > state["pmax"]:
                     return "remote"
                 if p < 0.0:
                     return "below zero"
                 if p < 0.5 * state["pmax"]:
                     return "back below half the fold's lambda"
+                if reach["s"] >= self.arc_steps * 5 * self.arc_ds:
+                    return "arc length budget used"
                 return None
 
             st2 = solve_static(model, self.dT, float(P[-1]), W0=path.W[-1])
             if st2.converged:
                 beyond = arc_length_path(model, "lam", st2, 5 * self.arc_ds, self.arc_steps,
-                                         direction=-1.0, stop=stop2, sparse_above=0)
+                                         direction=-1.0, stop=stop2, sparse_above=0,
+                                         ds_max=2 * ARC_GROW * self.arc_ds)
         if len(path.limit_points) == 0 or not state["turned"]:
             if path.message.startswith("stopped: through") or (path.converged and P[-1] > target):
-                # Newton had trouble only: resume from the last path point
-                lam_r, W_r = float(P[-1]), path.W[-1]
-                W_r.setflags(write=False)
-                tr._add(lam_r, W_r, last.branch)
+                # Newton had trouble only: the path's states are watched, and the natural
+                # continuation resumes from the last one
+                self._watch(pts, list(zip(P[1:], path.W[1:], strict=True)), last.branch)
+                lam_r = float(P[-1])
                 self.log.append(f"arc length went on through lambda = {target:.6g} without a "
                                 f"limit point; continuing from lambda = {lam_r:.6g}")
-                if lam_r > self.lam_max:
+                if lam_r > self.lam_max or pts[-1].lam < lam_r:
                     self._close(pts, bi)
                     return "complete", ""
-                pts.append(self.ev.point(W_r, lam_r, last.branch, pts[-1]))
                 return None
             self._close(pts, bi)
             why = (f"arc-length continuation from lambda = {last.lam:.6g} failed before a limit "
@@ -558,13 +576,9 @@ class _Scanner:
         else:
             lam_f = float(P[i])
         lam_f = max(lam_f, last.lam)
-        # the path's states up to the fold are converged states of this branch: watched too
-        for j in range(1, before + 1):
-            if P[j] > pts[-1].lam + 1e-9:
-                Wj = path.W[j].copy()
-                Wj.setflags(write=False)
-                tr._add(float(P[j]), Wj, last.branch)
-                pts.append(self.ev.point(Wj, float(P[j]), last.branch, pts[-1]))
+        # the paths' states up to the fold are converged states of this branch: watched too
+        upto = list(zip(P[1:before + 1], path.W[1:before + 1], strict=True))
+        self._watch(pts, early + upto, last.branch)
         last = pts[-1]
         if not np.isfinite(self.lambda_fold):
             self.lambda_fold, self.fold_path = lam_f, path
@@ -574,6 +588,9 @@ class _Scanner:
                         f"path beyond it: {msg})")
         self._close(pts, bi)
         remote = beyond is not None and beyond.message.startswith("stopped: remote")
+        if remote:
+            reach.update(W=beyond.W[-2], p=float(beyond.p[-2]), s=0.0)
+            beyond = self._fine_remote(beyond, stop2)
         if remote and lam_f < self.lam_max:
             j = len(beyond.p) - 1
             W_r = beyond.W[j].copy()
@@ -593,6 +610,89 @@ class _Scanner:
             (float("nan"), float("nan")), True, bi,
             "no static state found beyond the fold (arc length: " + msg + ")"))
         return "complete", ""
+
+    def _watch(self, pts, states, branch):
+        """Evaluate converged path states ``[(lambda, W), ...]`` (increasing ``lambda``)
+        after ``pts[-1]`` (those up to ``lam_max``) as accepted states of ``branch``, with
+        the natural continuation's control of the margins (:meth:`_watch_to`)."""
+        for lam, W in states:
+            lam = float(lam)
+            if pts[-1].lam + 1e-9 < lam <= self.lam_max:
+                W = np.array(W)
+                W.setflags(write=False)
+                self._watch_to(pts, lam, W, branch, 0)
+
+    def _watch_to(self, pts, lam, W, branch, depth, max_depth=5):
+        """Append the state ``(lam, W)`` to ``pts``; while a margin changes by more than
+        ``margin_res`` from ``pts[-1]`` the interval is bisected first (at most
+        ``max_depth`` times, not below ``2 dlam_min``): the state at the middle by Newton
+        from the mean of the two states, kept when it stays within ``jump_tol h + half
+        their difference`` of it (the tracker's test that it is the same branch)."""
+        prev = pts[-1]
+        cur = self.ev.point(W, lam, branch, prev)
+        d = np.abs(cur.mon - prev.mon)
+        d = d[np.isfinite(d)]
+        if d.size and d.max() > self.res and depth < max_depth \
+                and lam - prev.lam > 2 * self.dlam_min and prev.branch == branch:
+            m, tr = self.model, self.tracker
+            mid, pred = 0.5 * (prev.lam + lam), 0.5 * (prev.W + W)
+            Wm = tr._newton(mid, pred)
+            if Wm is not None:
+                half = 0.5 * np.max(np.abs(m.nodal_deflection(W) - m.nodal_deflection(prev.W)))
+                err = np.max(np.abs(m.nodal_deflection(Wm) - m.nodal_deflection(pred)))
+                if err <= tr.jump_tol * m.h + half:
+                    self._watch_to(pts, mid, Wm, branch, depth + 1, max_depth)
+                    self._watch_to(pts, lam, W, branch, depth + 1, max_depth)
+                    return
+        self.tracker._add(lam, W, branch)
+        pts.append(cur)
+        self._windows(pts)
+
+    def _fine_remote(self, beyond, stop2):
+        """The last step of the path beyond a fold (onto a remote branch, past the fold's
+        ``lambda``) traced again with steps of ``5 arc_ds``, so that the remote branch's
+        first state lies close above the fold."""
+        from ..static import arc_length_path, solve_static
+
+        q = beyond.p
+        if len(q) < 3:
+            return beyond
+        st = solve_static(self.model, self.dT, float(q[-2]), W0=beyond.W[-2])
+        if not st.converged:
+            return beyond
+        fine = arc_length_path(self.model, "lam", st, 5 * self.arc_ds, self.arc_steps,
+                               toward=(beyond.W[-1], float(q[-1])), stop=stop2,
+                               sparse_above=0)
+        return fine if fine.message.startswith("stopped: remote") else beyond
+
+    def _fine_turn(self, path, state):
+        """The turn of ``path`` (a limit point in ``lambda``) traced again with shorter steps:
+        from the path state before its largest ``lambda``, steps of ``ARC_GROW / 4``, ...,
+        down to ``arc_ds`` (the last path, which ends just past the limit point, is
+        returned with the states of the coarser paths before their restart points, as
+        ``(lambda, W)``; a finer path that does not turn keeps the coarser one)."""
+        from ..static import arc_length_path, solve_static
+
+        ds = ARC_GROW * self.arc_ds
+        early = []
+        while ds > self.arc_ds * (1 + 1e-9):
+            ds = max(self.arc_ds, ds / 4)
+            i = int(np.argmax(path.p))
+            j = max(i - 1, 0)
+            st = solve_static(self.model, self.dT, float(path.p[j]), W0=path.W[j])
+            if not st.converged:
+                break
+            state["pmax"], state["turned"] = float(path.p[j]), False
+            fine = arc_length_path(self.model, "lam", st, ds, self.arc_steps,
+                                   stop=state["stop"], sparse_above=0,
+                                   toward=(path.W[j + 1], float(path.p[j + 1])))
+            if not state["turned"] or len(fine.limit_points) == 0:
+                state["turned"] = True   # keep the coarser turn (the finer path did not turn)
+                state["pmax"] = float(np.max(path.p))
+                break
+            early += list(zip(path.p[1:j + 1], path.W[1:j + 1], strict=True))
+            path = fine
+        return path, early
 
     # -- intervals of one branch
     def _close(self, pts, bi):

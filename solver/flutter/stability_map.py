@@ -82,12 +82,15 @@ def _num(v):
 
 
 def stability_map(model: PanelModel, dTs, *, lam_max: float = 1200.0, progress=None,
-                  **kwargs) -> StabilityMap:
+                  jobs: int = 1, **kwargs) -> StabilityMap:
     """:func:`stability_along_lambda` at each temperature (the ``(dT, lambda)`` plane).
 
     Each temperature's state at ``lambda = 0`` is continued from the previous one's (steps
     of at most 5 C, as :func:`solver.flutter.boundary_over_temperature` does), so the
-    postbuckled branch is kept along the sweep.
+    postbuckled branch is kept along the sweep. These states are found first (in order);
+    the scans along ``lambda`` are then independent of each other, and with ``jobs > 1``
+    run in that many forked worker processes (one BLAS thread each; the result is the same
+    and in the same order as with ``jobs = 1``; serial where ``fork`` is not available).
 
     Parameters
     ----------
@@ -97,6 +100,8 @@ def stability_map(model: PanelModel, dTs, *, lam_max: float = 1200.0, progress=N
     lam_max : float
     progress : callable, optional
         Called with the number of temperatures done.
+    jobs : int
+        Worker processes for the scans (1: in this process).
     **kwargs
         Passed to :func:`stability_along_lambda`.
 
@@ -111,25 +116,69 @@ def stability_map(model: PanelModel, dTs, *, lam_max: float = 1200.0, progress=N
         raise SmahcInputError("dT", "must be a non-empty list of finite numbers")
     if isinstance(lam_max, bool) or not np.isfinite(lam_max) or lam_max <= 0:
         raise SmahcInputError("lam_max", f"must be a positive finite number (got {lam_max!r})")
-    scans, log = [], []
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
+        raise SmahcInputError("jobs", f"must be an integer >= 1 (got {jobs!r})")
+    log, starts = [], []
     W, prev = None, 0.0
     with blas_threads(1):
-        for i, dT in enumerate(dTs):
+        for dT in dTs:
             values = np.linspace(prev, dT, max(1, int(np.ceil(abs(dT - prev) / 5.0))) + 1)
-            path = static_path(model, values, "dT", W0=W)
-            st = path.states[-1]
+            st = static_path(model, values, "dT", W0=W).states[-1]
             if st.converged:
                 W, prev = st.W, float(dT)
-                s = stability_along_lambda(model, float(dT), lam_max=lam_max, W0=st.W,
-                                           **kwargs)
-                if _is_postbuckled(model, W) and not s.postbuckled:
-                    from dataclasses import replace
-
-                    s = replace(s, postbuckled=True)
-                scans.append(s)
+                starts.append(st.W)
             else:
-                scans.append(None)
+                starts.append(None)
                 log.append(f"dT = {dT:g}: static state at lambda = 0 did not converge")
-            if progress is not None:
-                progress(i + 1)
+    todo = [i for i, w in enumerate(starts) if w is not None]
+    scans = [None] * len(dTs)
+    done = [len(dTs) - len(todo)]
+
+    def finish(i, s):
+        if _is_postbuckled(model, starts[i]) and not s.postbuckled:
+            from dataclasses import replace
+
+            s = replace(s, postbuckled=True)
+        scans[i] = s
+        done[0] += 1
+        if progress is not None:
+            progress(done[0])
+
+    ctx = _fork_context() if jobs > 1 and len(todo) > 1 else None
+    if ctx is None:
+        with blas_threads(1):
+            for i in todo:
+                finish(i, stability_along_lambda(model, float(dTs[i]), lam_max=lam_max,
+                                                 W0=starts[i], **kwargs))
+    else:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        _WORK["args"] = (model, dTs, starts, float(lam_max), kwargs)
+        try:
+            with ProcessPoolExecutor(min(int(jobs), len(todo)), mp_context=ctx) as ex:
+                futs = [ex.submit(_scan_one, i) for i in reversed(todo)]  # hardest last dT first
+                for f in as_completed(futs):
+                    finish(*f.result())
+        finally:
+            _WORK.clear()
     return StabilityMap(dTs, float(lam_max), tuple(scans), tuple(log))
+
+
+#: what the forked workers of :func:`stability_map` read (set in the parent before the fork)
+_WORK: dict = {}
+
+
+def _fork_context():
+    import multiprocessing
+
+    try:
+        return multiprocessing.get_context("fork")
+    except ValueError:
+        return None
+
+
+def _scan_one(i):
+    model, dTs, starts, lam_max, kwargs = _WORK["args"]
+    with blas_threads(1):
+        return i, stability_along_lambda(model, float(dTs[i]), lam_max=lam_max, W0=starts[i],
+                                         **kwargs)
