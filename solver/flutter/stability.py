@@ -124,6 +124,9 @@ class _Point:
     labels: np.ndarray   # mode label of each sorted eigenvalue (n_track,)
     mon: np.ndarray      # monitored margins (fixed length)
     mac: np.ndarray | None = None  # MAC with the previous point (n_track, n_track)
+    w: np.ndarray | None = None    # nodal deflection (n_nodes,), see _Scanner._w
+    Mvecs: np.ndarray | None = None  # M_b @ vecs (n_b, n_track)
+    vMv: np.ndarray | None = None    # Re(vecs^H M_b vecs) diagonal (n_track,)
 
 
 def _monitored(ind, n_modes: int) -> np.ndarray:
@@ -150,11 +153,15 @@ class _Evaluator:
         self.n_track = int(min(n_modes + 3, model.n_b))
         self.proj = None
         self.w_ref = None
+        self._W_ref = None
         self.count = {"proj": 0, "full": 0}
 
     def _basis(self, W):
         m = self.model
+        if self.proj is not None and W is self._W_ref:
+            return self.proj
         w = m.nodal_deflection(W).ravel()
+        self._W_ref = W
         if self.proj is None or np.max(np.abs(w - self.w_ref)) > 0.25 * m.h:
             self.proj = ProjectedEigs(m, W, self.dT, 0.0, self.n_basis,
                                       lin=self.tracker.linearisation(W))
@@ -195,15 +202,18 @@ class _Evaluator:
         k, phi = self.eigs(W, lam, vectors=True)
         ind = indicators(k, lam, aero_damping(self.model, lam), self.n_modes, self.im_tol)
         mac = None
+        Mphi = self.model.M_b @ phi
+        pMp = np.real(np.einsum("ij,ij->j", phi.conj(), Mphi))
         if prev is None or prev.branch != branch:
             labels = np.arange(len(k))
         else:
-            mac = _mac(prev.vecs, phi, self.model.M_b)
+            # _mac(prev.vecs, phi, M_b) with the products of both states computed once
+            mac = np.abs(prev.vecs.conj().T @ Mphi) ** 2 / np.outer(prev.vMv, pMp)
             _, col = linear_sum_assignment(-mac)
             labels = np.empty(len(k), dtype=int)
             labels[col] = prev.labels
         return _Point(float(lam), W, branch, ind, k, phi, labels, _monitored(ind, self.n_modes),
-                      mac)
+                      mac, None, Mphi, pMp)
 
 
 def _ambiguous(prev: _Point, cur: _Point, M, n_modes: int, mac_min: float,
@@ -338,6 +348,12 @@ class _Scanner:
         self._seen: set = set()
 
     # -- helpers
+    def _w(self, p):
+        """Nodal deflection of a point (computed once)."""
+        if p.w is None:
+            p.w = self.model.nodal_deflection(p.W).ravel()
+        return p.w
+
     def _stable_full(self, W, lam):
         r = self.ev.full_indicators(W, lam)
         bad = [key for key in _KEYS if r.flag(key)]
@@ -355,12 +371,12 @@ class _Scanner:
                                    "damped": p.ind.damped_margin,
                                    "divergence": p.ind.divergence_margin}[key] for p in pts])
                    for key in _KEYS}
-        from .aerostatic import _wmax_over_h
         return StabilityScan(
             self.dT, self.lam_max, tuple(sorted(self.intervals, key=lambda i: (i.start, i.kind))),
             status, failure, np.array([p.lam for p in pts]),
             np.array([bi for bi, br in enumerate(self.branches) for _ in br], dtype=int),
-            margins, kb, np.array([_wmax_over_h(self.model, p.W) for p in pts]),
+            margins, kb, np.array([self._w(p)[np.argmax(np.abs(self._w(p)))] / self.model.h
+                                   for p in pts]),
             self.lambda_fold, self.fold_path, self.tol, self.res, self.dlam_max,
             self.dlam_min, self.mac_min, self.n_modes,
             self.ev.count["proj"] + self.ev.count["full"], self.ev.count["full"],
@@ -442,7 +458,7 @@ class _Scanner:
         d = d[np.isfinite(d)]
         rm = float(d.max() / self.res) if d.size else 0.0
         m = self.model
-        dw = float(np.max(np.abs(m.nodal_deflection(cur.W) - m.nodal_deflection(prev.W)))) / m.h
+        dw = float(np.max(np.abs(self._w(cur) - self._w(prev)))) / m.h
         rw = dw / (self.dw_max * max(h, 1e-12) + 0.05)
         ratio = max(rm, rw)
         why = "margin" if rm >= rw else "deflection"
@@ -460,19 +476,22 @@ class _Scanner:
         if not (a.branch == b.branch == c.branch):
             return
         x0, x1, x2 = a.lam, b.lam, c.lam
-        Y = np.vstack([a.mon, b.mon, c.mon])
-        ok = np.all(np.isfinite(Y), axis=0) & (np.max(Y, axis=0) <= 0)
-        if not np.any(ok):
+        Y = np.array([a.mon, b.mon, c.mon])
+        ok = np.max(Y, axis=0) <= 0  # NaN compares False
+        if not ok.any():
             return
         y0, y1, y2 = Y[:, ok]
         # Newton form: y = y0 + d1 (x - x0) + d2 (x - x0)(x - x1)
         d1 = (y1 - y0) / (x1 - x0)
         d2 = ((y2 - y1) / (x2 - x1) - d1) / (x2 - x0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # y = d2 x^2 + (d1 - d2 (x0 + x1)) x + ...: vertex at -B / (2 d2)
-            xv = -(d1 - d2 * (x0 + x1)) / (2 * d2)
-            yv = y0 + d1 * (xv - x0) + d2 * (xv - x0) * (xv - x1)
-        hit = (d2 < 0) & (yv > 0) & (xv > x0) & (xv < x2) & (np.abs(xv - x1) > 1e-9)
+        neg = d2 < 0
+        if not neg.any():
+            return
+        y0, d1, d2 = y0[neg], d1[neg], d2[neg]
+        # y = d2 x^2 + (d1 - d2 (x0 + x1)) x + ...: vertex at -B / (2 d2)
+        xv = -(d1 - d2 * (x0 + x1)) / (2 * d2)
+        yv = y0 + d1 * (xv - x0) + d2 * (xv - x0) * (xv - x1)
+        hit = (yv > 0) & (xv > x0) & (xv < x2) & (np.abs(xv - x1) > 1e-9)
         todo = [float(v) for v in xv[hit]]
         for xv in sorted(set(np.round(todo, 9))):
             W = self.tracker.state(xv, c.branch)
@@ -527,14 +546,24 @@ class _Scanner:
         if state["turned"]:
             # 2. beyond it, steps 5 times longer (growing), until a remote branch rises past
             # the fold, for an arc length of at most arc_steps x 5 arc_ds
-            reach = {"W": path.W[-1], "p": float(P[-1]), "s": 0.0}
+            reach = {"W": path.W[-1], "p": float(P[-1]), "s": 0.0, "above": False}
 
             def stop2(p, W):
                 reach["s"] += float(np.linalg.norm(np.concatenate(
                     [(W - reach["W"]) / model.dof_scale, [(p - reach["p"]) / 100.0]])))
                 reach["W"], reach["p"] = W, p
                 if p > state["pmax"]:
-                    return "remote"
+                    # a branch rising past the fold is where the panel snaps to only when it
+                    # is statically stable there (no real kbar < 0): else passed by
+                    if not reach["above"]:
+                        reach["above"] = True
+                        if not self.ev.full_indicators(W, p).flag("divergence"):
+                            return "remote"
+                        self.log.append(f"path beyond the fold at lambda = {state['pmax']:.6g}:"
+                                        f" the branch it reached at lambda = {p:.6g} is "
+                                        f"statically unstable (divergent) there; passed by")
+                    return None
+                reach["above"] = False
                 if p < 0.0:
                     return "below zero"
                 if p < 0.5 * state["pmax"]:
@@ -589,7 +618,7 @@ class _Scanner:
         self._close(pts, bi)
         remote = beyond is not None and beyond.message.startswith("stopped: remote")
         if remote:
-            reach.update(W=beyond.W[-2], p=float(beyond.p[-2]), s=0.0)
+            reach.update(W=beyond.W[-2], p=float(beyond.p[-2]), s=0.0, above=False)
             beyond = self._fine_remote(beyond, stop2)
         if remote and lam_f < self.lam_max:
             j = len(beyond.p) - 1
@@ -793,6 +822,10 @@ class _Scanner:
             e_lam, e_br, e_ok = None, (float("nan"), float("nan")), True
         else:
             e_lam, e_br, _, e_ok = end
+            if e_lam <= s_lam + 1e-9:  # unstable at one state only: not an interval
+                self.log.append(f"{key}: flagged at lambda = {s_lam:.6g} only (the change "
+                                f"closes at {e_lam:.6g}): no interval")
+                return
         note = "" if start[0] != "open" else "unstable from the start of the branch"
         if end is None and self.stopped_at is not None:
             note = (note + "; " if note else "") + (f"open where the scan stopped "
