@@ -4,7 +4,9 @@ Cases:
 
 * ``map/paper-shell-1``: :func:`~solver.flutter.stability_map` of the preset mesh (8 x 8,
   bilinear membrane) at 25 temperatures (0, 5, ..., 120 C) up to ``lambda = 1200``
-  (target: 60 s on 2 cores);
+  (target: 60 s on 2 cores), in one process (``jobs = 1``, the default) and, with
+  ``--jobs 2``, also in two worker processes (``map/paper-shell-1/jobs=2``); the median of
+  ``--map-repeats`` runs;
 * ``map/paper-shell-1-bicubic`` (``--bicubic``): the same on the converged mesh
   (``nx = ny = 12``, bicubic membrane), reported (no target); ``--bicubic-dT`` restricts it
   to a few temperatures (the figure is then per temperature and extrapolated to 25);
@@ -18,8 +20,8 @@ Each case runs after a warm-up on another temperature (caches filled). The machi
 shared: the load average (``os.getloadavg``) before and after each case and the CPU count
 are reported.
 
-Run: ``python scripts/bench_stability.py [--repeats 7] [--bicubic] [--bicubic-dT 40,50]
-[--json]``.
+Run: ``python scripts/bench_stability.py [--repeats 7] [--map-repeats 1] [--jobs 2]
+[--bicubic] [--bicubic-dT 40,50] [--json]``.
 """
 
 from __future__ import annotations
@@ -44,16 +46,20 @@ def _load() -> list[float]:
     return [round(v, 2) for v in os.getloadavg()]
 
 
-def bench_map(model, dTs, lam_max=1200.0) -> dict:
+def bench_map(model, dTs, lam_max=1200.0, jobs=1, repeats=1) -> dict:
     from solver.flutter import stability_map
 
     stability_map(model, [3.0], lam_max=100.0)  # warm-up: caches
     load0 = _load()
-    t = time.perf_counter()
-    smap = stability_map(model, dTs, lam_max=lam_max)
-    wall = time.perf_counter() - t
+    walls = []
+    for _ in range(max(1, repeats)):
+        t = time.perf_counter()
+        smap = stability_map(model, dTs, lam_max=lam_max, jobs=jobs)
+        walls.append(time.perf_counter() - t)
+    wall = statistics.median(walls)
     n_int = sum(len(s.intervals) for s in smap.scans if s is not None)
-    return {"seconds": wall, "per_temperature": wall / len(dTs), "temperatures": len(dTs),
+    return {"seconds": wall, "all_seconds": walls, "jobs": jobs,
+            "per_temperature": wall / len(dTs), "temperatures": len(dTs),
             "intervals": n_int, "folds": int(np.sum(np.isfinite(smap.lambda_fold))),
             "status": [s.status if s is not None else "no_state" for s in smap.scans],
             "load_before": load0, "load_after": _load()}
@@ -87,6 +93,10 @@ def bench_point(name: str, repeats: int) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--map-repeats", type=int, default=1)
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="also run the preset map with this many worker processes")
+    ap.add_argument("--no-points", action="store_true", help="skip the flat-preset points")
     ap.add_argument("--bicubic", action="store_true")
     ap.add_argument("--bicubic-dT", default=None,
                     help="comma-separated temperatures of the bicubic map (default all 25)")
@@ -102,12 +112,17 @@ def main(argv=None) -> int:
                     "load_start": _load()}}
     dTs = np.arange(0.0, 121.0, 5.0)
     with blas_threads(1):
-        for name in ("paper-plate", "paper-smahc-plate"):
+        for name in () if args.no_points else ("paper-plate", "paper-smahc-plate"):
             out[f"point/{name}"] = bench_point(name, args.repeats)
             _say(args, f"point/{name}", out[f"point/{name}"])
         if not args.no_map:
-            out["map/paper-shell-1"] = bench_map(build_model("paper-shell-1"), dTs)
+            shell = build_model("paper-shell-1")
+            out["map/paper-shell-1"] = bench_map(shell, dTs, repeats=args.map_repeats)
             _say(args, "map/paper-shell-1", out["map/paper-shell-1"])
+            if args.jobs > 1:
+                key = f"map/paper-shell-1/jobs={args.jobs}"
+                out[key] = bench_map(shell, dTs, jobs=args.jobs, repeats=args.map_repeats)
+                _say(args, key, out[key])
         if args.bicubic:
             cfg = with_overrides(load_config("paper-shell-1"),
                                  {"mesh.nx": 12, "mesh.ny": 12, "mesh.membrane": "bicubic"})
@@ -119,7 +134,9 @@ def main(argv=None) -> int:
             _say(args, "map/paper-shell-1-bicubic", r)
     out["host"]["load_end"] = _load()
     if "map/paper-shell-1" in out:
-        out["target_map_60s"] = "met" if out["map/paper-shell-1"]["seconds"] <= 60 else "NOT MET"
+        best = min(v["seconds"] for k, v in out.items() if k.startswith("map/paper-shell-1")
+                   and "bicubic" not in k)
+        out["target_map_60s"] = "met" if best <= 60 else "NOT MET"
     out["target_point_no_slower"] = {
         k: ("met" if v["ratio_new_over_old"] <= 1.0 else "NOT MET")
         for k, v in out.items() if k.startswith("point/")}
@@ -140,7 +157,8 @@ def _say(args, name, r):
               f"new/old {r['ratio_new_over_old']:.2f} (load {r['load_before']} -> "
               f"{r['load_after']})", flush=True)
     else:
-        print(f"{name}: {r['seconds']:.1f} s for {r['temperatures']} temperatures "
+        print(f"{name}: {r['seconds']:.1f} s (median of {len(r['all_seconds'])}) for "
+              f"{r['temperatures']} temperatures "
               f"({r['per_temperature']:.2f} s each), {r['intervals']} intervals, "
               f"{r['folds']} folds (load {r['load_before']} -> {r['load_after']})", flush=True)
 

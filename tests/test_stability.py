@@ -415,3 +415,39 @@ def test_shell_fold_with_snap_through_confirmed_by_arc_length():
     assert path.message == "stopped: turned"  # the path to just past the limit point
     assert any("path beyond it: stopped: remote" in line for line in scan.log)
     assert np.any(scan.branch == 1) and scan.lam[scan.branch == 1].min() >= f.start - 1e-9
+
+
+@pytest.mark.slow
+def test_branch_beyond_a_fold_watched_where_newton_failed():
+    """paper-shell-1 (preset mesh) at dT = 70: the branch the panel snaps onto at the second
+    fold (252.09, branch 2) is steep where natural continuation fails, and the scan goes on
+    through it by arc length. Its flutter intervals must start where an independent
+    reference says: pseudo-arc-length continuation with fixed steps (ds = 0.01, at most 1.0
+    in lambda) from the branch's first state, the full dense eigenproblem at every path
+    point, starts by linear interpolation of each margin between path points. Both starts
+    within 0.5 (the former driver, which evaluated only the ends of such an arc-length
+    stretch, put them at 267.2 and 267.5; the reference has 256.6)."""
+    m = build_model("paper-shell-1")
+    scan = stability_along_lambda(m, 70.0, lam_max=275.0)
+    on2 = np.flatnonzero(scan.branch == 2)
+    assert on2.size, scan.log
+    j0 = on2[0]
+    start = solve_static(m, 70.0, float(scan.lam[j0]), W0=scan.states[j0])
+    assert start.converged
+    path = arc_length_path(m, "lam", start, 0.01, 5000, p_stop=275.0)
+    assert path.converged and len(path.limit_points) == 0, path.message
+    ref = {}
+    prev = None
+    for lam, W in zip(path.p, path.W, strict=True):
+        k = aeroelastic_eigs(m, W, 70.0, lam, method="dense")
+        ind = indicators(k[:9], lam, aero_damping(m, lam), 6)
+        cur = {key: ind.margin(key) for key in ("coalescence", "damped")}
+        for key, v in cur.items():
+            if prev is not None and key not in ref and prev[1][key] <= 0 < v:
+                lo, flo = prev[0], prev[1][key]
+                ref[key] = float(lo - flo * (lam - lo) / (v - flo))
+        prev = (lam, cur)
+    assert set(ref) == {"coalescence", "damped"}, ref
+    for key, s in ref.items():
+        got = [i for i in scan.intervals if i.branch == 2 and i.criterion == key]
+        assert got and abs(got[0].start - s) <= 0.5, (key, s, got)
