@@ -46,16 +46,24 @@ Algorithm
 3. **Failures of the continuation.** The converged states the tracker found before a
    failure are all evaluated (the last one before the failure included). A flat panel
    whose buckled branch rejoins the flat state takes the flat state when it is stable
-   there. Otherwise arc-length continuation starts from the last converged state: its
-   states up to the largest ``lambda`` are evaluated as well, and a limit
-   point in ``lambda`` is a fold (``lambda_fold``: the vertex of the parabola through the
-   three path points around the largest ``lambda``); a path that goes on in ``lambda``
-   without turning (Newton only had trouble) resumes the natural continuation; a
-   corrector failure ends the scan with ``static_failure`` (the only case of
-   ``"static_not_converged"``). Beyond a fold the path is followed (at most ``arc_steps``
-   steps, 5 times longer than up to the fold) until it rises past ``lambda_fold`` again (a
-   remote branch), or goes back below ``lambda_fold / 2`` or ``0`` (no remote branch looked
-   for further).
+   there. Otherwise arc-length continuation starts from the last converged state, with
+   steps that double (from ``arc_ds`` up to ``ARC_GROW arc_ds``) while the corrector
+   converges in a few iterations. Where the path turns back in ``lambda`` the turn is
+   traced again from the state before it with steps 4 times shorter, down to ``arc_ds``,
+   and a limit point in ``lambda`` is a fold (``lambda_fold``: the vertex of the parabola
+   through the three finest path points around the largest ``lambda``). The path's
+   states before the fold, and all of them when the path goes on in ``lambda`` without
+   turning (Newton only had trouble; the natural continuation then resumes from its last
+   state), are evaluated as accepted states, with the margin control of step 1: where a
+   margin changes by more than ``margin_res`` between two of them the interval is
+   bisected (Newton from the mean of the two states) up to 5 times. A corrector failure
+   ends the scan with ``static_failure`` (the only case of ``"static_not_converged"``).
+   Beyond a fold the path is followed (steps from ``5 arc_ds``, growing, over an arc length
+   of at most ``arc_steps x 5 arc_ds``) until it rises past ``lambda_fold`` again on a
+   branch that is statically stable there (no real ``kbar < 0``; a remote branch, the
+   state the panel snaps onto, its last step traced again with steps of ``5 arc_ds``), or
+   goes back below ``lambda_fold / 2`` or ``0`` (no remote branch looked for further). An
+   interval that closes where it opens (one flagged state) is logged, not reported.
 4. **Interval ends.** Every sign change of a criterion's margin between consecutive
    evaluated states is shrunk on the projected problem (Illinois method, to ``tol / 2``)
    and verified on the full condensed problem (dense ``eig`` for ``n_b <= 400``), the end
