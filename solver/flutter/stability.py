@@ -354,6 +354,7 @@ class _Scanner:
         self.lambda_fold = float("nan")
         self.stopped_at = None
         self._seen: set = set()
+        self._checked: dict = {}
 
     # -- helpers
     def _w(self, p):
@@ -453,8 +454,12 @@ class _Scanner:
     def _stop_early(self, pts):
         if not self.stop_after or len(pts) < 2:
             return False
-        ind = pts[-1].ind
-        self._seen.update(key for key in self.stop_after if ind.flag(key) or ind.divergent)
+        # every point accepted since the last check (arc-length stretches add several at once)
+        # but the branch's first
+        i0 = max(1, self._checked.get(id(pts), 1))
+        for p in pts[i0:]:
+            self._seen.update(key for key in self.stop_after if p.ind.flag(key) or p.ind.divergent)
+        self._checked[id(pts)] = len(pts)
         if len(self._seen) == len(self.stop_after):
             self.stopped_at = pts[-1].lam
             return True
@@ -522,13 +527,35 @@ class _Scanner:
         last = pts[-1]
         self.log.append(f"lambda = {target:.6g}: natural continuation failed (last state at "
                         f"lambda = {last.lam:.6g}); arc-length continuation from there")
-        from ..static import arc_length_path, solve_static
+        from ..static import solve_static
 
         start = solve_static(model, self.dT, last.lam, W0=last.W)
         if not start.converged:
             self._close(pts, bi)
             return "static_not_converged", (f"the last state (lambda = {last.lam:.6g}) did not "
                                             f"re-converge for arc length ({start.status})")
+        n0, m0, ok0 = len(pts), len(tr.points), tr.last_ok
+        out = self._arc(pts, target, bi, last, start, fine=False)
+        if out is _REDO:
+            # a real eigenvalue went negative between the states of the growing steps: a
+            # limit point may have been stepped over; the stretch is traced again with steps
+            # of arc_ds
+            del pts[n0:]
+            del tr.points[m0:]
+            tr.last_ok = ok0
+            self.log.append(f"lambda = {last.lam:.6g}: a state between the arc-length steps is "
+                            f"divergent (real kbar < 0): traced again with steps of arc_ds")
+            out = self._arc(pts, target, bi, last, start, fine=True)
+        return out
+
+    def _arc(self, pts, target, bi, last, start, fine):
+        """Arc length from ``start`` (the last converged state ``last``) after a failure of
+        the natural continuation at ``target``: growing steps (``fine`` False) or steps of
+        ``arc_ds``; returns ``_REDO`` when growing steps may have stepped over a limit point."""
+        from ..static import arc_length_path, solve_static
+
+        tr, model = self.tracker, self.model
+        n0 = len(pts)
         state = {"pmax": last.lam, "turned": False}
 
         def stop(p, W):
@@ -545,9 +572,9 @@ class _Scanner:
         # 1. up to just past the limit point: steps that grow where the corrector converges
         # fast (up to ARC_GROW arc_ds); a turn is then located again with steps of arc_ds
         path = arc_length_path(model, "lam", start, self.arc_ds, self.arc_steps, stop=stop,
-                               sparse_above=0, ds_max=ARC_GROW * self.arc_ds)
+                               sparse_above=0, ds_max=None if fine else ARC_GROW * self.arc_ds)
         early = []  # states before the turn of the coarser paths
-        if state["turned"]:
+        if state["turned"] and not fine:
             path, early = self._fine_turn(path, state)
         P = path.p
         beyond = None
@@ -590,6 +617,8 @@ class _Scanner:
                 # Newton had trouble only: the path's states are watched, and the natural
                 # continuation resumes from the last one
                 self._watch(pts, list(zip(P[1:], path.W[1:], strict=True)), last.branch)
+                if not fine and _divergent_after(pts, n0):
+                    return _REDO
                 lam_r = float(P[-1])
                 self.log.append(f"arc length went on through lambda = {target:.6g} without a "
                                 f"limit point; continuing from lambda = {lam_r:.6g}")
@@ -616,6 +645,8 @@ class _Scanner:
         # the paths' states up to the fold are converged states of this branch: watched too
         upto = list(zip(P[1:before + 1], path.W[1:before + 1], strict=True))
         self._watch(pts, early + upto, last.branch)
+        if not fine and _divergent_after(pts, n0):
+            return _REDO
         last = pts[-1]
         if not np.isfinite(self.lambda_fold):
             self.lambda_fold, self.fold_path = lam_f, path
@@ -842,6 +873,16 @@ class _Scanner:
                                                 tuple(map(float, s_br)),
                                                 tuple(map(float, e_br)), bool(s_ok and e_ok),
                                                 bi, note, sorted_pair))
+
+
+#: what :meth:`_Scanner._arc` returns when the stretch must be traced again with fine steps
+_REDO = object()
+
+
+def _divergent_after(pts, n0) -> bool:
+    """A point of ``pts[n0:]`` has a real ``kbar < 0`` (the static tangent lost definiteness
+    there: between two folds, or on a branch that is divergent)."""
+    return any(p.ind.flag("divergence") for p in pts[n0:])
 
 
 def _labelled(labels, idx):
