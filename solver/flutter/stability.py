@@ -56,7 +56,10 @@ Algorithm
    turning (Newton only had trouble; the natural continuation then resumes from its last
    state), are evaluated as accepted states, with the margin control of step 1: where a
    margin changes by more than ``margin_res`` between two of them the interval is
-   bisected (Newton from the mean of the two states) up to 5 times. A corrector failure
+   bisected (Newton from the mean of the two states) up to 5 times. Where one of these
+   states has a real ``kbar < 0`` (the static tangent lost definiteness: the growing steps
+   may have stepped over a pair of limit points) the stretch is traced again with steps of
+   ``arc_ds``, as before the step control. A corrector failure
    ends the scan with ``static_failure`` (the only case of ``"static_not_converged"``).
    Beyond a fold the path is followed (steps from ``5 arc_ds``, growing, over an arc length
    of at most ``arc_steps x 5 arc_ds``) until it rises past ``lambda_fold`` again on a
