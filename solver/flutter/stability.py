@@ -46,16 +46,27 @@ Algorithm
 3. **Failures of the continuation.** The converged states the tracker found before a
    failure are all evaluated (the last one before the failure included). A flat panel
    whose buckled branch rejoins the flat state takes the flat state when it is stable
-   there. Otherwise arc-length continuation starts from the last converged state: its
-   states up to the largest ``lambda`` are evaluated as well, and a limit
-   point in ``lambda`` is a fold (``lambda_fold``: the vertex of the parabola through the
-   three path points around the largest ``lambda``); a path that goes on in ``lambda``
-   without turning (Newton only had trouble) resumes the natural continuation; a
-   corrector failure ends the scan with ``static_failure`` (the only case of
-   ``"static_not_converged"``). Beyond a fold the path is followed (at most ``arc_steps``
-   steps, 5 times longer than up to the fold) until it rises past ``lambda_fold`` again (a
-   remote branch), or goes back below ``lambda_fold / 2`` or ``0`` (no remote branch looked
-   for further).
+   there. Otherwise arc-length continuation starts from the last converged state, with
+   steps that double (from ``arc_ds`` up to ``ARC_GROW arc_ds``) while the corrector
+   converges in a few iterations. Where the path turns back in ``lambda`` the turn is
+   traced again from the state before it with steps 4 times shorter, down to ``arc_ds``,
+   and a limit point in ``lambda`` is a fold (``lambda_fold``: the vertex of the parabola
+   through the three finest path points around the largest ``lambda``). The path's
+   states before the fold, and all of them when the path goes on in ``lambda`` without
+   turning (Newton only had trouble; the natural continuation then resumes from its last
+   state), are evaluated as accepted states, with the margin control of step 1: where a
+   margin changes by more than ``margin_res`` between two of them the interval is
+   bisected (Newton from the mean of the two states) up to 5 times. Where one of these
+   states has a real ``kbar < 0`` (the static tangent lost definiteness: the growing steps
+   may have stepped over a pair of limit points) the stretch is traced again with steps of
+   ``arc_ds``, as before the step control. A corrector failure
+   ends the scan with ``static_failure`` (the only case of ``"static_not_converged"``).
+   Beyond a fold the path is followed (steps from ``5 arc_ds``, growing, over an arc length
+   of at most ``arc_steps x 5 arc_ds``) until it rises past ``lambda_fold`` again on a
+   branch that is statically stable there (no real ``kbar < 0``; a remote branch, the
+   state the panel snaps onto, its last step traced again with steps of ``5 arc_ds``), or
+   goes back below ``lambda_fold / 2`` or ``0`` (no remote branch looked for further). An
+   interval that closes where it opens (one flagged state) is logged, not reported.
 4. **Interval ends.** Every sign change of a criterion's margin between consecutive
    evaluated states is shrunk on the projected problem (Illinois method, to ``tol / 2``)
    and verified on the full condensed problem (dense ``eig`` for ``n_b <= 400``), the end
@@ -106,6 +117,11 @@ from .criteria import _KEYS, CRITERIA, indicators
 from .intervals import StabilityInterval, StabilityScan
 from .roots import _bracket_from, _interp_root, _shrink
 
+#: largest arc-length step of the continuation at a failure, in units of ``arc_ds`` (the
+#: steps grow where the corrector converges fast; a limit point is traced again with steps
+#: of ``arc_ds``)
+ARC_GROW = 16
+
 
 # ----------------------------------------------------------------------------- points
 @dataclass
@@ -119,6 +135,9 @@ class _Point:
     labels: np.ndarray   # mode label of each sorted eigenvalue (n_track,)
     mon: np.ndarray      # monitored margins (fixed length)
     mac: np.ndarray | None = None  # MAC with the previous point (n_track, n_track)
+    w: np.ndarray | None = None    # nodal deflection (n_nodes,), see _Scanner._w
+    Mvecs: np.ndarray | None = None  # M_b @ vecs (n_b, n_track)
+    vMv: np.ndarray | None = None    # Re(vecs^H M_b vecs) diagonal (n_track,)
 
 
 def _monitored(ind, n_modes: int) -> np.ndarray:
@@ -145,11 +164,15 @@ class _Evaluator:
         self.n_track = int(min(n_modes + 3, model.n_b))
         self.proj = None
         self.w_ref = None
+        self._W_ref = None
         self.count = {"proj": 0, "full": 0}
 
     def _basis(self, W):
         m = self.model
+        if self.proj is not None and W is self._W_ref:
+            return self.proj
         w = m.nodal_deflection(W).ravel()
+        self._W_ref = W
         if self.proj is None or np.max(np.abs(w - self.w_ref)) > 0.25 * m.h:
             self.proj = ProjectedEigs(m, W, self.dT, 0.0, self.n_basis,
                                       lin=self.tracker.linearisation(W))
@@ -190,15 +213,18 @@ class _Evaluator:
         k, phi = self.eigs(W, lam, vectors=True)
         ind = indicators(k, lam, aero_damping(self.model, lam), self.n_modes, self.im_tol)
         mac = None
+        Mphi = self.model.M_b @ phi
+        pMp = np.real(np.einsum("ij,ij->j", phi.conj(), Mphi))
         if prev is None or prev.branch != branch:
             labels = np.arange(len(k))
         else:
-            mac = _mac(prev.vecs, phi, self.model.M_b)
+            # _mac(prev.vecs, phi, M_b) with the products of both states computed once
+            mac = np.abs(prev.vecs.conj().T @ Mphi) ** 2 / np.outer(prev.vMv, pMp)
             _, col = linear_sum_assignment(-mac)
             labels = np.empty(len(k), dtype=int)
             labels[col] = prev.labels
         return _Point(float(lam), W, branch, ind, k, phi, labels, _monitored(ind, self.n_modes),
-                      mac)
+                      mac, None, Mphi, pMp)
 
 
 def _ambiguous(prev: _Point, cur: _Point, M, n_modes: int, mac_min: float,
@@ -331,8 +357,15 @@ class _Scanner:
         self.lambda_fold = float("nan")
         self.stopped_at = None
         self._seen: set = set()
+        self._checked: dict = {}
 
     # -- helpers
+    def _w(self, p):
+        """Nodal deflection of a point (computed once)."""
+        if p.w is None:
+            p.w = self.model.nodal_deflection(p.W).ravel()
+        return p.w
+
     def _stable_full(self, W, lam):
         r = self.ev.full_indicators(W, lam)
         bad = [key for key in _KEYS if r.flag(key)]
@@ -350,12 +383,12 @@ class _Scanner:
                                    "damped": p.ind.damped_margin,
                                    "divergence": p.ind.divergence_margin}[key] for p in pts])
                    for key in _KEYS}
-        from .aerostatic import _wmax_over_h
         return StabilityScan(
             self.dT, self.lam_max, tuple(sorted(self.intervals, key=lambda i: (i.start, i.kind))),
             status, failure, np.array([p.lam for p in pts]),
             np.array([bi for bi, br in enumerate(self.branches) for _ in br], dtype=int),
-            margins, kb, np.array([_wmax_over_h(self.model, p.W) for p in pts]),
+            margins, kb, np.array([self._w(p)[np.argmax(np.abs(self._w(p)))] / self.model.h
+                                   for p in pts]),
             self.lambda_fold, self.fold_path, self.tol, self.res, self.dlam_max,
             self.dlam_min, self.mac_min, self.n_modes,
             self.ev.count["proj"] + self.ev.count["full"], self.ev.count["full"],
@@ -424,8 +457,12 @@ class _Scanner:
     def _stop_early(self, pts):
         if not self.stop_after or len(pts) < 2:
             return False
-        ind = pts[-1].ind
-        self._seen.update(key for key in self.stop_after if ind.flag(key) or ind.divergent)
+        # every point accepted since the last check (arc-length stretches add several at once)
+        # but the branch's first
+        i0 = max(1, self._checked.get(id(pts), 1))
+        for p in pts[i0:]:
+            self._seen.update(key for key in self.stop_after if p.ind.flag(key) or p.ind.divergent)
+        self._checked[id(pts)] = len(pts)
         if len(self._seen) == len(self.stop_after):
             self.stopped_at = pts[-1].lam
             return True
@@ -437,7 +474,7 @@ class _Scanner:
         d = d[np.isfinite(d)]
         rm = float(d.max() / self.res) if d.size else 0.0
         m = self.model
-        dw = float(np.max(np.abs(m.nodal_deflection(cur.W) - m.nodal_deflection(prev.W)))) / m.h
+        dw = float(np.max(np.abs(self._w(cur) - self._w(prev)))) / m.h
         rw = dw / (self.dw_max * max(h, 1e-12) + 0.05)
         ratio = max(rm, rw)
         why = "margin" if rm >= rw else "deflection"
@@ -455,19 +492,22 @@ class _Scanner:
         if not (a.branch == b.branch == c.branch):
             return
         x0, x1, x2 = a.lam, b.lam, c.lam
-        Y = np.vstack([a.mon, b.mon, c.mon])
-        ok = np.all(np.isfinite(Y), axis=0) & (np.max(Y, axis=0) <= 0)
-        if not np.any(ok):
+        Y = np.array([a.mon, b.mon, c.mon])
+        ok = np.max(Y, axis=0) <= 0  # NaN compares False
+        if not ok.any():
             return
         y0, y1, y2 = Y[:, ok]
         # Newton form: y = y0 + d1 (x - x0) + d2 (x - x0)(x - x1)
         d1 = (y1 - y0) / (x1 - x0)
         d2 = ((y2 - y1) / (x2 - x1) - d1) / (x2 - x0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # y = d2 x^2 + (d1 - d2 (x0 + x1)) x + ...: vertex at -B / (2 d2)
-            xv = -(d1 - d2 * (x0 + x1)) / (2 * d2)
-            yv = y0 + d1 * (xv - x0) + d2 * (xv - x0) * (xv - x1)
-        hit = (d2 < 0) & (yv > 0) & (xv > x0) & (xv < x2) & (np.abs(xv - x1) > 1e-9)
+        neg = d2 < 0
+        if not neg.any():
+            return
+        y0, d1, d2 = y0[neg], d1[neg], d2[neg]
+        # y = d2 x^2 + (d1 - d2 (x0 + x1)) x + ...: vertex at -B / (2 d2)
+        xv = -(d1 - d2 * (x0 + x1)) / (2 * d2)
+        yv = y0 + d1 * (xv - x0) + d2 * (xv - x0) * (xv - x1)
+        hit = (yv > 0) & (xv > x0) & (xv < x2) & (np.abs(xv - x1) > 1e-9)
         todo = [float(v) for v in xv[hit]]
         for xv in sorted(set(np.round(todo, 9))):
             W = self.tracker.state(xv, c.branch)
@@ -490,13 +530,35 @@ class _Scanner:
         last = pts[-1]
         self.log.append(f"lambda = {target:.6g}: natural continuation failed (last state at "
                         f"lambda = {last.lam:.6g}); arc-length continuation from there")
-        from ..static import arc_length_path, solve_static
+        from ..static import solve_static
 
         start = solve_static(model, self.dT, last.lam, W0=last.W)
         if not start.converged:
             self._close(pts, bi)
             return "static_not_converged", (f"the last state (lambda = {last.lam:.6g}) did not "
                                             f"re-converge for arc length ({start.status})")
+        n0, m0, ok0 = len(pts), len(tr.points), tr.last_ok
+        out = self._arc(pts, target, bi, last, start, fine=False)
+        if out is _REDO:
+            # a real eigenvalue went negative between the states of the growing steps: a
+            # limit point may have been stepped over; the stretch is traced again with steps
+            # of arc_ds
+            del pts[n0:]
+            del tr.points[m0:]
+            tr.last_ok = ok0
+            self.log.append(f"lambda = {last.lam:.6g}: a state between the arc-length steps is "
+                            f"divergent (real kbar < 0): traced again with steps of arc_ds")
+            out = self._arc(pts, target, bi, last, start, fine=True)
+        return out
+
+    def _arc(self, pts, target, bi, last, start, fine):
+        """Arc length from ``start`` (the last converged state ``last``) after a failure of
+        the natural continuation at ``target``: growing steps (``fine`` False) or steps of
+        ``arc_ds``; returns ``_REDO`` when growing steps may have stepped over a limit point."""
+        from ..static import arc_length_path, solve_static
+
+        tr, model = self.tracker, self.model
+        n0 = len(pts)
         state = {"pmax": last.lam, "turned": False}
 
         def stop(p, W):
@@ -509,38 +571,63 @@ class _Scanner:
                 return "turned"
             return None
 
-        # 1. small steps up to just past the limit point (where the fold is located)
+        state["stop"] = stop  # reused (with state reset) by _fine_turn
+        # 1. up to just past the limit point: steps that grow where the corrector converges
+        # fast (up to ARC_GROW arc_ds); a turn is then located again with steps of arc_ds
         path = arc_length_path(model, "lam", start, self.arc_ds, self.arc_steps, stop=stop,
-                               sparse_above=0)
+                               sparse_above=0, ds_max=None if fine else ARC_GROW * self.arc_ds)
+        early = []  # states before the turn of the coarser paths
+        if state["turned"] and not fine:
+            path, early = self._fine_turn(path, state)
         P = path.p
         beyond = None
         if state["turned"]:
-            # 2. beyond it, steps 5 times longer, until a remote branch rises past the fold
+            # 2. beyond it, steps 5 times longer (growing), until a remote branch rises past
+            # the fold, for an arc length of at most arc_steps x 5 arc_ds
+            reach = {"W": path.W[-1], "p": float(P[-1]), "s": 0.0, "above": False}
+
             def stop2(p, W):
+                reach["s"] += float(np.linalg.norm(np.concatenate(
+                    [(W - reach["W"]) / model.dof_scale, [(p - reach["p"]) / 100.0]])))
+                reach["W"], reach["p"] = W, p
                 if p > state["pmax"]:
-                    return "remote"
+                    # a branch rising past the fold is where the panel snaps to only when it
+                    # is statically stable there (no real kbar < 0): else passed by
+                    if not reach["above"]:
+                        reach["above"] = True
+                        if not self.ev.full_indicators(W, p).flag("divergence"):
+                            return "remote"
+                        self.log.append(f"path beyond the fold at lambda = {state['pmax']:.6g}:"
+                                        f" the branch it reached at lambda = {p:.6g} is "
+                                        f"statically unstable (divergent) there; passed by")
+                    return None
+                reach["above"] = False
                 if p < 0.0:
                     return "below zero"
                 if p < 0.5 * state["pmax"]:
                     return "back below half the fold's lambda"
+                if reach["s"] >= self.arc_steps * 5 * self.arc_ds:
+                    return "arc length budget used"
                 return None
 
             st2 = solve_static(model, self.dT, float(P[-1]), W0=path.W[-1])
             if st2.converged:
                 beyond = arc_length_path(model, "lam", st2, 5 * self.arc_ds, self.arc_steps,
-                                         direction=-1.0, stop=stop2, sparse_above=0)
+                                         direction=-1.0, stop=stop2, sparse_above=0,
+                                         ds_max=2 * ARC_GROW * self.arc_ds)
         if len(path.limit_points) == 0 or not state["turned"]:
             if path.message.startswith("stopped: through") or (path.converged and P[-1] > target):
-                # Newton had trouble only: resume from the last path point
-                lam_r, W_r = float(P[-1]), path.W[-1]
-                W_r.setflags(write=False)
-                tr._add(lam_r, W_r, last.branch)
+                # Newton had trouble only: the path's states are watched, and the natural
+                # continuation resumes from the last one
+                self._watch(pts, list(zip(P[1:], path.W[1:], strict=True)), last.branch)
+                if not fine and _divergent_after(pts, n0):
+                    return _REDO
+                lam_r = float(P[-1])
                 self.log.append(f"arc length went on through lambda = {target:.6g} without a "
                                 f"limit point; continuing from lambda = {lam_r:.6g}")
-                if lam_r > self.lam_max:
+                if lam_r > self.lam_max or pts[-1].lam < lam_r:
                     self._close(pts, bi)
                     return "complete", ""
-                pts.append(self.ev.point(W_r, lam_r, last.branch, pts[-1]))
                 return None
             self._close(pts, bi)
             why = (f"arc-length continuation from lambda = {last.lam:.6g} failed before a limit "
@@ -558,13 +645,11 @@ class _Scanner:
         else:
             lam_f = float(P[i])
         lam_f = max(lam_f, last.lam)
-        # the path's states up to the fold are converged states of this branch: watched too
-        for j in range(1, before + 1):
-            if P[j] > pts[-1].lam + 1e-9:
-                Wj = path.W[j].copy()
-                Wj.setflags(write=False)
-                tr._add(float(P[j]), Wj, last.branch)
-                pts.append(self.ev.point(Wj, float(P[j]), last.branch, pts[-1]))
+        # the paths' states up to the fold are converged states of this branch: watched too
+        upto = list(zip(P[1:before + 1], path.W[1:before + 1], strict=True))
+        self._watch(pts, early + upto, last.branch)
+        if not fine and _divergent_after(pts, n0):
+            return _REDO
         last = pts[-1]
         if not np.isfinite(self.lambda_fold):
             self.lambda_fold, self.fold_path = lam_f, path
@@ -574,6 +659,9 @@ class _Scanner:
                         f"path beyond it: {msg})")
         self._close(pts, bi)
         remote = beyond is not None and beyond.message.startswith("stopped: remote")
+        if remote:
+            reach.update(W=beyond.W[-2], p=float(beyond.p[-2]), s=0.0, above=False)
+            beyond = self._fine_remote(beyond, stop2)
         if remote and lam_f < self.lam_max:
             j = len(beyond.p) - 1
             W_r = beyond.W[j].copy()
@@ -593,6 +681,89 @@ class _Scanner:
             (float("nan"), float("nan")), True, bi,
             "no static state found beyond the fold (arc length: " + msg + ")"))
         return "complete", ""
+
+    def _watch(self, pts, states, branch):
+        """Evaluate converged path states ``[(lambda, W), ...]`` (increasing ``lambda``)
+        after ``pts[-1]`` (those up to ``lam_max``) as accepted states of ``branch``, with
+        the natural continuation's control of the margins (:meth:`_watch_to`)."""
+        for lam, W in states:
+            lam = float(lam)
+            if pts[-1].lam + 1e-9 < lam <= self.lam_max:
+                W = np.array(W)
+                W.setflags(write=False)
+                self._watch_to(pts, lam, W, branch, 0)
+
+    def _watch_to(self, pts, lam, W, branch, depth, max_depth=5):
+        """Append the state ``(lam, W)`` to ``pts``; while a margin changes by more than
+        ``margin_res`` from ``pts[-1]`` the interval is bisected first (at most
+        ``max_depth`` times, not below ``2 dlam_min``): the state at the middle by Newton
+        from the mean of the two states, kept when it stays within ``jump_tol h + half
+        their difference`` of it (the tracker's test that it is the same branch)."""
+        prev = pts[-1]
+        cur = self.ev.point(W, lam, branch, prev)
+        d = np.abs(cur.mon - prev.mon)
+        d = d[np.isfinite(d)]
+        if d.size and d.max() > self.res and depth < max_depth \
+                and lam - prev.lam > 2 * self.dlam_min and prev.branch == branch:
+            m, tr = self.model, self.tracker
+            mid, pred = 0.5 * (prev.lam + lam), 0.5 * (prev.W + W)
+            Wm = tr._newton(mid, pred)
+            if Wm is not None:
+                half = 0.5 * np.max(np.abs(m.nodal_deflection(W) - m.nodal_deflection(prev.W)))
+                err = np.max(np.abs(m.nodal_deflection(Wm) - m.nodal_deflection(pred)))
+                if err <= tr.jump_tol * m.h + half:
+                    self._watch_to(pts, mid, Wm, branch, depth + 1, max_depth)
+                    self._watch_to(pts, lam, W, branch, depth + 1, max_depth)
+                    return
+        self.tracker._add(lam, W, branch)
+        pts.append(cur)
+        self._windows(pts)
+
+    def _fine_remote(self, beyond, stop2):
+        """The last step of the path beyond a fold (onto a remote branch, past the fold's
+        ``lambda``) traced again with steps of ``5 arc_ds``, so that the remote branch's
+        first state lies close above the fold."""
+        from ..static import arc_length_path, solve_static
+
+        q = beyond.p
+        if len(q) < 3:
+            return beyond
+        st = solve_static(self.model, self.dT, float(q[-2]), W0=beyond.W[-2])
+        if not st.converged:
+            return beyond
+        fine = arc_length_path(self.model, "lam", st, 5 * self.arc_ds, self.arc_steps,
+                               toward=(beyond.W[-1], float(q[-1])), stop=stop2,
+                               sparse_above=0)
+        return fine if fine.message.startswith("stopped: remote") else beyond
+
+    def _fine_turn(self, path, state):
+        """The turn of ``path`` (a limit point in ``lambda``) traced again with shorter steps:
+        from the path state before its largest ``lambda``, steps of ``ARC_GROW / 4``, ...,
+        down to ``arc_ds`` (the last path, which ends just past the limit point, is
+        returned with the states of the coarser paths before their restart points, as
+        ``(lambda, W)``; a finer path that does not turn keeps the coarser one)."""
+        from ..static import arc_length_path, solve_static
+
+        ds = ARC_GROW * self.arc_ds
+        early = []
+        while ds > self.arc_ds * (1 + 1e-9):
+            ds = max(self.arc_ds, ds / 4)
+            i = int(np.argmax(path.p))
+            j = max(i - 1, 0)
+            st = solve_static(self.model, self.dT, float(path.p[j]), W0=path.W[j])
+            if not st.converged:
+                break
+            state["pmax"], state["turned"] = float(path.p[j]), False
+            fine = arc_length_path(self.model, "lam", st, ds, self.arc_steps,
+                                   stop=state["stop"], sparse_above=0,
+                                   toward=(path.W[j + 1], float(path.p[j + 1])))
+            if not state["turned"] or len(fine.limit_points) == 0:
+                state["turned"] = True   # keep the coarser turn (the finer path did not turn)
+                state["pmax"] = float(np.max(path.p))
+                break
+            early += list(zip(path.p[1:j + 1], path.W[1:j + 1], strict=True))
+            path = fine
+        return path, early
 
     # -- intervals of one branch
     def _close(self, pts, bi):
@@ -693,6 +864,10 @@ class _Scanner:
             e_lam, e_br, e_ok = None, (float("nan"), float("nan")), True
         else:
             e_lam, e_br, _, e_ok = end
+            if e_lam <= s_lam + 1e-9:  # unstable at one state only: not an interval
+                self.log.append(f"{key}: flagged at lambda = {s_lam:.6g} only (the change "
+                                f"closes at {e_lam:.6g}): no interval")
+                return
         note = "" if start[0] != "open" else "unstable from the start of the branch"
         if end is None and self.stopped_at is not None:
             note = (note + "; " if note else "") + (f"open where the scan stopped "
@@ -701,6 +876,16 @@ class _Scanner:
                                                 tuple(map(float, s_br)),
                                                 tuple(map(float, e_br)), bool(s_ok and e_ok),
                                                 bi, note, sorted_pair))
+
+
+#: what :meth:`_Scanner._arc` returns when the stretch must be traced again with fine steps
+_REDO = object()
+
+
+def _divergent_after(pts, n0) -> bool:
+    """A point of ``pts[n0:]`` has a real ``kbar < 0`` (the static tangent lost definiteness
+    there: between two folds, or on a branch that is divergent)."""
+    return any(p.ind.flag("divergence") for p in pts[n0:])
 
 
 def _labelled(labels, idx):
