@@ -340,7 +340,9 @@ def evaluate_bound(*, episodes: int = 20, seed: int | None = None, env_kwargs=No
     dict or None
         None if the environment's scenario is not a random piecewise one. Otherwise, over
         the episodes the oracle can keep safe (``feasible_episodes``; a weak randomised
-        panel may leave none): the mean ``heating_energy`` (deg C s),
+        panel may leave none) and some causal controller could (not
+        ``causally_infeasible_episodes``: the bound is infinite there, some continuation
+        the past allows is out of reach already): the mean ``heating_energy`` (deg C s),
         ``heating_over_oracle`` (mean of the per-episode ratios), its normal 95 % interval
         ``heating_over_oracle_ci95``, the 2.5-97.5 percentiles
         ``heating_over_oracle_range95``, ``oracle_heating_energy`` (mean); and
@@ -390,13 +392,14 @@ def evaluate_bound(*, episodes: int = 20, seed: int | None = None, env_kwargs=No
     h = np.array([r["heating_energy"] for r in rows])
     o = np.array([r["oracle_heating_energy"] for r in rows])
     feasible = np.isfinite(o)
-    ok = feasible & (o > 0)
+    ok = feasible & np.isfinite(h) & (o > 0)
     r = h[ok] / o[ok]
     half = 1.96 * float(r.std(ddof=1)) / math.sqrt(r.size) if r.size > 1 else math.nan
     m = float(r.mean()) if r.size else math.nan
     mean = (lambda a: float(a.mean()) if a.size else math.nan)  # noqa: E731
-    return {"heating_energy": mean(h[feasible]), "oracle_heating_energy": mean(o[feasible]),
+    return {"heating_energy": mean(h[ok]), "oracle_heating_energy": mean(o[ok]),
             "feasible_episodes": int(feasible.sum()),
+            "causally_infeasible_episodes": int((feasible & ~np.isfinite(h)).sum()),
             "heating_over_oracle": m, "heating_over_oracle_ci95": [m - half, m + half],
             "heating_over_oracle_range95": ([float(v) for v in np.percentile(r, [2.5, 97.5])]
                                             if r.size else [math.nan, math.nan]),
