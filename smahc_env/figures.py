@@ -12,19 +12,35 @@ the aerostatic postbuckled branch ended), ``v`` at the end of the aerostatic bra
 (``lambda_static_limit``) where no stable static state exists beyond it, ``x`` on the axis
 where the static state at ``lambda = 0`` did not converge, ``s`` at a divergence boundary.
 Points without a boundary are never drawn as numbers.
+
+When the stability maps of Figs. 10-11 are present (``map_<series>_<mesh>``:
+:mod:`smahc_env.reproduce.maps`), ``fig10.png`` and ``fig11.png`` are drawn from them
+(:func:`map_figure`): one row per series, one column per mesh (the paper's preset mesh and
+the converged 12 x 12 bicubic one side by side), the regions of each map in the style of
+Dowell's stability diagrams (:func:`smahc_env.stability_plot.draw_stability_map`), the first
+instability under the paper's coalescence criterion as a line, the preset mesh's
+``flutter_boundary`` points (the rows' series, on their finer temperature grid) and the
+values the paper's text gives (:data:`smahc_env.reproduce.maps.PAPER_MARKS`) overlaid; the
+boundary plots above are then ``fig10-boundaries.png`` and ``fig11-boundaries.png``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from smahc_env.plots import save_figure
 
 __all__ = ["fig04", "fig05", "fig06", "fig07", "fig08", "fig09", "fig10", "fig11",
-           "write_figures"]
+           "map_figure", "write_figures"]
+
+FIG10_SERIES = ("fig10_plate", "fig10_smahc3", "fig10_smahc5")
+FIG11_SERIES = ("fig11_shell1", "fig11_shell3", "fig11_smahc_shell1", "fig11_smahc_shell3")
+#: column order of the map figures (other meshes follow, sorted)
+MESH_ORDER = ("preset", "converged")
 
 
 def _plt():
@@ -185,6 +201,107 @@ def fig11(path, series: Mapping[str, Mapping]) -> Path:
     return _boundaries(path, "Fig. 11: clamped composite and SMAHC shells (coalescence)", series)
 
 
+def _meshes(data: Mapping, series) -> list[str]:
+    found = {v["mesh"] for k, v in data.items() if k.startswith("map_") and isinstance(v, Mapping)
+             and v.get("series") in series}
+    return [m for m in MESH_ORDER if m in found] + sorted(found - set(MESH_ORDER))
+
+
+def _map_panel(ax, m: Mapping | None, boundary: Mapping | None, marks, title: str,
+               lam_max: float, xlim: tuple[float, float]) -> list:
+    from smahc_env.stability_plot import draw_stability_map
+
+    ax.set_title(title, fontsize=8)
+    ax.grid(alpha=0.2)
+    handles: list = []
+    if m is None or not m["dT"]:
+        ax.text(0.5, 0.5, "not computed at this level\n(smahc reproduce without --quick)",
+                ha="center", va="center", transform=ax.transAxes, fontsize=8, color="0.4")
+    else:
+        missing = [st in ("static_not_converged", "error") and not ivs
+                   for st, ivs in zip(m["status"], m["intervals"], strict=True)]
+        handles = draw_stability_map(ax, _a(m["dT"]), m["intervals"], lam_max,
+                                     lambda_cr=m["lambda_cr_coalescence"],
+                                     criterion="coalescence", missing=missing, legend=False,
+                                     width=_width(m["dT"]))
+    if boundary is not None:
+        (h,) = ax.plot(_a(boundary["dT"]), _a(boundary["lambda_cr"]), ".", color="k", ms=3,
+                       label="lambda_cr of flutter_boundary (the rows' series, preset mesh)")
+        handles.append(h)
+    for kind, t, lam, text in marks:
+        if kind == "dT":
+            h = ax.axvline(t, color="#1f77b4", ls=":", lw=1.2, label=text)
+        else:
+            (h,) = ax.plot([t], [lam], "*", color="#1f77b4", ms=11, mec="k", label=text,
+                           clip_on=False, zorder=5)
+        handles.append(h)
+    ax.set_xlim(*xlim)
+    ax.set_ylim(0, lam_max)
+    return handles
+
+
+def _width(dT) -> float:
+    d = np.diff(np.sort(_a(dT)))
+    return float(np.min(d[d > 0])) if np.any(d > 0) else 10.0
+
+
+def map_figure(path, title: str, data: Mapping[str, Mapping], series) -> Path:
+    """Figs. 10-11 from the stability maps: rows = series, columns = meshes.
+
+    Parameters
+    ----------
+    path : str or Path
+    title : str
+    data : Mapping
+        The run's data: the maps ``map_<series>_<mesh>``
+        (:func:`smahc_env.reproduce.maps.merge_maps` layout) and the boundary series
+        ``<series>`` (overlaid on the preset mesh's panel).
+    series : sequence of str
+        Series names (e.g. :data:`FIG10_SERIES`); one row each where a map exists.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    from smahc_env.reproduce.maps import PAPER_MARKS, map_key
+
+    plt = _plt()
+    meshes = _meshes(data, series) or ["preset"]
+    rows = [k for k in series if any(map_key(k, mk) in data for mk in meshes)]
+    tops = [data[map_key(k, mk)]["lam_max"] for k in rows for mk in meshes
+            if map_key(k, mk) in data and data[map_key(k, mk)]["lam_max"] is not None]
+    lam_max = float(max(tops)) if tops else 1200.0
+    fig, axes = plt.subplots(len(rows), len(meshes),
+                             figsize=(5.2 * len(meshes), 2.7 * len(rows) + 1.3),
+                             squeeze=False, sharey=True)
+    handles: dict[str, Any] = {}
+    for r, k in enumerate(rows):
+        present = [data[map_key(k, mk)] for mk in meshes if map_key(k, mk) in data]
+        label = present[0]["label"]
+        marks = PAPER_MARKS.get(k, ())
+        xs = [x for m in present for x in _a(m["dT"])] + [t for _, t, _, _ in marks]
+        if k in data:
+            xs += list(_a(data[k]["dT"]))
+        half = 0.5 * min(_width(m["dT"]) for m in present)
+        xlim = (min(xs) - half, max(xs) + half)
+        for c, mk in enumerate(meshes):
+            m = data.get(map_key(k, mk))
+            n = len(m["dT"]) if m is not None else 0
+            ttl = (f"{label}: {m['title'] if m is not None else mk}"
+                   + (f", {n} temperature{'s' if n != 1 else ''}" if n else ""))
+            bnd = data.get(k) if mk == "preset" else None
+            for h in _map_panel(axes[r, c], m, bnd, marks, ttl, lam_max, xlim):
+                handles.setdefault(h.get_label(), h)
+            axes[r, c].set_xlabel(r"$\Delta T$ (C)" if r == len(rows) - 1 else "")
+            if c == 0:
+                axes[r, c].set_ylabel(r"$\lambda$")
+    fig.suptitle(title, fontsize=10)
+    fig.legend(handles=list(handles.values()), loc="lower center", ncol=3, fontsize=7,
+               frameon=False)
+    fig.tight_layout(rect=(0, 1.1 / (2.7 * len(rows) + 1.3), 1, 1))
+    return save_figure(fig, path)
+
+
 def write_figures(outdir, data: Mapping[str, Mapping]) -> list[Path]:
     """Draw every figure whose series are in ``data``; returns the paths written."""
     out = Path(outdir)
@@ -201,13 +318,17 @@ def write_figures(outdir, data: Mapping[str, Mapping]) -> list[Path]:
         paths.append(fig08(out / "fig08.png", data["fig7"]))
     if "fig9" in data and data["fig9"].get("lam"):
         paths.append(fig09(out / "fig09.png", data["fig9"]))
-    s10 = {data[k]["label"]: data[k] for k in ("fig10_plate", "fig10_smahc3", "fig10_smahc5")
-           if k in data}
-    if s10:
-        paths.append(fig10(out / "fig10.png", s10))
-    s11 = {data[k]["label"]: data[k] for k in ("fig11_shell1", "fig11_shell3",
-                                               "fig11_smahc_shell1", "fig11_smahc_shell3")
-           if k in data}
-    if s11:
-        paths.append(fig11(out / "fig11.png", s11))
+    for num, keys, draw in ((10, FIG10_SERIES, fig10), (11, FIG11_SERIES, fig11)):
+        lines = {data[k]["label"]: data[k] for k in keys if k in data}
+        maps = _meshes(data, keys)
+        name = f"fig{num}.png"
+        if maps:
+            what = ("clamped composite and SMAHC plates" if num == 10
+                    else "clamped composite and SMAHC shells")
+            paths.append(map_figure(out / name, f"Fig. {num}: stability maps of the {what} "
+                                    "(every interval along lambda; line: first instability, "
+                                    "coalescence)", data, keys))
+            name = f"fig{num}-boundaries.png"
+        if lines:
+            paths.append(draw(out / name, lines))
     return paths

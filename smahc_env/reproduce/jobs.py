@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,13 @@ from smahc_env.reproduce.classical import (  # noqa: F401
     classical_modes,
     newmark_energy_drift,
     refinement_study,
+)
+from smahc_env.reproduce.maps import (  # map_point is resolved by name in _run_job
+    map_key,
+    map_point,  # noqa: F401
+    merge_maps,
+    part_name,
+    part_units,
 )
 from smahc_env.reproduce.paper import (
     centreline_deflections,
@@ -51,6 +58,7 @@ class _Job:
     func: str
     kwargs: dict
     units: int = 1
+    meta: dict | None = field(default=None)  # a map temperature: what merge_maps needs
 
 
 _P = "preset"
@@ -121,6 +129,7 @@ def plan_jobs(settings: ReproduceSettings, stages: Sequence[str]) -> list[_Job]:
                 jobs.append(_Job(name, stage, "_boundary_job",
                                  {"spec": spec, "dTs": dts, "label": label, "flutter_kw": fk},
                                  units=len(dts)))
+                jobs += _map_jobs(s, stage, name, spec, label)
     if "shell563" in want:
         fk563 = {k: v for k, v in fk.items() if k != "criterion"}
         jobs.append(_Job("shell563", "shell563", "_shell563_job",
@@ -129,6 +138,25 @@ def plan_jobs(settings: ReproduceSettings, stages: Sequence[str]) -> list[_Job]:
                           "bilinear_meshes": s.shell563_bilinear_meshes,
                           "flutter_kw": fk563}, units=4))
     return jobs
+
+
+def _map_jobs(s: ReproduceSettings, stage: str, series: str, spec: dict, label: str
+              ) -> list[_Job]:
+    """One job per temperature of each map of ``series`` (issue 20; Figs. 10-11)."""
+    out = []
+    for mesh in s.map_meshes:
+        dts = mesh.dT_plate if series == "fig10_plate" else mesh.dT
+        over = [list(o) for o in mesh.overrides]
+        for t in dts:
+            out.append(_Job(part_name(series, mesh.key, t), stage, "map_point",
+                            {"spec": spec, "overrides": over, "dT": float(t),
+                             "lam_max": s.map_lam_max, "n_modes": s.n_modes, "tol": s.tol,
+                             "dlam_max": s.map_dlam_max, "cache": s.map_cache},
+                            units=part_units(mesh.overrides),
+                            meta={"series": series, "mesh": mesh.key, "dT": float(t),
+                                  "label": label, "title": mesh.title, "spec": spec,
+                                  "overrides": over}))
+    return out
 
 
 def _static_job(spec, dTs, label):
@@ -284,6 +312,17 @@ def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = N
     stage_of = {j.name: j.stage for j in jobs}
     errors = {k: v for k, v in data.items() if isinstance(v, dict) and "error" in v}
     good = {k: v for k, v in data.items() if k not in errors}
-    failed = {stage_of[k]: f"{k}: {v['error']}" for k, v in errors.items()}
+    # a map temperature that raised is an "error" temperature of its map, not of the rows
+    failed = {stage_of[k]: f"{k}: {v['error']}" for k, v in errors.items()
+              if not k.startswith("map/")}
+    parts = [dict(j.meta, name=j.name) for j in jobs if j.meta is not None]
+    if parts:
+        maps = merge_maps(parts, good, errors)
+        for p in parts:
+            good.pop(p["name"], None)
+            tm = timings.pop(p["name"], 0.0)
+            mk = map_key(p["series"], p["mesh"])
+            timings[mk] = timings.get(mk, 0.0) + tm
+        good.update(maps)
     rows = evaluate_rows(good, stages, failed)
     return ReproduceResult(settings, stages, good, tuple(rows), timings, errors)

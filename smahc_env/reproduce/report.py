@@ -4,9 +4,9 @@ Contract
 --------
 :func:`report_markdown` turns a :class:`~smahc_env.reproduce.settings.ReproduceResult` into
 Markdown: every target row with value, tolerance, computed value and outcome, then the 563
-table, the flutter boundaries of Figs. 10-11 (with every unstable interval), the Fig. 6
-crossovers, the Figs. 7-8 peaks, the certified-ROM family, the jobs that raised and the
-timings.
+table, the flutter boundaries of Figs. 10-11 (with every unstable interval), every interval
+of every stability map of Figs. 10-11 (each series on each mesh), the Fig. 6 crossovers,
+the Figs. 7-8 peaks, the certified-ROM family, the jobs that raised and the timings.
 
 Why a module of its own: the report is text formatting only; it reads the result and
 computes nothing.
@@ -50,14 +50,51 @@ def _interval_lines(d: Mapping, keys: Sequence[str]) -> list[str]:
             continue
         lines += ["", f"- {ser['label']}:"]
         for t, row in zip(ser["dT"], ivs, strict=False):
-            txt = "; ".join(
-                f"{i['kind']}{'/' + i['criterion'] if i.get('criterion') else ''} "
-                f"[{_f(i['start']):.1f}, "
-                f"{'open' if i.get('end') is None else format(_f(i['end']), '.1f')}]"
-                + (f" pair {tuple(i['pair'])}" if i.get("pair") else "")
-                + (f" (branch {i['branch']})" if i.get("branch") else "")
-                for i in row) or "none"
+            txt = "; ".join(_iv_text(i) for i in row) or "none"
             lines.append(f"  - dT = {float(t):g}: {txt}")
+    return lines
+
+
+def _iv_text(i: Mapping) -> str:
+    end = "open" if i.get("end") is None else format(_f(i["end"]), ".1f")
+    return (f"{i['kind']}{'/' + i['criterion'] if i.get('criterion') else ''} "
+            f"[{_f(i['start']):.1f}, {end}]"
+            + (f" pair {tuple(i['pair'])}" if i.get("pair") else "")
+            + (f" (branch {i['branch']})" if i.get("branch") else ""))
+
+
+def _map_lines(d: Mapping) -> list[str]:
+    """Every interval of every stability map of Figs. 10-11, both meshes (issue 20)."""
+    from smahc_env.reproduce.maps import map_seconds
+
+    keys = [k for k in d if k.startswith("map_") and isinstance(d[k], Mapping)
+            and "intervals" in d[k]]
+    if not keys:
+        return []
+    order = {"preset": 0, "converged": 1}
+    keys.sort(key=lambda k: (d[k]["series"], order.get(d[k]["mesh"], 2), d[k]["mesh"]))
+    lines = ["", "## Stability maps (Figs. 10-11)", "",
+             "`solver.flutter.stability_map` at each temperature: every interval of lambda in "
+             "[0, lam_max] where the aerostatic state is unstable (flutter under each "
+             "criterion, fold, divergence; `open`: still unstable at lam_max, or no state "
+             "found beyond a fold; `pair`: mode labels tracked by MAC; `branch`: the static "
+             "branch after a snap-through). `fig10.png` and `fig11.png` draw them, the "
+             "preset mesh beside the converged one."]
+    for k in keys:
+        m = d[k]
+        n = len(m["dT"])
+        cached = sum(bool(c) for c in m.get("cached") or [])
+        lines += ["", f"### {m['label']}: {m['title']}", "",
+                  f"{n} temperature{'s' if n != 1 else ''}, lambda <= {_f(m['lam_max']):g}, "
+                  f"{m.get('dofs')} DOFs, {map_seconds(m):.0f} s of computation"
+                  + (f" ({cached} read from the cache)" if cached else "") + ".", "",
+                  "| dT (C) | intervals (kind/criterion [start, end] pair) | status |",
+                  "|---|---|---|"]
+        for t, ivs, st, why in zip(m["dT"], m["intervals"], m["status"],
+                                   m.get("static_failure") or [""] * n, strict=True):
+            txt = "; ".join(_iv_text(i) for i in ivs) or "stable"
+            stt = st if st == "complete" or not why else f"{st}: {why}"
+            lines.append(f"| {float(t):g} | {_cell(txt)} | {_cell(stt)} |")
     return lines
 
 
@@ -152,6 +189,7 @@ def report_markdown(result: ReproduceResult) -> str:
                       "unstable (flutter under each criterion, fold, divergence; `open`: "
                       "still unstable where the scan stopped), up to the first boundaries "
                       "of both criteria (`smahc stability-map` scans to lam_max)."] + more
+    lines += _map_lines(d)
     f6 = d.get("fig6")
     if f6:
         lines += ["", "## SMAHC static crossovers (Fig. 6)", "",

@@ -22,11 +22,42 @@ def _grid(start: float, stop: float, step: float) -> tuple[float, ...]:
 
 
 @dataclass(frozen=True)
+class MapMesh:
+    """One mesh (one column) of the stability maps of Figs. 10-11.
+
+    Attributes
+    ----------
+    key : str
+        ``"preset"`` (the paper's 8 x 8 mesh, bilinear membrane) or ``"converged"``; part of
+        the series names (``map_<series>_<key>``).
+    title : str
+        Column title of the figures and the report.
+    overrides : tuple of (str, object)
+        Dotted-key overrides on top of each series' spec (empty: the preset as it is).
+    dT_plate, dT : tuple of float
+        Temperatures of the map (C): composite plate, and every other series (empty: this
+        mesh is not mapped at this level).
+    """
+
+    key: str
+    title: str
+    overrides: tuple = ()
+    dT_plate: tuple[float, ...] = ()
+    dT: tuple[float, ...] = ()
+
+
+#: the converged mesh of the maps (the ``shell-563`` row converges there, issue 20's case)
+CONVERGED_OVERRIDES = (("mesh.nx", 12), ("mesh.ny", 12), ("mesh.membrane", "bicubic"))
+
+
+@dataclass(frozen=True)
 class ReproduceSettings:
     """Grids and solver options of a reproduction run.
 
-    Use :meth:`quick` (coarse grids, the README's main job: about 2 minutes on 2 cores) or
-    :meth:`full`. Every field is recorded in ``results.json``.
+    Use :meth:`quick` (coarse grids, the README's main job: about 2 minutes on 2 cores; the
+    maps of Figs. 10-11 on the preset meshes only, at 3 temperatures) or :meth:`full` (the
+    maps on the preset meshes every 5-10 C and on the converged 12 x 12 bicubic meshes at
+    5-6 temperatures, kept in the cache). Every field is recorded in ``results.json``.
 
     Attributes
     ----------
@@ -60,6 +91,13 @@ class ReproduceSettings:
     refine_tol : float
         Bisection tolerance of the refinement study's ``lambda_cr``.
     newmark_steps_per_period, newmark_periods : int
+    map_meshes : tuple of MapMesh
+        The meshes of the stability maps of Figs. 10-11 (:func:`solver.flutter.stability_map`
+        at each temperature, every interval up to ``map_lam_max``), side by side.
+    map_lam_max, map_dlam_max : float
+        End of the maps' scans and their largest step in ``lambda``.
+    map_cache : bool
+        Keep each map temperature on disk (:mod:`smahc_env.reproduce.maps`) and reuse it.
     jobs : int
         Worker processes (1: in this process).
     """
@@ -86,6 +124,10 @@ class ReproduceSettings:
     refine_tol: float = 1e-3
     newmark_steps_per_period: int = 64
     newmark_periods: int = 1000
+    map_meshes: tuple = ()
+    map_lam_max: float = 1200.0
+    map_dlam_max: float = 25.0
+    map_cache: bool = False
     jobs: int = 1
 
     @classmethod
@@ -94,6 +136,10 @@ class ReproduceSettings:
         return cls(level="quick", dT_fig4=_grid(0, 100, 10), dT_fig5=_grid(0, 100, 10),
                    dT_fig6=_grid(0, 200, 10), dT_plate=_grid(0, 80, 10),
                    dT_boundary=_grid(0, 200, 10), n_lambda_fig7=5, n_lambda_fig9=40,
+                   map_meshes=(MapMesh("preset", "preset mesh (8 x 8, bilinear membrane)",
+                                       dT_plate=(0.0, 40.0, 80.0), dT=(0.0, 100.0, 200.0)),
+                               MapMesh("converged", "converged mesh (12 x 12, bicubic)",
+                                       CONVERGED_OVERRIDES)),
                    jobs=jobs)
 
     @classmethod
@@ -103,7 +149,13 @@ class ReproduceSettings:
                    dT_fig6=_grid(0, 200, 5), dT_plate=_grid(0, 150, 2.5),
                    dT_boundary=_grid(0, 200, 5), n_lambda_fig7=7, n_lambda_fig9=80,
                    shell563_min_meshes=3, shell563_bilinear_meshes=(12, 16),
-                   refine_flutter_meshes=(4, 6, 8, 12), jobs=jobs)
+                   refine_flutter_meshes=(4, 6, 8, 12),
+                   map_meshes=(MapMesh("preset", "preset mesh (8 x 8, bilinear membrane)",
+                                       dT_plate=_grid(0, 100, 5), dT=_grid(0, 200, 10)),
+                               MapMesh("converged", "converged mesh (12 x 12, bicubic)",
+                                       CONVERGED_OVERRIDES, dT_plate=_grid(0, 80, 20),
+                                       dT=_grid(0, 200, 50))),
+                   map_cache=True, jobs=jobs)
 
     def to_dict(self) -> dict:
         from dataclasses import asdict
