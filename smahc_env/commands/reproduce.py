@@ -3,11 +3,16 @@
 ``smahc reproduce [--out DIR] [--quick] [--jobs N] [--json]``
     Computes the paper's Figs. 4-11 and every row of the validation targets with the
     reproduction (:mod:`smahc_env.reproduce`) and writes, atomically, under ``DIR`` (default
-    ``./smahc-reproduce``): ``fig04.png`` ... ``fig11.png``, ``results.json`` (every computed
+    ``./smahc-reproduce``): ``fig04.png`` ... ``fig11.png`` (Figs. 10-11 drawn from stability
+    maps, the preset mesh beside the converged 12 x 12 bicubic one; their boundary lines in
+    ``fig10-boundaries.png``, ``fig11-boundaries.png``), ``results.json`` (every computed
     series, the settings, the rows and the timings) and ``report.md`` (a table of every
     target row: computed value, tolerance, outcome, and one line of explanation where it
-    fails or differs). ``--quick`` uses coarse grids (about 2 minutes on 2 cores with the
-    default ``--jobs 2``); the full run takes longer (the report states its wall time).
+    fails or differs; every interval of every map). ``--quick`` uses coarse grids (about 2
+    minutes on 2 cores with the default ``--jobs 2``; the maps on the preset meshes only, at
+    3 temperatures); the full run takes longer (the report states its wall time; the
+    converged maps take minutes per temperature and are kept in the cache,
+    ``$SMAHC_CACHE_DIR``).
     A progress bar goes to stderr (quiet when stderr is not a terminal). With ``--json``:
     one object with the paths, the outcome counts and the rows.
 

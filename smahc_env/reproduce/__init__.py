@@ -25,6 +25,9 @@ Modules, by stage
     Figs. 7-9, the 563 row and the Fig. 6 crossover.
 :mod:`~smahc_env.reproduce.trends`
     The trend checks (``check_*``).
+:mod:`~smahc_env.reproduce.maps`
+    The stability maps of Figs. 10-11 (every interval over ``(dT, lambda)``, the preset and
+    the converged meshes), one job per temperature, merged; their cache.
 :mod:`~smahc_env.reproduce.rows`
     :func:`evaluate_rows`.
 :mod:`~smahc_env.reproduce.jobs`
@@ -73,7 +76,7 @@ from smahc_env.reproduce.paper import (
 )
 from smahc_env.reproduce.report import report_markdown
 from smahc_env.reproduce.rows import evaluate_rows
-from smahc_env.reproduce.settings import ReproduceResult, ReproduceSettings
+from smahc_env.reproduce.settings import MapMesh, ReproduceResult, ReproduceSettings
 from smahc_env.reproduce.targets import (
     STAGES,
     TARGETS,
@@ -98,6 +101,7 @@ __all__ = [
     "RowResult",
     "ReproduceSettings",
     "ReproduceResult",
+    "MapMesh",
     "ISOTROPIC",
     "isotropic_config",
     "centreline_deflections",

@@ -142,20 +142,25 @@ def plan_jobs(settings: ReproduceSettings, stages: Sequence[str]) -> list[_Job]:
 
 def _map_jobs(s: ReproduceSettings, stage: str, series: str, spec: dict, label: str
               ) -> list[_Job]:
-    """One job per temperature of each map of ``series`` (issue 20; Figs. 10-11)."""
+    """One job per temperature of each map of ``series`` (issue 20; Figs. 10-11).
+
+    A mesh without temperatures at this level gets a placeholder job (``func`` None, never
+    run) so that its map is reported as not computed.
+    """
     out = []
     for mesh in s.map_meshes:
         dts = mesh.dT_plate if series == "fig10_plate" else mesh.dT
         over = [list(o) for o in mesh.overrides]
+        meta = {"series": series, "mesh": mesh.key, "label": label, "title": mesh.title,
+                "spec": spec, "overrides": over}
+        if not dts:
+            out.append(_Job(map_key(series, mesh.key), stage, "", {}, 0, meta))
         for t in dts:
             out.append(_Job(part_name(series, mesh.key, t), stage, "map_point",
                             {"spec": spec, "overrides": over, "dT": float(t),
                              "lam_max": s.map_lam_max, "n_modes": s.n_modes, "tol": s.tol,
                              "dlam_max": s.map_dlam_max, "cache": s.map_cache},
-                            units=part_units(mesh.overrides),
-                            meta={"series": series, "mesh": mesh.key, "dT": float(t),
-                                  "label": label, "title": mesh.title, "spec": spec,
-                                  "overrides": over}))
+                            units=part_units(mesh.overrides), meta={**meta, "dT": float(t)}))
     return out
 
 
@@ -281,7 +286,8 @@ def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = N
     is recorded in ``errors`` and its rows are ``"error"``; the other jobs complete.
     """
     stages = normalise_stages(only)
-    jobs = plan_jobs(settings, stages)
+    planned = plan_jobs(settings, stages)
+    jobs = [j for j in planned if j.func]  # without the placeholders of maps not computed
     data: dict[str, Any] = {}
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -315,14 +321,13 @@ def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = N
     # a map temperature that raised is an "error" temperature of its map, not of the rows
     failed = {stage_of[k]: f"{k}: {v['error']}" for k, v in errors.items()
               if not k.startswith("map/")}
-    parts = [dict(j.meta, name=j.name) for j in jobs if j.meta is not None]
+    parts = [dict(j.meta, name=j.name) for j in planned if j.meta is not None]
     if parts:
         maps = merge_maps(parts, good, errors)
-        for p in parts:
+        for p in (p for p in parts if "dT" in p):
             good.pop(p["name"], None)
-            tm = timings.pop(p["name"], 0.0)
             mk = map_key(p["series"], p["mesh"])
-            timings[mk] = timings.get(mk, 0.0) + tm
+            timings[mk] = timings.get(mk, 0.0) + timings.pop(p["name"], 0.0)
         good.update(maps)
     rows = evaluate_rows(good, stages, failed)
     return ReproduceResult(settings, stages, good, tuple(rows), timings, errors)

@@ -185,7 +185,8 @@ def merge_maps(parts: Sequence[Mapping], data: Mapping[str, Any],
     ----------
     parts : sequence of Mapping
         One per job: ``name`` (:func:`part_name`), ``series``, ``mesh``, ``dT``,
-        ``label``, ``title`` (the mesh's), ``overrides``, ``spec``.
+        ``label``, ``title`` (the mesh's), ``overrides``, ``spec``; without ``dT``: a map
+        with no temperature at this level (empty, reported as not computed).
     data : Mapping
         Job name -> output (:func:`map_point`) of the jobs that completed.
     errors : Mapping
@@ -205,8 +206,8 @@ def merge_maps(parts: Sequence[Mapping], data: Mapping[str, Any],
         groups.setdefault(map_key(p["series"], p["mesh"]), []).append(p)
     out: dict[str, dict] = {}
     for key, ps in groups.items():
-        ps = sorted(ps, key=lambda p: float(p["dT"]))
         first = ps[0]
+        ps = sorted((p for p in ps if "dT" in p), key=lambda p: float(p["dT"]))
         m: dict[str, Any] = {"series": first["series"], "mesh": first["mesh"],
                              "label": first["label"], "title": first["title"],
                              "config": first["spec"], "overrides": list(first["overrides"]),

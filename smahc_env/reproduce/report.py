@@ -83,6 +83,10 @@ def _map_lines(d: Mapping) -> list[str]:
     for k in keys:
         m = d[k]
         n = len(m["dT"])
+        if not n:
+            lines += ["", f"### {m['label']}: {m['title']}", "",
+                      "Not computed at this level (the full run maps it)."]
+            continue
         cached = sum(bool(c) for c in m.get("cached") or [])
         lines += ["", f"### {m['label']}: {m['title']}", "",
                   f"{n} temperature{'s' if n != 1 else ''}, lambda <= {_f(m['lam_max']):g}, "
@@ -92,7 +96,8 @@ def _map_lines(d: Mapping) -> list[str]:
                   "|---|---|---|"]
         for t, ivs, st, why in zip(m["dT"], m["intervals"], m["status"],
                                    m.get("static_failure") or [""] * n, strict=True):
-            txt = "; ".join(_iv_text(i) for i in ivs) or "stable"
+            txt = "; ".join(_iv_text(i) for i in ivs) or {
+                "error": "not computed", "complete": "none (stable up to lam_max)"}.get(st, "none")
             stt = st if st == "complete" or not why else f"{st}: {why}"
             lines.append(f"| {float(t):g} | {_cell(txt)} | {_cell(stt)} |")
     return lines
