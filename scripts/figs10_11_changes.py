@@ -32,6 +32,7 @@ def _series(settings, scan: str) -> dict:
     """Every Figs. 10-11 boundary series with ``flutter_boundary(scan=scan)``."""
     import solver.flutter as F
     from smahc_env.reproduce.jobs import _FIG10, _FIG11
+    from solver.io import dumps_json, to_jsonable
     from solver.series import boundary_series
 
     real = F.flutter_boundary
@@ -42,18 +43,14 @@ def _series(settings, scan: str) -> dict:
         for name, (spec, label) in {**_FIG10, **_FIG11}.items():
             dts = settings.dT_plate if name == "fig10_plate" else settings.dT_boundary
             t0 = time.perf_counter()
-            out[name] = json.loads(json.dumps(
+            out[name] = json.loads(dumps_json(to_jsonable(
                 boundary_series(spec, dts, label=label, spec=spec,
-                                **settings.flutter_kw).to_dict(), default=_nan))
+                                **settings.flutter_kw).to_dict())))
             print(f"{scan}: {name} {time.perf_counter() - t0:.1f} s", file=sys.stderr,
                   flush=True)
     finally:
         F.flutter_boundary = real
     return out
-
-
-def _nan(v):
-    return None if isinstance(v, float) and not math.isfinite(v) else float(v)
 
 
 def _f(v) -> float:
@@ -98,13 +95,21 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--now", default=None, help="results.json of a reproduce --quick run")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--before", default=None,
+                    help="JSON file of the former driver's series (read if it exists, else "
+                         "computed and written)")
     args = ap.parse_args(argv)
     from smahc_env.reproduce import ReproduceSettings
     from solver.flutter_kernels import blas_threads
 
     s = ReproduceSettings.quick()
     with blas_threads(1):
-        before = _series(s, "grid")
+        if args.before and Path(args.before).exists():
+            before = json.loads(Path(args.before).read_text())
+        else:
+            before = _series(s, "grid")
+            if args.before:
+                Path(args.before).write_text(json.dumps(before))
         if args.now:
             data = json.loads(Path(args.now).read_text())["series"]
             now = {k: data[k] for k in before}

@@ -144,8 +144,8 @@ def _map_jobs(s: ReproduceSettings, stage: str, series: str, spec: dict, label: 
               ) -> list[_Job]:
     """One job per temperature of each map of ``series`` (issue 20; Figs. 10-11).
 
-    A mesh without temperatures at this level gets a placeholder job (``func`` None, never
-    run) so that its map is reported as not computed.
+    A mesh without temperatures at this level gets a placeholder job (``func`` empty,
+    never run, no progress units) so that its map is reported as not computed.
     """
     out = []
     for mesh in s.map_meshes:
@@ -284,6 +284,11 @@ def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = N
     at 1 (:func:`limit_blas_threads`); otherwise in a ``spawn`` process pool (the caller's
     main module must be import-safe: ``if __name__ == "__main__":``). A job that raises
     is recorded in ``errors`` and its rows are ``"error"``; the other jobs complete.
+
+    The per-temperature jobs of the stability maps of Figs. 10-11 are merged into one series
+    per map (:func:`smahc_env.reproduce.maps.merge_maps`: ``map_<series>_<mesh>``, timings
+    summed); a temperature whose job raised is an ``"error"`` temperature of its map (listed
+    in ``errors``), which does not make the rows of its stage ``"error"``.
     """
     stages = normalise_stages(only)
     planned = plan_jobs(settings, stages)
