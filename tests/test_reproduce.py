@@ -194,8 +194,9 @@ def test_reproduce_pipeline_subset(tmp_path, capsys, shared_dir):
 
 @pytest.mark.slow
 def test_reproduce_quick_full_run(tmp_path, capsys):
-    """The README's main job, `smahc reproduce --quick` (2 processes, about 25-40 s):
-    every row is evaluated, all eight figures are written, and the classical rows pass
+    """The README's main job, `smahc reproduce --quick` (2 processes; 2-4 minutes on 2
+    shared cores since issue 20's driver): every row is evaluated, all eight figures are
+    written (Figs. 10-11 from the stability maps), and the classical rows pass
     their published values and tolerances (targets.md: exact SS frequencies, Leissa,
     closed-form buckling, Timoshenko & Gere 5.30, Dowell 512.6, ~850, Hedgepeth 343.3,
     O(h^4) refinement, Newmark energy < 1e-6); the paper's buckling temperatures pass
@@ -217,6 +218,15 @@ def test_reproduce_quick_full_run(tmp_path, capsys):
     s563 = res["series"]["shell563"]
     assert s563["converged"]
     assert s563["paper"]["lambda_cr"] > s563["lambda_converged"]
+    # Figs. 10-11 from the stability maps: the preset meshes at 3 temperatures, the converged
+    # meshes not computed at this level; every interval of every map in the report
+    maps = {k: v for k, v in res["series"].items() if k.startswith("map_")}
+    assert len(maps) == 14
+    for k, m in maps.items():
+        assert len(m["dT"]) == (3 if m["mesh"] == "preset" else 0), k
+    report = (out / "report.md").read_text()
+    assert "## Stability maps (Figs. 10-11)" in report
+    assert (out / "fig10-boundaries.png").exists() and (out / "fig11-boundaries.png").exists()
 
 
 def test_a_job_that_raises_is_reported_not_returned_as_numbers(monkeypatch):

@@ -140,13 +140,14 @@ def test_a_map_temperature_that_raises_is_an_error_temperature(monkeypatch):
 
 def test_map_cache_is_reused_and_validated(tmp_path):
     """With ``cache=True`` a map temperature is written once and read back (same content,
-    ``cached`` True); a file whose content no longer matches its checksum is recomputed and
+    ``cached`` True; the directory is created); a file whose content no longer matches its checksum is recomputed and
     overwritten; the key changes with the temperature and the mesh."""
     kw = {"lam_max": 800.0, "n_modes": 4, "tol": 0.1, "dlam_max": 25.0, "cache": True,
-          "cache_directory": tmp_path}
+          "cache_directory": tmp_path / "new" / "dir"}  # created on first write
+    cdir = kw["cache_directory"]
     spec = {"preset": "paper-plate"}
     a = M.map_point(spec, SMALL, 0.0, **kw)
-    files = list(tmp_path.glob("stability-scan-*.json"))
+    files = list(cdir.glob("stability-scan-*.json"))
     assert not a["cached"] and len(files) == 1
     b = M.map_point(spec, SMALL, 0.0, **kw)
     assert b["cached"] and b["intervals"] == a["intervals"]
@@ -157,4 +158,4 @@ def test_map_cache_is_reused_and_validated(tmp_path):
     assert not c["cached"] and c["intervals"] == a["intervals"]
     assert M.map_point(spec, SMALL, 0.0, **{**kw, "cache": False})["cached"] is False
     M.map_point(spec, SMALL_BICUBIC, 0.0, **kw)
-    assert len(list(tmp_path.glob("stability-scan-*.json"))) == 2
+    assert len(list(cdir.glob("stability-scan-*.json"))) == 2

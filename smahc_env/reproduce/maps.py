@@ -169,7 +169,11 @@ def map_point(spec: Mapping, overrides: Sequence, dT: float, *, lam_max: float,
     if cache:
         body = {"format": FORMAT_VERSION, "key": key, "map": out,
                 "checksum": _checksum(out)}
-        write_atomic(path, json.dumps(body, sort_keys=True) + "\n")
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(path, json.dumps(body, sort_keys=True) + "\n")
+        except OSError as exc:  # the result stands; only its reuse is lost
+            out["log"].append(f"not cached: {type(exc).__name__}: {exc}")
     return {**out, "cached": False}
 
 
