@@ -139,9 +139,9 @@ def test_a_map_temperature_that_raises_is_an_error_temperature(monkeypatch):
 
 
 def test_map_cache_is_reused_and_validated(tmp_path):
-    """With ``cache=True`` a map temperature is written once and read back (same content,
-    ``cached`` True; the directory is created); a file whose content no longer matches its checksum is recomputed and
-    overwritten; the key changes with the temperature and the mesh."""
+    """With ``cache=True`` a map temperature is written once (the directory created) and
+    read back (same content, ``cached`` True); a file whose content no longer matches its
+    checksum is recomputed and overwritten; the key changes with the mesh."""
     kw = {"lam_max": 800.0, "n_modes": 4, "tol": 0.1, "dlam_max": 25.0, "cache": True,
           "cache_directory": tmp_path / "new" / "dir"}  # created on first write
     cdir = kw["cache_directory"]
