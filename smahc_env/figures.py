@@ -272,7 +272,7 @@ def map_figure(path, title: str, data: Mapping[str, Mapping], series) -> Path:
             if map_key(k, mk) in data and data[map_key(k, mk)]["lam_max"] is not None]
     lam_max = float(max(tops)) if tops else 1200.0
     fig, axes = plt.subplots(len(rows), len(meshes),
-                             figsize=(5.2 * len(meshes), 2.7 * len(rows) + 1.3),
+                             figsize=(5.2 * len(meshes), 2.7 * len(rows) + 1.1),
                              squeeze=False, sharey=True)
     handles: dict[str, Any] = {}
     for r, k in enumerate(rows):
@@ -298,7 +298,7 @@ def map_figure(path, title: str, data: Mapping[str, Mapping], series) -> Path:
     fig.suptitle(title, fontsize=10)
     fig.legend(handles=list(handles.values()), loc="lower center", ncol=3, fontsize=7,
                frameon=False)
-    fig.tight_layout(rect=(0, 1.1 / (2.7 * len(rows) + 1.3), 1, 1))
+    fig.tight_layout(rect=(0, 0.75 / (2.7 * len(rows) + 1.1), 1, 1))
     return save_figure(fig, path)
 
 

@@ -1,7 +1,7 @@
 """Tests of ``smahc reproduce`` and :mod:`smahc_env.reproduce`.
 
 The pipeline smoke test runs a reduced subset (hidden ``--only fig4,fig9``, 3-5 s). The
-whole ``--quick`` run (about 25 s on 2 free cores, up to 3 minutes on a loaded machine) is
+whole ``--quick`` run (2-4 minutes on the shared 2 cores since issue 20's driver and maps) is
 marked slow and checks the classical rows against their published values. Trend checks and
 helpers are tested on analytic series.
 """
