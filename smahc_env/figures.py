@@ -282,6 +282,7 @@ def map_figure(path, title: str, data: Mapping[str, Mapping], series) -> Path:
         xs = [x for m in present for x in _a(m["dT"])] + [t for _, t, _, _ in marks]
         if k in data:
             xs += list(_a(data[k]["dT"]))
+        xs = [x for x in xs if np.isfinite(x)] or [0.0]
         half = 0.5 * min(_width(m["dT"]) for m in present)
         xlim = (min(xs) - half, max(xs) + half)
         for c, mk in enumerate(meshes):
