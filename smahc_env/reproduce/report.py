@@ -63,7 +63,7 @@ def _iv_text(i: Mapping) -> str:
             + (f" (branch {i['branch']})" if i.get("branch") else ""))
 
 
-def _map_lines(d: Mapping) -> list[str]:
+def _map_lines(d: Mapping, settings=None) -> list[str]:
     """Every interval of every stability map of Figs. 10-11, both meshes (issue 20)."""
     from smahc_env.reproduce.maps import map_seconds
 
@@ -80,6 +80,12 @@ def _map_lines(d: Mapping) -> list[str]:
              "found beyond a fold; `pair`: mode labels tracked by MAC; `branch`: the static "
              "branch after a snap-through). `fig10.png` and `fig11.png` draw them, the "
              "preset mesh beside the converged one."]
+    if settings is not None and settings.map_meshes:
+        lines += ["", f"Level {settings.level}: lambda <= {settings.map_lam_max:g}, largest step "
+                  f"{settings.map_dlam_max:g}, lowest {settings.n_modes} eigenvalues, cache "
+                  f"{'on' if settings.map_cache else 'off'}; "
+                  + "; ".join(f"{m.title}: {len(m.dT_plate)} temperatures (composite plate), "
+                              f"{len(m.dT)} (the others)" for m in settings.map_meshes) + "."]
     for k in keys:
         m = d[k]
         n = len(m["dT"])
@@ -194,7 +200,7 @@ def report_markdown(result: ReproduceResult) -> str:
                       "unstable (flutter under each criterion, fold, divergence; `open`: "
                       "still unstable where the scan stopped), up to the first boundaries "
                       "of both criteria (`smahc stability-map` scans to lam_max)."] + more
-    lines += _map_lines(d)
+    lines += _map_lines(d, s)
     f6 = d.get("fig6")
     if f6:
         lines += ["", "## SMAHC static crossovers (Fig. 6)", "",
