@@ -15,14 +15,17 @@ sees ``lambda(t_k)`` at the control instants can therefore rebuild the knots of 
 :class:`KnotTracker` does this sample by sample, without looking ahead.
 :meth:`KnotTracker.knots` returns the past knots plus one knot ``dt`` ahead that continues
 the segment in progress (its level or its rate), the form
-:func:`agents.causal_bound.admissible_continuations` reads.
+:func:`admissible_continuations` reads: the knot sequences the scenario can still draw
+given the past (used by :mod:`agents.causal_bound` and ``mpc-structure``).
 """
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
-__all__ = ["KnotTracker"]
+__all__ = ["KnotTracker", "admissible_continuations"]
 
 
 class KnotTracker:
@@ -92,3 +95,112 @@ class KnotTracker:
             ts.append(t + self.dt)
             xs.append(xs[-1])
         return np.asarray(ts), np.asarray(xs)
+
+
+def _inside(lo: float, hi: float, eps: float) -> tuple[float, float]:
+    """``[lo + eps, hi - eps]`` (the midpoint for a range narrower than ``2 eps``)."""
+    if hi - lo <= 2 * eps:
+        m = 0.5 * (lo + hi)
+        return m, m
+    return lo + eps, hi - eps
+
+
+def _chains(scen, t0: float, level: float, ramp_index: int, t_end: float, eps: float,
+            branch: int = 2) -> list[tuple[list, list]]:
+    """Future knots from the start of ramp ``ramp_index`` at ``t0`` (from ``level``) to past
+    ``t_end``: the first ``branch`` ramp+hold pairs take each extreme duration, later ones one
+    of two patterns (climbs short, holds at the top long; descents short or long)."""
+    r_lo, r_hi = _inside(*scen.ramp, eps)
+    h_lo, h_hi = _inside(*scen.hold, eps)
+    out = []
+    n_lev = len(scen.levels)
+
+    def top(i):
+        return _inside(*scen.levels[i % n_lev], eps)[1]
+
+    def extend(t, i, depth, ts, ls, pattern):
+        while t <= t_end:
+            up = top(i) >= (ls[-1] if ls else level)
+            if depth < branch:
+                for r, h in itertools.product((r_lo, r_hi), (h_lo, h_hi)):
+                    extend(t + r + h, i + 1, depth + 1, ts + [t + r, t + r + h],
+                           ls + [top(i)] * 2, pattern)
+                return
+            r = r_lo if (up or pattern == 0) else r_hi
+            h = h_hi if up else h_lo
+            ts = ts + [t + r, t + r + h]
+            ls = ls + [top(i)] * 2
+            t, i = t + r + h, i + 1
+        out.append((ts, ls))
+
+    for pattern in (0, 1):
+        extend(t0, ramp_index, 0, [], [], pattern)
+    # the branched prefixes are shared by both patterns: keep each distinct chain once
+    seen, uniq = set(), []
+    for ts, ls in out:
+        key = (tuple(round(x, 12) for x in ts), tuple(round(x, 12) for x in ls))
+        if key not in seen:
+            seen.add(key)
+            uniq.append((ts, ls))
+    return uniq
+
+
+def admissible_continuations(scen, kt, kl, t: float, span: float, eps: float = 1e-3
+                             ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Knot sequences the scenario can draw that coincide with ``(kt, kl)`` on ``[0, t]``.
+
+    Parameters
+    ----------
+    scen : RandomPiecewiseScenario
+    kt, kl : ndarray
+        The episode's knots (times in s, relative levels).
+    t : float
+        The instant (s).
+    span : float
+        How far past ``t`` the continuations must reach (s).
+    eps : float
+        Margin inside every range (s or relative level).
+
+    Returns
+    -------
+    list of (times, levels)
+        Each piecewise linear through its knots; equal to the episode on ``[0, t]``.
+    """
+    kt = np.asarray(kt, dtype=float)
+    kl = np.asarray(kl, dtype=float)
+    s = int(np.searchsorted(kt, t, side="right") - 1)  # kt[s] <= t < kt[s + 1]
+    s = min(max(s, 0), kt.size - 2)
+    past_t, past_l = list(kt[:s + 1]), list(kl[:s + 1])
+    t_end = t + span
+    n_lev = len(scen.levels)
+    cands = []
+    if s == 0 or s % 2 == 0:  # a hold (the first, or the one after ramp s/2 - 1)
+        lo, hi = scen.first_hold if s == 0 else scen.hold
+        lo, hi = _inside(lo, hi, eps)
+        start = kt[s]
+        ends = sorted({max(t, start + lo), max(t, start + hi)})
+        ramp_index = 0 if s == 0 else s // 2
+        for e in ends:
+            for ts, ls in _chains(scen, e, kl[s], ramp_index, t_end, eps):
+                cands.append((past_t + [e] + ts, past_l + [kl[s]] + ls))
+    else:  # ramp i = (s - 1) // 2 from (kt[s], kl[s]) to (kt[s + 1], kl[s + 1])
+        i = (s - 1) // 2
+        rate = (kl[s + 1] - kl[s]) / (kt[s + 1] - kt[s])
+        d_lo, d_hi = _inside(*scen.ramp, eps)
+        l_lo, l_hi = _inside(*scen.levels[i % n_lev], eps)
+        d_lo = max(d_lo, t - kt[s])
+        if rate != 0.0:  # the level kl[s] + rate d must be in [l_lo, l_hi]
+            a, b = sorted(((l_lo - kl[s]) / rate, (l_hi - kl[s]) / rate))
+            d_lo, d_hi = max(d_lo, a), min(d_hi, b)
+        elif not (l_lo <= kl[s] <= l_hi):
+            d_hi = -1.0
+        if d_lo <= d_hi:
+            for d in sorted({d_lo, d_hi}):
+                lev = kl[s] + rate * d
+                e = kt[s] + d
+                h_lo, h_hi = _inside(*scen.hold, eps)
+                for h in sorted({h_lo, h_hi}):
+                    for ts, ls in _chains(scen, e + h, lev, i + 1, t_end, eps):
+                        cands.append((past_t + [e, e + h] + ts, past_l + [lev, lev] + ls))
+    cands.append((list(kt), list(kl)))  # the episode itself
+    return [(np.asarray(a), np.asarray(b)) for a, b in cands]

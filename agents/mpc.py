@@ -285,7 +285,7 @@ class StructuredMPC(MPCController):
         knots = None if self._tracker is None else self._tracker.knots(self._k * self.dt)
         if knots is None:
             return super().forecast(lam, rate, T_amb)
-        from .causal_bound import admissible_continuations
+        from .knots import admissible_continuations
 
         t = self._k * self.dt
         ts = t + self.dt * np.arange(self.H + 1)
