@@ -131,13 +131,22 @@ class _Point:
     branch: str
     ind: object          # Indicators
     kbar: np.ndarray     # tracked window (n_track,)
-    vecs: np.ndarray     # bending vectors (n_b, n_track)
+    vecs: np.ndarray | None  # bending vectors (n_b, n_track), None until asked (_vecs)
     labels: np.ndarray   # mode label of each sorted eigenvalue (n_track,)
     mon: np.ndarray      # monitored margins (fixed length)
     mac: np.ndarray | None = None  # MAC with the previous point (n_track, n_track)
     w: np.ndarray | None = None    # nodal deflection (n_nodes,), see _Scanner._w
-    Mvecs: np.ndarray | None = None  # M_b @ vecs (n_b, n_track)
+    Mvecs: np.ndarray | None = None  # M_b @ vecs (n_b, n_track), or Mr @ y (projected)
     vMv: np.ndarray | None = None    # Re(vecs^H M_b vecs) diagonal (n_track,)
+    y: np.ndarray | None = None      # projected vectors (n_r, n_track): vecs = P.V @ y
+    P: object = None                 # the ProjectedEigs of y (None: vecs are full)
+
+
+def _vecs(p: _Point) -> np.ndarray:
+    """Bending vectors of a point (from its projected vectors when not yet formed)."""
+    if p.vecs is None:
+        p.vecs = p.P.V @ p.y
+    return p.vecs
 
 
 def _monitored(ind, n_modes: int) -> np.ndarray:
@@ -200,6 +209,8 @@ class _Evaluator:
         if vectors:
             k, y = sla.eig(A, check_finite=False)
             order = np.lexsort((k.imag, k.real))[:nt]
+            if vectors == "reduced":
+                return k[order], y[:, order], P
             return k[order], P.V @ y[:, order]
         k = sla.eigvals(A, check_finite=False)
         return k[np.lexsort((k.imag, k.real))][:nt], None
@@ -210,21 +221,34 @@ class _Evaluator:
         return indicators(k, lam, aero_damping(self.model, lam), self.n_modes, self.im_tol)
 
     def point(self, W, lam, branch, prev=None):
-        k, phi = self.eigs(W, lam, vectors=True)
+        out = self.eigs(W, lam, vectors="reduced")
+        if len(out) == 3:
+            # projected: the MAC in the basis' coordinates, phi' M_b phi = y' (V' M_b V) y
+            # (the full vectors V y only when the basis changed between two points)
+            k, y, P = out
+            phi, My = None, P.Mr @ y
+            yMy = np.real(np.einsum("ij,ij->j", y.conj(), My))
+        else:
+            (k, phi), y, P = out, None, None
+            My = self.model.M_b @ phi
+            yMy = np.real(np.einsum("ij,ij->j", phi.conj(), My))
         ind = indicators(k, lam, aero_damping(self.model, lam), self.n_modes, self.im_tol)
         mac = None
-        Mphi = self.model.M_b @ phi
-        pMp = np.real(np.einsum("ij,ij->j", phi.conj(), Mphi))
+        cur = _Point(float(lam), W, branch, ind, k, phi, None, _monitored(ind, self.n_modes),
+                     None, None, My, yMy, y, P)
         if prev is None or prev.branch != branch:
-            labels = np.arange(len(k))
-        else:
+            cur.labels = np.arange(len(k))
+            return cur
+        if P is not None and prev.P is P:
             # _mac(prev.vecs, phi, M_b) with the products of both states computed once
-            mac = np.abs(prev.vecs.conj().T @ Mphi) ** 2 / np.outer(prev.vMv, pMp)
-            _, col = linear_sum_assignment(-mac)
-            labels = np.empty(len(k), dtype=int)
-            labels[col] = prev.labels
-        return _Point(float(lam), W, branch, ind, k, phi, labels, _monitored(ind, self.n_modes),
-                      mac, None, Mphi, pMp)
+            mac = np.abs(prev.y.conj().T @ My) ** 2 / np.outer(prev.vMv, yMy)
+        else:
+            mac = _mac(_vecs(prev), _vecs(cur), self.model.M_b)
+        _, col = linear_sum_assignment(-mac)
+        cur.labels = np.empty(len(k), dtype=int)
+        cur.labels[col] = prev.labels
+        cur.mac = mac
+        return cur
 
 
 def _ambiguous(prev: _Point, cur: _Point, M, n_modes: int, mac_min: float,
@@ -233,7 +257,7 @@ def _ambiguous(prev: _Point, cur: _Point, M, n_modes: int, mac_min: float,
     eigenvalue is not within ``cluster`` (relative) of another one."""
     if prev.branch != cur.branch:
         return False
-    mac = cur.mac if cur.mac is not None else _mac(prev.vecs, cur.vecs, M)
+    mac = cur.mac if cur.mac is not None else _mac(_vecs(prev), _vecs(cur), M)
     best = mac.max(axis=0)
     k = cur.kbar
     for j in range(min(n_modes, len(k))):
