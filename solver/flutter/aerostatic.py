@@ -62,6 +62,7 @@ class _StaticTracker:
         self.jumps = 0
         self._lins: dict = {}
         self._flat = None
+        self._loads: tuple | None = None  # (W, f(W), A_a W_b + P_sal, copy of W)
 
     # -- helpers
     def _nearest(self, lam, branch=None):
@@ -136,6 +137,21 @@ class _StaticTracker:
             prev_step = step
         return None
 
+    def _residual(self, W, lam):
+        """``residual(model, W, dT, lam, tangent=False)[0]``, the same operations, with
+        ``f(W)`` and ``A_a W_b + P_sal`` kept for the last ``W`` (a state reused at another
+        ``lambda``: the flat state at every step of a flat panel at ``dT = 0``)."""
+        m = self.model
+        c = self._loads
+        if c is None or c[0] is not W or (W.flags.writeable and not np.array_equal(W, c[3])):
+            f, _ = internal_force(m, W, self.dT, tangent=False)
+            c = self._loads = (W, f, m.A_a @ W[:m.n_b] + m.P_sal, W.copy())
+        _, f, load, _ = c
+        if lam != 0.0:
+            f = f.copy()
+            f[:m.n_b] += lam * load
+        return f
+
     def linearisation(self, W) -> Linearisation:
         lin = self._lins.get(id(W))
         if lin is None or lin.W is not W:
@@ -161,8 +177,7 @@ class _StaticTracker:
         lam0, W0, br = self._nearest(lam, branch)
         if lam0 == lam:
             return W0
-        Psi, _ = residual(m, W0, self.dT, lam, tangent=False)
-        if _scaled_residual(m, Psi) <= DEFAULT_RTOL:
+        if _scaled_residual(m, self._residual(W0, lam)) <= DEFAULT_RTOL:
             self._add(lam, W0, br)
             return W0
         W = self._continued(lam, lam0, W0, br)
