@@ -233,16 +233,17 @@ class _Evaluator:
             My = self.model.M_b @ phi
             yMy = np.real(np.einsum("ij,ij->j", phi.conj(), My))
         ind = indicators(k, lam, aero_damping(self.model, lam), self.n_modes, self.im_tol)
-        mac = None
         cur = _Point(float(lam), W, branch, ind, k, phi, None, _monitored(ind, self.n_modes),
                      None, None, My, yMy, y, P)
         if prev is None or prev.branch != branch:
             cur.labels = np.arange(len(k))
             return cur
-        if P is not None and prev.P is P:
-            # _mac(prev.vecs, phi, M_b) with the products of both states computed once
-            mac = np.abs(prev.y.conj().T @ My) ** 2 / np.outer(prev.vMv, yMy)
-        else:
+        if prev.P is P:
+            # _mac(prev.vecs, phi, M_b) with the products of both states computed once (in
+            # the basis' coordinates when projected)
+            a = prev.vecs if P is None else prev.y
+            mac = np.abs(a.conj().T @ My) ** 2 / np.outer(prev.vMv, yMy)
+        else:  # the basis changed between the two states
             mac = _mac(_vecs(prev), _vecs(cur), self.model.M_b)
         _, col = linear_sum_assignment(-mac)
         cur.labels = np.empty(len(k), dtype=int)
