@@ -451,3 +451,33 @@ def test_branch_beyond_a_fold_watched_where_newton_failed():
     for key, s in ref.items():
         got = [i for i in scan.intervals if i.branch == 2 and i.criterion == key]
         assert got and abs(got[0].start - s) <= 0.5, (key, s, got)
+
+
+def test_snap_onto_a_fluttering_branch_reports_the_confirmed_fold():
+    """Where the branch folds and the panel lands on a branch already unstable (an interval
+    that opens at the start of the remote branch, which no bracket can confirm), the
+    boundary is the fold at that lambda, confirmed by the arc-length path: status
+    ``fold``, converged, ``lambda_cr`` the fold (paper-smahc-shell-1, dT = 200, was
+    ``not_converged``). Without a confirmed fold at the same lambda it stays
+    ``not_converged``."""
+    from solver.flutter.boundary import result_from_scan
+    from solver.flutter.intervals import StabilityInterval, StabilityScan
+
+    lam_f = 223.97
+    fl = StabilityInterval("flutter", "coalescence", lam_f, 235.7, (0, 1), 0.0,
+                           (lam_f, lam_f), (235.6, 235.8), False, 1,
+                           "unstable from the start of the branch", (0, 1))
+    fold = StabilityInterval("fold", None, lam_f, lam_f, None, float("nan"),
+                             (lam_f - 3e-4, lam_f), (lam_f - 3e-4, lam_f), True, 0,
+                             "snap-through onto branch 1", None)
+    e = np.zeros(0)
+
+    def scan(intervals):
+        return StabilityScan(200.0, 1200.0, tuple(intervals), "complete", "", e, e.astype(int),
+                             {}, np.zeros((0, 4), complex), e, lam_f)
+
+    r = result_from_scan(None, scan([fl, fold]), "coalescence")
+    assert r.status == "fold" and r.converged
+    assert r.lambda_cr == lam_f and r.lambda_fold == lam_f
+    r = result_from_scan(None, scan([fl]), "coalescence")
+    assert r.status == "not_converged" and not r.converged
