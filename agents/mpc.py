@@ -235,7 +235,7 @@ class StructuredMPC(MPCController):
     ``lambda`` alone. While a ramp has just started and its rate is not known yet (one
     control interval) the forecast is :class:`MPCController`'s envelope. It knows what
     ``mpc`` knows plus the scenario's documented ranges (``mpc`` knows their envelope).
-    For a scenario that is not a random piecewise one it is ``mpc``.
+    For a scenario that is not a random piecewise one it forecasts as ``mpc`` does.
 
     Margin 1 % by default (``mpc``: 3 %): the sensor noise of v1 (0.1 C on ``T``) moves
     ``lambda_cr`` by about 2 (the table's slope, 10-20 per C) in 600-1000, 0.3 %; 1 % is
