@@ -243,7 +243,7 @@ def evaluate_bound(*, episodes: int = 20, seed: int | None = None, env_kwargs=No
     from smahc_env import env_version_kwargs
     from smahc_env.scenarios import RandomPiecewiseScenario
 
-    from .evaluate import DEFAULT_EVAL_SEED, make_env
+    from .evaluate import DEFAULT_EVAL_SEED, make_env, ratio_statistics
     from .oracle import episode_problem
 
     seed = DEFAULT_EVAL_SEED if seed is None else int(seed)
@@ -284,15 +284,10 @@ def evaluate_bound(*, episodes: int = 20, seed: int | None = None, env_kwargs=No
     o = np.array([r["oracle_heating_energy"] for r in rows])
     feasible = np.isfinite(o)
     ok = feasible & np.isfinite(h) & (o > 0)
-    r = h[ok] / o[ok]
-    half = 1.96 * float(r.std(ddof=1)) / math.sqrt(r.size) if r.size > 1 else math.nan
-    m = float(r.mean()) if r.size else math.nan
     mean = (lambda a: float(a.mean()) if a.size else math.nan)  # noqa: E731
     return {"heating_energy": mean(h[ok]), "oracle_heating_energy": mean(o[ok]),
             "feasible_episodes": int(feasible.sum()),
             "causally_infeasible_episodes": int((feasible & ~np.isfinite(h)).sum()),
-            "heating_over_oracle": m, "heating_over_oracle_ci95": [m - half, m + half],
-            "heating_over_oracle_range95": ([float(v) for v in np.percentile(r, [2.5, 97.5])]
-                                            if r.size else [math.nan, math.nan]),
+            **ratio_statistics(h[ok] / o[ok], "heating_over_oracle"),
             "episodes": len(rows), "span": float(span), "eps": float(eps),
             "margin": float(margin), "per_episode": rows}

@@ -172,6 +172,22 @@ class EpisodeResult:
         return d
 
 
+def ratio_statistics(r, name: str) -> dict:
+    """``name`` (the mean of the per-episode ratios ``r``, finite ones), ``name_ci95`` (the
+    mean's normal 95 % interval, ``1.96 s/sqrt(n)``) and ``name_range95`` (the 2.5 and
+    97.5 percentiles); NaN where there are too few ratios."""
+    r = np.asarray(r, dtype=float)
+    r = r[np.isfinite(r)]
+    z = 1.959963984540054
+    out = {name: float(r.mean()) if r.size else math.nan,
+           f"{name}_ci95": [math.nan, math.nan], f"{name}_range95": [math.nan, math.nan]}
+    if r.size:
+        se = float(r.std(ddof=1) / math.sqrt(r.size)) if r.size > 1 else math.nan
+        out[f"{name}_ci95"] = [float(r.mean() - z * se), float(r.mean() + z * se)]
+        out[f"{name}_range95"] = [float(np.percentile(r, 2.5)), float(np.percentile(r, 97.5))]
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class EvaluationResult:
     """A controller evaluated on episodes ``seed .. seed + episodes - 1``.
@@ -244,16 +260,9 @@ class EvaluationResult:
         out = {"flutter_free_ci95": ci,
                "oracle_heating_energy": float(oh[ok].mean()) if ok.any() else math.nan,
                "oracle_feasible_fraction": float(ok.mean()) if (n and ok.any()) else math.nan,
-               "heating_over_oracle": float(r.mean()) if r.size else math.nan,
-               "heating_over_oracle_ci95": [math.nan, math.nan],
-               "heating_over_oracle_range95": [math.nan, math.nan],
                "heating_over_oracle_total": (float(h[ok].sum() / oh[ok].sum())
                                              if ok.any() and oh[ok].sum() > 0 else math.nan)}
-        if r.size:
-            se = float(r.std(ddof=1) / math.sqrt(r.size)) if r.size > 1 else math.nan
-            out["heating_over_oracle_ci95"] = [float(r.mean() - z * se), float(r.mean() + z * se)]
-            out["heating_over_oracle_range95"] = [float(np.percentile(r, 2.5)),
-                                                  float(np.percentile(r, 97.5))]
+        out.update(ratio_statistics(r, "heating_over_oracle"))
         return out
 
     def summary(self) -> dict:
