@@ -131,14 +131,6 @@ def result_from_scan(model: PanelModel, st, criterion: str) -> FlutterResult:
     flut = {c: min((i for i in st.intervals if i.kind == "flutter" and i.criterion == c),
                    key=lambda i: i.start, default=None) for c in CRITERIA}
     f = first[criterion]
-    if f is not None and not f.verified:
-        # an interval that opens where the panel lands after a snap-through cannot be
-        # bracketed (it is unstable from the start of its branch); the fold that leads there,
-        # at the same lambda, is the loss of stability, and it is confirmed
-        fold = next((i for i in st.intervals if i.kind == "fold" and i.verified
-                     and abs(i.start - f.start) <= 1e-9 * max(1.0, abs(f.start))), None)
-        if fold is not None:
-            f = first[criterion] = fold
     log = list(st.log)
     lam_static = nan
     if f is None:

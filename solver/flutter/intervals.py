@@ -173,9 +173,22 @@ class StabilityScan:
         return float(min(s)) if s else float("nan")
 
     def first(self, criterion: str):
-        """The first interval under ``criterion`` (None if none)."""
+        """The first interval under ``criterion`` (None if none).
+
+        An interval that opens where the panel lands after a snap-through cannot be
+        bracketed (it is unstable from the start of its branch); when it ties with the
+        confirmed fold that leads there (the same ``lambda`` to 1e-9), the fold is first:
+        it is the loss of stability."""
         iv = self.intervals_for(criterion)
-        return min(iv, key=lambda i: i.start) if iv else None
+        if not iv:
+            return None
+        f = min(iv, key=lambda i: i.start)
+        if not f.verified:
+            fold = next((i for i in iv if i.kind == "fold" and i.verified
+                         and abs(i.start - f.start) <= 1e-9 * max(1.0, abs(f.start))), None)
+            if fold is not None:
+                return fold
+        return f
 
     def lambda_flutter(self, criterion: str) -> float:
         s = [i.start for i in self.intervals if i.kind == "flutter" and i.criterion == criterion]
