@@ -60,7 +60,7 @@ from .knots import admissible_continuations
 from .oracle import HeatingProblem, least_temperatures, safe_intervals
 
 __all__ = ["CausalBound", "admissible_continuations", "causal_bound", "causal_floor",
-           "episode_knots", "evaluate_bound"]
+           "critical_lag", "earliest_climb", "episode_knots", "evaluate_bound"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -219,6 +219,63 @@ def causal_bound(problem: HeatingProblem, scen, kt, kl, lambda_ref: float, *,
     oheat = float(P.dt * np.sum(oracle_T[1:] - P.T_amb[1:]))
     return CausalBound(heating_energy=heat, oracle_heating_energy=oheat, T_floor=floor, T=T,
                        continuations=count, span=float(span), eps=float(eps))
+
+
+def earliest_climb(scen, duration: float, dt: float, lambda_ref: float, start_level: float,
+                   eps: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    """``lambda`` and the scenario's ``T_amb`` at ``t = 0, dt, ..`` (shape (n + 1,) each)
+    along the earliest, steepest first climb of a random piecewise scenario.
+
+    The cruise at ``start_level`` (relative if ``scen.relative``) for ``first_hold[0] +
+    eps``, a ramp of ``ramp[0] + eps`` to the top of the first climb's range minus ``eps``,
+    held to the end: one of the continuations the bound uses at ``t = 0``
+    (:func:`admissible_continuations`), and the one a slow lag fails first.
+    """
+    t = dt * np.arange(int(round(duration / dt)) + 1)
+    t1 = scen.first_hold[0] + eps
+    t2 = t1 + scen.ramp[0] + eps
+    top = scen.levels[0][1] - eps
+    rel = np.interp(t, [0.0, t1, t2, t[-1] + 1.0], [start_level, start_level, top, top])
+    lo, hi = scen.level_bounds
+    s = np.clip((rel - lo) / (hi - lo), 0.0, 1.0) if hi > lo else np.zeros_like(rel)
+    Ta0, Ta1 = scen.T_amb_range
+    return rel * (float(lambda_ref) if scen.relative else 1.0), Ta0 + (Ta1 - Ta0) * s
+
+
+def critical_lag(T_grid, lcr_grid, scen, duration: float, dt: float, lambda_ref: float,
+                 T_max: float, start_levels, *, T_amb_offset: float = 0.0, eps: float = 1e-3,
+                 tol: float = 1e-3, tau_limit: float = 100.0) -> float:
+    """The slowest thermal lag (s) with which full heating from ambient survives the
+    :func:`earliest_climb` from every one of ``start_levels``.
+
+    A slower lag makes every episode that starts at such a level *causally infeasible*
+    (:func:`causal_bound` is infinite: no causal controller is safe against every
+    continuation, whatever the flight does later); a design check of a randomisation's
+    lag range against its panels (``scripts/randomization_feasibility.py``). Found by
+    bisection to ``tol`` on the lag, with full heating ``u = T_max`` through the
+    environment's exact lag and ``lambda <= lambda_cr(T)`` (the table ``T_grid``,
+    ``lcr_grid``) at every instant. 0 if no lag above 1 ms survives, ``inf`` if
+    ``tau_limit`` does.
+    """
+    def survives(lam, ta, tau):
+        T_lo = safe_intervals(T_grid, lcr_grid, lam, ta, T_max)[0]
+        return least_temperatures(float(ta[0]), ta, T_lo, T_max, math.exp(-dt / tau)) \
+            is not None
+
+    best = math.inf
+    for s0 in np.atleast_1d(np.asarray(start_levels, dtype=float)):
+        lam, ta = earliest_climb(scen, duration, dt, lambda_ref, float(s0), eps)
+        ta = ta + float(T_amb_offset)
+        if survives(lam, ta, tau_limit):
+            continue
+        a, b = 1e-3, float(tau_limit)
+        if not survives(lam, ta, a):
+            return 0.0
+        while b - a > tol:
+            m = 0.5 * (a + b)
+            a, b = (m, b) if survives(lam, ta, m) else (a, m)
+        best = min(best, a)
+    return best
 
 
 def evaluate_bound(*, episodes: int = 20, seed: int | None = None, env_kwargs=None,

@@ -65,36 +65,47 @@ panel with its own ROM and flutter table, a *member* of the panel family
 (:mod:`smahc_env.family`), built once and cached like the nominal panel's; the episode
 then runs on that member's ROM, table and ``lambda_cr``. Fixed distributions:
 
-=====================  ===========  ==========  ========================  =====================
-preset                 ``tau`` (s)  offset (C)  ``V_s``                   prestrain
-=====================  ===========  ==========  ========================  =====================
-``"train"``            U[1.5, 2.5]  U[0, 2]     {0.095, 0.10, 0.105}      {0.03, 0.0325, 0.035}
-``"test"`` (held out)  U[1.0, 3.0]  U[0, 3]     {0.0925, 0.0975, 0.1075}  {0.03375, 0.03625}
-``"train-actuator"``   U[1.5, 2.5]  U[0, 2]     nominal                   nominal
-``"test-actuator"``    U[1.0, 3.0]  U[0, 3]     nominal                   nominal
-=====================  ===========  ==========  ========================  =====================
+=====================  ============  ==========  ========================  =====================
+preset                 ``tau`` (s)   offset (C)  ``V_s``                   prestrain
+=====================  ============  ==========  ========================  =====================
+``"train"``            U[1.2, 1.65]  U[0, 2]     {0.10, 0.105, 0.11}       {0.03, 0.0325}
+``"test"`` (held out)  U[1.0, 1.6]   U[0, 3]     {0.1025, 0.1075, 0.1125}  {0.03125, 0.03375}
+``"train-actuator"``   U[1.2, 1.65]  U[0, 2]     nominal                   nominal
+``"test-actuator"``    U[1.0, 1.6]   U[0, 3]     nominal                   nominal
+=====================  ============  ==========  ========================  =====================
 
-The test distribution is wider and its panels are none of the training ones: ``V_s``
-between the training values (0.0975) and slightly outside them on both sides (0.0925,
-0.1075), the prestrain between them (3.375 %) and above them (3.625 %; the built-in
-recovery table starts at 3 %, the nominal value, so nothing lies below). A controller
-tuned or trained on the first and evaluated on the second shows whether it generalises.
+The test distribution's panels are none of the training ones: ``V_s`` between the training
+values (0.1025, 0.1075) and above them (0.1125), the prestrain between them (3.125 %) and
+above them (3.375 %; the built-in recovery table starts at 3 %, the nominal value, so
+nothing lies below); its lags reach faster than any training one (1.0 s) and its offsets
+warmer. A controller tuned or trained on the first and evaluated on the second shows
+whether it generalises.
 
 On the default panel the heated boundary rises with ``V_s`` (its peak about +9 % per
 +0.01) and, with more prestrain, rises more slowly with the temperature (the
 recovery-stress columns of the built-in table; peak about -4 % per +0.5 %), so a panel
-with less SMA or more prestrain must be heated earlier and hotter. Every member's peak
-stays above the default scenario's top level ``1.6 lambda_ref`` (the weakest, ``V_s =
-0.0925`` at 3.625 %, by 3 %: 904 against 875), but through the lag from ambient a climb
-can come too early for a member with a slow lag: the oracle (which knows the future)
-finds no trajectory that keeps ``lambda <= lambda_cr`` in 2 of the 100 benchmark episodes
-(seeds 1000-1099) of ``"train"`` and 10 of ``"test"`` (all at the highest prestrain of
-each, with lags of 1.8-2.9 s); no controller can be safe there, which the benchmark
-reports (``oracle_feasible_fraction``, :mod:`agents.evaluate`).
+with less SMA or more prestrain must be heated earlier and hotter.
 
-The nominal panel (``V_s = 0.1``, 3 %) is the training set's centre value of ``V_s`` and
-its lowest prestrain. ``"train-actuator"`` and ``"test-actuator"`` (the first two without
-the panel) keep every episode on the nominal panel.
+**Why these ranges: every episode admits a safe causal controller.** A controller that
+knows only the past must survive, from the first instant, the earliest and steepest climb
+the scenario could draw (the shortest first hold, then the shortest ramp to ``1.6
+lambda_ref``). Even full heating from ambient cannot follow it through a lag slower than the
+panel's *critical lag* (:func:`agents.causal_bound.critical_lag`), and an episode with a
+slower lag is causally infeasible: the causal bound (:mod:`agents.causal_bound`) is infinite
+there, whatever the flight then does. On the default panel (8 x 8) the nominal lag, 2 s, is
+within 2 % of the nominal panel's critical lag (2.046 s), and each +0.25 % of prestrain
+costs about 0.33 s of it, each +0.005 of ``V_s`` gives about 0.24 s. Ranges centred on the
+nominal panel and lag (the first version: lag 1.5-2.5 s, ``V_s`` 0.095-0.105, prestrain
+3-3.5 % for training; 1-3 s, 0.0925-0.1075, 3.375-3.625 % held out) made 58 of the 98
+oracle-feasible benchmark episodes of ``"train"`` and 71 of 90 of ``"test"`` causally
+infeasible. The presets are therefore on the side of faster lags and more SMA: every
+member's critical lag is above the preset's slowest lag (the weakest, by 3.8 % for
+``"train"``, ``V_s = 0.10`` at 3.25 %: 1.712 s; by 3.9 % for ``"test"``, 0.1025 at 3.375 %:
+1.663 s; ``scripts/randomization_feasibility.py``).
+
+The nominal panel (``V_s = 0.1``, 3 %) is the training set's weakest ``V_s`` and lowest
+prestrain. ``"train-actuator"`` and ``"test-actuator"`` (the first two without the panel)
+keep every episode on the nominal panel.
 """
 
 from __future__ import annotations
@@ -201,7 +212,7 @@ class Randomization:
         when the family is built), drawn uniformly; None: the configuration's.
     """
 
-    thermal_tau: tuple | None = (1.5, 2.5)
+    thermal_tau: tuple | None = (1.2, 1.65)
     T_amb_offset: tuple | None = (0.0, 2.0)
     volume_fraction: tuple | None = None
     prestrain: tuple | None = None
@@ -261,15 +272,18 @@ class Randomization:
 
 
 #: training distribution of the randomisation (actuator and panel)
-RANDOMIZATION_TRAIN = Randomization(volume_fraction=(0.095, 0.10, 0.105),
-                                    prestrain=(0.03, 0.0325, 0.035))
-#: held-out test distribution (wider; none of its panels is a training one)
-RANDOMIZATION_TEST = Randomization(thermal_tau=(1.0, 3.0), T_amb_offset=(0.0, 3.0),
-                                   volume_fraction=(0.0925, 0.0975, 0.1075),
-                                   prestrain=(0.03375, 0.03625))
+RANDOMIZATION_TRAIN = Randomization(thermal_tau=(1.2, 1.65), T_amb_offset=(0.0, 2.0),
+                                    volume_fraction=(0.10, 0.105, 0.11),
+                                    prestrain=(0.03, 0.0325))
+#: held-out test distribution (none of its panels is a training one)
+RANDOMIZATION_TEST = Randomization(thermal_tau=(1.0, 1.6), T_amb_offset=(0.0, 3.0),
+                                   volume_fraction=(0.1025, 0.1075, 0.1125),
+                                   prestrain=(0.03125, 0.03375))
 #: the two without the panel (every episode on the nominal panel)
-RANDOMIZATION_TRAIN_ACTUATOR = Randomization()
-RANDOMIZATION_TEST_ACTUATOR = Randomization(thermal_tau=(1.0, 3.0), T_amb_offset=(0.0, 3.0))
+RANDOMIZATION_TRAIN_ACTUATOR = Randomization(thermal_tau=RANDOMIZATION_TRAIN.thermal_tau,
+                                             T_amb_offset=RANDOMIZATION_TRAIN.T_amb_offset)
+RANDOMIZATION_TEST_ACTUATOR = Randomization(thermal_tau=RANDOMIZATION_TEST.thermal_tau,
+                                            T_amb_offset=RANDOMIZATION_TEST.T_amb_offset)
 _RANDOMIZATIONS = {"train": RANDOMIZATION_TRAIN, "test": RANDOMIZATION_TEST,
                    "train-actuator": RANDOMIZATION_TRAIN_ACTUATOR,
                    "test-actuator": RANDOMIZATION_TEST_ACTUATOR}

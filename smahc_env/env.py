@@ -204,6 +204,13 @@ class PanelFlutterEnv(gym.Env):
       offset (which are drawn as before); the former lag-and-offset distributions are
       ``"train-actuator"`` / ``"test-actuator"``; ``info`` adds the drawn values. The
       defaults (no randomisation) and v0 are unchanged, bit for bit.
+    * v1, later (issue 22, causally feasible randomisation): the presets were retuned so that
+      every episode they can draw admits a causal controller safe against every flight the
+      scenario could still draw (on the default panel the nominal lag of 2 s is within 2 %
+      of the slowest one that survives the scenario's earliest climb): lag U[1.2, 1.65] s,
+      ``V_s`` in {0.10, 0.105, 0.11} x prestrain in {3, 3.25} % for training; lag U[1.0,
+      1.6] s, {0.1025, 0.1075, 0.1125} x {3.125, 3.375} % held out (offsets unchanged);
+      ``"train-actuator"`` / ``"test-actuator"`` take the new lags.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}

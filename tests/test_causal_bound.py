@@ -16,6 +16,7 @@ from agents.causal_bound import (
     _requirement,
     admissible_continuations,
     causal_bound,
+    critical_lag,
     episode_knots,
     evaluate_bound,
 )
@@ -290,3 +291,33 @@ def test_evaluate_bound_leaves_out_episodes_nobody_can_keep_safe(kw):
     bad = [e for e in r["per_episode"] if not math.isfinite(e["oracle_heating_energy"])]
     assert len(bad) == 2 - r["feasible_episodes"]
     assert all(math.isnan(e["heating_energy"]) for e in bad)
+
+
+def test_critical_lag_separates_feasible_from_causally_infeasible_lags(kw):
+    """``critical_lag`` (full heating along one explicit continuation, the earliest and
+    steepest first climb, bisected on the lag) against the bound's own continuations
+    (:func:`admissible_continuations` at every instant): on 3 episodes, with the episode's
+    start level, a lag 3 % below the critical one gives a finite bound and a lag 5 % above
+    it an infinite one (no causal controller safe against every continuation)."""
+    env = make_env(kw)
+    try:
+        base = env.unwrapped
+        p = base.params
+        duration = p.control_dt * base.core.n_episode
+        tab = base.flutter_table
+        crit = {}
+        for seed in (0, 1, 2):
+            P, scen, kt, kl, lam_ref = _episode(env, seed)
+            crit[seed] = critical_lag(tab.T, tab.lambda_cr, scen, duration, p.control_dt,
+                                      lam_ref, p.T_max, [kl[0]])
+    finally:
+        env.close()
+    assert all(0.05 < tc < 10.0 for tc in crit.values()), crit
+    for seed, tc in crit.items():
+        for factor, finite in ((0.97, True), (1.05, False)):
+            e = make_env({**kw, "thermal_tau": factor * tc})
+            try:
+                b = causal_bound(*_episode(e, seed))
+            finally:
+                e.close()
+            assert math.isfinite(b.heating_energy) is finite, (seed, factor, tc)

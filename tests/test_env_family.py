@@ -49,9 +49,9 @@ def _rollout(env, n, actions):
 
 
 def test_draws_are_deterministic_by_seed_and_cover_the_documented_values(small):
-    """``"train"`` draws ``V_s`` from {0.095, 0.10, 0.105} and the prestrain from {3, 3.25,
-    3.5} % (each pair of the 3 x 3 family within 60 episodes), ``"test"`` from {0.0925,
-    0.0975, 0.1075} x {3.375, 3.625} %, none a training value; ``info`` carries them with
+    """``"train"`` draws ``V_s`` from {0.10, 0.105, 0.11} and the prestrain from {3, 3.25} %
+    (each pair of the 3 x 2 family within 60 episodes), ``"test"`` from {0.1025, 0.1075,
+    0.1125} x {3.125, 3.375} %, none a training value; ``info`` carries them with
     the lag and the offset (which stay in their ranges); the same seed draws the same
     member."""
     for name, preset in (("train", RANDOMIZATION_TRAIN), ("test", RANDOMIZATION_TEST)):

@@ -245,11 +245,11 @@ def test_excited_stable_panel_moves_measurably_and_v0_decays(tiny):
 
 
 def test_domain_randomisation_draws_lag_and_offset_in_range(tiny):
-    """``randomization="train"``: per episode ``tau`` in [1.5, 2.5] s (in the kernel's
-    per-panel state) and ``T_amb`` shifted by an offset in [0, 2] C; ``"test"`` is wider
-    (1-3 s, 0-3 C) and draws outside the train ranges; same seed, same draw. (The
-    actuator-only presets: ``"train"`` / ``"test"`` draw the same lag and offset and a panel
-    on top, tests/test_env_family.py.)"""
+    """``randomization="train-actuator"``: per episode ``tau`` in [1.2, 1.65] s (in the
+    kernel's per-panel state) and ``T_amb`` shifted by an offset in [0, 2] C;
+    ``"test-actuator"`` (1-1.6 s, 0-3 C) draws faster lags than any training one; same seed,
+    same draw. (``"train"`` / ``"test"`` draw the same lag and offset and a panel on top,
+    tests/test_env_family.py.)"""
     base = dict(tiny, scenario={"kind": "constant", "lam": 0.5, "T_amb": 21.0})
     taus, offs = [], []
     env = _v1(base, randomization="train-actuator")
@@ -257,7 +257,7 @@ def test_domain_randomisation_draws_lag_and_offset_in_range(tiny):
         _, info = env.reset(seed=s)
         taus.append(env.unwrapped.core.pan[0, P_TAU])
         offs.append(info["T_amb"] - 21.0)
-    assert 1.5 <= min(taus) and max(taus) <= 2.5 and np.ptp(taus) > 0.5
+    assert 1.2 <= min(taus) and max(taus) <= 1.65 and np.ptp(taus) > 0.3
     assert 0.0 <= min(offs) and max(offs) <= 2.0 and np.ptp(offs) > 1.0
     env.reset(seed=4)
     t4 = env.unwrapped.core.pan[0, P_TAU]
@@ -269,7 +269,7 @@ def test_domain_randomisation_draws_lag_and_offset_in_range(tiny):
     for s in range(40):
         env.reset(seed=s)
         tt.append(env.unwrapped.core.pan[0, P_TAU])
-    assert min(tt) < 1.5 and max(tt) > 2.5
+    assert min(tt) < 1.15 and max(tt) <= 1.6
 
 
 def test_v1_knobs_reject_bad_input_naming_the_field(tiny):
