@@ -248,7 +248,10 @@ class StructuredMPC(MPCController):
     being beyond ``lambda_cr``.
 
     Robust only to the continuations it looks at (a finite set, not every draw): its
-    safety is measured, not guaranteed (docs/benchmark.md, section 7).
+    safety is measured, not guaranteed (docs/benchmark.md, section 7). It rides the
+    *nominal* table: on a randomised panel whose boundary rises more slowly with ``T``
+    (more prestrain) it is late, 80 % flutter-free under the held-out ``"test"``
+    randomisation (docs/benchmark.md, section 6).
     """
 
     def __init__(self, *args, scenario=None, **kwargs):

@@ -63,7 +63,9 @@ def preset_report(name: str, episodes: int = 0) -> dict:
             tc = critical_lag(np.asarray(tab.T, float), np.asarray(tab.lambda_cr, float), scen,
                               duration, p.control_dt, base.lambda_ref, p.T_max,
                               np.linspace(scen.start[0] + 1e-3, scen.start[1] - 1e-3, 5))
-            members.append({"V_s": vs, "prestrain": ps, "tau_crit": tc,
+            T, L = np.asarray(tab.T, float), np.asarray(tab.lambda_cr, float)
+            peak = float(np.nanmax(np.where(T <= p.T_max, L, np.nan)))
+            members.append({"V_s": vs, "prestrain": ps, "tau_crit": tc, "lambda_cr_peak": peak,
                             "ok": bool(tau_hi < tc)})
     finally:
         env.close()
@@ -97,7 +99,8 @@ def main(argv=None) -> int:
               f"{'every member survives' if rep['all_ok'] else 'SOME MEMBERS CANNOT'}")
         for m in rep["members"]:
             who = "nominal" if m["V_s"] is None else f"V_s {m['V_s']:g}, {100 * m['prestrain']:g} %"
-            print(f"  {who:24s} tau_crit {m['tau_crit']:.3f} s  {'ok' if m['ok'] else 'NO'}")
+            print(f"  {who:24s} tau_crit {m['tau_crit']:.3f} s  peak lambda_cr "
+                  f"{m['lambda_cr_peak']:.0f}  {'ok' if m['ok'] else 'NO'}")
         if "evaluate_bound" in rep:
             e = rep["evaluate_bound"]
             print(f"  evaluate_bound over {e['episodes']}: oracle-feasible "

@@ -183,8 +183,8 @@ def test_oracle_uses_the_members_table_and_mpc_the_nominal_one(small):
 
 def test_default_and_actuator_only_randomisation_are_unchanged(small):
     """Without randomisation there is no panel family and no extra info key; the
-    actuator-only presets draw exactly what ``"train"`` / ``"test"`` drew before the
-    panel was added (the same lag and offset: the member is drawn after them)."""
+    actuator-only presets draw exactly the lag and offset of ``"train"`` / ``"test"`` (the
+    member is drawn after them) on the nominal panel."""
     env = _v1(small)
     _, info = env.reset(seed=1)
     assert env.unwrapped.core.family is None and "V_s" not in info
