@@ -238,7 +238,9 @@ def initial_static_state(model: PanelModel, dT: float, log: list):
     W : ndarray or None
     postbuckled : bool
     """
-    n = max(1, int(np.ceil(abs(dT) / 5.0)))
+    n = int(np.ceil(abs(dT) / 5.0))
+    # steps of <= 5 C from the unloaded state (at dT = 0 that state alone: a second solve
+    # at the same dT would start from the converged state and return it)
     path = static_path(model, np.linspace(0.0, dT, n + 1), "dT")
     log.extend(path.log)
     st = path.states[-1]
