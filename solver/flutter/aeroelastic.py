@@ -86,12 +86,16 @@ class Linearisation:
     K : scipy.sparse.csr_matrix, shape (n, n), optional
         ``K_tan(W)`` when already assembled (a Newton solve's last tangent); the
         aerodynamic part ``lambda A_a`` is added per ``lambda``.
+    f : ndarray, shape (n,) or None
+        The internal force ``f(W)`` when the tangent was assembled here (with it), else
+        None (the static tracker reuses it for the residual at ``W``).
     """
 
     def __init__(self, model: PanelModel, W: np.ndarray, dT: float, K=None):
         self.model, self.W, self.dT = model, W, float(dT)
+        self.f = None
         if K is None:
-            _, K = internal_force(model, W, dT)
+            self.f, K = internal_force(model, W, dT)
         self.K = K
         nb = model.n_b
         self.Kbb = K[:nb, :nb]

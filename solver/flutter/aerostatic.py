@@ -17,7 +17,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from ..model import PanelModel, aero_matrix_full, banded_solver, internal_force, residual
+from ..model import PanelModel, aero_matrix_full, banded_solver, internal_force
 from ..static import DEFAULT_RTOL, DEFAULT_TOL, static_path
 from .aeroelastic import Linearisation
 
@@ -127,7 +127,7 @@ class _StaticTracker:
             W = W + dW
             step = float(np.max(np.abs(dW) / m.dof_scale))
             if step <= DEFAULT_TOL:
-                Psi, _ = residual(m, W, dT, lam, tangent=False)
+                Psi = self._residual(W, lam)  # f(W) kept: W is reused at the next lambda
                 if _scaled_residual(m, Psi) <= DEFAULT_RTOL:
                     W.setflags(write=False)
                     self._lins[id(W)] = Linearisation(m, W, dT, K)
@@ -144,7 +144,11 @@ class _StaticTracker:
         m = self.model
         c = self._loads
         if c is None or c[0] is not W or (W.flags.writeable and not np.array_equal(W, c[3])):
-            f, _ = internal_force(m, W, self.dT, tangent=False)
+            lin = self._lins.get(id(W))
+            if lin is not None and lin.W is W and lin.f is not None and not W.flags.writeable:
+                f = lin.f  # assembled with the tangent of the linearisation at W
+            else:
+                f, _ = internal_force(m, W, self.dT, tangent=False)
             c = self._loads = (W, f, m.A_a @ W[:m.n_b] + m.P_sal, W.copy())
         _, f, load, _ = c
         if lam != 0.0:

@@ -462,8 +462,8 @@ class _Scanner:
                 if out is None:        # natural continuation resumed (arc length went on)
                     continue
                 return out
-            br = tr._nearest(target, None)[2] if tr._nearest(target, None)[1] is W \
-                else prev.branch
+            near = tr._nearest(target, None)
+            br = near[2] if near[1] is W else prev.branch
             cur = ev.point(W, target, br, prev)
             ratio, why = self._change(prev, cur, h)
             if ratio > 1.0 and h > self.dlam_min * (1 + 1e-9):
@@ -533,6 +533,8 @@ class _Scanner:
         xv = -(d1 - d2 * (x0 + x1)) / (2 * d2)
         yv = y0 + d1 * (xv - x0) + d2 * (xv - x0) * (xv - x1)
         hit = (yv > 0) & (xv > x0) & (xv < x2) & (np.abs(xv - x1) > 1e-9)
+        if not hit.any():
+            return
         todo = [float(v) for v in xv[hit]]
         for xv in sorted(set(np.round(todo, 9))):
             W = self.tracker.state(xv, c.branch)
