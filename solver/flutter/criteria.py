@@ -136,30 +136,29 @@ def indicators(kbar: np.ndarray, lam: float, g_a: float, n_modes: int,
         if abs(partner - np.conj(k[-1])) <= 1e-8 * mag[-1]:
             n -= 1
             k, mag, cplx = k[:n], mag[:n], cplx[:n]
-    tol2 = im_tol**2
+    kr, ki = k.real, k.imag
+    tol2, g2 = im_tol**2, g_a**2
     pair = None
     if n >= 2:
         d = k[1:] - k[:-1]
+        dd = -(d * d).real
         s = mag[1:] + mag[:-1]
-        pm = -(d * d).real / s**2 - tol2
-        c_margin = float(np.max(pm))
-        conj = cplx[:-1] & cplx[1:] & (np.abs(k[1:] - np.conj(k[:-1])) <= 1e-8 * mag[:-1])
-        hits = np.flatnonzero(conj & (pm > 0))
-        if hits.size:
-            pair = (int(hits[0]), int(hits[0]) + 1)
-        pdm = ((-(d * d).real / 4 - g_a**2 * (k[1:] + k[:-1]).real / 2) / (s / 2) ** 2
-               - tol2)
+        pm = dd / s**2 - tol2
+        c_margin = float(pm.max())
+        if (pm > 0).any():
+            conj = cplx[:-1] & cplx[1:] & (np.abs(k[1:] - np.conj(k[:-1])) <= 1e-8 * mag[:-1])
+            hits = (conj & (pm > 0)).nonzero()[0]
+            if hits.size:
+                pair = (int(hits[0]), int(hits[0]) + 1)
+        pdm = (dd / 4 - g2 * (kr[1:] + kr[:-1]) / 2) / (s / 2) ** 2 - tol2
     else:
         pm = pdm = np.zeros(0)
         c_margin = -1.0 - tol2
     if n >= 1:
-        dm = (k.imag**2 - g_a**2 * k.real) / mag**2 - tol2
-        d_margin = float(np.max(dm))
+        dm = (ki**2 - g2 * kr) / mag**2 - tol2
+        d_margin = float(dm.max())
         real = ~cplx
-        if np.any(real):
-            v_margin = float(np.max(-k.real[real]) / np.max(mag))
-        else:
-            v_margin = -1.0
+        v_margin = float((-kr[real]).max() / mag.max()) if real.any() else -1.0
     else:
         dm = np.zeros(0)
         d_margin, v_margin = -1.0, -1.0
