@@ -163,13 +163,16 @@ def _full_eigs(lin: Linearisation, lam: float, k: int | None = None, method: str
     if method == "arnoldi" and (k is None or k >= nb - 2):
         method = "dense"
     if method == "dense":
-        A = lin.standard() + lam * _aero_standard(model)
+        # S + lambda A_std formed in Fortran order: LAPACK then works on it in place (a C-ordered
+        # n_b x n_b array is first copied, transposed, by the wrapper)
+        A = np.multiply(_aero_standard(model), lam, order="F")
+        A += lin.standard()
         if vectors:
-            kb, y = sla.eig(A, check_finite=False)
+            kb, y = sla.eig(A, overwrite_a=True, check_finite=False)
             kb, y = _sort(kb, y)
             phi = sla.solve_triangular(_mass_factor(model).T, y, lower=False, check_finite=False)
             return (kb, phi) if k is None else (kb[:k], phi[:, :k])
-        kb = _sort(sla.eigvals(A, check_finite=False))[0]
+        kb = _sort(sla.eigvals(A, overwrite_a=True, check_finite=False))[0]
         return kb if k is None else kb[:k]
     # shift-invert Arnoldi: T = Kbar^-1 M_b (the membrane rows of J^-1 [M_b x; 0] are
     # the condensation), eigenvalues 1 / kappa; the largest are the lowest |kappa|
