@@ -230,13 +230,18 @@ def aeroelastic_eigs(model: PanelModel, W: np.ndarray, dT: float, lam: float,
 
 
 def _symmetric_modes(lin: Linearisation, m: int) -> np.ndarray:
-    """Lowest ``m`` eigenvectors of the symmetric part of ``Kbar_tan`` (``M_b``-normalised)."""
+    """Lowest ``m`` eigenvectors of the symmetric part of ``Kbar_tan`` (``M_b``-normalised).
+
+    From the standard form ``S = L^-1 Kbar L^-T / omega0^2`` (``M_b = L L'``; cached on
+    ``lin``, the full eigenproblem at the same state uses it too): the modes are ``L^-T U``
+    with ``U`` the lowest eigenvectors of the symmetric part of ``S`` (the generalized
+    ``eigh(Kbar_sym, M_b)`` reduced ``M_b`` anew at every basis, ~1 ms more on 196 DOFs).
+    """
     model = lin.model
-    Kbar = lin.kbar()
-    Kbar = 0.5 * (Kbar + Kbar.T)
+    S = lin.standard()
     m = int(min(m, model.n_b))
-    _, V = sla.eigh(Kbar, _mass_dense(model), subset_by_index=[0, m - 1], check_finite=False)
-    return V
+    _, U = sla.eigh(0.5 * (S + S.T), subset_by_index=[0, m - 1], check_finite=False)
+    return sla.solve_triangular(_mass_factor(model).T, U, lower=False, check_finite=False)
 
 
 def _add_krylov(model: PanelModel, Kbar: np.ndarray, V: np.ndarray, q: int) -> np.ndarray:

@@ -158,10 +158,11 @@ def _monitored(ind, n_modes: int) -> np.ndarray:
     out[2 * n_modes:2 * n_modes + len(pdm)] = pdm
     k = ind.kbar
     if len(k):
-        real = np.abs(k.imag) <= 1e-6 * np.maximum(np.abs(k), 1e-300)
-        v = np.where(real, -k.real / max(np.max(np.abs(k)), 1e-300), np.nan)
+        ak = np.abs(k)
+        real = np.abs(k.imag) <= 1e-6 * np.maximum(ak, 1e-300)
+        v = np.where(real, -k.real / max(ak.max(), 1e-300), np.nan)
         out[3 * n_modes:3 * n_modes + len(v)] = v
-    return np.clip(out, -1.0, 1.0)
+    return np.minimum(np.maximum(out, -1.0), 1.0)  # np.clip, NaN kept, without its dispatch
 
 
 class _Evaluator:
