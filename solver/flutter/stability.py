@@ -518,11 +518,10 @@ class _Scanner:
         if not (a.branch == b.branch == c.branch):
             return
         x0, x1, x2 = a.lam, b.lam, c.lam
-        Y = np.array([a.mon, b.mon, c.mon])
-        ok = np.max(Y, axis=0) <= 0  # NaN compares False
+        ok = (a.mon <= 0) & (b.mon <= 0) & (c.mon <= 0)  # NaN compares False
         if not ok.any():
             return
-        y0, y1, y2 = Y[:, ok]
+        y0, y1, y2 = a.mon[ok], b.mon[ok], c.mon[ok]
         # Newton form: y = y0 + d1 (x - x0) + d2 (x - x0)(x - x1)
         d1 = (y1 - y0) / (x1 - x0)
         d2 = ((y2 - y1) / (x2 - x1) - d1) / (x2 - x0)
