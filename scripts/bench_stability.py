@@ -16,12 +16,18 @@ Cases:
   former one in the same process (``scan="grid"``, the code of before issue 20, kept), the
   two interleaved ``--repeats`` times; medians and the ratio ``new / old`` (target: <= 1).
 
+* ``against/<flat preset>`` (``--against DIR``): the same point against another checkout of
+  the project (the issue's "today": ``git worktree add /tmp/base ae8bc7b^``), each tree in
+  its own processes, interleaved (other, this, other, this, ... ``--processes`` of each,
+  ``--repeats`` calls per process after a warm-up); medians of all calls, wall and thread
+  CPU time, and the ratio ``this / other`` (target: <= 1).
+
 Each case runs after a warm-up on another temperature (caches filled). The machine is
 shared: the load average (``os.getloadavg``) before and after each case and the CPU count
 are reported.
 
 Run: ``python scripts/bench_stability.py [--repeats 7] [--map-repeats 1] [--jobs 2]
-[--bicubic] [--bicubic-dT 40,50] [--json]``.
+[--bicubic] [--bicubic-dT 40,50] [--against DIR [--processes 5]] [--json]``.
 """
 
 from __future__ import annotations
@@ -90,6 +96,64 @@ def bench_point(name: str, repeats: int) -> dict:
             "load_before": load0, "load_after": _load()}
 
 
+POINT_PRESETS = ("paper-plate", "paper-smahc-plate")
+
+
+def _point_child(tree: str, repeats: int) -> dict:
+    """One process of ``--against``: ``flutter_boundary(model, 0.0)`` of the flat presets
+    with ``tree``'s code (the calls both trees have), after a warm-up."""
+    sys.path[:] = [tree] + [p for p in sys.path if Path(p).resolve() != ROOT]
+    from solver.config import load_config
+    from solver.flutter import flutter_boundary
+    from solver.model import build_model
+
+    out = {"load": _load(), "solver": __import__("solver").__file__}
+    for name in POINT_PRESETS:
+        m = build_model(load_config(name))
+        flutter_boundary(m, 1.0, lam_max=100.0)
+        flutter_boundary(m, 0.0)
+        wall, cpu = [], []
+        for _ in range(repeats):
+            t, c = time.perf_counter(), time.thread_time()
+            r = flutter_boundary(m, 0.0)
+            cpu.append(time.thread_time() - c)
+            wall.append(time.perf_counter() - t)
+        out[name] = {"wall": wall, "cpu": cpu, "lambda_cr": repr(r.lambda_cr),
+                     "lambda_cr_damped": repr(r.lambda_cr_damped), "status": r.status}
+    return out
+
+
+def bench_against(other: str, processes: int, repeats: int) -> dict:
+    """This tree against ``other`` (a checkout), interleaved processes (see the docstring)."""
+    import subprocess
+
+    runs: dict = {"other": [], "this": []}
+    load0 = _load()
+    for _ in range(max(1, processes)):
+        for key, tree in (("other", str(Path(other).resolve())), ("this", str(ROOT))):
+            cmd = [sys.executable, str(Path(__file__).resolve()), "--point-child", tree,
+                   "--repeats", str(repeats)]
+            done = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=tree)
+            res = json.loads(done.stdout.strip().splitlines()[-1])
+            if not Path(res["solver"]).resolve().is_relative_to(tree):
+                raise RuntimeError(f"the child imported {res['solver']}, not {tree}'s solver")
+            runs[key].append(res)
+    out = {"other": str(Path(other).resolve()), "processes": processes, "repeats": repeats,
+           "load_before": load0, "load_after": _load(),
+           "loads": {k: [r["load"][0] for r in v] for k, v in runs.items()}}
+    for name in POINT_PRESETS:
+        res = {}
+        for what in ("wall", "cpu"):
+            med = {k: statistics.median([x for r in v for x in r[name][what]])
+                   for k, v in runs.items()}
+            res[what] = {"other_median": med["other"], "this_median": med["this"],
+                         "ratio_this_over_other": med["this"] / med["other"]}
+        res["lambda_cr"] = {k: v[-1][name]["lambda_cr"] for k, v in runs.items()}
+        res["lambda_cr_damped"] = {k: v[-1][name]["lambda_cr_damped"] for k, v in runs.items()}
+        out[name] = res
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
@@ -101,8 +165,16 @@ def main(argv=None) -> int:
     ap.add_argument("--bicubic-dT", default=None,
                     help="comma-separated temperatures of the bicubic map (default all 25)")
     ap.add_argument("--no-map", action="store_true", help="skip the preset map")
+    ap.add_argument("--against", default=None, metavar="DIR",
+                    help="also time the flat-preset point against this checkout")
+    ap.add_argument("--processes", type=int, default=5,
+                    help="--against: processes of each tree (interleaved)")
+    ap.add_argument("--point-child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    if args.point_child:
+        print(json.dumps(_point_child(args.point_child, args.repeats)))
+        return 0
 
     from solver.config import load_config, with_overrides
     from solver.flutter_kernels import blas_threads
@@ -132,6 +204,13 @@ def main(argv=None) -> int:
             r["extrapolated_25"] = r["per_temperature"] * 25
             out["map/paper-shell-1-bicubic"] = r
             _say(args, "map/paper-shell-1-bicubic", r)
+    if args.against:
+        r = bench_against(args.against, args.processes, args.repeats)
+        for name in POINT_PRESETS:
+            out[f"against/{name}"] = dict(r[name], other=r["other"], loads=r["loads"],
+                                          load_before=r["load_before"],
+                                          load_after=r["load_after"])
+            _say(args, f"against/{name}", out[f"against/{name}"])
     out["host"]["load_end"] = _load()
     if "map/paper-shell-1" in out:
         best = min(v["seconds"] for k, v in out.items() if k.startswith("map/paper-shell-1")
@@ -140,6 +219,9 @@ def main(argv=None) -> int:
     out["target_point_no_slower"] = {
         k: ("met" if v["ratio_new_over_old"] <= 1.0 else "NOT MET")
         for k, v in out.items() if k.startswith("point/")}
+    out["target_point_no_slower"].update({
+        k: ("met" if v["wall"]["ratio_this_over_other"] <= 1.0 else "NOT MET")
+        for k, v in out.items() if k.startswith("against/")})
     if args.json:
         print(json.dumps(out, indent=1, default=float))
     else:
@@ -152,7 +234,13 @@ def main(argv=None) -> int:
 def _say(args, name, r):
     if args.json:
         return
-    if name.startswith("point/"):
+    if name.startswith("against/"):
+        w, c = r["wall"], r["cpu"]
+        print(f"{name}: this {w['this_median']:.4f} s, other {w['other_median']:.4f} s, "
+              f"this/other {w['ratio_this_over_other']:.3f} (thread CPU "
+              f"{c['ratio_this_over_other']:.3f}; load {r['load_before']} -> "
+              f"{r['load_after']})", flush=True)
+    elif name.startswith("point/"):
         print(f"{name}: new {r['new_median']:.3f} s, old {r['old_median']:.3f} s, "
               f"new/old {r['ratio_new_over_old']:.2f} (load {r['load_before']} -> "
               f"{r['load_after']})", flush=True)
