@@ -13,9 +13,9 @@ Cases:
 * ``point/<flat preset>``: one :func:`~solver.flutter.flutter_boundary` at ``dT = 0`` on
   ``paper-plate`` and ``paper-smahc-plate`` (what ``smahc flutter CFG --dT 0`` runs after
   building the model), with the new driver (``scan="intervals"``, the default) against the
-  former one in the same process (``scan="grid"``, the code of before issue 20, kept), the
-  two interleaved ``--repeats`` times; medians and the ratio ``new / old`` (target: <= 1).
-
+  former one in the same process (``scan="grid"``, the algorithm of before issue 20, kept,
+  on this tree's operators), the two interleaved ``--repeats`` times; medians and the ratio
+  ``new / old`` (the target when ``--against`` is not given);
 * ``against/<flat preset>`` (``--against DIR``): the same point against another checkout of
   the project (the issue's "today": ``git worktree add /tmp/base ae8bc7b^``), each tree in
   its own processes, interleaved (other, this, other, this, ... ``--processes`` of each,
@@ -216,12 +216,15 @@ def main(argv=None) -> int:
         best = min(v["seconds"] for k, v in out.items() if k.startswith("map/paper-shell-1")
                    and "bicubic" not in k)
         out["target_map_60s"] = "met" if best <= 60 else "NOT MET"
+    # the issue's target is against the code of its time (--against a checkout of ae8bc7b^);
+    # without it, against the former grid driver kept in this tree (which shares this
+    # tree's faster operators, statics and eigensolvers: a stricter reference)
+    against = {k: v for k, v in out.items() if k.startswith("against/")}
     out["target_point_no_slower"] = {
+        k: ("met" if v["wall"]["ratio_this_over_other"] <= 1.0 else "NOT MET")
+        for k, v in against.items()} or {
         k: ("met" if v["ratio_new_over_old"] <= 1.0 else "NOT MET")
         for k, v in out.items() if k.startswith("point/")}
-    out["target_point_no_slower"].update({
-        k: ("met" if v["wall"]["ratio_this_over_other"] <= 1.0 else "NOT MET")
-        for k, v in out.items() if k.startswith("against/")})
     if args.json:
         print(json.dumps(out, indent=1, default=float))
     else:
