@@ -285,6 +285,30 @@ def test_projection_exact_at_reference_and_close_elsewhere():
         assert np.allclose(kp, kf, rtol=rtol, atol=0)
 
 
+def test_projection_basis_is_the_generalized_in_vacuo_modes():
+    """The basis' in-vacuo part, computed from the standard form ``L^-1 Kbar L^-T``, is the
+    lowest modes of the generalized symmetric problem ``Kbar_sym phi = k M_b phi``: it is
+    ``M_b``-orthonormal (1e-10), its Rayleigh quotients equal the eigenvalues of scipy's
+    generalized ``eigh`` computed here independently (relative 1e-9) and its residual is at
+    roundoff, on the flat state of paper-plate and on its heated (postbuckled) one."""
+    import scipy.linalg as sla
+
+    from solver.flutter.aeroelastic import Linearisation, _symmetric_modes
+
+    m = preset_model("paper-plate")
+    Mb = m.M_b.toarray()
+    for dT in (0.0, 20.0):
+        W, _ = initial_static_state(m, dT, [])
+        lin = Linearisation(m, W, dT)
+        Ks = 0.5 * (lin.kbar() + lin.kbar().T)
+        V = _symmetric_modes(lin, 30)
+        ref = sla.eigh(Ks, Mb, eigvals_only=True, subset_by_index=[0, 29])
+        assert np.allclose(V.T @ Mb @ V, np.eye(30), rtol=0, atol=1e-10)
+        rq = np.einsum("ij,ij->j", V, Ks @ V)
+        assert np.allclose(rq, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+        assert np.abs(Ks @ V - (Mb @ V) * rq).max() <= 1e-8 * np.abs(Ks).max()
+
+
 def test_full_problem_and_arnoldi_paths_agree():
     """The boundary does not depend on the bracketing machinery: projected bracketing with
     dense verification (default), the full problem throughout (n_basis = 0), and Arnoldi
