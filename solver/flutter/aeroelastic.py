@@ -86,12 +86,16 @@ class Linearisation:
     K : scipy.sparse.csr_matrix, shape (n, n), optional
         ``K_tan(W)`` when already assembled (a Newton solve's last tangent); the
         aerodynamic part ``lambda A_a`` is added per ``lambda``.
+    f : ndarray, shape (n,) or None
+        The internal force ``f(W)`` when the tangent was assembled here (with it), else
+        None (the static tracker reuses it for the residual at ``W``).
     """
 
     def __init__(self, model: PanelModel, W: np.ndarray, dT: float, K=None):
         self.model, self.W, self.dT = model, W, float(dT)
+        self.f = None
         if K is None:
-            _, K = internal_force(model, W, dT)
+            self.f, K = internal_force(model, W, dT)
         self.K = K
         nb = model.n_b
         self.Kbb = K[:nb, :nb]
@@ -159,13 +163,16 @@ def _full_eigs(lin: Linearisation, lam: float, k: int | None = None, method: str
     if method == "arnoldi" and (k is None or k >= nb - 2):
         method = "dense"
     if method == "dense":
-        A = lin.standard() + lam * _aero_standard(model)
+        # S + lambda A_std formed in Fortran order: LAPACK then works on it in place (a C-ordered
+        # n_b x n_b array is first copied, transposed, by the wrapper)
+        A = np.multiply(_aero_standard(model), lam, order="F")
+        A += lin.standard()
         if vectors:
-            kb, y = sla.eig(A, check_finite=False)
+            kb, y = sla.eig(A, overwrite_a=True, check_finite=False)
             kb, y = _sort(kb, y)
             phi = sla.solve_triangular(_mass_factor(model).T, y, lower=False, check_finite=False)
             return (kb, phi) if k is None else (kb[:k], phi[:, :k])
-        kb = _sort(sla.eigvals(A, check_finite=False))[0]
+        kb = _sort(sla.eigvals(A, overwrite_a=True, check_finite=False))[0]
         return kb if k is None else kb[:k]
     # shift-invert Arnoldi: T = Kbar^-1 M_b (the membrane rows of J^-1 [M_b x; 0] are
     # the condensation), eigenvalues 1 / kappa; the largest are the lowest |kappa|
@@ -223,13 +230,18 @@ def aeroelastic_eigs(model: PanelModel, W: np.ndarray, dT: float, lam: float,
 
 
 def _symmetric_modes(lin: Linearisation, m: int) -> np.ndarray:
-    """Lowest ``m`` eigenvectors of the symmetric part of ``Kbar_tan`` (``M_b``-normalised)."""
+    """Lowest ``m`` eigenvectors of the symmetric part of ``Kbar_tan`` (``M_b``-normalised).
+
+    From the standard form ``S = L^-1 Kbar L^-T / omega0^2`` (``M_b = L L'``; cached on
+    ``lin``, the full eigenproblem at the same state uses it too): the modes are ``L^-T U``
+    with ``U`` the lowest eigenvectors of the symmetric part of ``S`` (the generalized
+    ``eigh(Kbar_sym, M_b)`` reduced ``M_b`` anew at every basis, ~1 ms more on 196 DOFs).
+    """
     model = lin.model
-    Kbar = lin.kbar()
-    Kbar = 0.5 * (Kbar + Kbar.T)
+    S = lin.standard()
     m = int(min(m, model.n_b))
-    _, V = sla.eigh(Kbar, _mass_dense(model), subset_by_index=[0, m - 1], check_finite=False)
-    return V
+    _, U = sla.eigh(0.5 * (S + S.T), subset_by_index=[0, m - 1], check_finite=False)
+    return sla.solve_triangular(_mass_factor(model).T, U, lower=False, check_finite=False)
 
 
 def _add_krylov(model: PanelModel, Kbar: np.ndarray, V: np.ndarray, q: int) -> np.ndarray:

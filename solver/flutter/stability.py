@@ -158,10 +158,11 @@ def _monitored(ind, n_modes: int) -> np.ndarray:
     out[2 * n_modes:2 * n_modes + len(pdm)] = pdm
     k = ind.kbar
     if len(k):
-        real = np.abs(k.imag) <= 1e-6 * np.maximum(np.abs(k), 1e-300)
-        v = np.where(real, -k.real / max(np.max(np.abs(k)), 1e-300), np.nan)
+        ak = np.abs(k)
+        real = np.abs(k.imag) <= 1e-6 * np.maximum(ak, 1e-300)
+        v = np.where(real, -k.real / max(ak.max(), 1e-300), np.nan)
         out[3 * n_modes:3 * n_modes + len(v)] = v
-    return np.clip(out, -1.0, 1.0)
+    return np.minimum(np.maximum(out, -1.0), 1.0)  # np.clip, NaN kept, without its dispatch
 
 
 class _Evaluator:
@@ -462,8 +463,8 @@ class _Scanner:
                 if out is None:        # natural continuation resumed (arc length went on)
                     continue
                 return out
-            br = tr._nearest(target, None)[2] if tr._nearest(target, None)[1] is W \
-                else prev.branch
+            near = tr._nearest(target, None)
+            br = near[2] if near[1] is W else prev.branch
             cur = ev.point(W, target, br, prev)
             ratio, why = self._change(prev, cur, h)
             if ratio > 1.0 and h > self.dlam_min * (1 + 1e-9):
@@ -517,11 +518,10 @@ class _Scanner:
         if not (a.branch == b.branch == c.branch):
             return
         x0, x1, x2 = a.lam, b.lam, c.lam
-        Y = np.array([a.mon, b.mon, c.mon])
-        ok = np.max(Y, axis=0) <= 0  # NaN compares False
+        ok = (a.mon <= 0) & (b.mon <= 0) & (c.mon <= 0)  # NaN compares False
         if not ok.any():
             return
-        y0, y1, y2 = Y[:, ok]
+        y0, y1, y2 = a.mon[ok], b.mon[ok], c.mon[ok]
         # Newton form: y = y0 + d1 (x - x0) + d2 (x - x0)(x - x1)
         d1 = (y1 - y0) / (x1 - x0)
         d2 = ((y2 - y1) / (x2 - x1) - d1) / (x2 - x0)
@@ -533,6 +533,8 @@ class _Scanner:
         xv = -(d1 - d2 * (x0 + x1)) / (2 * d2)
         yv = y0 + d1 * (xv - x0) + d2 * (xv - x0) * (xv - x1)
         hit = (yv > 0) & (xv > x0) & (xv < x2) & (np.abs(xv - x1) > 1e-9)
+        if not hit.any():
+            return
         todo = [float(v) for v in xv[hit]]
         for xv in sorted(set(np.round(todo, 9))):
             W = self.tracker.state(xv, c.branch)
