@@ -63,9 +63,22 @@ def test_stability_map_json_csv_plot(capsys, plate_toml, tmp_path):
     assert png.stat().st_size > 1000
 
 
+def test_stability_map_jobs_gives_the_serial_result(capsys, plate_toml):
+    """``--jobs 2`` (the scans in two forked workers) gives the serial JSON, every interval
+    to the last digit and in the same order."""
+    argv = ("stability-map", plate_toml, "--dT", "0,20,40", "--lam-max", "700", "--json")
+    rc1, out1, err1 = run(capsys, *argv)
+    rc2, out2, err2 = run(capsys, *argv, "--jobs", "2")
+    assert rc1 == 0 and rc2 == 0, (err1, err2)
+    r1, r2 = json.loads(out1), json.loads(out2)
+    assert r1["intervals"] == r2["intervals"] and r1["status"] == r2["status"]
+    assert r1["lambda_cr"] == r2["lambda_cr"] and len(r1["intervals"]) == 3
+
+
 @pytest.mark.parametrize("argv,field", [
     (["--lam-max", "-5"], "--lam-max"), (["--lam-max", "nan"], "--lam-max"),
     (["--dT", ""], "--dT"), (["--dT", "0:10:0"], "--dT"), (["--tol", "0"], "--tol"),
+    (["--jobs", "0"], "--jobs"),
 ])
 def test_stability_map_bad_input(capsys, plate_toml, tmp_path, argv, field):
     """Bad input: exit 2, one line on stderr naming the field, nothing on stdout, no file."""

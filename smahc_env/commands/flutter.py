@@ -18,7 +18,7 @@
     both criteria have an interval, or ``lam_max`` with ``--complete``); ``lambda_fold`` the
     first fold of the aerostatic branch.
 
-``smahc stability-map CONFIG --dT 0:120:5 [--lam-max L] [--criterion ...] [--plot F.png]
+``smahc stability-map CONFIG --dT 0:120:5 [--lam-max L] [--criterion ...] [--jobs N] [--plot F.png]
 [--csv F] [--json]``
     Every unstable interval of ``lambda`` in ``[0, lam_max]`` at each temperature
     (:func:`solver.flutter.stability_map`): ``{"dT", "intervals", "lambda_cr",
@@ -181,7 +181,7 @@ def _stability_map(args) -> dict:
         bar = tqdm(total=len(dTs), desc="stability-map", unit="dT", leave=False)
     try:
         smap = stability_map(model, dTs, lam_max=args.lam_max, tol=args.tol,
-                             n_modes=args.modes,
+                             n_modes=args.modes, jobs=args.jobs,
                              progress=None if bar is None else (lambda i: bar.update(1)))
     finally:
         if bar is not None:
@@ -260,5 +260,8 @@ def register(subparsers) -> None:
                    help="bracket width of the interval ends in lambda")
     q.add_argument("--modes", type=int_at_least(2), default=6,
                    help="lowest eigenvalues the criteria consider (default 6)")
+    q.add_argument("--jobs", type=int_at_least(1), default=1,
+                   help="worker processes for the scans along lambda (default 1; the same "
+                        "result, in the same order, with any number)")
     q.add_argument("--plot", default=None, help="PNG of the (dT, lambda) plane")
     q.add_argument("--csv", default=None, help="write one row per interval as CSV")
