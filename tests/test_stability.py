@@ -459,7 +459,8 @@ def test_snap_onto_a_fluttering_branch_reports_the_confirmed_fold():
     boundary is the fold at that lambda, confirmed by the arc-length path: status
     ``fold``, converged, ``lambda_cr`` the fold (paper-smahc-shell-1, dT = 200, was
     ``not_converged``). Without a confirmed fold at the same lambda it stays
-    ``not_converged``."""
+    ``not_converged``. A bracketed flutter of the remote branch at the fold's lambda does
+    not take the fold's place; one that starts earlier does."""
     from solver.flutter.boundary import result_from_scan
     from solver.flutter.intervals import StabilityInterval, StabilityScan
 
@@ -481,3 +482,16 @@ def test_snap_onto_a_fluttering_branch_reports_the_confirmed_fold():
     assert r.lambda_cr == lam_f and r.lambda_fold == lam_f
     r = result_from_scan(None, scan([fl]), "coalescence")
     assert r.status == "not_converged" and not r.converged
+    # a bracketed (verified) flutter of the remote branch at the same lambda: the fold is
+    # still first (the snap-through is the loss of stability), in either order
+    flv = StabilityInterval("flutter", "coalescence", lam_f, 235.7, (0, 1), 0.0,
+                            (lam_f - 1e-3, lam_f), (235.6, 235.8), True, 1, "", (0, 1))
+    for ivs in ([flv, fold], [fold, flv]):
+        r = result_from_scan(None, scan(ivs), "coalescence")
+        assert r.status == "fold" and r.converged and r.lambda_cr == lam_f
+    # a flutter that starts before the fold is first
+    early = StabilityInterval("flutter", "coalescence", lam_f - 5.0, lam_f, (0, 1), 0.0,
+                              (lam_f - 5.001, lam_f - 5.0), (lam_f - 1e-3, lam_f), True, 0,
+                              "", (0, 1))
+    r = result_from_scan(None, scan([early, fold]), "coalescence")
+    assert r.status == "flutter" and r.lambda_cr == lam_f - 5.0

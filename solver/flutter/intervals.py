@@ -175,20 +175,18 @@ class StabilityScan:
     def first(self, criterion: str):
         """The first interval under ``criterion`` (None if none).
 
-        An interval that opens where the panel lands after a snap-through cannot be
-        bracketed (it is unstable from the start of its branch); when it ties with the
-        confirmed fold that leads there (the same ``lambda`` to 1e-9), the fold is first:
-        it is the loss of stability."""
+        Where the branch folds and the panel snaps onto a branch that is unstable from its
+        start, the remote branch's interval opens at the fold's ``lambda``; when the first
+        interval ties with a confirmed fold (the same ``lambda`` to 1e-9), the fold is
+        first, whether that interval could be bracketed or not: the loss of stability is
+        the snap-through, the remote interval applies after it (both stay listed)."""
         iv = self.intervals_for(criterion)
         if not iv:
             return None
         f = min(iv, key=lambda i: i.start)
-        if not f.verified:
-            fold = next((i for i in iv if i.kind == "fold" and i.verified
-                         and abs(i.start - f.start) <= 1e-9 * max(1.0, abs(f.start))), None)
-            if fold is not None:
-                return fold
-        return f
+        fold = next((i for i in iv if i.kind == "fold" and i.verified
+                     and abs(i.start - f.start) <= 1e-9 * max(1.0, abs(f.start))), None)
+        return f if fold is None else fold
 
     def lambda_flutter(self, criterion: str) -> float:
         s = [i.start for i in self.intervals if i.kind == "flutter" and i.criterion == criterion]
