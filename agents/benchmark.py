@@ -84,6 +84,21 @@ def markdown_table(summaries: Mapping[str, dict]) -> str:
     return "\n".join(rows)
 
 
+def _bound_notes(bound: dict) -> list[str]:
+    """What the ``causal bound`` row leaves out (:func:`agents.causal_bound.evaluate_bound`):
+    one sentence if some episodes admit no safe causal controller or no safe oracle."""
+    n = bound["episodes"]
+    n_oracle = n - bound["feasible_episodes"]
+    n_causal = bound["causally_infeasible_episodes"]
+    if not (n_oracle or n_causal):
+        return []
+    return [f"{CAUSAL_BOUND_ROW}: over {n - n_oracle - n_causal} of {n} episodes; on "
+            f"{n_causal} no causal controller can keep lambda <= lambda_cr against every "
+            "flight the scenario could still draw (a thermal lag slower than the panel's "
+            f"critical lag, agents.causal_bound.critical_lag), on {n_oracle} not even the "
+            "oracle, which knows the flight"]
+
+
 def _plots(results: Mapping[str, EvaluationResult], out: Path) -> list[str]:
     import matplotlib
 
@@ -202,6 +217,7 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
                                env_id=env_id, progress=progress)
     bound_summary = None if bound is None else {k: v for k, v in bound.items()
                                                 if k != "per_episode"}
+    notes = [] if bound is None else _bound_notes(bound)
     crit = criteria or FlutterCriteria()
     table = markdown_table(summaries if bound is None
                            else {**summaries, CAUSAL_BOUND_ROW: bound_summary})
@@ -227,7 +243,8 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
           "interval and the 2.5-97.5 percentiles of the episodes."
           + (f" {CAUSAL_BOUND_ROW}: not a controller; no causal controller that keeps "
              "lambda <= lambda_cr at every instant of every episode the scenario can draw "
-             "heats less on these episodes (agents.causal_bound)." if bound else "") + "\n")
+             "heats less on these episodes (agents.causal_bound)." if bound else "")
+          + "".join(f"\n\n**{n}**" for n in notes) + "\n")
     write_atomic(out / "benchmark.md", md)
     files = [str(out / "benchmark.md"), str(out / "benchmark.json")] + _plots(results, out)
     payload = {"controllers": summaries, "episodes": episodes, "seed": seed, "env_id": eid,
@@ -237,6 +254,7 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
                                for n, r in results.items()}}
     if bound is not None:
         payload["causal_bound"] = bound_summary
+        payload["notes"] = notes
         payload["per_episode"][CAUSAL_BOUND_ROW] = bound["per_episode"]
     if rec is not None:
         payload["rrd"] = str(rec.path)

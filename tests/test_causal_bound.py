@@ -199,9 +199,29 @@ def test_benchmark_reports_the_bound_row(kw, tmp_path):
     assert 1.0 <= cb["heating_over_oracle"]
     assert cb["heating_energy"] <= d["controllers"]["max"]["heating_energy"]
     assert f"| {CAUSAL_BOUND_ROW} |" in (tmp_path / "b" / "benchmark.md").read_text()
+    assert d["notes"] == []
     d = benchmark(["max"], out_dir=tmp_path / "c", episodes=1, seed=3, env_kwargs=kw,
                   causal_bound=False)
     assert "causal_bound" not in d and CAUSAL_BOUND_ROW not in d["table"]
+
+
+def test_benchmark_says_which_episodes_the_bound_leaves_out(kw, tmp_path):
+    """With a lag 3 x the tiny panel's (slower than its critical lag on these episodes) the
+    bound leaves out the episodes no causal controller (or not even the oracle) can keep
+    safe, and the benchmark says how many, in its JSON ``notes`` and in benchmark.md, with
+    the counts of ``evaluate_bound``."""
+    from agents.benchmark import benchmark
+
+    d = benchmark(["max"], out_dir=tmp_path / "b", episodes=3, seed=0,
+                  env_kwargs={**kw, "thermal_tau": 1.5})
+    cb = d["causal_bound"]
+    n_oracle = 3 - cb["feasible_episodes"]
+    n_causal = cb["causally_infeasible_episodes"]
+    assert n_oracle + n_causal > 0
+    (note,) = d["notes"]
+    assert f"over {3 - n_oracle - n_causal} of 3 episodes; on {n_causal} no causal" in note
+    assert f"on {n_oracle} not even the oracle" in note
+    assert note in (tmp_path / "b" / "benchmark.md").read_text()
 
 
 def test_knot_tracker_rebuilds_the_past_from_the_samples():
