@@ -139,9 +139,9 @@ def _benchmark(args) -> dict:
 
 
 def _human_benchmark(r: dict) -> str:
+    files = r["files"] + ([r["rrd"]] if r.get("rrd") else [])
     notes = "".join(f"\n{n}" for n in r.get("notes", ()))
-    return r["table"] + notes + "\n\nwrote " + ", ".join(r["files"] + ([r["rrd"]] if r.get("rrd")
-                                                                    else []))
+    return f"{r['table']}{notes}\n\nwrote {', '.join(files)}"
 
 
 # ----------------------------------------------------------------------------- register
