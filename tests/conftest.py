@@ -11,6 +11,9 @@ paper_plate, paper_smahc_plate : PanelConfig
     The paper's clamped composite and SMAHC flat panels (presets).
 isotropic_material : dict
     An isotropic aluminium-like ``[materials.alu]`` section (E = 71 GPa, nu = 0.3).
+heating_scenario, heating_kw : dict
+    The tiny heating panel of the oracle, MPC and causal-bound tests: its random scenario
+    and its environment keywords.
 
 Hypothesis runs without deadlines (numba compilation and caches make first calls slow) and,
 under CI (``CI`` set), derandomized so that a run is reproducible.
@@ -70,3 +73,24 @@ def paper_smahc_plate():
 @pytest.fixture
 def isotropic_material() -> dict:
     return {"E1": 71e9, "nu12": 0.3, "rho": 2700.0, "alpha1": 22.5e-6}
+
+
+@pytest.fixture(scope="session")
+def heating_scenario() -> dict:
+    """A short random piecewise scenario (climbs to [1.15, 1.45] ``lambda_ref``, 0.2-0.6 s
+    segments, ``T_amb`` 21-23 C) for the tiny heating panel."""
+    return {"kind": "random", "levels": [[1.15, 1.45], [0.5, 1.0]], "start": [0.5, 0.9],
+            "first_hold": [0.4, 0.6], "hold": [0.2, 0.5], "ramp": [0.2, 0.5],
+            "T_amb_range": [21.0, 23.0]}
+
+
+@pytest.fixture(scope="module")
+def heating_kw(tmp_path_factory, heating_scenario) -> dict:
+    """Environment keywords of the tiny heating panel: 4 x 4 mesh, flutter table at dT = 0,
+    10, 20 C, ``T_max`` 41 C, lag 0.5 s, episodes of 2 s, :func:`heating_scenario`, a cache
+    shared by the suite's run."""
+    d = tmp_path_factory.getbasetemp() / "smahc_env_cache"
+    d.mkdir(exist_ok=True)
+    return dict(config_overrides={"mesh.nx": 4, "mesh.ny": 4}, table={"dT": (0.0, 10.0, 20.0)},
+                T_max=41.0, episode_time=2.0, thermal_tau=0.5, scenario=heating_scenario,
+                cache=str(d))

@@ -1,7 +1,7 @@
 """The causal lower bound (:mod:`agents.causal_bound`): admissible, exact where nothing is
 uncertain, and below every controller that is safe on every episode.
 
-Tiny panel of ``tests/test_oracle.py`` (4 x 4 mesh, table at dT = 0, 10, 20 C,
+Tiny heating panel of ``tests/conftest.py`` (4 x 4 mesh, table at dT = 0, 10, 20 C,
 T_max = 41 C, lag 0.5 s, episodes of 2 s) and its random scenario.
 """
 
@@ -26,9 +26,6 @@ from agents.oracle import episode_problem, play_lag
 from smahc_env.scenarios import RandomPiecewiseScenario, make_scenario
 from solver.errors import SmahcInputError
 
-SCEN = {"kind": "random", "levels": [[1.15, 1.45], [0.5, 1.0]], "start": [0.5, 0.9],
-        "first_hold": [0.4, 0.6], "hold": [0.2, 0.5], "ramp": [0.2, 0.5],
-        "T_amb_range": [21.0, 23.0]}
 #: the same scenario with every range of zero width: the future is known from the start
 FIXED = {"kind": "random", "levels": [[1.4, 1.4], [0.7, 0.7]], "start": [0.8, 0.8],
          "first_hold": [0.5, 0.5], "hold": [0.3, 0.3], "ramp": [0.25, 0.25],
@@ -36,11 +33,9 @@ FIXED = {"kind": "random", "levels": [[1.4, 1.4], [0.7, 0.7]], "start": [0.8, 0.
 
 
 @pytest.fixture(scope="module")
-def kw(tmp_path_factory):
-    d = tmp_path_factory.getbasetemp() / "smahc_env_cache"
-    d.mkdir(exist_ok=True)
-    return dict(config_overrides={"mesh.nx": 4, "mesh.ny": 4}, table={"dT": (0.0, 10.0, 20.0)},
-                T_max=41.0, episode_time=2.0, thermal_tau=0.5, scenario=SCEN, cache=str(d))
+def kw(heating_kw):
+    """The tiny heating panel (tests/conftest.py)."""
+    return heating_kw
 
 
 def _episode(env, seed):
@@ -76,14 +71,14 @@ def _admissible(scen: RandomPiecewiseScenario, ts, ls) -> bool:
     return True
 
 
-def test_continuations_are_admissible_and_agree_with_the_past():
+def test_continuations_are_admissible_and_agree_with_the_past(heating_scenario):
     """Every continuation built at an instant ``t`` follows the scenario's draw rules
     (checked by an independent reading of them, to 1e-9) and coincides with the episode's
     own profile on ``[0, t]`` (on a grid of 1 ms, to 1e-12), on 30 episodes x 8 instants;
     each reaches ``span`` past ``t``."""
     from gymnasium.utils import seeding
 
-    scen = make_scenario(SCEN)
+    scen = make_scenario(heating_scenario)
     checked = 0
     for seed in range(30):
         rng, _ = seeding.np_random(seed)
@@ -224,7 +219,7 @@ def test_benchmark_says_which_episodes_the_bound_leaves_out(kw, tmp_path):
     assert note in (tmp_path / "b" / "benchmark.md").read_text()
 
 
-def test_knot_tracker_rebuilds_the_past_from_the_samples():
+def test_knot_tracker_rebuilds_the_past_from_the_samples(heating_scenario):
     """:class:`agents.knots.KnotTracker`, fed the profile's samples one by one (10 ms), has
     after every sample the episode's knots up to that instant (times to 1e-9 s, levels to
     1e-12), plus one continuing the segment in progress on the true profile (where no knot
@@ -234,7 +229,7 @@ def test_knot_tracker_rebuilds_the_past_from_the_samples():
 
     from agents.knots import KnotTracker
 
-    scen = make_scenario(SCEN)
+    scen = make_scenario(heating_scenario)
     dt = 0.01
     pendings = ramps = 0
     for seed in range(20):

@@ -15,18 +15,13 @@ from agents.mpc import MPCController
 from agents.oracle import episode_problem, solve_oracle
 from solver.errors import SmahcInputError
 
-SCEN = {"kind": "random", "levels": [[1.15, 1.45], [0.5, 1.0]], "start": [0.5, 0.9],
-        "first_hold": [0.4, 0.6], "hold": [0.2, 0.5], "ramp": [0.2, 0.5],
-        "T_amb_range": [21.0, 23.0]}
 CRIT = FlutterCriteria(transient=0.3)
 
 
 @pytest.fixture(scope="module")
-def kw(tmp_path_factory):
-    d = tmp_path_factory.getbasetemp() / "smahc_env_cache"
-    d.mkdir(exist_ok=True)
-    return dict(config_overrides={"mesh.nx": 4, "mesh.ny": 4}, table={"dT": (0.0, 10.0, 20.0)},
-                T_max=41.0, episode_time=2.0, thermal_tau=0.5, scenario=SCEN, cache=str(d))
+def kw(heating_kw):
+    """The tiny heating panel (tests/conftest.py)."""
+    return heating_kw
 
 
 def test_mpc_is_never_less_safe_than_max(kw):
@@ -35,7 +30,7 @@ def test_mpc_is_never_less_safe_than_max(kw):
     wherever ``max`` is, is never longer beyond ``lambda_cr`` than ``max`` plus one
     control interval, and heats less than ``max``; ``none`` flutters (the test has teeth:
     the climbs need heating)."""
-    kw1 = {**kw, "scenario": {**SCEN, "levels": [[1.3, 1.45], [0.5, 1.0]]}}
+    kw1 = {**kw, "scenario": {**kw["scenario"], "levels": [[1.3, 1.45], [0.5, 1.0]]}}
     res = {c: evaluate(c, episodes=4, seed=10, env_kwargs=kw1, criteria=CRIT)
            for c in ("none", "max", "mpc")}
     assert res["none"].summary()["flutter_free_fraction"] < 1.0

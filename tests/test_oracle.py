@@ -26,17 +26,11 @@ from agents.oracle import (
     solve_oracle,
 )
 
-SCEN = {"kind": "random", "levels": [[1.15, 1.45], [0.5, 1.0]], "start": [0.5, 0.9],
-        "first_hold": [0.4, 0.6], "hold": [0.2, 0.5], "ramp": [0.2, 0.5],
-        "T_amb_range": [21.0, 23.0]}
-
 
 @pytest.fixture(scope="module")
-def kw(tmp_path_factory):
-    d = tmp_path_factory.getbasetemp() / "smahc_env_cache"
-    d.mkdir(exist_ok=True)
-    return dict(config_overrides={"mesh.nx": 4, "mesh.ny": 4}, table={"dT": (0.0, 10.0, 20.0)},
-                T_max=41.0, episode_time=2.0, thermal_tau=0.5, scenario=SCEN, cache=str(d))
+def kw(heating_kw):
+    """The tiny heating panel (tests/conftest.py)."""
+    return heating_kw
 
 
 @pytest.fixture(scope="module")
