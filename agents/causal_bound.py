@@ -150,15 +150,7 @@ def causal_floor(problem: HeatingProblem, scen, kt, kl, lambda_ref: float, *,
     n = P.n
     t = P.dt * np.arange(n + 1)
     scale = float(lambda_ref) if scen.relative else 1.0
-    lo_lev, hi_lev = scen.level_bounds
-    Ta0, Ta1 = scen.T_amb_range
-
-    def ambient(rel):
-        s = np.clip((rel - lo_lev) / (hi_lev - lo_lev), 0.0, 1.0) if hi_lev > lo_lev \
-            else np.zeros_like(rel)
-        return Ta0 + (Ta1 - Ta0) * s
-
-    offset = float(np.mean(P.T_amb - ambient(P.lam / scale)))
+    offset = float(np.mean(P.T_amb - scen.ambient(P.lam / scale)))
     H = int(math.ceil(span / P.dt))
     e = P.decay
     floor = np.full(n + 1, -np.inf)
@@ -168,7 +160,7 @@ def causal_floor(problem: HeatingProblem, scen, kt, kl, lambda_ref: float, *,
         conts = admissible_continuations(scen, kt, kl, float(t[k]), span, eps)
         count += len(conts)
         rel = np.array([np.interp(t[j], a, b) for a, b in conts])
-        ta = ambient(rel) + offset
+        ta = scen.ambient(rel) + offset
         T_lo = safe_intervals(P.T_grid, P.lcr_grid, (rel * scale).ravel(), ta.ravel(),
                               P.T_max, margin)[0].reshape(rel.shape)
         floor[k] = float(np.max(_requirement(T_lo, ta, P.T_max, e)))
@@ -236,10 +228,7 @@ def earliest_climb(scen, duration: float, dt: float, lambda_ref: float, start_le
     t2 = t1 + scen.ramp[0] + eps
     top = scen.levels[0][1] - eps
     rel = np.interp(t, [0.0, t1, t2, t[-1] + 1.0], [start_level, start_level, top, top])
-    lo, hi = scen.level_bounds
-    s = np.clip((rel - lo) / (hi - lo), 0.0, 1.0) if hi > lo else np.zeros_like(rel)
-    Ta0, Ta1 = scen.T_amb_range
-    return rel * (float(lambda_ref) if scen.relative else 1.0), Ta0 + (Ta1 - Ta0) * s
+    return rel * (float(lambda_ref) if scen.relative else 1.0), scen.ambient(rel)
 
 
 def critical_lag(T_grid, lcr_grid, scen, duration: float, dt: float, lambda_ref: float,

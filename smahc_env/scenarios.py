@@ -313,10 +313,16 @@ class RandomPiecewiseScenario(Scenario):
         t = self._times(n_steps, control_dt)
         kt, kl = self.knots(rng, float(t[-1]))
         rel = np.interp(t, kt, kl)
+        return ScenarioTrace(t, rel * self._scale(lambda_ref), self.ambient(rel))
+
+    def ambient(self, rel) -> np.ndarray:
+        """``T_amb`` (deg C) at the levels ``rel`` (relative if ``relative``; the class
+        docstring's rule, without any randomised offset)."""
+        rel = np.asarray(rel, dtype=float)
         lo, hi = self.level_bounds
         s = np.clip((rel - lo) / (hi - lo), 0.0, 1.0) if hi > lo else np.zeros_like(rel)
         T_lo, T_hi = self.T_amb_range
-        return ScenarioTrace(t, rel * self._scale(lambda_ref), T_lo + (T_hi - T_lo) * s)
+        return T_lo + (T_hi - T_lo) * s
 
     def T_amb_bounds(self):
         return self.T_amb_range
