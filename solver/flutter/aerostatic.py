@@ -210,26 +210,25 @@ class _StaticTracker:
 
     def _march(self, lam0, W0, lam, branch):
         """March from ``(lam0, W0)`` to ``lam``: steps of ``<= max_step``; after a failure
-        at ``lam_f`` bisect ``[p, lam_f]`` (one Newton solve halves it) down to
-        ``min_step``."""
+        at ``lam_f`` the step is halved (one Newton solve from the last state); after a
+        success the failed ``lam_f`` is tried again from the new state, with at most the
+        step that succeeded. Gives up when the step falls below ``min_step``."""
         direction = 1.0 if lam > lam0 else -1.0
         step = min(abs(lam - lam0), self.max_step)
         p, W = lam0, W0
-        fail = None
         while p != lam:
             nxt = lam if abs(lam - p) <= step * (1 + 1e-12) else p + direction * step
-            if fail is not None and (nxt - fail) * direction >= 0:
-                nxt = 0.5 * (p + fail)
             if abs(nxt - p) < self.min_step:
                 return None
             Wn = self._continued(nxt, p, W, branch)
             if Wn is None:
-                fail = nxt
+                step = 0.5 * abs(nxt - p)
                 if direction > 0:
                     self.first_fail = min(self.first_fail, nxt)
                 continue
             if nxt != lam:
                 self._add(nxt, Wn, branch)
+            step = abs(nxt - p)
             p, W = nxt, Wn
         return W
 

@@ -12,6 +12,8 @@ other modules into the one call the applications use.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..errors import SmahcInputError
@@ -111,6 +113,20 @@ def flutter_boundary(model: PanelModel, dT: float = 0.0, *, criterion: str = "co
                                     dlam_max=float(lam_step),
                                     dlam_min=float(min(0.05, lam_step)),
                                     stop_after=None if complete else CRITERIA)
+        f = st.first(criterion)
+        if not complete and f is not None and not f.verified:
+            # the scan stopped at a boundary the full problem did not confirm: the complete
+            # scan (every state up to lam_max) is the answer, and the log says so
+            st0 = st
+            st = stability_along_lambda(model, float(dT), lam_max=float(lam_max),
+                                        tol=float(tol), n_modes=int(n_modes),
+                                        im_tol=float(im_tol), W0=W0, n_basis=int(n_basis),
+                                        method=method, dlam_max=float(lam_step),
+                                        dlam_min=float(min(0.05, lam_step)), stop_after=None)
+            note = (f"{criterion}: the first boundary ({f.start:.6g}) was not confirmed by "
+                    "the full eigenproblem; the complete scan to lambda = "
+                    f"{lam_max:g} replaced the one that stopped at {st0.lam_scanned:.6g}")
+            st = replace(st, log=st.log + (note,))
         return result_from_scan(model, st, criterion)
     with blas_threads(1):
         return _flutter_boundary(model, float(dT), criterion, float(lam_max), float(lam_step),

@@ -487,7 +487,14 @@ class _Scanner:
         # but the branch's first
         i0 = max(1, self._checked.get(id(pts), 1))
         for p in pts[i0:]:
-            self._seen.update(key for key in self.stop_after if p.ind.flag(key) or p.ind.divergent)
+            keys = [key for key in self.stop_after if p.ind.flag(key) or p.ind.divergent]
+            if keys and p.P is not None:
+                # a flag of the projected problem counts once the full problem confirms it
+                # at that state (the projection can lag where the static state moves fast:
+                # paper-shell-3 at dT = 110 merged at 238.96 projected, 239.80 in full)
+                full = self.ev.full_indicators(p.W, p.lam)
+                keys = [key for key in keys if full.flag(key) or full.divergent]
+            self._seen.update(keys)
         self._checked[id(pts)] = len(pts)
         if len(self._seen) == len(self.stop_after):
             self.stopped_at = pts[-1].lam

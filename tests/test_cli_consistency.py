@@ -1,0 +1,123 @@
+"""The flutter, stability-map, static and modes commands agree with each other (issue 30).
+
+Each test names the inconsistency it guards against and the independent reference it is
+checked with.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from smahc_env.cli import main
+from solver.config import load_config
+from solver.model import build_model
+
+
+def _run(capsys, argv):
+    """``smahc ARGV`` in process: (exit status, stdout, stderr)."""
+    try:
+        rc = main(list(argv))
+    except SystemExit as e:  # argparse errors and explicit exits
+        rc = e.code
+    out, err = capsys.readouterr()
+    return (0 if rc is None else int(rc)), out, err
+
+
+# ----------------------------------------------------------------- 1. shell-3, dT = 110
+@pytest.fixture(scope="module")
+def shell3():
+    return build_model(load_config("paper-shell-3"))
+
+
+def _brute_force_coalescence(model, dT, lam_lo, lam_hi, dlam):
+    """First merge of the two lowest ``kbar`` of the dense full problem on a fine grid.
+
+    Independent of the scan: the static state by plain Newton (:func:`solve_static`)
+    continued in ``lambda`` (steps of 5 from ``lambda = 0``, then ``dlam``), the full
+    condensed eigenproblem (dense, all eigenvalues) at every grid point, the start where
+    the lowest pair first turns complex (linear interpolation of ``Re k1 - Re k0`` is not
+    used: the end of the last real point and the first complex point bracket it).
+    """
+    from solver.flutter import aeroelastic_eigs
+    from solver.static import solve_static
+
+    st = solve_static(model, dT, 0.0)
+    for d in np.linspace(0.0, dT, int(np.ceil(dT / 5.0)) + 1)[1:]:
+        st = solve_static(model, float(d), 0.0, W0=st.W)
+        assert st.converged
+    W = st.W
+    for lam in np.arange(0.0, lam_lo, 5.0)[1:]:
+        st = solve_static(model, dT, float(lam), W0=W)
+        assert st.converged, lam
+        W = st.W
+    prev = None
+    for lam in np.arange(lam_lo, lam_hi + 1e-9, dlam):
+        st = solve_static(model, dT, float(lam), W0=W)
+        assert st.converged, lam
+        W = st.W
+        k = aeroelastic_eigs(model, W, dT, float(lam), k=4)
+        merged = abs(k[0].imag) > 1e-6 * abs(k[0])
+        if merged:
+            return prev, float(lam)
+        prev = float(lam)
+    return prev, None
+
+
+@pytest.mark.slow
+def test_shell3_dT110_default_flutter_is_the_verified_boundary(shell3, capsys):
+    """``smahc flutter paper-shell-3 --dT 110`` (default, early-stopping scan) gives the
+    verified boundary of ``--complete``, not a projected estimate marked not_converged.
+
+    On main it gave 238.77 ``not_converged``: the projected problem merged the lowest pair
+    at 238.96 (full problem: k0 = 240.7, k1 = 405, real), the scan stopped there, and the
+    full problem's search for the crossing asked the static tracker for lambda = 240.45,
+    which its march never reached (after a failed step it bisected towards the failed
+    point forever without trying it again). Reference: the dense full eigenproblem on a
+    grid of 0.02 in ``lambda`` from 238 to 241 on Newton-continued static states (this
+    file's ``_brute_force_coalescence``); the boundary must lie in its bracket widened by
+    ``tol = 0.1``.
+    """
+    lo, hi = _brute_force_coalescence(shell3, 110.0, 238.0, 241.0, 0.02)
+    assert lo is not None and hi is not None
+    rc, out, _ = _run(capsys, ["flutter", "paper-shell-3", "--dT", "110", "--json"])
+    assert rc == 0
+    d = json.loads(out)
+    assert d["status"] == ["flutter"]
+    lam = d["lambda_cr"][0]
+    assert lo - 0.1 <= lam <= hi + 0.1, (lam, lo, hi)
+    first = min((i for i in d["intervals"][0] if i["criterion"] == "coalescence"),
+                key=lambda i: i["start"])
+    assert first["verified"]
+    # the scan went at least as far as the boundary it reports
+    assert d["lambda_scanned"][0] >= lam
+    rc, out, _ = _run(capsys, ["flutter", "paper-shell-3", "--dT", "110", "--complete",
+                               "--json"])
+    assert rc == 0
+    dc = json.loads(out)
+    assert abs(dc["lambda_cr"][0] - lam) <= 0.1
+    assert abs(dc["lambda_cr_damped"][0] - d["lambda_cr_damped"][0]) <= 0.1
+
+
+def test_static_tracker_march_retries_the_failed_target():
+    """``_StaticTracker._march`` reaches a target that fails from far away but succeeds
+    from close by (main bisected towards the failed target and gave up within
+    ``min_step`` of it). Analytic stand-in: a one-DOF "Newton" that converges only over
+    steps of at most 0.3 in ``lambda``; the march from 0 to 1 must return the state at 1.
+    """
+    from solver.flutter.aerostatic import _StaticTracker
+
+    tr = _StaticTracker.__new__(_StaticTracker)
+    tr.points, tr.min_step, tr.max_step, tr.first_fail, tr.last_ok = [], 0.05, 10.0, np.inf, 0.0
+    calls = []
+
+    def continued(lam, lam_from, W_from, branch):
+        calls.append(lam)
+        return None if abs(lam - lam_from) > 0.3 else np.array([lam])
+
+    tr._continued = continued
+    W = tr._march(0.0, np.array([0.0]), 1.0, "initial")
+    assert W is not None and W[0] == 1.0
+    assert len(calls) < 20
