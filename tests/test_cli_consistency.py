@@ -121,3 +121,86 @@ def test_static_tracker_march_retries_the_failed_target():
     W = tr._march(0.0, np.array([0.0]), 1.0, "initial")
     assert W is not None and W[0] == 1.0
     assert len(calls) < 20
+
+
+# ----------------------------------------------------------------- 2. one lambda_cr
+PLATE_TOML = """name = "consistency-plate"
+[panel]
+a = 0.3
+b = 0.3
+h = 0.001
+boundary = "simply_supported"
+inplane = "immovable"
+[laminate]
+layup = [0]
+material = "al"
+[materials.al]
+E1 = 70e9
+nu12 = 0.3
+rho = 2700
+alpha1 = 2e-5
+[mesh]
+nx = 4
+ny = 4
+membrane = "bilinear"
+[aero]
+mu_over_M = 0.01
+"""
+
+
+@pytest.fixture(scope="module")
+def plate_toml(tmp_path_factory):
+    p = tmp_path_factory.mktemp("consistency") / "plate.toml"
+    p.write_text(PLATE_TOML)
+    return str(p)
+
+
+@pytest.mark.parametrize("criterion", ["coalescence", "damped"])
+def test_lambda_cr_is_the_boundary_under_the_criterion_in_every_command(capsys, plate_toml,
+                                                                       criterion):
+    """One rule (docs/stability.md): ``lambda_cr`` is the first instability under
+    ``--criterion``; ``lambda_cr_coalescence`` and ``lambda_cr_damped`` name both.
+
+    On main ``flutter --criterion damped`` printed the coalescence value as ``lambda_cr``
+    while ``stability-map`` printed the damped one. References: the Python API
+    (``flutter_boundary(..., criterion=...).boundary()``, its fields ``lambda_cr`` =
+    coalescence and ``lambda_cr_damped``) and the stability map of the same point, within
+    the bracket tolerance 0.1 of both; on this 4 x 4 plate at dT = 0 the damped boundary
+    lies above the coalescence one (the damped criterion needs ``Im kbar`` beyond the
+    aerodynamic damping), so the two are told apart.
+    """
+    from solver.flutter import flutter_boundary
+
+    model = build_model(load_config(plate_toml))
+    api = flutter_boundary(model, 0.0, criterion=criterion)
+    assert api.lambda_cr_damped > api.lambda_cr + 0.5
+    assert api.lambda_cr_coalescence == api.lambda_cr
+    want = api.lambda_cr if criterion == "coalescence" else api.lambda_cr_damped
+    assert api.boundary() == want
+
+    rc, out, _ = _run(capsys, ["flutter", plate_toml, "--criterion", criterion, "--json"])
+    assert rc == 0
+    f = json.loads(out)
+    assert f["lambda_cr"][0] == pytest.approx(want, abs=1e-9)
+    assert f["lambda_cr_coalescence"][0] == pytest.approx(api.lambda_cr, abs=1e-9)
+    assert f["lambda_cr_damped"][0] == pytest.approx(api.lambda_cr_damped, abs=1e-9)
+    assert f["omega_cr"][0] == pytest.approx(api.frequency(), abs=1e-9)
+
+    rc, out, _ = _run(capsys, ["stability-map", plate_toml, "--dT", "0", "--lam-max", "1200",
+                               "--criterion", criterion, "--json"])
+    assert rc == 0
+    m = json.loads(out)
+    assert m["lambda_cr"][0] == pytest.approx(want, abs=0.1)
+    assert m["lambda_cr_coalescence"][0] == pytest.approx(api.lambda_cr, abs=0.1)
+    assert m["lambda_cr_damped"][0] == pytest.approx(api.lambda_cr_damped, abs=0.1)
+
+    # the text of both commands prints the same lambda_cr (2 decimals)
+    rc, out, _ = _run(capsys, ["flutter", plate_toml, "--criterion", criterion])
+    assert rc == 0 and f"lambda_cr is the first instability under {criterion}" in out
+    row = out.strip().splitlines()[-1].split()
+    assert float(row[1]) == pytest.approx(want, abs=0.006)
+    rc, out, _ = _run(capsys, ["stability-map", plate_toml, "--dT", "0", "--criterion",
+                               criterion])
+    assert rc == 0
+    row = out.strip().splitlines()[-1].split()
+    assert float(row[1]) == pytest.approx(want, abs=0.1)

@@ -84,9 +84,10 @@ def test_plot_csv_and_sweep_plots_are_written(capsys, plate_toml, tmp_path):
     obj = json.loads(out)
     assert png.stat().st_size > 1000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     lines = csv.read_text().strip().splitlines()
-    assert lines[0] == "dT,lambda_cr,lambda_cr_damped,omega_cr,status" and len(lines) == 3
+    assert lines[0] == ("dT,criterion,lambda_cr,lambda_cr_coalescence,lambda_cr_damped,"
+                        "omega_cr,status") and len(lines) == 3
     assert lines[1].split(",")[-1] == obj["status"][0]
-    assert float(lines[1].split(",")[1]) == pytest.approx(obj["lambda_cr"][0], rel=1e-5)
+    assert float(lines[1].split(",")[2]) == pytest.approx(obj["lambda_cr"][0], rel=1e-5)
     for p in obj["sweep_plots"]:
         assert p.startswith(str(prefix)) and (tmp_path / p.split("/")[-1]).stat().st_size > 1000
 

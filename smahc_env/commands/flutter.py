@@ -3,16 +3,19 @@
 ``smahc flutter CONFIG --dT 0,10,20 [--criterion coalescence|damped] [--plot FILE.png]
 [--csv FILE] [--sweep-plot PREFIX] [--rrd FILE.rrd] [--json]``
     Frequency-domain flutter boundary at each temperature rise:
-    ``{"dT": [...], "lambda_cr": [...], "lambda_cr_damped": [...], "omega_cr": [...],
-    "status": [...]}`` (null where no boundary was found; ``status`` says why).
+    ``{"dT": [...], "lambda_cr": [...], "lambda_cr_coalescence": [...],
+    "lambda_cr_damped": [...], "omega_cr": [...], "status": [...]}`` (null where no
+    boundary was found; ``status`` says why). ``lambda_cr`` (and ``omega_cr``, ``pair``,
+    ``status``) belong to the first instability under ``--criterion``; both criteria's
+    boundaries are reported by name beside it (docs/stability.md).
     ``--plot`` draws the boundary against ``dT``; ``--sweep-plot PREFIX`` draws, for the
     first temperature, the eigenvalue-vs-lambda coalescence curve (Fig. 9) and the V-g
     style damping curve as ``PREFIX_coalescence.png`` and ``PREFIX_damping.png``; ``--rrd``
     records that sweep for the rerun viewer: the V-g and V-f diagrams (``Re(Omega)`` and
     ``Im(Omega)`` over ``omega_0`` of the tracked modes against ``lambda``, the
     coalescence marked) and the paths of the eigenvalues ``kbar`` in the complex plane.
-    ``lambda_cr`` / ``lambda_cr_damped`` are the first instability of any kind (flutter,
-    fold, divergence) under each criterion; ``intervals`` lists, per temperature, every
+    ``lambda_cr_coalescence`` / ``lambda_cr_damped`` are the first instability of any kind
+    (flutter, fold, divergence) under each criterion; ``intervals`` lists, per temperature, every
     unstable interval found (``{"kind", "criterion", "start", "end", "pair", ...}``, ``end``
     null when open at ``lam_max``) up to where the scan stopped (``lambda_scanned``: once
     both criteria have an interval, or ``lam_max`` with ``--complete``); ``lambda_fold`` the
@@ -56,12 +59,16 @@ def _flutter(args) -> dict:
                                     complete=args.complete)
     out = {
         "dT": dTs,
-        "lambda_cr": [r.lambda_cr for r in res],
+        # lambda_cr: the boundary under --criterion; both criteria by name beside it
+        "lambda_cr": [r.boundary() for r in res],
+        "lambda_cr_coalescence": [r.lambda_cr for r in res],
         "lambda_cr_damped": [r.lambda_cr_damped for r in res],
         "lambda_div": [r.lambda_div for r in res],
-        "omega_cr": [r.omega_cr for r in res],
+        "omega_cr": [r.frequency() for r in res],
+        "omega_cr_coalescence": [r.omega_cr for r in res],
+        "omega_cr_damped": [r.omega_cr_damped for r in res],
         "status": [r.status for r in res],
-        "pair": [list(r.pair) if r.pair else None for r in res],
+        "pair": [_pair(r) for r in res],
         "lambda_fold": [r.lambda_fold for r in res],
         "lambda_flutter": [r.lambda_flutter for r in res],
         "lambda_scanned": [r.lambda_scanned for r in res],
@@ -76,17 +83,20 @@ def _flutter(args) -> dict:
     if args.csv:
         from solver.io import write_atomic
 
-        lines = ["dT,lambda_cr,lambda_cr_damped,omega_cr,status"]
+        lines = ["dT,criterion,lambda_cr,lambda_cr_coalescence,lambda_cr_damped,omega_cr,"
+                 "status"]
         for i in range(len(dTs)):
-            vals = [out["lambda_cr"][i], out["lambda_cr_damped"][i], out["omega_cr"][i]]
+            vals = [out["lambda_cr"][i], out["lambda_cr_coalescence"][i],
+                    out["lambda_cr_damped"][i], out["omega_cr"][i]]
             txt = ",".join("" if not np.isfinite(v) else f"{v:.6g}" for v in vals)
-            lines.append(f"{dTs[i]:g},{txt},{out['status'][i]}")
+            lines.append(f"{dTs[i]:g},{args.criterion},{txt},{out['status'][i]}")
         write_atomic(args.csv, "\n".join(lines) + "\n")
         out["csv"] = str(args.csv)
     if args.plot:
         from smahc_env.plots import plot_lines
 
-        plot_lines(args.plot, dTs, {"coalescence": np.array(out["lambda_cr"], float),
+        plot_lines(args.plot, dTs, {"coalescence": np.array(out["lambda_cr_coalescence"],
+                                                            float),
                                     "damped": np.array(out["lambda_cr_damped"], float)},
                    xlabel=r"$\Delta T$ (C)", ylabel=r"$\lambda_{cr}$",
                    title=f"{cfg.name or args.config}: flutter boundary")
@@ -98,6 +108,18 @@ def _flutter(args) -> dict:
         if args.rrd:
             out["rrd"] = _sweep_rrd(args.rrd, sw, res[0])
     return out
+
+
+def _pair(r):
+    """Sorted indices of the pair at the start of the first flutter interval under the
+    result's criterion (None when that interval is no flutter)."""
+    if r.criterion == "coalescence":
+        return list(r.pair) if r.pair else None
+    first = min((i for i in r.intervals_for() if np.isfinite(i.start)),
+                key=lambda i: i.start, default=None)
+    if first is None or first.kind != "flutter" or first.pair_at_start is None:
+        return None
+    return list(first.pair_at_start)
 
 
 def _sweep(model, dT, result, args):
@@ -150,12 +172,14 @@ def _sweep_plots(sw, result, args) -> list[str]:
 
 
 def _human(r: dict) -> str:
-    lines = [f"criterion: {r['criterion']} (tol {r['tol']:g}), lowest {r['n_modes']} modes",
-             "   dT    lambda_cr  lambda_cr_damped  omega_cr  status"]
-    for d, a, b, w, s in zip(r["dT"], r["lambda_cr"], r["lambda_cr_damped"], r["omega_cr"],
-                             r["status"], strict=True):
-        f = lambda v: "      -" if not np.isfinite(v) else f"{v:9.2f}"  # noqa: E731
-        lines.append(f"{d:6.1f}  {f(a)}  {f(b):>16}  {f(w):>8}  {s}")
+    lines = [f"criterion: {r['criterion']} (tol {r['tol']:g}), lowest {r['n_modes']} modes; "
+             f"lambda_cr is the first instability under {r['criterion']}",
+             "   dT  lambda_cr  coalescence     damped  omega_cr  status"]
+    for d, a, c, b, w, s in zip(r["dT"], r["lambda_cr"], r["lambda_cr_coalescence"],
+                                r["lambda_cr_damped"], r["omega_cr"], r["status"],
+                                strict=True):
+        f = lambda v: "none" if not np.isfinite(v) else f"{v:.2f}"  # noqa: E731
+        lines.append(f"{d:5.1f}  {f(a):>9}  {f(c):>11}  {f(b):>9}  {f(w):>8}  {s}")
     return "\n".join(lines)
 
 

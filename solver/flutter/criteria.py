@@ -176,9 +176,12 @@ class FlutterResult:
     dT : float
         Temperature rise (deg C).
     lambda_cr : float
-        Coalescence boundary (NaN when not found); the paper's ``lambda_cr``. With
-        ``scan="intervals"``: the start of the first interval under the coalescence
-        criterion, whatever its kind (flutter, fold or divergence).
+        Coalescence boundary (NaN when not found), whatever ``criterion`` is; the paper's
+        ``lambda_cr`` (also :attr:`lambda_cr_coalescence`). With ``scan="intervals"``: the
+        start of the first interval under the coalescence criterion, whatever its kind
+        (flutter, fold or divergence). The boundary under the result's own ``criterion``
+        is :meth:`boundary` (what the ``smahc`` commands print as ``lambda_cr``:
+        docs/stability.md, "lambda_cr and --criterion").
     lambda_cr_damped : float
         Damped boundary ``Im(kbar)^2 > g_a^2 Re(kbar)`` (NaN when not found); with
         ``scan="intervals"`` the first interval under the damped criterion.
@@ -268,9 +271,20 @@ class FlutterResult:
         c = criterion or self.criterion
         return tuple(i for i in self.intervals if i.applies_to(c))
 
+    @property
+    def lambda_cr_coalescence(self) -> float:
+        """The coalescence boundary (the field ``lambda_cr``), by its criterion's name."""
+        return self.lambda_cr
+
     def boundary(self, criterion: str | None = None) -> float:
-        """The boundary of ``criterion`` (default: the result's own)."""
+        """The boundary of ``criterion`` (default: the result's own): ``lambda_cr`` of the
+        ``smahc`` commands."""
         c = criterion or self.criterion
         return self.lambda_cr if c == "coalescence" else self.lambda_cr_damped
+
+    def frequency(self, criterion: str | None = None) -> float:
+        """``omega / omega0`` at :meth:`boundary` (``omega_cr`` or ``omega_cr_damped``)."""
+        c = criterion or self.criterion
+        return self.omega_cr if c == "coalescence" else self.omega_cr_damped
 
 
