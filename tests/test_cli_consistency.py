@@ -204,3 +204,39 @@ def test_lambda_cr_is_the_boundary_under_the_criterion_in_every_command(capsys, 
     assert rc == 0
     row = out.strip().splitlines()[-1].split()
     assert float(row[1]) == pytest.approx(want, abs=0.1)
+
+
+# ----------------------------------------------------------------- 3. remote-branch flutter
+@pytest.mark.slow
+def test_remote_branch_flutter_has_the_frequency_of_its_complex_pair():
+    """Beyond the snap-through of paper-shell-1 at dT = 45 (preset mesh) the remote branch
+    is unstable from its start under both criteria; main labelled its coalescence interval
+    ``flutter`` with frequency 0.0 (``sqrt(max(Re kbar, 0))`` of a pair with
+    ``Re kbar < 0``).
+
+    The label is right: independently, the dense full eigenproblem at the branch's first
+    state has a complex pair (``|Im kbar| > 0.1 |kbar|``), not a real ``kbar < 0``
+    (divergence). The frequency was wrong: it must be the oscillation of that pair,
+    ``|Im sqrt(-kbar)|`` (``Omega = sqrt(-kbar)`` without damping), within 1 %, and agree
+    with the damped interval's ``Im(Omega)`` (with ``g_a``) there within 5 %.
+    """
+    from solver.flutter import aeroelastic_eigs, stability_along_lambda
+
+    model = build_model(load_config("paper-shell-1"))
+    st = stability_along_lambda(model, 45.0, lam_max=240.0)
+    flutter = [i for i in st.intervals if i.kind == "flutter"]
+    assert flutter and all(np.isfinite(i.frequency) and i.frequency > 0 for i in flutter)
+    remote = [i for i in flutter if i.branch == 1 and i.criterion == "coalescence"]
+    damped = [i for i in flutter if i.branch == 1 and i.criterion == "damped"]
+    assert len(remote) == 1 and len(damped) == 1
+    iv = remote[0]
+    lam, W = st.state_near(iv.start, 1)
+    assert abs(lam - iv.start) < 1e-6
+    k = aeroelastic_eigs(model, W, 45.0, lam, k=6)
+    i, j = iv.pair_at_start
+    pair = k[[i, j]]
+    assert np.all(np.abs(pair.imag) > 0.1 * np.abs(pair)), pair
+    assert np.all(pair.real < 0)  # the case that gave 0.0
+    expect = float(np.mean(np.abs(np.sqrt(-pair).imag)))
+    assert iv.frequency == pytest.approx(expect, rel=0.01)
+    assert iv.frequency == pytest.approx(damped[0].frequency, rel=0.05)

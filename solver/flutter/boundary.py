@@ -21,7 +21,7 @@ from ..flutter_kernels import blas_threads
 from ..model import PanelModel
 from .aeroelastic import EIG_METHODS, ProjectedEigs, _full_eigs, aero_damping, growth_rates
 from .aerostatic import _is_postbuckled, _StaticTracker, _wmax_over_h, initial_static_state
-from .criteria import _KEYS, CRITERIA, FlutterResult, indicators
+from .criteria import _KEYS, CRITERIA, FlutterResult, indicators, pair_frequency
 from .roots import _bracket_from, _interp_root, _shrink
 from .stability import stability_along_lambda
 
@@ -318,7 +318,7 @@ def _flutter_boundary(model, dT, criterion, lam_max, lam_step, tol, n_modes, im_
         pair = hi.pair
         kw.update(lam_cr=lam_cr, bracket=br, pair=pair)
         if pair is not None:
-            kw["omega_cr"] = float(np.sqrt(max(np.mean(hi.kbar[list(pair)].real), 0.0)))
+            kw["omega_cr"] = pair_frequency(hi.kbar[list(pair)])
     if results.get("damped"):
         lam_d, br, _, hi = results["damped"]
         re, im = growth_rates(hi.kbar, hi.g_a)

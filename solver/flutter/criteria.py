@@ -106,6 +106,28 @@ class Indicators:
                 "divergence": self.divergent}[key]
 
 
+def pair_frequency(kbar) -> float:
+    """Nondimensional frequency ``omega / omega0`` of a merged pair ``kbar``.
+
+    The motion of an eigenvalue ``kbar`` without aerodynamic damping is
+    ``exp(Omega t)`` with ``Omega / omega0 = sqrt(-kbar)``; its frequency is
+    ``|Im sqrt(-kbar)| = sqrt((|kbar| + Re kbar) / 2)``, the mean over the pair. At the
+    merge (``Im kbar = 0``, ``Re kbar > 0``) it is the paper's ``sqrt(Re kbar)``; a pair
+    that is complex with ``Re kbar < 0`` (a branch reached beyond a snap-through) still
+    oscillates, at a frequency that ``sqrt(max(Re kbar, 0))`` would give as 0.
+
+    Parameters
+    ----------
+    kbar : array_like of complex, shape (2,)
+
+    Returns
+    -------
+    float
+    """
+    k = np.asarray(kbar, dtype=complex)
+    return float(np.mean(np.abs(np.sqrt(-k).imag)))
+
+
 def indicators(kbar: np.ndarray, lam: float, g_a: float, n_modes: int,
                im_tol: float = 1e-6) -> Indicators:
     """Evaluate the three criteria on the lowest ``n_modes`` eigenvalues (sorted by Re).

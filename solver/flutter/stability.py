@@ -113,7 +113,7 @@ from .aeroelastic import (
     growth_rates,
 )
 from .aerostatic import _is_postbuckled, _StaticTracker, initial_static_state
-from .criteria import _KEYS, CRITERIA, indicators
+from .criteria import _KEYS, CRITERIA, indicators, pair_frequency
 from .intervals import StabilityInterval, StabilityScan
 from .roots import _bracket_from, _interp_root, _shrink
 
@@ -883,7 +883,7 @@ class _Scanner:
             i, j = s_ind.pair
             sorted_pair = (int(i), int(j))
             pair = _labelled(labels, (i, j))
-            freq = float(np.sqrt(max(np.mean(s_ind.kbar[[i, j]].real), 0.0)))
+            freq = pair_frequency(s_ind.kbar[[i, j]])
         elif key == "damped" and len(s_ind.kbar):
             re, im = growth_rates(s_ind.kbar, s_ind.g_a)
             j = int(np.argmax(re))
