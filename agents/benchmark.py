@@ -239,8 +239,9 @@ def benchmark(controllers=None, *, out_dir, episodes: int = 20,
           "integral of (T - T_amb) dt (C s); beyond lambda_cr: time with lambda > "
           "lambda_cr(T(t)) (s); means over episodes (max A/h: the largest); 95 % CI of "
           "the flutter-free fraction: Wilson; heating / oracle: mean of the per-episode "
-          "ratios to the oracle's least safe heating (agents.oracle), the mean's normal 95 % "
-          "interval and the 2.5-97.5 percentiles of the episodes."
+          "ratios to the oracle's least safe heating (agents.oracle), the mean's 95 % "
+          "percentile bootstrap interval (fixed seed) and the 2.5-97.5 percentiles of the "
+          "episodes."
           + (f" {CAUSAL_BOUND_ROW}: not a controller; no causal controller that keeps "
              "lambda <= lambda_cr at every instant of every episode the scenario can draw "
              "heats less on these episodes (agents.causal_bound)." if bound else "")

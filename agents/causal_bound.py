@@ -280,7 +280,7 @@ def evaluate_bound(*, episodes: int = 20, seed: int | None = None, env_kwargs=No
         panel may leave none) and some causal controller could (not
         ``causally_infeasible_episodes``: the bound is infinite there, some continuation
         the past allows is out of reach already): the mean ``heating_energy`` (deg C s),
-        ``heating_over_oracle`` (mean of the per-episode ratios), its normal 95 % interval
+        ``heating_over_oracle`` (mean of the per-episode ratios), its 95 % bootstrap interval
         ``heating_over_oracle_ci95``, the 2.5-97.5 percentiles
         ``heating_over_oracle_range95``, ``oracle_heating_energy`` (mean); and
         ``episodes``, ``span``, ``eps``, ``margin`` and ``per_episode``

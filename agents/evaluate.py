@@ -172,19 +172,37 @@ class EpisodeResult:
         return d
 
 
+#: resamples and seed of the bootstrap interval of :func:`ratio_statistics` (fixed: the
+#: interval of the same ratios is the same in every run)
+BOOTSTRAP_RESAMPLES = 4000
+BOOTSTRAP_SEED = 20260101
+
+
 def ratio_statistics(r, name: str) -> dict:
-    """``name`` (the mean of the per-episode ratios ``r``, finite ones), ``name_ci95`` (the
-    mean's normal 95 % interval, ``1.96 s/sqrt(n)``) and ``name_range95`` (the 2.5 and
-    97.5 percentiles); NaN where there are too few ratios."""
+    """Mean of per-episode ratios with a 95 % interval that respects their sign.
+
+    ``name``: the mean of the finite ratios ``r``; ``name_ci95``: the 95 % percentile
+    bootstrap interval of that mean (:data:`BOOTSTRAP_RESAMPLES` resamples of the episodes
+    with replacement, generator seeded with :data:`BOOTSTRAP_SEED`, so deterministic); it
+    lies inside ``[min r, max r]``, so it is never negative for ratios ``>= 0`` (the normal
+    interval ``mean -+ 1.96 s / sqrt(n)`` was, for a few spread-out ratios);
+    ``name_range95``: the 2.5 and 97.5 percentiles of the ratios. NaN where there are too
+    few ratios (the interval needs two).
+    """
     r = np.asarray(r, dtype=float)
     r = r[np.isfinite(r)]
-    z = 1.959963984540054
     out = {name: float(r.mean()) if r.size else math.nan,
            f"{name}_ci95": [math.nan, math.nan], f"{name}_range95": [math.nan, math.nan]}
     if r.size:
-        se = float(r.std(ddof=1) / math.sqrt(r.size)) if r.size > 1 else math.nan
-        out[f"{name}_ci95"] = [float(r.mean() - z * se), float(r.mean() + z * se)]
         out[f"{name}_range95"] = [float(np.percentile(r, 2.5)), float(np.percentile(r, 97.5))]
+    if r.size > 1:
+        rng = np.random.default_rng(BOOTSTRAP_SEED)
+        means = np.empty(BOOTSTRAP_RESAMPLES)
+        for i0 in range(0, BOOTSTRAP_RESAMPLES, 500):  # blocks: memory <= 500 n indices
+            n_b = min(500, BOOTSTRAP_RESAMPLES - i0)
+            means[i0:i0 + n_b] = r[rng.integers(0, r.size, size=(n_b, r.size))].mean(axis=1)
+        lo, hi = np.percentile(means, [2.5, 97.5])
+        out[f"{name}_ci95"] = [float(lo), float(hi)]
     return out
 
 
@@ -232,7 +250,8 @@ class EvaluationResult:
 
         ``flutter_free_ci95``: Wilson score interval of the flutter-free fraction;
         ``heating_over_oracle``: mean over episodes of the per-episode ratio,
-        ``heating_over_oracle_ci95``: the mean's normal 95 % interval (``1.96 s/sqrt(n)``),
+        ``heating_over_oracle_ci95``: the mean's 95 % percentile bootstrap interval
+        (:func:`ratio_statistics`),
         ``heating_over_oracle_range95``: 2.5 and 97.5 percentiles of the ratios;
         ``heating_over_oracle_total``: total heating over the total oracle heating;
         ``oracle_heating_energy``: the oracle's mean heating (C s);

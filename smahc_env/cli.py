@@ -9,7 +9,9 @@ output directory that does not exist) prints one line on stderr and exits with s
 without a traceback (:func:`smahc_env.commands.preflight` checks the arguments of every
 command before it runs); a solver that
 could not deliver a required converged value (:class:`~solver.errors.ConvergenceError`)
-exits with status 1 the same way.
+exits with status 1 the same way; a result computed in full but holding such a value
+(:class:`smahc_env.commands.NotConvergedResult`) is printed first (docs/reliability.md,
+"Exit status").
 
 Adding a command (one line here)
 --------------------------------
@@ -183,8 +185,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(_one_line(f"{prog}: error: {exc.strerror or exc}{where}"), file=sys.stderr)
         return 2
     except ConvergenceError as exc:
+        # a complete result with a value that did not converge (NotConvergedResult) is
+        # printed first; then one line and exit status 1
+        result = getattr(exc, "result", None)
+        if result is not None:
+            _emit(args, result)
         print(_one_line(f"{prog}: error: {exc}"), file=sys.stderr)
         return 1
+    _emit(args, result)
+    return 0
+
+
+def _emit(args, result) -> None:
+    """Print a command's result on stdout (JSON with ``--json``, else its text)."""
     from solver.io import dumps_json
 
     try:
@@ -199,8 +212,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             sys.stdout.write(human(result).rstrip("\n") + "\n")
         sys.stdout.flush()
     except BrokenPipeError:  # e.g. `smahc presets | head -1`
-        return 0
-    return 0
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -81,7 +81,8 @@ def check_outcome(target: str, argv, rc: int, out: str, err: str, *,
 
     Works (status 0, with ``--json`` one strict JSON object without NaN/inf) or fails in
     one line (status 2, or 1 for non-convergence) naming the command, ``--json`` stdout
-    empty, no traceback, and no temporary file (``*.tmp`` of :func:`solver.io.write_atomic`,
+    empty (status 1: empty, or the complete result as one strict JSON object), no
+    traceback, and no temporary file (``*.tmp`` of :func:`solver.io.write_atomic`,
     ``*.partial`` of the rerun recorder) left in ``workdir``.
     """
     lines = [ln for ln in err.splitlines() if ln.strip() and not _NOTICE.match(ln)
@@ -96,8 +97,10 @@ def check_outcome(target: str, argv, rc: int, out: str, err: str, *,
         outcome = "error" if rc == 2 else "converge"
         assert len(lines) == 1, f"{argv}: expected one stderr line, got {lines}"
         assert re.match(r"^smahc( [a-z-]+)?: (error: )?", lines[0]), lines[0]
-        if "--json" in argv:
-            assert out == "", f"{argv}: stdout not empty on failure: {out!r}"
+        if "--json" in argv and out:
+            # exit 1 may print the complete result first (docs/reliability.md, "Exit status")
+            assert rc == 1, f"{argv}: stdout not empty on failure: {out!r}"
+            _no_nonfinite(out)
     if workdir is not None:
         tmp = [p.name for pat in ("*.tmp", "*.partial") for p in Path(workdir).rglob(pat)]
         assert not tmp, f"{argv}: temporary files left: {tmp}"

@@ -240,3 +240,157 @@ def test_remote_branch_flutter_has_the_frequency_of_its_complex_pair():
     expect = float(np.mean(np.abs(np.sqrt(-pair).imag)))
     assert iv.frequency == pytest.approx(expect, rel=0.01)
     assert iv.frequency == pytest.approx(damped[0].frequency, rel=0.05)
+
+
+# ----------------------------------------------------------------- 4. past a fold; exit 1
+@pytest.mark.slow
+def test_past_a_fold_static_modes_and_flutter_agree(capsys, plate_toml):
+    """The 4 x 4 plate heated to dT = 2 C (buckled: dT_cr = 0.70) folds at lambda ~ 218.5
+    (``flutter``: kind ``fold``, no state beyond it). On main ``static --lam 230`` restarted
+    from the undeformed shape and reported the unstable flat state ``converged True``
+    while ``modes`` said no static state. Now both use the state flutter uses and say none
+    exists there (exit 1, the contract of docs/reliability.md), and below the fold they
+    report the same state.
+
+    Independent reference for the fold: plain Newton (:func:`solve_static`) continued in
+    ``lambda`` in steps of 10 to 200, then of 1, from the heated state: it converges up to
+    218 and not at 219 (or jumps by more than 0.2 h); the fold lies within 1 of flutter's.
+    """
+    from solver.static import solve_static
+
+    rc, out, _ = _run(capsys, ["flutter", plate_toml, "--dT", "2", "--json"])
+    assert rc == 0
+    f = json.loads(out)
+    assert f["status"] == ["fold"]
+    lam_fold = f["lambda_fold"][0]
+
+    from smahc_env.commands.fe import static_state_at
+
+    model = build_model(load_config(plate_toml))
+    st, _ = static_state_at(model, 2.0, 0.0)  # the heated (buckled) state at lambda = 0
+    W, w0, last = st.W, st.wmax_over_h, 0.0
+    for lam in [*np.arange(10.0, 201.0, 10.0), *np.arange(201.0, 240.0, 1.0)]:
+        s = solve_static(model, 2.0, float(lam), W0=W)
+        if not s.converged or abs(s.wmax_over_h - w0) > 0.2:
+            break
+        W, w0, last = s.W, s.wmax_over_h, float(lam)
+    assert abs(last - lam_fold) <= 1.0, (last, lam_fold)
+
+    for cmd in ("static", "modes"):
+        rc, out, err = _run(capsys, [cmd, plate_toml, "--dT", "2", "--lam",
+                                     f"{lam_fold + 12:g}", "--json"])
+        assert rc == 1, (cmd, out, err)
+        assert len(err.strip().splitlines()) == 1 and "did not converge" in err
+        d = json.loads(out)
+        if cmd == "static":
+            assert d["converged"] == [False] and d["wmax_over_h"] == [None]
+            assert d["status"] == ["no_static_state"]
+        else:
+            assert d["static_converged"] is False and d["omega_nondim"] is None
+    below = f"{lam_fold - 18:g}"
+    rc, out, _ = _run(capsys, ["static", plate_toml, "--dT", "2", "--lam", below, "--json"])
+    assert rc == 0
+    ws = json.loads(out)["wmax_over_h"][0]
+    rc, out, _ = _run(capsys, ["modes", plate_toml, "--dT", "2", "--lam", below, "--json"])
+    assert rc == 0
+    assert json.loads(out)["wmax_over_h"] == pytest.approx(ws, abs=1e-9)
+
+
+def test_flutter_and_map_exit_1_when_a_boundary_did_not_converge(capsys, plate_toml,
+                                                                  monkeypatch):
+    """docs/reliability.md, "Exit status": a result holding a value that did not converge is
+    printed (JSON on stdout, the status saying why), then one line on stderr, exit 1. On
+    main ``flutter`` exited 0 with ``not_converged``. The solver is replaced by one that
+    returns ``not_converged`` (the plumbing is what is tested; the physics that produced
+    it is item 1's test)."""
+    import solver.flutter as sf
+    from solver.flutter import FlutterResult
+
+    nan = float("nan")
+
+    def fake(model, dTs, criterion="coalescence", **kw):
+        return [FlutterResult(float(d), 300.0, nan, nan, 20.0, nan, (0, 1), "not_converged",
+                              criterion, 0.1, 6, 1, ("projected estimate kept",))
+                for d in dTs]
+
+    monkeypatch.setattr(sf, "boundary_over_temperature", fake)
+    rc, out, err = _run(capsys, ["flutter", plate_toml, "--dT", "0,5", "--json"])
+    assert rc == 1
+    assert json.loads(out)["status"] == ["not_converged"] * 2
+    assert len(err.strip().splitlines()) == 1
+    assert err.startswith("smahc flutter: error: flutter boundary") and "dT = 5" in err
+    rc, out, err = _run(capsys, ["flutter", plate_toml, "--dT", "0"])
+    assert rc == 1 and "not_converged" in out and len(err.strip().splitlines()) == 1
+
+
+def test_answers_that_are_not_failures_exit_0(capsys, plate_toml):
+    """A fold, or no boundary below ``lam_max``, is an answer: exit 0 (the 4 x 4 plate at
+    dT = 2 folds at ~218.5; with ``--lam-max 100`` nothing is found below 100)."""
+    rc, out, _ = _run(capsys, ["flutter", plate_toml, "--dT", "2", "--lam-max", "100",
+                               "--json"])
+    assert rc == 0 and json.loads(out)["status"] == ["no_flutter_below_lam_max"]
+    rc, out, _ = _run(capsys, ["stability-map", plate_toml, "--dT", "2", "--lam-max", "300",
+                               "--json"])
+    assert rc == 0
+    assert [i["kind"] for i in json.loads(out)["intervals"][0]] == ["fold"]
+
+
+# ----------------------------------------------------------------- 5. no nan in text
+@pytest.mark.slow
+def test_modes_text_prints_a_word_for_a_negative_omega_squared(capsys):
+    """``smahc modes paper-shell-1 --dT 40 --lam 220`` printed ``nan`` for mode 1: the
+    in-vacuo tangent about that aerostatic state has ``omega^2 < 0`` (independently: the
+    JSON's ``omega2_nondim[0] < 0`` and ``omega_nondim[0]`` null). The text says "none"."""
+    argv = ["modes", "paper-shell-1", "--dT", "40", "--lam", "220"]
+    rc, out, _ = _run(capsys, argv)
+    assert rc == 0 and "nan" not in out.lower()
+    assert "none (omega^2 < 0)" in out.splitlines()[2]
+    rc, js, _ = _run(capsys, [*argv, "--json"])
+    d = json.loads(js)
+    assert d["omega_nondim"][0] is None and d["omega2_nondim"][0] < 0
+    assert all(w is not None and w > 0 for w in d["omega_nondim"][1:])
+
+
+def test_evaluate_text_says_why_there_is_no_heating_ratio():
+    """``smahc evaluate`` text printed "heating / oracle nan" when the oracle heats
+    nothing; now a word, and the JSON keeps null. Checked on the text of summaries that
+    differ only in the oracle's heating (0, absent, and 2.0 with a ratio)."""
+    from smahc_env.commands.agents import _human_evaluate
+
+    base = {"controller": "max", "episodes": 3, "seed": 0, "flutter_free_fraction": 1.0,
+            "mean_amplitude_over_h": 0.01, "max_amplitude_over_h": float("nan"),
+            "heating_energy": 5.0, "time_beyond_lambda_cr": 0.0, "ends": {"truncated": 3}}
+    zero = _human_evaluate({**base, "oracle_heating_energy": 0.0,
+                            "heating_over_oracle": float("nan")})
+    none = _human_evaluate({**base, "oracle_heating_energy": float("nan"),
+                            "heating_over_oracle": float("nan")})
+    some = _human_evaluate({**base, "oracle_heating_energy": 2.0, "heating_over_oracle": 2.5,
+                            "heating_over_oracle_ci95": [2.1, 2.9]})
+    for txt in (zero, none, some):
+        assert "nan" not in txt.lower()
+    assert "n/a (oracle heats nothing)" in zero
+    assert "n/a (no oracle)" in none
+    assert "2.50 (mean of episodes; 95 % CI [2.10, 2.90])" in some
+
+
+def test_heating_ratio_interval_is_positive_and_agrees_with_the_normal_one_when_it_can():
+    """``ratio_statistics``: the mean's 95 % interval of per-episode heating ratios. On
+    main it was ``mean -+ 1.96 s / sqrt(n)``, negative for a few spread-out ratios
+    (``[0.01, 0.02, 3.0]``: lower end -0.94). Now a percentile bootstrap with a fixed
+    seed: inside ``[min, max]`` of the ratios, the same in every run, and, where the normal
+    interval is valid (400 log-normal ratios, central limit theorem), equal to it within
+    10 % of its half-width (reference: the normal interval itself)."""
+    from agents.evaluate import ratio_statistics
+
+    few = ratio_statistics([0.01, 0.02, 3.0], "q")
+    lo, hi = few["q_ci95"]
+    assert 0.01 <= lo < few["q"] < hi <= 3.0
+    assert ratio_statistics([0.01, 0.02, 3.0], "q") == few  # deterministic
+
+    r = np.random.default_rng(7).lognormal(0.0, 0.5, 400)
+    st = ratio_statistics(r, "q")
+    half = 1.959963984540054 * r.std(ddof=1) / np.sqrt(r.size)
+    assert st["q_ci95"][0] == pytest.approx(r.mean() - half, abs=0.1 * half)
+    assert st["q_ci95"][1] == pytest.approx(r.mean() + half, abs=0.1 * half)
+    one = ratio_statistics([1.5], "q")
+    assert one["q"] == 1.5 and all(np.isnan(one["q_ci95"]))

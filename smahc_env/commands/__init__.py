@@ -20,6 +20,10 @@ Helpers
     ``"40"`` -> tuple of floats; the second form is an ``argparse`` type.
 ``format_human(result)``
     Default human-readable rendering of a result dict.
+``require_converged(result, failures, what)`` / ``NotConvergedResult``
+    Exit status 1 for a result holding a value that did not converge: the CLI still prints
+    the result (non-converged values null, their status saying why), then one line on
+    stderr naming what did not converge (docs/reliability.md, "Exit status").
 ``preflight(args)``
     The checks the CLI runs on every command's arguments before the command itself
     (:mod:`solver.limits` limits, optional dependencies named by the arguments, output
@@ -36,7 +40,7 @@ import time
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any, TextIO
 
-from solver.errors import SmahcInputError
+from solver.errors import ConvergenceError, SmahcInputError
 
 __all__ = [
     "add_command",
@@ -50,10 +54,50 @@ __all__ = [
     "KERNEL_PACKAGES",
     "MAX_TEMPERATURES",
     "preflight",
+    "NotConvergedResult",
+    "require_converged",
 ]
 
 #: Largest number of temperatures a spec may expand to.
 MAX_TEMPERATURES = 100_000
+
+
+class NotConvergedResult(ConvergenceError):
+    """A command's complete result in which a required value did not converge.
+
+    :func:`smahc_env.cli.main` prints ``result`` as it prints any result (text, or the JSON
+    object with ``--json``), then one line on stderr (``smahc CMD: error: WHAT: REASON``),
+    and exits with status 1.
+
+    Parameters
+    ----------
+    result : dict
+        The command's result (what ``func`` would have returned).
+    what, reason : str
+        What did not converge, and where / why (one line).
+    """
+
+    def __init__(self, result: dict, what: str, reason: str) -> None:
+        super().__init__(what, reason)
+        self.result = result
+
+
+def require_converged(result: dict, failures: list[str], what: str) -> dict:
+    """``result`` when ``failures`` is empty; else raise :class:`NotConvergedResult`.
+
+    Parameters
+    ----------
+    result : dict
+    failures : list of str
+        One entry per value that did not converge (e.g. ``"dT = 30: no_static_state"``).
+    what : str
+        The solver or quantity, e.g. ``"static state"``.
+    """
+    if failures:
+        shown = "; ".join(failures[:5]) + (f"; ... ({len(failures)} in all)"
+                                           if len(failures) > 5 else "")
+        raise NotConvergedResult(result, what, f"did not converge at {shown}")
+    return result
 
 
 def add_command(

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from dataclasses import replace
 
 from smahc_env.commands import add_command, finite_float, int_at_least, positive_float
@@ -111,19 +112,47 @@ def _evaluate(args) -> dict:
     return d
 
 
+def _word(v, fmt: str, none: str = "n/a") -> str:
+    """``v`` formatted, or the word ``none`` for a missing (None / NaN) value."""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return none
+    return format(v, fmt)
+
+
+def _ratio_text(r: dict) -> str:
+    """The heating ratio to the oracle, or why there is none."""
+    o = r.get("oracle_heating_energy")
+    if o is None or (isinstance(o, float) and not math.isfinite(o)):
+        return "n/a (no oracle)"
+    v = r.get("heating_over_oracle")
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a (oracle heats nothing)" if o == 0 else "n/a"
+    ci = r.get("heating_over_oracle_ci95") or [None, None]
+    txt = f"{v:.2f} (mean of episodes"
+    if all(isinstance(x, float) and math.isfinite(x) for x in ci):
+        txt += f"; 95 % CI [{ci[0]:.2f}, {ci[1]:.2f}]"
+    return txt + ")"
+
+
 def _human_evaluate(r: dict) -> str:
     s = (f"{r['controller']}: {r['episodes']} episodes from seed {r['seed']}\n"
-         f"  flutter-free fraction  {r['flutter_free_fraction']:.3f}\n"
-         f"  mean amplitude / h     {r['mean_amplitude_over_h']:.4g}\n"
-         f"  max amplitude / h      {r['max_amplitude_over_h']:.4g}\n"
-         f"  heating energy         {r['heating_energy']:.2f} C s\n"
-         f"  oracle heating         {r['oracle_heating_energy']:.2f} C s\n"
-         f"  heating / oracle       {r['heating_over_oracle']:.2f} (mean of episodes)\n"
-         f"  time beyond lambda_cr  {r['time_beyond_lambda_cr']:.3f} s\n"
+         f"  flutter-free fraction  {_word(r['flutter_free_fraction'], '.3f')}\n"
+         f"  mean amplitude / h     {_word(r['mean_amplitude_over_h'], '.4g')}\n"
+         f"  max amplitude / h      {_word(r['max_amplitude_over_h'], '.4g')}\n"
+         f"  heating energy         {_word(r['heating_energy'], '.2f')} C s\n"
+         f"  oracle heating         "
+         f"{_word(r['oracle_heating_energy'], '.2f', 'n/a (no oracle)')}"
+         f"{'' if not _finite(r['oracle_heating_energy']) else ' C s'}\n"
+         f"  heating / oracle       {_ratio_text(r)}\n"
+         f"  time beyond lambda_cr  {_word(r['time_beyond_lambda_cr'], '.3f')} s\n"
          f"  episode ends           {r['ends']}")
     if r.get("rrd"):
         s += f"\n  recording              {r['rrd']['path']}"
     return s
+
+
+def _finite(v) -> bool:
+    return isinstance(v, int | float) and math.isfinite(v)
 
 
 # ----------------------------------------------------------------------------- benchmark

@@ -3,15 +3,21 @@
 ``smahc modes CONFIG [--dT X] [--lam L] [--n N] [--json]``
     In-vacuo natural frequencies about the static state at ``dT`` (thermal and
     recovery prestress and the static deflection included):
-    ``{"omega_nondim": [...], "omega_hz": [...], "static_converged": ...}`` with
-    ``omega_nondim = omega a^2 sqrt(rho h / D110)``.
+    ``{"omega_nondim": [...], "omega_hz": [...], "omega2_nondim": [...],
+    "static_converged": ...}`` with ``omega_nondim = omega a^2 sqrt(rho h / D110)``
+    (null, "none" in the text, for a mode with ``omega^2 < 0``: ``omega2_nondim`` keeps
+    its value). The static state at ``(dT, lam)`` is the one ``smahc flutter`` uses
+    (:func:`static_state_at`); when there is none (past a fold) the command exits 1.
 ``smahc buckle CONFIG [--json]``
     Linear thermal buckling temperature rise of a flat panel: ``{"dT_cr": ...}``.
     A curved panel is an error (exit 2): it has no distinct buckling temperature.
 ``smahc static CONFIG --dT 0:150:5 [--lam L] [--plot FILE.png] [--json]``
     Static aerothermal path: ``{"dT": [...], "wmax_over_h": [...],
     "w_center_over_h": [...], "converged": [...]}``; ``wmax_over_h`` is the largest
-    ``|w|/h`` with its sign, null where Newton did not converge.
+    ``|w|/h`` with its sign, null where Newton did not converge. At ``--lam 0`` the states
+    are continued along ``dT``; with ``--lam`` each point is the state modes and flutter
+    use there (:func:`static_state_at`), none past a fold. Exit status 1 when a point has
+    no converged state (the result is printed first).
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from smahc_env.commands import (
     config_from_args,
     finite_float,
     int_at_least,
+    require_converged,
     temperature_spec_arg,
 )
 
@@ -34,22 +41,59 @@ __all__ = ["register", "static_state_at"]
 
 
 def static_state_at(model, dT: float, lam: float = 0.0, max_step: float = 5.0):
-    """Static state at ``(dT, lam)`` by continuation from ``dT = 0`` (steps <= ``max_step``).
+    """Static state at ``(dT, lam)``: the state ``smahc flutter`` and ``stability-map`` use.
 
-    Returns the last :class:`~solver.static.StaticState` and the path's log.
+    Continuation in ``dT`` at ``lambda = 0`` from the unloaded state (steps <=
+    ``max_step``: the path of :func:`solver.flutter.aerostatic.initial_static_state`),
+    then in ``lambda`` by the flutter scan's static tracker
+    (:class:`solver.flutter.aerostatic._StaticTracker`: secant predictor, steps <= 10,
+    a Newton solution that jumped to another equilibrium refused, and for a flat panel the
+    flat state where the buckled branch rejoined it and the flat state is stable). Past a
+    fold of that branch there is no state on it: the result is then not converged, with
+    status ``"no_static_state"`` (``smahc flutter`` reports the fold; beyond a
+    snap-through it maps the remote branch, which this continuation does not reach).
+
+    Returns
+    -------
+    state : solver.static.StaticState
+    log : list of str
     """
-    from solver.static import static_path
+    from solver.static import make_state, solve_static, static_path
 
     n = max(1, int(np.ceil(abs(dT) / max_step)))
     values = np.linspace(0.0, dT, n + 1)
     path = static_path(model, values, "dT")
     st = path.states[-1]
-    if lam != 0.0 and st.converged:
-        n_l = max(1, int(np.ceil(abs(lam) / 50.0)))
-        path_l = static_path(model, np.linspace(0.0, lam, n_l + 1), "lam", dT=dT, W0=st.W,
-                             seed=False)
-        return path_l.states[-1], path.log + path_l.log
-    return st, path.log
+    log = list(path.log)
+    if lam == 0.0 or not st.converged:
+        return st, log
+    from solver.flutter.aerostatic import _StaticTracker
+
+    tracker = _StaticTracker(model, dT, st.W, log, stable=_stable_at(model, dT),
+                             min_step=0.05)
+    W = tracker.state(float(lam))
+    if W is None:
+        log.append(f"no static state at lambda = {lam:g} on the branch continued from "
+                   f"lambda = 0 (last converged state at lambda = {tracker.last_ok:.6g}: "
+                   "a fold; see smahc flutter)")
+        return make_state(model, st.W, dT, lam, 0.0, False, 0, float("nan"), float("nan"),
+                          "no_static_state"), log
+    return solve_static(model, dT, float(lam), W0=W), log
+
+
+def _stable_at(model, dT):
+    """``stable(W, lam)`` of the flutter scan: no criterion flags at the dense full
+    problem (the test under which the tracker takes a flat panel's flat state)."""
+    from solver.flutter import aero_damping, aeroelastic_eigs
+    from solver.flutter.criteria import _KEYS, indicators
+
+    def stable(W, lam):
+        k = aeroelastic_eigs(model, W, dT, lam, k=9)
+        r = indicators(k, lam, aero_damping(model, lam), 6, 1e-6)
+        bad = [key for key in _KEYS if r.flag(key)]
+        return (not bad), ("stable" if not bad else ", ".join(bad))
+
+    return stable
 
 
 def _modes(args) -> dict:
@@ -62,21 +106,29 @@ def _modes(args) -> dict:
            "static_status": st.status, "wmax_over_h": st.wmax_over_h, "log": list(log)}
     if not st.converged:
         out.update(omega_nondim=None, omega_hz=None)
-        return out
+        return require_converged(out, [f"dT = {args.dT:g}, lambda = {args.lam:g} "
+                                       f"({st.status})"], "static state")
     if args.lam != 0.0:
         out["note"] = "in-vacuo modes about the aerostatic state (A_a not included)"
     mr = natural_modes(model, args.dT, st.W, args.n)
-    out.update(omega_nondim=mr.omega_nondim, omega_hz=mr.omega_hz, omega0=model.omega0)
+    out.update(omega_nondim=mr.omega_nondim, omega_hz=mr.omega_hz, omega0=model.omega0,
+               omega2_nondim=mr.eigenvalues / model.omega0**2)
     return out
 
 
 def _modes_human(r: dict) -> str:
     if r["omega_nondim"] is None:
-        return f"static state at dT={r['dT']:g} did not converge ({r['static_status']})"
+        return (f"no static state at dT = {r['dT']:g}, lambda = {r['lam']:g} "
+                f"({r['static_status']})")
     lines = [f"dT = {r['dT']:g} C, w_max/h = {r['wmax_over_h']:.4g}",
              " mode   omega a^2 sqrt(rho h/D110)   f (Hz)"]
     for i, (wn, hz) in enumerate(zip(r["omega_nondim"], r["omega_hz"], strict=True), 1):
+        if wn is None or not np.isfinite(wn):  # a negative omega^2: the state is unstable
+            lines.append(f"{i:5d}   {'none (omega^2 < 0)':>26}   {'none':>8}")
+            continue
         lines.append(f"{i:5d}   {wn:26.4f}   {hz:8.2f}")
+    if r.get("note"):
+        lines.append(f"note: {r['note']}")
     return "\n".join(lines)
 
 
@@ -90,8 +142,10 @@ def _buckle(args) -> dict:
         r = buckling_temperature(model)
     except ValueError as exc:
         raise SmahcInputError("CONFIG", str(exc).removeprefix("buckle: ")) from None
-    return {"dT_cr": r.dT_cr if r.converged else None, "converged": r.converged,
-            "iterations": r.iterations, "xtol": r.xtol, "message": r.message}
+    out = {"dT_cr": r.dT_cr if r.converged else None, "converged": r.converged,
+           "iterations": r.iterations, "xtol": r.xtol, "message": r.message}
+    return require_converged(out, [] if r.converged else [f"{r.message}"],
+                             "buckling temperature")
 
 
 def _static(args) -> dict:
@@ -101,16 +155,23 @@ def _static(args) -> dict:
     cfg = config_from_args(args)
     model = build_model(cfg)
     dT = np.asarray(args.dT, dtype=float)
-    W0 = None
-    log: tuple = ()
     if args.lam != 0.0:
-        st0, log = static_state_at(model, float(dT[0]), args.lam)
-        W0 = st0.W if st0.converged else None
-    path = static_path(model, dT, "dT", lam=args.lam, W0=W0)
-    out = {"dT": dT, "lam": args.lam, "wmax_over_h": path.wmax_over_h,
-           "w_center_over_h": path.w_center_over_h, "converged": path.converged,
-           "iterations": [s.iterations for s in path.states],
-           "status": [s.status for s in path.states], "log": list(log) + list(path.log)}
+        # each point the state modes and flutter use there (heated at lambda = 0, then
+        # continued in lambda): past a fold all three say that no state exists
+        states, log = [], []
+        for d in dT:
+            st, lg = static_state_at(model, float(d), args.lam)
+            states.append(st)
+            log += [f"dT={d:g}: {m}" for m in lg]
+    else:
+        path = static_path(model, dT, "dT")
+        states, log = list(path.states), list(path.log)
+    out = {"dT": dT, "lam": args.lam,
+           "wmax_over_h": np.array([s.wmax_over_h for s in states]),
+           "w_center_over_h": np.array([s.w_center_over_h for s in states]),
+           "converged": np.array([s.converged for s in states]),
+           "iterations": [s.iterations for s in states],
+           "status": [s.status for s in states], "log": log}
     if args.plot:
         from smahc_env.plots import plot_static_path
 
@@ -118,14 +179,17 @@ def _static(args) -> dict:
                                          "w_centre/h": path.w_center_over_h},
                          title=f"{cfg.name or args.config}: static path, lambda = {args.lam:g}")
         out["plot"] = str(args.plot)
-    return out
+    bad = [f"dT = {d:g} ({s.status})" for d, s in zip(dT, states, strict=True)
+           if not s.converged]
+    return require_converged(out, bad, f"static state at lambda = {args.lam:g}")
 
 
 def _static_human(r: dict) -> str:
     lines = ["   dT    w_max/h   w_centre/h  converged"]
-    for d, w, c, ok in zip(r["dT"], r["wmax_over_h"], r["w_center_over_h"], r["converged"],
-                             strict=True):
-        lines.append(f"{d:6.1f}  {w:9.4f}  {c:10.4f}  {ok}")
+    f = lambda v, n: f"{v:{n}.4f}" if np.isfinite(v) else f"{'none':>{n}}"  # noqa: E731
+    for d, w, c, ok, st in zip(r["dT"], r["wmax_over_h"], r["w_center_over_h"],
+                               r["converged"], r["status"], strict=True):
+        lines.append(f"{d:6.1f}  {f(w, 9)}  {f(c, 10)}  {ok}" + ("" if ok else f" ({st})"))
     lines += [f"note: {m}" for m in r["log"]]
     return "\n".join(lines)
 

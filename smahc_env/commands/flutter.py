@@ -40,6 +40,7 @@ from smahc_env.commands import (
     config_from_args,
     int_at_least,
     positive_float,
+    require_converged,
     temperature_spec_arg,
 )
 from solver.errors import SmahcInputError
@@ -107,7 +108,23 @@ def _flutter(args) -> dict:
             out["sweep_plots"] = _sweep_plots(sw, res[0], args)
         if args.rrd:
             out["rrd"] = _sweep_rrd(args.rrd, sw, res[0])
-    return out
+    bad = [f"dT = {d:g} ({r.status}: {_why(r)})" for d, r in zip(dTs, res, strict=True)
+           if r.status in NOT_CONVERGED]
+    return require_converged(out, bad, f"flutter boundary ({args.criterion})")
+
+
+#: statuses of a boundary that a solver failed to deliver (exit status 1); the others
+#: (flutter, flutter_postbuckled, fold, divergence, unstable_at_zero,
+#: no_flutter_below_lam_max) are answers
+NOT_CONVERGED = ("not_converged", "static_not_converged")
+
+
+def _why(r) -> str:
+    if r.static_failure:
+        return r.static_failure
+    if r.status == "not_converged":
+        return "the full eigenproblem did not confirm the bracket"
+    return r.log[-1] if r.log else r.status
 
 
 def _pair(r):
@@ -230,7 +247,18 @@ def _stability_map(args) -> dict:
                            title=f"{cfg.name or args.config}: stability map "
                                  f"(mu/M = {cfg.aero.mu_over_M:g})")
         out["plot"] = str(args.plot)
-    return out
+    bad = []
+    for t, scan in zip(dTs, smap.scans, strict=True):
+        if scan is None or scan.status != "complete":
+            why = "static state at lambda = 0" if scan is None else (scan.static_failure
+                                                                      or scan.status)
+            bad.append(f"dT = {t:g} ({why})")
+            continue
+        first = scan.first(args.criterion)
+        if first is not None and not first.verified:
+            bad.append(f"dT = {t:g} (first {args.criterion} boundary {first.start:.6g} not "
+                       "confirmed by the full eigenproblem)")
+    return require_converged(out, bad, f"stability map ({args.criterion})")
 
 
 def _human_map(r: dict) -> str:
