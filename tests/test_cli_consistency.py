@@ -394,3 +394,27 @@ def test_heating_ratio_interval_is_positive_and_agrees_with_the_normal_one_when_
     assert st["q_ci95"][1] == pytest.approx(r.mean() + half, abs=0.1 * half)
     one = ratio_statistics([1.5], "q")
     assert one["q"] == 1.5 and all(np.isnan(one["q_ci95"]))
+
+
+# ----------------------------------------------------------------- 6. validate --tau-end
+@pytest.mark.slow
+def test_validate_tau_end_takes_effect(capsys, plate_toml):
+    """``smahc validate --tau-end`` was replaced by the automatic record ``12 / sigma``
+    (95.2 on this 4 x 4 plate at dT = 0) whatever its value; now a given value is the
+    record length of every trial (``time.tau_end`` in the JSON, and the onset is still
+    found: a record of 60 holds ~400 periods of the flutter frequency 42.8 omega0)."""
+    rc, out, err = _run(capsys, ["validate", plate_toml, "--dT", "0", "--tau-end", "60",
+                                 "--json"])
+    assert rc == 0, err
+    t = json.loads(out)["time"]
+    assert t["tau_end"] == 60.0
+    assert t["lambda_cr"] is not None
+
+
+@pytest.mark.parametrize("value", ["10", "1e6", "nan"])
+def test_validate_tau_end_outside_its_range_is_one_line_exit_2(capsys, plate_toml, value):
+    """Outside ``[30, 1e5]`` ``--tau-end`` is refused in one line, exit 2, before any
+    work."""
+    rc, out, err = _run(capsys, ["validate", plate_toml, "--tau-end", value, "--json"])
+    assert rc == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and "--tau-end" in err

@@ -221,6 +221,15 @@ def _common(p, *, t_end=1.0):
                    help=f"simulated time (s), default {t_end:g}")
 
 
+def _tau_end(text: str) -> float:
+    """``--tau-end``: a record length in ``[30, 1e5]`` (30: the floor of the automatic
+    record; 1e5: a bound on the length of each trial)."""
+    v = positive_float(text)
+    if not 30.0 <= v <= 1e5:
+        raise argparse.ArgumentTypeError(f"must lie in [30, 1e5] (got {text!r})")
+    return v
+
+
 def register(subparsers) -> None:
     p = add_command(subparsers, "simulate", func=_simulate, kernels=True,
                     help="time integration of the reduced-order model at (dT, lambda)")
@@ -239,8 +248,10 @@ def register(subparsers) -> None:
     _common(p)
     p.add_argument("--rtol", type=positive_float, default=2e-4,
                    help="relative bisection tolerance of the time-domain onset")
-    p.add_argument("--tau-end", dest="tau_end", type=positive_float, default=150.0,
-                   help="record length of each trial in tau = omega0 t (default 150)")
+    p.add_argument("--tau-end", dest="tau_end", type=_tau_end, default=None,
+                   help="record length of each trial in tau = omega0 t, in [30, 1e5] "
+                   "(default: 12 e-foldings of the growth the ROM predicts 0.1 %% above its "
+                   "boundary, in [30, 1500])")
     p.add_argument("--steps-per-period", dest="steps_per_period", type=int_at_least(8),
                    default=40, help="Newmark steps per flutter period (validate ignores --dt)")
 

@@ -562,7 +562,7 @@ def linear_growth(t: np.ndarray, e: np.ndarray, factor: float = 1e3, n_windows: 
 
 
 def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: float = 2e-4,
-                      tau_end: float = 150.0, steps_per_period: int = 40,
+                      tau_end: float | None = None, steps_per_period: int = 40,
                       growth_tol: float = 1e-3, perturbation: float = 1e-6,
                       omega_hint: float | None = None, seed: int = 0,
                       sigma_at: float | None = None) -> TimeOnset:
@@ -582,16 +582,17 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     lam_lo, lam_hi : float
         Must be stable and unstable (else ``lambda_cr`` is NaN, the growths say why).
     rtol : float
-    tau_end : float
-        Record length (the beat period of a merging pair must be much shorter).
+    tau_end : float, optional
+        Record length (the beat period of a merging pair must be much shorter). Default
+        (None): set from the ROM's linear growth ``sigma`` predicted at ``sigma_at`` when
+        it is positive, ``12 / sigma`` clipped to ``[30, 1500]`` (``[150, 1500]`` when
+        ``mu/M = 0``: the neutral stable side needs the long record), else 150. A number
+        is used as given.
     steps_per_period : int
     growth_tol : float
-        Growth per unit ``tau`` that counts as unstable. When the ROM's linear growth
-        ``sigma`` predicted at ``sigma_at`` is positive, ``tau_end`` becomes
-        ``12 / sigma`` clipped to ``[30, 1500]`` (``[tau_end, 1500]`` when ``mu/M = 0``:
-        the neutral stable side needs the long record) and ``growth_tol`` lowered to
-        ``sigma / 4``: the prediction sets the record length and the threshold, the
-        decision is the integration's.
+        Growth per unit ``tau`` that counts as unstable; lowered to ``sigma / 4`` when
+        the predicted ``sigma`` is positive: the prediction sets the threshold (and, by
+        default, the record length), the decision is the integration's.
     perturbation : float
     omega_hint : float, optional
         Frequency ``omega / omega0`` that sets the step (default: ``|Im Omega|`` of the
@@ -620,15 +621,20 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     if omega_hint is None:
         omega_hint = float(max(im[int(np.argmax(re))], 1.0))
     sigma_hi = float(np.max(re))
+    auto = tau_end is None
+    if auto:
+        tau_end = 150.0
     if sigma_hi > 0:
         # record 12 e-foldings of the growth predicted at sigma_at (tau in [30, 1500], at
-        # least tau_end when mu/M = 0): a
+        # least 150 when mu/M = 0): a
         # slow instability (two nearly degenerate modes merging) beats as slowly on the
         # stable side; count a quarter of the predicted growth as unstable
-        # without damping the stable side is neutral: its beats need the full tau_end
-        lo_tau = tau_end if rom.mu_over_M == 0.0 else 30.0
-        tau_end = float(np.clip(12.0 / sigma_hi, lo_tau, max(lo_tau, 1500.0)))
+        # without damping the stable side is neutral: its beats need the full 150
+        if auto:
+            lo_tau = tau_end if rom.mu_over_M == 0.0 else 30.0
+            tau_end = float(np.clip(12.0 / sigma_hi, lo_tau, max(lo_tau, 1500.0)))
         growth_tol = float(min(growth_tol, 0.25 * sigma_hi))
+    tau_end = float(tau_end)
     dtau = 2 * np.pi / (steps_per_period * omega_hint)
     stepper = NewmarkStepper(rom.cubic_system(), dtau, n_slots=1)
     n_steps = int(np.ceil(tau_end / dtau))
