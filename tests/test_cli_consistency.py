@@ -418,3 +418,41 @@ def test_validate_tau_end_outside_its_range_is_one_line_exit_2(capsys, plate_tom
     rc, out, err = _run(capsys, ["validate", plate_toml, "--tau-end", value, "--json"])
     assert rc == 2 and out == ""
     assert len(err.strip().splitlines()) == 1 and "--tau-end" in err
+
+
+@pytest.mark.slow
+def test_shell1_dT65_boundary_next_to_a_fold_is_verified(capsys):
+    """paper-shell-1 at dT = 65 (preset mesh): modes 2 and 3 merge at ~233.81, 0.01 below
+    the fold at 233.825. The scan's bracket [233.812, 233.820] was narrower than ``tol``
+    and the full problem had already merged at its lower end; main then kept the projected
+    estimate (``not_converged``), because the symmetric search around it stepped beyond
+    the fold, where no state exists. Now the bracket is walked down from its lower end.
+
+    Reference: Newton-continued static states (steps of 5 to 230, 0.5 to 233.5, then 0.01)
+    and the dense full problem's lowest 4 ``kbar`` at each: the first state with a merged
+    pair; the boundary must lie within ``tol = 0.1`` of it.
+    """
+    from smahc_env.commands.fe import static_state_at
+    from solver.flutter import aeroelastic_eigs
+    from solver.static import solve_static
+
+    model = build_model(load_config("paper-shell-1"))
+    st, _ = static_state_at(model, 65.0, 0.0)
+    W, merged_at = st.W, None
+    grid = [*np.arange(5.0, 230.1, 5.0), *np.arange(230.5, 233.51, 0.5),
+            *np.arange(233.51, 233.821, 0.01)]
+    for lam in grid:
+        s = solve_static(model, 65.0, float(lam), W0=W)
+        assert s.converged, lam
+        W = s.W
+        k = aeroelastic_eigs(model, W, 65.0, float(lam), k=4)
+        if lam > 233.0 and np.any(np.abs(k.imag) > 1e-6 * np.abs(k)):
+            merged_at = float(lam)
+            break
+    assert merged_at is not None
+    rc, out, err = _run(capsys, ["flutter", "paper-shell-1", "--dT", "65", "--json"])
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["status"] == ["flutter"]
+    assert abs(d["lambda_cr"][0] - merged_at) <= 0.1, (d["lambda_cr"], merged_at)
+    assert d["lambda_cr"][0] < d["lambda_fold"][0]

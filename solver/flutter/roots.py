@@ -127,3 +127,50 @@ def _bracket_from(F, x0, tol, lo_bound, hi_bound, max_eval):
     return a, fa, b, fb, ok, n
 
 
+
+
+def _bracket_outward(F, a, fa, b, fb, tol, lo_bound, hi_bound, max_eval):
+    """A bracket ``F(lo) <= 0 < F(hi)`` next to ``[a, b]`` when ``[a, b]`` is none.
+
+    ``fa > 0``: the sign change lies below ``a``; steps of ``tol / 2``, doubling, are
+    taken down from ``a`` until ``F <= 0``. ``fb <= 0``: the same upwards from ``b``.
+    The bracket found is shrunk to ``tol`` (:func:`_shrink`). Returns
+    ``(lo, flo, hi, fhi, ok)``; ``ok`` is False when ``F`` returned None (no static state,
+    e.g. beyond a fold), a bound was reached, or ``max_eval`` ran out.
+    """
+    fail = (np.nan, np.nan, np.nan, np.nan, False)
+    step = 0.5 * tol
+    if fa > 0:
+        hi, fhi = a, fa
+        for _ in range(max_eval):
+            x = max(hi - step, lo_bound)
+            if x >= hi:
+                return fail
+            fx = F(x)
+            if fx is None:
+                return fail
+            if fx <= 0:
+                lo, flo = x, fx
+                break
+            hi, fhi, step = x, fx, 2 * step
+        else:
+            return fail
+    elif fb <= 0:
+        lo, flo = b, fb
+        for _ in range(max_eval):
+            x = min(lo + step, hi_bound)
+            if x <= lo:
+                return fail
+            fx = F(x)
+            if fx is None:
+                return fail
+            if fx > 0:
+                hi, fhi = x, fx
+                break
+            lo, flo, step = x, fx, 2 * step
+        else:
+            return fail
+    else:
+        return fail
+    lo, flo, hi, fhi, ok = _shrink(F, lo, flo, hi, fhi, tol, max_eval)
+    return lo, flo, hi, fhi, ok

@@ -115,7 +115,7 @@ from .aeroelastic import (
 from .aerostatic import _is_postbuckled, _StaticTracker, initial_static_state
 from .criteria import _KEYS, CRITERIA, indicators, pair_frequency
 from .intervals import StabilityInterval, StabilityScan
-from .roots import _bracket_from, _interp_root, _shrink
+from .roots import _bracket_from, _bracket_outward, _interp_root, _shrink
 
 #: largest arc-length step of the continuation at a failure, in units of ``arc_ds`` (the
 #: steps grow where the corrector converges fast; a limit point is traced again with steps
@@ -854,10 +854,17 @@ class _Scanner:
         # from the branch's start to lam_max (states beyond the scanned ones are continued)
         lo_b = min(p[0] for p in tr.points if p[2] == branch)
         hi_b = self.lam_max
+        ok = False
         if b.lam - a.lam <= self.tol:
             fa_f, fb_f = full(a.lam), full(b.lam)
             ok = fa_f is not None and fb_f is not None and fa_f <= 0 < fb_f
             lo, flo, hi, fhi = a.lam, fa_f, b.lam, fb_f
+            if not ok and fa_f is not None and fb_f is not None:
+                # the full problem's crossing lies just outside the narrow bracket: walk
+                # out from its nearer end (a fold may end the branch just beyond it, where
+                # the symmetric search of _bracket_from finds no state)
+                lo, flo, hi, fhi, ok = _bracket_outward(full, a.lam, fa_f, b.lam, fb_f,
+                                                        self.tol, lo_b, hi_b, 20)
         else:
             lo, flo, hi, fhi, ok, _ = _bracket_from(full, guess, self.tol, lo_b, hi_b, 30)
         if ok:
