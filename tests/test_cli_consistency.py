@@ -333,6 +333,9 @@ def test_answers_that_are_not_failures_exit_0(capsys, plate_toml):
                                "--json"])
     assert rc == 0
     assert [i["kind"] for i in json.loads(out)["intervals"][0]] == ["fold"]
+    # no instability below lam_max: the text says "none" (main printed "open")
+    rc, out, _ = _run(capsys, ["stability-map", plate_toml, "--dT", "2", "--lam-max", "100"])
+    assert rc == 0 and out.strip().splitlines()[-1].split()[1:] == ["none", "stable"]
 
 
 # ----------------------------------------------------------------- 5. no nan in text

@@ -271,7 +271,7 @@ def _human_map(r: dict) -> str:
                         f"[{_fmt(i['start'])}, {_fmt(i['end'])}]" for i in ivs) or "stable"
         if st != "complete":
             txt += f" ({st})"
-        lines.append(f"{t:6.1f}  {_fmt(lc):>9}  {txt}")
+        lines.append(f"{t:6.1f}  {'none' if lc is None else _fmt(lc):>9}  {txt}")
     return "\n".join(lines)
 
 
