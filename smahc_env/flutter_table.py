@@ -531,16 +531,11 @@ def table_certificate(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE) -> di
             "at_dT": None if worst is None else worst["dT"], "entries": entries}
 
 
-def check_env_rom(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE,
-                  allow_uncertified: bool = False, cache=True) -> dict:
-    """Refuse (raise :class:`RomCertificateError`) a ROM whose table certificate fails.
-
-    With ``allow_uncertified`` the failure is reported on stderr instead. The check is
-    kept as ``rom-certificate-<key>.json`` in the table cache directory (``cache``: True
-    the default one, a path, False none); it costs seconds to minutes to compute.
-    """
-    import sys
-
+def cached_table_certificate(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE,
+                             cache=True) -> dict:
+    """:func:`table_certificate`, kept as ``rom-certificate-<key>.json`` in the table
+    cache directory (``cache``: True the default one, a path, False none); a damaged or
+    foreign file is recomputed. It costs seconds to minutes to compute."""
     from solver.io import write_atomic
 
     h = hashlib.sha256()
@@ -569,6 +564,20 @@ def check_env_rom(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE,
                 write_atomic(path, json.dumps(cert, default=float).encode())
             except OSError:
                 pass
+    return cert
+
+
+def check_env_rom(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE,
+                  allow_uncertified: bool = False, cache=True, cert: dict | None = None) -> dict:
+    """Refuse (raise :class:`RomCertificateError`) a ROM whose table certificate fails.
+
+    With ``allow_uncertified`` the failure is reported on stderr instead. ``cert``: the
+    certificate already computed (:func:`cached_table_certificate`, else computed here).
+    """
+    import sys
+
+    if cert is None:
+        cert = cached_table_certificate(rom, table, tolerance=tolerance, cache=cache)
     if not cert["passed"]:
         w = cert["worst_rel_diff"]
         fig = "no ROM boundary" if w is None else f"{100 * w:+.3g} %"

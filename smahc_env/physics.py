@@ -138,6 +138,46 @@ def table_grid_for(params, T_ref: float) -> np.ndarray:
     return default_table_grid(T_lo, T_hi, T_ref)
 
 
+#: Flutter-shape temperatures the environment may add to its ROM's basis.
+MAX_ENV_SHAPE_ENRICHMENT = 3
+
+
+def _certified_env_rom(cfg, params, table):
+    """The environment's ROM and its table certificate (:func:`smahc_env.flutter_table.
+    cached_table_certificate`).
+
+    The basis is ``n_modes`` in-vacuo modes plus the FE flutter shapes at
+    ``rom_flutter_shapes_dT``; while the certificate fails, the FE flutter shapes and
+    aerostatic state at its worst temperature are added (at most
+    :data:`MAX_ENV_SHAPE_ENRICHMENT` times), so a panel whose boundary the default shapes
+    miss gets a ROM fitted to its own table.
+    Returns the last ROM built and its certificate (passed or not).
+    """
+    from solver.errors import ConvergenceError
+    from solver.rom.reduce import reduce_model
+
+    from .flutter_table import cached_table_certificate
+
+    shapes = [("flutter", float(d)) for d in params.rom_flutter_shapes_dT]
+    rom = cert = None
+    for _ in range(MAX_ENV_SHAPE_ENRICHMENT + 1):
+        try:
+            trial = reduce_model(cfg, n_modes=params.n_modes, basis_dT=params.rom_basis_dT,
+                                 static_shapes=shapes, cache=params.cache)
+        except ConvergenceError:
+            if rom is None:
+                raise
+            break
+        rom = trial
+        cert = cached_table_certificate(rom, table, cache=params.cache)
+        at = cert.get("at_dT")
+        if cert["passed"] or at is None or ("aerostatic", float(at)) in shapes:
+            break
+        shapes += [s for s in (("flutter", float(at)), ("aerostatic", float(at)))
+                   if s not in shapes]
+    return rom, cert
+
+
 def load_physics(params) -> PanelPhysics:
     """The :class:`PanelPhysics` of ``params`` (memoised in the process; disk caches below).
 
@@ -146,7 +186,6 @@ def load_physics(params) -> PanelPhysics:
     flutter_table`).
     """
     from solver.config import config_hash
-    from solver.rom.reduce import reduce_model
 
     from .flutter_table import check_env_rom, flutter_table
 
@@ -160,14 +199,12 @@ def load_physics(params) -> PanelPhysics:
     ph = _PHYSICS.get(key)
     if ph is not None:
         return ph
-    rom = reduce_model(cfg, n_modes=params.n_modes, basis_dT=params.rom_basis_dT,
-                       static_shapes=[("flutter", d) for d in params.rom_flutter_shapes_dT],
-                       cache=params.cache)
-    system = rom.cubic_system()
     table = flutter_table(cfg, grid, criterion=tb.criterion, tol=tb.tol, lam_step=tb.lam_step,
                           lam_max=tb.lam_max, n_modes=tb.n_modes, cache=params.cache)
+    rom, cert = _certified_env_rom(cfg, params, table)
     check_env_rom(rom, table, allow_uncertified=params.allow_uncertified_rom,  # issue 21
-                  cache=params.cache)
+                  cache=params.cache, cert=cert)
+    system = rom.cubic_system()
     T_grid, K1g, r0g, Kstg, Kbg, M, Aq, pq = system.kernel_arrays()
     MA = np.ascontiguousarray(np.stack([M, Aq]))
     MA.setflags(write=False)

@@ -196,6 +196,9 @@ def fe_boundary(model, dT: float):
 def _fe_critical_state(model, dT: float, what: str) -> tuple[float, np.ndarray]:
     """FE damped boundary ``lambda_cr`` at ``dT`` and the FE static state ``W_s`` there.
 
+    At a fold (status ``fold``) the state at ``lambda_static_limit``, the stable end of
+    the fold's bracket (within the FE ``tol`` below the limit point).
+
     Memoised per model and ``dT`` in the process (the flutter and aerostatic shapes and
     the certificate of one build share it).
     """
@@ -205,6 +208,10 @@ def _fe_critical_state(model, dT: float, what: str) -> tuple[float, np.ndarray]:
         return hit[1], hit[2]
     fr = fe_boundary(model, dT)
     lam = fr.lambda_cr_damped if np.isfinite(fr.lambda_cr_damped) else fr.lambda_cr
+    if fr.status == "fold" and np.isfinite(fr.lambda_static_limit):
+        # no static state exists past a limit point and Newton is singular at it: the
+        # shapes are taken at the last converged state of the bracket (within tol of it)
+        lam = float(fr.lambda_static_limit)
     if not np.isfinite(lam):
         raise ConvergenceError(f"{what}: flutter shapes at dT = {dT:g} C",
                                f"no flutter boundary there (status {fr.status})",

@@ -132,14 +132,41 @@ def _pair_of(k: np.ndarray, j: int) -> tuple[int, int]:
     return (j, j)
 
 
-class _StaticTrack:
-    """ROM static states along ``lambda`` at one ``dT`` (continuation, memoised)."""
+def _fe_start(rom, model, dT: float):
+    """The FE static state at ``(dT, 0)`` projected on the ROM's basis (``M_b``-orthogonal
+    least squares, ``q`` in units of ``h``), or None when the FE state did not converge."""
+    from solver.flutter.aerostatic import initial_static_state
 
-    def __init__(self, rom, dT: float):
-        from solver.rom.static import rom_static_state_at
+    W, _ = initial_static_state(model, float(dT), [])
+    if W is None:
+        return None
+    Phi = rom.basis
+    rhs = Phi.T @ (model.M_b @ np.asarray(W[: model.n_b], dtype=float))
+    return np.linalg.solve(rom.Mq * rom.m_ref, rhs)
+
+
+class _StaticTrack:
+    """ROM static states along ``lambda`` at one ``dT`` (continuation, memoised).
+
+    The state at ``lambda = 0`` is continued from the unloaded panel
+    (:func:`solver.rom.static.rom_static_state_at`) when ``0`` lies in ``rom.dT_grid``.
+    A ROM built at the certified temperatures only (the enrichment's trial ROM) cannot
+    walk there; given the FE ``model``, Newton then starts from the FE static state at
+    ``(dT, 0)`` projected on the basis, so that the ROM's state lies on the FE branch
+    the certificate compares with.
+    """
+
+    def __init__(self, rom, dT: float, model=None):
+        from solver.rom.static import rom_static_state, rom_static_state_at
 
         self.rom, self.dT = rom, float(dT)
-        st, _ = rom_static_state_at(rom, self.dT, 0.0)
+        st = None
+        if model is not None and not rom.dT_grid[0] <= 0.0 <= rom.dT_grid[-1]:
+            q0 = _fe_start(rom, model, self.dT)
+            if q0 is not None and np.all(np.isfinite(q0)):
+                st = rom_static_state(rom, self.dT, 0.0, q0)
+        if st is None or not st.converged:
+            st, _ = rom_static_state_at(rom, self.dT, 0.0)
         self.ok = bool(st.converged)
         self.pts = [(0.0, np.array(st.q))] if self.ok else []
         # a state with Aq q + pq = 0 balances every lambda (flat panel, unloaded by the
@@ -169,6 +196,23 @@ class _StaticTrack:
         return self.pts[-1][1]
 
 
+def _is_fold(rom, dT: float, track, lo: float) -> bool:
+    """Whether the ROM branch that ends just past ``lo`` ends at a limit point.
+
+    At a fold ``R(q, lambda) = 0`` has a singular tangent: a real eigenvalue ``kbar`` of
+    ``Mq^-1 (J(q_s) + lambda Aq)`` reaches 0, like ``sqrt(lambda_fold - lambda)``. The
+    branch is taken to end at one when the smallest ``|kbar|`` at ``lo`` is below a tenth
+    of the smallest at ``lambda = 0`` (within the bisection's ``tol`` of the fold it is
+    ``O(sqrt(tol / lambda))`` of it); a branch lost for another reason keeps its scale.
+    """
+    q, q0 = track.at(lo), track.at(0.0)
+    if q is None or q0 is None:
+        return False
+    k = rom_linear_eigs(rom, dT, lo, q)
+    k0 = rom_linear_eigs(rom, dT, 0.0, q0)
+    return bool(np.min(np.abs(k)) <= 0.1 * max(float(np.min(np.abs(k0))), 1e-300))
+
+
 @dataclass(frozen=True)
 class RomBoundary:
     """The ROM's linear flutter boundary at one temperature, one criterion.
@@ -189,7 +233,9 @@ class RomBoundary:
     intervals : tuple of dict
         Every grid interval where the criterion holds: ``{lam_lo, lam_hi, pair, kbar}``.
     status : str
-        ``flutter``, ``stable`` (none up to ``lam_max``) or ``static_not_converged``.
+        ``flutter``, ``stable`` (none up to ``lam_max``), ``fold`` (the static branch
+        ends at a limit point before any instability: ``lambda_cr`` is the fold,
+        bracketed to ``tol`` on the existence of the state) or ``static_not_converged``.
     converged : bool
     """
 
@@ -260,6 +306,19 @@ def rom_linear_boundary(rom, dT: float, criterion: str = "damped", *, lam_max: f
     for lam in grid:
         e = evaluate(float(lam))
         if e is None:
+            if first is None and prev_lam is not None:
+                # the static branch ends in (last_ok, lam): a fold (limit point) unless
+                # the state was lost for another reason; bisect on its existence
+                lo, hi = last_ok, float(lam)
+                while hi - lo > tol:
+                    mid = 0.5 * (lo + hi)
+                    if track.at(mid) is None:
+                        hi = mid
+                    else:
+                        lo = mid
+                if _is_fold(rom, dT, track, lo):
+                    return RomBoundary(criterion, float(dT), 0.5 * (lo + hi), (lo, hi), None,
+                                       None, tuple(intervals), "fold", True)
             return RomBoundary(criterion, float(dT), nan if first is None else first[0],
                                (last_ok, float(lam)) if first is None else first[1],
                                None if first is None else first[2],
@@ -419,7 +478,7 @@ def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
         if fe is None:
             fe = fe_boundary(model, dT)
             fe_results[dT] = fe
-        track = _StaticTrack(rom, dT)
+        track = _StaticTrack(rom, dT, model)
         fe_top = [x for x in (fe.lambda_cr_damped, fe.lambda_cr) if np.isfinite(x)]
         # the sweep reaches 25 % past the FE boundary (the instabilities that matter
         # lie below it), the whole lam_max when the FE has none
@@ -444,9 +503,10 @@ def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
         rel_c = _rel(rb["coalescence"].lambda_cr, fe_lam["coalescence"])
         reasons = []
         if fe_lam["damped"] is None:
-            if rb["damped"].status == "flutter":
+            if rb["damped"].status in ("flutter", "fold"):
+                what = "flutters" if rb["damped"].status == "flutter" else "folds"
                 reasons.append(f"the FE has no damped boundary (status {fe.status}) but the "
-                               f"ROM flutters at lambda = {rb['damped'].lambda_cr:.6g}")
+                               f"ROM {what} at lambda = {rb['damped'].lambda_cr:.6g}")
         elif rel_d is None:
             reasons.append(f"no ROM damped boundary (status {rb['damped'].status})")
         confirmed = {c: any(b["criterion"] == c and not b["spurious"] for b in below)

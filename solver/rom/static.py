@@ -21,7 +21,7 @@ iterate is kept in ``last_iterate``), so a failure is never mistaken for a numbe
   (scaled so that its largest nodal ``|w|`` is ``h``, that node positive: the FE
   seed's convention) and re-solve.
 * :func:`rom_static_state_at`: the state at ``(dT, lam)`` by continuation from
-  ``dT = 0`` (steps <= 5 C, then ``lam`` steps <= 50), like
+  ``dT = 0`` (or the grid's nearest temperature; steps <= 5 C, then ``lam`` steps <= 50), like
   :func:`smahc_env.commands.fe.static_state_at`.
 """
 
@@ -274,10 +274,12 @@ def rom_static_path(rom, values, parameter: str = "dT", *, dT: float = 0.0, lam:
 
 
 def rom_static_state_at(rom, dT: float, lam: float = 0.0, max_step: float = 5.0):
-    """ROM static state at ``(dT, lam)`` by continuation from ``dT = 0``.
+    """ROM static state at ``(dT, lam)`` by continuation from the unloaded panel.
 
-    ``dT`` in steps of at most ``max_step`` (deg C) with the postbuckled seed, then
-    ``lam`` in steps of at most 50 (no seed): the ROM twin of
+    ``dT`` in steps of at most ``max_step`` (deg C) with the postbuckled seed, from
+    ``dT = 0`` (from the grid temperature nearest to it when ``0`` lies outside
+    ``rom.dT_grid``: a ROM built on ``[10, 10]`` starts at ``dT = 10`` from ``q = 0``),
+    then ``lam`` in steps of at most 50 (no seed): the ROM twin of
     :func:`smahc_env.commands.fe.static_state_at`.
 
     Returns
@@ -285,8 +287,10 @@ def rom_static_state_at(rom, dT: float, lam: float = 0.0, max_step: float = 5.0)
     state : RomStaticState
     log : tuple of str
     """
-    n = max(1, int(np.ceil(abs(dT) / max_step)))
-    path = rom_static_path(rom, np.linspace(0.0, dT, n + 1), "dT")
+    rom.locate(dT)
+    start = float(np.clip(0.0, rom.dT_grid[0], rom.dT_grid[-1]))
+    n = max(1, int(np.ceil(abs(dT - start) / max_step)))
+    path = rom_static_path(rom, np.linspace(start, dT, n + 1), "dT")
     st = path.states[-1]
     if lam != 0.0 and st.converged:
         n_l = max(1, int(np.ceil(abs(lam) / 50.0)))
