@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 from collections.abc import Sequence
 
@@ -98,6 +99,9 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{self.prog}: error: {message}")
 
 
+_NEGATIVE_VALUE = re.compile(r"^-\.?\d")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``smahc`` parser with every module of :data:`COMMAND_MODULES` registered."""
     parser = _Parser(
@@ -109,6 +113,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for modname in COMMAND_MODULES:
         importlib.import_module(modname).register(sub)
+    for p in (parser, *set(sub.choices.values())):
+        # a value that starts with "-" and a digit is a value, not an option: argparse's
+        # own test takes only "-5" and "-0.5", so "--dT -10,0,10" or "--dT -10:30:10" would
+        # end in "expected one argument" (no smahc option starts with "-" and a digit)
+        p._negative_number_matcher = _NEGATIVE_VALUE
     for p in set(sub.choices.values()):
         if "--json" not in p._option_string_actions:
             p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -15,8 +15,10 @@ heating_scenario, heating_kw : dict
     The tiny heating panel of the oracle, MPC and causal-bound tests: its random scenario
     and its environment keywords.
 
-Hypothesis runs without deadlines (numba compilation and caches make first calls slow) and,
-under CI (``CI`` set), derandomized so that a run is reproducible.
+Hypothesis runs without deadlines (numba compilation and caches make first calls slow). Its
+seed (:func:`fuzz_seed`) is ``$SMAHC_FUZZ_SEED`` when set and, under CI (``CI`` set), derived
+from the commit: each commit explores new inputs, and a failure replays exactly with the
+seed printed in the run's header.
 """
 
 from __future__ import annotations
@@ -31,16 +33,52 @@ from pathlib import Path
 
 import pytest
 
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def fuzz_seed() -> int | None:
+    """The hypothesis seed of this run: ``$SMAHC_FUZZ_SEED`` when set; under CI (``CI``
+    set) one derived from the commit (``git rev-parse HEAD``, its first 8 hex digits), so
+    that each commit explores new inputs and a failure replays with the same seed; else
+    None (hypothesis draws its own and prints it on failure)."""
+    env = os.environ.get("SMAHC_FUZZ_SEED", "").strip()
+    if env:
+        return int(env, 0)
+    if not os.environ.get("CI"):
+        return None
+    import subprocess
+
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
+                              text=True, timeout=10).stdout.strip()
+        return int(head[:8], 16)
+    except (OSError, ValueError, subprocess.SubprocessError):
+        return 0
+
+
+FUZZ_SEED = fuzz_seed()
+
 try:
+    from hypothesis import core as _hypothesis_core
     from hypothesis import settings
 
-    settings.register_profile("smahc", deadline=None, print_blob=True)
-    settings.register_profile("smahc-ci", deadline=None, print_blob=True, derandomize=True)
-    settings.load_profile("smahc-ci" if os.environ.get("CI") else "smahc")
+    # derandomize=False: hypothesis itself derandomizes under CI (its "ci" profile), and
+    # this suite wants the commit-derived seed instead
+    settings.register_profile("smahc", deadline=None, print_blob=True, derandomize=False)
+    settings.load_profile("smahc")
+    if FUZZ_SEED is not None:
+        # what `pytest --hypothesis-seed=N` sets (an explicit option still wins: the plugin
+        # sets the same global after this module is imported)
+        _hypothesis_core.global_force_seed = FUZZ_SEED
 except ImportError:  # pragma: no cover - hypothesis is a test dependency
     pass
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+
+def pytest_report_header(config):
+    if FUZZ_SEED is not None:
+        return [f"smahc fuzz seed: {FUZZ_SEED} (replay: SMAHC_FUZZ_SEED={FUZZ_SEED} "
+                "python -m pytest ...)"]
+    return []
 
 
 @pytest.fixture(scope="session")

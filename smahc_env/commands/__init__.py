@@ -222,6 +222,14 @@ def positive_float(text: str) -> float:
     return v
 
 
+def nonnegative_float(text: str) -> float:
+    """``argparse`` type for a finite float >= 0 (a dynamic pressure ``lambda``)."""
+    v = finite_float(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0 (got {text!r})")
+    return v
+
+
 def _num(tok: str, field: str, what: str) -> float:
     try:
         v = float(tok)

@@ -24,6 +24,7 @@ from smahc_env.commands import (
     config_from_args,
     finite_float,
     int_at_least,
+    nonnegative_float,
     temperature_spec_arg,
 )
 
@@ -135,7 +136,7 @@ def register(subparsers) -> None:
                     help="natural frequencies about the static state at dT")
     add_config_argument(p)
     p.add_argument("--dT", type=finite_float, default=0.0, help="temperature rise (C)")
-    p.add_argument("--lam", type=finite_float, default=0.0, help="dynamic pressure lambda")
+    p.add_argument("--lam", type=nonnegative_float, default=0.0, help="dynamic pressure lambda")
     p.add_argument("--n", type=int_at_least(1), default=6, help="number of modes")
 
     p = add_command(subparsers, "buckle", func=_buckle,
@@ -147,5 +148,5 @@ def register(subparsers) -> None:
     add_config_argument(p)
     p.add_argument("--dT", type=temperature_spec_arg("--dT"), required=True,
                    help="temperature rises: '0:150:5', '0,10,20' or '40'")
-    p.add_argument("--lam", type=finite_float, default=0.0, help="dynamic pressure lambda")
+    p.add_argument("--lam", type=nonnegative_float, default=0.0, help="dynamic pressure lambda")
     p.add_argument("--plot", default=None, help="write the path as a PNG figure")

@@ -29,6 +29,7 @@ from smahc_env.commands import (
     config_from_args,
     finite_float,
     int_at_least,
+    nonnegative_float,
     parse_temperature_spec,
     positive_float,
 )
@@ -49,10 +50,15 @@ def load_rom(cfg, n_modes: int, flutter_dT=None, *, certify: bool = True):
     enriched while the certificate fails (:mod:`solver.rom.certificate`; a ROM that
     still fails is returned with a warning on stderr).
     """
-    from solver.errors import ConvergenceError
-    from solver.rom.reduce import reduce_model
+    from solver.errors import ConvergenceError, SmahcInputError
+    from solver.rom.reduce import default_dT_grid, reduce_model
 
     temps = [] if flutter_dT is None else [float(x) for x in np.atleast_1d(flutter_dT)]
+    grid = default_dT_grid(cfg)
+    for x in temps:
+        if not grid[0] <= x <= grid[-1]:
+            raise SmahcInputError("--dT", f"{x:g} C is outside the ROM's temperature grid "
+                                  f"[{grid[0]:g}, {grid[-1]:g}] C")
     kw = {"certify_dT": temps} if (certify and temps) else {}
     if temps:
         shapes = [(kind, d) for d in temps for kind in ("flutter", "aerostatic")]
@@ -133,7 +139,12 @@ def _validate(args) -> dict:
     if ref is None:
         out["note"] = "neither the FE nor the ROM has a damped boundary below lambda_max"
         return out
-    on = time_domain_onset(rom, args.dT, 0.85 * ref, 1.15 * ref, rtol=args.rtol,
+    if ref <= 1e-6:
+        out["note"] = ("the static state is unstable from lambda = 0 on: no onset to find in "
+                       "the time domain")
+        return out
+    on = time_domain_onset(rom, args.dT, 0.85 * ref, _upper_bracket(rom, args.dT, ref),
+                           rtol=args.rtol,
                            tau_end=args.tau_end, steps_per_period=args.steps_per_period,
                            sigma_at=1.001 * ref)
     out["time"] = {"lambda_cr": _f(on.lambda_cr), "bracket": list(on.bracket),
@@ -156,6 +167,23 @@ def _validate(args) -> dict:
         "basis (|rom - fe| <= 0.5 %)": out["rel_rom_fe"] is not None
         and abs(out["rel_rom_fe"]) <= 5e-3}
     return out
+
+
+def _upper_bracket(rom, dT: float, ref: float) -> float:
+    """Upper end of the time-domain bisection: ``1.15 ref``, or the middle of
+    ``[ref, end]`` when the ROM's first damped interval closes before that (a window of
+    instability: above it the panel is stable again)."""
+    from solver.rom.certificate import rom_linear_boundary
+
+    step = max(ref / 200.0, 0.05)
+    if 1.2 * ref <= 2 * step:
+        return 1.15 * ref
+    rb = rom_linear_boundary(rom, dT, "damped", lam_max=1.2 * ref, lam_step=step,
+                             tol=max(step / 10, 0.01))
+    iv = next((i for i in rb.intervals if i["lam_hi"] >= ref), None)
+    if iv is not None and iv["lam_hi"] < 1.15 * ref - step:
+        return 0.5 * (ref + iv["lam_hi"] + 0.5 * step)
+    return 1.15 * ref
 
 
 def _f(x):
@@ -225,7 +253,7 @@ def register(subparsers) -> None:
     p = add_command(subparsers, "simulate", func=_simulate, kernels=True,
                     help="time integration of the reduced-order model at (dT, lambda)")
     _common(p)
-    p.add_argument("--lam", type=finite_float, required=True, help="dynamic pressure lambda")
+    p.add_argument("--lam", type=nonnegative_float, required=True, help="dynamic pressure lambda")
     p.add_argument("--perturbation", type=positive_float, default=1e-2,
                    help="initial perturbation about the static state (~w/h)")
     p.add_argument("--plot", default=None, help="PNG of w/h at (0.75a, 0.5b) against time")

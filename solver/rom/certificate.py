@@ -153,8 +153,13 @@ class _StaticTrack:
     A ROM built at the certified temperatures only (the enrichment's trial ROM) cannot
     walk there; given the FE ``model``, Newton then starts from the FE static state at
     ``(dT, 0)`` projected on the basis, so that the ROM's state lies on the FE branch
-    the certificate compares with.
+    the certificate compares with. Along ``lambda`` a state that leaves the branch (a
+    jump to a remote branch past a fold) is refused (:meth:`_jumped`): the branch ends.
     """
+
+    STEP = 10.0  # largest continuation step in lambda
+    MIN_STEP = 0.01  # halved steps end the branch below this
+    JUMP_TOL = 0.05  # in h
 
     def __init__(self, rom, dT: float, model=None):
         from solver.rom.static import rom_static_state, rom_static_state_at
@@ -175,25 +180,54 @@ class _StaticTrack:
         self.eigs_memo: dict = {}
 
     def at(self, lam: float):
-        from solver.rom.static import rom_static_path
+        """The ROM static state at ``lam`` on the branch (None past its end)."""
+        from solver.rom.static import rom_static_state
 
         if not self.pts:
             return None
         if self.fixed:
             return self.pts[0][1]
+        lam = float(lam)
         lams = np.array([p[0] for p in self.pts])
         i = int(np.argmin(np.abs(lams - lam)))
-        l0, q0 = self.pts[i]
-        if l0 == lam:
-            return q0
-        n = max(1, int(np.ceil(abs(lam - l0) / 25.0)))
-        path = rom_static_path(self.rom, np.linspace(l0, lam, n + 1), "lam", dT=self.dT,
-                               q0=q0, seed=False)
-        st = path.states[-1]
-        if not st.converged:
-            return None
-        self.pts.append((float(lam), np.array(st.q)))
-        return self.pts[-1][1]
+        l_cur, q_cur = self.pts[i]
+        if l_cur == lam:
+            return q_cur
+        sgn = 1.0 if lam > l_cur else -1.0
+        step = min(self.STEP, abs(lam - l_cur))
+        while sgn * (lam - l_cur) > 1e-12:
+            step = min(step, abs(lam - l_cur))
+            l_new = lam if step >= abs(lam - l_cur) - 1e-12 else l_cur + sgn * step
+            pred = self._predict(l_new, l_cur, q_cur)
+            st = rom_static_state(self.rom, self.dT, l_new, pred)
+            if st.converged and not self._jumped(q_cur, pred, st.q):
+                self.pts.append((l_new, np.array(st.q)))
+                l_cur, q_cur = l_new, self.pts[-1][1]
+                step = min(self.STEP, 2 * step)
+                continue
+            step *= 0.5
+            if step < self.MIN_STEP:
+                return None
+        return q_cur
+
+    def _predict(self, lam, l1, q1):
+        """Secant prediction from the two points of the branch nearest ``l1``."""
+        others = [p for p in self.pts if p[0] != l1]
+        if not others:
+            return q1
+        l2, q2 = min(others, key=lambda p: abs(p[0] - l1))
+        if abs(lam - l1) > 2.0 * abs(l1 - l2):
+            return q1
+        return q1 + (q1 - q2) * (lam - l1) / (l1 - l2)
+
+    def _jumped(self, q_from, pred, q) -> bool:
+        """Whether ``q`` left the branch: farther from the secant prediction ``pred`` than
+        ``JUMP_TOL h + 0.5 |pred - q_from|`` (largest nodal ``w``), the FE tracker's rule
+        (:class:`solver.flutter.aerostatic._StaticTracker`): past a fold Newton can land
+        on a remote branch."""
+        w = self.rom.deflection_over_h
+        inc = np.max(np.abs(w(pred) - w(q_from)))
+        return bool(np.max(np.abs(w(q) - w(pred))) > self.JUMP_TOL + 0.5 * inc)
 
 
 def _is_fold(rom, dT: float, track, lo: float) -> bool:
@@ -483,8 +517,11 @@ def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
         # the sweep reaches 25 % past the FE boundary (the instabilities that matter
         # lie below it), the whole lam_max when the FE has none
         top = min(lam_max, 1.25 * max(fe_top)) if fe_top else lam_max
-        rb = {c: rom_linear_boundary(rom, dT, c, lam_max=top, lam_step=lam_step, tol=tol,
-                                     _track=track) for c in CRITERIA}
+        # a boundary within a few grid steps of 0 (a heated thin panel): a finer grid
+        step = min(lam_step, max(top, 1e-6) / 20.0)
+        rb = {c: rom_linear_boundary(rom, dT, c, lam_max=max(top, 2 * step), lam_step=step,
+                                     tol=min(tol, 0.5 * step), _track=track)
+              for c in CRITERIA}
         fe_lam = {"damped": _num(fe.lambda_cr_damped), "coalescence": _num(fe.lambda_cr)}
         below = []
         for c in CRITERIA:
@@ -501,6 +538,10 @@ def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
                               "pair": iv["pair"], "kbar": iv["kbar"], "spurious": spurious})
         rel_d = _rel(rb["damped"].lambda_cr, fe_lam["damped"])
         rel_c = _rel(rb["coalescence"].lambda_cr, fe_lam["coalescence"])
+        if fe.status == "unstable_at_zero":
+            # both unstable from lambda = 0 on: the boundaries agree at 0 (no ratio exists)
+            rel_d = 0.0 if rb["damped"].lambda_cr <= tol else rel_d
+            rel_c = 0.0 if rb["coalescence"].lambda_cr <= tol else rel_c
         reasons = []
         if fe_lam["damped"] is None:
             if rb["damped"].status in ("flutter", "fold"):
