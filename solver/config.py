@@ -130,7 +130,8 @@ _SECTIONS = ("panel", "laminate", "sma", "materials", "mesh", "aero", "temperatu
 _TOP_SCALARS = ("name", "description")
 _PANEL_KEYS = ("a", "b", "h", "H_over_h", "Rx_over_a", "boundary", "inplane")
 _LAMINATE_KEYS = ("layup", "material")
-_SMA_KEYS = ("volume_fraction", "prestrain", "A_s", "modulus_table", "recovery_table")
+_SMA_KEYS = ("volume_fraction", "prestrain", "A_s", "modulus_table", "recovery_table",
+             "sigma_r")
 _MATERIAL_KEYS = (
     "E1", "E2", "G12", "nu12", "rho", "alpha1", "alpha2",
     "E1_tc", "E2_tc", "G12_tc", "alpha1_tc", "alpha2_tc", "T_ref",
@@ -580,6 +581,8 @@ def _parse_sma(sec: Mapping | None, base_dir: Path | None) -> SMASpec | None:
     else:
         recovery = builtin_recovery_table()
     check_prestrain_covered(recovery, prestrain)
+    # recovery-stress state (Pa), replacing the table's sigma_r(T) at T >= A_s (issue 34)
+    sigma_r = None if sec.get("sigma_r") is None else _nonneg(sec, "sigma_r", "sma")
     return SMASpec(
         volume_fraction=vs,
         prestrain=prestrain,
@@ -588,6 +591,7 @@ def _parse_sma(sec: Mapping | None, base_dir: Path | None) -> SMASpec | None:
         recovery=recovery,
         modulus_table_path=mod_path,
         recovery_table_path=rec_path,
+        sigma_r=sigma_r,
     )
 
 

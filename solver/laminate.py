@@ -18,7 +18,9 @@ ordered ``(x, y, xy)`` and the engineering shear strain ``gamma_xy = u,y + v,x``
   * ``T >= A_s`` ("austenite"): only the host composite expands,
     ``N_T = V_m sum_k int int Qbar_m,k(tau) alpha_m,k(tau) dtau dz``, and the restrained
     fibres add the tension ``N_r = V_s sum_k int sigma_r(T) {c^2, s^2, s c} dz``
-    (``M_r`` with ``z dz``; ``c = cos theta_k``, ``s = sin theta_k``).
+    (``M_r`` with ``z dz``; ``c = cos theta_k``, ``s = sin theta_k``). ``sigma_r(T)`` is
+    the table's heating curve unless the configuration gives the recovery-stress state
+    ``sma.sigma_r`` (a constant, e.g. the fibres' state on cooling from :mod:`solver.sma`).
 
   ``N_T`` jumps at ``T = A_s``: that is the paper's model (Eq. 5), kept as is. Solvers that
   march in temperature must not difference ``N_T`` across ``A_s``.
@@ -305,7 +307,8 @@ def _laminate_state_cached(cfg: PanelConfig, T: float) -> LaminateState:
     else:
         regime = "austenite"
         I = (1.0 - sma.volume_fraction) * _thermal_integral(cfg, T, hybrid=False, theta=theta)
-        sig = recovery_stress(T, sma.prestrain, sma.recovery)
+        sig = (recovery_stress(T, sma.prestrain, sma.recovery) if sma.sigma_r is None
+               else sma.sigma_r)  # the recovery-stress state, when the config gives one
         c, s = np.cos(theta), np.sin(theta)
         dirs = np.stack([c * c, s * s, s * c], axis=-1)  # (n, 3)
         N_r = sma.volume_fraction * sig * (dz1 @ dirs)

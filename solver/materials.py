@@ -271,6 +271,10 @@ class SMASpec:
         ``sigma_r(T, prestrain)`` table.
     modulus_table_path, recovery_table_path : str or None
         Absolute paths of user tables, ``None`` for the built-in ones.
+    sigma_r : float or None
+        Recovery-stress state (Pa): when set, the laminate uses this value instead of the
+        table's ``sigma_r(T)`` at ``T >= A_s`` (the fibres' state after a temperature
+        history, e.g. from :mod:`solver.sma` on cooling). ``None`` (default): the table.
     """
 
     volume_fraction: float
@@ -280,6 +284,7 @@ class SMASpec:
     recovery: RecoveryTable
     modulus_table_path: str | None = None
     recovery_table_path: str | None = None
+    sigma_r: float | None = None
 
     def to_dict(self) -> dict:
         """The ``[sma]`` section (table paths only when user tables were given)."""
@@ -292,6 +297,8 @@ class SMASpec:
             d["modulus_table"] = self.modulus_table_path
         if self.recovery_table_path is not None:
             d["recovery_table"] = self.recovery_table_path
+        if self.sigma_r is not None:
+            d["sigma_r"] = self.sigma_r
         return d
 
 

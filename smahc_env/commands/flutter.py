@@ -35,6 +35,7 @@ from smahc_env.commands import (
     add_command,
     add_config_argument,
     config_from_args,
+    finite_float,
     int_at_least,
     positive_float,
     temperature_spec_arg,
@@ -48,7 +49,7 @@ def _flutter(args) -> dict:
     from solver.flutter import boundary_over_temperature
     from solver.model import build_model
 
-    cfg = config_from_args(args)
+    cfg = _with_sigma_r(config_from_args(args), args.sigma_r)
     model = build_model(cfg)
     dTs = np.asarray(args.dT, dtype=float)
     res = boundary_over_temperature(model, dTs, criterion=args.criterion, tol=args.tol,
@@ -72,6 +73,7 @@ def _flutter(args) -> dict:
         "n_modes": args.modes,
         "mu_over_M": cfg.aero.mu_over_M,
         "log": [list(r.log) for r in res],
+        "sigma_r": args.sigma_r,
     }
     if args.csv:
         from solver.io import write_atomic
@@ -98,6 +100,19 @@ def _flutter(args) -> dict:
         if args.rrd:
             out["rrd"] = _sweep_rrd(args.rrd, sw, res[0])
     return out
+
+
+def _with_sigma_r(cfg, sigma_r_MPa):
+    """`cfg` with the recovery-stress state ``sma.sigma_r`` (``--sigma-r``, MPa), if given."""
+    if sigma_r_MPa is None:
+        return cfg
+    if cfg.sma is None:
+        raise SmahcInputError("--sigma-r", "needs a panel with SMA fibres (an [sma] section)")
+    if sigma_r_MPa < 0.0:
+        raise SmahcInputError("--sigma-r", f"must be non-negative (got {sigma_r_MPa:g} MPa)")
+    from solver.config import with_overrides
+
+    return with_overrides(cfg, {"sma.sigma_r": sigma_r_MPa * 1e6})
 
 
 def _sweep(model, dT, result, args):
@@ -243,6 +258,9 @@ def register(subparsers) -> None:
     p.add_argument("--rrd", default=None, type=rrd_file_arg,
                    help="rerun recording (.rrd) of the sweep at the first dT: V-g, V-f "
                    "diagrams and eigenvalue paths")
+    p.add_argument("--sigma-r", dest="sigma_r", type=finite_float, default=None,
+                   help="recovery-stress state of the SMA fibres (MPa) instead of the "
+                        "table's heating curve (e.g. a cooling value from smahc sma)")
     p.add_argument("--complete", action="store_true",
                    help="scan all of [0, lam-max] (every interval), not only up to the first "
                         "boundaries")
