@@ -53,9 +53,11 @@ __all__ = [
     "FLUTTER_STATUSES",
     "FlutterTable",
     "FlutterTableWarning",
+    "RecoveryFlutterTable",
     "compute_flutter_table",
     "default_table_grid",
     "flutter_table",
+    "recovery_flutter_table",
     "rom_flutter_boundary",
     "table_cache_dir",
     "table_key",
@@ -431,6 +433,122 @@ def flutter_table(config, dT=None, *, criterion: str = "damped", tol: float = 0.
                           FlutterTableWarning, stacklevel=2)
     _MEMO[key] = table
     return table
+
+
+# --------------------------------------------------- lambda_cr(T, sigma_r): SMA state (issue 34)
+@dataclass(frozen=True, eq=False)
+class RecoveryFlutterTable:
+    """``lambda_cr(T, sigma_r)``: one :class:`FlutterTable` per recovery-stress state.
+
+    Column ``j`` is the table of the configuration with ``sma.sigma_r = sigma_r[j]`` (the
+    fibres holding that stress at every temperature above ``A_s``), so each column is
+    cached and checksummed like any table. Bilinear: linear in ``dT`` within a column
+    (:meth:`FlutterTable.at_dT`), linear in ``sigma_r`` between columns; NaN outside either
+    grid or next to a NaN entry.
+
+    Attributes
+    ----------
+    sigma_r : ndarray, shape (m,)
+        Recovery-stress states (Pa), strictly increasing.
+    tables : tuple of FlutterTable, length m
+        The columns, on one common ``dT`` grid.
+    key : str
+        sha256 of the columns' cache keys.
+    """
+
+    sigma_r: np.ndarray
+    tables: tuple
+    key: str = ""
+
+    def __post_init__(self):
+        s = np.array(self.sigma_r, dtype=np.float64).ravel()
+        s.setflags(write=False)
+        object.__setattr__(self, "sigma_r", s)
+        object.__setattr__(self, "tables", tuple(self.tables))
+        if s.size < 1 or s.size != len(self.tables):
+            raise ValueError("RecoveryFlutterTable: one table per sigma_r value")
+        if not np.all(np.isfinite(s)) or np.any(np.diff(s) <= 0):
+            raise ValueError("RecoveryFlutterTable.sigma_r: finite and strictly increasing")
+        if any(not np.array_equal(t.dT, self.tables[0].dT) for t in self.tables):
+            raise ValueError("RecoveryFlutterTable: the columns need one dT grid")
+
+    @property
+    def dT(self) -> np.ndarray:
+        """Temperature rises of the grid (deg C), shape (n,)."""
+        return self.tables[0].dT
+
+    @property
+    def lambda_cr(self) -> np.ndarray:
+        """Grid values, shape (m, n): ``lambda_cr[j, i]`` at ``sigma_r[j]``, ``dT[i]``."""
+        return np.stack([t.lambda_cr for t in self.tables])
+
+    def at(self, dT, sigma_r):
+        """``lambda_cr`` at temperature rise `dT` (deg C) and recovery stress `sigma_r` (Pa).
+
+        Parameters
+        ----------
+        dT, sigma_r : float or array_like
+            Broadcast together.
+
+        Returns
+        -------
+        float or ndarray
+            NaN outside the grids and where a corner of the cell is NaN.
+        """
+        x, s = np.broadcast_arrays(np.asarray(dT, dtype=float), np.asarray(sigma_r, dtype=float))
+        cols = np.stack([np.asarray(t.at_dT(x.ravel()), dtype=float).reshape(-1)
+                         for t in self.tables])  # (m, k)
+        out = np.full(x.size, np.nan)
+        sg = self.sigma_r
+        for k, sk in enumerate(s.ravel()):
+            if not (sg[0] <= sk <= sg[-1]):
+                continue
+            if sg.size == 1:
+                out[k] = cols[0, k]
+                continue
+            j = min(int(np.searchsorted(sg, sk, side="right")) - 1, sg.size - 2)
+            w = (sk - sg[j]) / (sg[j + 1] - sg[j])
+            out[k] = cols[j, k] if w == 0.0 else (1.0 - w) * cols[j, k] + w * cols[j + 1, k]
+        out = out.reshape(x.shape)
+        return float(out) if out.ndim == 0 else out
+
+
+def recovery_flutter_table(config, sigma_r, dT=None, **kwargs) -> RecoveryFlutterTable:
+    """The :class:`RecoveryFlutterTable` of an SMA configuration (columns cached on disk).
+
+    Parameters
+    ----------
+    config : PanelConfig or str or Mapping
+        Must have an ``[sma]`` section.
+    sigma_r : array_like, shape (m,)
+        Recovery-stress states (Pa), strictly increasing, non-negative.
+    dT : array_like, optional
+        Temperature rises (deg C); :func:`flutter_table`'s default grid otherwise.
+    **kwargs
+        ``criterion``, ``tol``, ``lam_step``, ``lam_max``, ``n_modes``, ``cache``,
+        ``progress`` of :func:`flutter_table`, for every column.
+
+    Returns
+    -------
+    RecoveryFlutterTable
+
+    Raises
+    ------
+    SmahcInputError
+        No SMA fibres, or a bad ``sigma_r`` grid.
+    """
+    from solver.config import load_config, with_overrides
+
+    cfg = load_config(config)
+    if cfg.sma is None:
+        raise SmahcInputError("sigma_r", "the configuration has no SMA fibres ([sma] section)")
+    s = np.asarray(sigma_r, dtype=float).ravel()
+    if s.size < 1 or not np.all(np.isfinite(s)) or np.any(s < 0) or np.any(np.diff(s) <= 0):
+        raise SmahcInputError("sigma_r", "must be finite, non-negative and strictly increasing")
+    tables = tuple(flutter_table(with_overrides(cfg, {"sma.sigma_r": float(v)}), dT, **kwargs)
+                   for v in s)
+    key = hashlib.sha256("|".join(t.key for t in tables).encode()).hexdigest()
+    return RecoveryFlutterTable(sigma_r=s, tables=tables, key=key)
 
 
 # ----------------------------------------------------------------------------- ROM check

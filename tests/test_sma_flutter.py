@@ -127,3 +127,33 @@ def test_cli_sigma_r(small, capsys):
         rc = main(["flutter", *argv, "--json"])
         err = capsys.readouterr().err
         assert rc == 2 and len(err.strip().splitlines()) == 1 and "--sigma-r" in err
+
+
+def test_recovery_flutter_table(small, tmp_path, monkeypatch):
+    """The 2-D table ``lambda_cr(dT, sigma_r)``: its nodes are the damped boundaries of the
+    override configurations (same computation, exact), between the sigma_r columns it is
+    within 2 % of a direct computation (brute force at the middle state), and a second
+    build reads every column from the disk cache (checksummed) without recomputing."""
+    import smahc_env.flutter_table as ft
+
+    _, cfg = small
+    grid_s, grid_T = [100e6, 250e6], [0.0, 14.0, 28.0]
+    kw = {"criterion": "damped", "tol": 0.5, "cache": tmp_path}
+    tab = ft.recovery_flutter_table(cfg, grid_s, grid_T, **kw)
+    assert tab.lambda_cr.shape == (2, 3) and np.all(np.isfinite(tab.lambda_cr))
+    direct = boundary_over_temperature(build_model(with_overrides(cfg, {"sma.sigma_r": 250e6})),
+                                       [14.0], criterion="damped", tol=0.5, n_modes=6)[0]
+    assert tab.at(14.0, 250e6) == direct.lambda_cr_damped
+    mid = boundary_over_temperature(build_model(with_overrides(cfg, {"sma.sigma_r": 175e6})),
+                                    [14.0], criterion="damped", tol=0.5, n_modes=6)[0]
+    assert tab.at(14.0, 175e6) == pytest.approx(mid.lambda_cr_damped, rel=0.02)
+    assert np.isnan(tab.at(14.0, 300e6)) and np.isnan(tab.at(40.0, 200e6))
+    assert tab.at(7.0, 100e6) == pytest.approx(0.5 * (tab.lambda_cr[0, 0] + tab.lambda_cr[0, 1]))
+    ft._MEMO.clear()
+
+    def boom(*a, **k):
+        raise AssertionError("recomputed a cached column")
+
+    monkeypatch.setattr(ft, "compute_flutter_table", boom)
+    again = ft.recovery_flutter_table(cfg, grid_s, grid_T, **kw)
+    assert np.array_equal(again.lambda_cr, tab.lambda_cr) and again.key == tab.key
