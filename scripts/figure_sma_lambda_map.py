@@ -58,8 +58,10 @@ def main(argv=None) -> int:
     lam_c = tab.at(down.T[keep] - cfg.T_ref, down.sigma_r[keep])
 
     plt = _plt()
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.4))
+    fig.subplots_adjust(wspace=0.45)
     L = tab.lambda_cr
+    ax.set_facecolor("0.85")  # NaN cells: no flutter boundary (fold, postbuckled)
     cs = ax.contourf(T, sig / 1e6, L, levels=14, cmap="viridis")
     ax.contour(T, sig / 1e6, L, levels=cs.levels, colors="k", linewidths=0.3)
     fig.colorbar(cs, ax=ax, label=r"$\lambda_{cr}$ (damped)")
@@ -68,7 +70,9 @@ def main(argv=None) -> int:
     ax.set_xlabel("T (C)")
     ax.set_ylabel(r"$\sigma_r$ (MPa)")
     ax.set_title(f"{cfg.name}: " + r"$\lambda_{cr}(T, \sigma_r)$")
-    ax.legend(fontsize=8, loc="lower right")
+    ax.text(T[-1] - 1, 8, "grey: fold / postbuckled,\nno table value", ha="right",
+            va="bottom", fontsize=7)
+    ax.legend(fontsize=8, loc="upper left")
     bx.plot(Th, lam_h, "C3", label="heating")
     bx.plot(down.T[keep], lam_c, "C1", label="cooling from 120 C")
     bx.set_xlabel("T (C)")
