@@ -34,6 +34,7 @@ TOML layout (SI units, temperatures in degC)
     A_s = 21.0                     # austenite start (degC), default 21
     # modulus_table = "Es.csv"     # user tables (relative to the TOML file); see materials
     # recovery_table = "sr.csv"
+    # sigma_r = 2.5e8              # recovery-stress state (Pa) instead of the table, T >= A_s
     [materials.aluminium]          # user materials, SI; X(T) = X (1 + X_tc (T - T_ref))
     E1 = 71e9                      # required: E1, nu12, rho, alpha1
     nu12 = 0.3                     # optional: E2, G12, alpha2 (isotropic defaults),

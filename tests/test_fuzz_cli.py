@@ -41,7 +41,7 @@ gauss = 3
 STUBBED = ("reproduce", "train", "evaluate", "benchmark", "compile")
 EXAMPLES = {"presets": 5, "show": 15, "laminate": 25, "modes": 25, "buckle": 8,
             "static": 15, "flutter": 10, "stability-map": 6, "rom": 3, "simulate": 20,
-            "validate": 4, "lco": 20,
+            "validate": 4, "lco": 20, "sma": 20,
             "sweep": 20, "reproduce": 15, "train": 20, "evaluate": 20, "benchmark": 15,
             "compile": 10}
 
@@ -71,7 +71,7 @@ def _option_values(tmp):
     paths = _paths(tmp)
     junk = st.one_of(num, st.text(max_size=10))
     return {
-        "--dT": temps, "--T": num, "--lam": st.one_of(num, rng, lst), "--n": num,
+        "--dT": temps, "--T-path": temps, "--T": num, "--lam": st.one_of(num, rng, lst), "--n": num,
         "--modes": st.one_of(st.sampled_from(["1", "2", "3", "4", "6"]), num),
         "--dt": st.one_of(st.sampled_from(["1e-4", "2e-4", "1e-3"]), num),
         "--t-end": st.one_of(st.sampled_from(["0.01", "0.05", "0.1"]), num),
@@ -114,6 +114,8 @@ PLAUSIBLE = {
     "--episodes": ["1", "3"], "--seed": ["0", "7"], "--threshold": ["0.1"],
     "--transient": ["0", "0.5"], "--timesteps": ["100"], "--n-envs": ["1", "2"],
     "--time-limit": ["0", "1"],
+    "--T-path": ["21:60:5,60:30:-5", "30", "25:40:5,40:25:-5,30"],
+    "--prestrain": ["0.03", "0.05"], "--sigma-r": ["100", "250"],
 }
 
 

@@ -108,8 +108,9 @@ def _with_sigma_r(cfg, sigma_r_MPa):
         return cfg
     if cfg.sma is None:
         raise SmahcInputError("--sigma-r", "needs a panel with SMA fibres (an [sma] section)")
-    if sigma_r_MPa < 0.0:
-        raise SmahcInputError("--sigma-r", f"must be non-negative (got {sigma_r_MPa:g} MPa)")
+    if not 0.0 <= sigma_r_MPa <= 2000.0:
+        raise SmahcInputError("--sigma-r", f"must be in [0, 2000] MPa (got {sigma_r_MPa:g}; "
+                                           f"no Nitinol fibre holds more than 2 GPa)")
     from solver.config import with_overrides
 
     return with_overrides(cfg, {"sma.sigma_r": sigma_r_MPa * 1e6})
