@@ -236,3 +236,28 @@ def test_bad_input():
         calibrate(steep, builtin_modulus_table(), 0.03)
     p = builtin_brinson_parameters()
     assert p.C_M == 8e6 and p.C_A == 13.8e6 and p.eps_L == 0.067
+
+
+def test_random_histories_are_wiped_out_by_heating_past_them():
+    """Any history below 110 C, then heating to 130 C: the state is the major heating
+    branch's at 130 C (every inner loop closes on the way, 1e-9 in xi), and on the way
+    ``xi`` stays in [0, 1], ``sigma_r`` non-negative, every step converged.
+
+    Reference: :func:`initial_state` (monotonic heating), an independent path to the same
+    state. Twelve seeded random histories of 2-7 reversals between 21 and 110 C.
+    """
+    model = recovery_model(prestrain=0.04)
+    rng = np.random.default_rng(34)
+    for _ in range(12):
+        turns = np.r_[rng.uniform(60, 110), rng.uniform(21, 110, rng.integers(1, 7))]
+        T = [21.0]
+        for t in turns:
+            t = float(np.round(t, 1))
+            n = max(1, int(abs(t - T[-1]) / 1.5))
+            T.extend(np.linspace(T[-1], t, n + 1)[1:].tolist())
+        T.extend(np.linspace(T[-1], 130.0, 40)[1:].tolist())
+        path = recovery_path(model, T)
+        assert path.converged
+        assert np.all((path.xi >= 0) & (path.xi <= 1)) and np.all(path.sigma_r >= 0)
+        assert path.xi[-1] == pytest.approx(initial_state(model, 130.0).xi, abs=1e-9)
+        assert path.final.minima == () and path.final.maxima == ()
