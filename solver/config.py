@@ -34,6 +34,7 @@ TOML layout (SI units, temperatures in degC)
     A_s = 21.0                     # austenite start (degC), default 21
     # modulus_table = "Es.csv"     # user tables (relative to the TOML file); see materials
     # recovery_table = "sr.csv"
+    # sigma_r = 2.5e8              # recovery-stress state (Pa) instead of the table, T >= A_s
     [materials.aluminium]          # user materials, SI; X(T) = X (1 + X_tc (T - T_ref))
     E1 = 71e9                      # required: E1, nu12, rho, alpha1
     nu12 = 0.3                     # optional: E2, G12, alpha2 (isotropic defaults),
@@ -130,7 +131,8 @@ _SECTIONS = ("panel", "laminate", "sma", "materials", "mesh", "aero", "temperatu
 _TOP_SCALARS = ("name", "description")
 _PANEL_KEYS = ("a", "b", "h", "H_over_h", "Rx_over_a", "boundary", "inplane")
 _LAMINATE_KEYS = ("layup", "material")
-_SMA_KEYS = ("volume_fraction", "prestrain", "A_s", "modulus_table", "recovery_table")
+_SMA_KEYS = ("volume_fraction", "prestrain", "A_s", "modulus_table", "recovery_table",
+             "sigma_r")
 _MATERIAL_KEYS = (
     "E1", "E2", "G12", "nu12", "rho", "alpha1", "alpha2",
     "E1_tc", "E2_tc", "G12_tc", "alpha1_tc", "alpha2_tc", "T_ref",
@@ -580,6 +582,8 @@ def _parse_sma(sec: Mapping | None, base_dir: Path | None) -> SMASpec | None:
     else:
         recovery = builtin_recovery_table()
     check_prestrain_covered(recovery, prestrain)
+    # recovery-stress state (Pa), replacing the table's sigma_r(T) at T >= A_s (issue 34)
+    sigma_r = None if sec.get("sigma_r") is None else _nonneg(sec, "sigma_r", "sma")
     return SMASpec(
         volume_fraction=vs,
         prestrain=prestrain,
@@ -588,6 +592,7 @@ def _parse_sma(sec: Mapping | None, base_dir: Path | None) -> SMASpec | None:
         recovery=recovery,
         modulus_table_path=mod_path,
         recovery_table_path=rec_path,
+        sigma_r=sigma_r,
     )
 
 
