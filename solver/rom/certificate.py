@@ -351,6 +351,26 @@ def rom_linear_boundary(rom, dT: float, criterion: str = "damped", *, lam_max: f
                     else:
                         lo = mid
                 if _is_fold(rom, dT, track, lo):
+                    e_lo = evaluate(lo)
+                    if e_lo is not None and e_lo[0] and lo > last_ok:
+                        # the criterion holds between the last grid point and the fold:
+                        # an instability opens first (bisected like any other)
+                        a, b, p_b, k_b = last_ok, lo, e_lo[1], e_lo[2]
+                        while b - a > tol:
+                            mid = 0.5 * (a + b)
+                            em = evaluate(mid)
+                            if em is None or em[0]:
+                                if em is not None:
+                                    b, p_b, k_b = mid, em[1], em[2]
+                                else:
+                                    b = mid
+                            else:
+                                a = mid
+                        intervals.append({"lam_lo": a, "lam_hi": lo, "pair": list(p_b),
+                                          "kbar": [k_b.real, k_b.imag]})
+                        return RomBoundary(criterion, float(dT), 0.5 * (a + b), (a, b),
+                                           tuple(p_b), k_b, tuple(intervals),
+                                           "static_not_converged", True)
                     return RomBoundary(criterion, float(dT), 0.5 * (lo + hi), (lo, hi), None,
                                        None, tuple(intervals), "fold", True)
             return RomBoundary(criterion, float(dT), nan if first is None else first[0],
