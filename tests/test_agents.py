@@ -362,13 +362,21 @@ def test_cli_evaluate_and_benchmark_contract(tmp_path):
     plus ``heating_over_oracle`` and ``oracle_heating_energy``: ``max`` heats more than the
     oracle), on v1 by default and on v0 with ``--env-id``; ``smahc benchmark`` writes the
     table (with the oracle ratio), JSON and three plots; a bad controller or environment
-    id exits 2 with one line on stderr."""
+    id exits 2 with one line on stderr.
+
+    ``max`` on the short ramp is flutter-free (module docstring: fully heated, the tiny
+    panel's boundary stays above the ramp's 818), so the one episode counts 1 of 1, never
+    beyond ``lambda_cr``, and its interval is Wilson's for 1 of 1 at z = 1.96,
+    ``[1/(1 + z^2), 1]`` = [0.2065, 1] (computed here from the formula)."""
     env = json.dumps({**SHORT, "episode_time": 0.6})  # the climb needs heating
     p = _cli("evaluate", "--controller", "max", "--episodes", "1", "--seed", "4",
              "--env", env, "--json")
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)
-    assert d["episodes"] == 1 and d["flutter_free_fraction"] in (0.0, 1.0)
+    assert d["episodes"] == 1 and d["flutter_free_fraction"] == 1.0
+    assert d["time_beyond_lambda_cr"] == 0.0 and d["max_amplitude_over_h"] < 0.1
+    z2 = 1.959963984540054 ** 2
+    assert d["flutter_free_ci95"] == pytest.approx([1.0 / (1.0 + z2), 1.0], abs=1e-9)
     for k in ("mean_amplitude_over_h", "max_amplitude_over_h", "heating_energy",
               "time_beyond_lambda_cr", "heating_over_oracle", "oracle_heating_energy"):
         assert isinstance(d[k], float)

@@ -149,7 +149,13 @@ def test_evaluation_reports_heating_over_the_oracle(kw):
     """``evaluate`` adds the oracle's heating of every episode; ``heating_over_oracle`` is
     the mean of the per-episode ratios (recomputed here), >= 1 for ``max`` (which heats
     fully), and 1 for the oracle itself; the flutter-free interval is the Wilson one
-    (for 3 of 3: [0.439, 1])."""
+    (for 3 of 3: ``[n/(n + z^2), 1]`` = [0.4385, 1], from the formula).
+
+    ``max`` is flutter-free on all 3 episodes, by a comparison independent of the
+    evaluation: the lag is monotone in its command, so full heating gives the highest
+    temperature at every instant, and the table's ``lambda_cr(T)`` increases over
+    ``[21, 41] C``; the oracle is feasible on these episodes, so ``max`` is never beyond
+    the boundary either."""
     crit = FlutterCriteria(transient=0.3)
     r = evaluate("max", episodes=3, seed=0, env_kwargs=kw, criteria=crit,
                  env_id="smahc/PanelFlutter-v0")
@@ -159,8 +165,10 @@ def test_evaluation_reports_heating_over_the_oracle(kw):
     assert min(ratios) > 1.0
     assert s["oracle_heating_energy"] == pytest.approx(
         float(np.mean([e.oracle_heating_energy for e in r.episodes])))
-    if s["flutter_free_fraction"] == 1.0:
-        assert s["flutter_free_ci95"][0] == pytest.approx(0.4385, abs=1e-4)
+    assert s["oracle_feasible_fraction"] == 1.0
+    assert s["time_beyond_lambda_cr"] == 0.0 and s["flutter_free_fraction"] == 1.0
+    z2 = 1.959963984540054 ** 2
+    assert s["flutter_free_ci95"] == pytest.approx([3.0 / (3.0 + z2), 1.0], abs=1e-9)
     so = evaluate("oracle", episodes=2, seed=0, env_kwargs=kw, criteria=crit,
                   env_id="smahc/PanelFlutter-v0").summary()
     assert so["heating_over_oracle"] == pytest.approx(1.0, abs=1e-9)

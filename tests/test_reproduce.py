@@ -163,7 +163,10 @@ def test_reproduce_pipeline_subset(tmp_path, capsys, shared_dir):
     """`smahc reproduce --quick --only fig4,fig9 --json`: the two figures, results.json and
     report.md are written; the report has a row for every row of targets.md (the rows not
     computed say so); results.json parses and holds the series; the JSON summary is one
-    object with the row outcomes."""
+    object with the row outcomes. Fig. 4's shell path passes its trend (the paper's Fig. 4:
+    a curved panel deflects from the first degree, monotonically, flattening at high
+    ``dT``; docs/validation.md row 17), and the check is not a constant: the same series
+    with its last point lowered below the previous one fails it."""
     out = tmp_path / "rep"
     rc = main(["reproduce", "--quick", "--only", "fig4,fig9", "--jobs", "1", "--out",
                str(out), "--json"])
@@ -180,7 +183,11 @@ def test_reproduce_pipeline_subset(tmp_path, capsys, shared_dir):
     res = json.loads((out / "results.json").read_text())
     assert len(res["rows"]) == 17 and set(res["series"]) == {"fig4", "fig9"}
     by_id = {r["id"]: r for r in summary["rows"]}
-    assert by_id["fig4-shape"]["outcome"] in ("pass", "fail")
+    assert by_id["fig4-shape"]["outcome"] == "pass"
+    f4 = res["series"]["fig4"]
+    w_bad = list(f4["wmax_over_h"])
+    w_bad[-1] = w_bad[-2] - 1e-3  # a fall at the top of the range: not monotone
+    assert R.check_fig4_shape(f4["dT"], w_bad).outcome == "fail"
     assert by_id["ss-modes"]["outcome"] == "not computed"
     # Fig. 9: the marked coalescence is the pair (0, 1) (the paper's aerostatic modes 1-2),
     # and the tracked modes 1 and 2 are real and distinct at lambda = 0

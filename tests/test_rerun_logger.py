@@ -670,7 +670,14 @@ def test_eigenvalue_paths_in_the_complex_plane(tmp_path):
     path = tmp_path / "eig.rrd"
     with PanelRecorder(path) as rec:
         rec.log_eigenvalue_paths(lam, kbar, lambda_resolution=0.1)
-        assert rec.blueprint_kind() == "sweep" or rec.grid is None
+        # no panel logged, only the flutter entities: a sweep (and the converse: the
+        # same paths on a recording that holds a panel lay out as a simulation)
+        assert rec.grid is None and rec.blueprint_kind() == "sweep"
+    x, y, _, _, w0 = _panel()
+    with PanelRecorder(tmp_path / "eig-panel.rrd") as rec2:
+        rec2.log_panel_topology(x, y, w0, A, B, H, z_per_h=Z_PER_H)
+        rec2.log_eigenvalue_paths(lam, kbar, lambda_resolution=0.1)
+        assert rec2.grid is not None and rec2.blueprint_kind() == "simulation"
     for j in range(2):
         comps = [c.to_record_batch() for c in _chunks(path, f"flutter/eigenvalues/mode_{j}")]
         rb = next(r for r in comps if "LineStrips2D:strips" in r.schema.names)

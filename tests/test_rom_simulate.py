@@ -21,7 +21,8 @@ import pytest
 from smahc_env.cli import main
 from smahc_env.commands.rom import load_rom
 from solver.config import load_config, panel_config
-from solver.flutter import flutter_boundary
+from solver.flutter import aeroelastic_eigs, flutter_boundary
+from solver.laminate import reference_frequency
 from solver.model import build_model
 from solver.rom.simulate import lco_diagram, simulate, time_domain_onset
 
@@ -127,7 +128,12 @@ def _run(capsys, argv):
 
 def test_cli_simulate_and_lco_contract(capsys, tmp_path, monkeypatch):
     """``smahc simulate --json`` prints one object with the contract's keys; ``lco`` gives
-    one amplitude per lambda; a bad lambda spec exits 2 with one stderr line."""
+    one amplitude per lambda; a bad lambda spec exits 2 with one stderr line.
+
+    The regime at ``lambda = 600`` is the one physics gives: above the FE damped boundary
+    (539.7) a perturbation grows (at the linear rate of the full FE eigenproblem at the
+    flat state, ``max Re Omega omega0`` = 126 1/s, within 15 %: the fit runs over the
+    peaks of a multi-mode transient) into a bounded limit cycle (``flutter_lco``)."""
     monkeypatch.setenv("SMAHC_CACHE_DIR", str(tmp_path))
     png = tmp_path / "sim.png"
     code, out, _ = _run(capsys, ["simulate", "paper-plate", "--dT", "0", "--lam", "600",
@@ -136,7 +142,14 @@ def test_cli_simulate_and_lco_contract(capsys, tmp_path, monkeypatch):
     r = json.loads(out)
     for key in ("wmax_over_h", "growth_rate", "lco_amplitude_over_h", "regime"):
         assert key in r
-    assert r["regime"] in ("stable", "flutter_lco", "buckled_static", "chaotic", "diverged")
+    assert r["regime"] == "flutter_lco"
+    fe = build_model(load_config("paper-plate"))  # flat at dT = 0: the static state is 0
+    k = aeroelastic_eigs(fe, np.zeros(fe.n_b + fe.n_m), 0.0, 600.0).astype(complex)
+    g = np.sqrt(600.0 * fe.config.aero.mu_over_M)
+    root = np.sqrt(g * g - 4.0 * k)
+    rate = max(np.max((-g + root).real), np.max((-g - root).real)) / 2.0
+    rate_fe = rate * reference_frequency(fe.config)
+    assert rate_fe > 0 and r["growth_rate"] == pytest.approx(rate_fe, rel=0.15)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     code, out, _ = _run(capsys, ["lco", "paper-plate", "--lam", "450,650", "--t-end", "0.6",
                                  "--json"])

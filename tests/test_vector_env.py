@@ -129,7 +129,9 @@ def test_native_vector_env_equals_gymnasium_sync_vector_env(mixed, mode):
 def test_vector_equals_single_envs_same_step_autoreset(mixed):
     """SAME_STEP: the step that ends an episode returns the reset observation; the final
     observation and info are in info["final_obs"] / info["final_info"] and equal the single
-    environment's terminal step."""
+    environment's terminal step. On a step where no sub-environment ended there are no
+    ``final_*`` keys; on one where some did, the others' ``_final_obs`` flag is False and
+    their entry None (gymnasium's same-step convention, ``SyncVectorEnv``)."""
     N = 3
     venv = PanelFlutterVectorEnv(num_envs=N, autoreset_mode=AutoresetMode.SAME_STEP, **mixed)
     singles = [gym.make(ENV_ID, **mixed) for _ in range(N)]
@@ -138,23 +140,31 @@ def test_vector_equals_single_envs_same_step_autoreset(mixed):
         env.reset(seed=20 + i)
     rng = np.random.default_rng(1)
     n_done = 0
+    n_mixed = 0  # steps where some, not all, sub-environments ended
     for _ in range(40):
         acts = _actions(rng, N)
         vobs, vrew, vterm, vtrunc, vinfo = venv.step(acts)
+        ended = [False] * N
         for i, env in enumerate(singles):
             obs, rew, term, trunc, info = env.step(acts[i])
             assert rew == vrew[i] and term == vterm[i] and trunc == vtrunc[i]
             if term or trunc:
                 n_done += 1
+                ended[i] = True
                 assert vinfo["_final_obs"][i]
                 assert vinfo["final_obs"][i].tobytes() == obs.tobytes()
                 _single_info_equal(vinfo["final_info"], i, info)
                 obs, info = env.reset()
-            else:
-                assert not vinfo["_final_obs"][i] if "_final_obs" in vinfo else True
             assert obs.tobytes() == vobs[i].tobytes()
             _single_info_equal(vinfo, i, info)
-    assert n_done >= 3
+        if not any(ended):
+            assert not {"final_obs", "_final_obs", "final_info", "_final_info"} & set(vinfo)
+        else:
+            np.testing.assert_array_equal(vinfo["_final_obs"], ended)
+            np.testing.assert_array_equal(vinfo["_final_info"], ended)
+            assert all((vinfo["final_obs"][i] is None) != e for i, e in enumerate(ended))
+            n_mixed += not all(ended)
+    assert n_done >= 3 and n_mixed >= 1, (n_done, n_mixed)
 
 
 def test_same_seed_vector_rollouts_are_bit_identical(mixed):
@@ -299,19 +309,38 @@ def test_sb3_adapter_needs_same_step_autoreset(tiny):
 @pytest.mark.slow
 def test_ppo_trains_on_the_native_vector_env(tiny):
     """A few PPO updates run on the adapter without warnings, and the rollout buffer holds
-    finite observations in the box."""
+    exactly the observations the adapter handed out (the last rollout: the observation
+    before each of its 32 steps, i.e. those returned by steps 32-63 of 64; recorded here
+    by wrapping ``reset``/``step_wait``), finite, and not stuck at the clip."""
     from stable_baselines3 import PPO
 
     from smahc_env.sb3 import SB3VecEnv
 
     venv = SB3VecEnv(num_envs=4, **tiny)
+    handed: list[np.ndarray] = []
+    reset0, step0 = venv.reset, venv.step_wait
+
+    def reset():
+        o = reset0()
+        handed.append(np.array(o, copy=True))
+        return o
+
+    def step_wait():
+        out = step0()
+        handed.append(np.array(out[0], copy=True))
+        return out
+
+    venv.reset, venv.step_wait = reset, step_wait
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=2, seed=0,
                     device="cpu")
         model.learn(total_timesteps=256)
-    obs = model.rollout_buffer.observations
-    assert np.all(np.isfinite(obs)) and np.all(np.abs(obs) <= 10.0)
+    # after the updates SB3 keeps the buffer flattened env-major: (n_envs * n_steps, dim)
+    obs = model.rollout_buffer.observations.reshape(4, 32, -1).swapaxes(0, 1)
+    assert len(handed) == 1 + 64
+    np.testing.assert_array_equal(obs, np.stack(handed[32:64]).astype(obs.dtype))
+    assert np.all(np.isfinite(obs)) and np.mean(np.abs(obs) >= 10.0) < 0.5
 
 
 def test_vector_equals_single_envs_with_disturbance(mixed):
