@@ -90,10 +90,73 @@ def test_certificate_of_the_issue_plate_small_mesh(alu_small):
     assert again.entries[0]["rom"]["lambda_damped"] == e["rom"]["lambda_damped"]
 
 
+def test_spurious_detector_fires_on_a_perturbed_aerodynamic_matrix(alu_small):
+    """Negative control built from an exact scaling: on the flat unheated plate the ROM's
+    problem is ``Mq^-1 (K1 + lambda Aq)``, so a ROM whose ``Aq`` is multiplied by 1.25 has
+    its boundary at exactly ``lambda_rom / 1.25`` (checked within the bisection's 0.05),
+    20 % below the FE one (the good ROM is within 0.5 % of it). The full FE eigenproblem has
+    nothing there: the interval is flagged spurious, the certificate fails with both
+    reasons. The same certificate of the unperturbed ROM has no interval below the FE
+    boundary at all, so nothing to flag."""
+    import dataclasses
+
+    model, rom = alu_small
+    good = certify(rom, model, [0.0]).entries[0]
+    assert good["below_fe"] == [] and good["passed"]
+    bad_rom = dataclasses.replace(rom, Aq=1.25 * rom.Aq, certificate={})
+    cert = certify(bad_rom, model, [0.0])
+    e = cert.entries[0]
+    assert not cert.passed and not e["passed"]
+    assert e["rom"]["lambda_damped"] == pytest.approx(good["rom"]["lambda_damped"] / 1.25,
+                                                      abs=0.05)
+    assert e["rel_diff_damped"] == pytest.approx(1 / 1.25 - 1, abs=6e-3)
+    damped = [b for b in e["below_fe"] if b["criterion"] == "damped"]
+    assert len(damped) == 1 and damped[0]["spurious"]
+    assert any("spurious" in r for r in e["reasons"])
+    assert any("damped boundary differs" in r for r in e["reasons"])
+    # mu/M = 0: the two criteria coincide, so the interval is flagged under both
+    assert "FAILED" in cert.summary() and "2 spurious instabilities" in cert.summary()
+
+
+def test_fe_window_missed_is_reported_not_failed(alu_small):
+    """The converse of the spurious detector: a ROM instability below the FE boundary that
+    the full FE eigenproblem confirms. Built by handing the certificate an FE result whose
+    boundaries are 10 % too high (what the FE driver reports when its window of lowest
+    modes misses an earlier merge): the good ROM then flutters 9.1 % "below" it, at
+    the true boundary, where the full FE problem does have the same unstable eigenvalue.
+    So the interval is not spurious, ``fe_window_missed`` says so, and the certificate
+    passes. Handed the true FE result, the window is not missed."""
+    import dataclasses
+
+    from solver.rom.basis import fe_boundary
+
+    model, rom = alu_small
+    fe = fe_boundary(model, 0.0)
+    high = dataclasses.replace(fe, lambda_cr_damped=1.1 * fe.lambda_cr_damped,
+                               lambda_cr=1.1 * fe.lambda_cr)
+    cert = certify(rom, model, [0.0], fe_results={0.0: high})
+    e = cert.entries[0]
+    assert e["rel_diff_damped"] == pytest.approx(1 / 1.1 - 1, abs=6e-3)
+    damped = [b for b in e["below_fe"] if b["criterion"] == "damped"]
+    assert len(damped) == 1 and not damped[0]["spurious"]
+    assert e["fe_window_missed"]["damped"] and e["passed"] and cert.passed
+    true = certify(rom, model, [0.0], fe_results={0.0: fe}).entries[0]
+    assert not true["fe_window_missed"]["damped"] and true["passed"]
+
+
 def test_enrichment_warns_when_max_basis_is_too_small(capsys):
     """Four in-vacuo modes of the 4 x 4 square plate miss the FE boundary by more than 0.5 %
     (measured: the ROM boundary converges only once the fifth streamwise mode is in); with
-    max_basis = 4 the build cannot enrich and must say so on stderr, with the figure."""
+    max_basis = 4 the build cannot enrich and must say so on stderr, with the figure.
+
+    Negative control of the spurious-instability detector: that truncated ROM goes unstable
+    (coalescence of its modes 1-2) far below the square SS plate's converged boundary,
+    512.6 (targets.md, Dowell; 1 %), so its damped interval below the FE boundary must be
+    flagged spurious and fail the certificate. Independently, the full dense FE
+    eigenproblem at five points of that interval (flat plate, ``W = 0``) has no complex
+    eigenvalue (``|Im k| <= 1e-6 |k|``)."""
+    from solver.flutter import aeroelastic_eigs
+
     case = family_cases()[0]  # ss, a/b = 1, aluminium, flat, mu = 0
     model = build_model(load_config(family_config(case, 4, 4)))
     rom = reduce_model(model, n_modes=4, dT_grid=[0.0, 1.0], certify_dT=[0.0], cache=False,
@@ -102,7 +165,19 @@ def test_enrichment_warns_when_max_basis_is_too_small(capsys):
     assert not rom.certificate["passed"]
     assert "ROM certificate FAILED (N = 4)" in err and "%" in err
     w = rom.certificate["worst_rel_diff"]
-    assert w is None or abs(w) > 5e-3
+    assert w is not None and w > 5e-3
+    e = rom.certificate["entries"][0]
+    lam_rom = e["rom"]["lambda_damped"]
+    assert lam_rom < 0.99 * 512.6
+    spur = [b for b in e["below_fe"] if b["criterion"] == "damped"]
+    assert len(spur) == 1 and spur[0]["spurious"]
+    assert spur[0]["lam_lo"] == pytest.approx(lam_rom, abs=0.05)
+    assert "spurious ROM instability below the FE boundary" in e["reasons"]
+    assert not e["fe_window_missed"]["damped"]
+    assert "2 spurious instabilities" in err  # damped and coalescence (mu/M = 0)
+    for lam in np.linspace(lam_rom, 0.99 * 512.6, 5):
+        k = aeroelastic_eigs(model, np.zeros(model.n_b + model.n_m), 0.0, float(lam))
+        assert np.max(np.abs(k.imag) / np.abs(k)) <= 1e-6, lam
     # and with room to enrich it passes
     rom2 = reduce_model(model, n_modes=4, dT_grid=[0.0, 1.0], certify_dT=[0.0], cache=False)
     assert rom2.certificate["passed"] and rom2.N > 4

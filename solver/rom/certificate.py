@@ -24,7 +24,8 @@ Both boundaries are bracketed on a grid of ``lambda`` and bisected to ``tol``; e
 criterion is an *instability below the FE boundary*, reported with its pair (indices in
 the ``Re kbar`` order, 0-based), ``lambda`` range and ``kbar``. Such an interval is
 *spurious* when the full FE eigenproblem at its mid-point (at the FE static state there)
-has no eigenvalue within ``1e-2 |kbar|`` of the ROM's that satisfies the criterion.
+has no eigenvalue within ``1e-2 |kbar|`` of the ROM's at that same mid-point (its most
+unstable one) that satisfies the criterion.
 
 Certificate
 -----------
@@ -385,6 +386,17 @@ def _fe_has(model, dT, lam, kbar, criterion, g2) -> bool:
     return bool(np.any(close & (m > 0)))
 
 
+def _rom_kbar_at(rom, track, dT, lam, criterion) -> complex | None:
+    """The ROM eigenvalue (``Im >= 0``) with the largest ``criterion`` margin at ``lam``
+    (what the FE problem at the same ``lam`` must have); None without a static state."""
+    q = track.at(lam)
+    if q is None:
+        return None
+    k = rom_linear_eigs(rom, dT, lam, q)
+    j = int(np.argmax(_margins(k, lam * rom.mu_over_M)[criterion]))
+    return complex(k[j].real, abs(k[j].imag))
+
+
 def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
             fe_results=None, lam_max: float = 3000.0, lam_step: float = 10.0,
             tol: float = 0.05) -> Certificate:
@@ -436,7 +448,8 @@ def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
                 lo = iv["lam_lo"]
                 hi = iv["lam_hi"] if ref is None else min(iv["lam_hi"], ref)
                 mid = 0.5 * (lo + hi)
-                kk = complex(*iv["kbar"])
+                kk = _rom_kbar_at(rom, track, dT, mid, c)
+                kk = complex(*iv["kbar"]) if kk is None else kk
                 spurious = not _fe_has(model, dT, mid, kk, c, mid * rom.mu_over_M)
                 below.append({"criterion": c, "lam_lo": lo, "lam_hi": iv["lam_hi"],
                               "pair": iv["pair"], "kbar": iv["kbar"], "spurious": spurious})
