@@ -118,6 +118,83 @@ def test_check_plate_boundary_trend():
     assert c.outcome == "fail" and c.values["first_static_failure"] == 30.0
 
 
+def _classical_data(f):
+    """Stage data holding each classical target's reference value times ``f(tol)``."""
+    ex = math.pi**2 * np.array([2.0, 5.0, 5.0])
+    r = R.ss_rect_buckling_exact(0.4, 0.3, 1e-3)
+    return {
+        "classical_modes": {"ss": ex * f(0.005), "clamped": np.array([35.99, 73.39]) * f(0.005)},
+        "classical_buckling": {
+            "ss_rect": {"dT_cr": r * f(0.01), "exact": r, "a": 0.4, "b": 0.3, "h": 1e-3},
+            "clamped_square": {"N_cr_param": 5.30 * f(0.01), "dT_cr": 1.0}},
+        "classical_flutter": {"ss": {"lambda_cr": 512.6 * f(0.01)},
+                              "clamped": {"lambda_cr": 850.0 * f(0.015)},
+                              "span": [{"lambda_cr": 343.3 * f(0.01), "b_over_a": 10.0,
+                                        "ny": 80}],
+                              "span_extrapolated": 343.3},
+        "paper_buckling": {"plate": {"dT_cr": 22.5 * f(0.03)},
+                           "smahc_plate": {"dT_cr": 137.0 * f(0.05)}},
+    }
+
+
+CLASSICAL_ROWS = ("ss-modes", "clamped-modes", "ss-rect-buckling", "clamped-biaxial",
+                  "ss-flutter", "clamped-flutter", "2d-flutter", "plate-buckling",
+                  "smahc-plate-buckling")
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_every_valued_row_fails_just_outside_its_tolerance(sign):
+    """Negative controls of the valued rows: each published value (targets.md: exact SS
+    frequencies, Leissa's clamped ones, the closed-form buckling rise, Timoshenko & Gere's
+    5.30, Dowell's 512.6 and 343.3, 850, the paper's 22.5 and 137 C) passes at half its
+    tolerance off and fails at 1.5 times it, on either side; a NaN fails."""
+    from smahc_env.reproduce.rows import _row_checks
+
+    inside = _row_checks(_classical_data(lambda tol: 1.0 + sign * 0.5 * tol))
+    outside = _row_checks(_classical_data(lambda tol: 1.0 + sign * 1.5 * tol))
+    nan = _row_checks(_classical_data(lambda tol: float("nan")))
+    for rid in CLASSICAL_ROWS:
+        assert inside[rid].outcome == "pass", (rid, inside[rid])
+        assert outside[rid].outcome == "fail", (rid, outside[rid])
+        assert nan[rid].outcome == "fail", (rid, nan[rid])
+
+
+def test_newmark_and_trend_rows_fail_on_a_wrong_input():
+    """The Newmark row fails an energy error of 2e-6 (criterion < 1e-6) and a failed run;
+    Fig. 5's check fails a shell that bifurcates (no deflection at the first step) and an
+    H/h order that is reversed; Figs. 10-11's fails a SMAHC plate only 1.2 x the composite
+    (criterion 1.5 x) and an H/h = 3 shell below the H/h = 1 one."""
+    from smahc_env.reproduce.rows import _row_checks
+
+    def nm(err, status="ok"):
+        return {"newmark": {"available": True, "periods": 1000, "steps_per_period": 64,
+                            "runs": [{"status": status, "max_rel_error": err,
+                                      "amplitude_w_over_h": 1e-3}]}}
+
+    assert _row_checks(nm(1e-8))["newmark"].outcome == "pass"
+    assert _row_checks(nm(2e-6))["newmark"].outcome == "fail"
+    assert _row_checks(nm(1e-8, "nonfinite"))["newmark"].outcome == "fail"
+    dT = np.arange(0.0, 101.0, 20.0)
+    wp = np.where(dT > 30, 0.5 * np.sqrt(np.clip(dT - 30, 0, None)), 0.0)
+    w1, w3 = 0.3 * np.sqrt(dT), 0.2 * np.sqrt(dT)
+    assert R.check_shells_no_buckling(dT, wp, w1, w3).outcome == "pass"
+    assert R.check_shells_no_buckling(dT, wp, wp, w3).outcome == "fail"  # shell bifurcates
+    assert R.check_shells_no_buckling(dT, wp, w3, w1).outcome == "fail"  # H/h order reversed
+
+    def ser(lam):
+        return {"dT": [0.0, 50.0, 100.0], "lambda_cr": lam, "status": ["flutter"] * 3}
+
+    plate = ser([500.0, 200.0, 150.0])
+    shells = {"composite": (ser([600.0, 500.0, 400.0]), ser([900.0, 800.0, 700.0]))}
+    good = R.check_smahc_flutter_trend(plate, [ser([600.0, 900.0, 800.0])], shells, 20.0, 137.0)
+    assert good.outcome == "pass"
+    low = R.check_smahc_flutter_trend(plate, [ser([600.0, 240.0, 800.0])], shells, 20.0, 137.0)
+    assert low.outcome == "fail" and not low.values["A_far_above"]
+    flip = {"composite": shells["composite"][::-1]}
+    c = R.check_smahc_flutter_trend(plate, [ser([600.0, 900.0, 800.0])], flip, 20.0, 137.0)
+    assert c.outcome == "fail" and not c.values["B_larger_H_more_stable"]
+
+
 def test_check_plate_boundary_trend_counts_a_fold_as_the_lost_state():
     """Regression (issue 20 turned the plate's Newton failures into folds): a fold at 30 C is
     where the aerostatic state is first lost (fail, said with the fold's lambda), not
