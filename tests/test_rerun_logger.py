@@ -275,6 +275,7 @@ def test_rrd_roundtrip_mesh_frames_series_and_topology(tmp_path):
     """
     x, y, xx, yy, w0 = _panel()
     t, w = _travelling_wave(50)
+    w[15] *= 1.05  # the largest |w| on a logged frame (every 5th): its peak is a map end
     s32 = (20.0 + 40.0 * np.sin(t)).astype(np.float32)
     s64 = np.cos(7.0 * t) * 1e-3
     path = tmp_path / "run.rrd"
@@ -323,18 +324,21 @@ def test_rrd_roundtrip_mesh_frames_series_and_topology(tmp_path):
     limit = np.max(np.abs(w))
     assert rec.color_limit == limit
     centre = 221 << 24 | 221 << 16 | 221 << 8 | 255
+    at_limit = 0
     for k, cols in enumerate(col_rows):
         cols = cols.reshape(NY + 1, NX + 1)
         assert np.all(cols[:, 0] == centre) and np.all(cols[:, -1] == centre)
         wk = w[5 * k]
         peak = np.unravel_index(np.argmax(np.abs(wk)), wk.shape)
         if abs(wk[peak]) == limit:
+            at_limit += 1
             end = (
                 (180 << 24 | 4 << 16 | 38 << 8 | 255)
                 if wk[peak] > 0
                 else (59 << 24 | 76 << 16 | 192 << 8 | 255)
             )
             assert cols[peak] == end
+    assert at_limit == 1  # frame 15 (k = 3): the colour map's end is checked
 
     for name, values in (("T", s32), ("w_sensor_0", s64), ("reward/total", -s64)):
         st, rows = _temporal(path, f"series/{name}", "Scalars:scalars")

@@ -114,6 +114,7 @@ def test_native_vector_env_equals_gymnasium_sync_vector_env(mixed, mode):
     o2, _ = sync.reset(seed=40)
     assert o1.tobytes() == o2.tobytes()
     rng = np.random.default_rng(5)
+    n_final = 0
     for _ in range(30):
         acts = _actions(rng, N)
         a, b = native.step(acts), sync.step(acts)
@@ -121,9 +122,14 @@ def test_native_vector_env_equals_gymnasium_sync_vector_env(mixed, mode):
             assert x.tobytes() == y.tobytes()
         for k in ("lambda", "T", "reward_motion", "amplitude"):
             assert a[4][k].tobytes() == b[4][k].tobytes()
-        if mode == AutoresetMode.SAME_STEP and "final_obs" in b[4]:
+        assert ("final_obs" in a[4]) == ("final_obs" in b[4])
+        if "final_obs" in b[4]:
+            n_final += 1
+            np.testing.assert_array_equal(a[4]["_final_obs"], b[4]["_final_obs"])
             for i in np.flatnonzero(b[4]["_final_obs"]):
                 assert a[4]["final_obs"][i].tobytes() == b[4]["final_obs"][i].tobytes()
+    # same-step mode hands final observations out (some episodes end in 30 steps)
+    assert (n_final > 0) == (mode == AutoresetMode.SAME_STEP)
 
 
 def test_vector_equals_single_envs_same_step_autoreset(mixed):
