@@ -284,6 +284,7 @@ def test_structured_mpc_between_the_bound_and_the_envelope_mpc(kw):
     r_s = evaluate(structured, episodes=6, seed=0, env_kwargs=kw)
     r_e = evaluate(envelope, episodes=6, seed=0, env_kwargs=kw)
     r_x = evaluate("max", episodes=6, seed=0, env_kwargs=kw)
+    assert any(ex.flutter_free for ex in r_x.episodes)  # the implication has a premise
     for b, es, ee, ex in zip(bounds, r_s.episodes, r_e.episodes, r_x.episodes, strict=True):
         assert es.time_beyond_lambda_cr == 0.0
         assert es.flutter_free or not ex.flutter_free

@@ -34,6 +34,8 @@ def test_mpc_is_never_less_safe_than_max(kw):
     res = {c: evaluate(c, episodes=4, seed=10, env_kwargs=kw1, criteria=CRIT)
            for c in ("none", "max", "mpc")}
     assert res["none"].summary()["flutter_free_fraction"] < 1.0
+    # the implication below is not vacuous: max (full heating) is flutter-free on all 4
+    assert all(ex.flutter_free for ex in res["max"].episodes)
     for em, ex in zip(res["mpc"].episodes, res["max"].episodes, strict=True):
         assert em.flutter_free or not ex.flutter_free, em.seed
         assert em.time_beyond_lambda_cr <= ex.time_beyond_lambda_cr + 0.01 + 1e-12
