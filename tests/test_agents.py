@@ -472,8 +472,7 @@ def test_shipped_agent_is_small_loadable_and_documented(name):
 
     from agents.saved import AgentModelWarning, AgentSpec, shipped_agents
 
-    if name not in shipped_agents():
-        pytest.skip(f"{name} is not shipped in agents/models")
+    assert name in shipped_agents()  # the README's benchmark rows are of these two
     spec = AgentSpec.locate(name)
     base = spec.path.parent
     for f in (spec.path, base / spec.meta["model"], base / spec.meta["obs_norm"]):
