@@ -144,6 +144,26 @@ def test_fe_window_missed_is_reported_not_failed(alu_small):
     assert not true["fe_window_missed"]["damped"] and true["passed"]
 
 
+def test_certificate_fails_a_rom_that_flutters_where_the_fe_does_not(alu_small):
+    """Negative control of the 'FE has no boundary' branch: handed an FE result with no
+    boundary up to its limit (status ``stable``, NaN boundaries), the good ROM, which
+    flutters at ~1091, must fail with that reason; with no FE boundary there is no
+    relative difference to report."""
+    import dataclasses
+
+    from solver.rom.basis import fe_boundary
+
+    model, rom = alu_small
+    fe = fe_boundary(model, 0.0)
+    none = dataclasses.replace(fe, lambda_cr_damped=float("nan"), lambda_cr=float("nan"),
+                               status="stable")
+    cert = certify(rom, model, [0.0], fe_results={0.0: none})
+    e = cert.entries[0]
+    assert not cert.passed and e["rel_diff_damped"] is None
+    assert any(r.startswith("the FE has no damped boundary (status stable)")
+               for r in e["reasons"]), e["reasons"]
+
+
 def test_enrichment_warns_when_max_basis_is_too_small(capsys):
     """Four in-vacuo modes of the 4 x 4 square plate miss the FE boundary by more than 0.5 %
     (measured: the ROM boundary converges only once the fifth streamwise mode is in); with

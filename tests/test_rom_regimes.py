@@ -31,7 +31,7 @@ from solver.config import load_config
 from solver.model import build_model
 from solver.rom.certificate import rom_linear_eigs
 from solver.rom.reduce import reduce_model
-from solver.rom.simulate import rom_static, simulate
+from solver.rom.simulate import rom_static, simulate, time_domain_onset
 
 A, H, NU, ALPHA = 0.3, 0.001, 0.3, 22.5e-6
 CFG = {"name": "alu-sq", "panel": {"a": A, "b": A, "h": H, "boundary": "simply_supported",
@@ -78,7 +78,7 @@ def test_the_flat_plate_loses_stability_at_the_classical_buckling_rise(rom):
 
 
 def test_stable_below_buckling_and_below_flutter(rom):
-    """dT = 0.3 C (< dT_cr), lambda = 100 (a fifth of the boundary, about 510): the
+    """dT = 0.3 C (< dT_cr), lambda = 100 (a fifth of the flutter boundary): the
     perturbation decays (negative growth rate) and the panel stays flat."""
     r = simulate(rom, 0.3, 100.0, t_end=1.0)
     assert r.regime == "stable" and r.growth_rate < 0
@@ -139,3 +139,21 @@ def test_diverged_linear_panel_above_flutter(rom):
     assert np.isnan(r.lco_amplitude_over_h)
     r = simulate(rom, 0.0, 600.0, t_end=0.5)
     assert r.regime == "flutter_lco" and 0.05 < r.lco_amplitude_over_h < 3.0
+
+
+def test_time_domain_onset_needs_a_sign_change(rom):
+    """The onset detector (:func:`solver.rom.simulate.time_domain_onset`, bisection on the
+    sign of a small perturbation's growth) finds the ROM's damped boundary, computed
+    independently from its eigenvalues (:func:`solver.rom.certificate.rom_linear_boundary`:
+    537.3 for this uncertified 8-mode basis; the FE's is 510.8), within its 0.1 % bracket
+    (formulation sec. 7: the growth changes sign there); and it returns NaN, not a number,
+    for a bracket stable at both ends (300, 400) or unstable at both (600, 700)."""
+    from solver.rom.certificate import rom_linear_boundary
+
+    ref = rom_linear_boundary(rom, 0.0, "damped", tol=0.01).lambda_cr
+    on = time_domain_onset(rom, 0.0, 400.0, 700.0, rtol=1e-3)
+    assert on.growth[0] < 0 < on.growth[1]
+    assert on.lambda_cr_time == pytest.approx(ref, rel=1e-3)
+    for lo, hi in ((300.0, 400.0), (600.0, 700.0)):
+        off = time_domain_onset(rom, 0.0, lo, hi)
+        assert np.isnan(off.lambda_cr_time) and off.simulations == 2
