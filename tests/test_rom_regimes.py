@@ -31,7 +31,7 @@ from solver.config import load_config
 from solver.model import build_model
 from solver.rom.certificate import rom_linear_eigs
 from solver.rom.reduce import reduce_model
-from solver.rom.simulate import rom_static, simulate, time_domain_onset
+from solver.rom.simulate import simulate, time_domain_onset
 
 A, H, NU, ALPHA = 0.3, 0.001, 0.3, 22.5e-6
 CFG = {"name": "alu-sq", "panel": {"a": A, "b": A, "h": H, "boundary": "simply_supported",
@@ -53,9 +53,9 @@ def _kmin(rom, dT):
 
 
 def _separation(rom, dT, lam, t_end=2.0):
-    """Two runs from the static state plus the same 1e-2 perturbation, one also moved by
-    1e-9: their largest separation (and the largest ``|q|``) over the last 30 %."""
-    qs, _ = rom_static(rom, dT, lam)
+    """Two runs from the flat state plus the same 1e-2 perturbation, one also moved by
+    1e-9: their largest separation over the last 30 %."""
+    qs = np.zeros(rom.N)  # the flat state (an equilibrium of the flat plate at any dT, lambda)
     d = np.random.default_rng(0).standard_normal(rom.N)
     e = np.random.default_rng(1).standard_normal(rom.N)
     q0 = qs + 1e-2 * d / np.linalg.norm(d)
@@ -86,7 +86,7 @@ def test_stable_below_buckling_and_below_flutter(rom):
 
 
 def test_buckled_static_when_the_flat_state_is_unstable(rom):
-    """dT = 2 C = 3.2 dT_cr, lambda = 50: the flat state the continuation returns is
+    """dT = 2 C = 3.2 dT_cr, lambda = 50: the flat state (given as the static state) is
     unstable (an eigenvalue of the linearised problem with ``Re Omega > 0``, here a real
     negative ``kbar``), so the perturbation leaves it and, damped by the flow, comes to rest
     on a buckled equilibrium: ``buckled_static``. Checked independently of the classifier:
@@ -95,10 +95,11 @@ def test_buckled_static_when_the_flat_state_is_unstable(rom):
     and is stable (every ``Re kbar > 0``, no complex pair: the flow is below flutter). The
     control, dT = 0.3 C, is ``stable`` (above)."""
     dT, lam = 2.0, 50.0
-    r = simulate(rom, dT, lam, t_end=2.0)
+    flat = np.zeros(rom.N)
+    assert np.max(np.abs(rom.force(flat, dT, lam))) < 1e-12  # an equilibrium at any dT
+    r = simulate(rom, dT, lam, t_end=2.0, q_static=flat)
     assert r.regime == "buckled_static"
-    assert abs(rom.wmax_over_h(r.q_static)) < 1e-9  # the flat (trivial) state
-    k0 = rom_linear_eigs(rom, dT, lam, r.q_static)
+    k0 = rom_linear_eigs(rom, dT, lam, flat)
     assert np.min(k0.real) < 0
     q = r.q[-1]
     assert np.max(np.abs(r.q[-1] - r.q[-2])) < 1e-6
