@@ -38,6 +38,7 @@ from smahc_env.commands import (
     add_command,
     add_config_argument,
     config_from_args,
+    finite_float,
     int_at_least,
     positive_float,
     require_converged,
@@ -52,7 +53,7 @@ def _flutter(args) -> dict:
     from solver.flutter import boundary_over_temperature
     from solver.model import build_model
 
-    cfg = config_from_args(args)
+    cfg = _with_sigma_r(config_from_args(args), args.sigma_r)
     model = build_model(cfg)
     dTs = np.asarray(args.dT, dtype=float)
     res = boundary_over_temperature(model, dTs, criterion=args.criterion, tol=args.tol,
@@ -80,6 +81,7 @@ def _flutter(args) -> dict:
         "n_modes": args.modes,
         "mu_over_M": cfg.aero.mu_over_M,
         "log": [list(r.log) for r in res],
+        "sigma_r": args.sigma_r,
     }
     if args.csv:
         from solver.io import write_atomic
@@ -137,6 +139,20 @@ def _pair(r):
     if first is None or first.kind != "flutter" or first.pair_at_start is None:
         return None
     return list(first.pair_at_start)
+
+
+def _with_sigma_r(cfg, sigma_r_MPa):
+    """`cfg` with the recovery-stress state ``sma.sigma_r`` (``--sigma-r``, MPa), if given."""
+    if sigma_r_MPa is None:
+        return cfg
+    if cfg.sma is None:
+        raise SmahcInputError("--sigma-r", "needs a panel with SMA fibres (an [sma] section)")
+    if not 0.0 <= sigma_r_MPa <= 2000.0:
+        raise SmahcInputError("--sigma-r", f"must be in [0, 2000] MPa (got {sigma_r_MPa:g}; "
+                                           f"no Nitinol fibre holds more than 2 GPa)")
+    from solver.config import with_overrides
+
+    return with_overrides(cfg, {"sma.sigma_r": sigma_r_MPa * 1e6})
 
 
 def _sweep(model, dT, result, args):
@@ -295,6 +311,9 @@ def register(subparsers) -> None:
     p.add_argument("--rrd", default=None, type=rrd_file_arg,
                    help="rerun recording (.rrd) of the sweep at the first dT: V-g, V-f "
                    "diagrams and eigenvalue paths")
+    p.add_argument("--sigma-r", dest="sigma_r", type=finite_float, default=None,
+                   help="recovery-stress state of the SMA fibres (MPa) instead of the "
+                        "table's heating curve (e.g. a cooling value from smahc sma)")
     p.add_argument("--complete", action="store_true",
                    help="scan all of [0, lam-max] (every interval), not only up to the first "
                         "boundaries")
