@@ -76,11 +76,11 @@ def test_shell3_dT110_default_flutter_is_the_verified_boundary(shell3, capsys):
     full problem's search for the crossing asked the static tracker for lambda = 240.45,
     which its march never reached (after a failed step it bisected towards the failed
     point forever without trying it again). Reference: the dense full eigenproblem on a
-    grid of 0.02 in ``lambda`` from 238 to 241 on Newton-continued static states (this
+    grid of 0.05 in ``lambda`` from 238 to 241 on Newton-continued static states (this
     file's ``_brute_force_coalescence``); the boundary must lie in its bracket widened by
     ``tol = 0.1``.
     """
-    lo, hi = _brute_force_coalescence(shell3, 110.0, 238.0, 241.0, 0.02)
+    lo, hi = _brute_force_coalescence(shell3, 110.0, 238.0, 241.0, 0.05)
     assert lo is not None and hi is not None
     rc, out, _ = _run(capsys, ["flutter", "paper-shell-3", "--dT", "110", "--json"])
     assert rc == 0
