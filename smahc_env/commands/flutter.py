@@ -192,7 +192,8 @@ def _sweep_plots(sw, result, args) -> list[str]:
     freq = np.sqrt(np.abs(sw.kbar.real)) * np.sign(sw.kbar.real)
     marks = {}
     if np.isfinite(result.lambda_cr):
-        marks[f"lambda_cr = {result.lambda_cr:.1f}"] = (result.lambda_cr, result.omega_cr)
+        marks[f"coalescence at lambda = {result.lambda_cr:.1f}"] = (result.lambda_cr,
+                                                                    result.omega_cr)
     p1 = f"{args.sweep_plot}_coalescence.png"
     plot_lines(p1, lams, {f"mode {j + 1}": freq[:, j] for j in range(min(4, freq.shape[1]))},
                xlabel=r"$\lambda$", ylabel=r"$\sqrt{\mathrm{Re}\,\bar k}$ ($\omega/\omega_0$)",
