@@ -702,7 +702,9 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
                       sigma_at: float | None = None) -> TimeOnset:
     """Flutter onset of the ROM in the time domain (Newmark kernels, cubic system).
 
-    Each trial integrates ``tau_end`` (nondimensional time) from the ROM static state plus
+    Each trial integrates ``tau_end`` (nondimensional time) from the ROM static state
+    (continued along its branch, :class:`_StaticTrack`, which refuses jumps to a remote
+    branch; past the branch's fold, its last state: the panel snaps away) plus
     a perturbation of size ``perturbation`` (``w/h``, seeded random direction) with
     ``dtau = 2 pi / (steps_per_period omega_hint)``; its growth is
     :func:`linear_growth` of the ``Mq``-norm of ``q - q_s``; unstable when that exceeds
@@ -748,7 +750,11 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
         raise SmahcInputError("lam_lo", f"need 0 <= lam_lo < lam_hi (got {lam_lo}, {lam_hi})")
     rom.locate(dT)
     lam_s = float(lam_hi if sigma_at is None else sigma_at)
-    qs, ok = rom_static(rom, dT, lam_s)
+    track = _StaticTrack(rom, dT)
+    qs = track.at(lam_s)
+    ok = qs is not None
+    if not ok:
+        qs, ok = rom_static(rom, dT, lam_s)
     k = rom_linear_eigs(rom, dT, lam_s, qs if ok else None)
     re, im = growth_rates(k, float(np.sqrt(lam_s * rom.mu_over_M)))
     if omega_hint is None:
@@ -773,11 +779,22 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     count = [0]
     freq = [np.nan]
 
+    def centre(lam):
+        """The branch's static state at ``lam``; past the branch's end (a fold) its last
+        state below ``lam``: there the panel has no equilibrium nearby and leaves it (the
+        snap-through), which the record sees as growth."""
+        q = track.at(lam)
+        if q is not None:
+            return q
+        below = [p for p in track.pts if p[0] <= lam]
+        if below:
+            return max(below, key=lambda p: p[0])[1]
+        q, ok = rom_static(rom, dT, lam)
+        return q if ok else np.zeros(rom.N)
+
     def rate(lam):
         count[0] += 1
-        qs, ok = rom_static(rom, dT, lam)
-        if not ok:
-            qs = np.zeros(rom.N)
+        qs = centre(lam)
         res = stepper.integrate(qs + d0, np.zeros(rom.N), dT, lam, n_steps=n_steps,
                                 record_every=every)
         d = res.q_recorded - qs
