@@ -17,6 +17,9 @@ Contents
 ``fd_jacobian(model, W, dT, rel_step)``, ``fd_gradient(model, W, dT, rel_step)``
     Central finite differences of ``f`` and of the strain energy, each column's step scaled
     by ``model.dof_scale``.
+``tiny_panel_toml(name, volume_fraction=0, H_over_h=0)``
+    TOML text of the suite's 4 x 4 test panel (0.3 x 0.25 x 0.001 m cross-ply
+    ``[0/90]s`` graphite-epoxy, bilinear membrane, 3-point Gauss): the CLI tests' panel.
 ``loglog_slope(h, err)``
     Least-squares slope of ``log err`` against ``log h``.
 ``bicubic_field(coeffs, x, y)``
@@ -33,6 +36,15 @@ import numpy as np
 
 #: aluminium-like isotropic material (SI): E (Pa), nu, rho (kg/m^3), alpha (1/K)
 E_ALU, NU_ALU, RHO_ALU, ALPHA_ALU = 71e9, 0.3, 2700.0, 22.5e-6
+
+
+def tiny_panel_toml(name: str, volume_fraction: float = 0.0, H_over_h: float = 0.0) -> str:
+    """TOML of the 4 x 4 test panel (module docstring), optionally with SMA or a rise."""
+    sma = f"[sma]\nvolume_fraction = {volume_fraction}\n" if volume_fraction else ""
+    rise = f"H_over_h = {H_over_h}\n" if H_over_h else ""
+    return (f'name = "{name}"\n[panel]\na = 0.3\nb = 0.25\nh = 0.001\n{rise}'
+            f'[laminate]\nlayup = [0, 90, 90, 0]\n{sma}'
+            '[mesh]\nnx = 4\nny = 4\nmembrane = "bilinear"\ngauss = 3\n')
 
 
 def plate_rigidity(E: float = E_ALU, h: float = 1e-3, nu: float = NU_ALU) -> float:

@@ -21,20 +21,14 @@ from __future__ import annotations
 import os
 
 import pytest
+from fe_fixtures import tiny_panel_toml
 from journeys import journey
 
 FULL = os.environ.get("SMAHC_JOURNEYS", "").lower() == "full"
 
-_MESH = '[mesh]\nnx = {n}\nny = {n}\nmembrane = "bilinear"\ngauss = 3\n'
-TINY = {
-    "plain": ('name = "tiny-plain"\n[panel]\na = 0.3\nb = 0.25\nh = 0.001\n'
-              '[laminate]\nlayup = [0, 90, 90, 0]\n' + _MESH.format(n=4)),
-    "smahc": ('name = "tiny-smahc"\n[panel]\na = 0.3\nb = 0.25\nh = 0.001\n'
-              '[laminate]\nlayup = [0, 90, 90, 0]\n[sma]\nvolume_fraction = 0.1\n'
-              + _MESH.format(n=4)),
-    "shell": ('name = "tiny-shell"\n[panel]\na = 0.3\nb = 0.25\nh = 0.001\nH_over_h = 1.0\n'
-              '[laminate]\nlayup = [0, 90, 90, 0]\n' + _MESH.format(n=4)),
-}
+TINY = {"plain": tiny_panel_toml("tiny-plain"),
+        "smahc": tiny_panel_toml("tiny-smahc", volume_fraction=0.1),
+        "shell": tiny_panel_toml("tiny-shell", H_over_h=1.0)}
 
 #: (config, dT): the CI level
 CI_CASES = [("plain", 0.0), ("plain", 10.0), ("plain", 30.0), ("smahc", 60.0),
