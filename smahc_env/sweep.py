@@ -688,20 +688,20 @@ def write_result(result: SweepResult, out: str | Path) -> Path:
         return write_atomic(p, buf.getvalue())
     import tempfile
 
+    from solver.io import install_file, write_target
+
     ds = result.to_dataset()
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
+    target = write_target(p)  # a symlink's target, or a device / FIFO written through
+    tmpdir = target.path.parent if target.atomic else None
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.path.name}.", suffix=".tmp", dir=tmpdir)
     os.close(fd)
     try:
         ds.to_netcdf(tmp, engine="h5netcdf")
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, p)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-    return p
+    return install_file(tmp, p)
 
 
 def read_result(path: str | Path):

@@ -188,8 +188,12 @@ class PanelRecorder(EpisodeStream, FlutterStream, MeshStream, SeriesStream, Blue
         self._tmp: str | None = None
         self._finalizer: weakref.finalize | None = None
         if final is not None:
+            from solver.io import write_target
+
+            target = write_target(final)  # links followed, devices written through
             fd, tmp = tempfile.mkstemp(
-                prefix=f".{final.name}.", suffix=".partial", dir=final.parent
+                prefix=f".{target.path.name}.", suffix=".partial",
+                dir=target.path.parent if target.atomic else None
             )
             os.close(fd)
             self._tmp = tmp
@@ -366,11 +370,10 @@ class PanelRecorder(EpisodeStream, FlutterStream, MeshStream, SeriesStream, Blue
                 raise RuntimeError(
                     f"path: rerun wrote nothing to {self._tmp}; {self._path} not created"
                 )
-            # mkstemp creates 0600; give the recording the mode write_atomic gives files
-            # (the existing file's, else 0644)
-            mode = (self._path.stat().st_mode & 0o777) if self._path.exists() else 0o644
-            os.chmod(self._tmp, mode)
-            os.replace(self._tmp, self._path)
+            from solver.io import install_file
+
+            # the mode write_atomic gives files (the existing file's, else 0644)
+            install_file(self._tmp, self._path)
             if self._finalizer is not None:
                 self._finalizer.detach()
             self._summary = self._make_summary("written")
