@@ -25,9 +25,12 @@ Journal and resume
 ------------------
 Each finished task is written at once, atomically, to ``FILE.parts/<key>.json`` with
 ``key = sha256(config_hash + task definition)`` (the definition: the parameter values, the
-``dT`` list, the flutter options and :data:`SWEEP_FORMAT`). A rerun loads every part whose
-key and definition match and computes only the missing tasks; the result records both
-counts (``computed_tasks``, ``resumed_tasks``). The final ``FILE`` is written atomically
+``dT`` list, the flutter options and :data:`SWEEP_FORMAT`). Each part carries the sha256
+of its own canonical JSON (:func:`part_checksum`). A rerun loads every part whose checksum,
+key, definition and result types check, and computes only the missing tasks; a part that
+fails any check (a digit changed, truncated, wrong types) is recomputed, with one line in
+the log and on stderr. The result records both counts (``computed_tasks``,
+``resumed_tasks``). The final ``FILE`` is written atomically
 at the end: netCDF (``.nc``, engine ``h5netcdf``, needs ``h5py``) or a tidy CSV (``.csv``).
 
 Results
@@ -77,13 +80,14 @@ __all__ = [
     "run_task",
     "run_sweep",
     "parts_dir",
+    "part_checksum",
     "write_result",
     "read_result",
     "check_output_path",
 ]
 
 #: Version of the task definition and part-file layout (enters every task key).
-SWEEP_FORMAT = 2
+SWEEP_FORMAT = 3
 #: Numeric result variables (each with dims ``(*parameters, "dT")``).
 VARIABLES = ("lambda_cr", "lambda_cr_damped", "lambda_div", "omega_cr", "wmax_over_h",
              "lambda_static_limit", "lambda_fold")
@@ -471,15 +475,80 @@ def parts_dir(out: str | Path) -> Path:
     return out.with_name(out.name + ".parts")
 
 
-def _write_part(parts: Path, task: SweepTask, result: dict) -> Path:
-    from solver.io import dumps_json, write_atomic
+def part_checksum(doc: Mapping) -> str:
+    """sha256 (hex) of a journal part's canonical JSON (sorted keys, no spaces), without
+    its ``checksum`` field."""
+    body = {k: v for k, v in doc.items() if k != "checksum"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
-    doc = {"format": SWEEP_FORMAT, "key": task.key, "task": task.definition(),
-           "result": result}
+
+def _write_part(parts: Path, task: SweepTask, result: dict) -> Path:
+    from solver.io import dumps_json, to_jsonable, write_atomic
+
+    doc = to_jsonable({"format": SWEEP_FORMAT, "key": task.key, "task": task.definition(),
+                       "result": result})
+    doc["checksum"] = part_checksum(doc)
     return write_atomic(parts / f"{task.key}.json", dumps_json(doc) + "\n")
 
 
+def _is_num(v) -> bool:
+    return v is None or (isinstance(v, int | float) and not isinstance(v, bool)
+                         and math.isfinite(v))
+
+
+def _result_problem(res: Any, n: int) -> str | None:
+    """Why a part's ``result`` is not what :func:`run_task` returns for ``n`` temperatures
+    (None if it is): the types and lengths of every field the sweep reads."""
+    if not isinstance(res, dict):
+        return "result is not an object"
+    for v in VARIABLES:
+        col = res.get(v)
+        if not isinstance(col, list) or len(col) != n:
+            return f"{v}: not a list of {n} values"
+        if not all(_is_num(x) for x in col):
+            return f"{v}: a value is not a finite number or null"
+    st = res.get("status")
+    if not isinstance(st, list) or len(st) != n or not all(isinstance(x, str) for x in st):
+        return f"status: not a list of {n} strings"
+    iv = res.get("intervals")
+    if iv is not None and (not isinstance(iv, list) or len(iv) != n
+                           or not all(isinstance(x, list) and all(isinstance(d, dict) for d in x)
+                                      for x in iv)):
+        return f"intervals: not a list of {n} lists of objects"
+    pair = res.get("pair")
+    if pair is not None and (not isinstance(pair, list) or len(pair) != n):
+        return f"pair: not a list of {n} entries"
+    if not isinstance(res.get("log", []), list):
+        return "log: not a list"
+    return None
+
+
+def _part_problem(doc: Any, key: str, task: SweepTask, n: int) -> str | None:
+    """Why a parsed part cannot be resumed (None if it can): layout, checksum, key, task
+    definition, result types."""
+    if not isinstance(doc, dict):
+        return "not a JSON object"
+    if doc.get("format") != SWEEP_FORMAT:
+        return f"format {doc.get('format')!r} is not {SWEEP_FORMAT}"
+    if doc.get("key") != key:
+        return "key does not match the file name"
+    want = json.dumps(json.loads(json.dumps(task.definition())), sort_keys=True)
+    if json.dumps(doc.get("task"), sort_keys=True) != want:
+        return "it does not match its task definition"
+    if not isinstance(doc.get("checksum"), str):
+        return "no checksum"
+    try:
+        if doc["checksum"] != part_checksum(doc):
+            return "checksum mismatch (corrupt or edited)"
+    except (TypeError, ValueError) as exc:
+        return f"not canonical JSON ({exc})"
+    return _result_problem(doc.get("result"), n)
+
+
 def _load_parts(parts: Path, plan: SweepPlan, log: list[str]) -> dict[str, dict]:
+    """The resumable parts of ``parts`` by task key; every part of this plan that is
+    refused adds one line to `log` (its task is then recomputed)."""
     found: dict[str, dict] = {}
     if not parts.is_dir():
         return found
@@ -492,19 +561,13 @@ def _load_parts(parts: Path, plan: SweepPlan, log: list[str]) -> dict[str, dict]
         if task is None:
             continue  # another sweep's part (different parameters or options)
         try:
-            doc = json.loads(f.read_text())
-        except (OSError, ValueError) as exc:
-            log.append(f"ignored unreadable part {f.name}: {exc}")
+            doc = json.loads(f.read_bytes().decode("utf-8"))
+        except (OSError, ValueError, RecursionError) as exc:
+            log.append(f"recomputing task {key[:12]}: part {f.name} is unreadable ({exc})")
             continue
-        ok = (isinstance(doc, dict) and doc.get("format") == SWEEP_FORMAT
-              and doc.get("key") == key
-              and json.dumps(doc.get("task"), sort_keys=True)
-              == json.dumps(json.loads(json.dumps(task.definition())), sort_keys=True)
-              and isinstance(doc.get("result"), dict)
-              and all(len(doc["result"].get(v) or []) == len(plan.dT)
-                      for v in (*VARIABLES, "status")))
-        if not ok:
-            log.append(f"ignored part {f.name}: it does not match its task definition")
+        why = _part_problem(doc, key, task, len(plan.dT))
+        if why is not None:
+            log.append(f"recomputing task {key[:12]}: part {f.name} refused ({why})")
             continue
         found[key] = doc["result"]
     return found
@@ -600,6 +663,8 @@ def run_sweep(plan: SweepPlan, out: str | Path | None = None, *, scheduler: str 
     done: dict[str, dict] = {}
     if parts is not None and resume:
         done = _load_parts(parts, plan, log)
+        for line in log:  # refused parts: one line each, also on stderr
+            print(f"sweep: {line}", file=sys.stderr)
     resumed = len(done)
     todo = [t for t in plan.tasks if t.key not in done]
     if resumed:
