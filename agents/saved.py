@@ -19,7 +19,9 @@ and torch are imported only inside the functions that load a model.
 
 from __future__ import annotations
 
+import hashlib
 import json
+import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +39,8 @@ __all__ = [
     "AgentSpec",
     "NormStats",
     "SB3Controller",
+    "agent_digests",
+    "file_sha256",
     "physics_keys",
     "shipped_agents",
     "standby_temperature",
@@ -100,12 +104,65 @@ class NormStats:
 
     @classmethod
     def load(cls, path) -> NormStats:
+        """Read ``obs_norm.json``, validated: ``mean`` and ``var`` flat lists of the same
+        length of finite numbers (``var >= 0``), ``count >= 0``, ``clip_obs > 0``,
+        ``epsilon >= 0`` finite, ``enabled`` a bool.
+
+        Raises
+        ------
+        SmahcInputError
+            Naming ``obs_norm``, the file and the field.
+        """
         try:
-            d = json.loads(Path(path).read_text())
-            return cls(d["mean"], d["var"], float(d["count"]), float(d["clip_obs"]),
-                       float(d["epsilon"]), bool(d.get("enabled", True)))
-        except (OSError, json.JSONDecodeError, KeyError, TypeError) as exc:
+            d = json.loads(Path(path).read_bytes().decode("utf-8"))
+        except (OSError, ValueError, RecursionError) as exc:  # ValueError: JSON, UTF-8
             raise SmahcInputError("obs_norm", f"cannot read {path}: {exc}") from None
+        why = _norm_problem(d)
+        if why is not None:
+            raise SmahcInputError("obs_norm", f"{path}: {why}")
+        return cls(d["mean"], d["var"], float(d["count"]), float(d["clip_obs"]),
+                   float(d["epsilon"]), d.get("enabled", True))
+
+
+def _finite(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _norm_problem(d) -> str | None:
+    """Why a parsed ``obs_norm.json`` is not valid statistics (None if it is)."""
+    if not isinstance(d, dict):
+        return "not a JSON object"
+    for k in ("mean", "var"):
+        v = d.get(k)
+        if not (isinstance(v, list) and v and all(_finite(x) for x in v)):
+            return f"{k} must be a non-empty list of finite numbers"
+    if len(d["mean"]) != len(d["var"]):
+        return "mean and var have different lengths"
+    if any(x < 0 for x in d["var"]):
+        return "var must be >= 0"
+    for k, ok in (("count", lambda x: x >= 0), ("clip_obs", lambda x: x > 0),
+                  ("epsilon", lambda x: x >= 0)):
+        if not (_finite(d.get(k)) and ok(d[k])):
+            return f"{k} must be a finite number ({'> 0' if k == 'clip_obs' else '>= 0'})"
+    if not isinstance(d.get("enabled", True), bool):
+        return "enabled must be true or false"
+    return None
+
+
+def file_sha256(path) -> str:
+    """sha256 (hex) of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def agent_digests(directory, meta: dict) -> dict:
+    """``{"model": sha256, "obs_norm": sha256}`` of the files ``meta`` names in
+    ``directory`` (recorded in ``agent.json`` as ``sha256``; checked on load)."""
+    base = Path(directory)
+    return {k: file_sha256(base / meta[k]) for k in ("model", "obs_norm")}
 
 
 # ----------------------------------------------------------------------------- controller
@@ -213,6 +270,15 @@ class AgentSpec:
             if not isinstance(meta[k], str):
                 raise SmahcInputError("controller", f"{p}: {k} must be a string "
                                       f"(got {meta[k]!r})")
+        digests = meta.get("sha256")
+        if digests is None and p.parent == MODELS_DIR:
+            raise SmahcInputError("controller", f"{p}: a shipped agent must record the sha256 "
+                                  "of its files")
+        if digests is not None and not (
+                isinstance(digests, dict) and set(digests) == {"model", "obs_norm"}
+                and all(isinstance(v, str) and len(v) == 64 for v in digests.values())):
+            raise SmahcInputError("controller", f"{p}: sha256 must be {{'model': hex, "
+                                  f"'obs_norm': hex}} (got {digests!r})")
         return cls(p, str(meta.get("name", p.parent.name)), str(meta["algo"]),
                    int(meta["action_repeat"]), tuple(meta["observation"]), meta)
 
@@ -240,16 +306,42 @@ class AgentSpec:
         raise SmahcInputError("controller", f"unknown controller {spec!r}: not one of "
                               f"{list(BASELINES) + list(shipped)} nor an agent path")
 
+    def verify_files(self) -> None:
+        """Check the model and statistics files against the sha256 that ``agent.json``
+        records (``sha256``; required for the shipped agents), before anything loads them.
+
+        Raises
+        ------
+        SmahcInputError
+            A file is missing or its digest differs (corrupt or replaced).
+        """
+        digests = self.meta.get("sha256")
+        if not digests:
+            return
+        base = self.path.parent
+        for k in ("model", "obs_norm"):
+            f = base / self.meta[k]
+            try:
+                got = file_sha256(f)
+            except OSError as exc:
+                raise SmahcInputError("controller", f"{self.path}: cannot read {k} file {f}: "
+                                      f"{exc.strerror or exc}") from None
+            if got != digests[k]:
+                raise SmahcInputError("controller", f"{self.path}: {k} file {f} does not match "
+                                      "the sha256 recorded in the agent file (corrupt or "
+                                      "replaced)")
+
     @property
     def env_overrides(self) -> dict:
         return {"observation": self.observation}
 
     def controller(self, env=None) -> SB3Controller:
         """Load the model (CPU) and statistics; ``env`` only checks the observation size."""
+        base = self.path.parent
+        self.verify_files()
         import torch
 
         torch.set_num_threads(1)
-        base = self.path.parent
         model = _algo_class(self.algo).load(str(base / self.meta["model"]), device="cpu")
         norm = NormStats.load(base / self.meta["obs_norm"])
         if env is not None:

@@ -50,7 +50,15 @@ import numpy as np
 
 from solver.errors import SmahcInputError, real_number
 
-from .saved import ALGOS, NormStats, SB3Controller, _algo_class, physics_keys, standby_temperature
+from .saved import (
+    ALGOS,
+    NormStats,
+    SB3Controller,
+    _algo_class,
+    agent_digests,
+    physics_keys,
+    standby_temperature,
+)
 
 __all__ = [
     "TrainConfig",
@@ -473,6 +481,7 @@ def _save_agent(model, vn, cfg: TrainConfig, d: Path, meta: dict) -> None:
          "train_env": _jsonable(cfg.env), "config": _jsonable(cfg.to_dict()),
          **physics_keys(_panel_core(vn)), **_CODE_VERSION}
     m.update(meta)
+    m["sha256"] = agent_digests(d, m)  # checked before the files are loaded
     write_atomic(d / "agent.json", json.dumps(m, indent=1, sort_keys=True))
 
 

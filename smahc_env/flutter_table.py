@@ -531,6 +531,11 @@ def table_certificate(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE) -> di
             "at_dT": None if worst is None else worst["dT"], "entries": entries}
 
 
+def _num_or_none(v) -> bool:
+    return v is None or (isinstance(v, int | float) and not isinstance(v, bool)
+                         and math.isfinite(v))
+
+
 def check_env_rom(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE,
                   allow_uncertified: bool = False, cache=True) -> dict:
     """Refuse (raise :class:`RomCertificateError`) a ROM whose table certificate fails.
@@ -556,17 +561,22 @@ def check_env_rom(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE,
     if use_disk and path.exists():
         try:
             cert = json.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        except (OSError, ValueError, RecursionError):  # ValueError: JSON, UTF-8
             cert = None
-        if not (isinstance(cert, dict) and isinstance(cert.get("passed"), bool)
-                and "worst_rel_diff" in cert and "at_dT" in cert):
-            cert = None  # damaged or foreign: recompute, never trust it
+        stored = cert.pop("checksum", None) if isinstance(cert, dict) else None
+        if not (isinstance(cert, dict) and stored == _checksum(cert)
+                and isinstance(cert.get("passed"), bool)
+                and all(k in cert and _num_or_none(cert[k]) for k in ("worst_rel_diff",
+                                                                      "at_dT"))):
+            cert = None  # damaged, edited or foreign: recompute, never trust it
     if cert is None:
-        cert = table_certificate(rom, table, tolerance=tolerance)
+        from solver.io import to_jsonable
+
+        cert = to_jsonable(table_certificate(rom, table, tolerance=tolerance))
         if use_disk:
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)
-                write_atomic(path, json.dumps(cert, default=float).encode())
+                write_atomic(path, json.dumps({**cert, "checksum": _checksum(cert)}).encode())
             except OSError:
                 pass
     if not cert["passed"]:

@@ -110,11 +110,14 @@ def _checksum(d: Mapping) -> str:
 
 
 def _load(path: Path, key: str) -> dict | None:
+    """The cached map of `key` at `path`, or None (missing, unreadable, not an object,
+    another format or key, checksum mismatch): it is then recomputed."""
     try:
-        d = json.loads(path.read_text())
-        ok = (d.get("format") == FORMAT_VERSION and d.get("key") == key
+        d = json.loads(path.read_bytes().decode("utf-8"))
+        ok = (isinstance(d, dict) and d.get("format") == FORMAT_VERSION
+              and d.get("key") == key and isinstance(d.get("map"), dict)
               and d.get("checksum") == _checksum(d["map"]))
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):
         return None
     return d["map"] if ok else None
 
