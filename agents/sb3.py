@@ -40,7 +40,6 @@ import json
 import math
 import shlex
 import time
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -226,12 +225,15 @@ def load_train_config(path=None, *, algo: str | None = None, **overrides) -> Tra
         p = default_config_path(algo)
     else:
         p = Path(path)
-    try:
-        d = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise SmahcInputError("config", f"file not found: {p}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise SmahcInputError("config", f"{p}: invalid TOML ({exc})") from None
+    from solver.config import read_toml_document
+    from solver.errors import ConfigError
+
+    if not p.exists():
+        raise SmahcInputError("config", f"file not found: {p}")
+    try:  # size, UTF-8, syntax and nesting depth (solver.limits)
+        d = read_toml_document(p, what="training configuration")
+    except ConfigError as exc:
+        raise SmahcInputError("config", f"{p}: invalid TOML ({exc.reason})") from None
     unknown = sorted(set(d) - _TOP_KEYS)
     if unknown:
         raise SmahcInputError(f"config.{unknown[0]}", f"unknown key in {p}; known: "

@@ -128,6 +128,19 @@ def _add_limit_options(p: argparse.ArgumentParser) -> None:
                        f"(default {MAX_STEPS})")
 
 
+def _add_notes(prog: str, result, notes: list[str]) -> None:
+    """Domain-of-validity warnings (:class:`solver.limits.DomainWarning`): one
+    ``warning:`` line each on stderr, and in the result's ``notes`` list."""
+    for n in notes:
+        print(_one_line(f"{prog}: warning: {n}"), file=sys.stderr)
+    if notes and isinstance(result, dict):
+        have = result.get("notes")
+        if have is None:
+            result["notes"] = list(notes)
+        elif isinstance(have, list):
+            have.extend(n for n in notes if n not in have)
+
+
 def _one_line(msg: str) -> str:
     return " ".join(str(msg).split())
 
@@ -158,8 +171,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         from smahc_env.commands import preflight
 
         preflight(args)
-        with _blas_threads(), _kernel_notice(prog, getattr(args, "kernels", False)):
+        from solver.limits import domain_notes
+
+        with _blas_threads(), _kernel_notice(prog, getattr(args, "kernels", False)), \
+                domain_notes() as notes:
             result = args.func(args)
+        _add_notes(prog, result, notes)
     except (ConfigError, SmahcInputError) as exc:
         print(_one_line(f"{prog}: error: {exc}"), file=sys.stderr)
         return 2

@@ -58,7 +58,10 @@ Validation: unknown sections or keys, wrong types (``bool`` is not a number; ``i
 accepted for ``float``), non-positive sizes, empty layups, ``V_s`` outside ``[0, 1)``,
 uncovered prestrains, unknown materials or presets, NaN or inf anywhere, missing files, bad
 enum values, and both ``H_over_h`` and ``Rx_over_a``: each raises one
-:class:`~solver.errors.ConfigError` naming the dotted key and the reason.
+:class:`~solver.errors.ConfigError` naming the dotted key and the reason. Then the domain
+of validity (:func:`solver.limits.check_domain`: shallow shell, thin plate, magnitudes)
+refuses or warns (:class:`solver.limits.DomainWarning`); a TOML file is read with the
+document limits (:func:`read_toml_document`: size, nesting depth).
 
 Symbols
 -------
@@ -91,7 +94,13 @@ from pathlib import Path
 from typing import Any
 
 from solver.errors import ConfigError
-from solver.limits import MAX_ELEMENTS
+from solver.limits import (
+    MAX_CONFIG_BYTES,
+    MAX_CONFIG_DEPTH,
+    MAX_ELEMENTS,
+    check_config_document,
+    check_domain,
+)
 from solver.materials import (
     BUILTIN_MATERIALS,
     MaterialSpec,
@@ -117,6 +126,7 @@ __all__ = [
     "from_dict",
     "with_overrides",
     "config_hash",
+    "read_toml_document",
     "BOUNDARIES",
     "INPLANE",
     "MEMBRANES",
@@ -672,7 +682,7 @@ def from_dict(
     materials = _parse_materials(msec, T_ref)
     _resolve_material(laminate.material, dict(materials))
     sma = _parse_sma(_section(d, "sma", required=False), Path(base_dir) if base_dir else None)
-    return PanelConfig(
+    cfg = PanelConfig(
         name=cfg_name,
         description=description,
         panel=panel,
@@ -683,20 +693,49 @@ def from_dict(
         aero=_parse_aero(_section(d, "aero", required=False)),
         T_ref=T_ref,
     )
+    check_domain(cfg)
+    return cfg
 
 
-def _load_toml(path: Path) -> PanelConfig:
+def read_toml_document(path: Path, *, what: str = "configuration file") -> dict:
+    """Parse a TOML file with the document limits of :mod:`solver.limits`: at most
+    :data:`~solver.limits.MAX_CONFIG_BYTES` bytes, UTF-8, nested at most
+    :data:`~solver.limits.MAX_CONFIG_DEPTH` deep.
+
+    Raises
+    ------
+    ConfigError
+        Missing or unreadable file, too large, not UTF-8, a TOML syntax error, too deep
+        (a ``RecursionError`` of the parser included); the message names the file.
+    """
     src = str(path)
     try:
-        text = path.read_bytes()
+        with open(path, "rb") as fh:
+            text = fh.read(MAX_CONFIG_BYTES + 1)
     except FileNotFoundError:
-        raise ConfigError("", f"no such configuration file '{src}'") from None
-    except (IsADirectoryError, PermissionError) as exc:
-        raise ConfigError("", f"cannot read configuration file '{src}': {exc}") from None
+        raise ConfigError("", f"no such {what} '{src}'") from None
+    except OSError as exc:  # a directory, no permission
+        raise ConfigError("", f"cannot read {what} '{src}': {exc}") from None
+    if len(text) > MAX_CONFIG_BYTES:
+        raise ConfigError("", f"{what} is larger than the limit of {MAX_CONFIG_BYTES} bytes "
+                          "(a configuration is a few kB)", source=src)
     try:
         data = tomllib.loads(text.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError("", f"TOML syntax error: {exc}", source=src) from None
+    except RecursionError:
+        raise ConfigError("", f"nested too deep to parse (the limit is {MAX_CONFIG_DEPTH} "
+                          "levels)", source=src) from None
+    try:
+        check_config_document(data)
+    except ConfigError as exc:
+        raise exc.with_source(src) from None
+    return data
+
+
+def _load_toml(path: Path) -> PanelConfig:
+    src = str(path)
+    data = read_toml_document(path)
     try:
         return from_dict(data, name=path.stem, base_dir=path.resolve().parent)
     except ConfigError as exc:

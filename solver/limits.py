@@ -22,7 +22,43 @@ env amplitudes         1000 h       fixed (``amplitude_limit``, ``perturbation``
 env reward weights     1e6          fixed (with the above, every reward is finite)
 env episode steps      2 000 000    fixed (``episode_time / dt``)
 env temperatures       +-1000 C     fixed (``T_max``, ``T_init``)
+config file            1 MiB,       fixed (:func:`check_config_document`; a panel's TOML is
+                       depth 32     ~1 kB, nested two or three tables deep)
 =====================  ===========  =======================================================
+
+The domain of validity
+----------------------
+:func:`check_domain` refuses (``ConfigError``) or warns about (:class:`DomainWarning`)
+a configuration outside the theory the FE model implements (``docs/configuration.md``
+gives the sources):
+
+=====================================  =========  =========  ==============================
+quantity                               warn       refuse     theory
+=====================================  =========  =========  ==============================
+rise ``H / min(a, b)``                 > 1/8      > 1/5      Marguerre shallow shell
+span/thickness ``min(a, b) / h``       < 20       < 10       Kirchhoff (classical) plate
+``a``, ``b`` (m)                                  outside    magnitudes (no under/overflow)
+                                                  [1e-3,
+                                                  100]
+``h`` (m)                                         < 1e-6     magnitudes
+moduli ``E1, E2, G12`` (Pa)                       outside    magnitudes
+                                                  [1e3,
+                                                  1e13]
+density ``rho`` (kg/m^3)                          outside    magnitudes
+                                                  [1e-2,
+                                                  1e5]
+``|alpha1|, |alpha2|`` (1/C)                      > 1e-2     magnitudes
+``|X_tc|`` (1/C)                                  > 1        magnitudes
+``T_ref``, ``A_s`` (C)                            outside    absolute zero, table range
+                                                  [-273.15,
+                                                  1000]
+``mu/M``, ``mach``                                > 1e3      magnitudes
+``D110`` override (N m)                           outside    magnitudes
+                                                  0 or
+                                                  [1e-9,
+                                                  1e12]
+user moduli at ``T_ref``                          <= 0       a positive-definite lamina
+=====================================  =========  =========  ==============================
 
 The FE model (:func:`solver.model.build_model`) also estimates the memory of its
 assembly, banded Newton solves and dense eigenproblems (:func:`fe_memory_estimate`) and
@@ -32,8 +68,12 @@ refuses a mesh that would not fit in the machine's available memory
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 import os
+import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 from solver.errors import ConfigError, SmahcInputError
@@ -59,6 +99,24 @@ __all__ = [
     "check_lambda",
     "check_temperature_rise",
     "check_steps",
+    "SHALLOW_RISE_WARN",
+    "SHALLOW_RISE_MAX",
+    "THIN_SPAN_WARN",
+    "THIN_SPAN_MIN",
+    "SPAN_RANGE",
+    "MIN_THICKNESS",
+    "MODULUS_RANGE",
+    "DENSITY_RANGE",
+    "MAX_ABS_ALPHA",
+    "MAX_ABS_TC",
+    "MAX_AERO",
+    "D110_RANGE",
+    "MAX_CONFIG_BYTES",
+    "MAX_CONFIG_DEPTH",
+    "DomainWarning",
+    "check_domain",
+    "check_config_document",
+    "domain_notes",
 ]
 
 #: largest ``nx * ny`` a configuration accepts by default (``[mesh] max_elements`` raises it)
@@ -86,6 +144,35 @@ MAX_AMPLITUDE_OVER_H = 1.0e3
 #: largest reward weight of the environment (rewards stay finite: see docs/reliability.md)
 MAX_REWARD_WEIGHT = 1.0e6
 
+#: shallow-shell (Marguerre) rise ``H / min(a, b)``: warning above (max slope ``4 H / a`` = 0.5)
+SHALLOW_RISE_WARN = 1.0 / 8.0
+#: shallow-shell rise: refused above (Vlasov's rise/span <= 1/5)
+SHALLOW_RISE_MAX = 1.0 / 5.0
+#: thin-plate (Kirchhoff) span/thickness ``min(a, b) / h``: warning below
+THIN_SPAN_WARN = 20.0
+#: thin-plate span/thickness: refused below
+THIN_SPAN_MIN = 10.0
+#: panel sides ``a``, ``b`` (m)
+SPAN_RANGE = (1.0e-3, 100.0)
+#: smallest thickness ``h`` (m)
+MIN_THICKNESS = 1.0e-6
+#: elastic moduli ``E1, E2, G12`` of a user material (Pa)
+MODULUS_RANGE = (1.0e3, 1.0e13)
+#: density of a user material (kg/m^3)
+DENSITY_RANGE = (1.0e-2, 1.0e5)
+#: largest ``|alpha1|, |alpha2|`` (1/C)
+MAX_ABS_ALPHA = 1.0e-2
+#: largest ``|X_tc|`` temperature coefficient (1/C)
+MAX_ABS_TC = 1.0
+#: largest ``mu/M`` and Mach number
+MAX_AERO = 1.0e3
+#: the ``D110`` override (N m), when not 0
+D110_RANGE = (1.0e-9, 1.0e12)
+#: largest configuration file (bytes)
+MAX_CONFIG_BYTES = 1 << 20
+#: deepest nesting of tables and arrays in a configuration document
+MAX_CONFIG_DEPTH = 32
+
 #: name -> (value, how to raise it or None)
 LIMITS: dict[str, tuple[float, str | None]] = {
     "mesh elements (nx * ny)": (MAX_ELEMENTS, "[mesh] max_elements in the TOML"),
@@ -100,6 +187,8 @@ LIMITS: dict[str, tuple[float, str | None]] = {
     "env amplitudes (units of h)": (MAX_AMPLITUDE_OVER_H, None),
     "env reward weights": (MAX_REWARD_WEIGHT, None),
     "env steps (episode_time / dt)": (MAX_STEPS, None),
+    "config file size (bytes)": (MAX_CONFIG_BYTES, None),
+    "config nesting depth": (MAX_CONFIG_DEPTH, None),
 }
 
 
@@ -256,3 +345,153 @@ def check_steps(t_end: float, dt: float, *, runs: int = 1, max_steps: int = MAX_
                               f"{what}{ratio:.3g} time steps, above the limit of {max_steps} "
                               f"(raise it with --max-steps N)")
     return int(math.ceil(n))
+
+
+# --------------------------------------------------------------------------------------
+# configuration documents and the domain of validity
+# --------------------------------------------------------------------------------------
+class DomainWarning(UserWarning):
+    """A configuration inside the accepted domain but near the edge of the theory
+    (a moderately deep shell, a moderately thick plate); the results are less accurate."""
+
+
+_NOTES: contextvars.ContextVar[list[str] | None] = contextvars.ContextVar("smahc_domain_notes",
+                                                                          default=None)
+
+
+@contextlib.contextmanager
+def domain_notes() -> Iterator[list[str]]:
+    """Collect the :class:`DomainWarning` messages raised inside the block (each once),
+    instead of printing them (the CLI prints them as ``warning:`` lines and adds them to
+    ``notes`` of ``--json``)."""
+    notes: list[str] = []
+    token = _NOTES.set(notes)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DomainWarning)
+            yield notes
+    finally:
+        _NOTES.reset(token)
+
+
+def _warn(message: str) -> None:
+    notes = _NOTES.get()
+    if notes is not None and message not in notes:
+        notes.append(message)
+    warnings.warn(message, DomainWarning, stacklevel=4)
+
+
+def _depth(obj) -> int:
+    """Nesting depth of dicts and lists (iterative: no recursion on hostile input)."""
+    deepest, stack = 0, [(obj, 1)]
+    while stack:
+        node, d = stack.pop()
+        if isinstance(node, dict):
+            deepest = max(deepest, d)
+            stack.extend((v, d + 1) for v in node.values())
+        elif isinstance(node, list):
+            deepest = max(deepest, d)
+            stack.extend((v, d + 1) for v in node)
+    return deepest
+
+
+def check_config_document(data, field: str = "") -> None:
+    """Refuse a parsed configuration document nested deeper than :data:`MAX_CONFIG_DEPTH`.
+
+    Raises
+    ------
+    ConfigError
+        Naming `field` (``""``: the whole document).
+    """
+    d = _depth(data)
+    if d > MAX_CONFIG_DEPTH:
+        raise ConfigError(field, f"nested {d} levels deep, above the limit of "
+                          f"{MAX_CONFIG_DEPTH} (a configuration is a few tables deep)")
+
+
+def _in_range(v: float, lo: float, hi: float, key: str, unit: str, why: str) -> None:
+    if not lo <= v <= hi:
+        raise ConfigError(key, f"{v:g} {unit} is outside [{lo:g}, {hi:g}] {unit} ({why})")
+
+
+def check_domain(cfg) -> None:
+    """Refuse a configuration outside the domain of validity; warn near its edge.
+
+    See the module docstring's table and ``docs/configuration.md``.
+
+    Parameters
+    ----------
+    cfg : PanelConfig
+
+    Raises
+    ------
+    ConfigError
+        Naming the key (``panel.H_over_h``, ``panel.h``, ``materials.X.E1``, ...).
+
+    Warns
+    -----
+    DomainWarning
+        Rise above 1/8 of the shorter side, span/thickness below 20.
+    """
+    p = cfg.panel
+    mags = "magnitudes beyond this range under- or overflow the nondimensional scales"
+    for k in ("a", "b"):
+        _in_range(getattr(p, k), *SPAN_RANGE, f"panel.{k}", "m", mags)
+    if p.h < MIN_THICKNESS:
+        raise ConfigError("panel.h", f"{p.h:g} m is below {MIN_THICKNESS:g} m ({mags})")
+    span = min(p.a, p.b)
+    ratio = span / p.h
+    if ratio < THIN_SPAN_MIN:
+        raise ConfigError("panel.h", f"min(a, b) / h = {ratio:.3g} is below {THIN_SPAN_MIN:g}: "
+                          "a thick plate, outside classical (Kirchhoff) laminate theory, "
+                          "which neglects transverse shear (docs/configuration.md)")
+    if ratio < THIN_SPAN_WARN:
+        _warn(f"config '{cfg.name}': min(a, b) / h = {ratio:.3g} is below {THIN_SPAN_WARN:g}: "
+              "transverse shear, which classical laminate theory neglects, is no longer "
+              "negligible (frequencies and boundaries are overestimated)")
+    rise = p.H / span
+    key = "panel.Rx_over_a" if p.Rx_over_a is not None else "panel.H_over_h"
+    if rise > SHALLOW_RISE_MAX:
+        raise ConfigError(key, f"the rise H = {p.H:.4g} m is {rise:.3g} of the shorter side "
+                          f"min(a, b) = {span:.4g} m, above {SHALLOW_RISE_MAX:g}: not a "
+                          "shallow shell (Marguerre theory), see docs/configuration.md")
+    if rise > SHALLOW_RISE_WARN:
+        _warn(f"config '{cfg.name}': the rise H is {rise:.3g} of the shorter side, above "
+              f"{SHALLOW_RISE_WARN:g}: at the edge of shallow-shell (Marguerre) theory "
+              "(slopes of the initial shape are no longer small)")
+    for name, m in cfg.materials:
+        pre = f"materials.{name}"
+        for k in ("E1", "E2", "G12"):
+            _in_range(getattr(m, k), *MODULUS_RANGE, f"{pre}.{k}", "Pa", mags)
+        _in_range(m.rho, *DENSITY_RANGE, f"{pre}.rho", "kg/m^3", mags)
+        for k in ("alpha1", "alpha2"):
+            if abs(getattr(m, k)) > MAX_ABS_ALPHA:
+                raise ConfigError(f"{pre}.{k}", f"|{getattr(m, k):g}| 1/C is above "
+                                  f"{MAX_ABS_ALPHA:g} 1/C ({mags})")
+        for k in ("E1_tc", "E2_tc", "G12_tc", "alpha1_tc", "alpha2_tc"):
+            if abs(getattr(m, k)) > MAX_ABS_TC:
+                raise ConfigError(f"{pre}.{k}", f"|{getattr(m, k):g}| 1/C is above "
+                                  f"{MAX_ABS_TC:g} 1/C ({mags})")
+        _in_range(m.T_ref, ABSOLUTE_ZERO, MAX_ABS_DT, f"{pre}.T_ref", "C", "absolute zero to "
+                  "the temperature limit")
+    _in_range(cfg.T_ref, ABSOLUTE_ZERO, MAX_ABS_DT, "temperature.T_ref", "C",
+              "absolute zero to the temperature limit")
+    if cfg.sma is not None:
+        _in_range(cfg.sma.A_s, ABSOLUTE_ZERO, MAX_ABS_DT, "sma.A_s", "C",
+                  "absolute zero to the temperature limit")
+    a = cfg.aero
+    for k in ("mu_over_M", "mach"):
+        if getattr(a, k) > MAX_AERO:
+            raise ConfigError(f"aero.{k}", f"{getattr(a, k):g} is above {MAX_AERO:g} ({mags})")
+    if a.D110 != 0.0:
+        _in_range(a.D110, *D110_RANGE, "aero.D110", "N m", mags)
+    for name, m in cfg.materials:  # the moduli at T_ref: positive, a definite lamina
+        at = {k: getattr(m, k) * (1.0 + getattr(m, f"{k}_tc") * (cfg.T_ref - m.T_ref))
+              for k in ("E1", "E2", "G12")}
+        for k, v in at.items():
+            if not v > 0.0:
+                raise ConfigError(f"materials.{name}.{k}_tc", f"gives {k} = {v:g} Pa at "
+                                  f"T_ref = {cfg.T_ref:g} C: not positive")
+        if m.nu12 * m.nu12 * at["E2"] / at["E1"] >= 1.0:
+            raise ConfigError(f"materials.{name}.nu12", "nu12^2 E2/E1 >= 1 at T_ref: not a "
+                              "positive-definite lamina")
