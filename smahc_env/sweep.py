@@ -583,14 +583,22 @@ def _execute_serial(todo, on_done):
 
 def _execute_dask(todo, on_done, scheduler: str, workers: int, log: list[str]):
     import logging
+    import multiprocessing as mp
 
     from distributed import Client, LocalCluster, as_completed
 
-    cluster = None
+    cluster = client = None
+    keep = frozenset(p.pid for p in mp.active_children())  # not the cluster's to stop
     if scheduler == "local":
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
-        client = Client(cluster)
+        try:
+            cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+            _spawn_workers(cluster, workers)
+            client = Client(cluster)
+            client.wait_for_workers(workers, timeout=120)
+        except BaseException:  # Ctrl-C while the cluster starts
+            _stop_dask(client, cluster, [], local=True, keep=keep)
+            raise
         log.append(f"LocalCluster: {workers} worker processes x 1 thread "
                    f"({cluster.scheduler_address})")
     else:
@@ -609,6 +617,7 @@ def _execute_dask(todo, on_done, scheduler: str, workers: int, log: list[str]):
                                       "(waited 60 s)") from None
             n = len(client.scheduler_info().get("workers", {}))
         log.append(f"scheduler {scheduler}: {n} worker(s)")
+    futures: list = []
     try:
         by_key = {task.key: task for task in todo}
         futures = [client.submit(run_task, task, key=f"smahc-sweep-{task.key}", pure=False)
@@ -616,10 +625,78 @@ def _execute_dask(todo, on_done, scheduler: str, workers: int, log: list[str]):
         for fut in as_completed(futures):
             res = fut.result()
             on_done(by_key[res["key"]], res)
-    finally:
-        client.close()
+    except BaseException:  # Ctrl-C (or a failed task): stop now, not after the running tasks
+        _stop_dask(client, cluster, futures, local=scheduler == "local", keep=keep)
+        raise
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def _spawn_workers(cluster, n: int, timeout: float = 30.0) -> None:
+    """Start the LocalCluster's ``n`` worker processes ignoring SIGINT (Ctrl-C is this
+    process's to handle, :mod:`smahc_env.processes`): the block lasts until the processes
+    exist, not until they are ready."""
+    import multiprocessing as mp
+
+    from smahc_env.processes import children_ignore_sigint
+
+    before = len(mp.active_children())
+    with children_ignore_sigint():
+        cluster.scale(n)
+        deadline = time.monotonic() + timeout
+        while len(mp.active_children()) < before + n and time.monotonic() < deadline:
+            time.sleep(0.01)
+
+
+def _stop_dask(client, cluster, futures, *, local: bool, keep: frozenset = frozenset()
+               ) -> None:
+    """Stop a sweep at once: its futures cancelled and the client closed; for a
+    LocalCluster, its nannies told not to restart their workers, the worker processes
+    (the children of this process not in ``keep``, the pids of those it had before the
+    cluster; they compute :func:`run_task`, which writes nothing) killed, and the cluster
+    closed. Finished tasks are already journaled (atomically, by this
+    process): nothing is left half-written. A remote cluster's workers finish the task
+    they run (dask cannot interrupt it) and take no other. The loggers of dask, tornado
+    and asyncio are silenced: the shutdown's expected errors would print tracebacks."""
+    import logging
+    import multiprocessing as mp
+
+    for name in [*logging.root.manager.loggerDict, "distributed", "tornado", "asyncio"]:
+        if name.split(".")[0] in ("distributed", "tornado", "asyncio"):
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    if client is not None:
+        for step in (lambda: client.cancel(futures, force=True),
+                     lambda: client.close(timeout=1)):
+            try:
+                step()
+            except Exception:  # already closing: the cluster goes anyway
+                pass
+    if not local:
+        return
+    from distributed.core import Status
+
+    def ours():  # the cluster's worker processes: every child started since `keep`
+        return [p for p in mp.active_children() if p.pid not in keep]
+
+    try:  # a nanny restarts a worker that dies unless it is closing (distributed.nanny)
+        for nanny in (getattr(cluster, "workers", None) or {}).values():
+            if getattr(nanny, "status", None) not in (Status.closing, Status.closed):
+                nanny.status = Status.closing_gracefully
+    except Exception:  # another distributed: the second kill below still ends them
+        pass
+    for p in ours():
+        p.kill()
+    try:
         if cluster is not None:
-            cluster.close()
+            cluster.close(timeout=1)
+    except Exception:  # a cluster interrupted while it started: it may not close cleanly
+        pass
+    for p in ours():  # a worker restarted meanwhile
+        p.kill()
+        p.join(1.0)
+    if cluster is not None and getattr(cluster, "status", None) != Status.closed:
+        cluster.shutdown_on_close = False  # its workers are gone: no 10 s close at exit
 
 
 def run_sweep(plan: SweepPlan, out: str | Path | None = None, *, scheduler: str = "local",

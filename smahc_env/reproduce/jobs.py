@@ -15,6 +15,7 @@ name in :func:`_run_job`, so every job function is importable from here.
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -239,24 +240,68 @@ def _rom_family_job(**kw):
     return family_job(**kw)
 
 
+class _Terminated(BaseException):
+    """Raised in a pool worker by SIGTERM while it runs a job (the pool is being stopped)."""
+
+
+_IN_JOB = [False]  # whether this worker process is inside a job (SIGTERM handler)
+
+
 def _run_job(job: _Job) -> tuple[str, Any, float]:
     """Run one job (top level: picklable for the process pool)."""
     from solver.io import to_jsonable
 
     t0 = time.perf_counter()
     fn = globals()[job.func]
+    _IN_JOB[0] = True
     try:
         out = to_jsonable(fn(**job.kwargs))
+    except _Terminated:  # the `finally` clauses (temporary files) have run: leave now
+        os._exit(143)
     except Exception as exc:  # reported in the rows, never as a number
         import traceback
 
         out = {"error": f"{type(exc).__name__}: {exc}",
                "traceback": traceback.format_exc(limit=6)}
+    finally:
+        _IN_JOB[0] = False
     return job.name, out, time.perf_counter() - t0
 
 
+def _on_sigterm(signum, frame):
+    if _IN_JOB[0]:
+        raise _Terminated
+    os._exit(143)
+
+
 def _worker_init():
+    """Pool worker setup: one BLAS thread; Ctrl-C (SIGINT to the terminal's process group)
+    is the parent's to handle (it stops the pool, :func:`_stop_pool`; the workers are
+    spawned ignoring SIGINT, :func:`smahc_env.processes.children_ignore_sigint`, and
+    ignore it here too); SIGTERM ends the worker at once, after the cleanup of an atomic
+    write in progress."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _on_sigterm)
     limit_blas_threads(1)
+
+
+def _stop_pool(pool, grace: float = 1.0) -> None:
+    """Stop a process pool now: pending jobs cancelled, running workers sent SIGTERM, and
+    SIGKILL after ``grace`` seconds (a worker inside a long compiled call)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + grace
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+    for p in procs:
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
 
 
 def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = None, *,
@@ -310,15 +355,23 @@ def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = N
 
         # heaviest first keeps the pool busy to the end
         order = sorted(jobs, key=lambda j: -j.units)
+        from smahc_env.processes import children_ignore_sigint
+
         ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=settings.jobs, mp_context=ctx,
-                                 initializer=_worker_init) as pool:
-            futs = [pool.submit(_run_job, j) for j in order]
+        pool = ProcessPoolExecutor(max_workers=settings.jobs, mp_context=ctx,
+                                   initializer=_worker_init)
+        try:
+            with children_ignore_sigint():  # the workers are spawned by the submits
+                futs = [pool.submit(_run_job, j) for j in order]
             for fut in as_completed(futs):
                 name, out, dt = fut.result()
                 data[name], timings[name] = out, dt
                 if progress is not None:
                     progress(units[name], name)
+        except BaseException:  # Ctrl-C, a broken pool: stop now, not after the queue
+            _stop_pool(pool)
+            raise
+        pool.shutdown()
     timings["total"] = time.perf_counter() - t0
     stage_of = {j.name: j.stage for j in jobs}
     errors = {k: v for k, v in data.items() if isinstance(v, dict) and "error" in v}
