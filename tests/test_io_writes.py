@@ -24,6 +24,7 @@ from pathlib import Path
 import pytest
 from fuzz_support import run_cli, run_subprocess
 
+from solver.errors import SmahcInputError
 from solver.io import WriteError, write_atomic, write_target
 
 TINY = """name = "tiny-writes"
@@ -166,3 +167,27 @@ def test_cli_csv_to_dev_stdout(tmp_path):
     first = r.stdout.splitlines()[0]
     assert first.startswith("dT"), r.stdout[:300]
     assert stat.S_ISCHR(os.stat("/dev/null").st_mode)  # never touched: sanity of the host
+
+
+
+def test_preflight_checks_the_device_not_its_directory(tmp_path, monkeypatch):
+    """The CLI's preflight accepts ``--csv`` on a device in a directory where no file can
+    be created (as for a user who cannot write in /dev; simulated: the probe file raises
+    EACCES there), and still refuses a regular file in such a directory (control).
+    Before: the device was refused, "cannot write in directory"."""
+    import tempfile as tf
+
+    from smahc_env.commands import _check_output_file
+
+    dev = _chardev(tmp_path / "null", 3)
+    real = tf.TemporaryFile
+
+    def no_files_here(*a, **kw):
+        if str(kw.get("dir")) == str(tmp_path):
+            raise PermissionError(13, "Permission denied")
+        return real(*a, **kw)
+
+    monkeypatch.setattr(tf, "TemporaryFile", no_files_here)
+    _check_output_file(dev, "--csv")
+    with pytest.raises(SmahcInputError, match="cannot write in directory"):
+        _check_output_file(tmp_path / "f.csv", "--csv")

@@ -364,6 +364,15 @@ def _check_output_file(path, field: str, *, prefix: bool = False) -> None:
     if not prefix and p.is_dir():
         raise SmahcInputError(field, f"'{p}' is a directory")
     parent = p.parent
+    if not prefix:  # solver.io's rule: where the write lands
+        from solver.io import write_target
+
+        wt = write_target(p)
+        if not wt.atomic:  # a device, FIFO or descriptor: written through, no directory
+            if wt.fd is None and not os.access(p, os.W_OK):
+                raise SmahcInputError(field, f"'{p}' is not writable")
+            return
+        parent = wt.path.parent  # a symlink's target directory
     if not parent.is_dir():
         raise SmahcInputError(field, f"directory '{parent}' does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
