@@ -168,3 +168,32 @@ def test_env_rom_certificate_cache_edit_refused(tmp_path):
     with pytest.raises(RomCertificateError):
         check_env_rom(rom, Table(), tolerance=1e-3, cache=tmp_path)
     assert "checksum" in json.loads(f.read_text())  # rewritten
+
+
+# ------------------------------------------------------------------------ ROM cache
+def test_rom_cache_metadata_not_an_object(tmp_path):
+    """A ROM file whose metadata entry is valid JSON but not an object (``[1]``): a
+    RomCacheError (the cache then rebuilds), not an AttributeError from ``meta.get``; the
+    untouched file loads (control)."""
+    import io
+    import zipfile
+
+    from solver.config import load_config
+    from solver.model import build_model
+    from solver.rom.cache import RomCacheError, load_rom, save_rom
+    from solver.rom.family import family_cases, family_config
+    from solver.rom.reduce import reduce_model
+
+    model = build_model(load_config(family_config(family_cases()[0], 4, 4)))
+    rom = reduce_model(model, n_modes=2, dT_grid=[0.0, 1.0], cache=False)
+    good = save_rom(rom, tmp_path / "r.npz")
+    np.testing.assert_array_equal(load_rom(good).K1, rom.K1)
+    buf = io.BytesIO()
+    np.save(buf, np.array("[1]"))
+    bad = tmp_path / "bad.npz"
+    with zipfile.ZipFile(good) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for item in zin.infolist():
+            data = buf.getvalue() if item.filename == "__meta__.npy" else zin.read(item)
+            zout.writestr(item, data)
+    with pytest.raises(RomCacheError, match="not a JSON object"):
+        load_rom(bad)

@@ -308,8 +308,10 @@ def load_rom(path: str | os.PathLike, expected_key: str | None = None, *,
         raise RomCacheError(f"{path}: unreadable ({type(exc).__name__}: {exc})") from None
     try:
         meta = json.loads(meta_text)
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, RecursionError) as exc:
         raise RomCacheError(f"{path}: metadata is not JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise RomCacheError(f"{path}: metadata is not a JSON object")
     if meta.get("format_version") != FORMAT_VERSION:
         raise RomCacheError(f"{path}: format version {meta.get('format_version')!r}, "
                             f"expected {FORMAT_VERSION} (stale)")
