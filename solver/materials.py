@@ -469,8 +469,13 @@ def _parse_recovery(text: str, key: str, source: str) -> RecoveryTable:
 
 
 def _read_text(path: str | Path, key: str) -> tuple[str, str]:
+    from solver.limits import MAX_CONFIG_BYTES
+
     p = Path(path).expanduser()
     try:
+        if p.stat().st_size > MAX_CONFIG_BYTES:
+            raise ConfigError(key, f"table '{path}' is larger than the limit of "
+                              f"{MAX_CONFIG_BYTES} bytes (a table is a few kB)")
         return p.read_text(encoding="utf-8"), str(p.resolve())
     except FileNotFoundError:
         raise ConfigError(key, f"no such file '{path}'") from None

@@ -211,3 +211,13 @@ def test_train_config_deep_toml(tmp_path):
     with pytest.raises(SmahcInputError) as ei:
         load_train_config(p)
     assert ei.value.field == "config" and "nested" in str(ei.value)
+
+
+def test_large_material_table(tmp_path):
+    """A user recovery table above 1 MiB is refused, naming sma.recovery_table."""
+    table = tmp_path / "sr.csv"
+    table.write_text("T_C,prestrain_3pct_MPa\n20,0\n80,100\n" + "#" * (2 << 20) + "\n")
+    toml = _panel_toml(extra="H_over_h = 0").replace(
+        "[mesh]", '[sma]\nvolume_fraction = 0.1\nrecovery_table = "sr.csv"\n[mesh]')
+    rc, out, err = run_cli(["show", _toml(tmp_path, toml), "--json"])
+    assert "larger than the limit" in _one_error(rc, out, err, "sma.recovery_table")
