@@ -24,7 +24,8 @@ Both boundaries are bracketed on a grid of ``lambda`` and bisected to ``tol``; e
 criterion is an *instability below the FE boundary*, reported with its pair (indices in
 the ``Re kbar`` order, 0-based), ``lambda`` range and ``kbar``. Such an interval is
 *spurious* when the full FE eigenproblem at its mid-point (at the FE static state there)
-has no eigenvalue within ``1e-2 |kbar|`` of the ROM's that satisfies the criterion.
+has no eigenvalue within ``1e-2 |kbar|`` of the ROM's at that same mid-point (its most
+unstable one) that satisfies the criterion.
 
 Certificate
 -----------
@@ -351,6 +352,26 @@ def rom_linear_boundary(rom, dT: float, criterion: str = "damped", *, lam_max: f
                     else:
                         lo = mid
                 if _is_fold(rom, dT, track, lo):
+                    e_lo = evaluate(lo)
+                    if e_lo is not None and e_lo[0] and lo > last_ok:
+                        # the criterion holds between the last grid point and the fold:
+                        # an instability opens first (bisected like any other)
+                        a, b, p_b, k_b = last_ok, lo, e_lo[1], e_lo[2]
+                        while b - a > tol:
+                            mid = 0.5 * (a + b)
+                            em = evaluate(mid)
+                            if em is None or em[0]:
+                                if em is not None:
+                                    b, p_b, k_b = mid, em[1], em[2]
+                                else:
+                                    b = mid
+                            else:
+                                a = mid
+                        intervals.append({"lam_lo": a, "lam_hi": lo, "pair": list(p_b),
+                                          "kbar": [k_b.real, k_b.imag]})
+                        return RomBoundary(criterion, float(dT), 0.5 * (a + b), (a, b),
+                                           tuple(p_b), k_b, tuple(intervals),
+                                           "static_not_converged", True)
                     return RomBoundary(criterion, float(dT), 0.5 * (lo + hi), (lo, hi), None,
                                        None, tuple(intervals), "fold", True)
             return RomBoundary(criterion, float(dT), nan if first is None else first[0],
@@ -478,6 +499,17 @@ def _fe_has(model, dT, lam, kbar, criterion, g2) -> bool:
     return bool(np.any(close & (m > 0)))
 
 
+def _rom_kbar_at(rom, track, dT, lam, criterion) -> complex | None:
+    """The ROM eigenvalue (``Im >= 0``) with the largest ``criterion`` margin at ``lam``
+    (what the FE problem at the same ``lam`` must have); None without a static state."""
+    q = track.at(lam)
+    if q is None:
+        return None
+    k = rom_linear_eigs(rom, dT, lam, q)
+    j = int(np.argmax(_margins(k, lam * rom.mu_over_M)[criterion]))
+    return complex(k[j].real, abs(k[j].imag))
+
+
 def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
             fe_results=None, lam_max: float = 3000.0, lam_step: float = 10.0,
             tol: float = 0.05) -> Certificate:
@@ -532,7 +564,8 @@ def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
                 lo = iv["lam_lo"]
                 hi = iv["lam_hi"] if ref is None else min(iv["lam_hi"], ref)
                 mid = 0.5 * (lo + hi)
-                kk = complex(*iv["kbar"])
+                kk = _rom_kbar_at(rom, track, dT, mid, c)
+                kk = complex(*iv["kbar"]) if kk is None else kk
                 spurious = not _fe_has(model, dT, mid, kk, c, mid * rom.mu_over_M)
                 below.append({"criterion": c, "lam_lo": lo, "lam_hi": iv["lam_hi"],
                               "pair": iv["pair"], "kbar": iv["kbar"], "spurious": spurious})
@@ -669,7 +702,9 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
                       sigma_at: float | None = None) -> TimeOnset:
     """Flutter onset of the ROM in the time domain (Newmark kernels, cubic system).
 
-    Each trial integrates ``tau_end`` (nondimensional time) from the ROM static state plus
+    Each trial integrates ``tau_end`` (nondimensional time) from the ROM static state
+    (continued along its branch, :class:`_StaticTrack`, which refuses jumps to a remote
+    branch; past the branch's fold, its last state: the panel snaps away) plus
     a perturbation of size ``perturbation`` (``w/h``, seeded random direction) with
     ``dtau = 2 pi / (steps_per_period omega_hint)``; its growth is
     :func:`linear_growth` of the ``Mq``-norm of ``q - q_s``; unstable when that exceeds
@@ -715,7 +750,11 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
         raise SmahcInputError("lam_lo", f"need 0 <= lam_lo < lam_hi (got {lam_lo}, {lam_hi})")
     rom.locate(dT)
     lam_s = float(lam_hi if sigma_at is None else sigma_at)
-    qs, ok = rom_static(rom, dT, lam_s)
+    track = _StaticTrack(rom, dT)
+    qs = track.at(lam_s)
+    ok = qs is not None
+    if not ok:
+        qs, ok = rom_static(rom, dT, lam_s)
     k = rom_linear_eigs(rom, dT, lam_s, qs if ok else None)
     re, im = growth_rates(k, float(np.sqrt(lam_s * rom.mu_over_M)))
     if omega_hint is None:
@@ -740,11 +779,22 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     count = [0]
     freq = [np.nan]
 
+    def centre(lam):
+        """The branch's static state at ``lam``; past the branch's end (a fold) its last
+        state below ``lam``: there the panel has no equilibrium nearby and leaves it (the
+        snap-through), which the record sees as growth."""
+        q = track.at(lam)
+        if q is not None:
+            return q
+        below = [p for p in track.pts if p[0] <= lam]
+        if below:
+            return max(below, key=lambda p: p[0])[1]
+        q, ok = rom_static(rom, dT, lam)
+        return q if ok else np.zeros(rom.N)
+
     def rate(lam):
         count[0] += 1
-        qs, ok = rom_static(rom, dT, lam)
-        if not ok:
-            qs = np.zeros(rom.N)
+        qs = centre(lam)
         res = stepper.integrate(qs + d0, np.zeros(rom.N), dT, lam, n_steps=n_steps,
                                 record_every=every)
         d = res.q_recorded - qs
