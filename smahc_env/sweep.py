@@ -36,7 +36,9 @@ at the end: netCDF (``.nc``, engine ``h5netcdf``, needs ``h5py``) or a tidy CSV 
 Results
 -------
 Variables over (one dimension per parameter, in the given order, then ``dT``):
-``lambda_cr`` (coalescence), ``lambda_cr_damped``, ``lambda_div``, ``omega_cr``,
+``lambda_cr`` (the first instability under the sweep's ``criterion``, as in every
+command: docs/stability.md), ``lambda_cr_coalescence``, ``lambda_cr_damped`` (both
+criteria by name), ``lambda_div``, ``omega_cr`` (the coalescence pair's frequency),
 ``wmax_over_h`` (signed static deflection at ``lambda = 0``), ``lambda_static_limit``,
 ``lambda_fold`` (first fold of the aerostatic branch), ``status`` (string:
 :class:`solver.flutter.FlutterResult` statuses) and ``intervals`` (string: the JSON list of
@@ -87,10 +89,10 @@ __all__ = [
 ]
 
 #: Version of the task definition and part-file layout (enters every task key).
-SWEEP_FORMAT = 3
+SWEEP_FORMAT = 4
 #: Numeric result variables (each with dims ``(*parameters, "dT")``).
-VARIABLES = ("lambda_cr", "lambda_cr_damped", "lambda_div", "omega_cr", "wmax_over_h",
-             "lambda_static_limit", "lambda_fold")
+VARIABLES = ("lambda_cr", "lambda_cr_coalescence", "lambda_cr_damped", "lambda_div",
+             "omega_cr", "wmax_over_h", "lambda_static_limit", "lambda_fold")
 _PART_RE = re.compile(r"^[0-9a-f]{64}\.json$")
 _FLUTTER_DEFAULTS = {"criterion": "damped", "n_modes": 4, "lam_step": 50.0, "lam_max": 3000.0,
                      "tol": 0.1}
@@ -226,9 +228,9 @@ class SweepResult:
                 "computed_tasks": int(self.computed), "resumed_tasks": int(self.resumed),
                 "scheduler": self.scheduler, "sweep_format": SWEEP_FORMAT,
                 "smahc_version": __version__,
-                "description": "smahc sweep: flutter boundaries (lambda_cr coalescence, "
-                               "lambda_cr_damped) and static w_max/h at lambda = 0; dT in C "
-                               "above T_ref"}
+                "description": "smahc sweep: flutter boundaries (lambda_cr under the "
+                               "criterion; lambda_cr_coalescence, lambda_cr_damped) and "
+                               "static w_max/h at lambda = 0; dT in C above T_ref"}
 
     def to_dataset(self):
         """The result as an ``xarray.Dataset`` (imports xarray)."""
@@ -242,7 +244,9 @@ class SweepResult:
         data["status"] = (dims, self.array("status"))
         data["intervals"] = (dims, self.array("intervals"))
         ds = xr.Dataset(data, coords=coords, attrs=self.attrs())
-        names = {"lambda_cr": "coalescence flutter boundary, lambda = 2 q a^3 / (beta D110)",
+        names = {"lambda_cr": f"first instability under the {p.flutter['criterion']} "
+                              "criterion, lambda = 2 q a^3 / (beta D110)",
+                 "lambda_cr_coalescence": "coalescence flutter boundary (paper's lambda_cr)",
                  "lambda_cr_damped": "damped flutter boundary (Re Omega > 0)",
                  "wmax_over_h": "signed largest |w|/h of the static state at lambda = 0",
                  "lambda_static_limit": "end of the aerostatic branch below any boundary",
@@ -462,11 +466,21 @@ def run_task(task: SweepTask) -> dict:
     limit_blas_threads(1)
     t0 = time.perf_counter()
     s = boundary_series(task.config, task.dT, label=task.config.name, **task.flutter)
-    out = {v: getattr(s, v) for v in VARIABLES}
+    out = {v: _series_variable(s, v) for v in VARIABLES}
     out.update(key=task.key, status=list(s.status), pair=[list(p) if p else None for p in s.pair],
                intervals=[list(v) for v in s.intervals] or [[] for _ in s.status],
                seconds=time.perf_counter() - t0, pid=os.getpid(), log=list(s.log))
     return to_jsonable(out)
+
+
+def _series_variable(s, v: str):
+    """Variable ``v`` of a :class:`solver.series.BoundarySeries`: ``lambda_cr`` is its
+    boundary under its criterion, ``lambda_cr_coalescence`` its field ``lambda_cr``."""
+    if v == "lambda_cr":
+        return s.boundary()
+    if v == "lambda_cr_coalescence":
+        return s.lambda_cr
+    return getattr(s, v)
 
 
 def parts_dir(out: str | Path) -> Path:

@@ -459,3 +459,26 @@ def test_shell1_dT65_boundary_next_to_a_fold_is_verified(capsys):
     assert d["status"] == ["flutter"]
     assert abs(d["lambda_cr"][0] - merged_at) <= 0.1, (d["lambda_cr"], merged_at)
     assert d["lambda_cr"][0] < d["lambda_fold"][0]
+
+
+def test_sweep_file_lambda_cr_follows_the_criterion(tmp_path):
+    """``smahc sweep``'s file: ``lambda_cr`` is the boundary under ``--criterion`` (damped
+    by default), both criteria by name, as in ``flutter`` and ``stability-map`` (main
+    stored the coalescence value as ``lambda_cr``). Reference: the direct
+    ``boundary_series`` call of the same configuration (its ``lambda_cr`` field is the
+    coalescence value, ``lambda_cr_damped`` the damped one)."""
+    from smahc_env import sweep as S
+    from solver.series import boundary_series
+
+    for crit in ("damped", "coalescence"):
+        plan = S.plan_sweep("paper-smahc-plate", ["mesh.nx=4", "mesh.ny=4"], [0.0],
+                            criterion=crit)
+        res = S.run_sweep(plan, tmp_path / f"{crit}.csv", scheduler="serial", progress=False)
+        direct = boundary_series(plan.tasks[0].config, [0.0], criterion=crit, n_modes=4)
+        assert direct.lambda_cr_damped[0] > direct.lambda_cr[0]
+        want = direct.lambda_cr_damped if crit == "damped" else direct.lambda_cr
+        np.testing.assert_array_equal(res.array("lambda_cr").ravel(), want)
+        np.testing.assert_array_equal(res.array("lambda_cr_coalescence").ravel(),
+                                      direct.lambda_cr)
+        np.testing.assert_array_equal(res.array("lambda_cr_damped").ravel(),
+                                      direct.lambda_cr_damped)

@@ -88,7 +88,8 @@ def register(subparsers) -> None:
     p.add_argument("--workers", type=int_at_least(1), default=2,
                    help="LocalCluster worker processes (default 2)")
     p.add_argument("--criterion", choices=("damped", "coalescence"), default="damped",
-                   help="criterion that sets each point's status (both boundaries are kept)")
+                   help="criterion of lambda_cr and of each point's status (both "
+                   "boundaries kept by name: lambda_cr_coalescence, lambda_cr_damped)")
     p.add_argument("--n-modes", dest="n_modes", type=int_at_least(2), default=4,
                    help="lowest eigenvalues the criteria look at (default 4)")
     p.add_argument("--tol", type=positive_float, default=0.1, help="tolerance in lambda")
