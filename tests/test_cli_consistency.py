@@ -244,7 +244,7 @@ def test_remote_branch_flutter_has_the_frequency_of_its_complex_pair():
 
 # ----------------------------------------------------------------- 4. past a fold; exit 1
 @pytest.mark.slow
-def test_past_a_fold_static_modes_and_flutter_agree(capsys, plate_toml):
+def test_past_a_fold_static_modes_and_flutter_agree(capsys, plate_toml, tmp_path):
     """The 4 x 4 plate heated to dT = 2 C (buckled: dT_cr = 0.70) folds at lambda ~ 218.5
     (``flutter``: kind ``fold``, no state beyond it). On main ``static --lam 230`` restarted
     from the undeformed shape and reported the unstable flat state ``converged True``
@@ -288,8 +288,10 @@ def test_past_a_fold_static_modes_and_flutter_agree(capsys, plate_toml):
         else:
             assert d["static_converged"] is False and d["omega_nondim"] is None
     below = f"{lam_fold - 18:g}"
-    rc, out, _ = _run(capsys, ["static", plate_toml, "--dT", "2", "--lam", below, "--json"])
-    assert rc == 0
+    png = tmp_path / "static.png"
+    rc, out, _ = _run(capsys, ["static", plate_toml, "--dT", "2", "--lam", below, "--plot",
+                               str(png), "--json"])
+    assert rc == 0 and png.stat().st_size > 1000
     ws = json.loads(out)["wmax_over_h"][0]
     rc, out, _ = _run(capsys, ["modes", plate_toml, "--dT", "2", "--lam", below, "--json"])
     assert rc == 0

@@ -176,8 +176,8 @@ def _static(args) -> dict:
     if args.plot:
         from smahc_env.plots import plot_static_path
 
-        plot_static_path(args.plot, dT, {"w_max/h": path.wmax_over_h,
-                                         "w_centre/h": path.w_center_over_h},
+        plot_static_path(args.plot, dT, {"w_max/h": out["wmax_over_h"],
+                                         "w_centre/h": out["w_center_over_h"]},
                          title=f"{cfg.name or args.config}: static path, lambda = {args.lam:g}")
         out["plot"] = str(args.plot)
     bad = [f"dT = {d:g} ({s.status})" for d, s in zip(dT, states, strict=True)
