@@ -13,7 +13,8 @@ agree with each other:
 - ``simulate`` (``--plot``, ``--rrd``) decays just below ``lam1`` and grows just above it,
   and inside every window of instability (an interval that closes again), it grows at the
   window's middle;
-- ``lco`` above an oscillatory boundary: the amplitude rises with ``lambda``;
+- ``lco`` above an oscillatory boundary: a positive amplitude, rising with ``lambda``
+  where both motions are periodic limit cycles;
 - ``show``, ``laminate``, ``static``, ``modes`` answer at ``dT`` (``--json``, finite).
 
 Every command runs in process (:func:`fuzz_support.run_cli`) and must exit 0.
@@ -144,7 +145,10 @@ def journey(config: str, dT: float, tmp: Path, *, modes: int = 8, lam_max: float
         lc = run_json(["lco", config, "--dT", d, "--modes", modes, "--t-end", max(t_end, 0.5),
                        "--lam", f"{1.1 * lam1:.8g},{1.3 * lam1:.8g}"])
         a = lc["lco_amplitude_over_h"]
-        assert all(x is not None and math.isfinite(x) for x in a), ("lco amplitude", lc)
-        assert 0 < a[0] < a[1], ("lco amplitude must rise with lambda", lc)
+        assert all(x is not None and math.isfinite(x) and x > 0 for x in a), ("lco", lc)
+        if all(r == "flutter_lco" for r in lc["regime"]):
+            # periodic limit cycles past a supercritical boundary grow with lambda; a
+            # chaotic (non-periodic) motion has an amplitude but no such order
+            assert a[0] < a[1], ("lco amplitude must rise with lambda", lc)
         got["lco"] = a
     return got

@@ -165,8 +165,17 @@ def _static(args) -> dict:
             states.append(st)
             log += [f"dT={d:g}: {m}" for m in lg]
     else:
-        path = static_path(model, dT, "dT")
-        states, log = list(path.states), list(path.log)
+        # from the unloaded state in steps <= 5 C through every requested dT (the path
+        # smahc flutter takes): a lone '--dT 30' is reached by continuation, not by
+        # Newton from the flat panel at 30 C (which a curved panel does not survive)
+        values, picks, prev = [0.0], [], 0.0
+        for d in dT:
+            n = max(1, int(np.ceil(abs(float(d) - prev) / 5.0)))
+            values += list(np.linspace(prev, float(d), n + 1)[1:]) if d != prev else []
+            picks.append(len(values) - 1)
+            prev = float(d)
+        path = static_path(model, np.asarray(values), "dT")
+        states, log = [path.states[i] for i in picks], list(path.log)
     out = {"dT": dT, "lam": args.lam,
            "wmax_over_h": np.array([s.wmax_over_h for s in states]),
            "w_center_over_h": np.array([s.w_center_over_h for s in states]),

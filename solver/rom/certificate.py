@@ -146,89 +146,20 @@ def _fe_start(rom, model, dT: float):
     return np.linalg.solve(rom.Mq * rom.m_ref, rhs)
 
 
-class _StaticTrack:
-    """ROM static states along ``lambda`` at one ``dT`` (continuation, memoised).
+def _StaticTrack(rom, dT: float, model=None):
+    """The ROM's static branch at ``dT`` (:class:`solver.rom.static.StaticBranch`).
 
-    The state at ``lambda = 0`` is continued from the unloaded panel
-    (:func:`solver.rom.static.rom_static_state_at`) when ``0`` lies in ``rom.dT_grid``.
     A ROM built at the certified temperatures only (the enrichment's trial ROM) cannot
-    walk there; given the FE ``model``, Newton then starts from the FE static state at
-    ``(dT, 0)`` projected on the basis, so that the ROM's state lies on the FE branch
-    the certificate compares with. Along ``lambda`` a state that leaves the branch (a
-    jump to a remote branch past a fold) is refused (:meth:`_jumped`): the branch ends.
+    walk from ``dT = 0``; given the FE ``model``, its branch then starts from the FE
+    static state at ``(dT, 0)`` projected on the basis, so that the ROM's state lies on
+    the FE branch the certificate compares with.
     """
+    from solver.rom.static import StaticBranch
 
-    STEP = 10.0  # largest continuation step in lambda
-    MIN_STEP = 0.01  # halved steps end the branch below this
-    JUMP_TOL = 0.05  # in h
-
-    def __init__(self, rom, dT: float, model=None):
-        from solver.rom.static import rom_static_state, rom_static_state_at
-
-        self.rom, self.dT = rom, float(dT)
-        st = None
-        if model is not None and not rom.dT_grid[0] <= 0.0 <= rom.dT_grid[-1]:
-            q0 = _fe_start(rom, model, self.dT)
-            if q0 is not None and np.all(np.isfinite(q0)):
-                st = rom_static_state(rom, self.dT, 0.0, q0)
-        if st is None or not st.converged:
-            st, _ = rom_static_state_at(rom, self.dT, 0.0)
-        self.ok = bool(st.converged)
-        self.pts = [(0.0, np.array(st.q))] if self.ok else []
-        # a state with Aq q + pq = 0 balances every lambda (flat panel, unloaded by the
-        # flow): no continuation needed
-        self.fixed = self.ok and not np.any(rom.Aq @ st.q + rom.pq)
-        self.eigs_memo: dict = {}
-
-    def at(self, lam: float):
-        """The ROM static state at ``lam`` on the branch (None past its end)."""
-        from solver.rom.static import rom_static_state
-
-        if not self.pts:
-            return None
-        if self.fixed:
-            return self.pts[0][1]
-        lam = float(lam)
-        lams = np.array([p[0] for p in self.pts])
-        i = int(np.argmin(np.abs(lams - lam)))
-        l_cur, q_cur = self.pts[i]
-        if l_cur == lam:
-            return q_cur
-        sgn = 1.0 if lam > l_cur else -1.0
-        step = min(self.STEP, abs(lam - l_cur))
-        while sgn * (lam - l_cur) > 1e-12:
-            step = min(step, abs(lam - l_cur))
-            l_new = lam if step >= abs(lam - l_cur) - 1e-12 else l_cur + sgn * step
-            pred = self._predict(l_new, l_cur, q_cur)
-            st = rom_static_state(self.rom, self.dT, l_new, pred)
-            if st.converged and not self._jumped(q_cur, pred, st.q):
-                self.pts.append((l_new, np.array(st.q)))
-                l_cur, q_cur = l_new, self.pts[-1][1]
-                step = min(self.STEP, 2 * step)
-                continue
-            step *= 0.5
-            if step < self.MIN_STEP:
-                return None
-        return q_cur
-
-    def _predict(self, lam, l1, q1):
-        """Secant prediction from the two points of the branch nearest ``l1``."""
-        others = [p for p in self.pts if p[0] != l1]
-        if not others:
-            return q1
-        l2, q2 = min(others, key=lambda p: abs(p[0] - l1))
-        if abs(lam - l1) > 2.0 * abs(l1 - l2):
-            return q1
-        return q1 + (q1 - q2) * (lam - l1) / (l1 - l2)
-
-    def _jumped(self, q_from, pred, q) -> bool:
-        """Whether ``q`` left the branch: farther from the secant prediction ``pred`` than
-        ``JUMP_TOL h + 0.5 |pred - q_from|`` (largest nodal ``w``), the FE tracker's rule
-        (:class:`solver.flutter.aerostatic._StaticTracker`): past a fold Newton can land
-        on a remote branch."""
-        w = self.rom.deflection_over_h
-        inc = np.max(np.abs(w(pred) - w(q_from)))
-        return bool(np.max(np.abs(w(q) - w(pred))) > self.JUMP_TOL + 0.5 * inc)
+    q0 = None
+    if model is not None and not rom.dT_grid[0] <= 0.0 <= rom.dT_grid[-1]:
+        q0 = _fe_start(rom, model, dT)
+    return StaticBranch(rom, dT, q0)
 
 
 def _is_fold(rom, dT: float, track, lo: float) -> bool:
@@ -703,8 +634,9 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     """Flutter onset of the ROM in the time domain (Newmark kernels, cubic system).
 
     Each trial integrates ``tau_end`` (nondimensional time) from the ROM static state
-    (continued along its branch, :class:`_StaticTrack`, which refuses jumps to a remote
-    branch; past the branch's fold, its last state: the panel snaps away) plus
+    (continued along its branch, :class:`solver.rom.static.StaticBranch`, which refuses
+    jumps to a remote branch; past the branch's fold, its last state: the panel snaps
+    away) plus
     a perturbation of size ``perturbation`` (``w/h``, seeded random direction) with
     ``dtau = 2 pi / (steps_per_period omega_hint)``; its growth is
     :func:`linear_growth` of the ``Mq``-norm of ``q - q_s``; unstable when that exceeds
@@ -792,9 +724,9 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
         q = track.at(lam)
         if q is not None:
             return q
-        below = [p for p in track.pts if p[0] <= lam]
-        if below:
-            return max(below, key=lambda p: p[0])[1]
+        end = track.last_below(lam)
+        if end is not None:
+            return end[1]
         q, ok = rom_static(rom, dT, lam)
         return q if ok else np.zeros(rom.N)
 

@@ -99,6 +99,35 @@ def rom_static(rom, dT: float, lam: float = 0.0):
     return np.asarray(st.q), bool(st.converged)
 
 
+def branch_static(rom, dT: float, lam: float = 0.0):
+    """The static state of the branch continued from ``lambda = 0`` at ``(dT, lambda)``.
+
+    :class:`solver.rom.static.StaticBranch` (the branch the frequency-domain analysis
+    follows: no jump to a remote branch). Past the branch's end (a fold: no equilibrium
+    nearby, the panel snaps away) the branch's last state below ``lambda`` is returned with
+    ``converged`` False and a note.
+
+    Returns
+    -------
+    q : ndarray, shape (N,)
+    converged : bool
+    note : str
+        Empty when the state is the branch's at ``lambda``.
+    """
+    from solver.rom.static import StaticBranch
+
+    br = StaticBranch(rom, dT)
+    q = br.at(lam)
+    if q is not None:
+        return np.asarray(q), True, ""
+    end = br.last_below(lam)
+    if end is None:
+        return np.zeros(rom.N), False, "the ROM static state did not converge: started from rest"
+    return (np.asarray(end[1]), False,
+            f"no static state on the branch at lambda = {lam:g}: it ends (a fold) above "
+            f"{end[0]:.6g}; started from its last state there (the panel snaps away)")
+
+
 def _node_index(rom, x, y):
     ny1, nx1, _ = rom.w_nodes.shape
     i = int(round(x / rom.a * (nx1 - 1)))
@@ -179,12 +208,11 @@ def simulate(rom, dT: float, lam: float, *, t_end: float = 1.0, dt: float = DEFA
 
     notes: list[str] = []
     if q_static is None:
-        qs, ok = rom_static(rom, dT, lam)
+        qs, ok, note = branch_static(rom, dT, lam)
+        if note:
+            notes.append(note)
     else:
         qs, ok = np.asarray(q_static, float), True
-    if not ok:
-        notes.append("the ROM static state did not converge: started from rest")
-        qs = np.zeros(rom.N)
     dtau = rom.omega0 * dt
     if stepper is None:
         stepper = NewmarkStepper(rom.cubic_system(), dtau, n_slots=1)
@@ -358,7 +386,7 @@ def lco_diagram(rom, dT: float, lams, *, t_end: float = 1.0, dt: float = DEFAULT
     regimes = []
     q_prev = v_prev = None
     for i, lam in enumerate(lams):
-        qs, ok = rom_static(rom, dT, lam)
+        qs, ok, _ = branch_static(rom, dT, lam)
         q0 = None
         if q_prev is not None:
             q0, v0 = q_prev, v_prev

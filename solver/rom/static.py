@@ -20,6 +20,8 @@ iterate is kept in ``last_iterate``), so a failure is never mistaken for a numbe
   ``seed_sign * seed_amplitude`` (default ``+0.5``) ``h`` of that eigenvector
   (scaled so that its largest nodal ``|w|`` is ``h``, that node positive: the FE
   seed's convention) and re-solve.
+* :class:`StaticBranch`: the states along ``lam`` at one ``dT`` on one branch (jumps to
+  a remote branch past a fold refused: the branch ends there).
 * :func:`rom_static_state_at`: the state at ``(dT, lam)`` by continuation from
   ``dT = 0`` (or the grid's nearest temperature; steps <= 5 C, then ``lam`` steps <= 50), like
   :func:`smahc_env.commands.fe.static_state_at`.
@@ -37,6 +39,7 @@ from solver.static import StaticPath, continuation
 
 __all__ = [
     "RomStaticPath",
+    "StaticBranch",
     "RomStaticState",
     "lowest_mode",
     "rom_static_path",
@@ -298,3 +301,88 @@ def rom_static_state_at(rom, dT: float, lam: float = 0.0, max_step: float = 5.0)
                              seed=False)
         return pl.states[-1], path.log + pl.log
     return st, path.log
+
+
+class StaticBranch:
+    """ROM static states along ``lambda`` at one ``dT``, on one branch (memoised).
+
+    The state at ``lambda = 0`` is Newton's from ``q0`` when given (the certificate passes
+    the FE static state projected on the basis), else :func:`rom_static_state_at`'s
+    continuation from the unloaded panel. :meth:`at` continues it in ``lambda`` (secant
+    predictor, steps <= ``STEP``, halved down to ``MIN_STEP``) and refuses a state that
+    leaves the branch (:meth:`_jumped`: past a fold Newton can land on a remote branch),
+    so that the branch ends where the FE tracker's does (:class:`solver.flutter.
+    aerostatic._StaticTracker`). ``ok`` says whether the state at ``lambda = 0``
+    converged; ``pts`` holds the ``(lambda, q)`` reached.
+    """
+
+    STEP = 10.0  # largest continuation step in lambda
+    MIN_STEP = 0.01  # halved steps end the branch below this
+    JUMP_TOL = 0.05  # in h
+
+    def __init__(self, rom, dT: float, q0=None):
+        self.rom, self.dT = rom, float(dT)
+        st = None
+        if q0 is not None and np.all(np.isfinite(q0)):
+            st = rom_static_state(rom, self.dT, 0.0, q0)
+        if st is None or not st.converged:
+            st, _ = rom_static_state_at(rom, self.dT, 0.0)
+        self.ok = bool(st.converged)
+        self.pts = [(0.0, np.array(st.q))] if self.ok else []
+        # a state with Aq q + pq = 0 balances every lambda (flat panel, unloaded by the
+        # flow): no continuation needed
+        self.fixed = self.ok and not np.any(rom.Aq @ st.q + rom.pq)
+        self.eigs_memo: dict = {}
+
+    def at(self, lam: float):
+        """The ROM static state at ``lam`` on the branch (None past its end)."""
+        if not self.pts:
+            return None
+        if self.fixed:
+            return self.pts[0][1]
+        lam = float(lam)
+        lams = np.array([p[0] for p in self.pts])
+        i = int(np.argmin(np.abs(lams - lam)))
+        l_cur, q_cur = self.pts[i]
+        if l_cur == lam:
+            return q_cur
+        sgn = 1.0 if lam > l_cur else -1.0
+        step = min(self.STEP, abs(lam - l_cur))
+        while sgn * (lam - l_cur) > 1e-12:
+            step = min(step, abs(lam - l_cur))
+            l_new = lam if step >= abs(lam - l_cur) - 1e-12 else l_cur + sgn * step
+            pred = self._predict(l_new, l_cur, q_cur)
+            st = rom_static_state(self.rom, self.dT, l_new, pred)
+            if st.converged and not self._jumped(q_cur, pred, st.q):
+                self.pts.append((l_new, np.array(st.q)))
+                l_cur, q_cur = l_new, self.pts[-1][1]
+                step = min(self.STEP, 2 * step)
+                continue
+            step *= 0.5
+            if step < self.MIN_STEP:
+                return None
+        return q_cur
+
+    def _predict(self, lam, l1, q1):
+        """Secant prediction from the two points of the branch nearest ``l1``."""
+        others = [p for p in self.pts if p[0] != l1]
+        if not others:
+            return q1
+        l2, q2 = min(others, key=lambda p: abs(p[0] - l1))
+        if abs(lam - l1) > 2.0 * abs(l1 - l2):
+            return q1
+        return q1 + (q1 - q2) * (lam - l1) / (l1 - l2)
+
+    def last_below(self, lam: float):
+        """``(lambda, q)`` of the branch's point reached nearest below ``lam`` (None)."""
+        below = [p for p in self.pts if p[0] <= lam]
+        return max(below, key=lambda p: p[0]) if below else None
+
+    def _jumped(self, q_from, pred, q) -> bool:
+        """Whether ``q`` left the branch: farther from the secant prediction ``pred`` than
+        ``JUMP_TOL h + 0.5 |pred - q_from|`` (largest nodal ``w``), the FE tracker's rule
+        (:class:`solver.flutter.aerostatic._StaticTracker`): past a fold Newton can land
+        on a remote branch."""
+        w = self.rom.deflection_over_h
+        inc = np.max(np.abs(w(pred) - w(q_from)))
+        return bool(np.max(np.abs(w(q) - w(pred))) > self.JUMP_TOL + 0.5 * inc)
