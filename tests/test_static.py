@@ -94,7 +94,7 @@ def test_static_state_at_matches_path_and_is_deterministic():
     m = cached_model("paper-shell-1", nx=4, ny=4)
     st, log = static_state_at(m, 40.0)
     path = static_path(m, np.linspace(0.0, 40.0, 9))
-    assert st.converged and log == ()
+    assert st.converged and not log
     assert np.array_equal(st.W, path.states[-1].W)
     assert scaled_residual(m, st.W, 40.0) <= 1e-7
 
