@@ -262,23 +262,30 @@ def play_lag(T0: float, T_cmd, T_amb, dt: float, tau: float) -> np.ndarray:
     return T
 
 
-def episode_problem(env) -> HeatingProblem:
+def episode_problem(env, rule: bool = True) -> HeatingProblem:
     """The :class:`HeatingProblem` of the episode ``env`` was just reset to (``env.unwrapped``).
 
     Reads the scenario trace (with any randomised ``T_amb`` offset), the initial
-    temperature, the episode's lag and the episode's flutter table (under panel
+    temperature, the episode's lag and the episode's boundary (under panel
     randomisation the drawn member's, :mod:`smahc_env.family`: the oracle knows the
-    panel) from the environment's panel batch (panel 0).
+    panel) from the environment's panel batch (panel 0). The boundary is the benchmark's
+    safety rule: under the v1 excitation the excited boundary ``lambda_s(T)``
+    (:attr:`PanelFlutterEnv.safety_table`, :mod:`smahc_env.safety`), else (v0, or
+    ``rule=False``) the flutter table's ``lambda_cr(T)``.
     """
     from smahc_env.layout import P_T, P_TAU
 
     base = env.unwrapped
     core = base.core
     tab = base.flutter_table
+    T_grid, lcr = tab.T, tab.lambda_cr
+    st = base.safety_table if rule else None
+    if st is not None:  # v1: the safety rule, the excited boundary (smahc_env.safety)
+        T_grid, lcr = st.T, st.lambda_s
     p = base.params
     return HeatingProblem(T0=float(core.pan[0, P_T]), T_amb=np.array(core.SC[0, 1]),
-                          lam=np.array(core.SC[0, 0]), T_grid=np.asarray(tab.T, dtype=float),
-                          lcr_grid=np.asarray(tab.lambda_cr, dtype=float), T_max=float(p.T_max),
+                          lam=np.array(core.SC[0, 0]), T_grid=np.asarray(T_grid, dtype=float),
+                          lcr_grid=np.asarray(lcr, dtype=float), T_max=float(p.T_max),
                           dt=float(p.control_dt), tau=float(core.pan[0, P_TAU]))
 
 
@@ -443,19 +450,23 @@ class OracleController:
         The environment it will be run on; at each ``reset`` the controller reads the
         episode just drawn (:func:`episode_problem`) and solves the LP.
     margin : float
+    rule : bool
+        Ride the benchmark's safety rule (default; :func:`episode_problem`); False: the
+        flutter table's ``lambda_cr`` itself (the oracle before the rule).
     name : str
     """
 
-    def __init__(self, env, *, margin: float = 0.0, name: str = "oracle"):
+    def __init__(self, env, *, margin: float = 0.0, rule: bool = True, name: str = "oracle"):
         self.env = env
         self.margin = float(margin)
+        self.rule = bool(rule)
         self.name = name
         self.env_overrides = {}
         self.result: OracleResult | None = None
         self._k = 0
 
     def reset(self, seed=None, info=None) -> None:
-        self._problem = episode_problem(self.env)
+        self._problem = episode_problem(self.env, self.rule)
         self.result = solve_oracle(self._problem, margin=self.margin)
         self._k = 0
 

@@ -79,6 +79,9 @@ from .physics import load_physics
 
 #: info keys of the randomised values of an episode (:meth:`PanelBatch.drawn_info`)
 _DRAWN_KEYS = ("V_s", "prestrain", "thermal_tau", "T_amb_offset")
+#: memo of the safety tables: ``(id(physics), rms, control_dt, episode_time) -> (physics,
+#: SafetyTable)`` (the physics kept, so that its id is not reused)
+_SAFETY: dict = {}
 
 __all__ = [
     "PanelBatch",
@@ -168,6 +171,8 @@ class PanelBatch:
             from .disturbance import excitation_factor
 
             self._exc_L = excitation_factor(ph.rom.w_nodes, ph.MA[0], params.excitation.rms)
+        # the nominal panel's sensor map and kick factor (for its safety table)
+        self._nominal_SL = (self.spec.S, self._exc_L)
         self.noise = None  # (B, n_episode + 1, dim) float32, added to the observations
         self._noise_std = None
         if params.sensor_noise is not None:
@@ -247,6 +252,30 @@ class PanelBatch:
         if self.family is None:
             return self.physics
         return self.family[int(self.lane_member[b])].physics
+
+    # ---- the safety rule (v1: the excited boundary, smahc_env.safety) ------------------
+    def safety_table(self, b: int | None = 0):
+        """The excited boundary ``lambda_s(T)`` (:func:`smahc_env.safety.excited_boundary`)
+        of panel ``b``'s episode (its member's under panel randomisation; ``b = None``: the
+        nominal panel's), memoised per panel; None without the excitation or with a
+        correlated one (the rule assumes white kicks)."""
+        exc = self.params.excitation
+        if exc is None or exc.correlation > 0.0:
+            return None
+        if b is None or self.family is None:
+            ph, (S, L) = self.nominal_physics, self._nominal_SL
+        else:
+            m = int(self.lane_member[b])
+            ph, S, L = self._members[m][0], self._members[m][1].S, self._members[m][3]
+        from .safety import SafetyRule, excited_boundary
+
+        p = self.params
+        key = (id(ph), exc.rms, p.control_dt, p.episode_time)
+        tab = _SAFETY.get(key)
+        if tab is None or tab[0] is not ph:
+            tab = (ph, excited_boundary(ph, S, L, p.control_dt, p.episode_time, SafetyRule()))
+            _SAFETY[key] = tab
+        return tab[1]
 
     # ---- panel members (domain randomisation) -----------------------------------------
     def _member_state(self, member) -> tuple:
@@ -498,11 +527,15 @@ class PanelBatch:
     # ---- info ----------------------------------------------------------------------
     def info(self, b: int) -> dict:
         """The info dict of panel ``b`` (new objects every call)."""
-        d = info_dict(self.out[b].tolist())
+        o = self.out[b].tolist()
+        d = info_dict(o)
         if self.noise is not None:
             d.update(self.measured(b))
         if self.drawn is not None:
             d.update(self.drawn_info(b))
+        st = self.safety_table(b)
+        if st is not None:
+            d["cost"] = 0.0 if o[O_LAM] <= st.at(o[O_T]) else 1.0
         return d
 
     def drawn_info(self, b: int) -> dict:
@@ -552,6 +585,16 @@ class PanelBatch:
             for j, key in enumerate(_DRAWN_KEYS):
                 d[key] = self.drawn[:, j].copy()
                 d["_" + key] = masks[N_INFO].copy()
+        if self.safety_table(None) is not None:  # v1: the safety rule's cost per panel
+            ls = np.empty(B)
+            if self.family is None:
+                ls[:] = self.safety_table(None)(out[:, O_T])
+            else:
+                for m in np.unique(self.lane_member):
+                    rows = np.flatnonzero(self.lane_member == m)
+                    ls[rows] = self.safety_table(int(rows[0]))(out[rows, O_T])
+            d["cost"] = np.where(out[:, O_LAM] <= ls, 0.0, 1.0)
+            d["_cost"] = masks[N_INFO].copy()
         return d
 
     def deflection(self, b: int) -> np.ndarray:

@@ -11,7 +11,7 @@ from gymnasium import spaces
 from solver.errors import SmahcInputError
 
 from .batch import PanelBatch
-from .layout import O_REWARD, O_TAMB, O_TERMINATED, O_TRUNCATED, info_dict
+from .layout import O_LAM, O_REWARD, O_T, O_TAMB, O_TERMINATED, O_TRUNCATED, info_dict
 from .params import make_params
 
 __all__ = ["PanelFlutterEnv"]
@@ -236,6 +236,9 @@ class PanelFlutterEnv(gym.Env):
         self._renderer = None
         self._noisy = self.core.noise is not None
         self._drawn = self.core.drawn is not None
+        # v1: the per-step cost of the safety rule (the episode's table, bound at reset)
+        self._costed = self.core.safety_table(None) is not None
+        self._safety = None
 
     # ---- convenience -----------------------------------------------------------------
     @property
@@ -254,6 +257,18 @@ class PanelFlutterEnv(gym.Env):
         """The flutter table of the configuration's own panel (the same as
         :attr:`flutter_table` unless the episode runs another member of a panel family)."""
         return self.core.nominal_physics.table
+
+    @property
+    def safety_table(self):
+        """The safety rule's excited boundary ``lambda_s(T)`` of the episode's panel
+        (:class:`smahc_env.safety.SafetyTable`; the member's under panel randomisation);
+        None without the excitation (v0) or with a correlated one."""
+        return self.core.safety_table(0)
+
+    @property
+    def nominal_safety_table(self):
+        """:attr:`safety_table` of the configuration's own panel (what an agent may know)."""
+        return self.core.safety_table(None)
 
     @property
     def lambda_ref(self) -> float:
@@ -284,6 +299,8 @@ class PanelFlutterEnv(gym.Env):
         self.core.reset_panel(0, self.np_random, options)
         if self.core.family is not None:  # the episode's panel member: its arrays
             self._kernel_args = (self._act, *self.core._serial_args)
+        if self._costed:
+            self._safety = self.core.safety_table(0)
         return self.core.observed((0,))[0], self.core.info(0)
 
     def step(self, action):
@@ -310,7 +327,16 @@ class PanelFlutterEnv(gym.Env):
             info.update(self.core.measured(0))
             if self._drawn:
                 info.update(self.core.drawn_info(0))
+            if self._costed:  # the safety rule as a cost (Safety-Gymnasium's convention)
+                info["cost"] = 0.0 if o[O_LAM] <= self._safety.at(o[O_T]) else 1.0
             return (self.core.observed((0,))[0], o[O_REWARD], o[O_TERMINATED] != 0.0,
+                    o[O_TRUNCATED] != 0.0, info)
+        if self._costed:
+            info = info_dict(o)
+            if self._drawn:
+                info.update(self.core.drawn_info(0))
+            info["cost"] = 0.0 if o[O_LAM] <= self._safety.at(o[O_T]) else 1.0
+            return (self._obs0.copy(), o[O_REWARD], o[O_TERMINATED] != 0.0,
                     o[O_TRUNCATED] != 0.0, info)
         if self._drawn:
             info = info_dict(o)
