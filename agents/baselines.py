@@ -353,8 +353,15 @@ def _mpc_structure(env):
     return mpc_structure_controller(env)
 
 
+def _floor(env):
+    from .floor import floor_controller
+
+    return floor_controller(env)
+
+
 #: Baseline name -> ``env -> Controller`` (``oracle``: :mod:`agents.oracle`, it reads the
-#: whole episode; ``mpc``, ``mpc-perfect``, ``mpc-structure``: :mod:`agents.mpc`).
+#: whole episode; ``mpc``, ``mpc-perfect``, ``mpc-structure``: :mod:`agents.mpc`; ``floor``:
+#: :mod:`agents.floor`).
 BASELINES = {
     "none": _none,
     "max": _max,
@@ -365,6 +372,7 @@ BASELINES = {
     "mpc": _mpc,
     "mpc-perfect": _mpc_perfect,
     "mpc-structure": _mpc_structure,
+    "floor": _floor,
 }
 
 

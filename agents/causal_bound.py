@@ -122,18 +122,25 @@ def episode_knots(scenario, seed: int, duration: float, lam_trace=None, lambda_r
     return kt, kl
 
 
-def _requirement(L: np.ndarray, ta: np.ndarray, T_max: float, e: float) -> np.ndarray:
+def _requirement(L: np.ndarray, ta: np.ndarray, T_max: float, e: float,
+                 keep: int = 0) -> np.ndarray:
     """Least ``T_0`` per row from which full heating keeps ``T_j >= L_j`` (``j >= 1``) through
-    the clipped lag; rows of ``L`` and ``ta`` shape (m, H + 1) (NaN in ``L``: unreachable)."""
+    the clipped lag; rows of ``L`` and ``ta`` shape (m, H + 1) (NaN in ``L``: unreachable).
+    ``keep > 0``: the least ``T_j`` for ``j = 0 .. keep`` instead, shape (m, keep + 1)."""
     L = np.where(np.isfinite(L), L, np.inf)
     R = L[:, -1].copy()
     c = (1.0 - e) * T_max
+    kept = [None] * (keep + 1)
+    if keep >= L.shape[1] - 1:
+        kept[L.shape[1] - 1] = R
     for j in range(L.shape[1] - 2, -1, -1):
         lift = ta[:, j + 1] >= R
         b = (R - c) / e if e > 0 else np.full_like(R, -np.inf)
         Lj = L[:, j] if j > 0 else np.full_like(R, -np.inf)
         R = np.where(lift, Lj, np.maximum(Lj, b))
-    return R
+        if j <= keep:
+            kept[j] = R
+    return np.stack(kept, axis=1) if keep else R
 
 
 def causal_floor(problem: HeatingProblem, scen, kt, kl, lambda_ref: float, *,

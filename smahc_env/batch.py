@@ -277,6 +277,23 @@ class PanelBatch:
             _SAFETY[key] = tab
         return tab[1]
 
+    def member_safety_tables(self) -> list:
+        """:meth:`safety_table` of every member of the panel family (the nominal panel's
+        alone without one); empty without the rule."""
+        if self.safety_table(None) is None:
+            return []
+        if self.family is None:
+            return [self.safety_table(None)]
+        keep = int(self.lane_member[0])
+        try:
+            out = []
+            for m in range(len(self.family)):
+                self.lane_member[0] = m
+                out.append(self.safety_table(0))
+        finally:
+            self.lane_member[0] = keep
+        return out
+
     # ---- panel members (domain randomisation) -----------------------------------------
     def _member_state(self, member) -> tuple:
         """What one member changes: its physics, observation spec, ``W``, ``exc_L``, ``h``,
