@@ -22,7 +22,8 @@ sqrt(k + 1)``, then ``sigma_T sqrt(g / (2 - g))``); with a lag known only to a r
 ``hat T_k`` is the measurement and ``T_margin`` five ``sigma_T`` (the model's error over
 the range would bias an observer). It knows what an agent may know: the observed
 ``lambda`` (exact) and the knots of the past inferred from it
-(:class:`agents.knots.KnotTracker`), ``T_measured`` / ``T_amb_measured``, ``T_max``, the control interval, the scenario's documented rules
+(:class:`agents.knots.KnotTracker`), ``T_measured`` / ``T_amb_measured``, ``T_max``, the
+control interval, the scenario's documented rules
 (:class:`smahc_env.scenarios.RandomPiecewiseScenario`; the ``T_amb`` offset of a
 randomised episode is estimated as the running mean of ``T_amb_measured - T_amb(lambda)``),
 and the safety rule's boundary (:mod:`smahc_env.safety`). Under domain randomisation it is
