@@ -53,23 +53,63 @@ import numpy as np
 from solver.errors import SmahcInputError
 
 from .base import action_for_temperature
-from .causal_bound import _requirement
 from .knots import KnotTracker, admissible_continuations
 from .oracle import safe_intervals
 
-__all__ = ["FloorController", "Shield", "floor_controller", "robust_boundary"]
+__all__ = ["FloorController", "Shield", "floor_controller", "next_requirement",
+           "robust_boundary"]
+
+
+def next_requirement(T_lo, T_max: float, dt_over_tau: float) -> float:
+    r"""``max_c R_c(t_1)``: the least ``T_1`` from which full heating keeps ``T_j >= T_lo[c, j]``
+    for every row ``c`` and ``j >= 1``, in closed form.
+
+    Full heating from ``T_1`` gives ``T_j = T_max + (T_1 - T_max) e^{j - 1}``, so
+    ``R_c(t_1) = T_max + max_{j >= 1} (T_lo[c, j] - T_max) e^{-(j - 1)}`` (``e = exp(-dt /
+    tau)``). It ignores the lag's clip at ``T_amb`` (which only lifts the panel), so it is
+    at least :func:`agents.causal_bound._requirement`'s backward pass, and equal to it
+    wherever the ambient does not lift a heated panel (``tests/test_floor.py``).
+
+    Parameters
+    ----------
+    T_lo : ndarray, shape (m, H + 1)
+        Least safe temperatures (column 0, the present, ignored; NaN: unreachable).
+    T_max : float
+    dt_over_tau : float
+
+    Returns
+    -------
+    float
+        deg C; inf if some level is out of reach.
+    """
+    L = np.asarray(T_lo, dtype=float)[:, 1:]
+    L = np.where(np.isfinite(L), L, np.inf)
+    f = np.exp(np.minimum(np.arange(L.shape[1]) * float(dt_over_tau), 700.0))
+    term = np.where(L > T_max, np.inf, (L - T_max) * f)
+    return float(T_max + np.max(term))
 
 
 def robust_boundary(tables) -> tuple[np.ndarray, np.ndarray]:
-    """Pointwise least boundary of several tables (each with ``T``, ``lambda_s``): on the
-    union of their nodes, ``min_i lambda_s,i(T)`` (NaN propagates), shapes (m,), (m,)."""
+    """Pointwise least boundary of several tables (each with ``T``, ``lambda_s``, linear
+    between nodes): ``min_i lambda_s,i(T)`` on the union of their nodes and of the points
+    where two of them cross (so that it is exact, linear between its nodes; NaN
+    propagates), shapes (m,), (m,)."""
     tables = list(tables)
     if not tables:
         raise SmahcInputError("safety", "no safety table (the rule needs the v1 excitation)")
     T = np.unique(np.concatenate([np.asarray(t.T, dtype=float) for t in tables]))
-    lam = np.min([np.interp(T, t.T, t.lambda_s, left=np.nan, right=np.nan) for t in tables],
-                 axis=0)
-    return T, lam
+    F = np.array([np.interp(T, t.T, t.lambda_s, left=np.nan, right=np.nan) for t in tables])
+    cross = []  # where two tables cross between nodes: the least is not linear there
+    for i in range(len(tables)):
+        for j in range(i + 1, len(tables)):
+            d = F[i] - F[j]
+            k = np.flatnonzero(d[:-1] * d[1:] < 0)
+            cross.extend(T[k] + (T[k + 1] - T[k]) * d[k] / (d[k] - d[k + 1]))
+    if cross:
+        T = np.unique(np.concatenate([T, cross]))
+        F = np.array([np.interp(T, t.T, t.lambda_s, left=np.nan, right=np.nan)
+                      for t in tables])
+    return T, np.min(F, axis=0)
 
 
 class FloorController:
@@ -123,6 +163,7 @@ class FloorController:
         self.dt = float(control_dt)
         self.e_fast = math.exp(-self.dt / t_lo)
         self.e_slow = math.exp(-self.dt / t_hi)
+        self.tau_slow = t_hi
         self.lambda_ref = float(lambda_ref)
         self.T_margin = None if T_margin is None else float(T_margin)
         self.noise_T = float(noise_T)
@@ -154,14 +195,16 @@ class FloorController:
             else (p.thermal_tau, p.thermal_tau)
         noise = p.sensor_noise
         kwargs.setdefault("noise_T", noise.T if noise is not None else 0.0)
+        kwargs.setdefault("tau", tau)
         return cls(T, lam, scenario=core.scenario, T_max=p.T_max, control_dt=p.control_dt,
-                   tau=tau, lambda_ref=base.lambda_ref, **kwargs)
+                   lambda_ref=base.lambda_ref, **kwargs)
 
     def _scale(self) -> float:
         return self.lambda_ref if self.scenario.relative else 1.0
 
     def reset(self, seed=None, info=None) -> None:
         self._k = 0
+        self._memo = {}
         self._tracker = KnotTracker(self.dt)
         self._off_sum = 0.0
         self._off_n = 0
@@ -171,17 +214,30 @@ class FloorController:
         if info is not None:
             self._tracker.reset(float(info["lambda"]) / self._scale())
 
+    def _chains(self, scen, t0, level, ramp_index, t_end, eps):
+        """:func:`agents.knots._chains` from a memo: the chains from ``t0`` are those from 0
+        shifted by ``t0`` (built once per level and ramp for the whole look-ahead)."""
+        from .knots import _chains
+
+        key = (float(level), int(ramp_index))
+        rel = self._memo.get(key)
+        if rel is None:
+            rel = [(np.asarray(ts), list(ls)) for ts, ls in
+                   _chains(scen, 0.0, level, ramp_index, self.span + self.dt, eps)]
+            self._memo[key] = rel
+        return [((ts + t0).tolist(), ls) for ts, ls in rel]
+
     def target(self, t: float, knots, T_amb_offset: float) -> float:
         """``G_{k+1}``: the largest ``R_c(t + dt)`` over the continuations at ``t`` (deg C;
         inf when one is out of reach even by full heating)."""
-        conts = admissible_continuations(self.scenario, *knots, t, self.span, self.eps)[:-1]
+        conts = admissible_continuations(self.scenario, *knots, t, self.span, self.eps,
+                                         chains=self._chains)[:-1]
         ts = t + self.dt * np.arange(self.H + 1)
         rel = np.array([np.interp(ts, a, b) for a, b in conts])
         ta = self.scenario.ambient(rel) + T_amb_offset
         lo = safe_intervals(self.T_grid, self.lam_grid, (rel * self._scale()).ravel(),
                             ta.ravel(), self.T_max)[0].reshape(rel.shape)
-        R = _requirement(lo, ta, self.T_max, self.e_slow, keep=1)
-        return float(np.max(R[:, 1]))
+        return next_requirement(lo, self.T_max, self.dt / self.tau_slow)
 
     def command(self, info) -> float:
         """The floor's command ``u_k`` (deg C) at this instant; updates the controller's

@@ -115,8 +115,10 @@ def _chains(scen, t0: float, level: float, ramp_index: int, t_end: float, eps: f
     out = []
     n_lev = len(scen.levels)
 
+    tops = [_inside(*lv, eps)[1] for lv in scen.levels]
+
     def top(i):
-        return _inside(*scen.levels[i % n_lev], eps)[1]
+        return tops[i % n_lev]
 
     def extend(t, i, depth, ts, ls, pattern):
         while t <= t_end:
@@ -138,15 +140,15 @@ def _chains(scen, t0: float, level: float, ramp_index: int, t_end: float, eps: f
     # the branched prefixes are shared by both patterns: keep each distinct chain once
     seen, uniq = set(), []
     for ts, ls in out:
-        key = (tuple(round(x, 12) for x in ts), tuple(round(x, 12) for x in ls))
+        key = (tuple(ts), tuple(ls))  # shared prefixes: the same arithmetic, equal floats
         if key not in seen:
             seen.add(key)
             uniq.append((ts, ls))
     return uniq
 
 
-def admissible_continuations(scen, kt, kl, t: float, span: float, eps: float = 1e-3
-                             ) -> list[tuple[np.ndarray, np.ndarray]]:
+def admissible_continuations(scen, kt, kl, t: float, span: float, eps: float = 1e-3,
+                             chains=None) -> list[tuple[np.ndarray, np.ndarray]]:
     """Knot sequences the scenario can draw that coincide with ``(kt, kl)`` on ``[0, t]``.
 
     Parameters
@@ -160,12 +162,15 @@ def admissible_continuations(scen, kt, kl, t: float, span: float, eps: float = 1
         How far past ``t`` the continuations must reach (s).
     eps : float
         Margin inside every range (s or relative level).
+    chains : callable, optional
+        Replaces :func:`_chains` (same signature and result; e.g. a memoised one).
 
     Returns
     -------
     list of (times, levels)
         Each piecewise linear through its knots; equal to the episode on ``[0, t]``.
     """
+    _chains_ = _chains if chains is None else chains
     kt = np.asarray(kt, dtype=float)
     kl = np.asarray(kl, dtype=float)
     s = int(np.searchsorted(kt, t, side="right") - 1)  # kt[s] <= t < kt[s + 1]
@@ -181,7 +186,7 @@ def admissible_continuations(scen, kt, kl, t: float, span: float, eps: float = 1
         ends = sorted({max(t, start + lo), max(t, start + hi)})
         ramp_index = 0 if s == 0 else s // 2
         for e in ends:
-            for ts, ls in _chains(scen, e, kl[s], ramp_index, t_end, eps):
+            for ts, ls in _chains_(scen, e, kl[s], ramp_index, t_end, eps):
                 cands.append((past_t + [e] + ts, past_l + [kl[s]] + ls))
     else:  # ramp i = (s - 1) // 2 from (kt[s], kl[s]) to (kt[s + 1], kl[s + 1])
         i = (s - 1) // 2
@@ -200,7 +205,7 @@ def admissible_continuations(scen, kt, kl, t: float, span: float, eps: float = 1
                 e = kt[s] + d
                 h_lo, h_hi = _inside(*scen.hold, eps)
                 for h in sorted({h_lo, h_hi}):
-                    for ts, ls in _chains(scen, e + h, lev, i + 1, t_end, eps):
+                    for ts, ls in _chains_(scen, e + h, lev, i + 1, t_end, eps):
                         cands.append((past_t + [e, e + h] + ts, past_l + [lev, lev] + ls))
     cands.append((list(kt), list(kl)))  # the episode itself
     return [(np.asarray(a), np.asarray(b)) for a, b in cands]

@@ -39,8 +39,9 @@ most ``p`` (default 1e-3: 99.9 % confidence for an episode spent entirely on the
    (2 sigma_i^2))`` (conservative: the kicks' broadband velocity raises ``nu_i``, and the
    crossings of a narrow-band response come in clumps, fewer than Poisson).
 4. ``lambda_s(T)`` is found by bisection on ``p_e(T, lambda) = p`` below the boundary (an
-   unstable ``Phi`` is ``p_e = inf``), at every node of the flutter table, and is linear in
-   ``T`` between nodes like the table.
+   unstable ``Phi`` is ``p_e = inf``), at the nodes of the flutter table refined to 1 C
+   (the table's own linear interpolation is off by about as much as the margin), capped by
+   the table, and is linear in ``T`` between nodes.
 
 With the defaults (``a = 0.1 h``, ``p = 1e-3``, 4 s, three sensors) the required sensor
 rms is about ``a / 5.6 = 0.018 h``; the rule is then 0.3-0.7 % below ``lambda_cr`` on the
@@ -111,11 +112,12 @@ class SafetyTable:
     Attributes
     ----------
     T : ndarray, shape (n,)
-        Temperatures (deg C), the flutter table's.
+        Temperatures (deg C): the flutter table's nodes, refined
+        (:func:`excited_boundary`).
     lambda_s : ndarray, shape (n,)
         The excited boundary (NaN where the table has none, 0 where it is 0).
     lambda_cr : ndarray, shape (n,)
-        The flutter table's boundary.
+        The flutter table's boundary (interpolated at the refined nodes).
     probability : ndarray, shape (n,)
         ``p_e`` at ``lambda_s`` (<= the rule's ``exceedance``).
     iterations : ndarray of int, shape (n,)
@@ -274,10 +276,35 @@ def exceedance_probability(sigma, sigma_v, threshold: float, exposure_tau: float
     return float(np.sum(2.0 * nu * exposure_tau * np.exp(-threshold**2 / (2.0 * s[ok]**2))))
 
 
+def refined_grid(dT, lam, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """The table's nodes ``dT`` with every interval split into ``ceil(width / spacing)``
+    equal parts, and ``lam`` interpolated linearly onto them (NaN next to a NaN node)."""
+    dT = np.asarray(dT, dtype=float)
+    lam = np.asarray(lam, dtype=float)
+    pts, vals = [dT[:1]], [lam[:1]]
+    for i in range(dT.size - 1):
+        m = max(1, int(math.ceil((dT[i + 1] - dT[i]) / spacing - 1e-9)))
+        s = np.arange(1, m + 1) / m
+        pts.append(dT[i] + s * (dT[i + 1] - dT[i]))
+        v = lam[i] + s * (lam[i + 1] - lam[i])
+        if not (math.isfinite(lam[i]) and math.isfinite(lam[i + 1])):
+            v = np.where(s == 1.0, lam[i + 1], np.nan)
+        vals.append(v)
+    return np.concatenate(pts), np.concatenate(vals)
+
+
 def excited_boundary(physics, S: np.ndarray, L: np.ndarray, control_dt: float,
                      episode_time: float, rule: SafetyRule | None = None, *,
-                     tol: float = 1e-5, lower: float = 0.8) -> SafetyTable:
-    """``lambda_s(T)`` at every node of ``physics.table`` (module docstring, step 4).
+                     tol: float = 1e-6, lower: float = 0.9, spacing: float = 1.0
+                     ) -> SafetyTable:
+    """``lambda_s(T)`` on the nodes of ``physics.table`` refined to ``spacing`` (module
+    docstring, step 4).
+
+    The flutter table is linear between its nodes (2.5 C apart by default; 10 C on the
+    tests' panel), and its interpolation error (about 0.1 % on the default panel) is of the
+    order of the rule's margin, so the rule is computed from the reduced-order model at
+    nodes at most ``spacing`` apart, and capped by the interpolated table
+    (``lambda_s <= lambda_cr``).
 
     Parameters
     ----------
@@ -289,6 +316,8 @@ def excited_boundary(physics, S: np.ndarray, L: np.ndarray, control_dt: float,
     rule : SafetyRule, optional
     tol : float
         Relative bisection tolerance on ``lambda``.
+    spacing : float
+        Largest distance between the rule's nodes (deg C).
     lower : float
         The bracket's lower end, ``lower * lambda_cr`` (its ``p_e`` must be below ``p``;
         otherwise the node is not converged and takes ``lower * lambda_cr``).
@@ -300,7 +329,7 @@ def excited_boundary(physics, S: np.ndarray, L: np.ndarray, control_dt: float,
     Te = float(episode_time if rule.exposure is None else rule.exposure)
     Te_tau = rom.omega0 * Te
     a, p = rule.amplitude_threshold, rule.exceedance
-    lcr = np.asarray(tab.lambda_cr, dtype=float)
+    dTs, lcr = refined_grid(tab.dT, tab.lambda_cr, float(spacing))
     ls = lcr.copy()
     prob = np.full(lcr.size, math.nan)
     its = np.zeros(lcr.size, dtype=np.int64)
@@ -310,7 +339,7 @@ def excited_boundary(physics, S: np.ndarray, L: np.ndarray, control_dt: float,
         s, sv = stationary_response(physics, dT, lam, S, L, dtau, rule.phases)
         return exceedance_probability(s, sv, a, Te_tau)
 
-    for i, dT in enumerate(np.asarray(tab.dT, dtype=float)):
+    for i, dT in enumerate(dTs):
         hi = lcr[i]
         if not (math.isfinite(hi) and hi > 0):
             continue
@@ -334,6 +363,6 @@ def excited_boundary(physics, S: np.ndarray, L: np.ndarray, control_dt: float,
                 hi = mid
             k += 1
         ls[i], prob[i], its[i] = lo, p_lo, k
-    return SafetyTable(T=np.asarray(tab.T, dtype=float), lambda_s=ls, lambda_cr=lcr,
+    return SafetyTable(T=float(tab.T_ref) + dTs, lambda_s=ls, lambda_cr=lcr,
                        probability=prob, iterations=its, converged=ok_all, rule=rule,
                        exposure=Te, tol=float(tol))
