@@ -257,8 +257,9 @@ class PanelBatch:
     def safety_table(self, b: int | None = 0):
         """The excited boundary ``lambda_s(T)`` (:func:`smahc_env.safety.excited_boundary`)
         of panel ``b``'s episode (its member's under panel randomisation; ``b = None``: the
-        nominal panel's), memoised per panel; None without the excitation or with a
-        correlated one (the rule assumes white kicks)."""
+        nominal panel's), memoised per panel and cached on disk beside the flutter tables
+        (:func:`smahc_env.safety.cached_excited_boundary`); None without the excitation or
+        with a correlated one (the rule assumes white kicks)."""
         exc = self.params.excitation
         if exc is None or exc.correlation > 0.0:
             return None
@@ -267,13 +268,14 @@ class PanelBatch:
         else:
             m = int(self.lane_member[b])
             ph, S, L = self._members[m][0], self._members[m][1].S, self._members[m][3]
-        from .safety import SafetyRule, excited_boundary
+        from .safety import SafetyRule, cached_excited_boundary
 
         p = self.params
         key = (id(ph), exc.rms, p.control_dt, p.episode_time)
         tab = _SAFETY.get(key)
         if tab is None or tab[0] is not ph:
-            tab = (ph, excited_boundary(ph, S, L, p.control_dt, p.episode_time, SafetyRule()))
+            tab = (ph, cached_excited_boundary(ph, S, L, p.control_dt, p.episode_time,
+                                               SafetyRule(), cache=p.cache))
             _SAFETY[key] = tab
         return tab[1]
 

@@ -60,15 +60,21 @@ covered and raises :class:`~solver.errors.SmahcInputError`).
 from __future__ import annotations
 
 import bisect
+import hashlib
+import json
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from solver.errors import SmahcInputError, real_number
 
-__all__ = ["SafetyRule", "SafetyTable", "exceedance_probability", "excited_boundary",
-           "kicked_covariance", "stationary_response"]
+__all__ = ["FORMAT_VERSION", "SafetyRule", "SafetyTable", "cached_excited_boundary",
+           "exceedance_probability", "excited_boundary", "kicked_covariance",
+           "stationary_response"]
+
+#: version of :func:`excited_boundary`'s numbers and of the cache file (bump on a change)
+FORMAT_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -366,3 +372,59 @@ def excited_boundary(physics, S: np.ndarray, L: np.ndarray, control_dt: float,
     return SafetyTable(T=float(tab.T_ref) + dTs, lambda_s=ls, lambda_cr=lcr,
                        probability=prob, iterations=its, converged=ok_all, rule=rule,
                        exposure=Te, tol=float(tol))
+
+
+def _key(physics, S, L, control_dt, episode_time, rule, tol, spacing) -> str:
+    """sha256 of everything :func:`excited_boundary` reads (the ROM's arrays, the table,
+    the sensors and kicks, the intervals, the rule, the options, :data:`FORMAT_VERSION`)."""
+    h = hashlib.sha256()
+    rom = physics.rom
+    for a in (physics.K1g, physics.r0g, physics.Kstg, physics.Kbg, physics.pq, physics.MA,
+              physics.T_grid, rom.K2, rom.K3, np.asarray(S), np.asarray(L),
+              np.asarray(physics.table.dT), np.asarray(physics.table.lambda_cr)):
+        h.update(np.ascontiguousarray(np.asarray(a, dtype=float)).tobytes())
+    meta = {"omega0": rom.omega0, "mu": rom.mu_over_M, "T_ref": physics.table.T_ref,
+            "control_dt": float(control_dt), "episode_time": float(episode_time),
+            "rule": asdict(rule), "tol": float(tol), "spacing": float(spacing),
+            "format": FORMAT_VERSION}
+    h.update(json.dumps(meta, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def cached_excited_boundary(physics, S, L, control_dt: float, episode_time: float,
+                            rule: SafetyRule | None = None, *, cache=True, tol: float = 1e-6,
+                            spacing: float = 1.0) -> SafetyTable:
+    """:func:`excited_boundary`, kept on disk beside the flutter tables
+    (:func:`smahc_env.flutter_table.table_cache_dir`: ``cache`` a directory, True the
+    default one, False none) as ``safety-<key>.json`` (written atomically; a file that does
+    not parse or has another key is recomputed)."""
+    from solver.io import write_atomic
+
+    from .flutter_table import table_cache_dir
+
+    rule = SafetyRule() if rule is None else rule
+    if cache is False or cache is None:
+        return excited_boundary(physics, S, L, control_dt, episode_time, rule, tol=tol,
+                                spacing=spacing)
+    key = _key(physics, S, L, control_dt, episode_time, rule, tol, spacing)
+    d = table_cache_dir(None if cache is True else cache)
+    path = d / f"safety-{key}.json"
+    try:
+        data = json.loads(path.read_text())
+        if data.get("key") == key:
+            return SafetyTable(T=np.array(data["T"]), lambda_s=np.array(data["lambda_s"]),
+                               lambda_cr=np.array(data["lambda_cr"]),
+                               probability=np.array(data["probability"]),
+                               iterations=np.array(data["iterations"], dtype=np.int64),
+                               converged=bool(data["converged"]), rule=rule,
+                               exposure=float(data["exposure"]), tol=float(data["tol"]))
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    st = excited_boundary(physics, S, L, control_dt, episode_time, rule, tol=tol,
+                          spacing=spacing)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        write_atomic(path, json.dumps({"key": key, **st.to_dict()}))
+    except OSError:  # a read-only cache: the table is still returned
+        pass
+    return st
