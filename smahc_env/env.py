@@ -170,7 +170,11 @@ class PanelFlutterEnv(gym.Env):
     ``reward_termination``, ``motion``, ``heating``, ``amplitude`` (largest ``|w|/h``),
     ``motion_peak`` (largest sensor ``|w - w_s|/h`` about the static state over the
     interval: the flutter amplitude), ``newton_iterations`` (mean per Newmark step),
-    ``integration_status``, ``static_converged``.
+    ``integration_status``, ``static_converged``; with the excitation (v1) also ``cost``:
+    1.0 when ``lambda > lambda_s(T)`` (the benchmark's safety rule, the excited boundary
+    of :mod:`smahc_env.safety`, :attr:`safety_table`, the episode's panel's), else 0.0:
+    the per-step cost of the Safety-Gymnasium convention, so that constrained-RL
+    libraries read it as they are.
 
     ## Vectorized environment
 
@@ -211,6 +215,13 @@ class PanelFlutterEnv(gym.Env):
       ``V_s`` in {0.10, 0.105, 0.11} x prestrain in {3, 3.25} % for training; lag U[1.0,
       1.6] s, {0.1025, 0.1075, 0.1125} x {3.125, 3.375} % held out (offsets unchanged);
       ``"train-actuator"`` / ``"test-actuator"`` take the new lags.
+    * v1, later (issue 33, one safety rule): ``info["cost"]`` (Safety-Gymnasium's per-step
+      cost: 1.0 beyond the excited boundary ``lambda_s(T)`` of :mod:`smahc_env.safety`,
+      0.3-0.6 % below ``lambda_cr`` on the default panel, else 0.0), also in the vector
+      env's info and at reset; :attr:`safety_table`, :attr:`nominal_safety_table`. The
+      observations, rewards, terminations, truncations and every other info key are
+      unchanged, bit for bit (v0, v1, v1 randomised, single and vector env). v0 has no
+      cost.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
