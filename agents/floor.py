@@ -30,7 +30,8 @@ and the safety rule's boundary (:mod:`smahc_env.safety`). Under domain randomisa
 *member-robust*: the boundary is the pointwise least ``lambda_s(T)`` over the family's
 members and the lag any in the preset's range (the slowest for the backward requirement,
 both ends for the next step), since the observations do not say which panel flies. While a
-ramp's rate is not known yet (the interval after it starts) it heats fully.
+ramp's rate is not known yet (the interval after it starts) it heats fully, and so it does
+throughout on a scenario that is not a random piecewise one (no rules: every flight).
 
 Continuations: those of the bound (:func:`agents.knots.admissible_continuations`) with
 ``eps = 0`` (the extremes of every range, not ``1e-3`` inside: the floor must hold for
@@ -119,7 +120,8 @@ class FloorController:
     ----------
     T_grid, lam_grid : array_like, shape (m,)
         The boundary it keeps (deg C, ``lambda``): the safety rule's ``lambda_s``.
-    scenario : RandomPiecewiseScenario
+    scenario : RandomPiecewiseScenario or None
+        None: no rules known, every flight admissible: the floor heats fully.
     T_max, control_dt : float
     tau : (float, float)
         Range of the thermal lag (s); ``(tau, tau)`` for a known lag.
@@ -142,9 +144,9 @@ class FloorController:
                  eps: float = 0.0, name: str = "floor"):
         from smahc_env.scenarios import RandomPiecewiseScenario
 
-        if not isinstance(scenario, RandomPiecewiseScenario):
-            raise SmahcInputError("scenario", "the floor needs a 'random' scenario (got "
-                                  f"{getattr(scenario, 'kind', scenario)!r})")
+        if scenario is not None and not isinstance(scenario, RandomPiecewiseScenario):
+            raise SmahcInputError("scenario", "the floor needs a 'random' scenario or None "
+                                  f"(got {getattr(scenario, 'kind', scenario)!r})")
         t_lo, t_hi = (float(tau[0]), float(tau[1]))
         if not (0 < t_lo <= t_hi and math.isfinite(t_hi)):
             raise SmahcInputError("tau", f"must be a range 0 < low <= high (got {tau!r})")
@@ -196,11 +198,14 @@ class FloorController:
         noise = p.sensor_noise
         kwargs.setdefault("noise_T", noise.T if noise is not None else 0.0)
         kwargs.setdefault("tau", tau)
-        return cls(T, lam, scenario=core.scenario, T_max=p.T_max, control_dt=p.control_dt,
+        from smahc_env.scenarios import RandomPiecewiseScenario
+
+        scen = core.scenario if isinstance(core.scenario, RandomPiecewiseScenario) else None
+        return cls(T, lam, scenario=scen, T_max=p.T_max, control_dt=p.control_dt,
                    lambda_ref=base.lambda_ref, **kwargs)
 
     def _scale(self) -> float:
-        return self.lambda_ref if self.scenario.relative else 1.0
+        return self.lambda_ref if (self.scenario is None or self.scenario.relative) else 1.0
 
     def reset(self, seed=None, info=None) -> None:
         self._k = 0
@@ -245,6 +250,10 @@ class FloorController:
         lam = float(info["lambda"]) / self._scale()
         ta = float(info.get("T_amb_measured", info["T_amb"]))
         T = self._estimate(float(info.get("T_measured", info["T"])), ta)
+        if self.scenario is None:  # no rules: any flight may come, full heating
+            self._k += 1
+            self._u_prev = self.T_max
+            return self.T_max
         t = self._k * self.dt
         if self._k > 0:
             self._tracker.update(t, lam)

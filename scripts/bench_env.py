@@ -1,4 +1,5 @@
-"""Benchmark ``smahc/PanelFlutter-v0`` against Gymnasium's CartPole measured in the same run.
+"""Benchmark ``smahc/PanelFlutter-v0`` (or ``--env-id``) against Gymnasium's CartPole measured in
+the same run.
 
 Cases (each the median of ``--repeats`` timed runs after a warm-up that compiles/loads):
 
@@ -28,7 +29,8 @@ step; vector env at 1024 envs >= 3x the single env's env-steps/s; env <= 20 % of
 The machine's load is printed: on a shared 2-core machine absolute numbers vary by 2-3x;
 ratios measured in the same run vary less.
 
-Run: ``python scripts/bench_env.py [--repeats 5] [--envs 1 64 1024] [--mesh 8] [--json]``
+Run: ``python scripts/bench_env.py [--env-id smahc/PanelFlutter-v1] [--repeats 5] [--envs 1 64
+1024] [--mesh 8] [--json]``
 (``--mesh 4`` for a quick run on a 4 x 4 panel). Past runs' figures: ``docs/performance.md``.
 """
 
@@ -54,10 +56,11 @@ def _median_rate(fn, repeats: int) -> tuple[float, list[float]]:
     return statistics.median(rates), rates
 
 
-def bench_single(kwargs: dict, steps: int, repeats: int) -> dict:
+def bench_single(kwargs: dict, steps: int, repeats: int,
+                 env_id: str = "smahc/PanelFlutter-v0") -> dict:
     import gymnasium as gym
 
-    import smahc_env  # noqa: F401
+    from smahc_env import ENV_VERSIONS
     from smahc_env.env import PanelFlutterEnv
     from smahc_env.layout import P_SKIP
 
@@ -109,7 +112,8 @@ def bench_single(kwargs: dict, steps: int, repeats: int) -> dict:
             env._kernel(*env._kernel_args)
         calls.append((time.perf_counter() - t0) / 2000)
     core.pan[0, P_SKIP] = 0.0
-    wrapped = gym.make("smahc/PanelFlutter-v0", **kwargs)
+    wrapped = gym.make(env_id, **{k: v for k, v in kwargs.items()
+                                  if k not in ENV_VERSIONS.get(env_id, {})})
     wrapped.reset(seed=0)
 
     def run_wrapped():
@@ -276,15 +280,20 @@ def main(argv=None) -> int:
                     help="PPO minibatch sizes (64: stable-baselines3's default, the target "
                          "case; 256: the shipped agents' setting)")
     ap.add_argument("--no-ppo", action="store_true")
+    ap.add_argument("--env-id", default="smahc/PanelFlutter-v0",
+                    help="the version benchmarked (its registered keywords; default v0)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
 
-    kwargs: dict = {}
+    from smahc_env import env_version_kwargs
+
+    kwargs: dict = env_version_kwargs(args.env_id)
     if args.mesh != 8:
         kwargs["config_overrides"] = {"mesh.nx": args.mesh, "mesh.ny": args.mesh}
     res: dict = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
-                             "load_before": os.getloadavg()}, "mesh": args.mesh}
-    res["single"] = single = bench_single(kwargs, args.steps, args.repeats)
+                             "load_before": os.getloadavg()}, "mesh": args.mesh,
+           "env_id": args.env_id}
+    res["single"] = single = bench_single(kwargs, args.steps, args.repeats, args.env_id)
     W, K = args.warm, args.window
     # the single env over the vector cases' window, and the vector cases, round-robin: the
     # ratios are medians of per-repeat ratios (the machine's speed drifts by 2x)
@@ -334,9 +343,9 @@ def main(argv=None) -> int:
         print(json.dumps(res, indent=1, default=float))
         return 0
     s = single
-    print(f"load average {res['machine']['load_before']} -> {res['machine']['load_after']}, "
-          f"mesh {args.mesh} x {args.mesh}, {s['n_modes']} modes, {s['substeps']} Newmark "
-          f"steps per {s['control_dt'] * 1e3:g} ms")
+    print(f"{args.env_id}: load average {res['machine']['load_before']} -> "
+          f"{res['machine']['load_after']}, mesh {args.mesh} x {args.mesh}, {s['n_modes']} "
+          f"modes, {s['substeps']} Newmark steps per {s['control_dt'] * 1e3:g} ms")
     print(f"single env (raw)    {s['steps_per_s']:9.0f} steps/s  RTF {s['real_time_factor']:6.1f}"
           f"  ({s['ratio_to_cartpole']:.4f} x CartPole {cp['single_steps_per_s']:.0f}/s)")
     print(f"single env (make)   {s['wrapped_steps_per_s']:9.0f} steps/s  RTF "

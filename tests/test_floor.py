@@ -172,7 +172,8 @@ def test_shield_keeps_random_actions_inside_the_safety_rule(heating_kw, randomiz
 
 def test_robust_boundary_and_bad_input(env):
     """The member-robust boundary is the pointwise least table (against a brute-force
-    minimum on 2001 points, to 1e-12: the crossings are nodes); bad parameters raise naming
+    minimum on 2001 points, to 1e-12: the crossings are nodes); without a random scenario
+    (no rules: every flight admissible) the floor heats fully; bad parameters raise naming
     the field."""
     class T:
         def __init__(self, T, lam):
@@ -187,6 +188,10 @@ def test_robust_boundary_and_bad_input(env):
     with pytest.raises(SmahcInputError) as e:
         robust_boundary([])
     assert e.value.field == "safety"
+    f = FloorController([21.0, 41.0], [500.0, 900.0], scenario=None, T_max=41.0,
+                        control_dt=0.01, tau=(0.5, 0.5), lambda_ref=540.0)
+    f.reset(0, {"lambda": 300.0})
+    assert f.command({"lambda": 300.0, "T": 21.0, "T_amb": 21.0}) == 41.0  # no rules: full
     for kw, field in (({"tau": (0.0, 1.0)}, "tau"), ({"span": 0.0}, "span"),
                       ({"gain": 0.0}, "gain"), ({"T_margin": -1.0}, "T_margin")):
         with pytest.raises(SmahcInputError) as e:
