@@ -137,8 +137,11 @@ def test_bound_is_below_controllers_safe_on_every_episode(kw):
     steepest climb, 4.75 ``lambda_ref``/s, to its top level 1.45) is safe on every episode
     by construction; played in the environment it is never beyond ``lambda_cr`` here, and
     on every episode it heats at least the bound, which is at least the oracle's; so does
-    ``max``. The bound is well above the oracle on these episodes (uncertainty costs)."""
-    env = make_env(kw)
+    ``max``. The bound is well above the oracle on these episodes (uncertainty costs). The
+    bound is computed on the evaluation's environment (v1: under its safety rule)."""
+    from smahc_env import env_version_kwargs
+
+    env = make_env(env_version_kwargs(None, kw))
     try:
         bounds = [causal_bound(*_episode(env, s)) for s in range(6)]
         base = env.unwrapped

@@ -160,8 +160,9 @@ def test_check_env_is_clean_with_panel_randomisation(small):
 
 
 def test_oracle_uses_the_members_table_and_mpc_the_nominal_one(small):
-    """The oracle's problem carries the drawn member's table (it knows the panel); the MPC
-    reads the nominal table (what an agent may know), also when built mid-run."""
+    """The oracle's problem carries the drawn member's table (it knows the panel: its
+    safety rule, and with ``rule=False`` its flutter table); the MPC reads the nominal
+    table (what an agent may know), also when built mid-run."""
     from agents.mpc import mpc_controller
     from agents.oracle import episode_problem
 
@@ -172,7 +173,10 @@ def test_oracle_uses_the_members_table_and_mpc_the_nominal_one(small):
         _, info = env.reset(seed=s)
         m = env.unwrapped.core.family[env.unwrapped.core._member]
         assert m.volume_fraction == info["V_s"]
-        prob = episode_problem(env)
+        prob = episode_problem(env)  # the safety rule of the member (smahc_env.safety)
+        np.testing.assert_array_equal(prob.lcr_grid, env.unwrapped.safety_table.lambda_s)
+        assert np.all(prob.lcr_grid <= env.unwrapped.safety_table.lambda_cr)
+        prob = episode_problem(env, rule=False)  # the member's flutter table itself
         np.testing.assert_array_equal(prob.lcr_grid, m.physics.table.lambda_cr)
         assert np.max(np.abs(prob.lcr_grid - nominal)) > 1.0
         np.testing.assert_array_equal(mpc.lcr_grid, nominal)
