@@ -166,8 +166,10 @@ def test_evaluate_bound_and_bad_input(kw):
     """``evaluate_bound`` on 2 episodes gives the per-episode bounds of ``causal_bound``
     (same seeds); a scenario that is not random gets ``None``, and ``causal_bound`` itself
     a one-line input error."""
+    from smahc_env import env_version_kwargs
+
     r = evaluate_bound(episodes=2, seed=5, env_kwargs=kw)
-    env = make_env(kw)
+    env = make_env(env_version_kwargs(None, kw))  # evaluate_bound's env: v1 by default
     try:
         direct = [causal_bound(*_episode(env, s)).heating_energy for s in (5, 6)]
     finally:
