@@ -379,7 +379,9 @@ def test_cli_evaluate_and_benchmark_contract(tmp_path):
               "--env", env, "--env-id", "smahc/PanelFlutter-v0", "--json")
     assert p0.returncode == 0, p0.stderr
     d0 = json.loads(p0.stdout)
-    assert d0["oracle_heating_energy"] == pytest.approx(d["oracle_heating_energy"])  # same trace
+    # same trace; v1's oracle rides the safety rule, below lambda_cr (smahc_env.safety)
+    assert d0["oracle_heating_energy"] <= d["oracle_heating_energy"] + 1e-9
+    assert d["oracle_heating_energy"] <= 1.05 * d0["oracle_heating_energy"] + 1e-9
     assert d0["max_amplitude_over_h"] < d["max_amplitude_over_h"]  # v0: no excitation
     p = _cli("evaluate", "--controller", "max", "--env-id", "smahc/PanelFlutter-v7", "--json")
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
