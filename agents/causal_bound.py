@@ -41,7 +41,8 @@ holds for a controller safe with probability one). The continuations are looked 
 ``span`` seconds after ``t_k`` (dropping later constraints only lowers the bound).
 
 What it assumes (like the oracle): safety means ``lambda <= lambda_cr(T)`` at the control
-instants with the environment's damped table, the temperature and the lag are known
+instants with the boundary of :func:`agents.oracle.episode_problem` (under v1 the safety
+rule ``lambda_s(T)`` of :mod:`smahc_env.safety`, else the damped flutter table), the temperature and the lag are known
 exactly, and the controller is safe on *every* episode (a controller that accepts some
 flutter, or some time beyond ``lambda_cr``, may heat less). It is not the least causal
 heating (that is a stochastic control problem); it is below it.

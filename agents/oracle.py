@@ -36,8 +36,12 @@ within 0.2 % of the FE one), safety at the control instants (not between them), 
 relies on the slow growth of flutter just past the boundary) may heat less; the
 benchmark table therefore shows every controller's time beyond ``lambda_cr`` beside its
 heating ratio. Riding the boundary exactly is also the edge of stability: under the v1
-excitation the response there is undamped, which the oracle's own row in the benchmark
-shows.
+excitation the response there is undamped (riding it, the oracle reached 0.106 h against
+the score's 0.1 h on one of 200 nominal episodes). Under v1 the boundary is therefore the
+benchmark's safety rule, the excited boundary ``lambda_s(T)`` of :mod:`smahc_env.safety`
+(0.1-0.6 % below ``lambda_cr`` on the default panel: the damping that keeps the excited
+response below the threshold with 99.9 % confidence), read by :func:`episode_problem`;
+``rule=False`` gives the flutter table's ``lambda_cr``.
 
 An independent solution when the upper ends ``T_hi`` never bind (they do not in the
 default scenario, whose top level is below ``lambda_cr(T_max)``): the pointwise least

@@ -41,7 +41,9 @@ the sensors then move with an rms of 1-2e-3 ``h`` (1.3-2.6 micrometres on the 1.
 panel; interval peaks about 3e-3 ``h``), measurable next to the 1e-3 ``h`` sensor noise
 and far below the 0.1 ``h`` flutter-free threshold; the response grows as the margin
 closes (the aerodynamic damping vanishes at the boundary: riding it exactly, the oracle's
-trajectory peaks at 0.094 ``h`` over 100 episodes), which a controller can read.
+trajectory peaks at 0.094 ``h`` over 100 episodes, 0.106 ``h`` over 200), which a
+controller can read. The benchmark's safety rule (:mod:`smahc_env.safety`) is the boundary
+below which this response stays under the score's threshold with a stated confidence.
 
 Sensor noise (:class:`SensorNoise`)
 -----------------------------------
