@@ -42,10 +42,10 @@ holds for a controller safe with probability one). The continuations are looked 
 
 What it assumes (like the oracle): safety means ``lambda <= lambda_cr(T)`` at the control
 instants with the boundary of :func:`agents.oracle.episode_problem` (under v1 the safety
-rule ``lambda_s(T)`` of :mod:`smahc_env.safety`, else the damped flutter table), the temperature and the lag are known
-exactly, and the controller is safe on *every* episode (a controller that accepts some
-flutter, or some time beyond ``lambda_cr``, may heat less). It is not the least causal
-heating (that is a stochastic control problem); it is below it.
+rule ``lambda_s(T)`` of :mod:`smahc_env.safety`, else the damped flutter table), the
+temperature and the lag are known exactly, and the controller is safe on *every* episode
+(a controller that accepts some flutter, or some time beyond ``lambda_cr``, may heat
+less). It is not the least causal heating (that is a stochastic control problem); it is below it.
 """
 
 from __future__ import annotations
