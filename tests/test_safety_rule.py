@@ -94,21 +94,31 @@ def v1_env(heating_kw):
 
 
 def test_excited_boundary_is_below_lambda_cr_and_the_bisection_brackets_the_rule(v1_env):
-    """At every node of the 4 x 4 panel's table: ``lambda_s < lambda_cr``, ``p_e`` at
-    ``lambda_s`` at most ``p = 1e-3`` and above it 0.5 % higher (the rule is where the
-    exceedance probability crosses ``p``: bracketed, not clipped at the bracket's ends)."""
+    """At every node of the rule on the 4 x 4 panel (its 3-node table refined to 1 C, 21
+    nodes, the table's interpolation between): ``lambda_s <= lambda_cr``; where it is below
+    (the bisection's nodes), ``p_e`` at ``lambda_s`` at most ``p = 1e-3`` and 0.5 % higher
+    above it (bracketed, not clipped at the bracket's ends); where it is capped, ``p_e`` at
+    ``lambda_cr`` itself at most ``p``; both kinds occur."""
     st = v1_env.unwrapped.safety_table
     core = v1_env.unwrapped.core
     ph = core.physics
-    assert st.converged and st.rule == SafetyRule()
+    assert st.converged and st.rule == SafetyRule() and st.T.size == 21
+    np.testing.assert_allclose(st.lambda_cr, np.interp(st.T, ph.table.T, ph.table.lambda_cr))
     dtau = ph.rom.omega0 * v1_env.unwrapped.params.control_dt
     Te = ph.rom.omega0 * st.exposure
-    assert np.all(st.lambda_s < st.lambda_cr) and np.all(st.lambda_s > 0.8 * st.lambda_cr)
-    for dT, ls in zip(ph.table.dT, st.lambda_s, strict=True):
+    assert np.all(st.lambda_s <= st.lambda_cr) and np.all(st.lambda_s > 0.8 * st.lambda_cr)
+    kinds = set()
+    for T, ls, lcr in zip(st.T, st.lambda_s, st.lambda_cr, strict=True):
+        dT = T - ph.table.T_ref
         s, sv = stationary_response(ph, dT, ls, core.spec.S, core._exc_L, dtau)
         assert exceedance_probability(s, sv, 0.1, Te) <= 1e-3
-        s, sv = stationary_response(ph, dT, 1.005 * ls, core.spec.S, core._exc_L, dtau)
-        assert exceedance_probability(s, sv, 0.1, Te) > 1e-3
+        if ls < lcr:
+            kinds.add("bisected")
+            s, sv = stationary_response(ph, dT, 1.005 * ls, core.spec.S, core._exc_L, dtau)
+            assert exceedance_probability(s, sv, 0.1, Te) > 1e-3
+        else:
+            kinds.add("capped")
+    assert kinds == {"bisected", "capped"}
 
 
 def test_excited_response_on_the_rule_matches_the_time_integration(heating_kw):
