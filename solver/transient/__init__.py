@@ -1,0 +1,24 @@
+"""Full-order time integration of the FE equations of motion (issue 32).
+
+The reference for the reduced-order model in the nonlinear range: the FE model of
+:mod:`solver.model` (von Karman / Marguerre internal force and consistent tangent,
+thermal and SMA recovery loads, the boundary conditions) with first-order piston theory,
+integrated in time without modal reduction.
+
+Modules
+-------
+``solver.transient.newmark``
+    :class:`~solver.transient.newmark.FullOrderIntegrator`: HHT-alpha / Newmark average
+    acceleration, Newton at every step with the consistent tangent, a reused (modified
+    Newton) sparse factorisation, per-step residual and energy diagnostics.
+``solver.transient.simulate``
+    :func:`~solver.transient.simulate.simulate_full` (the contract of
+    :func:`solver.rom.simulate.simulate`: status, regime, growth rate, LCO amplitude,
+    notes) and :func:`~solver.transient.simulate.full_order_onset` (the time-domain
+    flutter onset by bisection on the growth of a small perturbation).
+``solver.transient.compare``
+    The ROM's nonlinear certificate: ROM against full order on limit cycles,
+    snap-through and heated shells.
+
+Nothing is imported here (the package ``__init__`` files import nothing heavy).
+"""
