@@ -25,8 +25,9 @@ for a linear system the trapezoidal rule of the first-order system (its stabilit
 boundary is the linear system's exactly, for any step). ``alpha < 0`` damps the
 unresolved high modes: the spectral radius at ``omega dt -> inf`` is
 ``(1 + alpha) / (1 - alpha)``; :func:`algorithmic_damping` gives the damping ratio and
-period error at any ``omega dt`` (e.g. ``alpha = -0.05`` at 40 steps a period: damping
-ratio ~ 0.8 %, measured by that function).
+period error at any ``omega dt``: ``alpha = -0.1`` damps a mode resolved by 40 steps a
+period by a ratio of 4e-5, by 10 steps 2.1e-3, by 4 steps 1.7e-2, and the unresolved
+ones by up to 0.18 a step (spectral radius 0.818).
 
 Energy
 ------
@@ -556,11 +557,12 @@ class FullOrderIntegrator:
         W_prev = W.copy()
         fa = self.lam * (Aa @ W[:nb]) if self.lam != 0.0 else np.zeros(nb)
         for step in range(n_steps):
-            # predictor: a_{n+1} = a_n for the bending DOFs; linear extrapolation of W_m
-            Wk = W.copy()
-            Wk[:nb] += dt * V + 0.5 * dt * dt * A
-            Wk[nb:] += W[nb:] - W_prev[nb:]
+            # predictor: a_{n+1} = a_n (bending DOFs; an extrapolation from a_{n-1} saved
+            # no iterations at w ~ h), W_m linearly from the last two states
             base = W[:nb] + dt * V + dt * dt * (0.5 - be) * A  # a = (W_b - base) / (beta dt^2)
+            Wk = W.copy()
+            Wk[:nb] = base + be * dt * dt * A
+            Wk[nb:] += W[nb:] - W_prev[nb:]
             r_prev = last_corr = np.inf
             converged = False
             r = ref = np.nan
