@@ -1,9 +1,10 @@
 """Reduced-order-model commands: ``smahc simulate``, ``validate``, ``rom``, ``lco``.
 
 ``smahc simulate CONFIG --dT X --lam L [--t-end S] [--dt S] [--modes N] [--plot FILE.png] [--json]``
+    (``--order full``: the full FE model, :mod:`smahc_env.commands.full_order`)
     ``{"wmax_over_h", "growth_rate", "lco_amplitude_over_h", "regime", ...}``
     (regime: stable | flutter_lco | buckled_static | chaotic | diverged).
-``smahc validate CONFIG --dT X [--modes N] [--json]``
+``smahc validate CONFIG --dT X [--modes N] [--order rom|full] [--json]``
     Three numbers, each with the pair that drives it: the FE damped boundary
     (``fe``), the certified ROM's own linear boundary over its whole basis (``rom``)
     and the time-domain onset of the Newmark kernels (``time``: bisection on the growth
@@ -67,6 +68,10 @@ def _simulate(args) -> dict:
     from solver.rom.simulate import simulate
 
     cfg = config_from_args(args)
+    if args.order == "full":  # issue 32: the full FE model integrated in time
+        from smahc_env.commands.full_order import simulate_command
+
+        return simulate_command(args, cfg)
     rom = load_rom(cfg, args.modes, args.dT)
     r = simulate(rom, args.dT, args.lam, t_end=args.t_end, dt=args.dt,
                  perturbation=args.perturbation)
@@ -158,6 +163,15 @@ def _validate(args) -> dict:
     return out
 
 
+def _validate_order(args) -> dict:
+    out = _validate(args)
+    if args.order == "full":  # issue 32: the full-order onset beside the FE and ROM ones
+        from smahc_env.commands.full_order import add_full_onset
+
+        add_full_onset(args, config_from_args(args), out)
+    return out
+
+
 def _f(x):
     return float(x) if x is not None and np.isfinite(x) else None
 
@@ -222,9 +236,12 @@ def _common(p, *, t_end=1.0):
 
 
 def register(subparsers) -> None:
+    from smahc_env.commands.full_order import add_order_argument
+
     p = add_command(subparsers, "simulate", func=_simulate, kernels=True,
                     help="time integration of the reduced-order model at (dT, lambda)")
     _common(p)
+    add_order_argument(p)
     p.add_argument("--lam", type=finite_float, required=True, help="dynamic pressure lambda")
     p.add_argument("--perturbation", type=positive_float, default=1e-2,
                    help="initial perturbation about the static state (~w/h)")
@@ -234,9 +251,10 @@ def register(subparsers) -> None:
     p.add_argument("--rrd", default=None, type=rrd_file_arg,
                    help="write a rerun recording (.rrd)")
 
-    p = add_command(subparsers, "validate", func=_validate, kernels=True,
+    p = add_command(subparsers, "validate", func=_validate_order, kernels=True,
                     help="FE boundary, the ROM's linear boundary and the time-domain onset")
     _common(p)
+    add_order_argument(p)
     p.add_argument("--rtol", type=positive_float, default=2e-4,
                    help="relative bisection tolerance of the time-domain onset")
     p.add_argument("--tau-end", dest="tau_end", type=positive_float, default=150.0,
