@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 from collections.abc import Sequence
 
@@ -56,6 +57,7 @@ __all__ = ["COMMAND_MODULES", "build_parser", "main"]
 #: Command modules, each with ``register(subparsers)``. Add one line per module.
 COMMAND_MODULES: tuple[str, ...] = ("smahc_env.commands.info", "smahc_env.commands.fe",
                                        "smahc_env.commands.flutter",
+                                       "smahc_env.commands.sma",
                                        "smahc_env.commands.rom", "smahc_env.commands.reproduce",
                                        "smahc_env.commands.sweep",
                                        "smahc_env.commands.agents",
@@ -98,6 +100,9 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{self.prog}: error: {message}")
 
 
+_NEGATIVE_VALUE = re.compile(r"^-\.?\d")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``smahc`` parser with every module of :data:`COMMAND_MODULES` registered."""
     parser = _Parser(
@@ -109,6 +114,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for modname in COMMAND_MODULES:
         importlib.import_module(modname).register(sub)
+    for p in (parser, *set(sub.choices.values())):
+        # a value that starts with "-" and a digit is a value, not an option: argparse's
+        # own test takes only "-5" and "-0.5", so "--dT -10,0,10" or "--dT -10:30:10" would
+        # end in "expected one argument" (no smahc option starts with "-" and a digit)
+        p._negative_number_matcher = _NEGATIVE_VALUE
     for p in set(sub.choices.values()):
         if "--json" not in p._option_string_actions:
             p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -126,6 +136,19 @@ def _add_limit_options(p: argparse.ArgumentParser) -> None:
         p.add_argument("--max-steps", dest="max_steps", type=int_at_least(1), default=MAX_STEPS,
                        help=f"largest number of time steps t_end / dt accepted "
                        f"(default {MAX_STEPS})")
+
+
+def _add_notes(prog: str, result, notes: list[str]) -> None:
+    """Domain-of-validity warnings (:class:`solver.limits.DomainWarning`): one
+    ``warning:`` line each on stderr, and in the result's ``notes`` list."""
+    for n in notes:
+        print(_one_line(f"{prog}: warning: {n}"), file=sys.stderr)
+    if notes and isinstance(result, dict):
+        have = result.get("notes")
+        if have is None:
+            result["notes"] = list(notes)
+        elif isinstance(have, list):
+            have.extend(n for n in notes if n not in have)
 
 
 def _one_line(msg: str) -> str:
@@ -158,8 +181,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         from smahc_env.commands import preflight
 
         preflight(args)
-        with _blas_threads(), _kernel_notice(prog, getattr(args, "kernels", False)):
+        from solver.limits import domain_notes
+
+        with _blas_threads(), _kernel_notice(prog, getattr(args, "kernels", False)), \
+                domain_notes() as notes:
             result = args.func(args)
+        _add_notes(prog, result, notes)
     except (ConfigError, SmahcInputError) as exc:
         print(_one_line(f"{prog}: error: {exc}"), file=sys.stderr)
         return 2

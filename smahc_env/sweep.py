@@ -25,9 +25,12 @@ Journal and resume
 ------------------
 Each finished task is written at once, atomically, to ``FILE.parts/<key>.json`` with
 ``key = sha256(config_hash + task definition)`` (the definition: the parameter values, the
-``dT`` list, the flutter options and :data:`SWEEP_FORMAT`). A rerun loads every part whose
-key and definition match and computes only the missing tasks; the result records both
-counts (``computed_tasks``, ``resumed_tasks``). The final ``FILE`` is written atomically
+``dT`` list, the flutter options and :data:`SWEEP_FORMAT`). Each part carries the sha256
+of its own canonical JSON (:func:`part_checksum`). A rerun loads every part whose checksum,
+key, definition and result types check, and computes only the missing tasks; a part that
+fails any check (a digit changed, truncated, wrong types) is recomputed, with one line in
+the log and on stderr. The result records both counts (``computed_tasks``,
+``resumed_tasks``). The final ``FILE`` is written atomically
 at the end: netCDF (``.nc``, engine ``h5netcdf``, needs ``h5py``) or a tidy CSV (``.csv``).
 
 Results
@@ -77,13 +80,14 @@ __all__ = [
     "run_task",
     "run_sweep",
     "parts_dir",
+    "part_checksum",
     "write_result",
     "read_result",
     "check_output_path",
 ]
 
 #: Version of the task definition and part-file layout (enters every task key).
-SWEEP_FORMAT = 2
+SWEEP_FORMAT = 3
 #: Numeric result variables (each with dims ``(*parameters, "dT")``).
 VARIABLES = ("lambda_cr", "lambda_cr_damped", "lambda_div", "omega_cr", "wmax_over_h",
              "lambda_static_limit", "lambda_fold")
@@ -471,15 +475,80 @@ def parts_dir(out: str | Path) -> Path:
     return out.with_name(out.name + ".parts")
 
 
-def _write_part(parts: Path, task: SweepTask, result: dict) -> Path:
-    from solver.io import dumps_json, write_atomic
+def part_checksum(doc: Mapping) -> str:
+    """sha256 (hex) of a journal part's canonical JSON (sorted keys, no spaces), without
+    its ``checksum`` field."""
+    body = {k: v for k, v in doc.items() if k != "checksum"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
-    doc = {"format": SWEEP_FORMAT, "key": task.key, "task": task.definition(),
-           "result": result}
+
+def _write_part(parts: Path, task: SweepTask, result: dict) -> Path:
+    from solver.io import dumps_json, to_jsonable, write_atomic
+
+    doc = to_jsonable({"format": SWEEP_FORMAT, "key": task.key, "task": task.definition(),
+                       "result": result})
+    doc["checksum"] = part_checksum(doc)
     return write_atomic(parts / f"{task.key}.json", dumps_json(doc) + "\n")
 
 
+def _is_num(v) -> bool:
+    return v is None or (isinstance(v, int | float) and not isinstance(v, bool)
+                         and math.isfinite(v))
+
+
+def _result_problem(res: Any, n: int) -> str | None:
+    """Why a part's ``result`` is not what :func:`run_task` returns for ``n`` temperatures
+    (None if it is): the types and lengths of every field the sweep reads."""
+    if not isinstance(res, dict):
+        return "result is not an object"
+    for v in VARIABLES:
+        col = res.get(v)
+        if not isinstance(col, list) or len(col) != n:
+            return f"{v}: not a list of {n} values"
+        if not all(_is_num(x) for x in col):
+            return f"{v}: a value is not a finite number or null"
+    st = res.get("status")
+    if not isinstance(st, list) or len(st) != n or not all(isinstance(x, str) for x in st):
+        return f"status: not a list of {n} strings"
+    iv = res.get("intervals")
+    if iv is not None and (not isinstance(iv, list) or len(iv) != n
+                           or not all(isinstance(x, list) and all(isinstance(d, dict) for d in x)
+                                      for x in iv)):
+        return f"intervals: not a list of {n} lists of objects"
+    pair = res.get("pair")
+    if pair is not None and (not isinstance(pair, list) or len(pair) != n):
+        return f"pair: not a list of {n} entries"
+    if not isinstance(res.get("log", []), list):
+        return "log: not a list"
+    return None
+
+
+def _part_problem(doc: Any, key: str, task: SweepTask, n: int) -> str | None:
+    """Why a parsed part cannot be resumed (None if it can): layout, checksum, key, task
+    definition, result types."""
+    if not isinstance(doc, dict):
+        return "not a JSON object"
+    if doc.get("format") != SWEEP_FORMAT:
+        return f"format {doc.get('format')!r} is not {SWEEP_FORMAT}"
+    if doc.get("key") != key:
+        return "key does not match the file name"
+    want = json.dumps(json.loads(json.dumps(task.definition())), sort_keys=True)
+    if json.dumps(doc.get("task"), sort_keys=True) != want:
+        return "it does not match its task definition"
+    if not isinstance(doc.get("checksum"), str):
+        return "no checksum"
+    try:
+        if doc["checksum"] != part_checksum(doc):
+            return "checksum mismatch (corrupt or edited)"
+    except (TypeError, ValueError) as exc:
+        return f"not canonical JSON ({exc})"
+    return _result_problem(doc.get("result"), n)
+
+
 def _load_parts(parts: Path, plan: SweepPlan, log: list[str]) -> dict[str, dict]:
+    """The resumable parts of ``parts`` by task key; every part of this plan that is
+    refused adds one line to `log` (its task is then recomputed)."""
     found: dict[str, dict] = {}
     if not parts.is_dir():
         return found
@@ -492,19 +561,13 @@ def _load_parts(parts: Path, plan: SweepPlan, log: list[str]) -> dict[str, dict]
         if task is None:
             continue  # another sweep's part (different parameters or options)
         try:
-            doc = json.loads(f.read_text())
-        except (OSError, ValueError) as exc:
-            log.append(f"ignored unreadable part {f.name}: {exc}")
+            doc = json.loads(f.read_bytes().decode("utf-8"))
+        except (OSError, ValueError, RecursionError) as exc:
+            log.append(f"recomputing task {key[:12]}: part {f.name} is unreadable ({exc})")
             continue
-        ok = (isinstance(doc, dict) and doc.get("format") == SWEEP_FORMAT
-              and doc.get("key") == key
-              and json.dumps(doc.get("task"), sort_keys=True)
-              == json.dumps(json.loads(json.dumps(task.definition())), sort_keys=True)
-              and isinstance(doc.get("result"), dict)
-              and all(len(doc["result"].get(v) or []) == len(plan.dT)
-                      for v in (*VARIABLES, "status")))
-        if not ok:
-            log.append(f"ignored part {f.name}: it does not match its task definition")
+        why = _part_problem(doc, key, task, len(plan.dT))
+        if why is not None:
+            log.append(f"recomputing task {key[:12]}: part {f.name} refused ({why})")
             continue
         found[key] = doc["result"]
     return found
@@ -520,14 +583,22 @@ def _execute_serial(todo, on_done):
 
 def _execute_dask(todo, on_done, scheduler: str, workers: int, log: list[str]):
     import logging
+    import multiprocessing as mp
 
     from distributed import Client, LocalCluster, as_completed
 
-    cluster = None
+    cluster = client = None
+    keep = frozenset(p.pid for p in mp.active_children())  # not the cluster's to stop
     if scheduler == "local":
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
-        client = Client(cluster)
+        try:
+            cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+            _spawn_workers(cluster, workers)
+            client = Client(cluster)
+            client.wait_for_workers(workers, timeout=120)
+        except BaseException:  # Ctrl-C while the cluster starts
+            _stop_dask(client, cluster, [], local=True, keep=keep)
+            raise
         log.append(f"LocalCluster: {workers} worker processes x 1 thread "
                    f"({cluster.scheduler_address})")
     else:
@@ -546,6 +617,7 @@ def _execute_dask(todo, on_done, scheduler: str, workers: int, log: list[str]):
                                       "(waited 60 s)") from None
             n = len(client.scheduler_info().get("workers", {}))
         log.append(f"scheduler {scheduler}: {n} worker(s)")
+    futures: list = []
     try:
         by_key = {task.key: task for task in todo}
         futures = [client.submit(run_task, task, key=f"smahc-sweep-{task.key}", pure=False)
@@ -553,10 +625,78 @@ def _execute_dask(todo, on_done, scheduler: str, workers: int, log: list[str]):
         for fut in as_completed(futures):
             res = fut.result()
             on_done(by_key[res["key"]], res)
-    finally:
-        client.close()
+    except BaseException:  # Ctrl-C (or a failed task): stop now, not after the running tasks
+        _stop_dask(client, cluster, futures, local=scheduler == "local", keep=keep)
+        raise
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def _spawn_workers(cluster, n: int, timeout: float = 30.0) -> None:
+    """Start the LocalCluster's ``n`` worker processes ignoring SIGINT (Ctrl-C is this
+    process's to handle, :mod:`smahc_env.processes`): the block lasts until the processes
+    exist, not until they are ready."""
+    import multiprocessing as mp
+
+    from smahc_env.processes import children_ignore_sigint
+
+    before = len(mp.active_children())
+    with children_ignore_sigint():
+        cluster.scale(n)
+        deadline = time.monotonic() + timeout
+        while len(mp.active_children()) < before + n and time.monotonic() < deadline:
+            time.sleep(0.01)
+
+
+def _stop_dask(client, cluster, futures, *, local: bool, keep: frozenset = frozenset()
+               ) -> None:
+    """Stop a sweep at once: its futures cancelled and the client closed; for a
+    LocalCluster, its nannies told not to restart their workers, the worker processes
+    (the children of this process not in ``keep``, the pids of those it had before the
+    cluster; they compute :func:`run_task`, which writes nothing) killed, and the cluster
+    closed. Finished tasks are already journaled (atomically, by this
+    process): nothing is left half-written. A remote cluster's workers finish the task
+    they run (dask cannot interrupt it) and take no other. The loggers of dask, tornado
+    and asyncio are silenced: the shutdown's expected errors would print tracebacks."""
+    import logging
+    import multiprocessing as mp
+
+    for name in [*logging.root.manager.loggerDict, "distributed", "tornado", "asyncio"]:
+        if name.split(".")[0] in ("distributed", "tornado", "asyncio"):
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    if client is not None:
+        for step in (lambda: client.cancel(futures, force=True),
+                     lambda: client.close(timeout=1)):
+            try:
+                step()
+            except Exception:  # already closing: the cluster goes anyway
+                pass
+    if not local:
+        return
+    from distributed.core import Status
+
+    def ours():  # the cluster's worker processes: every child started since `keep`
+        return [p for p in mp.active_children() if p.pid not in keep]
+
+    try:  # a nanny restarts a worker that dies unless it is closing (distributed.nanny)
+        for nanny in (getattr(cluster, "workers", None) or {}).values():
+            if getattr(nanny, "status", None) not in (Status.closing, Status.closed):
+                nanny.status = Status.closing_gracefully
+    except Exception:  # another distributed: the second kill below still ends them
+        pass
+    for p in ours():
+        p.kill()
+    try:
         if cluster is not None:
-            cluster.close()
+            cluster.close(timeout=1)
+    except Exception:  # a cluster interrupted while it started: it may not close cleanly
+        pass
+    for p in ours():  # a worker restarted meanwhile
+        p.kill()
+        p.join(1.0)
+    if cluster is not None and getattr(cluster, "status", None) != Status.closed:
+        cluster.shutdown_on_close = False  # its workers are gone: no 10 s close at exit
 
 
 def run_sweep(plan: SweepPlan, out: str | Path | None = None, *, scheduler: str = "local",
@@ -600,6 +740,8 @@ def run_sweep(plan: SweepPlan, out: str | Path | None = None, *, scheduler: str 
     done: dict[str, dict] = {}
     if parts is not None and resume:
         done = _load_parts(parts, plan, log)
+        for line in log:  # refused parts: one line each, also on stderr
+            print(f"sweep: {line}", file=sys.stderr)
     resumed = len(done)
     todo = [t for t in plan.tasks if t.key not in done]
     if resumed:
@@ -688,20 +830,20 @@ def write_result(result: SweepResult, out: str | Path) -> Path:
         return write_atomic(p, buf.getvalue())
     import tempfile
 
+    from solver.io import install_file, write_target
+
     ds = result.to_dataset()
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
+    target = write_target(p)  # a symlink's target, or a device / FIFO written through
+    tmpdir = target.path.parent if target.atomic else None
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.path.name}.", suffix=".tmp", dir=tmpdir)
     os.close(fd)
     try:
         ds.to_netcdf(tmp, engine="h5netcdf")
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, p)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-    return p
+    return install_file(tmp, p)
 
 
 def read_result(path: str | Path):

@@ -24,7 +24,8 @@ Both boundaries are bracketed on a grid of ``lambda`` and bisected to ``tol``; e
 criterion is an *instability below the FE boundary*, reported with its pair (indices in
 the ``Re kbar`` order, 0-based), ``lambda`` range and ``kbar``. Such an interval is
 *spurious* when the full FE eigenproblem at its mid-point (at the FE static state there)
-has no eigenvalue within ``1e-2 |kbar|`` of the ROM's that satisfies the criterion.
+has no eigenvalue within ``1e-2 |kbar|`` of the ROM's at that same mid-point (its most
+unstable one) that satisfies the criterion.
 
 Certificate
 -----------
@@ -132,14 +133,46 @@ def _pair_of(k: np.ndarray, j: int) -> tuple[int, int]:
     return (j, j)
 
 
-class _StaticTrack:
-    """ROM static states along ``lambda`` at one ``dT`` (continuation, memoised)."""
+def _fe_start(rom, model, dT: float):
+    """The FE static state at ``(dT, 0)`` projected on the ROM's basis (``M_b``-orthogonal
+    least squares, ``q`` in units of ``h``), or None when the FE state did not converge."""
+    from solver.flutter.aerostatic import initial_static_state
 
-    def __init__(self, rom, dT: float):
-        from solver.rom.static import rom_static_state_at
+    W, _ = initial_static_state(model, float(dT), [])
+    if W is None:
+        return None
+    Phi = rom.basis
+    rhs = Phi.T @ (model.M_b @ np.asarray(W[: model.n_b], dtype=float))
+    return np.linalg.solve(rom.Mq * rom.m_ref, rhs)
+
+
+class _StaticTrack:
+    """ROM static states along ``lambda`` at one ``dT`` (continuation, memoised).
+
+    The state at ``lambda = 0`` is continued from the unloaded panel
+    (:func:`solver.rom.static.rom_static_state_at`) when ``0`` lies in ``rom.dT_grid``.
+    A ROM built at the certified temperatures only (the enrichment's trial ROM) cannot
+    walk there; given the FE ``model``, Newton then starts from the FE static state at
+    ``(dT, 0)`` projected on the basis, so that the ROM's state lies on the FE branch
+    the certificate compares with. Along ``lambda`` a state that leaves the branch (a
+    jump to a remote branch past a fold) is refused (:meth:`_jumped`): the branch ends.
+    """
+
+    STEP = 10.0  # largest continuation step in lambda
+    MIN_STEP = 0.01  # halved steps end the branch below this
+    JUMP_TOL = 0.05  # in h
+
+    def __init__(self, rom, dT: float, model=None):
+        from solver.rom.static import rom_static_state, rom_static_state_at
 
         self.rom, self.dT = rom, float(dT)
-        st, _ = rom_static_state_at(rom, self.dT, 0.0)
+        st = None
+        if model is not None and not rom.dT_grid[0] <= 0.0 <= rom.dT_grid[-1]:
+            q0 = _fe_start(rom, model, self.dT)
+            if q0 is not None and np.all(np.isfinite(q0)):
+                st = rom_static_state(rom, self.dT, 0.0, q0)
+        if st is None or not st.converged:
+            st, _ = rom_static_state_at(rom, self.dT, 0.0)
         self.ok = bool(st.converged)
         self.pts = [(0.0, np.array(st.q))] if self.ok else []
         # a state with Aq q + pq = 0 balances every lambda (flat panel, unloaded by the
@@ -148,25 +181,71 @@ class _StaticTrack:
         self.eigs_memo: dict = {}
 
     def at(self, lam: float):
-        from solver.rom.static import rom_static_path
+        """The ROM static state at ``lam`` on the branch (None past its end)."""
+        from solver.rom.static import rom_static_state
 
         if not self.pts:
             return None
         if self.fixed:
             return self.pts[0][1]
+        lam = float(lam)
         lams = np.array([p[0] for p in self.pts])
         i = int(np.argmin(np.abs(lams - lam)))
-        l0, q0 = self.pts[i]
-        if l0 == lam:
-            return q0
-        n = max(1, int(np.ceil(abs(lam - l0) / 25.0)))
-        path = rom_static_path(self.rom, np.linspace(l0, lam, n + 1), "lam", dT=self.dT,
-                               q0=q0, seed=False)
-        st = path.states[-1]
-        if not st.converged:
-            return None
-        self.pts.append((float(lam), np.array(st.q)))
-        return self.pts[-1][1]
+        l_cur, q_cur = self.pts[i]
+        if l_cur == lam:
+            return q_cur
+        sgn = 1.0 if lam > l_cur else -1.0
+        step = min(self.STEP, abs(lam - l_cur))
+        while sgn * (lam - l_cur) > 1e-12:
+            step = min(step, abs(lam - l_cur))
+            l_new = lam if step >= abs(lam - l_cur) - 1e-12 else l_cur + sgn * step
+            pred = self._predict(l_new, l_cur, q_cur)
+            st = rom_static_state(self.rom, self.dT, l_new, pred)
+            if st.converged and not self._jumped(q_cur, pred, st.q):
+                self.pts.append((l_new, np.array(st.q)))
+                l_cur, q_cur = l_new, self.pts[-1][1]
+                step = min(self.STEP, 2 * step)
+                continue
+            step *= 0.5
+            if step < self.MIN_STEP:
+                return None
+        return q_cur
+
+    def _predict(self, lam, l1, q1):
+        """Secant prediction from the two points of the branch nearest ``l1``."""
+        others = [p for p in self.pts if p[0] != l1]
+        if not others:
+            return q1
+        l2, q2 = min(others, key=lambda p: abs(p[0] - l1))
+        if abs(lam - l1) > 2.0 * abs(l1 - l2):
+            return q1
+        return q1 + (q1 - q2) * (lam - l1) / (l1 - l2)
+
+    def _jumped(self, q_from, pred, q) -> bool:
+        """Whether ``q`` left the branch: farther from the secant prediction ``pred`` than
+        ``JUMP_TOL h + 0.5 |pred - q_from|`` (largest nodal ``w``), the FE tracker's rule
+        (:class:`solver.flutter.aerostatic._StaticTracker`): past a fold Newton can land
+        on a remote branch."""
+        w = self.rom.deflection_over_h
+        inc = np.max(np.abs(w(pred) - w(q_from)))
+        return bool(np.max(np.abs(w(q) - w(pred))) > self.JUMP_TOL + 0.5 * inc)
+
+
+def _is_fold(rom, dT: float, track, lo: float) -> bool:
+    """Whether the ROM branch that ends just past ``lo`` ends at a limit point.
+
+    At a fold ``R(q, lambda) = 0`` has a singular tangent: a real eigenvalue ``kbar`` of
+    ``Mq^-1 (J(q_s) + lambda Aq)`` reaches 0, like ``sqrt(lambda_fold - lambda)``. The
+    branch is taken to end at one when the smallest ``|kbar|`` at ``lo`` is below a tenth
+    of the smallest at ``lambda = 0`` (within the bisection's ``tol`` of the fold it is
+    ``O(sqrt(tol / lambda))`` of it); a branch lost for another reason keeps its scale.
+    """
+    q, q0 = track.at(lo), track.at(0.0)
+    if q is None or q0 is None:
+        return False
+    k = rom_linear_eigs(rom, dT, lo, q)
+    k0 = rom_linear_eigs(rom, dT, 0.0, q0)
+    return bool(np.min(np.abs(k)) <= 0.1 * max(float(np.min(np.abs(k0))), 1e-300))
 
 
 @dataclass(frozen=True)
@@ -189,7 +268,9 @@ class RomBoundary:
     intervals : tuple of dict
         Every grid interval where the criterion holds: ``{lam_lo, lam_hi, pair, kbar}``.
     status : str
-        ``flutter``, ``stable`` (none up to ``lam_max``) or ``static_not_converged``.
+        ``flutter``, ``stable`` (none up to ``lam_max``), ``fold`` (the static branch
+        ends at a limit point before any instability: ``lambda_cr`` is the fold,
+        bracketed to ``tol`` on the existence of the state) or ``static_not_converged``.
     converged : bool
     """
 
@@ -260,6 +341,39 @@ def rom_linear_boundary(rom, dT: float, criterion: str = "damped", *, lam_max: f
     for lam in grid:
         e = evaluate(float(lam))
         if e is None:
+            if first is None and prev_lam is not None:
+                # the static branch ends in (last_ok, lam): a fold (limit point) unless
+                # the state was lost for another reason; bisect on its existence
+                lo, hi = last_ok, float(lam)
+                while hi - lo > tol:
+                    mid = 0.5 * (lo + hi)
+                    if track.at(mid) is None:
+                        hi = mid
+                    else:
+                        lo = mid
+                if _is_fold(rom, dT, track, lo):
+                    e_lo = evaluate(lo)
+                    if e_lo is not None and e_lo[0] and lo > last_ok:
+                        # the criterion holds between the last grid point and the fold:
+                        # an instability opens first (bisected like any other)
+                        a, b, p_b, k_b = last_ok, lo, e_lo[1], e_lo[2]
+                        while b - a > tol:
+                            mid = 0.5 * (a + b)
+                            em = evaluate(mid)
+                            if em is None or em[0]:
+                                if em is not None:
+                                    b, p_b, k_b = mid, em[1], em[2]
+                                else:
+                                    b = mid
+                            else:
+                                a = mid
+                        intervals.append({"lam_lo": a, "lam_hi": lo, "pair": list(p_b),
+                                          "kbar": [k_b.real, k_b.imag]})
+                        return RomBoundary(criterion, float(dT), 0.5 * (a + b), (a, b),
+                                           tuple(p_b), k_b, tuple(intervals),
+                                           "static_not_converged", True)
+                    return RomBoundary(criterion, float(dT), 0.5 * (lo + hi), (lo, hi), None,
+                                       None, tuple(intervals), "fold", True)
             return RomBoundary(criterion, float(dT), nan if first is None else first[0],
                                (last_ok, float(lam)) if first is None else first[1],
                                None if first is None else first[2],
@@ -385,6 +499,17 @@ def _fe_has(model, dT, lam, kbar, criterion, g2) -> bool:
     return bool(np.any(close & (m > 0)))
 
 
+def _rom_kbar_at(rom, track, dT, lam, criterion) -> complex | None:
+    """The ROM eigenvalue (``Im >= 0``) with the largest ``criterion`` margin at ``lam``
+    (what the FE problem at the same ``lam`` must have); None without a static state."""
+    q = track.at(lam)
+    if q is None:
+        return None
+    k = rom_linear_eigs(rom, dT, lam, q)
+    j = int(np.argmax(_margins(k, lam * rom.mu_over_M)[criterion]))
+    return complex(k[j].real, abs(k[j].imag))
+
+
 def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
             fe_results=None, lam_max: float = 3000.0, lam_step: float = 10.0,
             tol: float = 0.05) -> Certificate:
@@ -419,13 +544,16 @@ def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
         if fe is None:
             fe = fe_boundary(model, dT)
             fe_results[dT] = fe
-        track = _StaticTrack(rom, dT)
+        track = _StaticTrack(rom, dT, model)
         fe_top = [x for x in (fe.lambda_cr_damped, fe.lambda_cr) if np.isfinite(x)]
         # the sweep reaches 25 % past the FE boundary (the instabilities that matter
         # lie below it), the whole lam_max when the FE has none
         top = min(lam_max, 1.25 * max(fe_top)) if fe_top else lam_max
-        rb = {c: rom_linear_boundary(rom, dT, c, lam_max=top, lam_step=lam_step, tol=tol,
-                                     _track=track) for c in CRITERIA}
+        # a boundary within a few grid steps of 0 (a heated thin panel): a finer grid
+        step = min(lam_step, max(top, 1e-6) / 20.0)
+        rb = {c: rom_linear_boundary(rom, dT, c, lam_max=max(top, 2 * step), lam_step=step,
+                                     tol=min(tol, 0.5 * step), _track=track)
+              for c in CRITERIA}
         fe_lam = {"damped": _num(fe.lambda_cr_damped), "coalescence": _num(fe.lambda_cr)}
         below = []
         for c in CRITERIA:
@@ -436,17 +564,23 @@ def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
                 lo = iv["lam_lo"]
                 hi = iv["lam_hi"] if ref is None else min(iv["lam_hi"], ref)
                 mid = 0.5 * (lo + hi)
-                kk = complex(*iv["kbar"])
+                kk = _rom_kbar_at(rom, track, dT, mid, c)
+                kk = complex(*iv["kbar"]) if kk is None else kk
                 spurious = not _fe_has(model, dT, mid, kk, c, mid * rom.mu_over_M)
                 below.append({"criterion": c, "lam_lo": lo, "lam_hi": iv["lam_hi"],
                               "pair": iv["pair"], "kbar": iv["kbar"], "spurious": spurious})
         rel_d = _rel(rb["damped"].lambda_cr, fe_lam["damped"])
         rel_c = _rel(rb["coalescence"].lambda_cr, fe_lam["coalescence"])
+        if fe.status == "unstable_at_zero":
+            # both unstable from lambda = 0 on: the boundaries agree at 0 (no ratio exists)
+            rel_d = 0.0 if rb["damped"].lambda_cr <= tol else rel_d
+            rel_c = 0.0 if rb["coalescence"].lambda_cr <= tol else rel_c
         reasons = []
         if fe_lam["damped"] is None:
-            if rb["damped"].status == "flutter":
+            if rb["damped"].status in ("flutter", "fold"):
+                what = "flutters" if rb["damped"].status == "flutter" else "folds"
                 reasons.append(f"the FE has no damped boundary (status {fe.status}) but the "
-                               f"ROM flutters at lambda = {rb['damped'].lambda_cr:.6g}")
+                               f"ROM {what} at lambda = {rb['damped'].lambda_cr:.6g}")
         elif rel_d is None:
             reasons.append(f"no ROM damped boundary (status {rb['damped'].status})")
         confirmed = {c: any(b["criterion"] == c and not b["spurious"] for b in below)
@@ -568,7 +702,9 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
                       sigma_at: float | None = None) -> TimeOnset:
     """Flutter onset of the ROM in the time domain (Newmark kernels, cubic system).
 
-    Each trial integrates ``tau_end`` (nondimensional time) from the ROM static state plus
+    Each trial integrates ``tau_end`` (nondimensional time) from the ROM static state
+    (continued along its branch, :class:`_StaticTrack`, which refuses jumps to a remote
+    branch; past the branch's fold, its last state: the panel snaps away) plus
     a perturbation of size ``perturbation`` (``w/h``, seeded random direction) with
     ``dtau = 2 pi / (steps_per_period omega_hint)``; its growth is
     :func:`linear_growth` of the ``Mq``-norm of ``q - q_s``; unstable when that exceeds
@@ -614,7 +750,11 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
         raise SmahcInputError("lam_lo", f"need 0 <= lam_lo < lam_hi (got {lam_lo}, {lam_hi})")
     rom.locate(dT)
     lam_s = float(lam_hi if sigma_at is None else sigma_at)
-    qs, ok = rom_static(rom, dT, lam_s)
+    track = _StaticTrack(rom, dT)
+    qs = track.at(lam_s)
+    ok = qs is not None
+    if not ok:
+        qs, ok = rom_static(rom, dT, lam_s)
     k = rom_linear_eigs(rom, dT, lam_s, qs if ok else None)
     re, im = growth_rates(k, float(np.sqrt(lam_s * rom.mu_over_M)))
     if omega_hint is None:
@@ -639,11 +779,22 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     count = [0]
     freq = [np.nan]
 
+    def centre(lam):
+        """The branch's static state at ``lam``; past the branch's end (a fold) its last
+        state below ``lam``: there the panel has no equilibrium nearby and leaves it (the
+        snap-through), which the record sees as growth."""
+        q = track.at(lam)
+        if q is not None:
+            return q
+        below = [p for p in track.pts if p[0] <= lam]
+        if below:
+            return max(below, key=lambda p: p[0])[1]
+        q, ok = rom_static(rom, dT, lam)
+        return q if ok else np.zeros(rom.N)
+
     def rate(lam):
         count[0] += 1
-        qs, ok = rom_static(rom, dT, lam)
-        if not ok:
-            qs = np.zeros(rom.N)
+        qs = centre(lam)
         res = stepper.integrate(qs + d0, np.zeros(rom.N), dT, lam, n_steps=n_steps,
                                 record_every=every)
         d = res.q_recorded - qs
