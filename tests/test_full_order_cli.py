@@ -83,7 +83,7 @@ def test_validate_order_full_adds_the_full_order_onset(cfg, capsys):
     the FE damped boundary of the same mesh (the issue's criterion), beside the FE and ROM
     numbers, and the check says so."""
     code, out, err = _run(capsys, ["validate", str(cfg), "--dT", "0", "--modes", "6",
-                                   "--order", "full", "--json"])
+                                   "--rtol", "1e-3", "--order", "full", "--json"])
     assert code == 0, err
     r = json.loads(out)
     assert r["fe"]["lambda_cr"] is not None and r["rom"]["lambda_cr"] is not None

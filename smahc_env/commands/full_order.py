@@ -100,11 +100,11 @@ def _write_rrd(path, model, r) -> str:
     return str(path)
 
 
-def add_full_onset(args, cfg, out: dict) -> dict:
-    """Add the full-order time-domain onset to ``smahc validate``'s result ``out``."""
+def add_full_onset(args, model, out: dict) -> dict:
+    """Add the full-order time-domain onset of ``model`` (:func:`full_model`) to
+    ``smahc validate``'s result ``out``."""
     from solver.transient.simulate import full_order_onset
 
-    model = full_model(cfg)
     lam_fe = out.get("fe", {}).get("lambda_cr")
     out["full"] = {"lambda_cr": None, "n_dofs": int(model.n)}
     out["rel_full_fe"] = None

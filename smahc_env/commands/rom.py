@@ -175,12 +175,13 @@ def _validate(args) -> dict:
 
 
 def _validate_order(args) -> dict:
-    out = _validate(args)
-    if args.order == "full":  # issue 32: the full-order onset beside the FE and ROM ones
-        from smahc_env.commands.full_order import add_full_onset
+    if args.order != "full":
+        return _validate(args)
+    # issue 32: the full-order onset beside the FE and ROM ones (mesh checked first)
+    from smahc_env.commands.full_order import add_full_onset, full_model
 
-        add_full_onset(args, config_from_args(args), out)
-    return out
+    model = full_model(config_from_args(args))
+    return add_full_onset(args, model, _validate(args))
 
 
 def _upper_bracket(rom, dT: float, ref: float) -> float:
