@@ -184,3 +184,25 @@ def test_banded_and_superlu_agree():
     assert all(r.status == "ok" for r in runs)
     a, b = (r.W / m.dof_scale for r in runs)  # DOFs in units of their typical size
     assert np.max(np.abs(a - b)) < 1e-9 * np.max(np.abs(a))
+
+
+@pytest.mark.slow
+def test_rom_limit_cycle_against_full_order():
+    """The ROM's nonlinear certificate on one panel (docs/validation.md, the family table):
+    clamped aluminium square, 4 x 4, mu/M = 0.01, 1.1 x its FE damped boundary. The full
+    FE model is the reference; the certified default ROM (8 modes + the flutter shapes)
+    settles on the same limit cycle: amplitude within 3 % (the issue's tolerance) and
+    frequency within 1 %."""
+    from solver.rom.basis import fe_boundary
+    from solver.rom.family import default_shapes
+    from solver.rom.reduce import reduce_model
+    from solver.transient.compare import lco_comparison
+
+    m = _model("clamped", 1.0, mu=0.01)
+    lam_fe = fe_boundary(m, 0.0).lambda_cr_damped
+    rom = reduce_model(m, n_modes=8, dT_grid=[0.0, 1.0], cache=False,
+                       static_shapes=default_shapes([0.0]), certify_dT=[0.0])
+    (row,) = lco_comparison(rom, m, 0.0, lam_fe, (1.1,), t_end=0.3)
+    assert row["regime_rom"] == row["regime_full"] == "flutter_lco", row
+    assert abs(row["rel_amp"]) <= 0.03 and abs(row["rel_freq"]) <= 0.01, row
+    assert row["passed"]
