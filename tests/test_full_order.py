@@ -206,3 +206,19 @@ def test_rom_limit_cycle_against_full_order():
     assert row["regime_rom"] == row["regime_full"] == "flutter_lco", row
     assert abs(row["rel_amp"]) <= 0.03 and abs(row["rel_freq"]) <= 0.01, row
     assert row["passed"]
+
+
+def test_hht_alpha_damps_the_full_model_as_predicted(clamped):
+    """HHT-alpha (alpha = -0.1) on the full model, mode 1 at 1e-5 h (linear), 10 steps a
+    period, 100 periods: the energy decays as rho^(2 n), rho the spectral radius of the
+    scheme's amplification matrix at omega_1 dt (algorithmic_damping, an independent 3 x 3
+    computation), within 2 % of log(rho)."""
+    m, phi, T = clamped
+    spp = 10
+    run = FullOrderIntegrator(m, 0.0, 0.0, T / spp, alpha=-0.1, rtol=1e-10).run(
+        1e-5 * m.h * phi, None, 100 * spp, record_every=spp)
+    assert run.status == "ok"
+    E = run.energy
+    rate = np.polyfit(np.arange(len(E)) * spp, np.log(E / E[0]), 1)[0] / 2.0  # per step
+    rho = algorithmic_damping(-0.1, 2 * np.pi / spp)["spectral_radius"]
+    assert rate < 0 and rate == pytest.approx(np.log(rho), rel=0.02)
