@@ -12,6 +12,8 @@ other modules into the one call the applications use.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..errors import SmahcInputError
@@ -19,7 +21,7 @@ from ..flutter_kernels import blas_threads
 from ..model import PanelModel
 from .aeroelastic import EIG_METHODS, ProjectedEigs, _full_eigs, aero_damping, growth_rates
 from .aerostatic import _is_postbuckled, _StaticTracker, _wmax_over_h, initial_static_state
-from .criteria import _KEYS, CRITERIA, FlutterResult, indicators
+from .criteria import _KEYS, CRITERIA, FlutterResult, indicators, pair_frequency
 from .roots import _bracket_from, _interp_root, _shrink
 from .stability import stability_along_lambda
 
@@ -111,6 +113,20 @@ def flutter_boundary(model: PanelModel, dT: float = 0.0, *, criterion: str = "co
                                     dlam_max=float(lam_step),
                                     dlam_min=float(min(0.05, lam_step)),
                                     stop_after=None if complete else CRITERIA)
+        f = st.first(criterion)
+        if not complete and f is not None and not f.verified:
+            # the scan stopped at a boundary the full problem did not confirm: the complete
+            # scan (every state up to lam_max) is the answer, and the log says so
+            st0 = st
+            st = stability_along_lambda(model, float(dT), lam_max=float(lam_max),
+                                        tol=float(tol), n_modes=int(n_modes),
+                                        im_tol=float(im_tol), W0=W0, n_basis=int(n_basis),
+                                        method=method, dlam_max=float(lam_step),
+                                        dlam_min=float(min(0.05, lam_step)), stop_after=None)
+            note = (f"{criterion}: the first boundary ({f.start:.6g}) was not confirmed by "
+                    "the full eigenproblem; the complete scan to lambda = "
+                    f"{lam_max:g} replaced the one that stopped at {st0.lam_scanned:.6g}")
+            st = replace(st, log=st.log + (note,))
         return result_from_scan(model, st, criterion)
     with blas_threads(1):
         return _flutter_boundary(model, float(dT), criterion, float(lam_max), float(lam_step),
@@ -302,7 +318,7 @@ def _flutter_boundary(model, dT, criterion, lam_max, lam_step, tol, n_modes, im_
         pair = hi.pair
         kw.update(lam_cr=lam_cr, bracket=br, pair=pair)
         if pair is not None:
-            kw["omega_cr"] = float(np.sqrt(max(np.mean(hi.kbar[list(pair)].real), 0.0)))
+            kw["omega_cr"] = pair_frequency(hi.kbar[list(pair)])
     if results.get("damped"):
         lam_d, br, _, hi = results["damped"]
         re, im = growth_rates(hi.kbar, hi.g_a)

@@ -106,6 +106,28 @@ class Indicators:
                 "divergence": self.divergent}[key]
 
 
+def pair_frequency(kbar) -> float:
+    """Nondimensional frequency ``omega / omega0`` of a merged pair ``kbar``.
+
+    The motion of an eigenvalue ``kbar`` without aerodynamic damping is
+    ``exp(Omega t)`` with ``Omega / omega0 = sqrt(-kbar)``; its frequency is
+    ``|Im sqrt(-kbar)| = sqrt((|kbar| + Re kbar) / 2)``, the mean over the pair. At the
+    merge (``Im kbar = 0``, ``Re kbar > 0``) it is the paper's ``sqrt(Re kbar)``; a pair
+    that is complex with ``Re kbar < 0`` (a branch reached beyond a snap-through) still
+    oscillates, at a frequency that ``sqrt(max(Re kbar, 0))`` would give as 0.
+
+    Parameters
+    ----------
+    kbar : array_like of complex, shape (2,)
+
+    Returns
+    -------
+    float
+    """
+    k = np.asarray(kbar, dtype=complex)
+    return float(np.mean(np.abs(np.sqrt(-k).imag)))
+
+
 def indicators(kbar: np.ndarray, lam: float, g_a: float, n_modes: int,
                im_tol: float = 1e-6) -> Indicators:
     """Evaluate the three criteria on the lowest ``n_modes`` eigenvalues (sorted by Re).
@@ -176,9 +198,12 @@ class FlutterResult:
     dT : float
         Temperature rise (deg C).
     lambda_cr : float
-        Coalescence boundary (NaN when not found); the paper's ``lambda_cr``. With
-        ``scan="intervals"``: the start of the first interval under the coalescence
-        criterion, whatever its kind (flutter, fold or divergence).
+        Coalescence boundary (NaN when not found), whatever ``criterion`` is; the paper's
+        ``lambda_cr`` (also :attr:`lambda_cr_coalescence`). With ``scan="intervals"``: the
+        start of the first interval under the coalescence criterion, whatever its kind
+        (flutter, fold or divergence). The boundary under the result's own ``criterion``
+        is :meth:`boundary` (what the ``smahc`` commands print as ``lambda_cr``:
+        docs/stability.md, "lambda_cr and --criterion").
     lambda_cr_damped : float
         Damped boundary ``Im(kbar)^2 > g_a^2 Re(kbar)`` (NaN when not found); with
         ``scan="intervals"`` the first interval under the damped criterion.
@@ -268,9 +293,20 @@ class FlutterResult:
         c = criterion or self.criterion
         return tuple(i for i in self.intervals if i.applies_to(c))
 
+    @property
+    def lambda_cr_coalescence(self) -> float:
+        """The coalescence boundary (the field ``lambda_cr``), by its criterion's name."""
+        return self.lambda_cr
+
     def boundary(self, criterion: str | None = None) -> float:
-        """The boundary of ``criterion`` (default: the result's own)."""
+        """The boundary of ``criterion`` (default: the result's own): ``lambda_cr`` of the
+        ``smahc`` commands."""
         c = criterion or self.criterion
         return self.lambda_cr if c == "coalescence" else self.lambda_cr_damped
+
+    def frequency(self, criterion: str | None = None) -> float:
+        """``omega / omega0`` at :meth:`boundary` (``omega_cr`` or ``omega_cr_damped``)."""
+        c = criterion or self.criterion
+        return self.omega_cr if c == "coalescence" else self.omega_cr_damped
 
 

@@ -113,9 +113,9 @@ from .aeroelastic import (
     growth_rates,
 )
 from .aerostatic import _is_postbuckled, _StaticTracker, initial_static_state
-from .criteria import _KEYS, CRITERIA, indicators
+from .criteria import _KEYS, CRITERIA, indicators, pair_frequency
 from .intervals import StabilityInterval, StabilityScan
-from .roots import _bracket_from, _interp_root, _shrink
+from .roots import _bracket_from, _bracket_outward, _interp_root, _shrink
 
 #: largest arc-length step of the continuation at a failure, in units of ``arc_ds`` (the
 #: steps grow where the corrector converges fast; a limit point is traced again with steps
@@ -487,7 +487,14 @@ class _Scanner:
         # but the branch's first
         i0 = max(1, self._checked.get(id(pts), 1))
         for p in pts[i0:]:
-            self._seen.update(key for key in self.stop_after if p.ind.flag(key) or p.ind.divergent)
+            keys = [key for key in self.stop_after if p.ind.flag(key) or p.ind.divergent]
+            if keys and p.P is not None:
+                # a flag of the projected problem counts once the full problem confirms it
+                # at that state (the projection can lag where the static state moves fast:
+                # paper-shell-3 at dT = 110 merged at 238.96 projected, 239.80 in full)
+                full = self.ev.full_indicators(p.W, p.lam)
+                keys = [key for key in keys if full.flag(key) or full.divergent]
+            self._seen.update(keys)
         self._checked[id(pts)] = len(pts)
         if len(self._seen) == len(self.stop_after):
             self.stopped_at = pts[-1].lam
@@ -847,10 +854,17 @@ class _Scanner:
         # from the branch's start to lam_max (states beyond the scanned ones are continued)
         lo_b = min(p[0] for p in tr.points if p[2] == branch)
         hi_b = self.lam_max
+        ok = False
         if b.lam - a.lam <= self.tol:
             fa_f, fb_f = full(a.lam), full(b.lam)
             ok = fa_f is not None and fb_f is not None and fa_f <= 0 < fb_f
             lo, flo, hi, fhi = a.lam, fa_f, b.lam, fb_f
+            if not ok and fa_f is not None and fb_f is not None:
+                # the full problem's crossing lies just outside the narrow bracket: walk
+                # out from its nearer end (a fold may end the branch just beyond it, where
+                # the symmetric search of _bracket_from finds no state)
+                lo, flo, hi, fhi, ok = _bracket_outward(full, a.lam, fa_f, b.lam, fb_f,
+                                                        self.tol, lo_b, hi_b, 20)
         else:
             lo, flo, hi, fhi, ok, _ = _bracket_from(full, guess, self.tol, lo_b, hi_b, 30)
         if ok:
@@ -876,7 +890,7 @@ class _Scanner:
             i, j = s_ind.pair
             sorted_pair = (int(i), int(j))
             pair = _labelled(labels, (i, j))
-            freq = float(np.sqrt(max(np.mean(s_ind.kbar[[i, j]].real), 0.0)))
+            freq = pair_frequency(s_ind.kbar[[i, j]])
         elif key == "damped" and len(s_ind.kbar):
             re, im = growth_rates(s_ind.kbar, s_ind.g_a)
             j = int(np.argmax(re))

@@ -146,89 +146,20 @@ def _fe_start(rom, model, dT: float):
     return np.linalg.solve(rom.Mq * rom.m_ref, rhs)
 
 
-class _StaticTrack:
-    """ROM static states along ``lambda`` at one ``dT`` (continuation, memoised).
+def _StaticTrack(rom, dT: float, model=None):
+    """The ROM's static branch at ``dT`` (:class:`solver.rom.static.StaticBranch`).
 
-    The state at ``lambda = 0`` is continued from the unloaded panel
-    (:func:`solver.rom.static.rom_static_state_at`) when ``0`` lies in ``rom.dT_grid``.
     A ROM built at the certified temperatures only (the enrichment's trial ROM) cannot
-    walk there; given the FE ``model``, Newton then starts from the FE static state at
-    ``(dT, 0)`` projected on the basis, so that the ROM's state lies on the FE branch
-    the certificate compares with. Along ``lambda`` a state that leaves the branch (a
-    jump to a remote branch past a fold) is refused (:meth:`_jumped`): the branch ends.
+    walk from ``dT = 0``; given the FE ``model``, its branch then starts from the FE
+    static state at ``(dT, 0)`` projected on the basis, so that the ROM's state lies on
+    the FE branch the certificate compares with.
     """
+    from solver.rom.static import StaticBranch
 
-    STEP = 10.0  # largest continuation step in lambda
-    MIN_STEP = 0.01  # halved steps end the branch below this
-    JUMP_TOL = 0.05  # in h
-
-    def __init__(self, rom, dT: float, model=None):
-        from solver.rom.static import rom_static_state, rom_static_state_at
-
-        self.rom, self.dT = rom, float(dT)
-        st = None
-        if model is not None and not rom.dT_grid[0] <= 0.0 <= rom.dT_grid[-1]:
-            q0 = _fe_start(rom, model, self.dT)
-            if q0 is not None and np.all(np.isfinite(q0)):
-                st = rom_static_state(rom, self.dT, 0.0, q0)
-        if st is None or not st.converged:
-            st, _ = rom_static_state_at(rom, self.dT, 0.0)
-        self.ok = bool(st.converged)
-        self.pts = [(0.0, np.array(st.q))] if self.ok else []
-        # a state with Aq q + pq = 0 balances every lambda (flat panel, unloaded by the
-        # flow): no continuation needed
-        self.fixed = self.ok and not np.any(rom.Aq @ st.q + rom.pq)
-        self.eigs_memo: dict = {}
-
-    def at(self, lam: float):
-        """The ROM static state at ``lam`` on the branch (None past its end)."""
-        from solver.rom.static import rom_static_state
-
-        if not self.pts:
-            return None
-        if self.fixed:
-            return self.pts[0][1]
-        lam = float(lam)
-        lams = np.array([p[0] for p in self.pts])
-        i = int(np.argmin(np.abs(lams - lam)))
-        l_cur, q_cur = self.pts[i]
-        if l_cur == lam:
-            return q_cur
-        sgn = 1.0 if lam > l_cur else -1.0
-        step = min(self.STEP, abs(lam - l_cur))
-        while sgn * (lam - l_cur) > 1e-12:
-            step = min(step, abs(lam - l_cur))
-            l_new = lam if step >= abs(lam - l_cur) - 1e-12 else l_cur + sgn * step
-            pred = self._predict(l_new, l_cur, q_cur)
-            st = rom_static_state(self.rom, self.dT, l_new, pred)
-            if st.converged and not self._jumped(q_cur, pred, st.q):
-                self.pts.append((l_new, np.array(st.q)))
-                l_cur, q_cur = l_new, self.pts[-1][1]
-                step = min(self.STEP, 2 * step)
-                continue
-            step *= 0.5
-            if step < self.MIN_STEP:
-                return None
-        return q_cur
-
-    def _predict(self, lam, l1, q1):
-        """Secant prediction from the two points of the branch nearest ``l1``."""
-        others = [p for p in self.pts if p[0] != l1]
-        if not others:
-            return q1
-        l2, q2 = min(others, key=lambda p: abs(p[0] - l1))
-        if abs(lam - l1) > 2.0 * abs(l1 - l2):
-            return q1
-        return q1 + (q1 - q2) * (lam - l1) / (l1 - l2)
-
-    def _jumped(self, q_from, pred, q) -> bool:
-        """Whether ``q`` left the branch: farther from the secant prediction ``pred`` than
-        ``JUMP_TOL h + 0.5 |pred - q_from|`` (largest nodal ``w``), the FE tracker's rule
-        (:class:`solver.flutter.aerostatic._StaticTracker`): past a fold Newton can land
-        on a remote branch."""
-        w = self.rom.deflection_over_h
-        inc = np.max(np.abs(w(pred) - w(q_from)))
-        return bool(np.max(np.abs(w(q) - w(pred))) > self.JUMP_TOL + 0.5 * inc)
+    q0 = None
+    if model is not None and not rom.dT_grid[0] <= 0.0 <= rom.dT_grid[-1]:
+        q0 = _fe_start(rom, model, dT)
+    return StaticBranch(rom, dT, q0)
 
 
 def _is_fold(rom, dT: float, track, lo: float) -> bool:
@@ -696,15 +627,16 @@ def linear_growth(t: np.ndarray, e: np.ndarray, factor: float = 1e3, n_windows: 
 
 
 def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: float = 2e-4,
-                      tau_end: float = 150.0, steps_per_period: int = 40,
+                      tau_end: float | None = None, steps_per_period: int = 40,
                       growth_tol: float = 1e-3, perturbation: float = 1e-6,
                       omega_hint: float | None = None, seed: int = 0,
                       sigma_at: float | None = None) -> TimeOnset:
     """Flutter onset of the ROM in the time domain (Newmark kernels, cubic system).
 
     Each trial integrates ``tau_end`` (nondimensional time) from the ROM static state
-    (continued along its branch, :class:`_StaticTrack`, which refuses jumps to a remote
-    branch; past the branch's fold, its last state: the panel snaps away) plus
+    (continued along its branch, :class:`solver.rom.static.StaticBranch`, which refuses
+    jumps to a remote branch; past the branch's fold, its last state: the panel snaps
+    away) plus
     a perturbation of size ``perturbation`` (``w/h``, seeded random direction) with
     ``dtau = 2 pi / (steps_per_period omega_hint)``; its growth is
     :func:`linear_growth` of the ``Mq``-norm of ``q - q_s``; unstable when that exceeds
@@ -718,16 +650,17 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     lam_lo, lam_hi : float
         Must be stable and unstable (else ``lambda_cr`` is NaN, the growths say why).
     rtol : float
-    tau_end : float
-        Record length (the beat period of a merging pair must be much shorter).
+    tau_end : float, optional
+        Record length (the beat period of a merging pair must be much shorter). Default
+        (None): set from the ROM's linear growth ``sigma`` predicted at ``sigma_at`` when
+        it is positive, ``12 / sigma`` clipped to ``[30, 1500]`` (``[150, 1500]`` when
+        ``mu/M = 0``: the neutral stable side needs the long record), else 150. A number
+        is used as given.
     steps_per_period : int
     growth_tol : float
-        Growth per unit ``tau`` that counts as unstable. When the ROM's linear growth
-        ``sigma`` predicted at ``sigma_at`` is positive, ``tau_end`` becomes
-        ``12 / sigma`` clipped to ``[30, 1500]`` (``[tau_end, 1500]`` when ``mu/M = 0``:
-        the neutral stable side needs the long record) and ``growth_tol`` lowered to
-        ``sigma / 4``: the prediction sets the record length and the threshold, the
-        decision is the integration's.
+        Growth per unit ``tau`` that counts as unstable; lowered to ``sigma / 4`` when
+        the predicted ``sigma`` is positive: the prediction sets the threshold (and, by
+        default, the record length), the decision is the integration's.
     perturbation : float
     omega_hint : float, optional
         Frequency ``omega / omega0`` that sets the step (default: ``|Im Omega|`` of the
@@ -760,15 +693,20 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
     if omega_hint is None:
         omega_hint = float(max(im[int(np.argmax(re))], 1.0))
     sigma_hi = float(np.max(re))
+    auto = tau_end is None
+    if auto:
+        tau_end = 150.0
     if sigma_hi > 0:
         # record 12 e-foldings of the growth predicted at sigma_at (tau in [30, 1500], at
-        # least tau_end when mu/M = 0): a
+        # least 150 when mu/M = 0): a
         # slow instability (two nearly degenerate modes merging) beats as slowly on the
         # stable side; count a quarter of the predicted growth as unstable
-        # without damping the stable side is neutral: its beats need the full tau_end
-        lo_tau = tau_end if rom.mu_over_M == 0.0 else 30.0
-        tau_end = float(np.clip(12.0 / sigma_hi, lo_tau, max(lo_tau, 1500.0)))
+        # without damping the stable side is neutral: its beats need the full 150
+        if auto:
+            lo_tau = tau_end if rom.mu_over_M == 0.0 else 30.0
+            tau_end = float(np.clip(12.0 / sigma_hi, lo_tau, max(lo_tau, 1500.0)))
         growth_tol = float(min(growth_tol, 0.25 * sigma_hi))
+    tau_end = float(tau_end)
     dtau = 2 * np.pi / (steps_per_period * omega_hint)
     stepper = NewmarkStepper(rom.cubic_system(), dtau, n_slots=1)
     n_steps = int(np.ceil(tau_end / dtau))
@@ -786,9 +724,9 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
         q = track.at(lam)
         if q is not None:
             return q
-        below = [p for p in track.pts if p[0] <= lam]
-        if below:
-            return max(below, key=lambda p: p[0])[1]
+        end = track.last_below(lam)
+        if end is not None:
+            return end[1]
         q, ok = rom_static(rom, dT, lam)
         return q if ok else np.zeros(rom.N)
 
