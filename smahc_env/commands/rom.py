@@ -1,9 +1,10 @@
 """Reduced-order-model commands: ``smahc simulate``, ``validate``, ``rom``, ``lco``.
 
 ``smahc simulate CONFIG --dT X --lam L [--t-end S] [--dt S] [--modes N] [--plot FILE.png] [--json]``
+    (``--order full``: the full FE model, :mod:`smahc_env.commands.full_order`)
     ``{"wmax_over_h", "growth_rate", "lco_amplitude_over_h", "regime", ...}``
     (regime: stable | flutter_lco | buckled_static | chaotic | diverged).
-``smahc validate CONFIG --dT X [--modes N] [--json]``
+``smahc validate CONFIG --dT X [--modes N] [--order rom|full] [--json]``
     Three numbers, each with the pair that drives it: the FE damped boundary
     (``fe``), the certified ROM's own linear boundary over its whole basis (``rom``)
     and the time-domain onset of the Newmark kernels (``time``: bisection on the growth
@@ -73,6 +74,10 @@ def _simulate(args) -> dict:
     from solver.rom.simulate import simulate
 
     cfg = config_from_args(args)
+    if args.order == "full":  # issue 32: the full FE model integrated in time
+        from smahc_env.commands.full_order import simulate_command
+
+        return simulate_command(args, cfg)
     rom = load_rom(cfg, args.modes, args.dT)
     r = simulate(rom, args.dT, args.lam, t_end=args.t_end, dt=args.dt,
                  perturbation=args.perturbation)
@@ -169,6 +174,16 @@ def _validate(args) -> dict:
     return out
 
 
+def _validate_order(args) -> dict:
+    if args.order != "full":
+        return _validate(args)
+    # issue 32: the full-order onset beside the FE and ROM ones (mesh checked first)
+    from smahc_env.commands.full_order import add_full_onset, full_model
+
+    model = full_model(config_from_args(args))
+    return add_full_onset(args, model, _validate(args))
+
+
 def _upper_bracket(rom, dT: float, ref: float) -> float:
     """Upper end of the time-domain bisection: ``1.15 ref``, or the middle of
     ``[ref, end]`` when the ROM's first damped interval closes before that (a window of
@@ -259,9 +274,12 @@ def _tau_end(text: str) -> float:
 
 
 def register(subparsers) -> None:
+    from smahc_env.commands.full_order import add_order_argument
+
     p = add_command(subparsers, "simulate", func=_simulate, kernels=True,
                     help="time integration of the reduced-order model at (dT, lambda)")
     _common(p)
+    add_order_argument(p)
     p.add_argument("--lam", type=nonnegative_float, required=True, help="dynamic pressure lambda")
     p.add_argument("--perturbation", type=positive_float, default=1e-2,
                    help="initial perturbation about the static state (~w/h)")
@@ -271,9 +289,10 @@ def register(subparsers) -> None:
     p.add_argument("--rrd", default=None, type=rrd_file_arg,
                    help="write a rerun recording (.rrd)")
 
-    p = add_command(subparsers, "validate", func=_validate, kernels=True,
+    p = add_command(subparsers, "validate", func=_validate_order, kernels=True,
                     help="FE boundary, the ROM's linear boundary and the time-domain onset")
     _common(p)
+    add_order_argument(p)
     p.add_argument("--rtol", type=positive_float, default=2e-4,
                    help="relative bisection tolerance of the time-domain onset")
     p.add_argument("--tau-end", dest="tau_end", type=_tau_end, default=None,
