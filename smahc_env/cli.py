@@ -56,7 +56,9 @@ __all__ = ["COMMAND_MODULES", "build_parser", "main"]
 #: Command modules, each with ``register(subparsers)``. Add one line per module.
 COMMAND_MODULES: tuple[str, ...] = ("smahc_env.commands.info", "smahc_env.commands.fe",
                                        "smahc_env.commands.flutter",
-                                       "smahc_env.commands.rom", "smahc_env.commands.reproduce",
+                                       "smahc_env.commands.rom",
+                                       "smahc_env.commands.time_map",
+                                       "smahc_env.commands.reproduce",
                                        "smahc_env.commands.sweep",
                                        "smahc_env.commands.agents",
                                        "smahc_env.commands.compile")

@@ -1,0 +1,223 @@
+"""Time-domain validation of the stability map: ``smahc time-map``.
+
+``smahc time-map CONFIG --dT SPEC --lam SPEC [--t-end S] [--dt S] [--modes N]
+[--perturbation A] [--record-every K] [--max-steps N] [--jobs N] [--plot F.png] [--csv F]
+[--json]``
+    At every ``(dT, lambda)`` of the grid the certified ROM (one build over the ``dT`` range,
+    cached) is integrated from its aerostatic state plus a small perturbation
+    (:func:`solver.rom.time_map.time_map`: one batch of the lane kernel per ``dT``) and
+    classified; the frequency-domain map (:func:`solver.flutter.stability_map`, damped
+    criterion) is evaluated at the same points and the two compared off the band where the
+    record cannot resolve the growth (:func:`solver.rom.time_map.agreement`).
+    JSON: ``dT``, ``lam``, ``regime[dT][lam]``, ``growth_rate[dT][lam]`` (1/s),
+    ``lco_amplitude[dT][lam]`` (``w/h``), ``eigen[dT][lam]``, ``sigma[dT][lam]`` (the eigen
+    map's ``max Re Omega``, 1/s), ``agreement`` (``points``, ``band_points``,
+    ``off_band_points``, ``off_band_agree``, ``fraction_off_band``, ``disagreements``), the
+    ROM's size and certificate, the eigen map's intervals. ``--plot`` draws the eigen map
+    with the regimes as markers over it; ``--csv`` writes one row per point.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from smahc_env.commands import (
+    add_command,
+    add_config_argument,
+    config_from_args,
+    int_at_least,
+    parse_temperature_spec,
+    positive_float,
+    temperature_spec_arg,
+)
+
+__all__ = ["register", "run_time_map"]
+
+DEFAULT_MODES = 8
+
+#: marker and colour of each regime on the plot
+_STYLE = {"stable": ("o", "tab:green"), "flutter": ("^", "tab:red"),
+          "chaotic": ("*", "tab:orange"), "snap": ("s", "tab:blue"),
+          "diverged": ("x", "black")}
+
+
+def _lam_spec(text: str):
+    from solver.errors import SmahcInputError
+
+    try:
+        return parse_temperature_spec(text, "--lam")
+    except SmahcInputError as exc:
+        raise argparse.ArgumentTypeError(exc.reason) from None
+
+
+def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
+                 perturbation=1e-2, record_every=1, max_steps=None, eigen_modes=6,
+                 tol=0.1, jobs=1, progress=None) -> tuple[dict, object, object]:
+    """The time map, the eigen map at its points and their agreement, as JSON-able data.
+
+    Returns
+    -------
+    out : dict
+    tm : solver.rom.time_map.TimeMap
+    smap : solver.flutter.StabilityMap
+    """
+    from solver.flutter import stability_map
+    from solver.model import build_model
+    from solver.rom.time_map import agreement, check_grid, eigen_at, time_map, time_map_rom
+
+    dTs, lams, _ = check_grid(dTs, lams, t_end, dt, perturbation, max_steps=max_steps)
+    rom = time_map_rom(cfg, dTs, n_modes)
+    tm = time_map(rom, dTs, lams, t_end=t_end, dt=dt, perturbation=perturbation,
+                  record_every=record_every, max_steps=max_steps, progress=progress)
+    model = build_model(cfg)
+    lam_max = max(1.0, 1.02 * float(lams.max()))
+    smap = stability_map(model, dTs, lam_max=lam_max, n_modes=eigen_modes, tol=tol, jobs=jobs)
+    eig = eigen_at(smap, lams, mu_over_M=float(cfg.aero.C_a), omega0=float(model.omega0))
+    ag = agreement(tm, eig)
+    num = lambda a: [[None if not np.isfinite(x) else float(x) for x in r] for r in a]  # noqa: E731
+    cert = rom.certificate or {}
+    out = {"config": cfg.name, "dT": [float(x) for x in dTs], "lam": [float(x) for x in lams],
+           "regime": [list(r) for r in tm.regime], "growth_rate": num(tm.growth_rate),
+           "lco_amplitude": num(tm.lco_amplitude), "eigen": [list(r) for r in eig.label],
+           "sigma": num(eig.sigma), "agreement": ag.to_dict(),
+           "in_band": ag.in_band.tolist(), "static_converged": tm.static_converged.tolist(),
+           "status": [list(r) for r in tm.status], "t_end": tm.t_end, "dt": tm.dt,
+           "perturbation": tm.perturbation, "record_every": int(record_every),
+           "n_modes": tm.n_modes, "rom_key": rom.key,
+           "certificate_passed": bool(cert.get("passed", False)),
+           "certificate_worst_rel_diff": cert.get("worst_rel_diff"),
+           "intervals": smap.to_dict()["intervals"],
+           "lambda_fold": smap.to_dict()["lambda_fold"], "criterion": "damped",
+           "notes": list(tm.notes) + list(smap.log)}
+    return out, tm, smap
+
+
+def _time_map(args) -> dict:
+    cfg = config_from_args(args)
+    bar = None
+    if not args.json:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(args.dT), desc="time-map", unit="dT", leave=False)
+    try:
+        out, tm, smap = run_time_map(
+            cfg, args.dT, args.lam, t_end=args.t_end, dt=args.dt, n_modes=args.modes,
+            perturbation=args.perturbation, record_every=args.record_every,
+            max_steps=args.max_steps, jobs=args.jobs,
+            progress=None if bar is None else (lambda i: bar.update(1)))
+    finally:
+        if bar is not None:
+            bar.close()
+    out["config"] = cfg.name or str(args.config)
+    if args.csv:
+        from solver.io import write_atomic
+
+        lines = ["dT,lam,regime,growth_rate,lco_amplitude,eigen,sigma,in_band"]
+        for i, d in enumerate(out["dT"]):
+            for j, lam in enumerate(out["lam"]):
+                g, a, s = (out[k][i][j] for k in ("growth_rate", "lco_amplitude", "sigma"))
+                f = lambda v: "" if v is None else f"{v:.6g}"  # noqa: E731
+                lines.append(f"{d:g},{lam:g},{out['regime'][i][j]},{f(g)},{f(a)},"
+                             f"{out['eigen'][i][j]},{f(s)},{int(out['in_band'][i][j])}")
+        write_atomic(args.csv, "\n".join(lines) + "\n")
+        out["csv"] = str(args.csv)
+    if args.plot:
+        out["plot"] = str(plot_time_map(args.plot, out, smap))
+    return out
+
+
+def plot_time_map(path, out: dict, smap):
+    """PNG: the eigen map (intervals, folds; :func:`smahc_env.stability_plot.draw_stability_map`)
+    with the time-domain regimes as markers over it (open markers: in the band)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from smahc_env.plots import save_figure
+    from smahc_env.stability_plot import draw_stability_map
+
+    fig, ax = plt.subplots(figsize=(7.4, 4.8))
+    draw_stability_map(ax, smap.dT, smap.to_dict()["intervals"], smap.lam_max,
+                       lambda_cr=smap.lambda_cr("damped"), criterion="damped",
+                       missing=[s is None for s in smap.scans])
+    dT = np.array(out["dT"])
+    lam = np.array(out["lam"])
+    reg = np.array(out["regime"], dtype=object)
+    band = np.array(out["in_band"], dtype=bool)
+    for name, (mk, col) in _STYLE.items():
+        for inb in (False, True):
+            sel = (reg == name) & (band == inb)
+            if not sel.any():
+                continue
+            ii, jj = np.nonzero(sel)
+            ax.scatter(dT[ii], lam[jj], marker=mk, s=22, zorder=5,
+                       facecolors="none" if inb else col, edgecolors=col,
+                       label=f"time: {name}" if not inb else None)
+    ag = out["agreement"]
+    frac = ag["fraction_off_band"]
+    ax.set_xlabel(r"$\Delta T$ (C)")
+    ax.set_ylabel(r"$\lambda$")
+    ax.set_title(f"{out['config']}: time domain over the eigen map "
+                 f"(off-band agreement {'-' if frac is None else f'{100 * frac:.1f} %'})",
+                 fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", framealpha=0.8)
+    p = save_figure(fig, path)
+    plt.close(fig)
+    return p
+
+
+def _human(r: dict) -> str:
+    ag = r["agreement"]
+    frac = ag["fraction_off_band"]
+    cert = "passed" if r["certificate_passed"] else "FAILED"
+    pct = "-" if frac is None else f"{100 * frac:.1f} %"
+    lines = [f"{r['config']}: {len(r['dT'])} x {len(r['lam'])} points, t_end {r['t_end']:g} s, "
+             f"ROM N = {r['n_modes']} (certificate {cert})",
+             f"agreement off the band (|Re Omega| t_end < {ag['band_efolds']:g}): "
+             f"{ag['off_band_agree']}/{ag['off_band_points']} ({pct}), "
+             f"{ag['band_points']} in the band"]
+    abbrev = {"stable": ".", "flutter": "F", "chaotic": "C", "snap": "S", "diverged": "X"}
+    lines.append("regimes (rows dT, columns lambda; lower case: disagrees with the eigen map):")
+    for i, d in enumerate(r["dT"]):
+        row = []
+        for j in range(len(r["lam"])):
+            c = abbrev[r["regime"][i][j]]
+            bad = any(x["dT"] == d and x["lam"] == r["lam"][j] for x in ag["disagreements"])
+            row.append(c.lower() if bad and c != "." else ("o" if bad else c))
+        lines.append(f"{d:7.1f}  {''.join(row)}")
+    for x in ag["disagreements"]:
+        dist = "-" if x["distance"] is None else f"{x['distance']:.1f}"
+        lines.append(f"  dT {x['dT']:g}, lambda {x['lam']:g}: time {x['regime']}, eigen "
+                     f"{x['eigen']} (distance to an interval end {dist})")
+    return "\n".join(lines)
+
+
+def register(subparsers) -> None:
+    p = add_command(subparsers, "time-map", func=_time_map, human=_human, kernels=True,
+                    help="time-domain regimes of the ROM over (dT, lambda) against the eigen map")
+    add_config_argument(p)
+    p.add_argument("--dT", type=temperature_spec_arg("--dT"), required=True,
+                   help="temperature rises: '0:200:10', '0,40' or '20'")
+    p.add_argument("--lam", type=_lam_spec, required=True,
+                   help="dynamic pressures: '0:1200:30' or '300,600'")
+    p.add_argument("--t-end", dest="t_end", type=positive_float, default=0.5,
+                   help="simulated time per point (s), default 0.5")
+    p.add_argument("--dt", type=positive_float, default=1e-4, help="time step (s), default 1e-4")
+    p.add_argument("--modes", type=int_at_least(1, 48), default=DEFAULT_MODES,
+                   help=f"in-vacuo modes of the ROM basis (default {DEFAULT_MODES}; the "
+                   "certificate may add more)")
+    p.add_argument("--perturbation", type=positive_float, default=1e-2,
+                   help="initial perturbation about the aerostatic state (~w/h), default 0.01")
+    p.add_argument("--record-every", dest="record_every", type=int_at_least(1), default=1,
+                   help="time steps between the states the analysis sees (default 1: every "
+                   "step, as simulate; more is faster, but the classifier needs ~10 samples "
+                   "a half period)")
+    p.add_argument("--max-steps", dest="max_steps", type=int_at_least(1), default=None,
+                   help="limit on the total time steps (default 2 000 000)")
+    p.add_argument("--jobs", type=int_at_least(1), default=1,
+                   help="worker processes of the eigen map (default 1)")
+    p.add_argument("--plot", default=None, help="PNG of the eigen map with the regimes over it")
+    p.add_argument("--csv", default=None, help="write one row per point as CSV")

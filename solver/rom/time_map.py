@@ -1,0 +1,572 @@
+r"""The time-domain map: the certified ROM integrated at every point of a ``(dT, lambda)`` grid.
+
+Contract
+--------
+* :func:`time_map_rom`: the certified ROM over a temperature range, built once (one
+  :func:`solver.rom.reduce.reduce_model` call, disk-cached) with the certificate at every
+  temperature of the map.
+* :func:`time_map`: at each ``(dT, lambda)`` the ROM's aerostatic state ``q_s`` (continued
+  along ``lambda`` at each ``dT``), a perturbation of size ``perturbation`` along the fixed
+  seeded direction of :func:`solver.rom.simulate.simulate`, the Newmark integration of all
+  ``lambda`` of one ``dT`` as one batch (:meth:`solver.rom.integrator.NewmarkStepper.advance`,
+  the lane kernel :mod:`solver.rom.lanes`, one panel per SIMD lane), then the analysis of
+  :func:`solver.rom.simulate.simulate` (growth rate, limit-cycle amplitude, its
+  classifier) mapped onto :data:`REGIMES`. Returns a :class:`TimeMap`.
+* :func:`eigen_at`: what the frequency-domain stability map
+  (:func:`solver.flutter.stability_map`) says at the same points under the damped
+  criterion (:data:`EIGEN_LABELS`), with the real part of its least stable root
+  ``sigma = max Re(Omega)`` (1/s).
+* :func:`agreement`: the two compared point by point, off the band where
+  ``|sigma| t_end < BAND_EFOLDS`` (the record cannot resolve the sign of the growth;
+  docs/validation.md, "The time-domain map"), with each disagreement and its distance to
+  the nearest interval end.
+
+Regimes (:data:`REGIMES`)
+-------------------------
+``stable``
+    The perturbation decays (simulate's ``stable``; or a slow oscillation whose peaks fall
+    steadily with a negative growth rate).
+``flutter``
+    A limit cycle (simulate's ``flutter_lco``) or an oscillation still growing at
+    ``t_end`` (positive growth rate, rising peaks).
+``chaotic``
+    Settled, not periodic.
+``snap``
+    The panel settled on another static state (simulate's ``buckled_static``).
+``diverged``
+    The integration failed or ``|w| > 50 h``.
+
+Units: seconds, ``w/h``; ``growth_rate`` in 1/s; ``lco_amplitude`` the largest ``|w|/h``
+over the nodes in the settled part (NaN unless a limit cycle).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from solver.errors import SmahcInputError
+
+__all__ = ["REGIMES", "EIGEN_LABELS", "BAND_EFOLDS", "TimeMap", "EigenAt", "Agreement",
+           "time_map_rom", "time_map", "eigen_at", "agreement", "check_grid"]
+
+REGIMES = ("stable", "flutter", "chaotic", "snap", "diverged")
+EIGEN_LABELS = ("stable", "flutter", "beyond_fold", "divergence")
+
+#: the band: a point whose least stable root has ``|Re Omega| t_end`` below this many
+#: e-foldings is not resolved by the record (derivation in docs/validation.md)
+BAND_EFOLDS = 1.0
+
+#: simulate's regime -> the time map's
+_FROM_SIMULATE = {"stable": "stable", "flutter_lco": "flutter", "buckled_static": "snap",
+                  "chaotic": "chaotic", "diverged": "diverged"}
+
+
+# ----------------------------------------------------------------------------- input
+def check_grid(dTs, lams, t_end: float, dt: float, perturbation: float, *,
+               max_steps: int | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+    """Validate a time-map grid before anything is built.
+
+    Parameters
+    ----------
+    dTs, lams : array_like
+        Temperature rises (deg C) and dynamic pressures ``lambda >= 0``; non-empty, finite.
+    t_end, dt : float
+        Record length and physical time step (s), positive.
+    perturbation : float
+        Initial perturbation (~ ``w/h``), positive.
+    max_steps : int, optional
+        Limit on the total time steps (default :data:`solver.limits.MAX_STEPS`).
+
+    Returns
+    -------
+    dTs, lams : ndarray
+    steps : int
+        Time steps of one point, ``ceil(t_end / dt)``.
+
+    Raises
+    ------
+    SmahcInputError
+        Naming the field (``--dT``, ``--lam``, ``--t-end``, ``--dt``, ``--perturbation``).
+    """
+    from solver import limits
+
+    dTs = np.asarray(dTs, dtype=float).ravel()
+    lams = np.asarray(lams, dtype=float).ravel()
+    if dTs.size == 0 or not np.all(np.isfinite(dTs)):
+        raise SmahcInputError("--dT", "must be a non-empty list of finite temperatures")
+    if lams.size == 0 or not np.all(np.isfinite(lams)):
+        raise SmahcInputError("--lam", "must be a non-empty list of finite values")
+    if np.any(lams < 0):
+        raise SmahcInputError("--lam", f"must be >= 0 (got {float(lams.min()):g})")
+    for v in lams:
+        limits.check_lambda(float(v), "--lam")
+    for v in dTs:
+        limits.check_temperature_rise(float(v), "--dT")
+    for name, v in (("--t-end", t_end), ("--dt", dt), ("--perturbation", perturbation)):
+        if isinstance(v, bool) or not np.isfinite(v) or v <= 0:
+            raise SmahcInputError(name, f"must be a positive finite number (got {v!r})")
+    if len(np.unique(dTs)) != dTs.size:
+        raise SmahcInputError("--dT", "has repeated temperatures")
+    if len(np.unique(lams)) != lams.size:
+        raise SmahcInputError("--lam", "has repeated values")
+    limits.check_steps(t_end, dt, runs=dTs.size * lams.size,
+                       max_steps=limits.MAX_STEPS if max_steps is None else int(max_steps))
+    return dTs, lams, int(np.ceil(t_end / dt))
+
+
+# ----------------------------------------------------------------------------- the ROM
+def time_map_rom(config, dTs, n_modes: int = 8, *, cache=True):
+    """The certified ROM of a time map: one :func:`reduce_model` call over the range of ``dTs``.
+
+    The coefficient grid is :func:`solver.rom.reduce.default_dT_grid` (-20 .. 200 C, the
+    one every ROM command uses) widened to cover ``dTs``; the certificate is taken at
+    every temperature of ``dTs`` (its enrichment adds the FE flutter and aerostatic shapes
+    where it fails, then in-vacuo modes, up to ``max_basis``).
+
+    Parameters
+    ----------
+    config : PanelConfig or str or PanelModel
+    dTs : array_like
+    n_modes : int
+        In-vacuo modes requested.
+    cache : bool or path
+
+    Returns
+    -------
+    ReducedModel
+    """
+    from solver.rom.reduce import default_dT_grid, reduce_model
+
+    dTs = np.asarray(dTs, dtype=float).ravel()
+    cfg = getattr(config, "config", config)
+    if isinstance(cfg, str):
+        from solver.config import load_config
+
+        cfg = load_config(cfg)
+    lo = min(-20.0, float(np.floor(dTs.min() / 2.5) * 2.5) - 2.5)
+    hi = max(200.0, float(np.ceil(dTs.max() / 2.5) * 2.5) + 2.5)
+    grid = None if (lo == -20.0 and hi == 200.0) else default_dT_grid(cfg, lo, hi)
+    return reduce_model(config, n_modes=n_modes, dT_grid=grid, cache=cache,
+                        certify_dT=sorted(float(x) for x in dTs))
+
+
+# ----------------------------------------------------------------------------- result
+@dataclass(frozen=True)
+class TimeMap:
+    """Time-domain regimes of the ROM over a ``(dT, lambda)`` grid.
+
+    Attributes
+    ----------
+    dT : ndarray, shape (m,)
+        Temperature rises (deg C).
+    lam : ndarray, shape (k,)
+        Dynamic pressures ``lambda``.
+    regime : tuple of tuple of str, shape (m, k)
+        One of :data:`REGIMES` per point.
+    growth_rate : ndarray, shape (m, k)
+        Exponential growth rate of the perturbation (1/s) from the peaks while it is
+        below ``0.1 h`` (:func:`solver.rom.simulate.growth_rate_of`); NaN with fewer than
+        4 peaks.
+    lco_amplitude : ndarray, shape (m, k)
+        Largest ``|w|/h`` over the nodes in the settled part; NaN unless a limit cycle.
+    static_converged : ndarray of bool, shape (m, k)
+        The ROM aerostatic state converged (else the panel started from rest).
+    status : tuple of tuple of str, shape (m, k)
+        Integrator status per point (``ok``, ``newton_not_converged``, ``nonfinite``).
+    t_end, dt, perturbation : float
+        Record length (s), time step (s), initial perturbation (~ ``w/h``).
+    n_modes : int
+        ROM basis size ``N``.
+    notes : tuple of str
+        What happened at particular points (static state not converged, ...).
+    """
+
+    dT: np.ndarray
+    lam: np.ndarray
+    regime: tuple
+    growth_rate: np.ndarray
+    lco_amplitude: np.ndarray
+    static_converged: np.ndarray
+    status: tuple
+    t_end: float
+    dt: float
+    perturbation: float
+    n_modes: int
+    notes: tuple = field(default=())
+
+
+def _static_states(rom, dT: float, lams: np.ndarray):
+    """ROM aerostatic states at ``(dT, lams)``: the ``dT`` path of
+    :func:`rom_static_state_at`, then one ``lambda`` path through the sorted ``lams`` in
+    steps of at most 50 (as at a single point); a point the path misses is solved alone
+    (:func:`rom_static_state_at`), as :func:`simulate` does."""
+    from solver.rom.static import rom_static_path, rom_static_state_at
+
+    N = rom.N
+    qs = np.zeros((lams.size, N))
+    ok = np.zeros(lams.size, dtype=bool)
+    st0, _ = rom_static_state_at(rom, dT, 0.0)
+    if not st0.converged:
+        return qs, ok
+    order = np.argsort(lams)
+    pts = [0.0]
+    where = {}
+    for i in order:
+        lam = float(lams[i])
+        if lam == 0.0:
+            qs[i], ok[i] = st0.q, True
+            continue
+        n = max(1, int(np.ceil((lam - pts[-1]) / 50.0)))
+        pts += list(np.linspace(pts[-1], lam, n + 1)[1:])
+        where[len(pts) - 1] = i
+    if len(pts) > 1:
+        path = rom_static_path(rom, np.array(pts), "lam", dT=dT, q0=st0.q, seed=False)
+        for j, i in where.items():
+            s = path.states[j]
+            if s.converged:
+                qs[i], ok[i] = s.q, True
+    for i in np.flatnonzero(~ok):
+        s, _ = rom_static_state_at(rom, dT, float(lams[i]))
+        if s.converged:
+            qs[i], ok[i] = s.q, True
+    return qs, ok
+
+
+def _peak_values(y: np.ndarray) -> np.ndarray:
+    """The local maxima of a sampled ``y``, each refined by the parabola through it and its
+    two neighbours (a sine sampled 10 times a period: within 0.5 % instead of 5 %)."""
+    from solver.rom.simulate import _peaks
+
+    p = _peaks(y)
+    if len(p) == 0:
+        return np.zeros(0)
+    y0, y1, y2 = y[p - 1], y[p], y[p + 1]
+    curv = y0 - 2 * y1 + y2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vert = y1 - (y0 - y2) ** 2 / (8 * curv)
+    return np.where(curv < 0, np.maximum(vert, y1), y1)
+
+
+def _refine(regime: str, t: np.ndarray, dev: np.ndarray, growth: float, w_tail: np.ndarray,
+            amp: float) -> tuple[str, float]:
+    """simulate's regime and LCO amplitude -> :data:`REGIMES` and the amplitude.
+
+    simulate's test of a settled cycle (the peaks of the last 30 % within 5 %) sees every
+    sample; on a record of every few steps the sampled peaks scatter by up to
+    ``1 - cos(pi / n)`` (n samples a period), so its ``chaotic`` is re-tested on the peaks
+    refined by :func:`_peak_values` (a cycle: ``flutter`` with the refined amplitude).
+    Then an unsettled ``chaotic`` whose peaks rise (fall) steadily with a positive
+    (negative) growth rate is a growing oscillation (a slow decay): ``flutter``
+    (``stable``).
+    """
+    out = _FROM_SIMULATE[regime]
+    if out not in ("chaotic", "flutter"):
+        return out, float("nan")
+    m = len(dev)
+    pk = _peak_values(dev[int(0.7 * m):])
+    k = int(np.argmax(np.max(np.abs(w_tail), axis=0)))
+    wk = np.abs(w_tail[:, k])
+    peaks_k = _peak_values(wk)
+    amp_ref = float(max(np.max(peaks_k), np.max(wk))) if len(peaks_k) else amp
+    if out == "flutter":
+        return out, amp_ref
+    if len(pk) >= 3 and (pk.max() - pk.min()) / max(pk.max(), 1e-300) < 0.05:
+        return "flutter", amp_ref
+    if not np.isfinite(growth):
+        return out, float("nan")
+    half = _peak_values(dev[m // 2:])
+    if len(half) < 4:
+        return out, float("nan")
+    r = np.diff(np.log(np.maximum(half, 1e-300)))
+    if growth > 0 and np.mean(r > 0) >= 0.9:
+        return "flutter", float("nan")
+    if growth < 0 and np.mean(r < 0) >= 0.9:
+        return "stable", float("nan")
+    return out, float("nan")
+
+
+def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
+             perturbation: float = 1e-2, seed: int = 0, record_every: int = 1,
+             max_steps: int | None = None, progress=None) -> TimeMap:
+    """Integrate the ROM from a perturbed aerostatic state at every ``(dT, lambda)``.
+
+    Parameters
+    ----------
+    rom : ReducedModel
+        Its grid must contain every ``dT`` (:func:`time_map_rom`).
+    dTs : array_like, shape (m,)
+        Temperature rises (deg C).
+    lams : array_like, shape (k,)
+        ``lambda >= 0``.
+    t_end, dt : float
+        Record length and time step (s); the integrator works in ``tau = omega0 t``.
+    perturbation : float
+        Size of the initial perturbation (2-norm in ``q``, ~ ``w/h``) along the seeded
+        direction of :func:`solver.rom.simulate.simulate` (the same ``seed``).
+    seed : int
+    record_every : int
+        Steps between recorded states, the steps of one batched call (1: every step, as
+        :func:`simulate`; each call re-packs the coefficients of every panel, so 1 costs
+        several times more).
+    max_steps : int, optional
+        Limit on ``m k ceil(t_end / dt)`` (default :data:`solver.limits.MAX_STEPS`).
+    progress : callable, optional
+        Called with the number of temperatures done.
+
+    Returns
+    -------
+    TimeMap
+    """
+    from solver.rom.integrator import NewmarkStepper
+    from solver.rom.simulate import _classify, _node_index, growth_rate_of
+
+    dTs, lams, n_steps = check_grid(dTs, lams, t_end, dt, perturbation, max_steps=max_steps)
+    if isinstance(record_every, bool) or int(record_every) != record_every or record_every < 1:
+        raise SmahcInputError("record_every", f"must be an integer >= 1 (got {record_every!r})")
+    record_every = int(record_every)
+    for d in dTs:
+        rom.locate(float(d))  # inside the ROM's grid (raises naming dT otherwise)
+    m, k, N = dTs.size, lams.size, rom.N
+    system = rom.cubic_system()
+    stepper = NewmarkStepper(system, rom.omega0 * dt, engine="lanes")
+    d0 = np.random.default_rng(seed).standard_normal(N)
+    d0 = perturbation * d0 / np.linalg.norm(d0)
+    n_rec = n_steps // record_every
+    n_steps = n_rec * record_every
+    wn = rom.w_nodes.reshape(-1, N)
+    j75, i75 = _node_index(rom, 0.75 * rom.a, 0.5 * rom.b)
+    w75 = rom.w_nodes[j75, i75, :]
+    regime = [[""] * k for _ in range(m)]
+    status = [["ok"] * k for _ in range(m)]
+    growth = np.full((m, k), np.nan)
+    lco = np.full((m, k), np.nan)
+    conv = np.zeros((m, k), dtype=bool)
+    notes: list[str] = []
+    rec = np.empty((n_rec + 1, k, N))
+    info = stepper.make_info(k)
+    t_all = np.arange(n_rec + 1) * (record_every * dt)
+    for a_i, dT in enumerate(dTs):
+        qs, ok = _static_states(rom, float(dT), lams)
+        conv[a_i] = ok
+        for b in np.flatnonzero(~ok):
+            notes.append(f"dT = {dT:g}, lambda = {lams[b]:g}: the ROM static state did not "
+                         "converge: started from rest")
+        q = np.ascontiguousarray(qs + d0[None, :])
+        v = np.zeros((k, N))
+        T = np.full(k, float(dT))
+        a = np.ascontiguousarray(system.consistent_acceleration(q, v, T, lams))
+        rec[0] = q
+        last = np.full(k, n_rec)  # last valid record row per panel
+        stat = ["ok"] * k
+        live = np.ones(k, dtype=bool)
+        for r in range(1, n_rec + 1):
+            res = stepper.advance(q, v, a, T, lams, n_steps=record_every, info=info)
+            bad = live & ((res.status_code != 0) | ~np.all(np.abs(q) < 1e6, axis=1))
+            if bad.any():
+                for b in np.flatnonzero(bad):
+                    stat[b] = res.status[b] if res.status_code[b] != 0 else "ok"
+                    last[b] = r - 1
+                    live[b] = False
+                    # park the panel at its (finite) static state: ignored from here on
+                    q[b], v[b] = qs[b], 0.0
+                    a[b] = system.consistent_acceleration(qs[b], np.zeros(N), dT, lams[b])
+            rec[r] = q
+            if not live.any():
+                break
+        for b in range(k):
+            n = last[b] + 1
+            t = t_all[:n]
+            qb = rec[:n, b, :]
+            w_all = qb @ wn.T
+            dev = np.max(np.abs(w_all - (wn @ qs[b])[None, :]), axis=1)
+            g = growth_rate_of(t, dev, limit=0.1) if n > 4 else float("nan")
+            st = stat[b]
+            if n < n_rec + 1 and st == "ok":
+                st = "nonfinite"
+            pn: list[str] = []
+            reg, amp, _, _ = _classify(rom, st, t, dev, w_all, qb @ w75, g, pn)
+            regime[a_i][b], lco[a_i, b] = _refine(reg, t, dev, g, w_all[int(0.7 * n):],
+                                                  amp)
+            status[a_i][b] = st
+            growth[a_i, b] = g
+        if progress is not None:
+            progress(a_i + 1)
+    return TimeMap(dTs, lams, tuple(tuple(r) for r in regime), growth, lco, conv,
+                   tuple(tuple(s) for s in status), float(t_end), float(dt),
+                   float(perturbation), int(N), tuple(notes))
+
+
+# ----------------------------------------------------------------------------- eigen side
+@dataclass(frozen=True)
+class EigenAt:
+    """The frequency-domain map at the time map's points (damped criterion).
+
+    Attributes
+    ----------
+    label : tuple of tuple of str, shape (m, k)
+        :data:`EIGEN_LABELS`: ``stable``; ``flutter`` (inside a damped flutter
+        interval); ``divergence``; ``beyond_fold`` (past the first fold of the aerostatic
+        branch); ``unknown`` where the scan has no state (static continuation failed).
+    sigma : ndarray, shape (m, k)
+        ``max_j Re(Omega_j)`` (1/s) of the least stable root, interpolated linearly in
+        ``lambda`` between the scan's states of the branch the point lies on (``Omega``
+        solves ``Omega^2 + g_a Omega + kbar = 0`` in ``omega0`` units); NaN beyond a fold.
+    ends : tuple of tuple of float, shape (m, *)
+        Every interval end (start and finite end, any kind under the damped criterion)
+        at each ``dT``.
+    """
+
+    label: tuple
+    sigma: np.ndarray
+    ends: tuple
+
+
+def _sigma_of_scan(scan, mu_over_M: float, omega0: float):
+    """``(lam, branch, sigma)`` of the scan's states (sigma in 1/s)."""
+    lam = np.asarray(scan.lam, float)
+    kb = np.asarray(scan.kbar, complex)
+    if lam.size == 0:
+        return lam, np.zeros(0, int), np.zeros(0)
+    g = np.sqrt(np.maximum(lam, 0.0) * mu_over_M)[:, None]
+    root = np.sqrt(g**2 - 4 * kb + 0j)
+    re = np.maximum((-g + root).real, (-g - root).real) / 2
+    return lam, np.asarray(scan.branch, int), omega0 * np.max(re, axis=1)
+
+
+def eigen_at(smap, lams, *, mu_over_M: float, omega0: float) -> EigenAt:
+    """What the stability map says at ``(smap.dT, lams)`` under the damped criterion.
+
+    Parameters
+    ----------
+    smap : StabilityMap
+    lams : array_like, shape (k,)
+    mu_over_M : float
+        ``mu / M`` (``g_a = sqrt(lambda mu / M)``).
+    omega0 : float
+        Reference frequency (rad/s) of ``kbar`` (``PanelModel.omega0``).
+
+    Returns
+    -------
+    EigenAt
+    """
+    lams = np.asarray(lams, float).ravel()
+    labels, sig, ends = [], np.full((len(smap.scans), lams.size), np.nan), []
+    for a_i, scan in enumerate(smap.scans):
+        if scan is None:
+            labels.append(("unknown",) * lams.size)
+            ends.append(())
+            continue
+        ivs = scan.intervals_for("damped")
+        fold = scan.lambda_fold if np.isfinite(scan.lambda_fold) else np.inf
+        row = []
+        for lam in lams:
+            lab = "stable"
+            for iv in ivs:
+                if iv.branch != 0 or iv.kind == "fold":
+                    continue
+                end = np.inf if iv.end is None else iv.end
+                if iv.start <= lam <= end:
+                    lab = "flutter" if iv.kind == "flutter" else "divergence"
+                    if lab == "divergence":
+                        break
+            if lam >= fold:
+                lab = "beyond_fold"
+            row.append(lab)
+        labels.append(tuple(row))
+        e = sorted({float(x) for iv in ivs for x in (iv.start, iv.end)
+                    if x is not None and np.isfinite(x)})
+        ends.append(tuple(e))
+        sl, br, ss = _sigma_of_scan(scan, mu_over_M, omega0)
+        on0 = br == 0
+        if on0.any():
+            x, y = sl[on0], ss[on0]
+            o = np.argsort(x)
+            x, y = x[o], y[o]
+            inside = (lams >= x[0]) & (lams <= x[-1]) & (lams < fold)
+            sig[a_i, inside] = np.interp(lams[inside], x, y)
+    return EigenAt(tuple(labels), sig, tuple(ends))
+
+
+# ----------------------------------------------------------------------------- agreement
+@dataclass(frozen=True)
+class Agreement:
+    """Time domain against frequency domain, point by point.
+
+    Attributes
+    ----------
+    points, band_points, off_band_points, off_band_agree : int
+    fraction_off_band : float
+        ``off_band_agree / off_band_points`` (NaN with no point off the band).
+    disagreements : tuple of dict
+        Off the band: ``{"dT", "lam", "regime", "eigen", "sigma", "distance"}`` with
+        ``distance`` the ``lambda`` distance to the nearest interval end at that ``dT``
+        (None when there is none).
+    band_efolds : float
+        The band: ``|sigma| t_end < band_efolds``.
+    in_band : ndarray of bool, shape (m, k)
+    agree : ndarray of bool, shape (m, k)
+    """
+
+    points: int
+    band_points: int
+    off_band_points: int
+    off_band_agree: int
+    fraction_off_band: float
+    disagreements: tuple
+    band_efolds: float
+    in_band: np.ndarray
+    agree: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {"points": self.points, "band_points": self.band_points,
+                "off_band_points": self.off_band_points, "off_band_agree": self.off_band_agree,
+                "fraction_off_band": (None if not np.isfinite(self.fraction_off_band)
+                                      else float(self.fraction_off_band)),
+                "band_efolds": self.band_efolds, "disagreements": list(self.disagreements)}
+
+
+def agrees(eigen: str, regime: str) -> bool:
+    """Whether a time-domain regime is what the eigen label predicts: ``stable`` decays;
+    ``flutter`` grows into a cycle (periodic or not); a static instability
+    (``divergence``, ``beyond_fold``) leaves the state in any way."""
+    if eigen == "stable":
+        return regime == "stable"
+    if eigen == "flutter":
+        return regime in ("flutter", "chaotic")
+    if eigen in ("divergence", "beyond_fold"):
+        return regime != "stable"
+    return False
+
+
+def agreement(tm: TimeMap, eig: EigenAt, *, band_efolds: float = BAND_EFOLDS) -> Agreement:
+    """Compare :class:`TimeMap` with :class:`EigenAt` off the band ``|sigma| t_end < band_efolds``.
+
+    A point with ``unknown`` eigen label counts in the band (nothing to compare).
+    """
+    m, k = tm.growth_rate.shape
+    in_band = np.zeros((m, k), dtype=bool)
+    ok = np.zeros((m, k), dtype=bool)
+    dis = []
+    for a_i in range(m):
+        for b in range(k):
+            lab, reg, s = eig.label[a_i][b], tm.regime[a_i][b], eig.sigma[a_i, b]
+            ok[a_i, b] = agrees(lab, reg)
+            in_band[a_i, b] = lab == "unknown" or (np.isfinite(s)
+                                                   and abs(s) * tm.t_end < band_efolds)
+            if not in_band[a_i, b] and not ok[a_i, b]:
+                ends = eig.ends[a_i]
+                lam = float(tm.lam[b])
+                dist = min(abs(lam - e) for e in ends) if ends else None
+                dis.append({"dT": float(tm.dT[a_i]), "lam": lam, "regime": reg, "eigen": lab,
+                            "sigma": None if not np.isfinite(s) else float(s),
+                            "growth_rate": (None if not np.isfinite(tm.growth_rate[a_i, b])
+                                            else float(tm.growth_rate[a_i, b])),
+                            "distance": dist})
+    off = ~in_band
+    n_off = int(off.sum())
+    n_ok = int((ok & off).sum())
+    return Agreement(m * k, int(in_band.sum()), n_off, n_ok,
+                     n_ok / n_off if n_off else float("nan"), tuple(dis), float(band_efolds),
+                     in_band, ok)
