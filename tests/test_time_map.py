@@ -1,0 +1,218 @@
+"""``smahc time-map`` (issue 31): the ROM's time-domain regimes over ``(dT, lambda)``.
+
+References are independent of the time map: single ``smahc simulate`` runs (each on its own
+ROM, certified at its own temperature, integrated one panel at a time by the serial kernel
+and analysed on every step) and the intervals of ``smahc stability-map`` (full FE
+eigenproblems along ``lambda``, damped criterion). Never the time map's own earlier output.
+
+The panel: the 4 x 4 cross-ply plate of ``tests/test_rom_heated.py`` at 30 C, postbuckled
+(buckling near 24 C). Its eigen map has a window there: a damped-unstable interval (a real
+root through zero, static divergence, with a flutter pair) that opens near lambda = 158 and
+closes near 290, stable again until flutter from about 349.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from fuzz_support import run_cli
+
+PLAIN = """name = "tiny-plain"
+[panel]
+a = 0.3
+b = 0.25
+h = 0.001
+[laminate]
+layup = [0, 90, 90, 0]
+[mesh]
+nx = 4
+ny = 4
+membrane = "bilinear"
+gauss = 3
+"""
+
+DT = 30.0
+T_END = 0.3
+
+
+@pytest.fixture(scope="module")
+def plain(tmp_path_factory):
+    d = tmp_path_factory.mktemp("timemap")
+    (d / "plain.toml").write_text(PLAIN)
+    return d
+
+
+@pytest.fixture(autouse=True)
+def _cache(plain, monkeypatch):
+    monkeypatch.setenv("SMAHC_CACHE_DIR", str(plain / "cache"))
+
+
+def _json(argv):
+    rc, out, err = run_cli(argv)
+    assert rc == 0, f"{argv}: exit {rc}\n{err}"
+    return json.loads(out)
+
+
+@pytest.fixture(scope="module")
+def eigen(plain):
+    """``smahc stability-map`` at 30 C: the window (first damped interval with an end) and
+    the next damped interval's start."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SMAHC_CACHE_DIR", str(plain / "cache"))
+    try:
+        d = _json(["stability-map", str(plain / "plain.toml"), "--dT", str(DT),
+                   "--lam-max", "800", "--json"])
+    finally:
+        mp.undo()
+    damped = sorted((i for i in d["intervals"][0] if i["criterion"] in ("damped", None)),
+                    key=lambda i: i["start"])
+    windows = [i for i in damped if i["end"] is not None and i["kind"] != "fold"]
+    assert windows, f"no window of instability at {DT} C: {damped}"
+    win = windows[0]
+    later = [i["start"] for i in damped if i["start"] > win["end"]]
+    return {"intervals": damped, "window": (win["start"], win["end"]),
+            "next": min(later) if later else None}
+
+
+@pytest.fixture(scope="module")
+def tmap(plain, eigen):
+    """One time map at 30 C: just below the window, two points inside it, just above it,
+    and well inside the flutter region beyond."""
+    a, b = eigen["window"]
+    w = b - a
+    nxt = eigen["next"]
+    lams = [a - 0.1 * w, a + 0.3 * w, a + 0.7 * w, b + 0.1 * w]
+    if nxt is not None:
+        lams.append(1.6 * nxt)
+    spec = ",".join(f"{x:.6g}" for x in lams)
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SMAHC_CACHE_DIR", str(plain / "cache"))
+    try:
+        d = _json(["time-map", str(plain / "plain.toml"), "--dT", str(DT), "--lam", spec,
+                   "--modes", "6", "--t-end", str(T_END), "--json"])
+    finally:
+        mp.undo()
+    return d
+
+
+@pytest.mark.slow
+def test_window_grows_inside_decays_outside(tmap, eigen):
+    """Inside the eigen map's window (``smahc stability-map``, FE damped criterion) the
+    perturbation grows (positive growth rate, the panel leaves its state); 10 % of the
+    window's width outside either end it decays (``stable``, negative growth rate).
+
+    Every one of these points is off the band (``|Re Omega| t_end >= 1``), so the sign of
+    the growth must be resolved: the test fails if the time map mislabels any of them.
+    """
+    reg, g = tmap["regime"][0], tmap["growth_rate"][0]
+    assert not any(tmap["in_band"][0][:4]), tmap["in_band"]
+    for j in (1, 2):
+        assert reg[j] != "stable" and g[j] is not None and g[j] > 0, (j, reg, g)
+    for j in (0, 3):
+        assert reg[j] == "stable" and g[j] is not None and g[j] < 0, (j, reg, g)
+
+
+@pytest.mark.slow
+def test_time_map_against_eigen_intervals(tmap, eigen):
+    """Each point off the band: unstable in the time domain exactly when it lies in a damped
+    interval of ``smahc stability-map`` (intervals read from that command's own JSON); the
+    ``agreement`` block counts what it lists."""
+    ag = tmap["agreement"]
+    for j, lam in enumerate(tmap["lam"]):
+        if tmap["in_band"][0][j]:
+            continue
+        inside = any(i["start"] <= lam <= (np.inf if i["end"] is None else i["end"])
+                     for i in eigen["intervals"])
+        assert (tmap["regime"][0][j] != "stable") == inside, (lam, tmap["regime"][0][j])
+    assert ag["points"] == len(tmap["lam"])
+    assert ag["band_points"] + ag["off_band_points"] == ag["points"]
+    assert ag["off_band_agree"] == ag["off_band_points"] - len(ag["disagreements"])
+    assert ag["fraction_off_band"] == 1.0, ag
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("j", [1, 3, 4], ids=["window", "above-window", "flutter"])
+def test_time_map_point_matches_simulate(plain, tmap, j):
+    """A time-map point against one ``smahc simulate`` run at the same ``(dT, lambda)``.
+
+    ``simulate`` builds its own ROM (basis with the FE shapes at 30 C, certified there), so
+    the two ROMs differ within their certificates (boundaries within 0.5 % of the FE one);
+    it integrates one panel with the serial kernel. Expected: the same regime (simulate's
+    ``flutter_lco`` is the map's ``flutter``, ``buckled_static`` its ``snap``), the same sign
+    of the growth rate and its value within 15 % (the peak fit's scatter on 0.3 s of record,
+    measured ~5 % between the two ROMs), and a limit cycle's amplitude within 5 %.
+    """
+    lam = tmap["lam"][j]
+    s = _json(["simulate", str(plain / "plain.toml"), "--dT", str(DT), "--lam", f"{lam!r}",
+               "--modes", "6", "--t-end", str(T_END), "--json"])
+    names = {"flutter_lco": "flutter", "buckled_static": "snap"}
+    reg = tmap["regime"][0][j]
+    sim = names.get(s["regime"], s["regime"])
+    # a cycle that simulate finds not quite periodic is still a cycle
+    assert reg == sim or {reg, sim} <= {"flutter", "chaotic"}, (lam, reg, s)
+    g, gs = tmap["growth_rate"][0][j], s["growth_rate"]
+    assert g is not None and gs is not None and np.sign(g) == np.sign(gs), (g, gs)
+    assert abs(g - gs) <= 0.15 * abs(gs), (g, gs)
+    amp = tmap["lco_amplitude"][0][j]
+    if reg == "flutter" and s["regime"] == "flutter_lco" and amp is not None:
+        assert abs(amp / s["lco_amplitude_over_h"] - 1) <= 0.05, (amp, s)
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("argv, field", [
+    (["--dT", "0", "--lam", ""], "--lam"),
+    (["--dT", "0", "--lam", "100", "--t-end", "0"], "--t-end"),
+    (["--dT", "0", "--lam", "100", "--t-end", "-1"], "--t-end"),
+    (["--dT", "0", "--lam", "-100,100"], "--lam"),
+    (["--dT", "0:200:1", "--lam", "0:1200:1", "--t-end", "1"], "--t-end/--dt"),
+])
+def test_bad_input_one_line_exit_2(plain, argv, field):
+    """Bad input is refused before any model is built: exit 2, one line naming the field.
+
+    The last grid is 201 x 1201 points of 10 000 steps, 2.4e9 steps against the
+    2 000 000 of :data:`solver.limits.MAX_STEPS`."""
+    rc, out, err = run_cli(["time-map", str(plain / "plain.toml"), *argv, "--json"])
+    assert rc == 2, (rc, out, err)
+    lines = [x for x in err.strip().splitlines() if x.strip()]
+    assert len(lines) == 1 and field in lines[0], err
+    assert not (plain / "cache").exists() or not any((plain / "cache").iterdir())
+
+
+def test_check_grid_counts_the_whole_grid():
+    """The step limit counts every point of the grid (``m k ceil(t_end / dt)``): 2 x 2 points
+    of 0.5 s at 1e-4 s is 20 000 steps, refused under a limit of 19 999, accepted at
+    20 000."""
+    from solver.errors import SmahcInputError
+    from solver.rom.time_map import check_grid
+
+    with pytest.raises(SmahcInputError, match="--t-end/--dt"):
+        check_grid([0, 10], [100, 200], 0.5, 1e-4, 1e-2, max_steps=19_999)
+    _, _, steps = check_grid([0, 10], [100, 200], 0.5, 1e-4, 1e-2, max_steps=20_000)
+    assert steps == 5000
+
+
+def test_eigen_labels_from_intervals():
+    """:func:`eigen_at` on a hand-built scan: the labels follow the intervals (flutter
+    between 100 and 200, a fold at 500), and ``sigma`` is ``max Re Omega`` of
+    ``Omega^2 + g Omega + kbar = 0`` (``g = sqrt(lambda mu/M)``), checked by solving that
+    quadratic with numpy.roots at one state."""
+    from solver.flutter.intervals import StabilityInterval, StabilityScan
+    from solver.flutter.stability_map import StabilityMap
+    from solver.rom.time_map import eigen_at
+
+    lam = np.array([0.0, 150.0, 300.0, 450.0])
+    kb = np.array([[1.0 + 0j, 4.0], [2.0 + 0.5j, 2.0 - 0.5j], [3.0, 5.0], [0.5, 6.0]])
+    ivs = (StabilityInterval("flutter", "damped", 100.0, 200.0),
+           StabilityInterval("flutter", "coalescence", 90.0, 210.0),
+           StabilityInterval("fold", None, 500.0, None, verified=True))
+    scan = StabilityScan(10.0, 600.0, ivs, "complete", "", lam, np.zeros(4, int),
+                         {}, kb, np.zeros(4), 500.0)
+    smap = StabilityMap(np.array([10.0]), 600.0, (scan,))
+    e = eigen_at(smap, [50.0, 150.0, 250.0, 550.0], mu_over_M=0.01, omega0=2.0)
+    assert e.label[0] == ("stable", "flutter", "stable", "beyond_fold")
+    g = np.sqrt(150.0 * 0.01)
+    ref = max(max(np.roots([1, g, k]).real) for k in kb[1])
+    assert abs(e.sigma[0, 1] - 2.0 * ref) <= 1e-12 * abs(ref)
+    assert np.isnan(e.sigma[0, 3]) and e.ends[0] == (100.0, 200.0, 500.0)
