@@ -17,8 +17,12 @@ to 25).
 
 The machine is shared: the load average before and after each case is reported.
 
+``--certify 0,60,120`` certifies the ROM at those temperatures only (a faster build; the
+kernels' cost depends on the basis size ``N`` alone).
+
 Run: ``python scripts/bench_time_map.py [--repeats 3] [--record-every 1,5] [--n-dT 25]
-[--n-lam 40] [--t-end 0.5] [--eigen] [--bicubic [--bicubic-dT 0,60]] [--json]``.
+[--n-lam 40] [--t-end 0.5] [--certify 0,60,120] [--eigen] [--bicubic [--bicubic-dT 0,60]]
+[--json]``.
 """
 
 from __future__ import annotations
@@ -43,12 +47,12 @@ def _load() -> list[float]:
     return [round(v, 2) for v in os.getloadavg()]
 
 
-def bench_case(cfg, dTs, lams, *, t_end, record_every, repeats, label) -> dict:
+def bench_case(cfg, dTs, lams, *, t_end, record_every, repeats, label, certify=None) -> dict:
     from solver.rom.time_map import time_map, time_map_rom
 
     load0 = _load()
     t = time.perf_counter()
-    rom = time_map_rom(cfg, dTs, 8)
+    rom = time_map_rom(cfg, dTs, 8, certify_dT=certify)
     build = time.perf_counter() - t
     # warm-up: the kernels' first call in this process (compiled code loaded from the cache)
     time_map(rom, dTs[:1], lams[:8], t_end=0.01, max_steps=10**9)
@@ -66,6 +70,7 @@ def bench_case(cfg, dTs, lams, *, t_end, record_every, repeats, label) -> dict:
             regimes[r] = regimes.get(r, 0) + 1
     steps = len(dTs) * len(lams) * int(np.ceil(t_end / 1e-4))
     out = {"label": label, "N": rom.N, "rom_seconds": build,
+           "certified_at": "every temperature" if certify is None else list(certify),
            "certificate_passed": bool((rom.certificate or {}).get("passed", False)),
            "temperatures": len(dTs), "lambdas": len(lams), "t_end": t_end,
            "panel_steps": steps, "regimes_last": regimes, "load_before": load0}
@@ -106,6 +111,9 @@ def main(argv=None) -> int:
     ap.add_argument("--n-lam", type=int, default=40)
     ap.add_argument("--t-end", type=float, default=0.5)
     ap.add_argument("--eigen", action="store_true", help="also time the eigen map")
+    ap.add_argument("--certify", default=None,
+                    help="comma-separated temperatures of the ROM certificate (default: all "
+                         "of the map's; fewer build faster, the same N of the kernels)")
     ap.add_argument("--bicubic", action="store_true")
     ap.add_argument("--bicubic-dT", default=None,
                     help="comma-separated temperatures of the bicubic case (default all)")
@@ -123,8 +131,10 @@ def main(argv=None) -> int:
     cfg = load_config("paper-shell-1")
     with blas_threads(1):
         key = "time-map/paper-shell-1"
+        cert = None if not args.certify else [float(v) for v in args.certify.split(",")]
         out[key] = bench_case(cfg, dTs, lams, t_end=args.t_end, record_every=ks,
-                              repeats=args.repeats, label="preset 8 x 8 bilinear")
+                              repeats=args.repeats, label="preset 8 x 8 bilinear",
+                              certify=cert)
         _say(args, key, out[key])
         if args.eigen:
             out["eigen-map/paper-shell-1"] = bench_eigen(cfg, dTs, 1.02 * lams.max())

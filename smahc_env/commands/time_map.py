@@ -1,8 +1,8 @@
 """Time-domain validation of the stability map: ``smahc time-map``.
 
 ``smahc time-map CONFIG --dT SPEC --lam SPEC [--t-end S] [--dt S] [--modes N]
-[--perturbation A] [--record-every K] [--max-steps N] [--jobs N] [--plot F.png] [--csv F]
-[--json]``
+[--perturbation A] [--large-perturbation A] [--record-every K] [--max-steps N] [--jobs N]
+[--plot F.png] [--csv F] [--json]``
     At every ``(dT, lambda)`` of the grid the certified ROM (one build over the ``dT`` range,
     cached) is integrated from its aerostatic state plus a small perturbation
     (:func:`solver.rom.time_map.time_map`: one batch of the lane kernel per ``dT``) and
@@ -13,7 +13,10 @@
     ``lco_amplitude[dT][lam]`` (``w/h``), ``eigen[dT][lam]``, ``sigma[dT][lam]`` (the eigen
     map's ``max Re Omega``, 1/s), ``agreement`` (``points``, ``band_points``,
     ``off_band_points``, ``off_band_agree``, ``fraction_off_band``, ``disagreements``), the
-    ROM's size and certificate, the eigen map's intervals. ``--plot`` draws the eigen map
+    ROM's size and certificate, the eigen map's intervals. ``--large-perturbation A`` runs
+    every point again from a perturbation ``A`` (e.g. 0.5 h) and adds ``regime_large`` and
+    ``bistable[dT][lam]`` (the two regimes differ: a subcritical limit cycle, a snap
+    between branches; no frequency-domain tool shows these). ``--plot`` draws the eigen map
     with the regimes as markers over it; ``--csv`` writes one row per point.
 """
 
@@ -38,7 +41,7 @@ __all__ = ["register", "run_time_map"]
 DEFAULT_MODES = 8
 
 #: marker and colour of each regime on the plot
-_STYLE = {"stable": ("o", "tab:green"), "flutter": ("^", "tab:red"),
+_STYLE = {"stable": ("o", "tab:green"), "flutter": ("^", "gold"),
           "chaotic": ("*", "tab:orange"), "snap": ("s", "tab:blue"),
           "diverged": ("x", "black")}
 
@@ -54,7 +57,8 @@ def _lam_spec(text: str):
 
 def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
                  perturbation=1e-2, record_every=1, max_steps=None, eigen_modes=6,
-                 tol=0.1, jobs=1, progress=None) -> tuple[dict, object, object]:
+                 tol=0.1, jobs=1, large_perturbation=None,
+                 progress=None) -> tuple[dict, object, object]:
     """The time map, the eigen map at its points and their agreement, as JSON-able data.
 
     Returns
@@ -63,11 +67,15 @@ def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
     tm : solver.rom.time_map.TimeMap
     smap : solver.flutter.StabilityMap
     """
+    from solver import limits
     from solver.flutter import stability_map
     from solver.model import build_model
     from solver.rom.time_map import agreement, check_grid, eigen_at, time_map, time_map_rom
 
     dTs, lams, _ = check_grid(dTs, lams, t_end, dt, perturbation, max_steps=max_steps)
+    if large_perturbation is not None:
+        limits.check_steps(t_end, dt, runs=2 * dTs.size * lams.size,
+                           max_steps=limits.MAX_STEPS if max_steps is None else max_steps)
     rom = time_map_rom(cfg, dTs, n_modes)
     tm = time_map(rom, dTs, lams, t_end=t_end, dt=dt, perturbation=perturbation,
                   record_every=record_every, max_steps=max_steps, progress=progress)
@@ -91,6 +99,17 @@ def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
            "intervals": smap.to_dict()["intervals"],
            "lambda_fold": smap.to_dict()["lambda_fold"], "criterion": "damped",
            "notes": list(tm.notes) + list(smap.log)}
+    if large_perturbation is not None:
+        # issue 31 item 3: a second, large perturbation; where the regimes differ the panel
+        # has two attractors (a subcritical cycle, another static branch)
+        big = time_map(rom, dTs, lams, t_end=t_end, dt=dt, perturbation=large_perturbation,
+                       record_every=record_every, max_steps=max_steps)
+        out["large_perturbation"] = float(large_perturbation)
+        out["regime_large"] = [list(r) for r in big.regime]
+        out["lco_amplitude_large"] = num(big.lco_amplitude)
+        out["bistable"] = [[a != b for a, b in zip(r1, r2, strict=True)]
+                           for r1, r2 in zip(tm.regime, big.regime, strict=True)]
+        out["notes"] += list(big.notes)
     return out, tm, smap
 
 
@@ -106,6 +125,7 @@ def _time_map(args) -> dict:
             cfg, args.dT, args.lam, t_end=args.t_end, dt=args.dt, n_modes=args.modes,
             perturbation=args.perturbation, record_every=args.record_every,
             max_steps=args.max_steps, jobs=args.jobs,
+            large_perturbation=args.large_perturbation,
             progress=None if bar is None else (lambda i: bar.update(1)))
     finally:
         if bar is not None:
@@ -154,7 +174,8 @@ def plot_time_map(path, out: dict, smap):
                 continue
             ii, jj = np.nonzero(sel)
             ax.scatter(dT[ii], lam[jj], marker=mk, s=22, zorder=5,
-                       facecolors="none" if inb else col, edgecolors=col,
+                       facecolors="none" if inb else col, edgecolors=col if inb else "k",
+                       linewidths=0.6,
                        label=f"time: {name}" if not inb else None)
     ag = out["agreement"]
     frac = ag["fraction_off_band"]
@@ -192,6 +213,13 @@ def _human(r: dict) -> str:
         dist = "-" if x["distance"] is None else f"{x['distance']:.1f}"
         lines.append(f"  dT {x['dT']:g}, lambda {x['lam']:g}: time {x['regime']}, eigen "
                      f"{x['eigen']} (distance to an interval end {dist})")
+    if "bistable" in r:
+        pts = [(d, lam, r["regime"][i][j], r["regime_large"][i][j])
+               for i, d in enumerate(r["dT"]) for j, lam in enumerate(r["lam"])
+               if r["bistable"][i][j]]
+        lines.append(f"bistable (perturbation {r['perturbation']:g} vs "
+                     f"{r['large_perturbation']:g}): {len(pts)} points")
+        lines += [f"  dT {d:g}, lambda {lam:g}: {a} / {b}" for d, lam, a, b in pts]
     return "\n".join(lines)
 
 
@@ -211,6 +239,9 @@ def register(subparsers) -> None:
                    "certificate may add more)")
     p.add_argument("--perturbation", type=positive_float, default=1e-2,
                    help="initial perturbation about the aerostatic state (~w/h), default 0.01")
+    p.add_argument("--large-perturbation", dest="large_perturbation", type=positive_float,
+                   default=None, help="also run every point from this perturbation (e.g. "
+                   "0.5): where the regimes differ the panel is bistable (JSON 'bistable')")
     p.add_argument("--record-every", dest="record_every", type=int_at_least(1), default=1,
                    help="time steps between the states the analysis sees (default 1: every "
                    "step, as simulate; more is faster, but the classifier needs ~10 samples "

@@ -117,7 +117,7 @@ def check_grid(dTs, lams, t_end: float, dt: float, perturbation: float, *,
 
 
 # ----------------------------------------------------------------------------- the ROM
-def time_map_rom(config, dTs, n_modes: int = 8, *, cache=True):
+def time_map_rom(config, dTs, n_modes: int = 8, *, cache=True, certify_dT=None):
     """The certified ROM of a time map: one :func:`reduce_model` call over the range of ``dTs``.
 
     The coefficient grid is :func:`solver.rom.reduce.default_dT_grid` (-20 .. 200 C, the
@@ -132,6 +132,8 @@ def time_map_rom(config, dTs, n_modes: int = 8, *, cache=True):
     n_modes : int
         In-vacuo modes requested.
     cache : bool or path
+    certify_dT : array_like, optional
+        Certify at these temperatures instead (default: every one of ``dTs``).
 
     Returns
     -------
@@ -149,7 +151,8 @@ def time_map_rom(config, dTs, n_modes: int = 8, *, cache=True):
     hi = max(200.0, float(np.ceil(dTs.max() / 2.5) * 2.5) + 2.5)
     grid = None if (lo == -20.0 and hi == 200.0) else default_dT_grid(cfg, lo, hi)
     return reduce_model(config, n_modes=n_modes, dT_grid=grid, cache=cache,
-                        certify_dT=sorted(float(x) for x in dTs))
+                        certify_dT=sorted(float(x) for x in
+                                          (dTs if certify_dT is None else certify_dT)))
 
 
 # ----------------------------------------------------------------------------- result
