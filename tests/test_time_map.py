@@ -127,7 +127,7 @@ def test_time_map_against_eigen_intervals(tmap, eigen):
                      for i in eigen["intervals"])
         assert (tmap["regime"][0][j] != "stable") == inside, (lam, tmap["regime"][0][j])
     assert ag["points"] == len(tmap["lam"])
-    assert ag["band_points"] + ag["off_band_points"] == ag["points"]
+    assert ag["band_points"] + ag["unknown_points"] + ag["off_band_points"] == ag["points"]
     assert ag["off_band_agree"] == ag["off_band_points"] - len(ag["disagreements"])
     assert ag["fraction_off_band"] == 1.0, ag
 

@@ -52,7 +52,7 @@ __all__ = ["REGIMES", "EIGEN_LABELS", "BAND_EFOLDS", "TimeMap", "EigenAt", "Agre
            "time_map_rom", "time_map", "eigen_at", "agreement", "check_grid"]
 
 REGIMES = ("stable", "flutter", "chaotic", "snap", "diverged")
-EIGEN_LABELS = ("stable", "flutter", "beyond_fold", "divergence")
+EIGEN_LABELS = ("stable", "flutter", "beyond_fold", "divergence", "unknown")
 
 #: the band: a point whose least stable root has ``|Re Omega| t_end`` below this many
 #: e-foldings is not resolved by the record (derivation in docs/validation.md)
@@ -411,7 +411,9 @@ class EigenAt:
     label : tuple of tuple of str, shape (m, k)
         :data:`EIGEN_LABELS`: ``stable``; ``flutter`` (inside a damped flutter
         interval); ``divergence``; ``beyond_fold`` (past the first fold of the aerostatic
-        branch); ``unknown`` where the scan has no state (static continuation failed).
+        branch); ``unknown`` where the scan has no state (the static state at
+        ``lambda = 0`` did not converge, or the scan stopped before ``lambda``:
+        ``static_not_converged``).
     sigma : ndarray, shape (m, k)
         ``max_j Re(Omega_j)`` (1/s) of the least stable root, interpolated linearly in
         ``lambda`` between the scan's states of the branch the point lies on (``Omega``
@@ -476,6 +478,8 @@ def eigen_at(smap, lams, *, mu_over_M: float, omega0: float) -> EigenAt:
                         break
             if lam >= fold:
                 lab = "beyond_fold"
+            elif np.isfinite(scan.lam_scanned) and lam > scan.lam_scanned:
+                lab = "unknown"
             row.append(lab)
         labels.append(tuple(row))
         e = sorted({float(x) for iv in ivs for x in (iv.start, iv.end)
@@ -499,7 +503,9 @@ class Agreement:
 
     Attributes
     ----------
-    points, band_points, off_band_points, off_band_agree : int
+    points, band_points, unknown_points, off_band_points, off_band_agree : int
+        ``unknown_points``: where the eigen map has no state (not compared, not in the
+        band); ``off_band_points = points - band_points - unknown_points``.
     fraction_off_band : float
         ``off_band_agree / off_band_points`` (NaN with no point off the band).
     disagreements : tuple of dict
@@ -514,6 +520,7 @@ class Agreement:
 
     points: int
     band_points: int
+    unknown_points: int
     off_band_points: int
     off_band_agree: int
     fraction_off_band: float
@@ -524,6 +531,7 @@ class Agreement:
 
     def to_dict(self) -> dict:
         return {"points": self.points, "band_points": self.band_points,
+                "unknown_points": self.unknown_points,
                 "off_band_points": self.off_band_points, "off_band_agree": self.off_band_agree,
                 "fraction_off_band": (None if not np.isfinite(self.fraction_off_band)
                                       else float(self.fraction_off_band)),
@@ -546,19 +554,20 @@ def agrees(eigen: str, regime: str) -> bool:
 def agreement(tm: TimeMap, eig: EigenAt, *, band_efolds: float = BAND_EFOLDS) -> Agreement:
     """Compare :class:`TimeMap` with :class:`EigenAt` off the band ``|sigma| t_end < band_efolds``.
 
-    A point with ``unknown`` eigen label counts in the band (nothing to compare).
+    A point with the eigen label ``unknown`` is not compared (``unknown_points``).
     """
     m, k = tm.growth_rate.shape
     in_band = np.zeros((m, k), dtype=bool)
+    unknown = np.array([[lab == "unknown" for lab in row] for row in eig.label], dtype=bool)
     ok = np.zeros((m, k), dtype=bool)
     dis = []
     for a_i in range(m):
         for b in range(k):
             lab, reg, s = eig.label[a_i][b], tm.regime[a_i][b], eig.sigma[a_i, b]
             ok[a_i, b] = agrees(lab, reg)
-            in_band[a_i, b] = lab == "unknown" or (np.isfinite(s)
-                                                   and abs(s) * tm.t_end < band_efolds)
-            if not in_band[a_i, b] and not ok[a_i, b]:
+            in_band[a_i, b] = (not unknown[a_i, b] and np.isfinite(s)
+                               and abs(s) * tm.t_end < band_efolds)
+            if not in_band[a_i, b] and not unknown[a_i, b] and not ok[a_i, b]:
                 ends = eig.ends[a_i]
                 lam = float(tm.lam[b])
                 dist = min(abs(lam - e) for e in ends) if ends else None
@@ -567,9 +576,9 @@ def agreement(tm: TimeMap, eig: EigenAt, *, band_efolds: float = BAND_EFOLDS) ->
                             "growth_rate": (None if not np.isfinite(tm.growth_rate[a_i, b])
                                             else float(tm.growth_rate[a_i, b])),
                             "distance": dist})
-    off = ~in_band
+    off = ~in_band & ~unknown
     n_off = int(off.sum())
     n_ok = int((ok & off).sum())
-    return Agreement(m * k, int(in_band.sum()), n_off, n_ok,
+    return Agreement(m * k, int(in_band.sum()), int(unknown.sum()), n_off, n_ok,
                      n_ok / n_off if n_off else float("nan"), tuple(dis), float(band_efolds),
                      in_band, ok)
