@@ -98,6 +98,9 @@ def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
            "certificate_worst_rel_diff": cert.get("worst_rel_diff"),
            "intervals": smap.to_dict()["intervals"],
            "lambda_fold": smap.to_dict()["lambda_fold"], "criterion": "damped",
+           "eigen_status": smap.to_dict()["status"],
+           "lam_scanned": [None if s is None or not np.isfinite(s.lam_scanned)
+                           else float(s.lam_scanned) for s in smap.scans],
            "notes": list(tm.notes) + list(smap.log)}
     if large_perturbation is not None:
         # issue 31 item 3: a second, large perturbation; where the regimes differ the panel
