@@ -334,6 +334,7 @@ def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
     m, k, N = dTs.size, lams.size, rom.N
     system = rom.cubic_system()
     stepper = NewmarkStepper(system, rom.omega0 * dt, engine="lanes")
+    serial = NewmarkStepper(system, rom.omega0 * dt, n_slots=1)
     d0 = np.random.default_rng(seed).standard_normal(N)
     d0 = perturbation * d0 / np.linalg.norm(d0)
     n_rec = n_steps // record_every
@@ -357,6 +358,7 @@ def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
             notes.append(f"dT = {dT:g}, lambda = {lams[b]:g}: the ROM static state did not "
                          "converge: started from rest")
         q = np.ascontiguousarray(qs + d0[None, :])
+        q0 = q.copy()
         v = np.zeros((k, N))
         T = np.full(k, float(dT))
         a = np.ascontiguousarray(system.consistent_acceleration(q, v, T, lams))
@@ -378,6 +380,18 @@ def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
             rec[r] = q
             if not live.any():
                 break
+        for b in [i for i, x in enumerate(stat) if x != "ok"]:
+            # the batch restarts the predictor's history at every call (q_{n-1} is not part
+            # of the state it carries), which can fail in violent motion where one call of
+            # the serial kernel over the whole record, as simulate makes, converges
+            one = serial.integrate(q0[b], np.zeros(N), float(dT), float(lams[b]),
+                                   n_steps=n_steps, record_every=record_every)
+            m1 = len(one.q_recorded)
+            rec[:m1, b, :] = one.q_recorded
+            last[b], stat[b] = m1 - 1, one.status
+            notes.append(f"dT = {dT:g}, lambda = {lams[b]:g}: batched integration "
+                         f"failed; rerun in one serial call "
+                         f"({one.status})")
         for b in range(k):
             n = last[b] + 1
             t = t_all[:n]
