@@ -216,3 +216,32 @@ def test_eigen_labels_from_intervals():
     ref = max(max(np.roots([1, g, k]).real) for k in kb[1])
     assert abs(e.sigma[0, 1] - 2.0 * ref) <= 1e-12 * abs(ref)
     assert np.isnan(e.sigma[0, 3]) and e.ends[0] == (100.0, 200.0, 500.0)
+
+
+def test_beyond_fold_reads_the_branch_the_scan_continued_on():
+    """Past a fold at 200 the scan continued on branch 1 (states from 200 to 400, flutter
+    there from 300): a point at 250 is ``beyond_fold`` with the remote branch ``stable``
+    (and its sigma from branch 1's states), at 350 remote ``flutter``, at 450 (no state)
+    ``none``. The agreement follows the remote branch: ``stable`` (or a ``snap``) agrees at
+    250, ``stable`` does not at 350; past every branch anything but ``stable`` agrees."""
+    from solver.flutter.intervals import StabilityInterval, StabilityScan
+    from solver.flutter.stability_map import StabilityMap
+    from solver.rom.time_map import agrees, eigen_at
+
+    lam = np.array([0.0, 100.0, 200.0, 300.0, 400.0])
+    kb = np.array([[1.0, 4.0], [1.0, 4.0], [2.0, 5.0], [2.0, 5.0], [2.0, 5.0]], complex)
+    ivs = (StabilityInterval("fold", None, 200.0, None, verified=True),
+           StabilityInterval("flutter", "damped", 300.0, None, branch=1))
+    scan = StabilityScan(10.0, 500.0, ivs, "complete", "", lam, np.array([0, 0, 1, 1, 1]),
+                         {}, kb, np.zeros(5), 200.0)
+    e = eigen_at(StabilityMap(np.array([10.0]), 500.0, (scan,)), [250.0, 350.0, 450.0],
+                 mu_over_M=0.01, omega0=1.0)
+    assert e.label[0] == ("beyond_fold",) * 3
+    assert e.remote[0] == ("stable", "flutter", "none")
+    # kbar real > g^2/4: Re Omega = -g/2 at each state, interpolated between 200 and 300
+    ref = -(np.sqrt(200.0 * 0.01) + np.sqrt(300.0 * 0.01)) / 4
+    assert abs(e.sigma[0, 0] - ref) <= 1e-12
+    assert np.isnan(e.sigma[0, 2])
+    assert agrees("beyond_fold", "stable", "stable") and agrees("beyond_fold", "snap", "stable")
+    assert not agrees("beyond_fold", "stable", "flutter")
+    assert agrees("beyond_fold", "chaotic", "none") and not agrees("beyond_fold", "stable", "none")

@@ -431,15 +431,21 @@ class EigenAt:
     sigma : ndarray, shape (m, k)
         ``max_j Re(Omega_j)`` (1/s) of the least stable root, interpolated linearly in
         ``lambda`` between the scan's states of the branch the point lies on (``Omega``
-        solves ``Omega^2 + g_a Omega + kbar = 0`` in ``omega0`` units); NaN beyond a fold.
+        solves ``Omega^2 + g_a Omega + kbar = 0`` in ``omega0`` units); beyond a fold on
+        the branch the scan continued on (NaN where it has none).
     ends : tuple of tuple of float, shape (m, *)
         Every interval end (start and finite end, any kind under the damped criterion)
         at each ``dT``.
+    remote : tuple of tuple of str, shape (m, k)
+        At a ``beyond_fold`` point, the stability of the branch the scan continued on
+        after the snap-through (``stable``, ``flutter``, ``divergence``; ``none`` when
+        the scan found no state there); ``""`` elsewhere.
     """
 
     label: tuple
     sigma: np.ndarray
     ends: tuple
+    remote: tuple = ()
 
 
 def _sigma_of_scan(scan, mu_over_M: float, omega0: float):
@@ -472,42 +478,59 @@ def eigen_at(smap, lams, *, mu_over_M: float, omega0: float) -> EigenAt:
     """
     lams = np.asarray(lams, float).ravel()
     labels, sig, ends = [], np.full((len(smap.scans), lams.size), np.nan), []
+    remote = []
     for a_i, scan in enumerate(smap.scans):
         if scan is None:
             labels.append(("unknown",) * lams.size)
+            remote.append(("",) * lams.size)
             ends.append(())
             continue
         ivs = scan.intervals_for("damped")
         fold = scan.lambda_fold if np.isfinite(scan.lambda_fold) else np.inf
-        row = []
-        for lam in lams:
-            lab = "stable"
+        sl, br, ss = _sigma_of_scan(scan, mu_over_M, omega0)
+        row, rrow = [], []
+        for i, lam in enumerate(lams):
+            j = 0 if lam < fold else _branch_at(sl, br, lam)
+            lab = "stable" if j is not None else "none"
             for iv in ivs:
-                if iv.branch != 0 or iv.kind == "fold":
+                if iv.branch != j or iv.kind == "fold":
                     continue
                 end = np.inf if iv.end is None else iv.end
                 if iv.start <= lam <= end:
                     lab = "flutter" if iv.kind == "flutter" else "divergence"
                     if lab == "divergence":
                         break
+            if j is not None:
+                on = br == j
+                x, y = sl[on], ss[on]
+                o = np.argsort(x)
+                sig[a_i, i] = np.interp(lam, x[o], y[o])
             if lam >= fold:
-                lab = "beyond_fold"
+                row.append("beyond_fold")
+                rrow.append(lab)
             elif np.isfinite(scan.lam_scanned) and lam > scan.lam_scanned:
-                lab = "unknown"
-            row.append(lab)
+                row.append("unknown")
+                rrow.append("")
+                sig[a_i, i] = np.nan
+            else:
+                row.append(lab)
+                rrow.append("")
         labels.append(tuple(row))
+        remote.append(tuple(rrow))
         e = sorted({float(x) for iv in ivs for x in (iv.start, iv.end)
                     if x is not None and np.isfinite(x)})
         ends.append(tuple(e))
-        sl, br, ss = _sigma_of_scan(scan, mu_over_M, omega0)
-        on0 = br == 0
-        if on0.any():
-            x, y = sl[on0], ss[on0]
-            o = np.argsort(x)
-            x, y = x[o], y[o]
-            inside = (lams >= x[0]) & (lams <= x[-1]) & (lams < fold)
-            sig[a_i, inside] = np.interp(lams[inside], x, y)
-    return EigenAt(tuple(labels), sig, tuple(ends))
+    return EigenAt(tuple(labels), sig, tuple(ends), tuple(remote))
+
+
+def _branch_at(lam_states, branch, lam):
+    """The first branch after the fold (1, 2, ...) whose scanned states span ``lam``
+    (None when none does)."""
+    for j in sorted({int(b) for b in branch if b > 0}):
+        x = lam_states[branch == j]
+        if x.size and x.min() <= lam <= x.max():
+            return j
+    return None
 
 
 # ----------------------------------------------------------------------------- agreement
@@ -552,10 +575,15 @@ class Agreement:
                 "band_efolds": self.band_efolds, "disagreements": list(self.disagreements)}
 
 
-def agrees(eigen: str, regime: str) -> bool:
+def agrees(eigen: str, regime: str, remote: str = "") -> bool:
     """Whether a time-domain regime is what the eigen label predicts: ``stable`` decays;
-    ``flutter`` grows into a cycle (periodic or not); a static instability
-    (``divergence``, ``beyond_fold``) leaves the state in any way."""
+    ``flutter`` grows into a cycle (periodic or not); ``divergence`` leaves the state in
+    any way. Beyond a fold the ROM's aerostatic state, continued along ``lambda``, is on
+    the branch the panel snaps onto (or, where the ROM finds none, the panel starts from
+    rest): what the eigen map says of that branch (``remote``) applies, a jump to another
+    state (``snap``) included; with no remote branch, anything but ``stable``."""
+    if eigen == "beyond_fold" and remote in ("stable", "flutter", "divergence"):
+        return regime == "snap" or agrees(remote, regime)
     if eigen == "stable":
         return regime == "stable"
     if eigen == "flutter":
@@ -578,7 +606,8 @@ def agreement(tm: TimeMap, eig: EigenAt, *, band_efolds: float = BAND_EFOLDS) ->
     for a_i in range(m):
         for b in range(k):
             lab, reg, s = eig.label[a_i][b], tm.regime[a_i][b], eig.sigma[a_i, b]
-            ok[a_i, b] = agrees(lab, reg)
+            rem = eig.remote[a_i][b] if eig.remote else ""
+            ok[a_i, b] = agrees(lab, reg, rem)
             in_band[a_i, b] = (not unknown[a_i, b] and np.isfinite(s)
                                and abs(s) * tm.t_end < band_efolds)
             if not in_band[a_i, b] and not unknown[a_i, b] and not ok[a_i, b]:
@@ -586,6 +615,7 @@ def agreement(tm: TimeMap, eig: EigenAt, *, band_efolds: float = BAND_EFOLDS) ->
                 lam = float(tm.lam[b])
                 dist = min(abs(lam - e) for e in ends) if ends else None
                 dis.append({"dT": float(tm.dT[a_i]), "lam": lam, "regime": reg, "eigen": lab,
+                            "remote": rem or None,
                             "sigma": None if not np.isfinite(s) else float(s),
                             "growth_rate": (None if not np.isfinite(tm.growth_rate[a_i, b])
                                             else float(tm.growth_rate[a_i, b])),
