@@ -3,9 +3,10 @@
 Case ``time-map/paper-shell-1``: :func:`~solver.rom.time_map.time_map` of ``paper-shell-1``
 (preset mesh, 8 x 8 bilinear) at 25 temperatures (0, 5, ..., 120 C) x 40 values of
 ``lambda`` (0, 30, ..., 1170), 0.5 s of flight each at ``dt = 1e-4`` s (5000 steps,
-5 000 000 panel-steps in all): the aerostatic states, one lane-kernel batch of 40 panels per
-temperature and the analysis of every record. Target: 60 s on 2 cores (the median of
-``--repeats`` runs, each ``record_every`` of ``--record-every`` interleaved).
+5 000 000 panel-steps in all): the aerostatic states, the integration (``--engines
+serial,lanes``: each point's record in one serial-kernel call, or one lane-kernel batch of
+40 panels per temperature) and the analysis of every record. Target: 60 s on 2 cores (the
+median of ``--repeats`` runs, each engine and ``record_every`` interleaved).
 
 Reported beside it: the certified ROM's build (one :func:`time_map_rom` call, certificate at
 the 25 temperatures; cold when the cache is empty, else the cached load), its size ``N``;
@@ -20,7 +21,8 @@ The machine is shared: the load average before and after each case is reported.
 ``--certify 0,60,120`` certifies the ROM at those temperatures only (a faster build; the
 kernels' cost depends on the basis size ``N`` alone).
 
-Run: ``python scripts/bench_time_map.py [--repeats 3] [--record-every 1,5] [--n-dT 25]
+Run: ``python scripts/bench_time_map.py [--repeats 3] [--record-every 1,5]
+[--engines serial,lanes] [--n-dT 25]
 [--n-lam 40] [--t-end 0.5] [--certify 0,60,120] [--eigen] [--bicubic [--bicubic-dT 0,60]]
 [--json]``.
 """
@@ -47,7 +49,8 @@ def _load() -> list[float]:
     return [round(v, 2) for v in os.getloadavg()]
 
 
-def bench_case(cfg, dTs, lams, *, t_end, record_every, repeats, label, certify=None) -> dict:
+def bench_case(cfg, dTs, lams, *, t_end, record_every, repeats, label, certify=None,
+               engines=("serial",)) -> dict:
     from solver.rom.time_map import time_map, time_map_rom
 
     load0 = _load()
@@ -56,14 +59,13 @@ def bench_case(cfg, dTs, lams, *, t_end, record_every, repeats, label, certify=N
     build = time.perf_counter() - t
     # warm-up: the kernels' first call in this process (compiled code loaded from the cache)
     time_map(rom, dTs[:1], lams[:8], t_end=0.01, max_steps=10**9)
-    res = {}
-    for k in record_every:
-        res[k] = []
+    res = {(e, k): [] for e in engines for k in record_every}
     for _ in range(max(1, repeats)):
-        for k in record_every:
+        for e, k in res:
             t = time.perf_counter()
-            tm = time_map(rom, dTs, lams, t_end=t_end, record_every=k, max_steps=10**9)
-            res[k].append(time.perf_counter() - t)
+            tm = time_map(rom, dTs, lams, t_end=t_end, record_every=k, max_steps=10**9,
+                          engine=e)
+            res[e, k].append(time.perf_counter() - t)
     regimes: dict[str, int] = {}
     for row in tm.regime:
         for r in row:
@@ -74,9 +76,9 @@ def bench_case(cfg, dTs, lams, *, t_end, record_every, repeats, label, certify=N
            "certificate_passed": bool((rom.certificate or {}).get("passed", False)),
            "temperatures": len(dTs), "lambdas": len(lams), "t_end": t_end,
            "panel_steps": steps, "regimes_last": regimes, "load_before": load0}
-    for k, walls in res.items():
+    for (e, k), walls in res.items():
         med = statistics.median(walls)
-        out[f"record_every={k}"] = {"seconds": med, "all_seconds": walls,
+        out[f"{e},record_every={k}"] = {"seconds": med, "all_seconds": walls,
                                     "panel_steps_per_s": steps / med}
     out["load_after"] = _load()
     return out
@@ -98,7 +100,7 @@ def _say(args, key, r) -> None:
     if args.json:
         return
     parts = [f"{k}: {v['seconds']:.1f} s ({v['panel_steps_per_s'] / 1e6:.2f} M panel-steps/s)"
-             for k, v in r.items() if k.startswith("record_every=")]
+             for k, v in r.items() if "record_every=" in k]
     print(f"{key}: N = {r.get('N')}, ROM {r.get('rom_seconds', 0):.1f} s; " + "; ".join(parts)
           + f"; load {r['load_before']} -> {r['load_after']}", flush=True)
 
@@ -107,6 +109,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--record-every", default="1", help="comma-separated, e.g. 1,5")
+    ap.add_argument("--engines", default="serial", help="comma-separated: serial,lanes")
     ap.add_argument("--n-dT", type=int, default=25)
     ap.add_argument("--n-lam", type=int, default=40)
     ap.add_argument("--t-end", type=float, default=0.5)
@@ -134,7 +137,7 @@ def main(argv=None) -> int:
         cert = None if not args.certify else [float(v) for v in args.certify.split(",")]
         out[key] = bench_case(cfg, dTs, lams, t_end=args.t_end, record_every=ks,
                               repeats=args.repeats, label="preset 8 x 8 bilinear",
-                              certify=cert)
+                              certify=cert, engines=args.engines.split(","))
         _say(args, key, out[key])
         if args.eigen:
             out["eigen-map/paper-shell-1"] = bench_eigen(cfg, dTs, 1.02 * lams.max())
@@ -145,14 +148,15 @@ def main(argv=None) -> int:
             sub = dTs if not args.bicubic_dT else np.array(
                 [float(v) for v in args.bicubic_dT.split(",")])
             r = bench_case(bc, sub, lams, t_end=args.t_end, record_every=ks,
-                           repeats=1, label="converged 12 x 12 bicubic")
-            for k in ks:
-                v = r[f"record_every={k}"]
-                v["extrapolated_25"] = v["seconds"] / len(sub) * 25
+                           repeats=1, label="converged 12 x 12 bicubic",
+                           engines=args.engines.split(","))
+            for k, v in r.items():
+                if "record_every=" in k:
+                    v["extrapolated_25"] = v["seconds"] / len(sub) * 25
             out["time-map/paper-shell-1-bicubic"] = r
             _say(args, "time-map/paper-shell-1-bicubic", r)
     out["host"]["load_end"] = _load()
-    best = min(v["seconds"] for k, v in out[key].items() if k.startswith("record_every="))
+    best = min(v["seconds"] for k, v in out[key].items() if "record_every=" in k)
     full = args.n_dT == 25 and args.n_lam == 40 and args.t_end == 0.5
     out["target_60s"] = ("met" if best <= 60 else "NOT MET") if full else "not the target grid"
     if args.json:

@@ -1,11 +1,13 @@
 """Time-domain validation of the stability map: ``smahc time-map``.
 
 ``smahc time-map CONFIG --dT SPEC --lam SPEC [--t-end S] [--dt S] [--modes N]
-[--perturbation A] [--large-perturbation A] [--record-every K] [--max-steps N] [--jobs N]
+[--perturbation A] [--large-perturbation A] [--record-every K] [--engine serial|lanes]
+[--max-steps N] [--jobs N]
 [--plot F.png] [--csv F] [--json]``
     At every ``(dT, lambda)`` of the grid the certified ROM (one build over the ``dT`` range,
     cached) is integrated from its aerostatic state plus a small perturbation
-    (:func:`solver.rom.time_map.time_map`: one batch of the lane kernel per ``dT``) and
+    (:func:`solver.rom.time_map.time_map`: each point's record in one serial-kernel call,
+    the points shared among threads; ``--engine lanes``: one lane-kernel batch per ``dT``) and
     classified; the frequency-domain map (:func:`solver.flutter.stability_map`, damped
     criterion) is evaluated at the same points and the two compared off the band where the
     record cannot resolve the growth (:func:`solver.rom.time_map.agreement`).
@@ -57,7 +59,7 @@ def _lam_spec(text: str):
 
 def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
                  perturbation=1e-2, record_every=1, max_steps=None, eigen_modes=6,
-                 tol=0.1, jobs=1, large_perturbation=None,
+                 tol=0.1, jobs=1, large_perturbation=None, engine="serial",
                  progress=None) -> tuple[dict, object, object]:
     """The time map, the eigen map at its points and their agreement, as JSON-able data.
 
@@ -78,7 +80,8 @@ def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
                            max_steps=limits.MAX_STEPS if max_steps is None else max_steps)
     rom = time_map_rom(cfg, dTs, n_modes)
     tm = time_map(rom, dTs, lams, t_end=t_end, dt=dt, perturbation=perturbation,
-                  record_every=record_every, max_steps=max_steps, progress=progress)
+                  record_every=record_every, max_steps=max_steps, engine=engine,
+                  progress=progress)
     model = build_model(cfg)
     lam_max = max(1.0, 1.02 * float(lams.max()))
     smap = stability_map(model, dTs, lam_max=lam_max, n_modes=eigen_modes, tol=tol, jobs=jobs)
@@ -106,7 +109,7 @@ def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
         # issue 31 item 3: a second, large perturbation; where the regimes differ the panel
         # has two attractors (a subcritical cycle, another static branch)
         big = time_map(rom, dTs, lams, t_end=t_end, dt=dt, perturbation=large_perturbation,
-                       record_every=record_every, max_steps=max_steps)
+                       record_every=record_every, max_steps=max_steps, engine=engine)
         out["large_perturbation"] = float(large_perturbation)
         out["regime_large"] = [list(r) for r in big.regime]
         out["lco_amplitude_large"] = num(big.lco_amplitude)
@@ -128,7 +131,7 @@ def _time_map(args) -> dict:
             cfg, args.dT, args.lam, t_end=args.t_end, dt=args.dt, n_modes=args.modes,
             perturbation=args.perturbation, record_every=args.record_every,
             max_steps=args.max_steps, jobs=args.jobs,
-            large_perturbation=args.large_perturbation,
+            large_perturbation=args.large_perturbation, engine=args.engine,
             progress=None if bar is None else (lambda i: bar.update(1)))
     finally:
         if bar is not None:
@@ -249,6 +252,10 @@ def register(subparsers) -> None:
                    help="time steps between the states the analysis sees (default 1: every "
                    "step, as simulate; more is faster, but the classifier needs ~10 samples "
                    "a half period)")
+    p.add_argument("--engine", choices=("serial", "lanes"), default="serial",
+                   help="serial: each point's record in one call of the serial kernel, "
+                   "points shared among threads (default, faster when recording every "
+                   "step); lanes: one lane-kernel batch per dT")
     p.add_argument("--max-steps", dest="max_steps", type=int_at_least(1), default=None,
                    help="limit on the total time steps (default 2 000 000)")
     p.add_argument("--jobs", type=int_at_least(1), default=1,

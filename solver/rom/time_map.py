@@ -8,8 +8,9 @@ Contract
 * :func:`time_map`: at each ``(dT, lambda)`` the ROM's aerostatic state ``q_s`` (continued
   along ``lambda`` at each ``dT``), a perturbation of size ``perturbation`` along the fixed
   seeded direction of :func:`solver.rom.simulate.simulate`, the Newmark integration of all
-  ``lambda`` of one ``dT`` as one batch (:meth:`solver.rom.integrator.NewmarkStepper.advance`,
-  the lane kernel :mod:`solver.rom.lanes`, one panel per SIMD lane), then the analysis of
+  ``lambda`` of one ``dT`` (by default each panel's record in one call of the serial
+  kernel, the panels shared among threads; or, ``engine="lanes"``, as one batch of the
+  lane kernel :mod:`solver.rom.lanes`, one panel per SIMD lane), then the analysis of
   :func:`solver.rom.simulate.simulate` (growth rate, limit-cycle amplitude, its
   classifier) mapped onto :data:`REGIMES`. Returns a :class:`TimeMap`.
 * :func:`eigen_at`: what the frequency-domain stability map
@@ -44,6 +45,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from solver.errors import SmahcInputError
@@ -290,9 +292,29 @@ def _refine(regime: str, t: np.ndarray, dev: np.ndarray, growth: float, w_tail: 
     return out, float("nan")
 
 
+def _serial_records(steppers, q0, dT, lams, n_steps, record_every, rec, last, stat):
+    """Each panel's record in one :meth:`NewmarkStepper.integrate` call, the panels dealt
+    out to ``len(steppers)`` threads (one stepper each: they are not thread-safe)."""
+    from solver.rom.integrator import run_chunks
+
+    k, N = q0.shape
+    n = len(steppers)
+
+    def chunk(s):
+        for b in range(s, k, n):
+            one = steppers[s].integrate(q0[b], np.zeros(N), float(dT), float(lams[b]),
+                                        n_steps=n_steps, record_every=record_every)
+            m1 = len(one.q_recorded)
+            rec[:m1, b, :] = one.q_recorded
+            last[b], stat[b] = m1 - 1, one.status
+
+    run_chunks(chunk, n)
+
+
 def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
              perturbation: float = 1e-2, seed: int = 0, record_every: int = 1,
-             max_steps: int | None = None, progress=None) -> TimeMap:
+             max_steps: int | None = None, engine: str = "serial",
+             progress=None) -> TimeMap:
     """Integrate the ROM from a perturbed aerostatic state at every ``(dT, lambda)``.
 
     Parameters
@@ -315,6 +337,14 @@ def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
         several times more).
     max_steps : int, optional
         Limit on ``m k ceil(t_end / dt)`` (default :data:`solver.limits.MAX_STEPS`).
+    engine : {"serial", "lanes"}
+        ``"serial"`` (default): each panel's whole record in one call of the serial kernel
+        (:meth:`NewmarkStepper.integrate`, as :func:`simulate`), the panels of one ``dT``
+        shared among ``numba.get_num_threads()`` threads. ``"lanes"``: all panels of one
+        ``dT`` as one batch of the lane kernel (:meth:`NewmarkStepper.advance`), one call
+        per recorded state. Both record the same states; the batch re-packs every panel's
+        coefficients at each call and restarts the predictor's history, which makes it
+        several times slower when recording every step (docs/performance.md).
     progress : callable, optional
         Called with the number of temperatures done.
 
@@ -333,8 +363,12 @@ def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
         rom.locate(float(d))  # inside the ROM's grid (raises naming dT otherwise)
     m, k, N = dTs.size, lams.size, rom.N
     system = rom.cubic_system()
+    if engine not in ("serial", "lanes"):
+        raise SmahcInputError("engine", f"must be 'serial' or 'lanes' (got {engine!r})")
     stepper = NewmarkStepper(system, rom.omega0 * dt, engine="lanes")
     serial = NewmarkStepper(system, rom.omega0 * dt, n_slots=1)
+    serials = [serial] + [NewmarkStepper(system, rom.omega0 * dt, n_slots=1)
+                          for _ in range(max(0, min(lams.size, numba.get_num_threads()) - 1))]
     d0 = np.random.default_rng(seed).standard_normal(N)
     d0 = perturbation * d0 / np.linalg.norm(d0)
     n_rec = n_steps // record_every
@@ -366,7 +400,9 @@ def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
         last = np.full(k, n_rec)  # last valid record row per panel
         stat = ["ok"] * k
         live = np.ones(k, dtype=bool)
-        for r in range(1, n_rec + 1):
+        if engine == "serial":
+            _serial_records(serials, q0, dT, lams, n_steps, record_every, rec, last, stat)
+        for r in range(1, n_rec + 1) if engine == "lanes" else ():
             res = stepper.advance(q, v, a, T, lams, n_steps=record_every, info=info)
             bad = live & ((res.status_code != 0) | ~np.all(np.abs(q) < 1e6, axis=1))
             if bad.any():
@@ -380,7 +416,7 @@ def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
             rec[r] = q
             if not live.any():
                 break
-        for b in [i for i, x in enumerate(stat) if x != "ok"]:
+        for b in [i for i, x in enumerate(stat) if x != "ok" and engine == "lanes"]:
             # the batch restarts the predictor's history at every call (q_{n-1} is not part
             # of the state it carries), which can fail in violent motion where one call of
             # the serial kernel over the whole record, as simulate makes, converges
