@@ -205,8 +205,10 @@ class TimeMap:
 def _static_states(rom, dT: float, lams: np.ndarray):
     """ROM aerostatic states at ``(dT, lams)``: the ``dT`` path of
     :func:`rom_static_state_at`, then one ``lambda`` path through the sorted ``lams`` in
-    steps of at most 50 (as at a single point); a point the path misses is solved alone
-    (:func:`rom_static_state_at`), as :func:`simulate` does."""
+    steps of at most 50 (as at a single point). A point the path misses (past a fold of
+    the ROM's branch) is not solved again from ``lambda = 0`` as :func:`simulate` would:
+    that continuation takes 0.5-1 s a point and, past a fold, fails the same way (the
+    panel then starts from rest, as in :func:`simulate`)."""
     from solver.rom.static import rom_static_path, rom_static_state_at
 
     N = rom.N
@@ -232,10 +234,6 @@ def _static_states(rom, dT: float, lams: np.ndarray):
             s = path.states[j]
             if s.converged:
                 qs[i], ok[i] = s.q, True
-    for i in np.flatnonzero(~ok):
-        s, _ = rom_static_state_at(rom, dT, float(lams[i]))
-        if s.converged:
-            qs[i], ok[i] = s.q, True
     return qs, ok
 
 
