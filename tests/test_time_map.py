@@ -168,16 +168,17 @@ def test_time_map_point_matches_simulate(plain, tmap, j):
     (["--dT", "0", "--lam", "-100,100"], "--lam"),
     (["--dT", "0:200:1", "--lam", "0:1200:1", "--t-end", "1"], "--t-end/--dt"),
 ])
-def test_bad_input_one_line_exit_2(plain, argv, field):
+def test_bad_input_one_line_exit_2(plain, tmp_path, monkeypatch, argv, field):
     """Bad input is refused before any model is built: exit 2, one line naming the field.
 
     The last grid is 201 x 1201 points of 10 000 steps, 2.4e9 steps against the
     2 000 000 of :data:`solver.limits.MAX_STEPS`."""
+    monkeypatch.setenv("SMAHC_CACHE_DIR", str(tmp_path / "cache"))
     rc, out, err = run_cli(["time-map", str(plain / "plain.toml"), *argv, "--json"])
     assert rc == 2, (rc, out, err)
     lines = [x for x in err.strip().splitlines() if x.strip()]
     assert len(lines) == 1 and field in lines[0], err
-    assert not (plain / "cache").exists() or not any((plain / "cache").iterdir())
+    assert not (tmp_path / "cache").exists()  # refused before any ROM was built
 
 
 def test_check_grid_counts_the_whole_grid():

@@ -180,8 +180,8 @@ def plot_time_map(path, out: dict, smap):
                 continue
             ii, jj = np.nonzero(sel)
             ax.scatter(dT[ii], lam[jj], marker=mk, s=22, zorder=5,
-                       facecolors="none" if inb else col, edgecolors=col if inb else "k",
-                       linewidths=0.6,
+                       facecolors="none" if inb else col,
+                       edgecolors=col if inb or mk == "x" else "k", linewidths=0.6,
                        label=f"time: {name}" if not inb else None)
     ag = out["agreement"]
     frac = ag["fraction_off_band"]
