@@ -179,9 +179,9 @@ def plot_time_map(path, out: dict, smap):
             if not sel.any():
                 continue
             ii, jj = np.nonzero(sel)
-            ax.scatter(dT[ii], lam[jj], marker=mk, s=22, zorder=5,
-                       facecolors="none" if inb else col,
-                       edgecolors=col if inb or mk == "x" else "k", linewidths=0.6,
+            style = ({"c": col} if mk == "x" else
+                     {"facecolors": "none" if inb else col, "edgecolors": col if inb else "k"})
+            ax.scatter(dT[ii], lam[jj], marker=mk, s=22, zorder=5, linewidths=0.6, **style,
                        label=f"time: {name}" if not inb else None)
     ag = out["agreement"]
     frac = ag["fraction_off_band"]

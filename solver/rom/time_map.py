@@ -292,21 +292,37 @@ def _refine(regime: str, t: np.ndarray, dev: np.ndarray, growth: float, w_tail: 
 
 def _serial_records(steppers, q0, dT, lams, n_steps, record_every, rec, last, stat):
     """Each panel's record in one :meth:`NewmarkStepper.integrate` call, the panels dealt
-    out to ``len(steppers)`` threads (one stepper each: they are not thread-safe)."""
-    from solver.rom.integrator import run_chunks
+    out to ``len(steppers)`` threads (one stepper each: they are not thread-safe). A panel
+    whose Newton iterations fail is integrated again at a quarter of the step (the same
+    instants recorded). Returns the panels so retried."""
+    from solver.rom.integrator import NewmarkStepper, run_chunks
 
     k, N = q0.shape
     n = len(steppers)
+
+    fine: dict = {}
 
     def chunk(s):
         for b in range(s, k, n):
             one = steppers[s].integrate(q0[b], np.zeros(N), float(dT), float(lams[b]),
                                         n_steps=n_steps, record_every=record_every)
+            if one.status != "ok":
+                # Newton failed: the step is too coarse for this motion; once more at a
+                # quarter of it, recording the same instants
+                st = fine.get(s)
+                if st is None:
+                    st = fine[s] = NewmarkStepper(steppers[s].system, steppers[s].dt / 4,
+                                                  n_slots=1)
+                one = st.integrate(q0[b], np.zeros(N), float(dT), float(lams[b]),
+                                   n_steps=4 * n_steps, record_every=4 * record_every)
+                retried.append(b)
             m1 = len(one.q_recorded)
             rec[:m1, b, :] = one.q_recorded
             last[b], stat[b] = m1 - 1, one.status
 
+    retried: list[int] = []
     run_chunks(chunk, n)
+    return sorted(retried)
 
 
 def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
@@ -399,7 +415,10 @@ def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
         stat = ["ok"] * k
         live = np.ones(k, dtype=bool)
         if engine == "serial":
-            _serial_records(serials, q0, dT, lams, n_steps, record_every, rec, last, stat)
+            for b in _serial_records(serials, q0, dT, lams, n_steps, record_every, rec, last,
+                                     stat):
+                notes.append(f"dT = {dT:g}, lambda = {lams[b]:g}: Newton failed at dt = "
+                             f"{dt:g} s; integrated at dt / 4 ({stat[b]})")
         for r in range(1, n_rec + 1) if engine == "lanes" else ():
             res = stepper.advance(q, v, a, T, lams, n_steps=record_every, info=info)
             bad = live & ((res.status_code != 0) | ~np.all(np.abs(q) < 1e6, axis=1))
