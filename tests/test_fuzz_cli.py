@@ -41,7 +41,7 @@ gauss = 3
 STUBBED = ("reproduce", "train", "evaluate", "benchmark", "compile")
 EXAMPLES = {"presets": 5, "show": 15, "laminate": 25, "modes": 25, "buckle": 8,
             "static": 15, "flutter": 10, "stability-map": 6, "rom": 3, "simulate": 20,
-            "validate": 4, "lco": 20,
+            "validate": 4, "lco": 20, "time-map": 5,
             "sweep": 20, "reproduce": 15, "train": 20, "evaluate": 20, "benchmark": 15,
             "compile": 10}
 
