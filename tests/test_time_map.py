@@ -246,3 +246,24 @@ def test_beyond_fold_reads_the_branch_the_scan_continued_on():
     assert agrees("beyond_fold", "stable", "stable") and agrees("beyond_fold", "snap", "stable")
     assert not agrees("beyond_fold", "stable", "flutter")
     assert agrees("beyond_fold", "chaotic", "none") and not agrees("beyond_fold", "stable", "none")
+
+
+@pytest.mark.slow
+def test_lane_engine_matches_serial_engine(plain, tmap):
+    """The two integration engines of :func:`time_map` on the same ROM and points: the lane
+    kernel (one SIMD batch, one call per recorded step) against the serial kernel (one call
+    per point). Both stop Newton at ``1e-10`` relative, but the batch restarts the
+    predictor at each call, so the records differ at that level only: the same regimes and
+    the growth rates within 1e-6 relative (measured 6e-14 to 1.3e-7 at these points)."""
+    from solver.config import load_config
+    from solver.rom.time_map import time_map, time_map_rom
+
+    rom = time_map_rom(load_config(str(plain / "plain.toml")), [DT], 6)
+    lams = tmap["lam"]
+    a = time_map(rom, [DT], lams, t_end=0.1, engine="serial")
+    b = time_map(rom, [DT], lams, t_end=0.1, engine="lanes")
+    assert a.regime == b.regime
+    ga, gb = a.growth_rate[0], b.growth_rate[0]
+    ok = np.isfinite(ga)
+    assert np.array_equal(ok, np.isfinite(gb))
+    assert np.all(np.abs(ga[ok] - gb[ok]) <= 1e-6 * np.abs(ga[ok])), (ga, gb)
