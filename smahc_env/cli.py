@@ -60,7 +60,9 @@ __all__ = ["COMMAND_MODULES", "build_parser", "main"]
 COMMAND_MODULES: tuple[str, ...] = ("smahc_env.commands.info", "smahc_env.commands.fe",
                                        "smahc_env.commands.flutter",
                                        "smahc_env.commands.sma",
-                                       "smahc_env.commands.rom", "smahc_env.commands.reproduce",
+                                       "smahc_env.commands.rom",
+                                       "smahc_env.commands.time_map",
+                                       "smahc_env.commands.reproduce",
                                        "smahc_env.commands.sweep",
                                        "smahc_env.commands.agents",
                                        "smahc_env.commands.compile")
