@@ -61,9 +61,9 @@ def test_trial_rom_at_one_temperature_is_certified(plain):
     assert rom.certificate["passed"], rom.certificate
     assert abs(e["rom"]["lambda_damped"] / fe.lambda_cr_damped - 1) <= 5e-3
     q = np.zeros(rom.N)  # flat below buckling: the FE and the ROM state are q = 0
-    from solver.rom.certificate import _StaticTrack
+    from solver.rom.certificate import _static_branch
 
-    tr = _StaticTrack(rom, 20.0, model)
+    tr = _static_branch(rom, 20.0, model)
     assert tr.ok and np.max(np.abs(rom.deflection_over_h(tr.at(0.0) - q))) <= 1e-6
 
 

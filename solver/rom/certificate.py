@@ -146,7 +146,7 @@ def _fe_start(rom, model, dT: float):
     return np.linalg.solve(rom.Mq * rom.m_ref, rhs)
 
 
-def _StaticTrack(rom, dT: float, model=None):
+def _static_branch(rom, dT: float, model=None):
     """The ROM's static branch at ``dT`` (:class:`solver.rom.static.StaticBranch`).
 
     A ROM built at the certified temperatures only (the enrichment's trial ROM) cannot
@@ -242,7 +242,7 @@ def rom_linear_boundary(rom, dT: float, criterion: str = "damped", *, lam_max: f
     if not (lam_step > 0 and lam_max > lam_step and tol > 0):
         raise SmahcInputError("lam_step", "need 0 < lam_step < lam_max and tol > 0")
     rom.locate(dT)
-    track = _StaticTrack(rom, dT) if _track is None else _track
+    track = _static_branch(rom, dT) if _track is None else _track
     nan = float("nan")
     if not track.ok:
         return RomBoundary(criterion, float(dT), nan, (nan, nan), None, None, (),
@@ -475,7 +475,7 @@ def certify(rom, model, temperatures, *, tolerance: float = DEFAULT_TOLERANCE,
         if fe is None:
             fe = fe_boundary(model, dT)
             fe_results[dT] = fe
-        track = _StaticTrack(rom, dT, model)
+        track = _static_branch(rom, dT, model)
         fe_top = [x for x in (fe.lambda_cr_damped, fe.lambda_cr) if np.isfinite(x)]
         # the sweep reaches 25 % past the FE boundary (the instabilities that matter
         # lie below it), the whole lam_max when the FE has none
@@ -683,7 +683,7 @@ def time_domain_onset(rom, dT: float, lam_lo: float, lam_hi: float, *, rtol: flo
         raise SmahcInputError("lam_lo", f"need 0 <= lam_lo < lam_hi (got {lam_lo}, {lam_hi})")
     rom.locate(dT)
     lam_s = float(lam_hi if sigma_at is None else sigma_at)
-    track = _StaticTrack(rom, dT)
+    track = _static_branch(rom, dT)
     qs = track.at(lam_s)
     ok = qs is not None
     if not ok:
