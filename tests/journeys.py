@@ -13,7 +13,7 @@ agree with each other:
 - ``simulate`` (``--plot``, ``--rrd``) decays just below ``lam1`` and grows just above it,
   and inside every window of instability (an interval that closes again), it grows at the
   window's middle;
-- ``lco`` above an oscillatory boundary: a positive amplitude, rising with ``lambda``
+- ``lco`` (``--plot``) above an oscillatory boundary: a positive amplitude, rising with ``lambda``
   where both motions are periodic limit cycles;
 - ``show``, ``laminate``, ``static``, ``modes`` answer at ``dT`` (``--json``, finite).
 
@@ -143,7 +143,9 @@ def journey(config: str, dT: float, tmp: Path, *, modes: int = 8, lam_max: float
 
     if first["kind"] == "flutter" and (first["frequency"] or 0) > 0 and first["end"] is None:
         lc = run_json(["lco", config, "--dT", d, "--modes", modes, "--t-end", max(t_end, 0.5),
-                       "--lam", f"{1.1 * lam1:.8g},{1.3 * lam1:.8g}"])
+                       "--lam", f"{1.1 * lam1:.8g},{1.3 * lam1:.8g}",
+                       "--plot", tmp / f"{tag}-lco.png"])
+        assert (tmp / f"{tag}-lco.png").stat().st_size > 0
         a = lc["lco_amplitude_over_h"]
         assert all(x is not None and math.isfinite(x) and x > 0 for x in a), ("lco", lc)
         if all(r == "flutter_lco" for r in lc["regime"]):
