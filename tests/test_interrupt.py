@@ -27,23 +27,12 @@ import time
 from pathlib import Path
 
 import pytest
+from fe_fixtures import tiny_panel_toml
 
 REPO = Path(__file__).resolve().parents[1]
 BOUND_S = 5.0
 
-TINY = """name = "tiny-interrupt"
-[panel]
-a = 0.3
-b = 0.25
-h = 0.001
-[laminate]
-layup = [0, 90, 90, 0]
-[mesh]
-nx = 4
-ny = 4
-membrane = "bilinear"
-gauss = 3
-"""
+TINY = tiny_panel_toml("tiny-interrupt")
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(),
                                 reason="reads the process table from /proc (Linux)")

@@ -22,24 +22,13 @@ import threading
 from pathlib import Path
 
 import pytest
+from fe_fixtures import tiny_panel_toml
 from fuzz_support import run_cli, run_subprocess
 
 from solver.errors import SmahcInputError
 from solver.io import WriteError, write_atomic, write_target
 
-TINY = """name = "tiny-writes"
-[panel]
-a = 0.3
-b = 0.25
-h = 0.001
-[laminate]
-layup = [0, 90, 90, 0]
-[mesh]
-nx = 4
-ny = 4
-membrane = "bilinear"
-gauss = 3
-"""
+TINY = tiny_panel_toml("tiny-writes")
 
 
 def _chardev(path: Path, minor: int) -> Path:

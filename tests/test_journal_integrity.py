@@ -18,23 +18,12 @@ import re
 import shutil
 
 import pytest
+from fe_fixtures import tiny_panel_toml
 from fuzz_support import run_cli
 
 from smahc_env import sweep as S
 
-TINY = """name = "tiny-journal"
-[panel]
-a = 0.3
-b = 0.25
-h = 0.001
-[laminate]
-layup = [0, 90, 90, 0]
-[mesh]
-nx = 4
-ny = 4
-membrane = "bilinear"
-gauss = 3
-"""
+TINY = tiny_panel_toml("tiny-journal")
 
 
 @pytest.fixture(scope="module")

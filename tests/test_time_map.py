@@ -17,21 +17,10 @@ import json
 
 import numpy as np
 import pytest
+from fe_fixtures import tiny_panel_toml
 from fuzz_support import run_cli
 
-PLAIN = """name = "tiny-plain"
-[panel]
-a = 0.3
-b = 0.25
-h = 0.001
-[laminate]
-layup = [0, 90, 90, 0]
-[mesh]
-nx = 4
-ny = 4
-membrane = "bilinear"
-gauss = 3
-"""
+PLAIN = tiny_panel_toml("tiny-plain")
 
 DT = 30.0
 T_END = 0.3
