@@ -128,3 +128,51 @@ def test_rom_certificate_at_a_fold():
     assert e30["fe"]["status"] == "fold" and e30["rom"]["status"] == "fold", e30
     assert abs(e30["rel_diff_damped"]) <= 5e-3
     assert d["certificate"]["passed"], d["certificate"]
+
+
+FIG4_4X4 = """name = "fig4-4x4"
+[panel]
+a = 0.356
+b = 0.254
+h = 0.001
+Rx_over_a = 40.0
+boundary = "simply_supported"
+[laminate]
+layup = [0, -45, 45, 90, 90, 45, -45, 0]
+[mesh]
+nx = 4
+ny = 4
+membrane = "bilinear"
+gauss = 4
+"""
+
+
+@pytest.mark.slow
+def test_rom_branch_ends_at_the_fold_instead_of_jumping(plain):
+    """The paper's Fig. 4 shell (``R_x / a = 40``, simply supported) on 4 x 4 at 30 C: the
+    FE aerostatic branch folds at lambda ~ 159.7 and snaps onto a remote branch of opposite
+    sign (``smahc flutter --complete``: ``w/h = -1.28`` there). The ROM's
+    :class:`solver.rom.static.StaticBranch` must end within 0.5 % of the FE fold, where a
+    continuation that accepts any Newton solution (``rom_static_state_at``) lands on a
+    state of opposite sign past it (the jump it refuses), and the certificate must report
+    the fold (was: flutter on the remote branch, 8 % high on the 8 x 8 preset).
+    """
+    from smahc_env.commands.rom import load_rom
+    from solver.config import load_config
+    from solver.rom.static import StaticBranch, rom_static_state_at
+
+    (plain / "fig4.toml").write_text(FIG4_4X4)
+    cfg = load_config(str(plain / "fig4.toml"))
+    fe = _json(["flutter", str(plain / "fig4.toml"), "--dT", "30", "--complete", "--json"])
+    fold = next(i for i in fe["intervals"][0] if i["kind"] == "fold")["start"]
+    rom = load_rom(cfg, 8, 30.0)
+    br = StaticBranch(rom, 30.0)
+    assert br.at(0.9 * fold) is not None and rom.w_center_over_h(br.at(0.9 * fold)) > 0
+    assert br.at(1.03 * fold) is None
+    end = br.last_below(1.03 * fold)[0]
+    assert abs(end / fold - 1) <= 5e-3, (end, fold)
+    jumped, _ = rom_static_state_at(rom, 30.0, 1.03 * fold)
+    assert jumped.converged and rom.w_center_over_h(jumped.q) < 0
+    e = rom.certificate["entries"][0]
+    assert e["fe"]["status"] == "fold" and e["rom"]["status"] == "fold", e
+    assert abs(e["rel_diff_damped"]) <= 5e-3 and rom.certificate["passed"]
