@@ -2,12 +2,14 @@
 
 The README's benchmark table gives, for ``ppo-default`` and ``sac-default`` on the 100
 held-out episodes of the default v1 environment (seeds 1000-1099), the flutter-free fraction
-and the mean per-episode heating over the oracle's, the oracle's mean heating (12.5 C s), and
-says the best agent heats 1.28 x the causal bound (30.9 C s, docs/benchmark.md sec. 7).
+and the mean per-episode heating over the oracle's, the oracle's mean heating (12.7 C s under
+the safety rule of issue 33), and says the best agent heats 1.27 x the causal bound
+(31.27 C s, docs/benchmark.md sec. 5).
 Those numbers are read from the README's text and checked against a fresh evaluation of the
 same episodes: what the README says is what the shipped files do. The other agent numbers
-(the v0 rows, measured with the former v0 agents; the held-out panels, whose six members'
-ROMs and tables take minutes to build) say where they were measured instead.
+(the v0 rows, measured with the former v0 agents; the held-out columns, whose six members'
+ROMs and tables take minutes to build, measured by `smahc benchmark --randomization test`)
+are not re-run here.
 """
 
 from __future__ import annotations
@@ -45,12 +47,13 @@ def measured():
 
 
 def test_readme_table_and_text_state_what_the_benchmark_measured():
-    """The rows exist with the v1 columns filled, and the README's '1.28 x above it' is the
-    best agent's heating over the causal bound as docs/benchmark.md states both (39.6 and
-    30.9 C s): the README quotes the docs consistently (the measurement is the next test)."""
+    """The rows exist with the v1 and held-out columns filled, and the README's 'x above it'
+    is the best agent's heating over the causal bound as docs/benchmark.md states both (39.6
+    and 31.27 C s): the README quotes the docs consistently (the measurement is the next
+    test)."""
     for name in AGENTS:
         cells = _row(name)
-        assert len(cells) == 5 and all(cells[3:5]), cells
+        assert len(cells) == 7 and all(cells[3:7]), cells
     bound = float(re.search(r"heats less than \*\*([0-9.]+) C s", BENCHMARK_MD).group(1))
     ratio = float(re.search(r"agent is ([0-9.]+) x above it", README).group(1))
     sac_docs = float(re.search(r"`sac-default` \(([0-9.]+) C s\) is", BENCHMARK_MD).group(1))
@@ -62,12 +65,12 @@ def test_shipped_agents_reproduce_the_readme_benchmark_rows(measured):
     """Re-evaluated on seeds 1000-1099 (v1, default panel and scenario, 20-30 s an agent on
     2 shared cores), each shipped agent's flutter-free fraction and mean per-episode heating
     ratio round to the README's v1 cells (2 decimals), the oracle's mean heating to its
-    12.5 C s, and the cheaper agent's heating over the documented causal bound (30.9 C s)
-    to the README's 1.28 x. The ratio is recomputed here as the mean of the per-episode
+    v1 cell (12.7 C s), and the cheaper agent's heating over the documented causal bound
+    (31.27 C s) to the README's 1.27 x. The ratio is recomputed here as the mean of the per-episode
     ratios to the oracle (the benchmark's definition, tests/test_oracle.py)."""
     res, oracle = measured
-    assert re.search(r"\| \*\*oracle\*\* \|.*\(([0-9.]+) C s\) \|$", README, re.M).group(1) \
-        == f"{oracle.mean():.1f}"
+    v1_oracle = re.search(r"\(([0-9.]+) C s\)", _row("oracle")[4]).group(1)
+    assert v1_oracle == f"{oracle.mean():.1f}"
     heat = {}
     for name in AGENTS:
         cells = _row(name)
