@@ -20,6 +20,9 @@ Contents
 ``tiny_panel_toml(name, volume_fraction=0, H_over_h=0)``
     TOML text of the suite's 4 x 4 test panel (0.3 x 0.25 x 0.001 m cross-ply
     ``[0/90]s`` graphite-epoxy, bilinear membrane, 3-point Gauss): the CLI tests' panel.
+``ss_aluminium_toml(name)``
+    TOML text of the CLI tests' 0.3 x 0.3 x 0.001 m simply supported aluminium square
+    (4 x 4, bilinear membrane, ``mu/M = 0.01``).
 ``loglog_slope(h, err)``
     Least-squares slope of ``log err`` against ``log h``.
 ``bicubic_field(coeffs, x, y)``
@@ -45,6 +48,15 @@ def tiny_panel_toml(name: str, volume_fraction: float = 0.0, H_over_h: float = 0
     return (f'name = "{name}"\n[panel]\na = 0.3\nb = 0.25\nh = 0.001\n{rise}'
             f'[laminate]\nlayup = [0, 90, 90, 0]\n{sma}'
             '[mesh]\nnx = 4\nny = 4\nmembrane = "bilinear"\ngauss = 3\n')
+
+
+def ss_aluminium_toml(name: str) -> str:
+    """TOML of the simply supported aluminium test square (module docstring)."""
+    return (f'name = "{name}"\n[panel]\na = 0.3\nb = 0.3\nh = 0.001\n'
+            'boundary = "simply_supported"\ninplane = "immovable"\n'
+            '[laminate]\nlayup = [0]\nmaterial = "al"\n'
+            '[materials.al]\nE1 = 70e9\nnu12 = 0.3\nrho = 2700\nalpha1 = 2e-5\n'
+            '[mesh]\nnx = 4\nny = 4\nmembrane = "bilinear"\n[aero]\nmu_over_M = 0.01\n')
 
 
 def plate_rigidity(E: float = E_ALU, h: float = 1e-3, nu: float = NU_ALU) -> float:

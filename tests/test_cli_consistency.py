@@ -10,6 +10,7 @@ import json
 
 import numpy as np
 import pytest
+from fe_fixtures import ss_aluminium_toml
 
 from smahc_env.cli import main
 from solver.config import load_config
@@ -124,28 +125,7 @@ def test_static_tracker_march_retries_the_failed_target():
 
 
 # ----------------------------------------------------------------- 2. one lambda_cr
-PLATE_TOML = """name = "consistency-plate"
-[panel]
-a = 0.3
-b = 0.3
-h = 0.001
-boundary = "simply_supported"
-inplane = "immovable"
-[laminate]
-layup = [0]
-material = "al"
-[materials.al]
-E1 = 70e9
-nu12 = 0.3
-rho = 2700
-alpha1 = 2e-5
-[mesh]
-nx = 4
-ny = 4
-membrane = "bilinear"
-[aero]
-mu_over_M = 0.01
-"""
+PLATE_TOML = ss_aluminium_toml("consistency-plate")
 
 
 @pytest.fixture(scope="module")

@@ -11,34 +11,14 @@ import json
 
 import numpy as np
 import pytest
+from fe_fixtures import ss_aluminium_toml
 
 from smahc_env.cli import main
 from solver.config import load_config
 from solver.flutter import boundary_over_temperature
 from solver.model import build_model
 
-TOML = """name = "cli-flutter-plate"
-[panel]
-a = 0.3
-b = 0.3
-h = 0.001
-boundary = "simply_supported"
-inplane = "immovable"
-[laminate]
-layup = [0]
-material = "al"
-[materials.al]
-E1 = 70e9
-nu12 = 0.3
-rho = 2700
-alpha1 = 2e-5
-[mesh]
-nx = 4
-ny = 4
-membrane = "bilinear"
-[aero]
-mu_over_M = 0.01
-"""
+TOML = ss_aluminium_toml("cli-flutter-plate")
 
 CONTRACT = {"dT", "lambda_cr", "lambda_cr_damped", "omega_cr", "status"}
 

@@ -27,8 +27,7 @@ from solver.errors import SmahcInputError
 __all__ = ["FullOrderResult", "FullOnset", "full_static_state", "perturbation_shape",
            "simulate_full", "full_order_onset", "dominant_frequency"]
 
-#: default physical time step (s), the ROM's (~40 steps a period at 250 Hz)
-DEFAULT_DT = 1.0e-4
+from solver.rom.simulate import DEFAULT_DT  # the ROM's default step (s), shared
 
 
 @dataclass(frozen=True)
