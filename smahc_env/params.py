@@ -383,6 +383,8 @@ class EnvParams:
         s(self, "excitation", make_excitation(self.excitation))
         s(self, "sensor_noise", make_noise(self.sensor_noise))
         s(self, "randomization", make_randomization(self.randomization))
+        if getattr(self.randomization, "thermal_tau", None) is not None:
+            _lag_limit("randomization.thermal_tau", max(self.randomization.thermal_tau))
         if self.excitation is not None and self.disturbance > 0:
             raise SmahcInputError("excitation", "give either the v0 'disturbance' kicks or the "
                                   "v1 'excitation', not both")
@@ -419,8 +421,8 @@ _FIELDS = {f.name for f in fields(EnvParams)}
 
 
 def _env_limits(p) -> None:
-    """:mod:`solver.limits` bounds on the temperatures, the episode length and the
-    amplitude limit (so that every array, observation and reward stays finite)."""
+    """:mod:`solver.limits` bounds on the temperatures, the episode length, the amplitude
+    limit and the thermal lag (so that every array, observation and reward stays finite)."""
     from solver.limits import MAX_ABS_DT, MAX_AMPLITUDE_OVER_H, MAX_STEPS
 
     for name in ("T_max", "T_init"):
@@ -433,6 +435,16 @@ def _env_limits(p) -> None:
     if p.amplitude_limit > MAX_AMPLITUDE_OVER_H:
         raise SmahcInputError("amplitude_limit", f"must be <= {MAX_AMPLITUDE_OVER_H:g} "
                               f"(units of h; got {p.amplitude_limit:g})")
+    _lag_limit("thermal_tau", p.thermal_tau)
+
+
+def _lag_limit(name: str, tau: float) -> None:
+    """A thermal lag within :data:`solver.limits.MAX_THERMAL_TAU`."""
+    from solver.limits import MAX_THERMAL_TAU
+
+    if tau > MAX_THERMAL_TAU:
+        raise SmahcInputError(name, f"must be <= {MAX_THERMAL_TAU:g} s (got {tau:g}): a lag "
+                              "that long makes the interval's mean temperature overflow")
 
 
 def _env_amplitudes(p) -> None:

@@ -90,6 +90,7 @@ __all__ = [
     "MIN_LAMBDA_TOL",
     "MIN_RTOL",
     "MAX_AMPLITUDE_OVER_H",
+    "MAX_THERMAL_TAU",
     "MAX_REWARD_WEIGHT",
     "LIMITS",
     "MemoryEstimate",
@@ -141,6 +142,9 @@ MIN_LAMBDA_TOL = 1.0e-8
 MIN_RTOL = 1.0e-12
 #: largest amplitude (units of h) of the environment's limit, perturbation and kicks
 MAX_AMPLITUDE_OVER_H = 1.0e3
+#: largest thermal lag of the environment (s): the interval mean of the first-order lag,
+#: ``(tau / dt) (1 - exp(-dt / tau))``, overflows to inf * 0 near 1e308 s
+MAX_THERMAL_TAU = 1.0e6
 #: largest reward weight of the environment (rewards stay finite: see docs/reliability.md)
 MAX_REWARD_WEIGHT = 1.0e6
 

@@ -229,3 +229,19 @@ def test_train_config_time_limit_type(tmp_path, value):
 
     with pytest.raises(SmahcInputError, match="time_limit_minutes"):
         load_train_config(None, algo="ppo", time_limit_minutes=value)
+
+
+@pytest.mark.parametrize("kw", [{"thermal_tau": 1e308},
+                                {"randomization": {"thermal_tau": (1.0, 1e308)}}],
+                         ids=["thermal_tau", "randomised lag"])
+def test_env_thermal_lag_bounded(kw):
+    """env: params (the commit-seeded CI fuzz run of issue 30), ``thermal_tau = 1e308``:
+    the interval mean of the lag, ``(tau / dt)(1 - exp(-dt / tau))``, was ``inf * 0``, so
+    the first step's reward was NaN. Now a lag above 1e6 s is a SmahcInputError naming
+    the field (a realistic lag is 1-5 s, environment.md)."""
+    from smahc_env.params import make_params
+    from solver.errors import SmahcInputError
+
+    with pytest.raises(SmahcInputError, match="thermal_tau"):
+        make_params(**kw)
+    assert make_params(thermal_tau=1e6).thermal_tau == 1e6
