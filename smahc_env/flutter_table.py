@@ -658,11 +658,18 @@ def cached_table_certificate(rom, table, *, tolerance: float = ENV_ROM_TOLERANCE
                              cache=True) -> dict:
     """:func:`table_certificate`, kept as ``rom-certificate-<key>.json`` in the table
     cache directory (``cache``: True the default one, a path, False none); a damaged or
-    foreign file is recomputed. It costs seconds to minutes to compute."""
+    foreign file is recomputed. The key covers the ROM's key, the tolerance, the table
+    and the code that computes the certificate (the FE/ROM sources'
+    :func:`~solver.rom.cache.fe_code_fingerprint` and this module), so a certificate never
+    outlives that code. It costs seconds to minutes to compute."""
     from solver.io import write_atomic
+    from solver.rom.cache import fe_code_fingerprint
 
     h = hashlib.sha256()
     h.update(f"{rom.key}|{tolerance!r}|v1".encode())
+    # the code that computes the certificate: the FE/ROM sources and this module
+    h.update(fe_code_fingerprint().encode())
+    h.update(Path(__file__).read_bytes())
     h.update(np.ascontiguousarray(table.dT, "<f8").tobytes())
     h.update(np.ascontiguousarray(table.lambda_cr, "<f8").tobytes())
     use_disk = bool(rom.key) and cache is not False and cache is not None

@@ -338,6 +338,25 @@ def test_env_rom_check_without_disk_and_with_a_forged_certificate(poor_rom_and_t
             check_env_rom(rom, Table(), tolerance=1e-3, cache=tmp_path)
 
 
+def test_env_rom_certificate_cache_is_keyed_by_the_code(poor_rom_and_table, tmp_path,
+                                                        monkeypatch):
+    """A cached certificate never outlives the code that computed it: with another FE/ROM
+    code fingerprint the same ROM and table map to another file (recomputed), and the
+    current code finds its own file again."""
+    import solver.rom.cache as C
+    from smahc_env.flutter_table import cached_table_certificate
+
+    rom, Table = poor_rom_and_table
+    cached_table_certificate(rom, Table(), tolerance=1e-3, cache=tmp_path)
+    first = {p.name for p in tmp_path.glob("rom-certificate-*.json")}
+    assert len(first) == 1
+    cached_table_certificate(rom, Table(), tolerance=1e-3, cache=tmp_path)
+    assert {p.name for p in tmp_path.glob("rom-certificate-*.json")} == first
+    monkeypatch.setattr(C, "fe_code_fingerprint", lambda root=None: "0" * 64)
+    cached_table_certificate(rom, Table(), tolerance=1e-3, cache=tmp_path)
+    assert len({p.name for p in tmp_path.glob("rom-certificate-*.json")} - first) == 1
+
+
 def test_reproduce_stage_is_registered_and_reported():
     """`romfamily` is a reproduce stage (32 jobs, one per panel), left out of the default
     quick run, and its table lists every row with its outcome."""
