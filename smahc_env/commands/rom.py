@@ -11,9 +11,15 @@
     of a small perturbation above ``growth_tol``, its pair the ROM eigenpair of the
     measured frequency); ``rel_rom_fe`` (a check of the basis, <= 0.5 %) and
     ``rel_time_rom`` (a check of the integrator, <= 0.1 %) in ``checks``.
-``smahc rom CONFIG --dT 0,30 [--modes N] [--json]``
+``smahc rom CONFIG --dT 0,30 [--modes N] [--nonlinear [--factors 1.1,1.3,1.5] [--t-end S]
+[--max-modes M]] [--json]``
     Build or load the certified ROM and print its certificate (FE and ROM boundaries
     per temperature, their relative difference, ROM instabilities below the FE one).
+    ``--nonlinear``: also its limit cycles against the full FE model at those factors of
+    the FE damped boundary (:mod:`solver.transient.certificate`; the basis is enriched
+    with in-vacuo modes while the amplitude differs by more than 3 %, else the ROM is
+    flagged: one line on stderr), in ``nonlinear_certificate``; the other keys then
+    describe the final ROM. Cached beside the ROMs.
 ``smahc lco CONFIG --dT X --lam 400:1200:50 [--plot FILE.png] [--json]``
     Limit-cycle amplitude against lambda (bifurcation diagram).
 """
@@ -207,13 +213,27 @@ def _f(x):
 
 def _rom(args) -> dict:
     cfg = config_from_args(args)
-    rom = load_rom(cfg, args.modes, args.dT)
-    return {"config": cfg.name or args.config, "key": rom.key, "N": rom.N,
-            "n_modes": rom.n_modes, "dT_grid": [float(rom.dT_grid[0]), float(rom.dT_grid[-1])],
-            "basis": {k: rom.basis_info.get(k) for k in
-                      ("kind", "requested_n_modes", "static_shapes", "dropped", "enrichment",
-                       "max_basis")},
-            "certificate": rom.certificate}
+    nl = None
+    if args.nonlinear:  # issue 32: limit cycles against full order (mesh checked first)
+        from smahc_env.commands.full_order import full_model
+        from solver.transient.certificate import nonlinear_certificate, warn_if_failed
+
+        model = full_model(cfg)
+        rom, nl = nonlinear_certificate(
+            model, lambda n: load_rom(cfg, n, args.dT), args.modes, args.dT,
+            factors=args.factors, t_end=args.nl_t_end, max_modes=args.max_modes)
+        warn_if_failed(nl)
+    else:
+        rom = load_rom(cfg, args.modes, args.dT)
+    out = {"config": cfg.name or args.config, "key": rom.key, "N": rom.N,
+           "n_modes": rom.n_modes, "dT_grid": [float(rom.dT_grid[0]), float(rom.dT_grid[-1])],
+           "basis": {k: rom.basis_info.get(k) for k in
+                     ("kind", "requested_n_modes", "static_shapes", "dropped", "enrichment",
+                      "max_basis")},
+           "certificate": rom.certificate}
+    if nl is not None:
+        out["nonlinear_certificate"] = nl.to_dict()
+    return out
 
 
 def _lco(args) -> dict:
@@ -242,6 +262,18 @@ def _lam_spec(text: str):
         return parse_temperature_spec(text, "--lam")
     except SmahcInputError as exc:
         raise argparse.ArgumentTypeError(exc.reason) from None
+
+
+def _factor_list(text: str):
+    """``--factors``: comma-separated multiples of the boundary, each in (1, 3]."""
+    try:
+        vals = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be numbers separated by commas (got {text!r})"
+                                         ) from None
+    if not vals or not all(np.isfinite(v) and 1.0 < v <= 3.0 for v in vals):
+        raise argparse.ArgumentTypeError(f"each factor must lie in (1, 3] (got {text!r})")
+    return vals
 
 
 def _dT_list(text: str):
@@ -309,6 +341,20 @@ def register(subparsers) -> None:
                    help="temperature rises to certify, e.g. 0,30 or 0:40:10 (default 0)")
     p.add_argument("--modes", type=int_at_least(1, 48), default=DEFAULT_MODES,
                    help=f"in-vacuo modes requested (default {DEFAULT_MODES})")
+    from solver.transient.certificate import DEFAULT_FACTORS, DEFAULT_MAX_MODES
+
+    p.add_argument("--nonlinear", action="store_true",
+                   help="also certify the limit cycles against the full FE model integrated "
+                   "in time (seconds to minutes; small meshes), adding in-vacuo modes while "
+                   "the LCO amplitude differs by more than 3 %%")
+    p.add_argument("--factors", type=_factor_list, default=DEFAULT_FACTORS,
+                   help="with --nonlinear: multiples of the FE damped boundary compared, each "
+                   "in (1, 3] (default " + ",".join(f"{f:g}" for f in DEFAULT_FACTORS) + ")")
+    p.add_argument("--t-end", dest="nl_t_end", type=positive_float, default=0.4,
+                   help="with --nonlinear: simulated time of each run (s), default 0.4")
+    p.add_argument("--max-modes", dest="max_modes", type=int_at_least(1, 48),
+                   default=DEFAULT_MAX_MODES, help="with --nonlinear: largest number of "
+                   f"in-vacuo modes the enrichment tries (default {DEFAULT_MAX_MODES})")
 
     p = add_command(subparsers, "lco", func=_lco, kernels=True,
                     help="limit-cycle amplitude against lambda")
