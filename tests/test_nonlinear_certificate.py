@@ -137,3 +137,51 @@ def test_nonlinear_on_a_mesh_past_the_full_order_limit_one_line_exit_2(tmp_path,
     assert code == 2 and cap.out == ""
     assert len(cap.err.strip().splitlines()) == 1 and "mesh" in cap.err, cap.err
     assert not (tmp_path / "cache").exists()
+
+
+@pytest.mark.slow
+def test_snap_through_lambda_from_a_slow_sweep_rom_and_full():
+    """paper-plate on 4 x 4 at dT = 30 C (postbuckled), lambda swept at 50 /s from 0.95 to
+    1.06 x the fold. Reference: the static fold of the stability driver
+    (:func:`solver.flutter.stability.stability_along_lambda`, its arc-length limit point).
+    The full order stays on the branch below the fold and snaps past it, within
+    [0, +2 %] of it (the sweep delays the jump: 1.2 % measured at this rate); the ROM
+    (8 in-vacuo modes) snaps within 1 % of the full order (0.85 % measured), and both
+    reach the far side after the snap (``w`` of the monitored node changes sign)."""
+    from solver.flutter.stability import stability_along_lambda
+    from solver.model import build_model
+    from solver.transient.compare import default_rom, snap_through_row
+
+    m = build_model("paper-plate", nx=4, ny=4)
+    fold = stability_along_lambda(m, 30.0, lam_max=300.0).lambda_fold
+    assert 140 < fold < 150
+    rom = default_rom(m, 8, 30.0, dT_grid=[30.0, 31.0], cache=False)
+    row = snap_through_row(m, 30.0, lambda_fold=fold, rom=rom)
+    assert row["full"]["status"] == "ok" and row["rom"]["status"] == "ok"
+    assert 0.0 < row["rel_full_fold"] <= 0.02, row
+    assert abs(row["rel_rom_full"]) <= 0.01, row
+    for k in ("full", "rom"):
+        assert row[k]["w_start"] > 0 and row[k]["w_range_after_snap"][0] < 0, row[k]
+    assert row["passed"]
+
+
+@pytest.mark.slow
+def test_reproduce_fullorder_stage_quick(tmp_path):
+    """`smahc reproduce`'s ``fullorder`` stage at level quick: its one case (the clamped
+    square, 4 x 4, 1.5 x the boundary) runs, the certificate enriches the default ROM, and
+    the report has the section with the row's tolerance and outcome. The full level plans
+    the family (flat plates, SMAHC plate, converged mesh, snap-through, shell window)."""
+    import smahc_env.reproduce as R
+    from smahc_env.reproduce.fullorder import CASES, job_specs
+
+    res = R.run_reproduction(R.ReproduceSettings.quick(jobs=1), ["fullorder"])
+    assert not res.errors, res.errors
+    (out,) = [v for k, v in res.data.items() if k.startswith("fullorder_")]
+    c = out["certificate"]
+    assert c["status"] == "enriched" and c["N_before"] == 10 and c["N_after"] > 10
+    text = R.report_markdown(res)
+    assert "## The ROM against full order in the nonlinear range" in text
+    assert "| cl-alu-4x4-quick | 4 x 4 bilinear | 0 | 1.50 x lambda_fe" in text
+    assert "3 % / 2 % | **pass** (enriched)" in text
+    full = {n for n, _, _ in job_specs("full")}
+    assert len(full) == len(CASES) - 1 and "fullorder_paper-plate-snap-30C" in full

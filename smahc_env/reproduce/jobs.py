@@ -105,6 +105,10 @@ def plan_jobs(settings: ReproduceSettings, stages: Sequence[str]) -> list[_Job]:
 
         jobs += [_Job(f"romfamily_{i:02d}", "romfamily", "_rom_family_job", {"index": i}, 2)
                  for i in range(len(family_cases()))]
+    if "fullorder" in want:  # issue 32: ROM against full order (one small case when quick)
+        from smahc_env.reproduce.fullorder import job_specs
+
+        jobs += [_Job(n, "fullorder", "_full_order_job", kw, u) for n, kw, u in job_specs(s.level)]
     if "fig4" in want:
         jobs.append(_Job("fig4", "fig4", "_static_job",
                          {"spec": {_P: "fig4-shell"}, "dTs": s.dT_fig4, "label": "fig4-shell"}))
@@ -238,6 +242,12 @@ def _rom_family_job(**kw):
     from solver.rom.family import family_job
 
     return family_job(**kw)
+
+
+def _full_order_job(**kw):
+    from smahc_env.reproduce.fullorder import run_case
+
+    return run_case(**kw)
 
 
 class _Terminated(BaseException):

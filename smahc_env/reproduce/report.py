@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from smahc_env.reproduce.fullorder import fullorder_markdown
 from smahc_env.reproduce.romfamily import family_markdown
 from smahc_env.reproduce.settings import ReproduceResult
 from smahc_env.reproduce.targets import PAPER_563, _f, _pct, _rel
@@ -216,6 +217,7 @@ def report_markdown(result: ReproduceResult) -> str:
                   + ", ".join(f"{_f(p):.3f} (lambda {lam:.0f})"
                               for lam, p in zip(f7["lam"], f7["peak_x_over_a"], strict=True))]
     lines += family_markdown([d[k] for k in sorted(d) if k.startswith("romfamily_")])
+    lines += fullorder_markdown([d[k] for k in sorted(d) if k.startswith("fullorder_")])
     if result.errors:
         lines += ["", "## Jobs that raised", ""]
         lines += [f"- `{k}`: {_cell(v['error'])}" for k, v in result.errors.items()]

@@ -106,7 +106,7 @@ TARGETS: tuple[Target, ...] = (
 #: Stages of :func:`run_reproduction`, in report order (``fig8`` is computed with ``fig7``).
 STAGES: tuple[str, ...] = (
     "classical", "refinement", "newmark", "buckling", "fig4", "fig5", "fig6", "fig7", "fig9",
-    "fig10", "fig11", "shell563", "romfamily",
+    "fig10", "fig11", "shell563", "romfamily", "fullorder",
 )
 
 

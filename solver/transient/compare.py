@@ -18,7 +18,8 @@ import time
 
 import numpy as np
 
-__all__ = ["LCO_TOLERANCE", "lco_comparison", "family_rows", "FLAT_FAMILY"]
+__all__ = ["LCO_TOLERANCE", "lco_comparison", "family_rows", "FLAT_FAMILY", "default_rom",
+           "snap_through_row", "window_rows"]
 
 #: allowed relative difference of the ROM's LCO amplitude from the full order's
 LCO_TOLERANCE = 0.03
@@ -121,3 +122,166 @@ def family_rows(nx: int = 4, ny: int = 4, factors=(1.1, 1.3, 1.5), *, n_modes: i
         if progress is not None:
             progress(rows)
     return rows
+
+
+# ----------------------------------------------------------------------------- beyond flat
+def default_rom(model, n_modes: int, dT: float, *, dT_grid=None, cache=True):
+    """The default basis of ``smahc rom`` for ``model`` at ``dT``: ``n_modes`` in-vacuo
+    modes plus the FE flutter mode and aerostatic state at ``dT`` (modes only when those
+    do not exist, e.g. past a fold), certified at ``dT``."""
+    from solver.errors import ConvergenceError
+    from solver.rom.reduce import reduce_model
+
+    kw = {"n_modes": int(n_modes), "cache": cache, "certify_dT": [float(dT)]}
+    if dT_grid is not None:
+        kw["dT_grid"] = dT_grid
+    try:
+        return reduce_model(model, static_shapes=[("flutter", float(dT)),
+                                                  ("aerostatic", float(dT))], **kw)
+    except ConvergenceError:
+        return reduce_model(model, **kw)
+
+
+#: tolerances of the rows beyond the flat plates (docs/validation.md)
+SNAP_TOLERANCE_ROM = 0.01  # snap lambda, ROM against full order (same sweep)
+SNAP_TOLERANCE_FOLD = 0.02  # snap lambda of the full order against the static fold
+
+
+def snap_through_row(model, dT: float, *, lambda_fold: float | None = None,
+                     rate: float = 50.0, n_modes: int = 8, span=(0.95, 1.06),
+                     dt: float = 1e-4, rom=None) -> dict:
+    """The snap-through ``lambda`` from a slow sweep in time, ROM and full order, against
+    the static fold of the stability driver.
+
+    Parameters
+    ----------
+    model : PanelModel
+    dT : float
+    lambda_fold : float, optional
+        The fold (default: :func:`solver.flutter.stability.stability_along_lambda`'s
+        ``lambda_fold`` at ``dT``).
+    rate, dt : float
+        Sweep rate (1/s) and step (s) (:mod:`solver.transient.sweep`).
+    n_modes : int
+        In-vacuo modes of the ROM (:func:`default_rom`), unless ``rom`` is given.
+    span : tuple of float
+        The sweep runs from ``span[0]`` to ``span[1]`` times the fold.
+
+    Returns
+    -------
+    dict
+        ``dT, lambda_fold, rate, N, snap_full, snap_rom, rel_full_fold, rel_rom_full,
+        passed, reasons, seconds_full, seconds_rom, full, rom`` (the sweeps' scalars).
+    """
+    from solver.transient.sweep import sweep_full, sweep_rom
+
+    t0 = time.perf_counter()
+    if lambda_fold is None:
+        from solver.flutter.stability import stability_along_lambda
+
+        scan = stability_along_lambda(model, dT, lam_max=1.2 * 200.0, stop_after=None)
+        lambda_fold = float(scan.lambda_fold)
+    t_fold = time.perf_counter() - t0
+    if not np.isfinite(lambda_fold):
+        return {"dT": float(dT), "lambda_fold": None, "passed": False,
+                "reasons": ["the stability driver finds no fold"], "seconds_fold": t_fold}
+    lam0, lam1 = span[0] * lambda_fold, span[1] * lambda_fold
+    if rom is None:
+        rom = default_rom(model, n_modes, dT)
+    t1 = time.perf_counter()
+    sr = sweep_rom(rom, dT, lam0, lam1, rate=rate, dt=dt)
+    t2 = time.perf_counter()
+    sf = sweep_full(model, dT, lam0, lam1, rate=rate, dt=dt)
+    t3 = time.perf_counter()
+    rel_ff = _rel(sf.snap_lambda, lambda_fold)
+    rel_rf = _rel(sr.snap_lambda, sf.snap_lambda)
+    reasons = []
+    if rel_ff is None or not 0.0 <= rel_ff <= SNAP_TOLERANCE_FOLD:
+        reasons.append("full-order snap not within "
+                       f"[0, +{100 * SNAP_TOLERANCE_FOLD:g} %] of the fold")
+    if rel_rf is None or abs(rel_rf) > SNAP_TOLERANCE_ROM:
+        reasons.append(f"ROM snap not within {100 * SNAP_TOLERANCE_ROM:g} % of the full order's")
+    return {"dT": float(dT), "lambda_fold": float(lambda_fold), "rate": float(rate),
+            "N": int(rom.N), "n_dofs": int(model.n), "snap_full": _num(sf.snap_lambda),
+            "snap_rom": _num(sr.snap_lambda), "rel_full_fold": rel_ff, "rel_rom_full": rel_rf,
+            "passed": not reasons, "reasons": reasons, "seconds_fold": t_fold,
+            "seconds_rom": t2 - t1, "seconds_full": t3 - t2, "full": sf.to_dict(),
+            "rom": sr.to_dict()}
+
+
+def window_rows(model, dT: float, *, window=None, outside: float = 0.03, n_modes: int = 8,
+                t_end: float = 0.4, dt: float = 1e-4, perturbation: float = 1e-2,
+                lam_max: float = 600.0, rom=None) -> dict:
+    """Inside and just outside a window of damped flutter: ROM and full order.
+
+    A *window* is an interval of damped flutter of the stability driver that closes again
+    (``end`` finite). At its middle the perturbation must grow into an oscillation
+    (``flutter_lco`` or ``chaotic``), at ``(1 - outside) start`` and ``(1 + outside) end``
+    decay (``stable``), in both models.
+
+    Parameters
+    ----------
+    model : PanelModel
+    dT : float
+    window : tuple of float, optional
+        ``(start, end)`` (default: the first closed damped-flutter interval of
+        :func:`solver.flutter.stability.stability_along_lambda` up to ``lam_max``).
+    outside : float
+        Relative distance of the outer points from the window's ends.
+    n_modes, t_end, dt, perturbation, rom
+        The ROM (:func:`default_rom`) and the runs (both models).
+
+    Returns
+    -------
+    dict
+        ``dT, window, N, points`` (per point: ``where, lam, regime_rom, regime_full,
+        expected, amp_rom, amp_full, rel_amp, passed``), ``passed``, ``seconds_*``.
+    """
+    from solver.rom.simulate import simulate
+    from solver.transient.simulate import simulate_full
+
+    t0 = time.perf_counter()
+    intervals = None
+    if window is None:
+        from solver.flutter.stability import stability_along_lambda
+
+        scan = stability_along_lambda(model, dT, lam_max=lam_max)
+        intervals = [i.to_dict() for i in scan.intervals]
+        closed = [i for i in scan.intervals if i.kind == "flutter" and i.criterion == "damped"
+                  and i.end is not None]
+        if not closed:
+            return {"dT": float(dT), "window": None, "passed": False, "intervals": intervals,
+                    "reasons": ["the stability driver finds no closed window of damped "
+                                "flutter"], "seconds_scan": time.perf_counter() - t0}
+        window = (closed[0].start, closed[0].end)
+    t_scan = time.perf_counter() - t0
+    lo, hi = float(window[0]), float(window[1])
+    if rom is None:
+        rom = default_rom(model, n_modes, dT)
+    pts = [("below", (1 - outside) * lo, "stable"), ("inside", 0.5 * (lo + hi), "grows"),
+           ("above", (1 + outside) * hi, "stable")]
+    rows, t_rom, t_full = [], 0.0, 0.0
+    for where, lam, expect in pts:
+        t1 = time.perf_counter()
+        r = simulate(rom, dT, lam, t_end=t_end, dt=dt, perturbation=perturbation)
+        t2 = time.perf_counter()
+        q = simulate_full(model, dT, lam, t_end=t_end, dt=dt, perturbation=perturbation)
+        t3 = time.perf_counter()
+        t_rom, t_full = t_rom + t2 - t1, t_full + t3 - t2
+
+        osc = expect == "grows"
+        want = ("flutter_lco", "chaotic") if osc else ("stable",)
+        rows.append({"where": where, "lam": float(lam), "expected": expect,
+                     "regime_rom": r.regime, "regime_full": q.regime,
+                     "growth_rom": _num(r.growth_rate), "growth_full": _num(q.growth_rate),
+                     "amp_rom": _num(r.lco_amplitude_over_h) if osc else None,
+                     "amp_full": _num(q.lco_amplitude_over_h) if osc else None,
+                     "rel_amp": _rel(r.lco_amplitude_over_h, q.lco_amplitude_over_h)
+                     if osc else None, "status_full": q.status,
+                     "passed": r.regime in want and q.regime in want})
+    return {"dT": float(dT), "window": [lo, hi], "N": int(rom.N), "n_dofs": int(model.n),
+            "intervals": intervals, "points": rows, "passed": all(p["passed"] for p in rows),
+            "reasons": [f"{p['where']} ({p['lam']:.1f}): ROM {p['regime_rom']}, full "
+                        f"{p['regime_full']}, expected {p['expected']}"
+                        for p in rows if not p["passed"]],
+            "seconds_scan": t_scan, "seconds_rom": t_rom, "seconds_full": t_full}

@@ -376,6 +376,7 @@ class FullOrderIntegrator:
         if not (isinstance(max_iter, int) and max_iter >= 2):
             raise SmahcInputError("max_iter", f"must be an integer >= 2 (got {max_iter!r})")
         self.model = model
+        self._damping_given = damping is not None
         self.g_a = float(g_a)
         self.c = self.g_a * model.omega0  # damping G = c M_b (1/s)
         self.beta, self.gamma = _scheme(self.alpha)
@@ -407,6 +408,27 @@ class FullOrderIntegrator:
         self._w_index = index[0 : 4 * nn : 4]
         self._w_shape = (model.mesh.ny + 1, model.mesh.nx + 1)
         self._Kmm_lu = None
+
+    def set_lambda(self, lam: float) -> None:
+        """Move the integrator to another ``lambda`` (a sweep in steps of ``lambda``).
+
+        Updates the aerodynamic stiffness, load and damping ``g_a = sqrt(lambda C_a)``
+        (unless it was given) and drops the factorisation (the Jacobian holds
+        ``lambda A_a``); the next :meth:`run` continues from the state it is given.
+        """
+        from solver.flutter import aero_damping
+        from solver.limits import MAX_LAMBDA
+
+        lam = real_number("lam", lam)
+        if abs(lam) > MAX_LAMBDA:
+            raise SmahcInputError("lam", f"|lambda| must be <= {MAX_LAMBDA:g} (got {lam:g})")
+        m = self.model
+        self.lam = lam
+        if not self._damping_given:
+            self.g_a = float(aero_damping(m, lam))
+            self.c = self.g_a * m.omega0
+        self._load[: m.n_b] = lam * m.P_sal - self.pressure * m.F_p
+        self._factored = False
 
     # ------------------------------------------------------------------ pieces
     def force(self, W: np.ndarray, tangent: bool = False):
