@@ -11,12 +11,15 @@ its FE damped boundary, a limit cycle of ~1 h; bicubic membrane):
   state plus a 1e-2 h perturbation (the limit cycle grows and settles), target <= 60 s on
   the 2 shared cores; and the same run with the certified ROM (8 modes plus the flutter
   shapes, :func:`smahc_env.commands.rom.load_rom`, built once beforehand; its build time is
-  reported apart): the ROM's speed-up, and both limit-cycle amplitudes.
+  reported apart): the ROM's speed-up, and both limit-cycle amplitudes;
+* ``lco/12x12`` (``--lco-mesh 12``): the same pair of runs on the converged 12 x 12 mesh
+  (``--lco-t-end``, default 0.5 s; no target: the speed-up is what it measures).
 
 The machine is shared: wall-clock times include other users' load; the CPU times are this
 process's. OpenBLAS threads default to 1 (as in tests/conftest.py).
 
-Run: ``python scripts/bench_full_order.py [--repeats 3] [--steps 200] [--json]``.
+Run: ``python scripts/bench_full_order.py [--repeats 3] [--steps 200] [--meshes 8,12]
+[--lco-mesh 8 [--lco-mesh 12]] [--lco-t-end 0.5] [--skip-lco] [--json]``.
 """
 
 from __future__ import annotations
@@ -76,20 +79,20 @@ def bench_step(n: int, steps: int, repeats: int) -> dict:
             "amplitude_over_h": float(np.max(np.abs(warm.w_nodes[-1])))}
 
 
-def bench_lco(n: int = 8) -> dict:
+def bench_lco(n: int = 8, t_end: float = T_LCO) -> dict:
     from smahc_env.commands.rom import load_rom
     from solver.config import with_overrides
     from solver.rom.simulate import simulate
     from solver.transient.simulate import simulate_full
 
     m = _model(n)
-    full, wf, cf = _timed(lambda: simulate_full(m, 0.0, LAM, t_end=T_LCO, dt=DT,
+    full, wf, cf = _timed(lambda: simulate_full(m, 0.0, LAM, t_end=t_end, dt=DT,
                                                 perturbation=1e-2))
     cfg = with_overrides(m.config, {})
     rom, wb, cb = _timed(lambda: load_rom(cfg, 8, 0.0))
     simulate(rom, 0.0, LAM, t_end=0.01, dt=DT)  # kernels loaded / compiled
-    r, wr, cr = _timed(lambda: simulate(rom, 0.0, LAM, t_end=T_LCO, dt=DT, perturbation=1e-2))
-    return {"case": f"lco/{n}x{n}", "t_end": T_LCO, "dt": DT, "n_dofs": int(m.n),
+    r, wr, cr = _timed(lambda: simulate(rom, 0.0, LAM, t_end=t_end, dt=DT, perturbation=1e-2))
+    return {"case": f"lco/{n}x{n}", "t_end": t_end, "dt": DT, "n_dofs": int(m.n),
             "full": {"wall_s": wf, "cpu_s": cf, "regime": full.regime, "status": full.status,
                      "lco_amplitude_over_h": full.lco_amplitude_over_h,
                      "lco_amplitude_075": full.lco_amplitude_075,
@@ -100,7 +103,8 @@ def bench_lco(n: int = 8) -> dict:
                     "lco_amplitude_075": r.lco_amplitude_075},
             "speedup_wall": wf / max(wr, 1e-12), "speedup_cpu": cf / max(cr, 1e-12),
             "speedup_cpu_with_build": cf / max(cr + cb, 1e-12),
-            "target_s": TARGET_LCO_S, "passed": bool(wf <= TARGET_LCO_S)}
+            "target_s": TARGET_LCO_S if (n, t_end) == (8, T_LCO) else None,
+            "passed": bool(wf <= TARGET_LCO_S) if (n, t_end) == (8, T_LCO) else None}
 
 
 def main(argv=None) -> int:
@@ -108,16 +112,22 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--skip-lco", action="store_true")
+    ap.add_argument("--meshes", default="8,12", help="meshes of the step timing (n x n)")
+    ap.add_argument("--lco-mesh", dest="lco_mesh", type=int, action="append", default=None,
+                    help="mesh of a limit-cycle run (repeatable; default 8)")
+    ap.add_argument("--lco-t-end", dest="lco_t_end", type=float, default=T_LCO)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     from solver.flutter_kernels import blas_threads
 
     with blas_threads(1):
-        rows = [bench_step(n, args.steps, args.repeats) for n in (8, 12)]
-        lco = None if args.skip_lco else bench_lco(8)
+        meshes = [int(x) for x in args.meshes.split(",") if x]
+        rows = [bench_step(n, args.steps, args.repeats) for n in meshes]
+        lcos = [] if args.skip_lco else [bench_lco(n, args.lco_t_end)
+                                         for n in (args.lco_mesh or [8])]
     out = {"machine": platform.node(), "python": platform.python_version(),
            "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
-           "load_average": list(os.getloadavg()), "steps": rows, "lco": lco}
+           "load_average": list(os.getloadavg()), "steps": rows, "lco": lcos}
     if args.json:
         print(json.dumps(out, indent=1))
         return 0
@@ -128,16 +138,18 @@ def main(argv=None) -> int:
               f"{1e3 * r['cpu_s_per_step']:.2f} ms CPU, {r['newton_iterations']:.2f} Newton "
               f"iterations, {r['factorizations_per_step']:.2f} factorisations a step "
               f"(|w|/h ~ {r['amplitude_over_h']:.2f})")
-    if lco:
+    for lco in lcos:
         f, ro = lco["full"], lco["rom"]
-        print(f"{lco['case']:12s} 0.5 s: full order {f['wall_s']:.1f} s wall / {f['cpu_s']:.1f} s "
+        print(f"{lco['case']:12s} {lco['t_end']:g} s: full order {f['wall_s']:.1f} s wall / "
+              f"{f['cpu_s']:.1f} s "
               f"CPU ({f['regime']}, LCO {f['lco_amplitude_over_h']:.4g} h, "
               f"{f['frequency_hz']:.4g} Hz); ROM N = {ro['N']} {ro['wall_s']:.3f} s wall / "
               f"{ro['cpu_s']:.3f} s CPU (LCO {ro['lco_amplitude_over_h']:.4g} h; build "
               f"{ro['build_wall_s']:.1f} s); speed-up {lco['speedup_cpu']:.0f} x CPU "
               f"({lco['speedup_cpu_with_build']:.1f} x with the build)")
-        print(f"  target 0.5 s limit cycle on 8 x 8 within {TARGET_LCO_S:g} s: "
-              f"{'PASS' if lco['passed'] else 'FAIL'}")
+        if lco["passed"] is not None:
+            print(f"  target 0.5 s limit cycle on 8 x 8 within {TARGET_LCO_S:g} s: "
+                  f"{'PASS' if lco['passed'] else 'FAIL'}")
     return 0
 
 

@@ -70,7 +70,8 @@ def _rom_amplitude(config, n_modes, lam):
 def test_default_rom_fails_at_1p5_and_the_enrichment_fixes_it(setup, capsys):
     """Against the independent full order (amplitude tolerance 3 %, the issue's): the
     N = 10 ROM misses by more than 3 %; the certificate reports that, adds in-vacuo modes
-    and stops at a ROM that is within 3 %, which the test re-simulates itself. The
+    and stops at a ROM that is within 3 %, which the test re-simulates itself (the
+    delivered ROM, on the whole temperature grid, from the ROM cache). The
     certificate's full-order amplitude equals the test's (band LU against SuperLU: the
     Newton tolerance, 1e-8, bounds the difference; 1e-4 allowed)."""
     s = setup
@@ -79,12 +80,12 @@ def test_default_rom_fails_at_1p5_and_the_enrichment_fixes_it(setup, capsys):
     assert ref.status == "ok" and ref.regime == "flutter_lco"
     amp_full = ref.lco_amplitude_over_h
     lam = FACTOR * s["lam_fe"]
-    n0, a0 = _rom_amplitude(s["config"], 8, lam)
-    assert n0 == 10 and abs(a0 / amp_full - 1) > 0.03, (a0, amp_full)
     code = main(["rom", str(s["cfg"]), *ARGS])
     out = json.loads(capsys.readouterr().out)
     assert code == 0
     nl = out["nonlinear_certificate"]
+    first = nl["trials"][0]
+    assert first["N"] == 10 and abs(first["amp_rom"][0] / amp_full - 1) > 0.03, first
     assert nl["cached"] and nl["status"] == "enriched" and nl["passed"]
     assert nl["N_before"] == 10 and nl["N_after"] > 10 and out["N"] == nl["N_after"]
     assert not nl["trials"][0]["passed"] and nl["trials"][-1]["passed"]

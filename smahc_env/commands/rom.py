@@ -46,7 +46,7 @@ __all__ = ["register", "load_rom"]
 DEFAULT_MODES = 8
 
 
-def load_rom(cfg, n_modes: int, flutter_dT=None, *, certify: bool = True):
+def load_rom(cfg, n_modes: int, flutter_dT=None, *, certify: bool = True, grid=None):
     """The (disk-cached) certified reduced model of a configuration.
 
     The basis is the ``n_modes`` lowest in-vacuo modes plus, at each temperature of
@@ -55,25 +55,29 @@ def load_rom(cfg, n_modes: int, flutter_dT=None, *, certify: bool = True):
     FE boundary (:func:`solver.rom.basis.modal_basis`); with ``certify`` the ROM's
     linear flutter boundaries are certified there against the FE ones and the basis
     enriched while the certificate fails (:mod:`solver.rom.certificate`; a ROM that
-    still fails is returned with a warning on stderr).
+    still fails is returned with a warning on stderr). ``grid``: the temperature grid
+    (default :func:`solver.rom.reduce.default_dT_grid`; the nonlinear certificate's trials
+    use the certified temperatures alone, not cached).
     """
     from solver.errors import ConvergenceError, SmahcInputError
     from solver.rom.reduce import default_dT_grid, reduce_model
 
     temps = [] if flutter_dT is None else [float(x) for x in np.atleast_1d(flutter_dT)]
-    grid = default_dT_grid(cfg)
+    cache = grid is None
+    grid = default_dT_grid(cfg) if grid is None else np.unique(np.asarray(grid, float))
     for x in temps:
         if not grid[0] <= x <= grid[-1]:
             raise SmahcInputError("--dT", f"{x:g} C is outside the ROM's temperature grid "
                                   f"[{grid[0]:g}, {grid[-1]:g}] C")
     kw = {"certify_dT": temps} if (certify and temps) else {}
+    kw.update(cache=cache, dT_grid=None if cache else grid)
     if temps:
         shapes = [(kind, d) for d in temps for kind in ("flutter", "aerostatic")]
         try:
-            return reduce_model(cfg, n_modes=n_modes, static_shapes=shapes, cache=True, **kw)
+            return reduce_model(cfg, n_modes=n_modes, static_shapes=shapes, **kw)
         except ConvergenceError:
             pass
-    return reduce_model(cfg, n_modes=n_modes, cache=True, **kw)
+    return reduce_model(cfg, n_modes=n_modes, **kw)
 
 
 def _simulate(args) -> dict:
@@ -220,8 +224,9 @@ def _rom(args) -> dict:
 
         model = full_model(cfg)
         rom, nl = nonlinear_certificate(
-            model, lambda n: load_rom(cfg, n, args.dT), args.modes, args.dT,
-            factors=args.factors, t_end=args.nl_t_end, max_modes=args.max_modes)
+            model, lambda n: load_rom(cfg, n, args.dT, grid=args.dT), args.modes, args.dT,
+            factors=args.factors, t_end=args.nl_t_end, max_modes=args.max_modes,
+            final=lambda n: load_rom(cfg, n, args.dT))
         warn_if_failed(nl)
     else:
         rom = load_rom(cfg, args.modes, args.dT)
@@ -274,6 +279,15 @@ def _factor_list(text: str):
     if not vals or not all(np.isfinite(v) and 1.0 < v <= 3.0 for v in vals):
         raise argparse.ArgumentTypeError(f"each factor must lie in (1, 3] (got {text!r})")
     return vals
+
+
+def _nl_t_end(text: str) -> float:
+    """``rom --t-end``: in [0.1, 1] s (0.1: ~25 periods at 250 Hz, for the motion to
+    settle; 1: a bound on each full-order run, 10 000 steps at 1e-4 s)."""
+    v = positive_float(text)
+    if not 0.1 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"must lie in [0.1, 1] s (got {text!r})")
+    return v
 
 
 def _dT_list(text: str):
@@ -350,8 +364,9 @@ def register(subparsers) -> None:
     p.add_argument("--factors", type=_factor_list, default=DEFAULT_FACTORS,
                    help="with --nonlinear: multiples of the FE damped boundary compared, each "
                    "in (1, 3] (default " + ",".join(f"{f:g}" for f in DEFAULT_FACTORS) + ")")
-    p.add_argument("--t-end", dest="nl_t_end", type=positive_float, default=0.4,
-                   help="with --nonlinear: simulated time of each run (s), default 0.4")
+    p.add_argument("--t-end", dest="nl_t_end", type=_nl_t_end, default=0.4,
+                   help="with --nonlinear: simulated time of each run (s), in [0.1, 1] "
+                   "(default 0.4: a limit cycle needs tens of periods to settle)")
     p.add_argument("--max-modes", dest="max_modes", type=int_at_least(1, 48),
                    default=DEFAULT_MAX_MODES, help="with --nonlinear: largest number of "
                    f"in-vacuo modes the enrichment tries (default {DEFAULT_MAX_MODES})")

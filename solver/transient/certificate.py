@@ -111,7 +111,8 @@ class NonlinearCertificate:
     rom_key : str
         Cache key of the final ROM.
     trials : tuple of dict
-        Every ROM tried: ``N, n_modes, passed, worst_rel_amp, rel_amp`` (per point).
+        Every ROM tried: ``N, n_modes, passed, worst_rel_amp``, and per point
+        ``rel_amp`` and ``amp_rom``.
     reasons : tuple of str
         Why the final ROM fails (empty when it passes).
     options : dict
@@ -359,7 +360,7 @@ def nonlinear_certificate(model, build, n_modes: int, dT=(0.0,), *, factors=DEFA
                           frequency_tolerance: float = FREQUENCY_TOLERANCE,
                           max_modes: int = DEFAULT_MAX_MODES, mode_step: int = 2,
                           t_end: float = 0.4, dt: float = 1e-4, perturbation: float = 1e-2,
-                          cache=True, progress=None):
+                          cache=True, progress=None, final=None):
     """Certify a ROM's limit cycles against full order, enriching its basis while they fail.
 
     Parameters
@@ -369,7 +370,14 @@ def nonlinear_certificate(model, build, n_modes: int, dT=(0.0,), *, factors=DEFA
         :data:`solver.transient.newmark.MAX_FULL_ORDER_DOFS` free DOFs.
     build : callable
         ``build(n_modes) -> ReducedModel``: the ROM with that many in-vacuo modes (plus
-        the caller's static shapes), reduced from ``model``'s configuration.
+        the caller's static shapes), reduced from ``model``'s configuration; the trials
+        of the enrichment (a ROM on the certified temperatures only is enough: it is
+        exact there).
+    final : callable, optional
+        ``final(n_modes) -> ReducedModel``: the ROM to deliver (e.g. on the whole
+        temperature grid, from the ROM cache), built once for the last trial's
+        ``n_modes`` and compared again at every point (those are the reported points;
+        a failure there flags it). Default: the last trial itself.
     n_modes : int
         In-vacuo modes of the first ROM.
     dT : sequence of float
@@ -414,8 +422,10 @@ def nonlinear_certificate(model, build, n_modes: int, dT=(0.0,), *, factors=DEFA
         path = directory / f"nonlinear-{key}.json"
         hit = _read_cached(path, key)
         if hit is not None:
-            rom = rom0 if hit.n_modes_after == int(n_modes) else build(hit.n_modes_after)
-            return rom, hit
+            if final is not None:
+                return final(hit.n_modes_after), hit
+            return (rom0 if hit.n_modes_after == int(n_modes) else build(hit.n_modes_after),
+                    hit)
     lam_fe = [_lambda_fe(rom0, model, d) for d in temps]
     kw = {"t_end": t_end, "dt": dt, "perturbation": perturbation}
     refs, reasons, t_full = [], [], 0.0
@@ -442,7 +452,8 @@ def nonlinear_certificate(model, build, n_modes: int, dT=(0.0,), *, factors=DEFA
         errs = [p["rel_amp"] for p in points]
         finite = [abs(e) for e in errs if e is not None]
         trials.append({"N": int(rom.N), "n_modes": m, "passed": ok,
-                       "worst_rel_amp": max(finite) if finite else None, "rel_amp": errs})
+                       "worst_rel_amp": max(finite) if finite else None, "rel_amp": errs,
+                       "amp_rom": [p["amp_rom"] for p in points]})
         say(f"ROM N = {rom.N}: {'passes' if ok else 'fails'}"
             + (f" (worst amplitude error {100 * max(finite):.2f} %)" if finite else ""))
         if ok:
@@ -454,10 +465,21 @@ def nonlinear_certificate(model, build, n_modes: int, dT=(0.0,), *, factors=DEFA
         t0 = time.perf_counter()
         rom = build(m)
         t_rom += time.perf_counter() - t0
+    if final is not None and not reasons:
+        t0 = time.perf_counter()
+        rom = final(m)
+        points = [compare_point(rom, ref, tolerance=tolerance,
+                                frequency_tolerance=frequency_tolerance, **kw) for ref in refs]
+        t_rom += time.perf_counter() - t0
+        if status != "flagged" and not all(p["passed"] for p in points):
+            status = "flagged"
     if status == "flagged":
         bad = [p for p in points if not p["passed"]]
         reasons = [f"at dT = {p['dT']:g}, lambda = {p['lam']:.6g}: {p['reason']}" for p in bad]
-        reasons.append(f"no basis up to {m} in-vacuo modes (N = {rom.N}) holds")
+        reasons.append(f"no basis up to {m} in-vacuo modes (N = {rom.N}) holds" if
+                       not trials[-1]["passed"] else "the delivered ROM (its whole "
+                       "temperature grid) fails where its trial on the certified "
+                       "temperatures passed")
     cert = NonlinearCertificate(
         status, status in ("passed", "enriched"), float(tolerance), float(frequency_tolerance),
         tuple(temps), tuple(lam_fe), tuple(factors), tuple(points), int(rom0.N), int(rom.N),
