@@ -116,9 +116,12 @@ def test_a_rom_that_cannot_be_enriched_enough_is_flagged(setup, capsys):
 
 @pytest.mark.parametrize("tail,field", [(["--factors", "0.9"], "--factors"),
                                         (["--factors", "x"], "--factors"),
-                                        (["--max-modes", "0"], "--max-modes")])
+                                        (["--max-modes", "0"], "--max-modes"),
+                                        (["--t-end", "0.05"], "--t-end"),
+                                        (["--t-end", "5"], "--t-end")])
 def test_bad_nonlinear_options_one_line_exit_2(tmp_path, capsys, tail, field):
-    """A factor not above the boundary, a non-number, no modes: one line, exit 2."""
+    """A factor not above the boundary, a non-number, no modes, a record outside
+    [0.1, 1] s: one line, exit 2."""
     p = tmp_path / "alu.toml"
     p.write_text(ALU.format(n=4, mem="bilinear"))
     code = main(["rom", str(p), "--dT", "0", "--nonlinear", *tail])
