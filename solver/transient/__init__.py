@@ -17,8 +17,15 @@ Modules
     notes) and :func:`~solver.transient.simulate.full_order_onset` (the time-domain
     flutter onset by bisection on the growth of a small perturbation).
 ``solver.transient.compare``
-    The ROM's nonlinear certificate: ROM against full order on limit cycles,
-    snap-through and heated shells.
+    ROM against full order: limit cycles on the flat family (:func:`~solver.transient.
+    compare.lco_comparison`), the snap-through ``lambda`` of a slow sweep against the
+    static fold, the motion inside and just outside a heated shell's window.
+``solver.transient.certificate``
+    The ROM's nonlinear certificate (``smahc rom --nonlinear``): limit cycles at factors
+    of the FE damped boundary, the basis enriched with in-vacuo modes while they differ
+    by more than 3 %, or the ROM flagged; cached.
+``solver.transient.sweep``
+    A slow sweep of ``lambda`` in time (full order and ROM) and the detection of the snap.
 
 Nothing is imported here (the package ``__init__`` files import nothing heavy).
 """

@@ -41,7 +41,9 @@ as ``nonlinear-<key>.json`` beside the ROM cache (:func:`solver.rom.cache.cache_
 written atomically; ``key`` is the sha256 of the first ROM's key (configuration, basis,
 grid, versions), the certified temperatures and every option, :data:`VERSION`, the FE
 code fingerprint and the sources of this package and of the ROM's time integration. A
-file whose recorded key differs is recomputed.
+file whose recorded key differs is recomputed. Each full-order reference is cached too
+(``full-<key>.json``: the configuration hash, the point, the run options, the code), so
+that another certificate of the same panel (other options, another basis) reuses it.
 """
 
 from __future__ import annotations

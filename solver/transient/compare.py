@@ -8,8 +8,16 @@ the settled part), the amplitude at ``(0.75 a, 0.5 b)`` and the frequency of ``w
 (mean crossings over the settled part). A row *passes* when both settle on a limit cycle
 and the amplitude differs by at most ``tolerance`` (default 3 %, the issue's).
 
-:func:`family_rows` runs it over the flat panels of the family at ``dT = 0`` (what the
-table in ``docs/validation.md`` reports).
+:func:`family_rows` runs it over the flat panels of the family at ``dT = 0``. The
+certificate built on this comparison, with its enrichment, is
+:mod:`solver.transient.certificate`.
+
+Beyond the flat plates: :func:`snap_through_row` (the snap-through ``lambda`` of a slow
+sweep in time, ROM and full order, :mod:`solver.transient.sweep`, against the static fold
+of the stability driver) and :func:`window_rows` (inside a heated shell's window of damped
+flutter the perturbation grows, just outside it decays, in both models);
+:func:`default_rom` is ``smahc rom``'s basis for a model. ``docs/validation.md`` and the
+``fullorder`` stage of ``smahc reproduce`` report them.
 """
 
 from __future__ import annotations
