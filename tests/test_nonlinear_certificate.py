@@ -118,13 +118,15 @@ def test_a_rom_that_cannot_be_enriched_enough_is_flagged(setup, capsys):
                                         (["--factors", "x"], "--factors"),
                                         (["--max-modes", "0"], "--max-modes"),
                                         (["--t-end", "0.05"], "--t-end"),
-                                        (["--t-end", "5"], "--t-end")])
+                                        (["--t-end", "5"], "--t-end"),
+                                        (["--dT", "500"], "--dT")])
 def test_bad_nonlinear_options_one_line_exit_2(tmp_path, capsys, tail, field):
     """A factor not above the boundary, a non-number, no modes, a record outside
-    [0.1, 1] s: one line, exit 2."""
+    [0.1, 1] s, a temperature outside the ROM's grid [-20, 200] C (checked before the
+    trials' grid of the certified temperatures): one line, exit 2."""
     p = tmp_path / "alu.toml"
     p.write_text(ALU.format(n=4, mem="bilinear"))
-    code = main(["rom", str(p), "--dT", "0", "--nonlinear", *tail])
+    code = main(["rom", str(p), "--dT", "0", "--nonlinear", *tail])  # the last --dT counts
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and field in err, err
 

@@ -64,11 +64,12 @@ def load_rom(cfg, n_modes: int, flutter_dT=None, *, certify: bool = True, grid=N
 
     temps = [] if flutter_dT is None else [float(x) for x in np.atleast_1d(flutter_dT)]
     cache = grid is None
-    grid = default_dT_grid(cfg) if grid is None else np.unique(np.asarray(grid, float))
+    full = default_dT_grid(cfg)
     for x in temps:
-        if not grid[0] <= x <= grid[-1]:
+        if not full[0] <= x <= full[-1]:
             raise SmahcInputError("--dT", f"{x:g} C is outside the ROM's temperature grid "
-                                  f"[{grid[0]:g}, {grid[-1]:g}] C")
+                                  f"[{full[0]:g}, {full[-1]:g}] C")
+    grid = full if grid is None else np.unique(np.asarray(grid, float))
     kw = {"certify_dT": temps} if (certify and temps) else {}
     kw.update(cache=cache, dT_grid=None if cache else grid)
     if temps:
