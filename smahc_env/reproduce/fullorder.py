@@ -42,8 +42,7 @@ CASES = {
     "paper-plate-12x12-bicubic": ("lco", {"preset": "paper-plate", "dT": 0.0,
                                           "overrides": {"nx": 12, "ny": 12,
                                                         "membrane": "bicubic"}}),
-    "paper-plate-snap-30C": ("snap", {"preset": "paper-plate", "dT": 30.0,
-                                      "lambda_fold": 138.51}),
+    "paper-plate-snap-30C": ("snap", {"preset": "paper-plate", "dT": 30.0}),
     "paper-shell-3-window-100C": ("window", {"preset": "paper-shell-3", "dT": 100.0}),
 }
 QUICK = ("cl-alu-4x4-quick",)

@@ -157,7 +157,7 @@ SNAP_TOLERANCE_FOLD = 0.02  # snap lambda of the full order against the static f
 
 def snap_through_row(model, dT: float, *, lambda_fold: float | None = None,
                      rate: float = 50.0, n_modes: int = 8, span=(0.95, 1.06),
-                     dt: float = 1e-4, rom=None) -> dict:
+                     dt: float = 1e-4, rom=None, lam_max: float = 240.0) -> dict:
     """The snap-through ``lambda`` from a slow sweep in time, ROM and full order, against
     the static fold of the stability driver.
 
@@ -167,7 +167,7 @@ def snap_through_row(model, dT: float, *, lambda_fold: float | None = None,
     dT : float
     lambda_fold : float, optional
         The fold (default: :func:`solver.flutter.stability.stability_along_lambda`'s
-        ``lambda_fold`` at ``dT``).
+        ``lambda_fold`` at ``dT``, scanned up to ``lam_max``).
     rate, dt : float
         Sweep rate (1/s) and step (s) (:mod:`solver.transient.sweep`).
     n_modes : int
@@ -187,7 +187,7 @@ def snap_through_row(model, dT: float, *, lambda_fold: float | None = None,
     if lambda_fold is None:
         from solver.flutter.stability import stability_along_lambda
 
-        scan = stability_along_lambda(model, dT, lam_max=1.2 * 200.0, stop_after=None)
+        scan = stability_along_lambda(model, dT, lam_max=lam_max)
         lambda_fold = float(scan.lambda_fold)
     t_fold = time.perf_counter() - t0
     if not np.isfinite(lambda_fold):
