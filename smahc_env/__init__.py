@@ -1,13 +1,14 @@
 """smahc_env: the Gymnasium flutter-suppression benchmark and the ``smahc`` command line.
 
-Importing this package registers ``smahc/PanelFlutter-v0`` and ``smahc/PanelFlutter-v1``
-with Gymnasium (it imports
+Importing this package registers ``smahc/PanelFlutter-v0``, ``smahc/PanelFlutter-v1`` and
+``smahc/PanelFlutter-v2`` (SMA hysteresis, :mod:`smahc_env.env_v2`) with Gymnasium (it imports
 ``gymnasium.envs.registration``, about 60 ms); numba, the solver, torch and
 stable-baselines3 load only on ``gym.make``.
 
 Modules
 -------
 ``smahc_env.env``          ``PanelFlutterEnv`` (the env docstring has spaces, reward, versions)
+``smahc_env.env_v2``       ``PanelFlutterV2Env``: v1's panel with the SMA plant (``sma_plant``)
 ``smahc_env.vector_env``   the native vector env (``PanelFlutterVectorEnv``)
 ``smahc_env.batch``        its batch of panels (``PanelBatch``) and the kernels' warm-up
 ``smahc_env.kernel``       the numba step kernel shared by the single and the vector env
@@ -22,7 +23,7 @@ Modules
 ``smahc_env.viz``          rerun recordings (optional ``rerun-sdk``)
 """
 
-__all__: list[str] = ["DEFAULT_ENV_ID", "ENV_VERSIONS", "env_version_kwargs"]
+__all__: list[str] = ["DEFAULT_ENV_ID", "ENV_VERSIONS", "V2_ENV_ID", "env_version_kwargs"]
 
 #: Keyword arguments that make each registered version (``gym.make`` merges them with the
 #: caller's): v1 = v0's panel with the persistent excitation and the sensor noise of
@@ -31,6 +32,10 @@ ENV_VERSIONS: dict[str, dict] = {
     "smahc/PanelFlutter-v0": {},
     "smahc/PanelFlutter-v1": {"excitation": "default", "sensor_noise": "default"},
 }
+#: The SMA-hysteresis version (issue 34): its own class, :class:`smahc_env.env_v2.
+#: PanelFlutterV2Env`, so it is not in :data:`ENV_VERSIONS` (whose versions are
+#: ``PanelFlutterEnv`` keyword sets).
+V2_ENV_ID = "smahc/PanelFlutter-v2"
 #: The benchmark's environment.
 DEFAULT_ENV_ID = "smahc/PanelFlutter-v1"
 
@@ -77,6 +82,12 @@ def _register_envs() -> None:
             vector_entry_point="smahc_env.vector_env:PanelFlutterVectorEnv",
             max_episode_steps=400,
             kwargs=dict(ENV_VERSIONS["smahc/PanelFlutter-v1"]),
+        )
+    if V2_ENV_ID not in registry:
+        register(
+            id=V2_ENV_ID,
+            entry_point="smahc_env.env_v2:PanelFlutterV2Env",
+            max_episode_steps=400,
         )
 
 
