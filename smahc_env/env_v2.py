@@ -205,7 +205,8 @@ class PanelFlutterV2Env(gym.Env):
     ## Action Space
 
     ``Box(-1, 1, (1,), float32)``: the activation temperature command, as in v1:
-    ``T_cmd = T_amb + (a + 1)/2 (T_max - T_amb)``. Out-of-range actions are clipped; NaN,
+    ``T_cmd = T_amb + (a + 1)/2 (T_max - T_amb)``; ``a = -1`` (and any command at or below
+    the interval's mean ambient) switches the heater off. Out-of-range actions are clipped; NaN,
     inf, complex or mis-shaped actions raise :class:`solver.errors.SmahcInputError`
     (a ``ValueError``) naming ``action``.
 
@@ -535,7 +536,11 @@ class PanelFlutterV2Env(gym.Env):
         ta0, ta1 = float(self._Tamb[kk]), float(self._Tamb[kk + 1])
         T_cmd = ta0 + 0.5 * (x + 1.0) * (p.T_max - ta0) if p.T_max > ta0 else ta0
         st0 = self._state
-        st1, power = plant_step(self.plant, st0, T_cmd, 0.5 * (ta0 + ta1), p.control_dt)
+        ta_h = 0.5 * (ta0 + ta1)
+        # a = -1 ("no heating beyond ambient"): the heater is off (the plant's rule for a
+        # command at or below the interval's ambient)
+        st1, power = plant_step(self.plant, st0, min(T_cmd, ta_h) if x <= -1.0 else T_cmd,
+                                ta_h, p.control_dt)
         # the structure over the interval: the means of its ends (zero-order hold)
         T_mid = 0.5 * (st0.T_h + st1.T_h)
         self._set_sigma(0.5 * (st0.sigma_r + st1.sigma_r))

@@ -14,7 +14,10 @@ Choices (and their sources)
 * **Power law.** The heater delivers the constant power over the interval that brings the
   fibres to the commanded temperature at the interval's end, clipped to ``[0, P_max]``
   (no active cooling, the supply's limit): ``solver.sma_thermal.power_for_target``
-  (docs/numerics.md, "Lumped thermal model of the fibres"). Joule heating
+  (docs/numerics.md, "Lumped thermal model of the fibres"). A command at or below the
+  ambient temperature switches the heater off (v1's ``a = -1``, "no heating beyond
+  ambient", costs nothing; the fibres then follow the air by conduction and convection,
+  even when the air warms faster than they do). Joule heating
   ``P = rho_e J^2 V_s h`` sets the current (:meth:`LumpedThermal.current`).
 * **P_max.** Default :data:`DEFAULT_P_MAX` = 30 kW/m^2 (3.5 kW on the 0.116 m^2 SMAHC
   plate): about twice the 15.3 kW/m^2 that hold the fibres at 55 C (the v1 ``T_max``) in
@@ -193,7 +196,7 @@ def plant_step(params: PlantParams, state: PlantState, action: float, T_amb: flo
     state : PlantState
     action : float
         Activation temperature command ``T_cmd`` (degC): the fibre temperature asked for at
-        the interval's end; within the plant's range.
+        the interval's end; within the plant's range. At or below `T_amb`: no power.
     T_amb : float
         Ambient temperature held over the interval (degC), within the plant's range.
     dt : float
@@ -221,7 +224,8 @@ def plant_step(params: PlantParams, state: PlantState, action: float, T_amb: flo
     if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0.0):
         raise SmahcInputError("dt", f"must be a positive finite time step in s (got {dt!r})")
     m = params.thermal
-    P = power_for_target(m, state.T_f, state.T_h, T_cmd, Ta, float(dt), params.P_max)
+    P = (power_for_target(m, state.T_f, state.T_h, T_cmd, Ta, float(dt), params.P_max)
+         if T_cmd > Ta else 0.0)  # a command at or below the ambient: the heater is off
     T_f, T_h = thermal_step(m, state.T_f, state.T_h, P, Ta, float(dt))
     lo, hi = params.T_range
     # round-off of the exact step at the range's ends (e.g. cooling onto T_amb = T0)

@@ -1,0 +1,160 @@
+"""The v1 baselines on ``smahc/PanelFlutter-v2`` (SMA hysteresis), held-out seeds.
+
+Usage::
+
+    python scripts/bench_v2.py [--episodes 100] [--seed 1000] [--controllers none,max,...]
+                               [--json out.json]
+
+Each controller runs ``agents.evaluate.run_episode`` (the v1 benchmark's metrics:
+flutter-free, amplitudes, heating in C s = ``sum (T - T_amb) dt`` with ``T`` the laminate
+temperature) on a bare :class:`smahc_env.env_v2.PanelFlutterV2Env`, wrapped to sum the
+episode's ``info["electrical_energy"]`` (J) and ``info["cost"]`` (steps beyond the safety
+rule). The shipped SB3 agents (trained on v1's 9-component observation) see v2's
+observation without the fibre temperature (the same layout as v1: sensors, ``T``,
+``T_amb``, ``lambda``). Results per controller are written (atomically) to ``--json`` as
+they finish.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+
+DEFAULT_CONTROLLERS = ("none", "max", "scheduled", "scheduled-standby", "feedback", "floor",
+                       "sac-default", "ppo-default")
+
+
+#: The first-order lag (s) the floor controller assumes on v2: the time the default
+#: plant's full power needs per degree of the full command span, ``(T_max - T_amb) /
+#: (P_max / (C_f + C_h))`` = 34 C / (30 kW/m^2 / 2515 J/(m^2 K)) = 2.85 s: a lag with the
+#: plant's initial full-power heating rate (an equivalence, not a model of the plant).
+FLOOR_TAU = 2.85
+
+
+class Meter(gym.Wrapper):
+    """Sums ``electrical_energy`` (J) and ``cost`` over the episode."""
+
+    def reset(self, **kw):
+        self.energy = 0.0
+        self.cost = 0.0
+        return self.env.reset(**kw)
+
+    def step(self, a):
+        obs, r, te, tr, info = self.env.step(a)
+        self.energy += float(info["electrical_energy"])
+        self.cost += float(info["cost"])
+        return obs, r, te, tr, info
+
+
+class V1Observation(gym.Wrapper):
+    """v2's observation in v1's layout ``sensors, T, T_amb, lambda, lambda_rate`` (the
+    shipped agents' groups): the fibre temperature dropped, ``lambda_rate = (lambda_k -
+    lambda_{k-1}) / dt / lambda_ref`` appended (0 at reset), as v1's kernel computes it."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        n = env.observation_space.shape[0]
+        self._keep = np.r_[0:n - 2, n - 1]
+        box = env.observation_space
+        lo = np.append(box.low[self._keep], box.low[0])
+        hi = np.append(box.high[self._keep], box.high[0])
+        self.observation_space = gym.spaces.Box(lo, hi, dtype=box.dtype)
+        u = env.unwrapped
+        self._dt, self._ref, self._clip = u.params.control_dt, u.lambda_ref, u.params.obs_clip
+
+    def _obs(self, obs, rate):
+        r = min(max(rate / self._ref, -self._clip), self._clip)
+        return np.append(obs[self._keep], np.float32(r)).astype(np.float32)
+
+    def reset(self, **kw):
+        obs, info = self.env.reset(**kw)
+        self._lam = float(info["lambda"])
+        return self._obs(obs, 0.0), info
+
+    def step(self, a):
+        obs, r, te, tr, info = self.env.step(a)
+        lam = float(info["lambda"])
+        rate = (lam - self._lam) / self._dt
+        self._lam = lam
+        return self._obs(obs, rate), r, te, tr, info
+
+
+def run(name: str, episodes: int, seed: int, env_kwargs: dict) -> dict:
+    from agents.baselines import BASELINES, make_baseline
+    from agents.evaluate import run_episode
+    from agents.saved import AgentSpec
+    from smahc_env.env_v2 import PanelFlutterV2Env
+
+    base = PanelFlutterV2Env(**env_kwargs)
+    meter = Meter(base)
+    if name == "floor":  # v2 has no lag: the floor's lag model is the plant's equivalent
+        from agents.floor import FloorController
+
+        env = meter
+        ctrl = FloorController.from_env(env, tau=(FLOOR_TAU, FLOOR_TAU))
+    elif name in BASELINES:
+        env = meter
+        ctrl = make_baseline(name, env)
+    else:
+        env = V1Observation(meter)
+        ctrl = AgentSpec.locate(name).controller(env)
+    t0 = time.perf_counter()
+    rows = []
+    for i in range(episodes):
+        r = run_episode(env, ctrl, seed + i)
+        rows.append((r, meter.energy, meter.cost))
+    wall = time.perf_counter() - t0
+    ff = np.array([r.flutter_free for r, _, _ in rows], dtype=float)
+    n = len(rows)
+    p = ff.mean()
+    # Wilson 95 % interval of the flutter-free fraction
+    z = 1.959964
+    den = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / den
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    amax = [r.max_amplitude_over_h for r, _, _ in rows]
+    return {
+        "controller": name, "episodes": n, "seed": seed,
+        "flutter_free": float(p), "flutter_free_ci95": [float(c - h), float(c + h)],
+        "max_amplitude_over_h": float(np.max(amax)),
+        "heating_C_s": float(np.mean([r.heating_energy for r, _, _ in rows])),
+        "electrical_energy_J": float(np.mean([e for _, e, _ in rows])),
+        "electrical_energy_J_range": [float(np.min([e for _, e, _ in rows])),
+                                      float(np.max([e for _, e, _ in rows]))],
+        "cost_steps": float(np.mean([c_ for _, _, c_ in rows])),
+        "time_beyond_lambda_cr": float(np.mean([r.time_beyond_lambda_cr for r, _, _ in rows])),
+        "terminated": int(sum(r.end != "truncated" for r, _, _ in rows)),
+        "wall_time_s": wall,
+    }
+
+
+def main(argv=None) -> int:
+    from solver.io import write_atomic
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS))
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    out = []
+    for name in a.controllers.split(","):
+        try:
+            res = run(name, a.episodes, a.seed, {})
+        except Exception as exc:  # report and go on: one controller may not apply to v2
+            res = {"controller": name, "error": f"{type(exc).__name__}: {exc}"}
+        out.append(res)
+        print(json.dumps(res), flush=True)
+        if a.json:
+            write_atomic(a.json, json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
