@@ -41,7 +41,7 @@ __all__ = ["PanelFlutterV2Env", "RecoveryRomArrays", "recovery_rom_arrays", "tab
 DEFAULT_SIGMA_STEP = 25e6
 #: Scale (Pa) of the privileged observation's ``sigma_r``.
 SIGMA_SCALE = 300e6
-#: Recovery stress (Pa) of the second column the ROM's ``dK1/dsigma_r`` is taken from.
+#: Distance (Pa) of the probe column of the ROM's ``dK1/dsigma_r`` above the table's stress.
 _SIGMA_PROBE = 1e8
 #: The v2-only keyword arguments (beside v1's :class:`smahc_env.params.EnvParams`).
 V2_KWARGS = ("P_max", "privileged", "sigma_r_grid")
@@ -93,10 +93,12 @@ class RecoveryRomArrays:
     (:mod:`solver.laminate`), linear in ``sigma_r`` at fixed ``T``; the stiffnesses depend on
     ``T`` only (the modulus table ``E_s(T)``). So, on the nominal ROM's basis ``Phi``,
     ``K1(dT, sigma_r) = K1_0(dT) + sigma_r D1(dT)`` and ``r0`` alike, exactly, while ``K2``,
-    ``K3`` do not depend on ``sigma_r``. ``K1_0`` is projected from the FE model with
-    ``sma.sigma_r = 0`` and ``D1`` from the one with ``sigma_r = 1e8`` Pa, on the grid nodes
-    that cover the plant's temperatures; the kernel interpolates them in ``dT`` as it does
-    v1's.
+    ``K3`` do not depend on ``sigma_r``. ``D1`` is the difference quotient between v1's
+    ``K1`` (the table's stress ``sigma_r(T)``) and the FE model projected with a constant
+    ``sma.sigma_r`` 100 MPa above every node's table stress, and ``K1_0 = K1_v1 -
+    sigma_r(T) D1``, on the grid nodes that cover the plant's temperatures (so v2 on the
+    heating curve has v1's arrays at the nodes); the kernel interpolates them in ``dT`` as
+    it does v1's.
 
     Attributes
     ----------
@@ -134,6 +136,7 @@ def recovery_rom_arrays(physics, dT_lo: float, dT_hi: float) -> RecoveryRomArray
         Temperature rises the plant can reach (deg C).
     """
     from solver.config import config_hash, with_overrides
+    from solver.materials import recovery_stress
     from solver.model import build_model
     from solver.rom.coefficients import coefficients_at, reduction_operators
 
@@ -147,21 +150,25 @@ def recovery_rom_arrays(physics, dT_lo: float, dT_hi: float) -> RecoveryRomArray
     if hit is not None:
         return hit
     cfg = physics.config
-    Phi = rom.basis
-    models = [build_model(with_overrides(cfg, {"sma.sigma_r": s})) for s in (0.0, _SIGMA_PROBE)]
-    ops = [reduction_operators(m, Phi) for m in models]
+    sma = cfg.sma
     nodes = g[i0:i1 + 1]
-    N = Phi.shape[1]
-    K1 = np.empty((2, nodes.size, N, N))
-    r0 = np.empty((2, nodes.size, N))
-    for j, (m, op) in enumerate(zip(models, ops, strict=True)):
-        for t, dT in enumerate(nodes):
-            co = coefficients_at(op, m, float(dT))
-            K1[j, t] = 0.5 * (co.K1 + co.K1.T)  # the CubicSystem symmetrises K1 too
-            r0[j, t] = co.r0
     sl = slice(i0, i1 + 1)
-    out = RecoveryRomArrays(nodes, K1[0], (K1[1] - K1[0]) / _SIGMA_PROBE, r0[0],
-                            (r0[1] - r0[0]) / _SIGMA_PROBE, physics.Kstg[sl], physics.Kbg[sl],
+    # the laminate's stress along v1's path: the table's at T >= A_s, none below
+    s_nom = np.array([float(recovery_stress(cfg.T_ref + d, sma.prestrain, sma.recovery))
+                      if cfg.T_ref + d >= sma.A_s else 0.0 for d in nodes])
+    s1 = float(np.max(s_nom)) + _SIGMA_PROBE  # a probe well away from every node's stress
+    m1 = build_model(with_overrides(cfg, {"sma.sigma_r": s1}))
+    op = reduction_operators(m1, rom.basis)
+    K1n, r0n = physics.K1g[sl], physics.r0g[sl]
+    D1 = np.empty_like(K1n)
+    Dr = np.empty_like(r0n)
+    for t, dT in enumerate(nodes):
+        co = coefficients_at(op, m1, float(dT))
+        K1s = 0.5 * (co.K1 + co.K1.T)  # the CubicSystem symmetrises K1 too
+        D1[t] = (K1s - K1n[t]) / (s1 - s_nom[t])
+        Dr[t] = (co.r0 - r0n[t]) / (s1 - s_nom[t])
+    out = RecoveryRomArrays(nodes, K1n - s_nom[:, None, None] * D1, D1,
+                            r0n - s_nom[:, None] * Dr, Dr, physics.Kstg[sl], physics.Kbg[sl],
                             rom.K2[sl], rom.K3[sl])
     _memo[key] = out
     return out

@@ -26,6 +26,8 @@ from solver.errors import SmahcInputError
 from solver.materials import recovery_stress
 
 V2 = "smahc/PanelFlutter-v2"
+#: the tiny env's 2-D table columns (Pa): 50 MPa apart, up to above the 41 C stress
+SIGMA_GRID = (0.0, 50e6, 100e6, 150e6, 200e6)
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +35,11 @@ def tiny(tmp_path_factory):
     d = tmp_path_factory.getbasetemp() / "smahc_env_cache"
     d.mkdir(exist_ok=True)
     return dict(config_overrides={"mesh.nx": 4, "mesh.ny": 4}, table={"dT": (0.0, 10.0, 20.0)},
-                T_max=41.0, episode_time=0.5, cache=str(d))
+                T_max=41.0, episode_time=0.5, cache=str(d), sigma_r_grid=SIGMA_GRID)
+
+
+def _v1kw(tiny):
+    return {k: v for k, v in tiny.items() if k != "sigma_r_grid"}
 
 
 @pytest.fixture(scope="module")
@@ -99,8 +105,8 @@ def test_v2_seeded_episodes_bit_identical(tiny, env2):
 def test_v0_v1_rollouts_unchanged_by_running_v2(tiny):
     """v2 shares v1's physics (ROM, tables) in the process and writes only its own copies:
     seeded v0 and v1 rollouts hash the same before and after a v2 episode."""
-    v0 = PanelFlutterEnv(**tiny)
-    v1 = PanelFlutterEnv(**smahc_env.env_version_kwargs("smahc/PanelFlutter-v1", tiny))
+    v0 = PanelFlutterEnv(**_v1kw(tiny))
+    v1 = PanelFlutterEnv(**smahc_env.env_version_kwargs("smahc/PanelFlutter-v1", _v1kw(tiny)))
     before = (_hash(v0), _hash(v1))
     e2 = PanelFlutterV2Env(**tiny)
     _rollout(e2, 5, n=50, actions=lambda k: 1.0)
@@ -189,19 +195,27 @@ def test_energy_accounting_against_first_law(tiny, env2):
 
 
 def test_rom_arrays_exactly_affine_in_sigma_r(env2):
-    """``K1(dT, sigma_r)`` of v2 at the heating curve's ``sigma_r(T)`` is v1's ROM ``K1``
-    (FE projected with the table's stress) at every kept node, to 1e-10 relative: the
-    recovery resultant enters the linear terms linearly (solver.laminate)."""
+    """``K1(dT, sigma_r) = K1_0 + sigma_r D1`` of v2 against an independent FE projection
+    at ``sigma_r = 0`` (``sma.sigma_r`` override, v1's basis) at two nodes above ``A_s``:
+    1e-10 relative (the recovery resultant enters the linear terms linearly,
+    solver.laminate); and equal to v1's ``K1`` on the heating curve at every node."""
+    from solver.config import with_overrides
+    from solver.model import build_model
+    from solver.rom.coefficients import coefficients_at, reduction_operators
+
     ra, rom = env2.rom_arrays, env2.rom
     cfg = env2.core.physics.config
+    m0 = build_model(with_overrides(cfg, {"sma.sigma_r": 0.0}))
+    op = reduction_operators(m0, rom.basis)
+    for t in (1, len(ra.T_grid) - 2):
+        co = coefficients_at(op, m0, float(ra.T_grid[t]))
+        ref = 0.5 * (co.K1 + co.K1.T)
+        assert np.max(np.abs(ra.K1(0.0)[t] - ref)) <= 1e-10 * np.max(np.abs(ref))
     for t, dT in enumerate(ra.T_grid):
-        if dT < 0.0:
-            continue
         s = float(recovery_stress(env2.T_ref + dT, cfg.sma.prestrain, cfg.sma.recovery))
         i = int(np.flatnonzero(rom.dT_grid == dT)[0])
         ref = rom.K1[i]
-        got = ra.K1_0[t] + s * ra.D1[t]
-        assert np.max(np.abs(got - ref)) <= 1e-10 * np.max(np.abs(ref))
+        assert np.max(np.abs(ra.K1(s)[t] - ref)) <= 1e-10 * np.max(np.abs(ref))
 
 
 def test_2d_table_lookup_and_heating_curve(env2):
@@ -243,7 +257,8 @@ def test_privileged_observation(tiny):
 
 def test_plant_deadbeat_power_and_limit():
     """Unsaturated, the plant's power takes the fibres to the command at the interval's
-    end (RK45 with that power, 1e-6 C); saturated, the power is the limit ``P_max area``."""
+    end (RK45 with that power, 1e-6 C); saturated, the power is the limit ``P_max area``;
+    a command at or below the ambient draws nothing."""
     p = plant_params("paper-smahc-plate")
     st = plant_initial_state(p, 30.0)
     m = p.thermal
@@ -259,3 +274,6 @@ def test_plant_deadbeat_power_and_limit():
     assert z[0] == pytest.approx(30.5, abs=1e-6) and st1.T_f == pytest.approx(30.5, abs=1e-9)
     _, P2 = plant_step(p, st, 60.0, 25.0, 0.01)
     assert P2 == p.P_max * m.area
+    # a command at or below the ambient: heater off, the fibres cool toward the air
+    st3, P3 = plant_step(p, st, 25.0, 25.0, 0.01)
+    assert P3 == 0.0 and st3.T_f < st.T_f
