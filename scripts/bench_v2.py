@@ -134,6 +134,27 @@ def run(name: str, episodes: int, seed: int, env_kwargs: dict) -> dict:
     }
 
 
+def hysteresis_trace(seconds_on: float = 2.0, seconds_off: float = 2.0, every: int = 50):
+    """Rows ``(t, T, T_fibre, sigma_r MPa, xi, lambda_cr v2, lambda_cr v1 at T, power W)``
+    of one episode on the default v2 panel at constant ``lambda = 0.8 lambda_ref``: full
+    command for `seconds_on`, heater off after."""
+    from smahc_env.env_v2 import PanelFlutterV2Env
+
+    env = PanelFlutterV2Env(scenario={"kind": "constant", "lam": 0.8, "T_amb": 21.0},
+                            episode_time=seconds_on + seconds_off)
+    env.reset(seed=0)
+    n_on = int(round(seconds_on / env.params.control_dt))
+    rows = []
+    for k in range(env.core.n_episode):
+        _, _, te, tr, i = env.step(np.array([1.0 if k < n_on else -1.0]))
+        if (k + 1) % every == 0 or te or tr:
+            rows.append([i["time"], i["T"], i["T_fibre"], i["sigma_r"] / 1e6, i["xi"],
+                         i["lambda_cr"], float(env.flutter_table(i["T"])), i["power"]])
+        if te or tr:
+            break
+    return rows
+
+
 def main(argv=None) -> int:
     from solver.io import write_atomic
 
@@ -142,7 +163,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS))
     ap.add_argument("--json", default=None)
+    ap.add_argument("--hysteresis", action="store_true",
+                    help="print the heat-then-cool trace of the default panel instead")
     a = ap.parse_args(argv)
+    if a.hysteresis:
+        for r in hysteresis_trace():
+            print(" | ".join(f"{v:.4g}" for v in r))
+        return 0
     out = []
     for name in a.controllers.split(","):
         try:
