@@ -87,6 +87,11 @@ def test_v2_registered_and_check_env_clean(tiny, env2):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env2, skip_render_check=True)
+        made = gym.make(V2, **tiny)  # through gymnasium's wrappers (the passive checker)
+        made.reset(seed=0)
+        for _ in range(3):
+            made.step(made.action_space.sample())
+        made.close()
     assert env2.observation_space.shape == (2 * 3 + 4,)
 
 
