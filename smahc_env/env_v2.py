@@ -331,7 +331,8 @@ class PanelFlutterV2Env(gym.Env):
                 raise SmahcInputError(name, f"{T:g} C is outside the SMA tables "
                                             f"[{lo:g}, {hi:g}] C")
         self.T_ref = float(ph.T_ref)
-        T_top = max(p.T_max, s_hi)
+        T_top = max(p.T_max, s_hi, lo if p.T_init is None else p.T_init)
+        self._T_top = T_top
         # the 2-D flutter table on v1's dT grid
         if sigma_r_grid is None:
             s_top = float(recovery_stress(T_top, cfg.sma.prestrain, cfg.sma.recovery))
@@ -436,7 +437,18 @@ class PanelFlutterV2Env(gym.Env):
                                   f"{seed!r})")
         super().reset(seed=seed)
         core = self.core
+        lo = self.plant.T_range[0]
+        T_init = (options or {}).get("T_init")
+        if T_init is not None and not (isinstance(T_init, int | float) and lo <= T_init
+                                       <= self._T_top):
+            raise SmahcInputError("T_init", f"{T_init!r} is outside v2's temperatures "
+                                            f"[{lo:g}, {self._T_top:g}] C")
+        self._state = None  # until this reset succeeds, step() refuses
         core.reset_panel(0, self.np_random, options)
+        Ta = core.SC[0, 1]
+        if not (lo <= float(Ta.min()) and float(Ta.max()) <= self._T_top):
+            raise SmahcInputError("scenario T_amb", f"{float(Ta.min()):g}-{float(Ta.max()):g} C"
+                                  f" leaves v2's temperatures [{lo:g}, {self._T_top:g}] C")
         n_ep = core.n_episode
         self._fnoise = (self.np_random.standard_normal(n_ep + 1) * self._noise_T
                         if core.noise is not None else np.zeros(n_ep + 1))

@@ -161,6 +161,12 @@ def test_bad_input_one_line_errors(tiny, env2):
         assert ei.value.field == field and "\n" not in str(ei.value)
     with pytest.raises(SmahcInputError, match="T_init"):
         plant_initial_state(p, lo - 1.0)
+    for opts, field in (({"T_init": 45.0}, "T_init"),  # above the ROM nodes v2 built
+                        ({"scenario": {"kind": "constant", "lam": 0.5, "T_amb": 44.0}},
+                         "scenario T_amb")):
+        with pytest.raises(SmahcInputError) as ei:
+            env2.reset(seed=0, options=opts)
+        assert ei.value.field == field and "\n" not in str(ei.value)
     for kw, field in (({"scenario": {"kind": "constant", "lam": 300.0, "T_amb": 15.0}},
                        "scenario T_amb"), ({"thermal_tau": 1.0}, "thermal_tau"),
                       ({"P_max": -1.0}, "P_max"), ({"randomization": "train"},
