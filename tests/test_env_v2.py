@@ -141,6 +141,33 @@ def test_hysteresis_through_the_env(tiny):
     assert end["lambda_cr"] == table_at(*env._tab, end["T"] - env.T_ref, end["sigma_r"])
 
 
+def test_structure_follows_the_held_stress(tiny):
+    """The ROM sees ``sigma_r``: from 41 C on the heating curve with the heater off at
+    ``lambda`` = 872 (below the 922 of the 41 C boundary), the laminate cools to 32 C in
+    3 s, where v1's boundary is 765 but the held 156 MPa give 1018; v2's panel stays quiet
+    (peak below 0.03 h after 0.5 s) while the same env with the ROM's arrays at the
+    heating curve's stress (the control) flutters (peak above 0.3 h)."""
+    cfg_kw = {**tiny, "episode_time": 3.0, "T_init": 41.0,
+              "scenario": {"kind": "constant", "lam": 1.6, "T_amb": 21.0}}
+
+    class HeatingCurveArrays(PanelFlutterV2Env):
+        def _set_sigma(self, s):
+            sma = self.core.physics.config.sma
+            T = 41.0 if self._state is None else self._state.T_h
+            super()._set_sigma(float(recovery_stress(T, sma.prestrain, sma.recovery)))
+
+    peaks, ends = [], []
+    for cls in (PanelFlutterV2Env, HeatingCurveArrays):
+        env = cls(**cfg_kw)
+        _, _, infos = _rollout(env, 0, n=300, actions=lambda k: -1.0)
+        peaks.append(max(i["motion_peak"] for i in infos[51:]))
+        ends.append(infos[-1])
+    end = ends[0]
+    assert end["time"] == pytest.approx(3.0)
+    assert end["T"] < 33.0 and end["lambda_cr"] > end["lambda"] > float(env.flutter_table(end["T"]))
+    assert peaks[0] < 0.03 and peaks[1] > 0.3
+
+
 def test_bad_input_one_line_errors(tiny, env2):
     """NaN / inf / mis-shaped actions, temperatures outside the SMA tables (plant and env),
     refused v1 knobs and a bad P_max: SmahcInputError naming the field, one line."""
