@@ -124,9 +124,37 @@ class RecoveryRomArrays:
         return self.K1_0 + sigma_r * self.D1
 
 
-def recovery_rom_arrays(physics, dT_lo: float, dT_hi: float) -> RecoveryRomArrays:
+#: Version of :func:`recovery_rom_arrays`' numbers and cache file (bump on a change).
+ARRAYS_FORMAT_VERSION = 1
+
+
+def _arrays_path(cache, key: str):
+    if cache is False:
+        return None
+    from .flutter_table import table_cache_dir
+
+    return table_cache_dir(None if cache is True else cache) / f"v2-sigma-rom-{key}.npz"
+
+
+def _load_arrays(path, key: str, n: int, N: int):
+    """The cached ``(D1, Dr)`` if the file is this key's and well formed, else None."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["key"]) != key:
+                return None
+            D1, Dr = np.array(z["D1"], dtype=float), np.array(z["Dr"], dtype=float)
+    except (OSError, KeyError, ValueError):
+        return None
+    if D1.shape != (n, N, N) or Dr.shape != (n, N) or not (np.all(np.isfinite(D1))
+                                                          and np.all(np.isfinite(Dr))):
+        return None
+    return D1, Dr
+
+
+def recovery_rom_arrays(physics, dT_lo: float, dT_hi: float, cache=False) -> RecoveryRomArrays:
     """:class:`RecoveryRomArrays` of an environment's physics on ``[dT_lo, dT_hi]``
-    (widened to the enclosing grid nodes; memoised in the process).
+    (widened to the enclosing grid nodes; memoised in the process, and on disk with
+    `cache`).
 
     Parameters
     ----------
@@ -134,6 +162,12 @@ def recovery_rom_arrays(physics, dT_lo: float, dT_hi: float) -> RecoveryRomArray
         v1's physics of the panel (its ROM's basis and grid are kept).
     dT_lo, dT_hi : float
         Temperature rises the plant can reach (deg C).
+    cache : bool or str
+        As the env's ``cache``: the derivatives ``D1``, ``Dr`` in
+        ``v2-sigma-rom-<key>.npz`` beside the flutter tables, keyed by the configuration,
+        the ROM's key, its basis, the nodes, :func:`solver.rom.cache.fe_code_fingerprint`
+        and :data:`ARRAYS_FORMAT_VERSION`; a file of another key or malformed is
+        recomputed and rewritten (atomically).
     """
     from solver.config import config_hash, with_overrides
     from solver.materials import recovery_stress
@@ -144,11 +178,16 @@ def recovery_rom_arrays(physics, dT_lo: float, dT_hi: float) -> RecoveryRomArray
     i0 = max(int(np.searchsorted(g, dT_lo, side="right")) - 1, 0)
     i1 = min(int(np.searchsorted(g, dT_hi, side="left")), g.size - 1)
     rom = physics.rom
-    key = (config_hash(physics.config), rom.key, hashlib.sha256(rom.basis.tobytes()).hexdigest(),
-           i0, i1)
+    from solver.rom.cache import fe_code_fingerprint
+
+    key = hashlib.sha256("|".join((
+        config_hash(physics.config), rom.key, hashlib.sha256(rom.basis.tobytes()).hexdigest(),
+        g[i0:i1 + 1].tobytes().hex(), fe_code_fingerprint(), str(ARRAYS_FORMAT_VERSION),
+        repr(_SIGMA_PROBE))).encode()).hexdigest()
     hit = _memo.get(key)
     if hit is not None:
         return hit
+    path = _arrays_path(cache, key)
     cfg = physics.config
     sma = cfg.sma
     nodes = g[i0:i1 + 1]
@@ -156,22 +195,44 @@ def recovery_rom_arrays(physics, dT_lo: float, dT_hi: float) -> RecoveryRomArray
     # the laminate's stress along v1's path: the table's at T >= A_s, none below
     s_nom = np.array([float(recovery_stress(cfg.T_ref + d, sma.prestrain, sma.recovery))
                       if cfg.T_ref + d >= sma.A_s else 0.0 for d in nodes])
-    s1 = float(np.max(s_nom)) + _SIGMA_PROBE  # a probe well away from every node's stress
-    m1 = build_model(with_overrides(cfg, {"sma.sigma_r": s1}))
-    op = reduction_operators(m1, rom.basis)
     K1n, r0n = physics.K1g[sl], physics.r0g[sl]
-    D1 = np.empty_like(K1n)
-    Dr = np.empty_like(r0n)
-    for t, dT in enumerate(nodes):
-        co = coefficients_at(op, m1, float(dT))
-        K1s = 0.5 * (co.K1 + co.K1.T)  # the CubicSystem symmetrises K1 too
-        D1[t] = (K1s - K1n[t]) / (s1 - s_nom[t])
-        Dr[t] = (co.r0 - r0n[t]) / (s1 - s_nom[t])
+    got = None if path is None or not path.is_file() else _load_arrays(
+        path, key, nodes.size, K1n.shape[1])
+    if got is not None:
+        D1, Dr = got
+    else:
+        s1 = float(np.max(s_nom)) + _SIGMA_PROBE  # a probe well away from every node's
+        m1 = build_model(with_overrides(cfg, {"sma.sigma_r": s1}))
+        op = reduction_operators(m1, rom.basis)
+        D1 = np.empty_like(K1n)
+        Dr = np.empty_like(r0n)
+        for t, dT in enumerate(nodes):
+            co = coefficients_at(op, m1, float(dT))
+            K1s = 0.5 * (co.K1 + co.K1.T)  # the CubicSystem symmetrises K1 too
+            D1[t] = (K1s - K1n[t]) / (s1 - s_nom[t])
+            Dr[t] = (co.r0 - r0n[t]) / (s1 - s_nom[t])
+        if path is not None:
+            _save_arrays(path, key, D1, Dr)
     out = RecoveryRomArrays(nodes, K1n - s_nom[:, None, None] * D1, D1,
                             r0n - s_nom[:, None] * Dr, Dr, physics.Kstg[sl], physics.Kbg[sl],
                             rom.K2[sl], rom.K3[sl])
     _memo[key] = out
     return out
+
+
+def _save_arrays(path, key: str, D1, Dr) -> None:
+    import io
+    import warnings
+
+    from solver.io import write_atomic
+
+    buf = io.BytesIO()
+    np.savez(buf, key=np.array(key), D1=D1, Dr=Dr)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(path, buf.getvalue())
+    except OSError as exc:  # a read-only cache: keep going, say so
+        warnings.warn(f"could not write the v2 ROM arrays cache {path} ({exc})", stacklevel=3)
 
 
 #: The observation's components (``n_s`` sensors; the last three only with ``privileged``).
@@ -346,7 +407,8 @@ class PanelFlutterV2Env(gym.Env):
         self._tab = (tuple(rt.dT.tolist()), tuple(rt.sigma_r.tolist()),
                      tuple(tuple(r) for r in rt.lambda_cr.tolist()))
         # the ROM's sigma_r-affine arrays, private copies the kernel reads
-        self.rom_arrays = ra = recovery_rom_arrays(ph, lo - self.T_ref, T_top - self.T_ref)
+        self.rom_arrays = ra = recovery_rom_arrays(ph, lo - self.T_ref, T_top - self.T_ref,
+                                                   cache=p.cache)
         self._K1 = np.array(ra.K1_0)
         self._r0 = np.array(ra.r0_0)
         args = list(core._serial_args)

@@ -256,6 +256,28 @@ def test_rom_arrays_exactly_affine_in_sigma_r(env2):
         assert np.max(np.abs(ra.K1(s)[t] - ref)) <= 1e-10 * np.max(np.abs(ref))
 
 
+def test_rom_arrays_disk_cache(tiny, env2):
+    """The sigma_r derivatives are cached on disk: a new process (memo cleared) loads them
+    bit for bit; a damaged file is recomputed (the same arrays) and rewritten."""
+    from pathlib import Path
+
+    from smahc_env import env_v2
+
+    a = env2.rom_arrays
+    ph = env2.core.physics
+    files = sorted(Path(tiny["cache"]).glob("v2-sigma-rom-*.npz"))
+    assert files
+    env_v2._memo.clear()
+    b = env_v2.recovery_rom_arrays(ph, a.T_grid[0], a.T_grid[-1], cache=tiny["cache"])
+    assert b.D1.tobytes() == a.D1.tobytes() and b.K1_0.tobytes() == a.K1_0.tobytes()
+    for f in files:
+        f.write_bytes(b"damaged")
+    env_v2._memo.clear()
+    c = env_v2.recovery_rom_arrays(ph, a.T_grid[0], a.T_grid[-1], cache=tiny["cache"])
+    assert c.D1.tobytes() == a.D1.tobytes()
+    assert any(f.read_bytes()[:2] == b"PK" for f in files)  # rewritten (npz is a zip)
+
+
 def test_2d_table_lookup_and_heating_curve(env2):
     """``table_at`` equals :meth:`RecoveryFlutterTable.at` bit for bit (random points, grid
     points, NaN cells, outside); on the heating curve the 2-D table reproduces v1's table
