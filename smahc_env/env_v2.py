@@ -379,8 +379,8 @@ class PanelFlutterV2Env(gym.Env):
         if cfg.sma is None:
             raise SmahcInputError("config", "v2 needs a panel with SMA fibres ([sma])")
         Pm = DEFAULT_P_MAX if P_max is None else P_max
-        if isinstance(Pm, bool) or not isinstance(Pm, int | float) or not math.isfinite(Pm) \
-                or Pm <= 0:
+        if isinstance(Pm, bool) or not isinstance(Pm, int | float | np.integer | np.floating) \
+                or not math.isfinite(Pm) or Pm <= 0:
             raise SmahcInputError("P_max", f"must be a positive finite power in W/m^2 (got "
                                            f"{P_max!r})")
         self.plant = plant_params(cfg, P_max=float(Pm))
@@ -501,8 +501,9 @@ class PanelFlutterV2Env(gym.Env):
         core = self.core
         lo = self.plant.T_range[0]
         T_init = (options or {}).get("T_init")
-        if T_init is not None and not (isinstance(T_init, int | float) and lo <= T_init
-                                       <= self._T_top):
+        if T_init is not None and not (
+                isinstance(T_init, int | float | np.integer | np.floating)
+                and not isinstance(T_init, bool) and lo <= T_init <= self._T_top):
             raise SmahcInputError("T_init", f"{T_init!r} is outside v2's temperatures "
                                             f"[{lo:g}, {self._T_top:g}] C")
         self._state = None  # until this reset succeeds, step() refuses
