@@ -31,10 +31,11 @@ Choices (and their sources)
   phase state. (The fibre-host time constant is 0.11 s on the default panel: ``T_f`` and
   ``T_h`` differ by ``P / G``, 3.4 C at 15.3 kW/m^2.)
 * **Phase state.** :func:`solver.sma.step` from the fibre temperature at the start of the
-  interval to the one at its end, one monotone change (the fibres' temperature inside an
-  interval of 10 ms is monotone to the model's resolution: the fast time constant is
-  0.11 s). The fibre modulus of the laminate stays the table's ``E_s(T)`` on every path
-  (docs/numerics.md: the tables and the model's ``E(xi)`` are not mutually consistent).
+  interval to the one at its end, taken as one monotone change (an assumption: the
+  interval, 10 ms, is a tenth of the fibres' fast time constant, 0.11 s, so an extremum of
+  ``T_f`` inside it moves little). The fibre modulus of the laminate stays the table's
+  ``E_s(T)`` on every path (docs/numerics.md: the tables and the model's ``E(xi)`` are not
+  mutually consistent).
 
 Every function here is pure: frozen data in, frozen data out.
 """
