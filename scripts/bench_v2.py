@@ -155,6 +155,39 @@ def hysteresis_trace(seconds_on: float = 2.0, seconds_off: float = 2.0, every: i
     return rows
 
 
+def monotone_check(episodes: int = 5, substeps: int = 20, seed: int = 0) -> dict:
+    """The plant's one-step phase update against the interval sampled at `substeps`
+    points of the same power (default panel, mixed random / bang-bang commands, 21 C air):
+    intervals where ``T_f`` is not monotone, and the largest ``sigma_r`` difference (Pa)."""
+    from smahc_env.sma_plant import plant_initial_state, plant_params, plant_step
+    from solver.sma import step as sma_step
+    from solver.sma_thermal import thermal_step
+
+    p = plant_params("paper-smahc-plate")
+    m = p.thermal
+    rng = np.random.default_rng(seed)
+    worst, nonmono, n = 0.0, 0, 0
+    for _ in range(episodes):
+        st = plant_initial_state(p, 21.0)
+        sub = st.sma
+        for k in range(400):
+            a = rng.uniform(-1, 1) if rng.random() < 0.3 else (1.0 if (k // 60) % 2 == 0
+                                                                 else -1.0)
+            st1, P = plant_step(p, st, 21.0 + 0.5 * (a + 1) * 34.0, 21.0, 0.01)
+            Tf, Th, path = st.T_f, st.T_h, []
+            for _ in range(substeps):
+                Tf, Th = thermal_step(m, Tf, Th, P / m.area, 21.0, 0.01 / substeps)
+                path.append(Tf)
+            d = np.diff([st.T_f, *path])
+            nonmono += bool(np.any(d > 1e-12) and np.any(d < -1e-12))
+            for T in path:
+                sub = sma_step(p.model, sub, min(max(T, p.T_range[0]), p.T_range[1]))
+            worst = max(worst, abs(sub.sigma - st1.sigma_r))
+            st = st1
+            n += 1
+    return {"intervals": n, "non_monotone": nonmono, "max_sigma_r_difference_Pa": worst}
+
+
 def main(argv=None) -> int:
     from solver.io import write_atomic
 
@@ -165,7 +198,12 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None)
     ap.add_argument("--hysteresis", action="store_true",
                     help="print the heat-then-cool trace of the default panel instead")
+    ap.add_argument("--monotone-check", action="store_true",
+                    help="check the plant's one-step phase update against sub-steps instead")
     a = ap.parse_args(argv)
+    if a.monotone_check:
+        print(json.dumps(monotone_check()))
+        return 0
     if a.hysteresis:
         for r in hysteresis_trace():
             print(" | ".join(f"{v:.4g}" for v in r))
