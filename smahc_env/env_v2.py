@@ -342,7 +342,8 @@ class PanelFlutterV2Env(gym.Env):
     approximation off it, NaN, hence cost 1, where either table has none).
 
     Not in v2 (yet): a native vector environment (the kernel holds one set of ROM arrays
-    per batch, and v2's ``sigma_r`` is per panel), domain randomisation.
+    per batch, and v2's ``sigma_r`` is per panel; Gymnasium's
+    ``vectorization_mode="sync"`` works), domain randomisation.
 
     ## Version History
 
