@@ -33,7 +33,8 @@ from .layout import (
     info_dict,
 )
 
-__all__ = ["PanelFlutterV2Env", "RecoveryRomArrays", "recovery_rom_arrays", "table_at",
+__all__ = ["PanelFlutterV2Env", "RecoveryRomArrays", "column_physics", "recovery_rom_arrays",
+           "table_at",
            "V2_OBSERVATION_LABELS", "DEFAULT_SIGMA_STEP"]
 
 #: Spacing (Pa) of the recovery-stress columns of the v2 flutter table (docs/benchmark.md,
@@ -235,6 +236,26 @@ def _save_arrays(path, key: str, D1, Dr) -> None:
         warnings.warn(f"could not write the v2 ROM arrays cache {path} ({exc})", stacklevel=3)
 
 
+def column_physics(physics, arrays: RecoveryRomArrays, sigma_r: float, table):
+    """v1's :class:`~smahc_env.physics.PanelPhysics` with the ROM's linear terms at a fixed
+    recovery stress `sigma_r` (Pa) on the kept nodes and `table` (that column's
+    :class:`FlutterTable`) as its table: what :func:`smahc_env.safety.excited_boundary`
+    needs for the rule along one column of the 2-D table."""
+    import dataclasses
+
+    rom = physics.rom
+    idx = [int(np.flatnonzero(rom.dT_grid == d)[0]) for d in arrays.T_grid]
+    K1, r0 = np.array(rom.K1), np.array(rom.r0)
+    K1g, r0g = np.array(physics.K1g), np.array(physics.r0g)
+    K1[idx] = K1g[idx] = arrays.K1(sigma_r)
+    r0[idx] = r0g[idx] = arrays.r0_0 + sigma_r * arrays.Dr
+    for x in (K1g, r0g):
+        x.setflags(write=False)
+    rom_s = dataclasses.replace(rom, K1=K1, r0=r0)
+    return dataclasses.replace(physics, rom=rom_s, table=table, K1g=K1g, r0g=r0g,
+                               _anchors={})
+
+
 #: The observation's components (``n_s`` sensors; the last three only with ``privileged``).
 V2_OBSERVATION_LABELS = ("w_i/h (n_s)", "(dw_i/dtau)/h / velocity_scale (n_s)",
                          "(T - T_ref)/(T_max - T_ref)", "(T_amb - T_ref)/(T_max - T_ref)",
@@ -334,12 +355,13 @@ class PanelFlutterV2Env(gym.Env):
     margin, ``reward_heating`` and ``heating`` the power terms, ``T_measured`` and
     ``T_amb_measured``), and ``T_fibre``, ``T_fibre_measured`` (deg C), ``sigma_r`` (Pa),
     ``xi``, ``power`` (W, the whole panel, over the step), ``electrical_energy`` (J, this
-    step's: ``power * control_dt``; the episode's is their sum), ``lambda_s`` and ``cost``: 1.0 when
-    ``lambda > lambda_s(T, sigma_r)``, else 0.0. The safety rule on the 2-D table:
-    ``lambda_s(T, sigma_r) = lambda_cr(T, sigma_r) lambda_s1(T) / lambda_cr1(T)``, the 2-D
-    boundary lowered by v1's damped margin at the same ``T`` (:mod:`smahc_env.safety`,
-    the heating-curve panel's excited boundary; exact on the heating curve, an
-    approximation off it, NaN, hence cost 1, where either table has none).
+    step's: ``power * control_dt``; the episode's is their sum), ``lambda_s`` and
+    ``cost``: 1.0 when ``lambda > lambda_s(T, sigma_r)``, else 0.0. The safety rule on the
+    2-D table: v1's excited boundary (:mod:`smahc_env.safety`) computed along every
+    ``sigma_r`` column (the ROM's linear terms at that stress, :func:`column_physics`;
+    :attr:`safety_tables`, cached on disk), linear in ``sigma_r`` between columns; NaN,
+    hence cost 1, outside the grids. Without the excitation (no rule) ``lambda_s`` is
+    ``lambda_cr``.
 
     Not in v2 (yet): a native vector environment (the kernel holds one set of ROM arrays
     per batch, and v2's ``sigma_r`` is per panel; Gymnasium's
@@ -431,8 +453,18 @@ class PanelFlutterV2Env(gym.Env):
         core.prm[PRM_TMAX] = self._T_hi
         core.prm[PRM_WH] = 0.0  # the heating term is the power's, added here
         self._wh = float(p.reward.heating)
-        self._safety1 = core.safety_table(None)
-        self._t1 = (tuple(ph.table.dT.tolist()), tuple(ph.table.lambda_cr.tolist()))
+        # the safety rule on every column of the 2-D table (cached on disk like v1's)
+        self.safety_tables = None
+        exc = p.excitation
+        if exc is not None and exc.correlation == 0.0:  # v1's condition for its rule
+            from .safety import SafetyRule, cached_excited_boundary
+
+            S, L = core._nominal_SL
+            self.safety_tables = tuple(
+                cached_excited_boundary(column_physics(ph, ra, float(sj), tj), S, L,
+                                        p.control_dt, p.episode_time, SafetyRule(),
+                                        cache=p.cache)
+                for sj, tj in zip(rt.sigma_r, rt.tables, strict=True))
         self.privileged = privileged
         ns = core.spec.n_sensors
         self._ns = ns
@@ -463,8 +495,10 @@ class PanelFlutterV2Env(gym.Env):
 
     @property
     def safety_table(self):
-        """v1's excited boundary of the heating-curve panel (:class:`SafetyTable`)."""
-        return self._safety1
+        """v1's excited boundary of the heating-curve panel (:class:`SafetyTable`; computed
+        on first use, cached on disk; None without the rule). v2's cost uses
+        :attr:`safety_tables`."""
+        return self.core.safety_table(None)
 
     nominal_safety_table = safety_table
 
@@ -483,13 +517,22 @@ class PanelFlutterV2Env(gym.Env):
         return self._state
 
     def lambda_s(self, T: float, sigma_r: float) -> float:
-        """The safety rule's boundary ``lambda_s(T, sigma_r)`` (class docstring)."""
-        lcr2 = table_at(*self._tab, float(T) - self.T_ref, float(sigma_r))
-        return float(lcr2 * self._ratio1(float(T)))
-
-    def _ratio1(self, T: float) -> float:
-        """``lambda_s1(T) / lambda_cr1(T)``: v1's rule over v1's table (NaN where none)."""
-        return self._safety1.at(T) / _lin(self._t1[0], self._t1[1], T - self.T_ref)
+        """The safety rule's boundary ``lambda_s(T, sigma_r)`` (class docstring): the
+        columns' excited boundaries at `T` (deg C), linear in `sigma_r` (Pa); NaN outside."""
+        T, s = float(T), float(sigma_r)
+        if self.safety_tables is None:
+            return table_at(*self._tab, T - self.T_ref, s)
+        sg = self._tab[1]
+        m = len(sg)
+        if not (sg[0] <= s <= sg[-1]):
+            return math.nan
+        st = self.safety_tables
+        if m == 1:
+            return float(st[0].at(T))
+        j = min(bisect.bisect_right(sg, s) - 1, m - 2)
+        w = (s - sg[j]) / (sg[j + 1] - sg[j])
+        lj = st[j].at(T)
+        return float(lj if w == 0.0 else (1.0 - w) * lj + w * st[j + 1].at(T))
 
     # ---- Gymnasium API -------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -575,8 +618,8 @@ class PanelFlutterV2Env(gym.Env):
         info["xi"] = st.xi
         info["power"] = power
         info["electrical_energy"] = power * self.params.control_dt
-        ls = lcr * self._ratio1(st.T_h)
-        info["lambda_s"] = float(ls)
+        ls = self.lambda_s(st.T_h, st.sigma_r)
+        info["lambda_s"] = ls
         info["cost"] = 0.0 if lam <= ls else 1.0
         if self.core.noise is not None:
             T_m, Ta_m, Tf_m = self._measured(kk, st, Ta)

@@ -3,8 +3,8 @@
 accounting, the ROM's exact affine dependence on ``sigma_r``, the 2-D table lookups.
 
 Environments are tiny (4 x 4 mesh, a three-point flutter table dT = 0, 10, 20 C, T_max =
-41 C), built once per module into the session's temporary cache (shared with
-tests/test_env_v1.py).
+41 C, 3 s episodes, three sigma_r columns), built once per module into the session's
+temporary cache (shared with tests/test_env_v1.py).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from solver.errors import SmahcInputError
 from solver.materials import recovery_stress
 
 V2 = "smahc/PanelFlutter-v2"
-#: the tiny env's 2-D table columns (Pa): 50 MPa apart, up to above the 41 C stress
-SIGMA_GRID = (0.0, 50e6, 100e6, 150e6, 200e6)
+#: the tiny env's 2-D table columns (Pa): 80 MPa apart, up to above the 41 C stress (156 MPa)
+SIGMA_GRID = (0.0, 80e6, 160e6)
 
 
 @pytest.fixture(scope="module")
@@ -35,11 +35,13 @@ def tiny(tmp_path_factory):
     d = tmp_path_factory.getbasetemp() / "smahc_env_cache"
     d.mkdir(exist_ok=True)
     return dict(config_overrides={"mesh.nx": 4, "mesh.ny": 4}, table={"dT": (0.0, 10.0, 20.0)},
-                T_max=41.0, episode_time=0.5, cache=str(d), sigma_r_grid=SIGMA_GRID)
+                T_max=41.0, episode_time=3.0, cache=str(d), sigma_r_grid=SIGMA_GRID)
 
 
 def _v1kw(tiny):
-    return {k: v for k, v in tiny.items() if k != "sigma_r_grid"}
+    """tests/test_env_v1.py's tiny v1 panel (its 0.5 s episodes: the same safety table)."""
+    kw = {k: v for k, v in tiny.items() if k != "sigma_r_grid"}
+    return {**kw, "episode_time": 0.5}
 
 
 @pytest.fixture(scope="module")
@@ -123,7 +125,7 @@ def test_hysteresis_through_the_env(tiny):
     no forward transformation until ``T_f <= M_s + sigma_r / C_M``, 4.9 + 150/8 = 24 C
     here), above the heating table at the same fibre temperature, and lambda_cr follows the
     state, not the temperature. Exact (1e-12 relative) on the held stress."""
-    env = PanelFlutterV2Env(**{**tiny, "episode_time": 2.0}, P_max=3.0e5)
+    env = PanelFlutterV2Env(**tiny, P_max=3.0e5)
     _, _, infos = _rollout(env, 2, n=200, actions=lambda k: 1.0 if k < 40 else -1.0)
     peak = infos[40]
     end = infos[-1]
@@ -147,7 +149,7 @@ def test_structure_follows_the_held_stress(tiny):
     3 s, where v1's boundary is 765 but the held 156 MPa give 1018; v2's panel stays quiet
     (peak below 0.03 h after 0.5 s) while the same env with the ROM's arrays at the
     heating curve's stress (the control) flutters (peak above 0.3 h)."""
-    cfg_kw = {**tiny, "episode_time": 3.0, "T_init": 41.0,
+    cfg_kw = {**tiny, "T_init": 41.0,
               "scenario": {"kind": "constant", "lam": 1.6, "T_amb": 21.0}}
 
     class HeatingCurveArrays(PanelFlutterV2Env):
@@ -166,6 +168,24 @@ def test_structure_follows_the_held_stress(tiny):
     assert end["time"] == pytest.approx(3.0)
     assert end["T"] < 33.0 and end["lambda_cr"] > end["lambda"] > float(env.flutter_table(end["T"]))
     assert peaks[0] < 0.03 and peaks[1] > 0.3
+
+
+def test_cost_is_the_2d_rule(tiny, env2):
+    """``info["cost"]`` is ``lambda > lambda_s(T, sigma_r)`` of the columns' excited
+    boundaries; at ``(T_ref, 0)`` (the heating curve's start, the same ROM as v1's) the
+    column rule equals v1's rule to the bisection tolerance (1e-6); every rule lies below
+    its column's boundary (cap) and above 0.9 of it."""
+    assert len(env2.safety_tables) == len(SIGMA_GRID)
+    v1 = env2.safety_table.at(env2.T_ref)
+    assert env2.lambda_s(env2.T_ref, 0.0) == pytest.approx(v1, rel=2e-6)
+    for st in env2.safety_tables:
+        ok = np.isfinite(st.lambda_cr)
+        assert np.all(st.lambda_s[ok] <= st.lambda_cr[ok])
+        assert np.all(st.lambda_s[ok] >= 0.9 * st.lambda_cr[ok])
+    _, _, infos = _rollout(env2, 13, n=50)
+    for i in infos:
+        ls = env2.lambda_s(i["T"], i["sigma_r"])
+        assert i["lambda_s"] == ls and i["cost"] == (0.0 if i["lambda"] <= ls else 1.0)
 
 
 def test_bad_input_one_line_errors(tiny, env2):
