@@ -188,6 +188,48 @@ def monotone_check(episodes: int = 5, substeps: int = 20, seed: int = 0) -> dict
     return {"intervals": n, "non_monotone": nonmono, "max_sigma_r_difference_Pa": worst}
 
 
+def rule_check(columns=(100e6, 150e6, 200e6)) -> list:
+    """The first version's safety rule (v1's damped margin at the same ``T`` applied to the
+    2-D boundary) against the excited boundary computed exactly for fixed-``sigma_r``
+    columns (:func:`smahc_env.safety.excited_boundary` on v1's ROM with its linear terms at
+    that ``sigma_r``): rows ``(sigma_r MPa, T, lambda_cr, lambda_s exact, lambda_s by the
+    ratio, relative difference, env.lambda_s)`` at the column's table nodes at or above
+    the heating curve (``env.lambda_s`` is now the exact column rule)."""
+    import dataclasses
+
+    from smahc_env.env_v2 import PanelFlutterV2Env
+    from smahc_env.safety import excited_boundary
+    from solver.materials import recovery_stress
+
+    env = PanelFlutterV2Env()
+    ph, ra, rt = env.core.physics, env.rom_arrays, env.recovery_table
+    rom = ph.rom
+    idx = [int(np.flatnonzero(rom.dT_grid == d)[0]) for d in ra.T_grid]
+    sma = ph.config.sma
+    rows = []
+    for s in columns:
+        j = int(np.flatnonzero(rt.sigma_r == s)[0])
+        K1 = np.array(rom.K1)
+        r0 = np.array(rom.r0)
+        K1[idx] = ra.K1(s)
+        r0[idx] = ra.r0_0 + s * ra.Dr
+        rom_s = dataclasses.replace(rom, K1=K1, r0=r0)
+        phys = dataclasses.replace(ph, rom=rom_s, table=rt.tables[j], _anchors={})
+        st = excited_boundary(phys, env.core.spec.S, env.core._exc_L, env.params.control_dt,
+                              env.params.episode_steps * env.params.control_dt)
+        for T, lcr, ls in zip(st.T, st.lambda_cr, st.lambda_s, strict=True):
+            if not (np.isfinite(lcr) and T in set(rt.tables[j].T.tolist())):
+                continue
+            if float(recovery_stress(T, sma.prestrain, sma.recovery)) > s:
+                continue  # below the heating curve: no state gets there
+            # the first version's rule: the 2-D boundary lowered by v1's margin at T
+            ratio = env.safety_table.at(float(T)) / float(env.flutter_table(float(T)))
+            approx = float(rt.at(float(T) - env.T_ref, s)) * ratio
+            rows.append([s / 1e6, float(T), float(lcr), float(ls), approx, (approx - ls) / ls,
+                         env.lambda_s(float(T), s)])
+    return rows
+
+
 def main(argv=None) -> int:
     from solver.io import write_atomic
 
@@ -200,7 +242,13 @@ def main(argv=None) -> int:
                     help="print the heat-then-cool trace of the default panel instead")
     ap.add_argument("--monotone-check", action="store_true",
                     help="check the plant's one-step phase update against sub-steps instead")
+    ap.add_argument("--rule-check", action="store_true",
+                    help="compare v2's safety rule with the exact one on sigma_r columns")
     a = ap.parse_args(argv)
+    if a.rule_check:
+        for r in rule_check():
+            print(" | ".join(f"{v:.5g}" for v in r))
+        return 0
     if a.monotone_check:
         print(json.dumps(monotone_check()))
         return 0
