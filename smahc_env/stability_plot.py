@@ -114,6 +114,76 @@ def draw_stability_map(ax, dT, intervals, lam_max: float, *, lambda_cr=None,
     return handles
 
 
+def draw_amplitude_map(ax, dT, lam, amplitude, regime, *, lam_max: float, lambda_cr=None,
+                       vmax: float | None = None, bistable=None):
+    """Draw the limit-cycle amplitude of a time-domain map on ``ax``.
+
+    Each grid point is a cell coloured by its amplitude ``max |w|/h`` (``viridis``, 0 to
+    ``vmax``); cells without a limit cycle are white, a ``chaotic`` point (a settled
+    motion that is not periodic: no single amplitude) is an orange star, a ``snap`` a
+    blue square, ``diverged`` a black cross. The black line is the eigen map's first
+    instability.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    dT : array_like, shape (m,)
+        Temperatures (C).
+    lam : array_like, shape (k,)
+        Dynamic pressures ``lambda``.
+    amplitude : array_like, shape (m, k)
+        ``max |w|/h`` of the limit cycle; None / NaN where there is none.
+    regime : sequence of sequence of str, shape (m, k)
+    lam_max : float
+        Top of the axes.
+    lambda_cr : array_like, shape (m,), optional
+    vmax : float, optional
+        Top of the colour scale (default the largest amplitude).
+    bistable : array_like of bool, shape (m, k), optional
+        Points with two regimes (ringed in magenta).
+
+    Returns
+    -------
+    matplotlib.collections.QuadMesh
+    """
+    dT = np.asarray(dT, dtype=float)
+    lam = np.asarray(lam, dtype=float)
+    amp = np.array([[np.nan if v is None else v for v in r] for r in amplitude], dtype=float)
+    reg = np.array(regime, dtype=object)
+
+    def edges(x):
+        if x.size == 1:
+            return np.array([x[0] - 5.0, x[0] + 5.0])
+        mid = 0.5 * (x[1:] + x[:-1])
+        return np.concatenate([[x[0] - (mid[0] - x[0])], mid, [x[-1] + (x[-1] - mid[-1])]])
+
+    top = np.nanmax(amp) if np.isfinite(amp).any() else 1.0
+    mesh = ax.pcolormesh(edges(dT), edges(lam), np.ma.masked_invalid(amp.T), cmap="viridis",
+                         vmin=0.0, vmax=vmax or top, shading="flat")
+    ax.figure.colorbar(mesh, ax=ax, label=r"limit-cycle amplitude $\max |w|/h$")
+    dd, ll = np.meshgrid(dT, lam, indexing="ij")
+    for name, mk, col in (("chaotic", "*", "tab:orange"), ("snap", "s", "tab:blue"),
+                          ("diverged", "x", "black")):
+        sel = reg == name
+        if sel.any():
+            ax.scatter(dd[sel], ll[sel], marker=mk, s=26, c=col, zorder=5, linewidths=0.6,
+                       edgecolors="k" if mk != "x" else None, label=f"time: {name}")
+    if bistable is not None and np.asarray(bistable, bool).any():
+        sel = np.asarray(bistable, bool)
+        ax.scatter(dd[sel], ll[sel], marker="o", s=110, facecolors="none",
+                   edgecolors="magenta", linewidths=1.4, zorder=6, label="bistable")
+    if lambda_cr is not None:
+        lc = np.array([np.nan if v is None else v for v in lambda_cr], dtype=float)
+        o = np.argsort(dT)
+        ax.plot(dT[o], lc[o], "k-", lw=1.2, label="first instability (damped, eigen)")
+    ax.set_xlim(edges(dT)[0], edges(dT)[-1])
+    ax.set_ylim(0, lam_max)
+    ax.set_xlabel(r"$\Delta T$ (C)")
+    ax.set_ylabel(r"$\lambda$")
+    ax.legend(fontsize=7, loc="upper left", framealpha=0.8)
+    return mesh
+
+
 def plot_stability_map(smap: StabilityMap, path, *, title: str = "",
                        criterion: str = "damped"):
     """PNG of the ``(dT, lambda)`` plane (Dowell-style stability diagram).

@@ -38,7 +38,8 @@ from smahc_env.commands import (
     temperature_spec_arg,
 )
 
-__all__ = ["register", "run_time_map"]
+__all__ = ["register", "run_time_map", "plot_time_map", "plot_amplitude_map",
+           "write_time_map_rrd", "choose_points"]
 
 DEFAULT_MODES = 8
 
@@ -55,6 +56,17 @@ def _lam_spec(text: str):
         return parse_temperature_spec(text, "--lam")
     except SmahcInputError as exc:
         raise argparse.ArgumentTypeError(exc.reason) from None
+
+
+def _point_arg(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected DT,LAM (two numbers), got {text!r}") \
+            from None
+    if not (np.isfinite(a) and np.isfinite(b)):
+        raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
+    return a, b
 
 
 def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
@@ -151,7 +163,128 @@ def _time_map(args) -> dict:
         out["csv"] = str(args.csv)
     if args.plot:
         out["plot"] = str(plot_time_map(args.plot, out, smap))
+    if args.plot_amplitude:
+        out["plot_amplitude"] = str(plot_amplitude_map(args.plot_amplitude, out, smap))
+    if args.rrd:
+        out["rrd"] = write_time_map_rrd(args.rrd, cfg, out, smap, n_modes=args.modes,
+                                        points=args.rrd_point)
     return out
+
+
+#: most motions recorded in a ``--rrd`` (each a panel view)
+MAX_MOTIONS = 4
+
+
+def choose_points(out: dict, extra=(), max_points: int = MAX_MOTIONS) -> list[dict]:
+    """The points whose motion ``--rrd`` records: ``extra`` (``(dT, lambda)`` asked for,
+    each moved to the nearest grid point), then one per regime found (off the band where
+    it has such points: the one nearest the centre of that regime's points, in units of
+    the grid's spans), then the bistable points (their motion from the large
+    perturbation); at most ``max_points``.
+
+    Returns
+    -------
+    list of dict
+        ``{"dT", "lam", "i", "j", "regime", "perturbation", "name"}`` (``name``: the
+        entity root ``motion/<tag>_<regime>_dT<dT>_lam<lambda>[_large]``, ``tag`` A, B,
+        ... the map's label of the point).
+    """
+    dT, lam = np.array(out["dT"]), np.array(out["lam"])
+    reg = np.array(out["regime"], dtype=object)
+    band = np.array(out["in_band"], dtype=bool)
+    span = np.array([max(np.ptp(dT), 1e-9), max(np.ptp(lam), 1e-9)])
+    picks: list[tuple[int, int, float]] = []
+    for a, b in extra:
+        picks.append((int(np.argmin(np.abs(dT - a))), int(np.argmin(np.abs(lam - b))),
+                      out["perturbation"]))
+    for name in ("stable", "flutter", "chaotic", "snap", "diverged"):
+        sel = reg == name
+        if (sel & ~band).any():
+            sel = sel & ~band
+        if not sel.any():
+            continue
+        ii, jj = np.nonzero(sel)
+        xy = np.stack([dT[ii], lam[jj]], axis=1) / span
+        c = np.argmin(np.sum((xy - xy.mean(axis=0)) ** 2, axis=1))
+        picks.append((int(ii[c]), int(jj[c]), out["perturbation"]))
+    if "bistable" in out:
+        for i, j in zip(*np.nonzero(np.array(out["bistable"], dtype=bool)), strict=True):
+            picks.append((int(i), int(j), out["large_perturbation"]))
+    seen, chosen = set(), []
+    for i, j, p in picks:
+        if (i, j, p) in seen or len(chosen) >= max_points:
+            continue
+        seen.add((i, j, p))
+        large = p != out["perturbation"]
+        r = out["regime_large"][i][j] if large else out["regime"][i][j]
+        tag = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"[len(chosen) % 26]
+        name = f"motion/{tag}_{r}_dT{dT[i]:g}_lam{lam[j]:g}" + ("_large" if large else "")
+        chosen.append({"dT": float(dT[i]), "lam": float(lam[j]), "i": i, "j": j,
+                       "regime": r, "perturbation": float(p), "name": name})
+    return chosen
+
+
+def write_time_map_rrd(path, cfg, out: dict, smap, *, n_modes: int = DEFAULT_MODES,
+                       points=()) -> dict:
+    """The time map as a rerun recording (blueprint ``time_map``, written atomically).
+
+    The map (:meth:`smahc_env.viz.PanelRecorder.log_regime_map`: the eigen map's damped
+    regions, folds and ``lambda_cr``, the regimes as coloured points, the disagreements
+    off the band and the bistable points as rings) and the motion at the points of
+    :func:`choose_points`: rerun's native viewer has no selection callback into Python,
+    so a click cannot choose what is shown; each chosen point is simulated again
+    (:func:`solver.rom.simulate.simulate` on the map's ROM, the same perturbation and
+    seed) and recorded as a child ``motion/<name>`` (the panel, ``w/h`` at
+    ``(0.75 a, 0.5 b)``, the static state).
+
+    Returns
+    -------
+    dict
+        ``path``, ``size_bytes``, ``entity_paths`` (count), ``points`` (per regime),
+        ``motions``: per chosen point ``dT``, ``lam``, ``name``, ``regime`` (the map's)
+        and ``regime_simulate`` (the rerun's).
+    """
+    from smahc_env.viz import PanelRecorder
+    from solver.rom.simulate import simulate
+    from solver.rom.time_map import time_map_rom
+
+    chosen = choose_points(out, points)
+    rom = time_map_rom(cfg, out["dT"], n_modes) if chosen else None
+    d = smap.to_dict()
+    ag = out["agreement"]
+    bad = {(x["dT"], x["lam"]) for x in ag["disagreements"]}
+    agree = [[(t, lam) not in bad for lam in out["lam"]] for t in out["dT"]]
+    frac = ag["fraction_off_band"]
+    motions = []
+    with PanelRecorder(path, application_id="smahc-time-map") as rec:
+        summary = rec.log_regime_map(
+            out["dT"], out["lam"], out["regime"], intervals=d["intervals"],
+            lam_max=smap.lam_max, lambda_cr=smap.lambda_cr("damped"),
+            in_band=out["in_band"], agree=agree, bistable=out.get("bistable"),
+            lco_amplitude=out["lco_amplitude"], missing=[s is None for s in smap.scans],
+            selected=[(c["dT"], c["lam"], c["name"]) for c in chosen],
+            title=f"{out['config']}: off-band agreement "
+                  f"{'-' if frac is None else f'{100 * frac:.1f} %'}")
+        ny1, nx1, _ = rom.w_nodes.shape if rom is not None else (0, 0, 0)
+        for c in chosen:
+            r = simulate(rom, c["dT"], c["lam"], t_end=out["t_end"], dt=out["dt"],
+                         perturbation=c["perturbation"])
+            x = np.linspace(0, rom.a, nx1)
+            y = np.linspace(0, rom.b, ny1)
+            w0 = np.broadcast_to(4 * rom.H * x * (rom.a - x) / rom.a**2, (ny1, nx1))
+            w = np.einsum("ijn,mn->mij", rom.w_nodes, r.q) * rom.h
+            ch = rec.child(c["name"])
+            ch.log_panel_topology(x, y, w0, rom.a, rom.b, rom.h)
+            ch.log_deflection_frames(r.t, w, every=max(1, len(r.t) // 500))
+            ch.log_static_shape(np.einsum("ijn,n->ij", rom.w_nodes, r.q_static) * rom.h)
+            ch.log_time_series(r.t, {"w_075": r.w_075})
+            ch.close()
+            motions.append({k: c[k] for k in ("dT", "lam", "name", "regime", "perturbation")}
+                           | {"regime_simulate": r.regime})
+        rec.send_default_blueprint(kind="time_map")
+    s = rec.close()
+    return {"path": s.path, "size_bytes": s.size_bytes, "entity_paths": len(s.entity_paths),
+            "points": summary["points"], "motions": motions}
 
 
 def plot_time_map(path, out: dict, smap):
@@ -196,6 +329,37 @@ def plot_time_map(path, out: dict, smap):
     return p
 
 
+def plot_amplitude_map(path, out: dict, smap):
+    """PNG: the limit-cycle amplitude ``max |w|/h`` over ``(dT, lambda)``
+    (:func:`smahc_env.stability_plot.draw_amplitude_map`) with the eigen map's first
+    instability (damped) as a line; with ``--large-perturbation`` the amplitude from the
+    small and from the large perturbation side by side, the bistable points ringed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from smahc_env.plots import save_figure
+    from smahc_env.stability_plot import draw_amplitude_map
+
+    runs = [("perturbation", out["perturbation"], out["regime"], out["lco_amplitude"])]
+    if "regime_large" in out:
+        runs.append(("large perturbation", out["large_perturbation"], out["regime_large"],
+                     out["lco_amplitude_large"]))
+    fig, axes = plt.subplots(1, len(runs), figsize=(6.2 * len(runs), 4.6), squeeze=False,
+                             sharey=True)
+    top = max(float(smap.lam_max), max(out["lam"]))
+    amp_max = max([v for _, _, _, a in runs for r in a for v in r if v is not None] or [1.0])
+    for ax, (what, size, reg, amp) in zip(axes[0], runs, strict=True):
+        draw_amplitude_map(ax, out["dT"], out["lam"], amp, reg, lam_max=top,
+                           lambda_cr=smap.lambda_cr("damped"), vmax=amp_max,
+                           bistable=out.get("bistable"))
+        ax.set_title(f"{out['config']}: limit-cycle amplitude, {what} {size:g}", fontsize=9)
+    p = save_figure(fig, path)
+    plt.close(fig)
+    return p
+
+
 def _human(r: dict) -> str:
     ag = r["agreement"]
     frac = ag["fraction_off_band"]
@@ -230,6 +394,8 @@ def _human(r: dict) -> str:
 
 
 def register(subparsers) -> None:
+    from smahc_env.viz import rrd_file_arg
+
     p = add_command(subparsers, "time-map", func=_time_map, human=_human, kernels=True,
                     help="time-domain regimes of the ROM over (dT, lambda) against the eigen map")
     add_config_argument(p)
@@ -261,4 +427,14 @@ def register(subparsers) -> None:
     p.add_argument("--jobs", type=int_at_least(1), default=1,
                    help="worker processes of the eigen map (default 1)")
     p.add_argument("--plot", default=None, help="PNG of the eigen map with the regimes over it")
+    p.add_argument("--plot-amplitude", dest="plot_amplitude", default=None,
+                   help="PNG of the limit-cycle amplitude max |w|/h over (dT, lambda) above "
+                   "the boundary (with --large-perturbation: both runs side by side)")
     p.add_argument("--csv", default=None, help="write one row per point as CSV")
+    p.add_argument("--rrd", type=rrd_file_arg, default=None,
+                   help="rerun recording: the map (eigen regions, regimes as points) and the "
+                   "panel's motion at one point per regime found (and at --rrd-point)")
+    p.add_argument("--rrd-point", dest="rrd_point", type=_point_arg, action="append",
+                   default=[], metavar="DT,LAM",
+                   help="also record the motion at this grid point (repeatable; the "
+                   "nearest grid point)")

@@ -17,6 +17,10 @@ Recording kinds
 ``sweep`` (``smahc flutter --rrd``)
     The V-g and V-f diagrams (damping and frequency of the tracked modes against
     ``lambda``, on the ``lambda`` timeline) and the eigenvalue paths in the complex plane.
+``time_map`` (``smahc time-map --rrd``)
+    The ``(dT, lambda)`` map (:mod:`smahc_env.viz.streams_map`) on the left, on a white
+    background; on the right the panels whose motion was recorded (children
+    ``motion/<name>``) and their sensor deflection ``w/h`` in one plot.
 
 Camera
 ------
@@ -42,7 +46,7 @@ __all__ = [
     "series_groups",
 ]
 
-BLUEPRINT_KINDS = ("simulation", "episode", "batch", "sweep")
+BLUEPRINT_KINDS = ("simulation", "episode", "batch", "sweep", "time_map")
 """Recording kinds :func:`build_blueprint` lays out."""
 
 
@@ -320,6 +324,16 @@ def _series_views(
     return views
 
 
+def _bounds_of(bounds: Mapping, origin: str, rrb: Any) -> Any:
+    """The visual bounds of the 2-D data under ``origin`` (None when there are none)."""
+    inside = [v for k, v in bounds.items() if k == origin or k.startswith(origin + "/")]
+    if not inside:
+        return None
+    xr = (min(b[0][0] for b in inside), max(b[0][1] for b in inside))
+    yr = (min(b[1][0] for b in inside), max(b[1][1] for b in inside))
+    return rrb.VisualBounds2D(x_range=xr, y_range=yr)
+
+
 def _grid(rrb: Any, views: list[Any], columns: int) -> Any:
     if len(views) == 1:
         return views[0]
@@ -340,7 +354,7 @@ def build_blueprint(
 
     Parameters
     ----------
-    kind : {"simulation", "episode", "batch", "sweep"}
+    kind : {"simulation", "episode", "batch", "sweep", "time_map"}
         See the module docstring.
     entities : iterable of str
         Entity paths the recording holds.
@@ -404,7 +418,27 @@ def build_blueprint(
             flutter.append(view2d(f"{fl}/eigenvalues",
                                   "Eigenvalue paths: kbar in the complex plane (Re, Im)"))
 
-    if kind == "sweep":
+    if kind == "time_map":
+        # origin "/": the transform logged at ``map`` (y up, lambda scaled) applies
+        inside_map = rrb.Spatial2DView(
+            origin="/", contents="map/**",
+            name="Time-domain regimes over the eigen map (dT, lambda)",
+            visual_bounds=_bounds_of(bounds, "map", rrb),
+            background=rrb.Background(color=(255, 255, 255)))
+        sensors = [_join(r, f"{series_prefix}/w_075") for r in roots
+                   if r and _join(r, f"{series_prefix}/w_075") in ents]
+        right = []
+        if panel_views:
+            right.append(_grid(rrb, panel_views, 2))
+        if sensors:
+            right.append(rrb.TimeSeriesView(origin="/", contents=sensors,
+                                            name="Sensor deflection w/h at (0.75 a, 0.5 b)",
+                                            plot_legend=rrb.PlotLegend(corner="RightTop")))
+        side = (rrb.Vertical(*right, row_shares=[3, 2]) if len(right) == 2
+                else right[0] if right else None)
+        body = (rrb.Horizontal(inside_map, side, column_shares=[1, 1]) if side is not None
+                else inside_map)
+    elif kind == "sweep":
         curves = [v for v in flutter if isinstance(v, rrb.TimeSeriesView)] + plots
         paths = [v for v in flutter if not isinstance(v, rrb.TimeSeriesView)]
         parts = ([rrb.Horizontal(*curves)] if len(curves) > 1 else curves) + paths

@@ -13,6 +13,7 @@ needs numpy only.
 Why: the recorder's lifecycle is here; what it logs is in its stream classes, one concept
 each: :mod:`~smahc_env.viz.streams_mesh` (the panel), :mod:`~smahc_env.viz.streams_series`
 (time series, phase portraits), :mod:`~smahc_env.viz.streams_flutter` (flutter curves),
+:mod:`~smahc_env.viz.streams_map` (the ``(dT, lambda)`` map of ``smahc time-map``),
 :mod:`~smahc_env.viz.streams_episode` (the per-step API) and
 :mod:`~smahc_env.viz.recorder_blueprint` (the viewer layout), on the state of
 :mod:`~smahc_env.viz.recorder_state` (which lists the entity paths and timelines).
@@ -40,6 +41,7 @@ from smahc_env.viz.geometry import PanelGrid
 from smahc_env.viz.recorder_blueprint import BlueprintRequest
 from smahc_env.viz.streams_episode import EpisodeStream
 from smahc_env.viz.streams_flutter import FlutterStream
+from smahc_env.viz.streams_map import MapStream
 from smahc_env.viz.streams_mesh import MeshStream
 from smahc_env.viz.streams_series import SeriesStream
 
@@ -90,7 +92,8 @@ def _remove_quietly(path: str) -> None:
         pass
 
 
-class PanelRecorder(EpisodeStream, FlutterStream, MeshStream, SeriesStream, BlueprintRequest):
+class PanelRecorder(EpisodeStream, FlutterStream, MapStream, MeshStream, SeriesStream,
+                    BlueprintRequest):
     """Record panel motion and diagnostics to an ``.rrd`` file or a live rerun viewer.
 
     Parameters

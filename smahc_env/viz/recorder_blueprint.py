@@ -48,9 +48,10 @@ class BlueprintRequest(RecorderState):
         timeline : {"time", "step", "episode", "lambda"}, optional
             Timeline the time panel opens on; default ``"step"`` if :meth:`log_step` was
             used, ``"lambda"`` for a flutter sweep, else ``"time"``.
-        kind : {"simulation", "episode", "batch", "sweep"}, optional
-            Default: ``batch`` with :meth:`child` recorders, ``sweep`` without a panel but
-            with flutter curves, ``episode`` after :meth:`log_step`, else ``simulation``.
+        kind : {"simulation", "episode", "batch", "sweep", "time_map"}, optional
+            Default: ``time_map`` with a ``(dT, lambda)`` map, ``batch`` with
+            :meth:`child` recorders, ``sweep`` without a panel but with flutter curves,
+            ``episode`` after :meth:`log_step`, else ``simulation``.
         same_scenario : bool, default True
             ``batch``: whether the panels fly the same scenario (a benchmark: ``lambda``
             and ``T_amb`` drawn once) or each their own (a vector-env batch).
@@ -71,6 +72,8 @@ class BlueprintRequest(RecorderState):
 
     def blueprint_kind(self) -> str:
         """The recording kind :meth:`send_default_blueprint` lays out by default."""
+        if any(e.startswith(self._p("map") + "/") for e in self._entities):
+            return "time_map"
         if self._children:
             return "batch"
         if self._grid is None and any(e.startswith(self._p(FLUTTER_ROOT)) for e in self._entities):
