@@ -256,3 +256,162 @@ def test_lane_engine_matches_serial_engine(plain, tmap):
     ok = np.isfinite(ga)
     assert np.array_equal(ok, np.isfinite(gb))
     assert np.all(np.abs(ga[ok] - gb[ok]) <= 1e-6 * np.abs(ga[ok])), (ga, gb)
+
+
+# ----------------------------------------------------------------------------- bistable, views
+BISTABLE_LAM, MONOSTABLE_LAM = 50.0, 100.0
+LARGE = 0.5
+T_LONG = 1.0
+
+
+@pytest.fixture(scope="module")
+def bistable(plain, tmp_path_factory):
+    """``time-map --large-perturbation 0.5`` at 30 C, lambda = 50 and 100, 1 s of flight,
+    with ``--rrd`` and ``--plot-amplitude``: the JSON and the paths."""
+    d = tmp_path_factory.mktemp("views")
+    rrd, png = d / "map.rrd", d / "amp.png"
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SMAHC_CACHE_DIR", str(plain / "cache"))
+    try:
+        out = _json(["time-map", str(plain / "plain.toml"), "--dT", str(DT), "--lam",
+                     f"{BISTABLE_LAM:g},{MONOSTABLE_LAM:g}", "--modes", "6", "--t-end",
+                     str(T_LONG), "--large-perturbation", str(LARGE), "--rrd", str(rrd),
+                     "--plot-amplitude", str(png), "--json"])
+    finally:
+        mp.undo()
+    return out, rrd, png
+
+
+@pytest.mark.slow
+def test_large_perturbation_finds_the_mirror_buckled_state(plain, bistable):
+    """A bistable point shown independently: the flat 4 x 4 plate at 30 C is postbuckled,
+    and its equations are odd in ``w`` (no initial shape: the cubic stiffness and the
+    linear piston-theory load change sign with ``w``), so with ``q_s`` the mirror state
+    ``-q_s`` is a static state too, with the same (stable) spectrum. Two
+    :func:`solver.rom.simulate.simulate` runs at lambda = 50: from 0.01 the panel stays
+    at ``q_s`` (``stable``); from 0.5 it settles, within 1 s, on the mirror state (the
+    largest static deflection reversed, within 2 %). The time map's two runs give the
+    same regimes and mark the point ``bistable``; at lambda = 100 the large perturbation
+    returns to ``q_s`` (measured) and the point is not bistable.
+
+    (simulate's classifier calls the settled mirror state ``flutter_lco``: its test of a
+    cycle sees a constant deviation from ``q_s``; reported in docs/validation.md.)"""
+    from solver.config import load_config
+    from solver.rom.simulate import simulate
+    from solver.rom.time_map import time_map_rom
+
+    out, _, _ = bistable
+    rom = time_map_rom(load_config(str(plain / "plain.toml")), [DT], 6)  # the cached ROM
+    names = {"flutter_lco": "flutter", "buckled_static": "snap"}
+    wn = rom.w_nodes.reshape(-1, rom.N)
+    for j, lam in enumerate(out["lam"]):
+        small = simulate(rom, DT, lam, t_end=T_LONG, perturbation=0.01)
+        large = simulate(rom, DT, lam, t_end=T_LONG, perturbation=LARGE)
+        assert out["regime"][0][j] == names.get(small.regime, small.regime), (lam, small.regime)
+        assert out["regime_large"][0][j] == names.get(large.regime, large.regime), \
+            (lam, large.regime)
+        ws = wn @ small.q_static
+        k = int(np.argmax(np.abs(ws)))
+        end_small = float(np.mean((small.q[-200:] @ wn.T)[:, k]))
+        end_large = float(np.mean((large.q[-200:] @ wn.T)[:, k]))
+        assert small.regime == "stable" and abs(end_small / ws[k] - 1) < 0.02, (lam, end_small)
+        mirror = abs(end_large / ws[k] + 1) < 0.02
+        back = abs(end_large / ws[k] - 1) < 0.02
+        assert mirror or back, (lam, end_large, ws[k])
+        assert out["bistable"][0][j] == mirror, (lam, out["bistable"], end_large, ws[k])
+    assert out["bistable"][0] == [True, False], out["bistable"]
+
+
+def _rrd_points(path):
+    """``{entity path: (n, 2) positions}`` of every static Points2D, read back by rerun."""
+    from rerun.chunk import RrdReader
+
+    pts = {}
+    for c in RrdReader(path).store().stream():
+        rb = c.to_record_batch()
+        if "Points2D:positions" in rb.schema.names:
+            v = rb.column("Points2D:positions")[0].values
+            pts[c.entity_path.lstrip("/")] = np.asarray(
+                v.flatten().to_numpy(zero_copy_only=False)).reshape(-1, 2)
+    return pts
+
+
+@pytest.mark.slow
+def test_rrd_holds_the_map_and_the_motion(bistable):
+    """``--rrd``, read back with rerun's own reader: one point per grid point at its
+    ``(dT, lambda)``, under ``map/time/<regime>`` as the JSON says; the eigen map's raster;
+    the bistable point ringed; and one panel (``motion/<name>/panel/deformed``, mesh
+    frames) per recorded motion, each of which is the same regime when simulated again."""
+    pytest.importorskip("rerun")
+    from rerun.chunk import RrdReader
+
+    out, rrd, png = bistable
+    info = out["rrd"]
+    ents = {c.entity_path.lstrip("/") for c in RrdReader(rrd).store().stream()}
+    pts = _rrd_points(rrd)
+    want: dict[str, set] = {}
+    for i, t in enumerate(out["dT"]):
+        for j, lam in enumerate(out["lam"]):
+            want.setdefault(out["regime"][i][j], set()).add((t, lam))
+    for reg, where in want.items():
+        got = {tuple(map(float, p)) for p in pts[f"map/time/{reg}"]}
+        assert got == where, (reg, got, where)
+    assert sum(len(v) for k, v in pts.items() if k.startswith("map/time/")) == 2
+    assert {tuple(map(float, p)) for p in pts["map/bistable"]} == {(DT, BISTABLE_LAM)}
+    assert "map/eigen/regions" in ents and "map/axes" in ents
+    motions = info["motions"]
+    assert motions and len(pts["map/selected"]) == len(motions)
+    for mo in motions:
+        assert f"{mo['name']}/panel/deformed" in ents, mo
+        names = {"flutter_lco": "flutter", "buckled_static": "snap"}
+        assert names.get(mo["regime_simulate"], mo["regime_simulate"]) == mo["regime"], mo
+    # one motion per regime found, plus the bistable point's large-perturbation motion
+    assert {m["regime"] for m in motions if m["perturbation"] == 0.01} == set(want)
+    assert any(m["perturbation"] == LARGE and m["lam"] == BISTABLE_LAM for m in motions)
+    assert png.stat().st_size > 5000 and not [p for p in rrd.parent.iterdir()
+                                              if p.name.startswith(".")]
+
+
+def test_map_raster_follows_the_intervals():
+    """:func:`smahc_env.viz.streams_map.map_raster` on hand-made intervals: two columns
+    (10 and 30 C, half-width 10 C), damped flutter on [200, 400] at 10 C, a fold at 300 at
+    30 C with divergence over it from 500; the coalescence interval is not drawn."""
+    from smahc_env.viz.streams_map import map_raster
+
+    ivs = [[{"kind": "flutter", "criterion": "damped", "start": 200.0, "end": 400.0},
+            {"kind": "flutter", "criterion": "coalescence", "start": 100.0, "end": 450.0}],
+           [{"kind": "fold", "criterion": None, "start": 300.0, "end": None},
+            {"kind": "divergence", "criterion": None, "start": 500.0, "end": None}]]
+    codes, (x0, dx, _, dlam) = map_raster([10.0, 30.0], ivs, 600.0, width_px=40,
+                                          height_px=60)
+    assert (x0, dx, dlam) == (0.0, 1.0, 10.0)
+
+    def at(t, lam):
+        return int(codes[int(lam / dlam), int((t - x0) / dx)])
+
+    none, fold, damped, div = 0, 1, 2, 3
+    assert [at(10, v) for v in (150, 250, 395, 450)] == [none, damped, damped, none]
+    assert [at(30, v) for v in (250, 350, 550)] == [none, fold, div]
+
+
+def test_choose_points_one_per_regime_off_the_band():
+    """:func:`choose_points`: one point per regime, off the band when the regime has such
+    points (the one nearest the regime's centre), the asked-for point first (moved to the
+    nearest grid point), the bistable point's large-perturbation motion last."""
+    from smahc_env.commands.time_map import choose_points
+
+    out = {"dT": [0.0, 10.0], "lam": [0.0, 100.0, 200.0, 300.0],
+           "regime": [["chaotic", "stable", "stable", "flutter"],
+                      ["chaotic", "stable", "flutter", "flutter"]],
+           "in_band": [[True, False, False, False], [True, False, True, False]],
+           "perturbation": 0.01, "large_perturbation": 0.5,
+           "regime_large": [["chaotic", "stable", "flutter", "flutter"],
+                            ["chaotic", "stable", "flutter", "flutter"]],
+           "bistable": [[False, False, True, False], [False, False, False, False]]}
+    got = choose_points(out, [(9.0, 110.0)])
+    assert [(c["dT"], c["lam"], c["regime"]) for c in got] == [
+        (10.0, 100.0, "stable"), (0.0, 100.0, "stable"), (0.0, 300.0, "flutter"),
+        (0.0, 0.0, "chaotic")]
+    # ... capped at MAX_MOTIONS = 4; without the asked-for point the bistable one comes in
+    got = choose_points(out)
+    assert got[-1]["name"] == "motion/D_flutter_dT0_lam200_large"
