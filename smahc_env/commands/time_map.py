@@ -289,7 +289,8 @@ def write_time_map_rrd(path, cfg, out: dict, smap, *, n_modes: int = DEFAULT_MOD
 
 def plot_time_map(path, out: dict, smap):
     """PNG: the eigen map (intervals, folds; :func:`smahc_env.stability_plot.draw_stability_map`)
-    with the time-domain regimes as markers over it (open markers: in the band)."""
+    with the time-domain regimes as markers over it (open markers: in the band) and, with
+    ``--large-perturbation``, the bistable points ringed in magenta."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -316,6 +317,12 @@ def plot_time_map(path, out: dict, smap):
                      {"facecolors": "none" if inb else col, "edgecolors": col if inb else "k"})
             ax.scatter(dT[ii], lam[jj], marker=mk, s=22, zorder=5, linewidths=0.6, **style,
                        label=f"time: {name}" if not inb else None)
+    if "bistable" in out and np.any(out["bistable"]):
+        ii, jj = np.nonzero(np.array(out["bistable"], dtype=bool))
+        ax.scatter(dT[ii], lam[jj], marker="o", s=90, facecolors="none", edgecolors="magenta",
+                   linewidths=1.3, zorder=6,
+                   label=f"bistable (from {out['perturbation']:g} and "
+                         f"{out['large_perturbation']:g})")
     ag = out["agreement"]
     frac = ag["fraction_off_band"]
     ax.set_xlabel(r"$\Delta T$ (C)")

@@ -28,6 +28,9 @@ Modules, by stage
 :mod:`~smahc_env.reproduce.maps`
     The stability maps of Figs. 10-11 (every interval over ``(dT, lambda)``, the preset and
     the converged meshes), one job per temperature, merged; their cache.
+:mod:`~smahc_env.reproduce.timemap`
+    The time-domain maps of the Figs. 10-11 series (issue 31) and their agreement with the
+    eigen maps, per series and mesh.
 :mod:`~smahc_env.reproduce.rows`
     :func:`evaluate_rows`.
 :mod:`~smahc_env.reproduce.jobs`

@@ -48,6 +48,10 @@ from smahc_env.reproduce.paper import (
 from smahc_env.reproduce.rows import evaluate_rows
 from smahc_env.reproduce.settings import ReproduceResult, ReproduceSettings
 from smahc_env.reproduce.targets import STAGES, normalise_stages
+from smahc_env.reproduce.timemap import (  # time_map_job is resolved by name in _run_job
+    time_map_job,  # noqa: F401
+    timemap_key,
+)
 from solver.flutter_kernels import limit_blas_threads
 from solver.series import _static_at, boundary_series, make_config, static_series
 
@@ -131,6 +135,8 @@ def plan_jobs(settings: ReproduceSettings, stages: Sequence[str]) -> list[_Job]:
                                  {"spec": spec, "dTs": dts, "label": label, "flutter_kw": fk},
                                  units=len(dts)))
                 jobs += _map_jobs(s, stage, name, spec, label)
+    if "timemap" in want:
+        jobs += _timemap_jobs(s)
     if "shell563" in want:
         fk563 = {k: v for k, v in fk.items() if k != "criterion"}
         jobs.append(_Job("shell563", "shell563", "_shell563_job",
@@ -162,6 +168,25 @@ def _map_jobs(s: ReproduceSettings, stage: str, series: str, spec: dict, label: 
                              "lam_max": s.map_lam_max, "n_modes": s.n_modes, "tol": s.tol,
                              "dlam_max": s.map_dlam_max, "cache": s.map_cache},
                             units=part_units(mesh.overrides), meta={**meta, "dT": float(t)}))
+    return out
+
+
+def _timemap_jobs(s: ReproduceSettings) -> list[_Job]:
+    """One job per series of Figs. 10-11 and time-map mesh (issue 31): the ROM is built
+    once over the temperatures of the series, so the temperatures are not split."""
+    out = []
+    for mesh in s.timemap_meshes:
+        for name, (spec, label) in {**_FIG10, **_FIG11}.items():
+            dts = mesh.dT_plate if name == "fig10_plate" else mesh.dT
+            if not dts:
+                continue
+            out.append(_Job(timemap_key(name, mesh.key), "timemap", "time_map_job",
+                            {"spec": spec, "overrides": [list(o) for o in mesh.overrides],
+                             "dTs": list(dts), "lams": list(s.timemap_lam),
+                             "t_end": s.timemap_t_end, "n_modes": s.timemap_modes,
+                             "label": label, "series": name, "mesh": mesh.key,
+                             "title": mesh.title},
+                            units=len(dts) * part_units(mesh.overrides)))
     return out
 
 

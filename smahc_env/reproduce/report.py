@@ -22,6 +22,7 @@ import numpy as np
 from smahc_env.reproduce.romfamily import family_markdown
 from smahc_env.reproduce.settings import ReproduceResult
 from smahc_env.reproduce.targets import PAPER_563, _f, _pct, _rel
+from smahc_env.reproduce.timemap import timemap_markdown
 
 
 def _cell(text: Any) -> str:
@@ -201,6 +202,7 @@ def report_markdown(result: ReproduceResult) -> str:
                       "still unstable where the scan stopped), up to the first boundaries "
                       "of both criteria (`smahc stability-map` scans to lam_max)."] + more
     lines += _map_lines(d, s)
+    lines += timemap_markdown(d, s)
     f6 = d.get("fig6")
     if f6:
         lines += ["", "## SMAHC static crossovers (Fig. 6)", "",

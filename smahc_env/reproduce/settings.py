@@ -98,6 +98,15 @@ class ReproduceSettings:
         End of the maps' scans and their largest step in ``lambda``.
     map_cache : bool
         Keep each map temperature on disk (:mod:`smahc_env.reproduce.maps`) and reuse it.
+    timemap_meshes : tuple of MapMesh
+        The meshes of the time-domain maps of the Figs. 10-11 series (stage ``timemap``,
+        :mod:`smahc_env.reproduce.timemap`) and their temperatures (empty: not mapped).
+    timemap_lam : tuple of float
+        Their ``lambda`` grid.
+    timemap_t_end : float
+        Record length (s) of each point.
+    timemap_modes : int
+        In-vacuo modes of the ROM basis (the certificate may add more).
     jobs : int
         Worker processes (1: in this process).
     """
@@ -128,11 +137,16 @@ class ReproduceSettings:
     map_lam_max: float = 1200.0
     map_dlam_max: float = 25.0
     map_cache: bool = False
+    timemap_meshes: tuple = ()
+    timemap_lam: tuple[float, ...] = _grid(0, 1200, 100)
+    timemap_t_end: float = 0.3
+    timemap_modes: int = 8
     jobs: int = 1
 
     @classmethod
     def quick(cls, jobs: int = 1) -> ReproduceSettings:
-        """Coarse grids: about 2 minutes on 2 cores (``jobs=2``)."""
+        """Coarse grids: about 2 minutes on 2 cores (``jobs=2``); the time maps on the
+        preset meshes at 3 temperatures, 13 values of ``lambda``, 0.3 s each."""
         return cls(level="quick", dT_fig4=_grid(0, 100, 10), dT_fig5=_grid(0, 100, 10),
                    dT_fig6=_grid(0, 200, 10), dT_plate=_grid(0, 80, 10),
                    dT_boundary=_grid(0, 200, 10), n_lambda_fig7=5, n_lambda_fig9=40,
@@ -140,6 +154,9 @@ class ReproduceSettings:
                                        dT_plate=(0.0, 40.0, 80.0), dT=(0.0, 100.0, 200.0)),
                                MapMesh("converged", "converged mesh (12 x 12, bicubic)",
                                        CONVERGED_OVERRIDES)),
+                   timemap_meshes=(MapMesh("preset", "preset mesh (8 x 8, bilinear membrane)",
+                                           dT_plate=(0.0, 40.0, 80.0),
+                                           dT=(0.0, 100.0, 200.0)),),
                    jobs=jobs)
 
     @classmethod
@@ -155,7 +172,13 @@ class ReproduceSettings:
                                MapMesh("converged", "converged mesh (12 x 12, bicubic)",
                                        CONVERGED_OVERRIDES, dT_plate=_grid(0, 80, 20),
                                        dT=_grid(0, 200, 50))),
-                   map_cache=True, jobs=jobs)
+                   map_cache=True,
+                   timemap_meshes=(MapMesh("preset", "preset mesh (8 x 8, bilinear membrane)",
+                                           dT_plate=_grid(0, 80, 20), dT=_grid(0, 200, 50)),
+                                   MapMesh("converged", "converged mesh (12 x 12, bicubic)",
+                                           CONVERGED_OVERRIDES, dT_plate=_grid(0, 80, 40),
+                                           dT=_grid(0, 200, 100))),
+                   timemap_lam=_grid(0, 1200, 50), timemap_t_end=0.5, jobs=jobs)
 
     def to_dict(self) -> dict:
         from dataclasses import asdict

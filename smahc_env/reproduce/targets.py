@@ -106,11 +106,12 @@ TARGETS: tuple[Target, ...] = (
 #: Stages of :func:`run_reproduction`, in report order (``fig8`` is computed with ``fig7``).
 STAGES: tuple[str, ...] = (
     "classical", "refinement", "newmark", "buckling", "fig4", "fig5", "fig6", "fig7", "fig9",
-    "fig10", "fig11", "shell563", "romfamily",
+    "fig10", "fig11", "timemap", "shell563", "romfamily",
 )
 
 
-_STAGE_ALIASES = {"fig8": "fig7", "563": "shell563", "row563": "shell563"}
+_STAGE_ALIASES = {"fig8": "fig7", "563": "shell563", "row563": "shell563",
+                  "time-map": "timemap"}
 
 
 def normalise_stages(only: Sequence[str] | None) -> tuple[str, ...]:
