@@ -279,7 +279,8 @@ def test_reproduce_pipeline_subset(tmp_path, capsys, shared_dir):
 @pytest.mark.slow
 def test_reproduce_quick_full_run(tmp_path, capsys):
     """The README's main job, `smahc reproduce --quick` (2 processes; 2-4 minutes on 2
-    shared cores since issue 20's driver): every row is evaluated, all eight figures are
+    shared cores since issue 20's driver; here without the time maps): every row is
+    evaluated, all eight figures are
     written (Figs. 10-11 from the stability maps), and the classical rows pass
     their published values and tolerances (targets.md: exact SS frequencies, Leissa,
     closed-form buckling, Timoshenko & Gere 5.30, Dowell 512.6, ~850, Hedgepeth 343.3,
@@ -287,7 +288,11 @@ def test_reproduce_quick_full_run(tmp_path, capsys):
     (22.5 C +- 3 %, 137 C +- 5 %); the 563 row is compared, not matched, with the
     bilinear (locking) value above the converged bicubic one."""
     out = tmp_path / "q"
-    assert main(["reproduce", "--quick", "--jobs", "2", "--out", str(out), "--json"]) == 0
+    # every stage but the time maps (issue 31: a minute of CPU on their own, tested on a
+    # 4 x 4 mesh in tests/test_reproduce_timemap.py)
+    stages = ",".join(s for s in R.STAGES if s not in ("timemap", "romfamily"))
+    assert main(["reproduce", "--quick", "--only", stages, "--jobs", "2", "--out", str(out),
+                 "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     for k in range(4, 12):
         assert (out / f"fig{k:02d}.png").exists()

@@ -146,7 +146,7 @@ class ReproduceSettings:
     @classmethod
     def quick(cls, jobs: int = 1) -> ReproduceSettings:
         """Coarse grids: about 2 minutes on 2 cores (``jobs=2``); the time maps on the
-        preset meshes at 3 temperatures, 13 values of ``lambda``, 0.3 s each."""
+        preset meshes at the maps' 3 temperatures, 13 values of ``lambda``, 0.3 s each."""
         return cls(level="quick", dT_fig4=_grid(0, 100, 10), dT_fig5=_grid(0, 100, 10),
                    dT_fig6=_grid(0, 200, 10), dT_plate=_grid(0, 80, 10),
                    dT_boundary=_grid(0, 200, 10), n_lambda_fig7=5, n_lambda_fig9=40,
@@ -154,6 +154,8 @@ class ReproduceSettings:
                                        dT_plate=(0.0, 40.0, 80.0), dT=(0.0, 100.0, 200.0)),
                                MapMesh("converged", "converged mesh (12 x 12, bicubic)",
                                        CONVERGED_OVERRIDES)),
+                   # the maps' 3 temperatures: a ROM certified at one temperature only
+                   # (N 10-12) disagrees at 2-3 times as many points (docs/validation.md)
                    timemap_meshes=(MapMesh("preset", "preset mesh (8 x 8, bilinear membrane)",
                                            dT_plate=(0.0, 40.0, 80.0),
                                            dT=(0.0, 100.0, 200.0)),),
