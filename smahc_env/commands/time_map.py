@@ -303,6 +303,7 @@ def plot_time_map(path, out: dict, smap):
     draw_stability_map(ax, smap.dT, smap.to_dict()["intervals"], smap.lam_max,
                        lambda_cr=smap.lambda_cr("damped"), criterion="damped",
                        missing=[s is None for s in smap.scans])
+    regions = ax.get_legend()  # kept beside the regimes' legend drawn below
     dT = np.array(out["dT"])
     lam = np.array(out["lam"])
     reg = np.array(out["regime"], dtype=object)
@@ -315,7 +316,7 @@ def plot_time_map(path, out: dict, smap):
             ii, jj = np.nonzero(sel)
             style = ({"c": col} if mk == "x" else
                      {"facecolors": "none" if inb else col, "edgecolors": col if inb else "k"})
-            ax.scatter(dT[ii], lam[jj], marker=mk, s=22, zorder=5, linewidths=0.6, **style,
+            ax.scatter(dT[ii], lam[jj], marker=mk, s=28, zorder=5, linewidths=0.7, **style,
                        label=f"time: {name}" if not inb else None)
     if "bistable" in out and np.any(out["bistable"]):
         ii, jj = np.nonzero(np.array(out["bistable"], dtype=bool))
@@ -331,6 +332,8 @@ def plot_time_map(path, out: dict, smap):
                  f"(off-band agreement {'-' if frac is None else f'{100 * frac:.1f} %'})",
                  fontsize=9)
     ax.legend(fontsize=7, loc="upper left", framealpha=0.8)
+    if regions is not None:
+        ax.add_artist(regions)
     p = save_figure(fig, path)
     plt.close(fig)
     return p
