@@ -156,12 +156,18 @@ def test_time_map_point_matches_simulate(plain, tmap, j):
     (["--dT", "0", "--lam", "100", "--t-end", "-1"], "--t-end"),
     (["--dT", "0", "--lam", "-100,100"], "--lam"),
     (["--dT", "0:200:1", "--lam", "0:1200:1", "--t-end", "1"], "--t-end/--dt"),
+    # 191 points of 10 000 steps pass alone (1.91e6), not run twice (3.82e6)
+    (["--dT", "0", "--lam", "0:1900:10", "--t-end", "1", "--large-perturbation", "0.5"],
+     "--t-end/--dt"),
+    (["--dT", "0", "--lam", "100", "--rrd", "no/such/dir/map.rrd"], "--rrd"),
+    (["--dT", "0", "--lam", "100", "--rrd-point", "30"], "--rrd-point"),
 ])
 def test_bad_input_one_line_exit_2(plain, tmp_path, monkeypatch, argv, field):
     """Bad input is refused before any model is built: exit 2, one line naming the field.
 
-    The last grid is 201 x 1201 points of 10 000 steps, 2.4e9 steps against the
-    2 000 000 of :data:`solver.limits.MAX_STEPS`."""
+    The grid past the limit is 201 x 1201 points of 10 000 steps, 2.4e9 steps against the
+    2 000 000 of :data:`solver.limits.MAX_STEPS`; with ``--large-perturbation`` every
+    point counts twice."""
     monkeypatch.setenv("SMAHC_CACHE_DIR", str(tmp_path / "cache"))
     rc, out, err = run_cli(["time-map", str(plain / "plain.toml"), *argv, "--json"])
     assert rc == 2, (rc, out, err)
