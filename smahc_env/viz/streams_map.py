@@ -318,7 +318,8 @@ class MapStream(RecorderState):
                                                 draw_order=30.0), static=True)
         pos = [(x, -3.5 * lam_tick) for x in xt] + [(x0 - 4.5 * tick, y) for y in yt]
         pos += [(0.5 * (x0 + x1), -8.0 * lam_tick), (x0 - 10.0 * tick, 0.5 * top)]
-        text = [f"{x:g}" for x in xt] + [f"{y:g}" for y in yt] + ["dT (C)", "lambda"]
+        text = [f"{x + 0.0:g}" for x in xt] + [f"{y + 0.0:g}" for y in yt]  # no "-0"
+        text += ["dT (C)", "lambda"]
         if title:
             pos.append((0.5 * (x0 + x1), top + 5.0 * lam_tick))
             text.append(title)
