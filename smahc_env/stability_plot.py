@@ -180,7 +180,8 @@ def draw_amplitude_map(ax, dT, lam, amplitude, regime, *, lam_max: float, lambda
     ax.set_ylim(0, lam_max)
     ax.set_xlabel(r"$\Delta T$ (C)")
     ax.set_ylabel(r"$\lambda$")
-    ax.legend(fontsize=7, loc="upper left", framealpha=0.8)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3,
+              frameon=False)
     return mesh
 
 
