@@ -400,6 +400,13 @@ def _human(r: dict) -> str:
         lines.append(f"bistable (perturbation {r['perturbation']:g} vs "
                      f"{r['large_perturbation']:g}): {len(pts)} points")
         lines += [f"  dT {d:g}, lambda {lam:g}: {a} / {b}" for d, lam, a, b in pts]
+    for key in ("plot", "plot_amplitude", "csv"):
+        if key in r:
+            lines.append(f"{key.replace('_', ' ')}: {r[key]}")
+    if "rrd" in r:
+        mo = r["rrd"]["motions"]
+        lines.append(f"rrd: {r['rrd']['path']} (the map and {len(mo)} motion(s): "
+                     + ", ".join(m["name"].split("/", 1)[1] for m in mo) + ")")
     return "\n".join(lines)
 
 
