@@ -3,7 +3,8 @@
 ``smahc time-map CONFIG --dT SPEC --lam SPEC [--t-end S] [--dt S] [--modes N]
 [--perturbation A] [--large-perturbation A] [--record-every K] [--engine serial|lanes]
 [--max-steps N] [--jobs N]
-[--plot F.png] [--csv F] [--json]``
+[--plot F.png] [--plot-amplitude F.png] [--csv F] [--rrd F.rrd] [--rrd-point DT,LAM]
+[--json]``
     At every ``(dT, lambda)`` of the grid the certified ROM (one build over the ``dT`` range,
     cached) is integrated from its aerostatic state plus a small perturbation
     (:func:`solver.rom.time_map.time_map`: each point's record in one serial-kernel call,
@@ -19,7 +20,12 @@
     every point again from a perturbation ``A`` (e.g. 0.5 h) and adds ``regime_large`` and
     ``bistable[dT][lam]`` (the two regimes differ: a subcritical limit cycle, a snap
     between branches; no frequency-domain tool shows these). ``--plot`` draws the eigen map
-    with the regimes as markers over it; ``--csv`` writes one row per point.
+    with the regimes as markers over it (bistable points ringed); ``--plot-amplitude`` the
+    limit-cycle amplitude over the plane (both runs side by side with a large
+    perturbation); ``--csv`` writes one row per point; ``--rrd`` a rerun recording of the
+    map and of the motion at one point per regime, the bistable points and the
+    ``--rrd-point`` s (:func:`write_time_map_rrd`; JSON ``rrd``: path, size, points per
+    regime, the motions and their regimes when simulated again).
 """
 
 from __future__ import annotations
