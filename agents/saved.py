@@ -39,6 +39,7 @@ __all__ = [
     "AgentSpec",
     "NormStats",
     "SB3Controller",
+    "SHIPPED",
     "agent_digests",
     "file_sha256",
     "physics_keys",
@@ -46,8 +47,11 @@ __all__ = [
     "standby_temperature",
 ]
 
-#: Algorithms of a saved (and a trained) agent.
-ALGOS = ("ppo", "sac")
+#: Algorithms of a saved (and a trained) agent (``ppo-lagrangian``: SB3's PPO trained on the
+#: penalised reward of :mod:`agents.lagrangian`; its model is a PPO model).
+ALGOS = ("ppo", "sac", "ppo-lagrangian")
+#: The shipped agents' names (``agents/models/<name>.json`` and the files it names).
+SHIPPED = ("ppo-default", "sac-default", "ppo-lagrangian")
 #: The shipped agents (``<algo>-default.json`` and the files it names).
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 
@@ -221,7 +225,7 @@ def standby_temperature(a: float, T_amb: float, T_max: float) -> float:
 def _algo_class(algo: str):
     from stable_baselines3 import PPO, SAC
 
-    return {"ppo": PPO, "sac": SAC}[algo]
+    return {"ppo": PPO, "sac": SAC, "ppo-lagrangian": PPO}[algo]
 
 
 @dataclass(frozen=True)
@@ -372,10 +376,10 @@ class AgentSpec:
 def shipped_agents() -> dict[str, Path]:
     """``{"ppo-default": path, ...}``: the agents shipped in ``agents/models`` (json present)."""
     out = {}
-    for algo in ALGOS:
-        p = MODELS_DIR / f"{algo}-default.json"
+    for name in SHIPPED:
+        p = MODELS_DIR / f"{name}.json"
         if p.is_file():
-            out[f"{algo}-default"] = p
+            out[name] = p
     return out
 
 

@@ -70,7 +70,7 @@ __all__ = [
 STRUCTURES = ("direct", "standby")
 _TOP_KEYS = {"algo", "env_id", "timesteps", "seed", "n_envs", "action_repeat", "time_limit_minutes",
              "parallel", "structure", "env", "normalize", "eval", "checkpoint", "algo_kwargs",
-             "policy"}
+             "policy", "lagrangian"}
 
 
 # ----------------------------------------------------------------------------- config
@@ -80,7 +80,9 @@ class TrainConfig:
 
     Attributes
     ----------
-    algo : {"ppo", "sac"}
+    algo : {"ppo", "sac", "ppo-lagrangian"}
+        ``ppo-lagrangian``: PPO on the reward ``r - nu c`` with the dual step on ``nu``
+        after each rollout (:mod:`agents.lagrangian`; needs v1's ``info["cost"]``).
     timesteps : int
         Environment control steps (summed over panels).
     seed : int
@@ -120,6 +122,9 @@ class TrainConfig:
     env_id : str
         Registered environment version (:data:`smahc_env.ENV_VERSIONS`); ``env`` is applied
         on top of its keyword arguments. Default ``smahc/PanelFlutter-v1``.
+    lagrangian : dict
+        ``ppo-lagrangian`` only: :class:`agents.lagrangian.LagrangianConfig`'s fields
+        (``cost_limit``, ``lr``, ``nu_init``, ``nu_max``); filled with its defaults.
     """
 
     algo: str
@@ -138,6 +143,7 @@ class TrainConfig:
     policy: dict = field(default_factory=dict)
     source: str = ""
     env_id: str = "smahc/PanelFlutter-v1"
+    lagrangian: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.algo not in ALGOS:
@@ -160,11 +166,20 @@ class TrainConfig:
         if self.parallel is not None and not isinstance(self.parallel, bool):
             raise SmahcInputError("parallel", f"must be true, false or absent (got "
                                   f"{self.parallel!r})")
-        for name in ("env", "normalize", "eval", "checkpoint", "algo_kwargs", "policy"):
+        for name in ("env", "normalize", "eval", "checkpoint", "algo_kwargs", "policy",
+                     "lagrangian"):
             v = getattr(self, name)
             if not isinstance(v, Mapping):
                 raise SmahcInputError(name, f"must be a table (got {v!r})")
             object.__setattr__(self, name, dict(v))
+        if self.algo == "ppo-lagrangian":
+            from .lagrangian import LagrangianConfig
+
+            object.__setattr__(self, "lagrangian",
+                               LagrangianConfig.from_dict(self.lagrangian).to_dict())
+        elif self.lagrangian:
+            raise SmahcInputError("lagrangian", f"only for algo 'ppo-lagrangian' (got "
+                                  f"{self.algo!r})")
         if "gamma" in self.normalize:
             raise SmahcInputError("normalize.gamma", "set [algo_kwargs].gamma instead (the "
                                   "reward normalisation uses the algorithm's discount)")
@@ -192,7 +207,7 @@ class TrainConfig:
         return {k: getattr(self, k) for k in (
             "algo", "env_id", "timesteps", "seed", "n_envs", "action_repeat", "time_limit_minutes",
             "parallel", "structure", "env", "normalize", "eval", "checkpoint", "algo_kwargs",
-            "policy", "source")}
+            "policy", "source", "lagrangian")}
 
 
 def default_config_path(algo: str) -> Path:
@@ -345,20 +360,32 @@ def _standby_class():
     return StandbySchedulerVecEnv
 
 
-def build_train_env(cfg: TrainConfig, *, training: bool = True):
-    """``VecNormalize(ActionRepeatVecEnv([StandbySchedulerVecEnv](SB3VecEnv(...))))``."""
+def build_train_env(cfg: TrainConfig, *, training: bool = True, dual=None):
+    """``VecNormalize(ActionRepeatVecEnv([CostPenalty]([StandbySchedulerVecEnv](SB3VecEnv(...)))))``.
+
+    ``dual`` (:class:`agents.lagrangian.DualState`, required for ``ppo-lagrangian``): the
+    rewards are penalised per control step by ``nu c`` before the repeat and the
+    normalisation.
+    """
     from stable_baselines3.common.vec_env import VecNormalize
 
     from smahc_env import env_version_kwargs
     from smahc_env.sb3 import SB3VecEnv
 
     kw = env_version_kwargs(cfg.env_id, cfg.env)
+    keys = ("cost",) if cfg.algo == "ppo-lagrangian" else ()
     if cfg.structure == "standby":
         venv = SB3VecEnv(num_envs=cfg.n_envs, parallel=cfg.parallel,
-                         info_keywords=("lambda", "T", "T_amb"), **kw)
+                         info_keywords=("lambda", "T", "T_amb", *keys), **kw)
         venv = _standby_class()(venv)
     else:
-        venv = SB3VecEnv(num_envs=cfg.n_envs, parallel=cfg.parallel, **kw)
+        venv = SB3VecEnv(num_envs=cfg.n_envs, parallel=cfg.parallel, info_keywords=keys, **kw)
+    if cfg.algo == "ppo-lagrangian":
+        from .lagrangian import cost_penalty_vec_env
+
+        if dual is None:
+            raise SmahcInputError("dual", "ppo-lagrangian needs the multiplier's state")
+        venv = cost_penalty_vec_env(venv, dual)
     if cfg.action_repeat > 1:
         venv = _action_repeat_class()(venv, cfg.action_repeat)
     nkw = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
@@ -482,12 +509,20 @@ def _save_agent(model, vn, cfg: TrainConfig, d: Path, meta: dict) -> None:
          "structure": cfg.structure,
          "train_env": _jsonable(cfg.env), "config": _jsonable(cfg.to_dict()),
          **physics_keys(_panel_core(vn)), **_CODE_VERSION}
+    if _DUAL:
+        m["lagrangian"] = _dual_record(_DUAL[0])
     m.update(meta)
     m["sha256"] = agent_digests(d, m)  # checked before the files are loaded
     write_atomic(d / "agent.json", json.dumps(m, indent=1, sort_keys=True))
 
 
 _CODE_VERSION: dict = {}
+_DUAL: list = []  # the running ppo-lagrangian's DualState, recorded with each saved agent
+
+
+def _dual_record(dual) -> dict:
+    """The multiplier's configuration, present value and per-rollout history."""
+    return {"config": dual.cfg.to_dict(), "nu": dual.nu, "history": list(dual.history)}
 
 
 def _observation(cfg: TrainConfig) -> tuple:
@@ -533,10 +568,18 @@ def train(cfg: TrainConfig, out_dir, *, progress: bool = True, verbose: int = 0)
     torch.set_num_threads(1)
     _CODE_VERSION.clear()
     _CODE_VERSION.update(code_version())
+    _DUAL.clear()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    venv = build_train_env(cfg)
+    dual = None
+    if cfg.algo == "ppo-lagrangian":
+        from .lagrangian import DualState, LagrangianConfig
+
+        dual = DualState(LagrangianConfig.from_dict(cfg.lagrangian))
+    venv = build_train_env(cfg, dual=dual)
+    if dual is not None:
+        _DUAL.append(dual)
     ar = cfg.action_repeat
     algo_cls = _algo_class(cfg.algo)
     model = algo_cls("MlpPolicy", venv, seed=cfg.seed, device="cpu", verbose=verbose,
@@ -615,6 +658,10 @@ def train(cfg: TrainConfig, out_dir, *, progress: bool = True, verbose: int = 0)
                 self.stopped_by = "time_limit"
 
         def _on_rollout_end(self):
+            if dual is not None:  # the dual step, then the rollout's row on disk
+                dual.end_rollout(env_steps(self.model))
+                write_atomic(out / "lagrangian.json", json.dumps(
+                    _jsonable(_dual_record(dual)), indent=1))
             self.boundary = (env_steps(self.model), copy.deepcopy(venv.obs_rms),
                              copy.deepcopy(venv.ret_rms))
 
@@ -669,4 +716,5 @@ def train(cfg: TrainConfig, out_dir, *, progress: bool = True, verbose: int = 0)
                          wall_time=wall, evaluations=tuple(evals),
                          best=dict(best) if best else None, reproduce=cmd)
     write_atomic(out / "train_result.json", json.dumps(_jsonable(result.to_dict()), indent=1))
+    _DUAL.clear()
     return result

@@ -1,6 +1,6 @@
 """Controller commands: ``smahc train``, ``smahc evaluate``, ``smahc benchmark``.
 
-``smahc train --algo ppo|sac --out DIR [--timesteps N] [--seed S] [--config FILE.toml]
+``smahc train --algo ppo|sac|ppo-lagrangian --out DIR [--timesteps N] [--seed S] [--config FILE.toml]
 [--n-envs K] [--time-limit MIN] [--structure direct|standby] [--parallel | --serial]
 [--no-progress] [--json]``
     Train a stable-baselines3 agent on the native vector environment
@@ -9,7 +9,8 @@
     environment control steps summed over the panels; ``--time-limit 0`` removes the
     file's wall-clock limit. Writes ``DIR/final``, ``DIR/best``, ``DIR/checkpoints/``
     (each: ``model.zip``, ``vecnormalize.pkl``, ``obs_norm.json``, ``agent.json``) and
-    ``DIR/evaluations.json``; a tqdm bar on stderr.
+    ``DIR/evaluations.json`` (``ppo-lagrangian``: also ``DIR/lagrangian.json``, the
+    multiplier and the cost per rollout); a tqdm bar on stderr.
 
 ``smahc evaluate --controller NAME|PATH [--episodes K] [--seed S] [--rrd FILE]
 [--env-id ID] [--env JSON] [--randomization R] [--threshold A] [--transient T] [--json]``
@@ -20,7 +21,7 @@
     (mean of the per-episode ratios), "oracle_heating_energy", "flutter_free_ci95"}``.
     ``NAME``: ``none``, ``max``, ``scheduled``, ``scheduled-standby``, ``feedback``,
     ``oracle``, ``mpc``, ``mpc-perfect``, ``mpc-structure``, ``ppo-default``,
-    ``sac-default``; ``PATH``: a training directory or its ``agent.json``. ``--rrd``
+    ``sac-default``, ``ppo-lagrangian``; ``PATH``: a training directory or its ``agent.json``. ``--rrd``
     records the first episode. ``--randomization train|test|train-actuator|test-actuator``:
     per-episode domain randomisation (``test``: the held-out distribution of lag, ``T_amb``
     offset and panel, :mod:`smahc_env.disturbance`); the summary's ``randomization`` says
@@ -207,7 +208,9 @@ def _env_kwargs(args) -> dict | None:
 def register(subparsers) -> None:
     p = add_command(subparsers, "train", func=_train, human=_human_train, kernels=True,
                     help="train a PPO/SAC agent (stable-baselines3) on the vector env")
-    p.add_argument("--algo", choices=("ppo", "sac"), required=True)
+    p.add_argument("--algo", choices=("ppo", "sac", "ppo-lagrangian"), required=True,
+                   help="ppo-lagrangian: PPO on r - nu * info['cost'] with the dual step per "
+                   "rollout (agents.lagrangian)")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--timesteps", type=int_at_least(1), default=None,
                    help="environment control steps over all panels (default: the config's)")
@@ -233,8 +236,8 @@ def register(subparsers) -> None:
                     help="evaluate a controller on fixed seeds")
     p.add_argument("--controller", required=True,
                    help="none, max, scheduled, scheduled-standby, feedback, oracle, mpc, "
-                   "mpc-perfect, mpc-structure, ppo-default, sac-default, or a training "
-                   "directory / agent.json")
+                   "mpc-perfect, mpc-structure, ppo-default, sac-default, ppo-lagrangian, or a "
+                   "training directory / agent.json")
     _eval_args(p, 20)
     from smahc_env.viz import rrd_dir_arg, rrd_file_arg
 
