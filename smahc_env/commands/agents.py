@@ -1,8 +1,8 @@
 """Controller commands: ``smahc train``, ``smahc evaluate``, ``smahc benchmark``.
 
-``smahc train --algo ppo|sac|ppo-lagrangian --out DIR [--timesteps N] [--seed S] [--config FILE.toml]
-[--n-envs K] [--time-limit MIN] [--structure direct|standby] [--parallel | --serial]
-[--no-progress] [--json]``
+``smahc train --algo ppo|sac|ppo-lagrangian --out DIR [--timesteps N] [--seed S]
+[--config FILE.toml] [--n-envs K] [--time-limit MIN] [--structure direct|standby]
+[--parallel | --serial] [--no-progress] [--json]``
     Train a stable-baselines3 agent on the native vector environment
     (:func:`agents.sb3.train`): hyperparameters from ``FILE.toml`` (default
     ``agents/hyperparams/<algo>.toml``), command-line values override it; ``N`` counts
@@ -21,11 +21,11 @@
     (mean of the per-episode ratios), "oracle_heating_energy", "flutter_free_ci95"}``.
     ``NAME``: ``none``, ``max``, ``scheduled``, ``scheduled-standby``, ``feedback``,
     ``oracle``, ``mpc``, ``mpc-perfect``, ``mpc-structure``, ``ppo-default``,
-    ``sac-default``, ``ppo-lagrangian``; ``PATH``: a training directory or its ``agent.json``. ``--rrd``
-    records the first episode. ``--randomization train|test|train-actuator|test-actuator``:
-    per-episode domain randomisation (``test``: the held-out distribution of lag, ``T_amb``
-    offset and panel, :mod:`smahc_env.disturbance`); the summary's ``randomization`` says
-    which.
+    ``sac-default``, ``ppo-lagrangian``; ``PATH``: a training directory or its
+    ``agent.json``. ``--rrd`` records the first episode.
+    ``--randomization train|test|train-actuator|test-actuator``: per-episode domain
+    randomisation (``test``: the held-out distribution of lag, ``T_amb`` offset and panel,
+    :mod:`smahc_env.disturbance`); the summary's ``randomization`` says which.
 
 ``smahc benchmark --out DIR [--episodes K] [--seed S] [--controllers A,B,...] [--env-id ID]
 [--env JSON] [--randomization R] [--rrd RRD_DIR] [--no-causal-bound] [--json]``
