@@ -29,8 +29,17 @@ step; vector env at 1024 envs >= 3x the single env's env-steps/s; env <= 20 % of
 The machine's load is printed: on a shared 2-core machine absolute numbers vary by 2-3x;
 ratios measured in the same run vary less.
 
+* ``--profile`` (alone): one step taken apart, v0 and v1 in the same process, the cases
+  round-robin, medians of ``--repeats``: the step, the kernel call (the same episodes
+  replayed), each Python part of v1's step (the info dict, the measured temperatures, the
+  cost, the noisy observation) timed at a fixed state, the reset per step of an episode
+  (v1 draws the episode's excitation kicks and noise there), and the kernel's Newton
+  iterations per Newmark step. Two controls separate the excitation from the rest: v1
+  without the excitation (the sensor noise alone) and v1 with kicks of rms ``1e-9`` (the
+  excitation's code path, no motion to speak of).
+
 Run: ``python scripts/bench_env.py [--env-id smahc/PanelFlutter-v1] [--repeats 5] [--envs 1 64
-1024] [--mesh 8] [--json]``
+1024] [--mesh 8] [--json]``, ``python scripts/bench_env.py --profile [--repeats 7]``
 (``--mesh 4`` for a quick run on a 4 x 4 panel). Past runs' figures: ``docs/performance.md``.
 """
 
@@ -136,6 +145,111 @@ def bench_single(kwargs: dict, steps: int, repeats: int,
         "kernel_fixed_cost_us": statistics.median(calls) * 1e6,
         "substeps": env.params.substeps, "n_modes": env.rom.N, "control_dt": cdt,
     }
+
+
+PROFILE_CASES = {  # name -> (env id, keyword arguments on top of its registered ones)
+    "v0": ("smahc/PanelFlutter-v0", {}),
+    "v1": ("smahc/PanelFlutter-v1", {}),
+    "v1, no excitation (noise only)": ("smahc/PanelFlutter-v1", {"excitation": None}),
+    "v1, kicks of rms 1e-9": ("smahc/PanelFlutter-v1", {"excitation": {"rms": 1e-9}}),
+}
+
+
+def _profile_case(kwargs: dict, steps: int):
+    """``run() -> dict`` of per-step times (us) of one env, its parts taken apart."""
+    from smahc_env.env import PanelFlutterEnv
+    from smahc_env.layout import O_LAM, O_T, info_dict
+
+    env = PanelFlutterEnv(**kwargs)
+    core = env.core
+    act = np.array([0.0], dtype=np.float32)
+    env.reset(seed=0)
+    for _ in range(50):
+        env.step(act)
+    seed = [1]
+    n_part = 2000
+
+    def part(fn) -> float:
+        t0 = time.perf_counter()
+        for _ in range(n_part):
+            fn()
+        return (time.perf_counter() - t0) / n_part * 1e6
+
+    def run() -> dict:
+        s0 = seed[0]
+        seed[0] += 1
+        env.reset(seed=s0)
+        ends, newton = [], []
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            _, _, te, tr, info = env.step(act)
+            newton.append(info["newton_iterations"])
+            e = te or tr
+            ends.append(e)
+            if e:
+                env.reset()
+        step = (time.perf_counter() - t0) / steps * 1e6
+        env.reset(seed=s0)
+        kernel, kargs = env._kernel, env._kernel_args
+        kargs[0][0] = float(act[0])
+        t0 = time.perf_counter()
+        for e in ends:
+            kernel(*kargs)
+            if e:
+                env.reset()
+        kern = (time.perf_counter() - t0) / steps * 1e6
+        n_reset = 20
+        t0 = time.perf_counter()
+        for i in range(n_reset):
+            env.reset(seed=10_000 + i)
+        reset_us = (time.perf_counter() - t0) / n_reset * 1e6
+        env.reset(seed=s0)
+        for _ in range(100):  # a state inside the episode for the parts
+            env.step(act)
+        o = env._out.tolist()
+        out = {"step_us": step, "kernel_us": kern, "python_us": step - kern,
+               "reset_us": reset_us, "reset_per_step_us": reset_us / core.n_episode,
+               "info_dict_us": part(lambda: info_dict(env._out.tolist())),
+               "newton_per_newmark_step": float(np.mean(newton))}
+        if env._noisy:
+            out["measured_us"] = part(lambda: core.measured(0))
+            out["observed_us"] = part(lambda: core.observed((0,))[0])
+        if env._costed:
+            st = env._safety
+            out["cost_us"] = part(lambda: 0.0 if o[O_LAM] <= st.at(o[O_T]) else 1.0)
+        return out
+
+    return run
+
+
+def profile_step(mesh: int, steps: int, repeats: int) -> dict:
+    """:data:`PROFILE_CASES` round-robin in one process; per case the median of each figure."""
+    from smahc_env import env_version_kwargs
+
+    runs = {}
+    for name, (env_id, extra) in PROFILE_CASES.items():
+        kw = {**env_version_kwargs(env_id), **extra}
+        if mesh != 8:
+            kw["config_overrides"] = {"mesh.nx": mesh, "mesh.ny": mesh}
+        runs[name] = _profile_case(kw, steps)
+    for fn in runs.values():  # warm-up
+        fn()
+    rows: dict = {name: [] for name in runs}
+    for _ in range(repeats):
+        for name, fn in runs.items():
+            rows[name].append(fn())
+    return {name: {k: statistics.median(r[k] for r in rs) for k in rs[0]}
+            for name, rs in rows.items()}
+
+
+def _print_profile(prof: dict, load) -> None:
+    print(f"one step taken apart (us per step, medians; load average {load})")
+    keys = ("step_us", "kernel_us", "python_us", "info_dict_us", "measured_us", "observed_us",
+            "cost_us", "reset_per_step_us", "newton_per_newmark_step")
+    print("| case | " + " | ".join(keys) + " |")
+    for name, r in prof.items():
+        cells = [f"{r[k]:.2f}" if k in r else "" for k in keys]
+        print(f"| {name} | " + " | ".join(cells) + " |")
 
 
 def _interleaved_rates(cases: dict, repeats: int) -> dict:
@@ -283,10 +397,21 @@ def main(argv=None) -> int:
     ap.add_argument("--env-id", default="smahc/PanelFlutter-v0",
                     help="the version benchmarked (its registered keywords; default v0)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--profile", action="store_true",
+                    help="one step taken apart, v0 and v1 in the same process (nothing else)")
     args = ap.parse_args(argv)
 
     from smahc_env import env_version_kwargs
 
+    if args.profile:
+        load = os.getloadavg()
+        prof = profile_step(args.mesh, args.steps, args.repeats)
+        load = (load, os.getloadavg())
+        if args.json:
+            print(json.dumps({"profile": prof, "load": load, "mesh": args.mesh}, indent=1))
+        else:
+            _print_profile(prof, load)
+        return 0
     kwargs: dict = env_version_kwargs(args.env_id)
     if args.mesh != 8:
         kwargs["config_overrides"] = {"mesh.nx": args.mesh, "mesh.ny": args.mesh}
