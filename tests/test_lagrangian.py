@@ -225,4 +225,4 @@ def test_shipped_ppo_lagrangian_loads_is_documented_and_deterministic():
                          keep_traces=True) for _ in range(2))
     for ea, eb in zip(a.episodes, b.episodes, strict=True):
         assert ea.heating_energy == eb.heating_energy
-        assert np.array_equal(ea.trace["action"], eb.trace["action"])
+        assert np.array_equal(ea.traces["action"], eb.traces["action"])
