@@ -163,12 +163,12 @@ lr = 0.05
 
 @pytest.mark.slow
 def test_learning_smoke_runs_the_dual_and_saves_a_deterministic_agent(tmp_path):
-    """768 control steps (3 rollouts of 64 decisions x 2 panels x 2 repeats) of PPO-Lagrangian on the tiny panel through
-    the CLI: ``lagrangian.json`` and the agent's JSON hold one row per rollout, each
-    rollout's ``nu`` the previous one's dual step (the multiplier the penalty used), the
-    first ``nu_init``; with ``d = 0`` and an untrained policy the episodes cost (the no-
-    heating start crosses the rule on the climb), so ``nu`` rose; the saved agent reloads and evaluates
-    bit for bit the same twice."""
+    """768 control steps (3 rollouts of 64 decisions x 2 panels x 2 repeats) of
+    PPO-Lagrangian on the tiny panel through the CLI: ``lagrangian.json`` and the agent's
+    JSON hold one row per rollout, each rollout's ``nu`` the previous one's dual step (the
+    multiplier the penalty used), the first ``nu_init``; with ``d = 0`` and an untrained
+    policy the episodes cost (the no-heating start crosses the rule on the climb), so ``nu``
+    rose; the saved agent reloads and evaluates bit for bit the same twice."""
     from agents.evaluate import evaluate
     from smahc_env.cli import main
 
