@@ -19,8 +19,13 @@ Modules
                       energy, time beyond ``lambda_cr``)
 ``agents.benchmark``  several controllers on the same seeds: the table, JSON and plots
 ``agents.saved``      a saved agent as a controller (``agent.json``, observation
-                      statistics, the policy): ``ppo-default``, ``sac-default`` in
-                      ``agents/models`` or a run directory of ``smahc train``
-``agents.sb3``        PPO / SAC training on the native vector env (writes saved agents)
-``agents.hyperparams``  default TOML hyperparameters (``ppo.toml``, ``sac.toml``)
+                      statistics, the policy): ``ppo-default``, ``sac-default``,
+                      ``ppo-lagrangian`` in ``agents/models`` or a run directory of
+                      ``smahc train``
+``agents.sb3``        PPO / SAC / PPO-Lagrangian training on the native vector env (writes
+                      saved agents)
+``agents.lagrangian``  PPO-Lagrangian's dual side: the penalised reward ``r - nu c`` on
+                      ``info["cost"]`` and the multiplier's projected step per rollout
+``agents.hyperparams``  default TOML hyperparameters (``ppo.toml``, ``sac.toml``,
+                      ``ppo-lagrangian.toml``)
 """
