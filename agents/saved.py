@@ -52,7 +52,7 @@ __all__ = [
 ALGOS = ("ppo", "sac", "ppo-lagrangian")
 #: The shipped agents' names (``agents/models/<name>.json`` and the files it names).
 SHIPPED = ("ppo-default", "sac-default", "ppo-lagrangian")
-#: The shipped agents (``<algo>-default.json`` and the files it names).
+#: The directory of the shipped agents (:data:`SHIPPED`).
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 
 
