@@ -1,0 +1,428 @@
+r"""The oracle on v2: the least electrical energy (or heating) that safety allows, by a
+dynamic program over the plant's state, with the SMA's history-dependent recovery stress.
+
+Why not the v1 linear program
+-----------------------------
+Under v1 the safe set at each instant is an interval of the one temperature, and the lag is
+linear, so the least heating is a linear program (:mod:`agents.oracle`). Under v2 the
+boundary is ``lambda_s(T, sigma_r)``, and ``sigma_r`` follows the restrained-recovery model
+of :mod:`solver.sma`: it rises on heating, stays up on cooling until martensite forms again
+at ``M_s + sigma_r / C_M``, and falls then along the martensite line. The safe set in
+``(T_f, T_h, xi)`` is not convex and the dynamics of ``xi`` are a hysteresis operator, so a
+linear (or convex) program does not describe it. A mixed-integer program would need the
+hysteresis written as piecewise-linear constraints with binaries for the branch and the
+dead zones, over every interval: the transformation kinetics are nonlinear (a calibrated
+PCHIP and a cosine), so the MIP would solve a linearisation of the plant, not the plant. A
+dynamic program needs only the plant's step as a black box and gives a plan that the plant
+itself played (below), so it is the DP.
+
+The dynamic program
+-------------------
+Stages are the control instants (or blocks of ``hold`` of them, the command held over the
+block). A node is an exact state of the plant after some command sequence: fibre and host
+temperatures ``(T_f, T_h)``, the full SMA state (:class:`solver.sma.SmaState`, with its
+open reversals), the energy so far and a pointer to its parent. Each node is expanded by
+every command of the action set (activation temperatures; the plant turns each into power,
+bounded by ``P_max``) through the plant's own step, and a child is kept only if
+``lambda(t_k) <= lambda_s(T_k, sigma_r,k)`` at every control instant of the block. The
+children are then *aggregated* on a grid: the cell of a state is
+
+``(floor(T_f / dT_f), floor(T_h / dT_h), floor(sigma_r / d_sigma), direction)``
+
+and each cell keeps its cheapest node (Bellman's principle on the grid). The plan is the
+command sequence of the cheapest node at the last stage, traced back.
+
+The reduction of the SMA state, and what it loses. The plant's SMA state is the fraction
+``xi`` with the stack of open reversal points (return-point memory). The grid keys it by
+``sigma_r`` (a function of ``xi`` alone: ``Theta = 0``, :mod:`solver.sma`) and the branch
+direction. Two facts make this the state that matters: the boundary depends on the SMA
+state only through ``sigma_r``; and as long as the fibres never cool below the martensite
+start line ``M_s + sigma_r / C_M`` the whole memory is one number (the transformation stays
+on the major heating branch, ``sigma_r`` is the table's value at the highest temperature
+reached, and any reheating is in the dead zone until that temperature), so ``(sigma_r,
+direction)`` is then exact. After a forward transformation an inner loop is open and the
+future also depends on its reversal points, which the cell does not see: two nodes in one
+cell with different open loops are merged and the dearer one's future is lost. The node
+itself still carries its exact state, so nothing is approximated in what is *played*:
+
+- every plan the DP returns was simulated by the plant's step and checked against the
+  boundary at every control instant: it is safe on the plant and its energy is the plant's;
+- so the DP's optimum is an upper bound on the least energy over the action set, equal to
+  it when no two distinct states share a cell (on small cases: the brute-force
+  enumeration of every command sequence, ``tests/test_oracle_v2.py``), and approaching it
+  as the cells shrink (docs/benchmark.md, "The v2 oracle": the grid's convergence).
+
+The action set is a grid of activation temperatures between the ambient and ``T_max``
+(spacing ``dT_action``); with the plant's deadbeat heater a command reaches its temperature
+at the end of the interval when the power allows (the fibres' time constant is 0.11 s on the
+paper's plate), so the set spans the reachable fibre temperatures.
+
+Objectives: the electrical energy ``a b sum P dt`` (J) or, separately, the heating
+``dt sum_k (T_k - T_amb,k)`` (C s, v1's measure, with the plant's temperature of the
+laminate). What the oracle assumes, as in v1: the whole episode known (``lambda`` and
+``T_amb`` at every control instant), the plant's state exact, safety at the control
+instants, the boundary as the truth.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from solver.errors import SmahcInputError
+
+__all__ = [
+    "DPResult",
+    "LumpedSmaPlant",
+    "PlantState",
+    "enumerate_plans",
+    "play_plan",
+    "solve_dp",
+]
+
+OBJECTIVES = ("energy", "heating")
+
+
+# --------------------------------------------------------------------------------------
+# A plant of our own: the lumped thermal model and the restrained-recovery model
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class PlantState:
+    """State of the fibres and the host.
+
+    Attributes
+    ----------
+    T_f, T_h : float
+        Fibre and host temperatures (deg C).
+    sma : solver.sma.SmaState
+        The fibres' phase state (``xi``, ``sigma`` in Pa, open reversals).
+    """
+
+    T_f: float
+    T_h: float
+    sma: object
+
+
+@dataclass(frozen=True, eq=False)
+class LumpedSmaPlant:
+    """The plant the DP plays: :mod:`solver.sma_thermal` (two nodes, deadbeat heater bounded
+    by ``P_max``) and :mod:`solver.sma` (the phase state at the fibre temperature).
+
+    Attributes
+    ----------
+    thermal : solver.sma_thermal.LumpedThermal
+    model : solver.sma.RecoveryModel
+    P_max : float
+        Heater limit (W/m^2).
+    boundary : callable
+        ``boundary(T, sigma_r) -> lambda_s`` (deg C, Pa; floats), the safety rule.
+    laminate : str
+        Which temperature the laminate's thermal load (and the boundary's ``T``) sees:
+        ``"host"`` (``T_h``), ``"fibre"`` (``T_f``) or ``"mix"`` (the heat-capacity
+        weighted mean).
+    """
+
+    thermal: object
+    model: object
+    P_max: float
+    boundary: Callable[[float, float], float]
+    laminate: str = "host"
+    _memo: dict = field(default_factory=dict, repr=False)
+
+    def __post_init__(self):
+        if self.laminate not in ("host", "fibre", "mix"):
+            raise SmahcInputError("laminate", f"must be host, fibre or mix (got "
+                                  f"{self.laminate!r})")
+        if not (math.isfinite(self.P_max) and self.P_max >= 0.0):
+            raise SmahcInputError("P_max", f"must be finite and >= 0 (got {self.P_max!r})")
+
+    @property
+    def area(self) -> float:
+        """Panel area (m^2)."""
+        return float(self.thermal.area)
+
+    def initial(self, T: float) -> PlantState:
+        """Both nodes at ``T``, the fibres heated monotonically from ``T0`` (deg C)."""
+        from solver.sma import initial_state
+
+        return PlantState(T_f=float(T), T_h=float(T), sma=initial_state(self.model, float(T)))
+
+    def temperature(self, s: PlantState) -> float:
+        """The laminate's temperature (deg C)."""
+        if self.laminate == "host":
+            return s.T_h
+        if self.laminate == "fibre":
+            return s.T_f
+        th = self.thermal
+        return (th.C_f * s.T_f + th.C_h * s.T_h) / (th.C_f + th.C_h)
+
+    def sigma(self, s: PlantState) -> float:
+        """Recovery stress (Pa)."""
+        return float(s.sma.sigma)
+
+    def lambda_s(self, s: PlantState) -> float:
+        """The boundary at the state."""
+        return float(self.boundary(self.temperature(s), self.sigma(s)))
+
+    def step(self, s: PlantState, T_cmd: float, T_amb: float, dt: float
+             ) -> tuple[PlantState, float]:
+        """One control interval: the deadbeat power toward ``T_cmd`` (W/m^2, in ``[0,
+        P_max]``), the two nodes advanced exactly, the phase state stepped to the new fibre
+        temperature (memoised: the step is a pure function of the state and ``T``)."""
+        from solver.sma import step as sma_step
+        from solver.sma_thermal import power_for_target, thermal_step
+
+        P = power_for_target(self.thermal, s.T_f, s.T_h, T_cmd, T_amb, dt, self.P_max)
+        Tf, Th = thermal_step(self.thermal, s.T_f, s.T_h, P, T_amb, dt)
+        m = self.model
+        Tf_sma = min(max(Tf, m.T0), m.T_max)
+        key = (s.sma, Tf_sma)
+        nxt = self._memo.get(key)
+        if nxt is None:
+            nxt = sma_step(m, s.sma, Tf_sma)
+            if len(self._memo) > 2_000_000:
+                self._memo.clear()
+            self._memo[key] = nxt
+        return PlantState(T_f=Tf, T_h=Th, sma=nxt), P
+
+
+# --------------------------------------------------------------------------------------
+# The dynamic program
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class DPResult:
+    """The DP's plan and its diagnostics.
+
+    Attributes
+    ----------
+    feasible : bool
+        Some command sequence keeps every control instant safe.
+    status : str
+        ``"optimal on the grid"`` or why not (the stage at which every node failed).
+    T_cmd : ndarray, shape (n,)
+        Commands per control interval (deg C); empty if infeasible.
+    energy_J, heating_Cs : float
+        The plan's electrical energy (J) and heating (C s), from the plant's own step.
+    objective : str
+        ``"energy"`` or ``"heating"``.
+    nodes : ndarray of int, shape (stages + 1,)
+        Nodes kept per stage (after aggregation).
+    expansions : int
+        Plant blocks simulated.
+    min_margin : float
+        ``min_k (lambda_s,k - lambda_k)`` along the plan (>= 0 when feasible).
+    solve_time : float
+        Seconds.
+    cells : tuple of float
+        ``(dT_f, dT_h, d_sigma)`` (deg C, deg C, Pa); zeros: no aggregation.
+    hold : int
+        Control intervals per stage.
+    """
+
+    feasible: bool
+    status: str
+    T_cmd: np.ndarray
+    energy_J: float
+    heating_Cs: float
+    objective: str
+    nodes: np.ndarray
+    expansions: int
+    min_margin: float
+    solve_time: float
+    cells: tuple
+    hold: int
+
+    def to_dict(self) -> dict:
+        return {"feasible": self.feasible, "status": self.status, "energy_J": self.energy_J,
+                "heating_Cs": self.heating_Cs, "objective": self.objective,
+                "max_nodes": int(self.nodes.max()) if self.nodes.size else 0,
+                "expansions": self.expansions, "min_margin": self.min_margin,
+                "solve_time": self.solve_time, "cells": list(self.cells), "hold": self.hold}
+
+
+def _check_episode(lam, T_amb, hold: int):
+    lam = np.asarray(lam, dtype=float).ravel()
+    ta = np.asarray(T_amb, dtype=float).ravel()
+    if lam.size < 2 or lam.size != ta.size:
+        raise SmahcInputError("lam", "lambda and T_amb need the same length n + 1 >= 2")
+    if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(ta))):
+        raise SmahcInputError("lam", "lambda and T_amb must be finite")
+    if isinstance(hold, bool) or not isinstance(hold, int) or hold < 1:
+        raise SmahcInputError("hold", f"must be an integer >= 1 (got {hold!r})")
+    return lam, ta
+
+
+def _block(plant, s, T_cmd, lam, ta, k0, k1, dt, objective):
+    """Play ``T_cmd`` over intervals ``k0 .. k1 - 1``; (state, energy J, heating C s,
+    least margin) or None at the first unsafe instant."""
+    E = H = 0.0
+    worst = math.inf
+    for k in range(k0, k1):
+        s, P = plant.step(s, T_cmd, float(ta[k]), dt)
+        ls = plant.lambda_s(s)
+        m = ls - lam[k + 1]
+        if not m >= 0.0:  # also NaN: no boundary there
+            return None
+        worst = min(worst, m)
+        E += plant.area * P * dt
+        H += dt * (plant.temperature(s) - ta[k + 1])
+    return s, E, H, worst
+
+
+def _stages(n: int, hold: int) -> list[tuple[int, int]]:
+    return [(k, min(k + hold, n)) for k in range(0, n, hold)]
+
+
+def _commands(actions, ta_k: float, T_max: float) -> list[float]:
+    """The action set at an instant: the grid clipped to ``[T_amb, T_max]``, deduplicated."""
+    out = sorted({min(max(float(a), ta_k), max(T_max, ta_k)) for a in actions})
+    return out
+
+
+def solve_dp(plant, s0, lam, T_amb, dt: float, actions: Sequence[float], T_max: float, *,
+             hold: int = 1, cells: tuple[float, float, float] = (0.5, 0.25, 2e6),
+             objective: str = "energy", max_nodes: int = 200_000) -> DPResult:
+    """The least-``objective`` safe command sequence (module docstring).
+
+    Parameters
+    ----------
+    plant : LumpedSmaPlant or any object with ``step``, ``lambda_s``, ``temperature``,
+        ``sigma`` and ``area`` (the same meanings)
+    s0 : PlantState
+        State at ``t_0``.
+    lam, T_amb : array_like, shape (n + 1,)
+        ``lambda`` and the ambient (deg C) at the control instants ``t_0 .. t_n``.
+    dt : float
+        Control interval (s).
+    actions : sequence of float
+        Activation temperatures (deg C) to try; each is clipped to ``[T_amb,k, T_max]``.
+    T_max : float
+        Largest command (deg C).
+    hold : int
+        Control intervals per stage (the command held over them).
+    cells : (float, float, float)
+        Cell widths ``(dT_f, dT_h, d_sigma)`` (deg C, deg C, Pa) of the aggregation; a width
+        of 0 keys that coordinate exactly (all zeros: no two distinct states merge, the
+        exhaustive search of the action set).
+    objective : {"energy", "heating"}
+    max_nodes : int
+        Refuse a stage with more nodes than this (``SmahcInputError``: a coarser grid).
+
+    Returns
+    -------
+    DPResult
+    """
+    if objective not in OBJECTIVES:
+        raise SmahcInputError("objective", f"must be one of {OBJECTIVES} (got {objective!r})")
+    lam, ta = _check_episode(lam, T_amb, hold)
+    if len(cells) != 3 or not all(math.isfinite(c) and c >= 0 for c in cells):
+        raise SmahcInputError("cells", f"three finite widths >= 0 (got {cells!r})")
+    if not (math.isfinite(dt) and dt > 0):
+        raise SmahcInputError("dt", f"must be positive (got {dt!r})")
+    n = lam.size - 1
+    t0 = time.perf_counter()
+    idx = 0 if objective == "energy" else 1
+
+    def key(s):
+        f = (s.T_f, s.T_h, plant.sigma(s))
+        q = tuple(v / c if c > 0 else v for v, c in zip(f, cells, strict=True))
+        q = tuple(math.floor(v) if c > 0 else v for v, c in zip(q, cells, strict=True))
+        return (*q, int(s.sma.direction))
+
+    # node: (cost (E, H), worst margin, state, parent index, command)
+    layers: list[list[tuple]] = [[((0.0, 0.0), math.inf, s0, -1, math.nan)]]
+    counts = [1]
+    expansions = 0
+    for j, (k0, k1) in enumerate(_stages(n, hold)):
+        best: dict = {}
+        cmds = _commands(actions, float(ta[k0]), T_max)
+        for i, (cost, worst, s, _, _) in enumerate(layers[-1]):
+            for u in cmds:
+                r = _block(plant, s, u, lam, ta, k0, k1, dt, objective)
+                expansions += 1
+                if r is None:
+                    continue
+                s1, dE, dH, w = r
+                c1 = (cost[0] + dE, cost[1] + dH)
+                kk = key(s1)
+                old = best.get(kk)
+                if old is None or c1[idx] < old[0][idx] or (
+                        c1[idx] == old[0][idx] and c1[1 - idx] < old[0][1 - idx]):
+                    best[kk] = (c1, min(worst, w), s1, i, u)
+        if not best:
+            return DPResult(feasible=False, status=f"no safe command at stage {j} "
+                            f"(t = {k0 * dt:.3g} s)", T_cmd=np.empty(0), energy_J=math.nan,
+                            heating_Cs=math.nan, objective=objective, nodes=np.array(counts),
+                            expansions=expansions, min_margin=math.nan,
+                            solve_time=time.perf_counter() - t0, cells=tuple(cells),
+                            hold=hold)
+        if len(best) > max_nodes:
+            raise SmahcInputError("cells", f"{len(best)} nodes at stage {j}, above max_nodes "
+                                  f"= {max_nodes}: use coarser cells")
+        layers.append(list(best.values()))
+        counts.append(len(best))
+    last = layers[-1]
+    ib = min(range(len(last)), key=lambda i: (last[i][0][idx], last[i][0][1 - idx]))
+    cmds_stage = []
+    i = ib
+    for layer in reversed(layers[1:]):
+        node = layer[i]
+        cmds_stage.append(node[4])
+        i = node[3]
+    cmds_stage.reverse()
+    T_cmd = np.concatenate([np.full(k1 - k0, u) for (k0, k1), u in
+                            zip(_stages(n, hold), cmds_stage, strict=True)])
+    cost, worst = last[ib][0], last[ib][1]
+    return DPResult(feasible=True, status="optimal on the grid", T_cmd=T_cmd,
+                    energy_J=float(cost[0]), heating_Cs=float(cost[1]), objective=objective,
+                    nodes=np.array(counts), expansions=expansions, min_margin=float(worst),
+                    solve_time=time.perf_counter() - t0, cells=tuple(cells), hold=hold)
+
+
+def play_plan(plant, s0, T_cmd, lam, T_amb, dt: float) -> dict:
+    """Replay commands through the plant (one per control interval): ``states`` (n + 1),
+    ``power`` (n,), ``energy_J``, ``heating_Cs``, ``margin`` (n,) ``lambda_s - lambda`` at
+    ``t_1 .. t_n``, ``safe`` (every margin >= 0)."""
+    lam, ta = _check_episode(lam, T_amb, 1)
+    u = np.asarray(T_cmd, dtype=float).ravel()
+    if u.size != lam.size - 1:
+        raise SmahcInputError("T_cmd", f"needs {lam.size - 1} commands (got {u.size})")
+    s = s0
+    states, P, margin = [s0], np.empty(u.size), np.empty(u.size)
+    H = 0.0
+    for k in range(u.size):
+        s, P[k] = plant.step(s, float(u[k]), float(ta[k]), dt)
+        states.append(s)
+        margin[k] = plant.lambda_s(s) - lam[k + 1]
+        H += dt * (plant.temperature(s) - ta[k + 1])
+    return {"states": states, "power": P, "energy_J": float(plant.area * dt * P.sum()),
+            "heating_Cs": float(H), "margin": margin,
+            "safe": bool(np.all(margin >= 0.0))}
+
+
+def enumerate_plans(plant, s0, lam, T_amb, dt: float, actions: Sequence[float],
+                    T_max: float, *, hold: int = 1, objective: str = "energy"
+                    ) -> tuple[float, tuple | None, int]:
+    """Brute force: every sequence of the action set over the stages, each played from
+    ``s0`` by :func:`play_plan` (independent of the DP's bookkeeping). Returns the least
+    objective (inf if none is safe), its stage commands and the number of sequences."""
+    lam, ta = _check_episode(lam, T_amb, hold)
+    n = lam.size - 1
+    stages = _stages(n, hold)
+    sets = [_commands(actions, float(ta[k0]), T_max) for k0, _ in stages]
+    best, arg, count = math.inf, None, 0
+    for seq in itertools.product(*sets):
+        count += 1
+        u = np.concatenate([np.full(k1 - k0, c) for (k0, k1), c in zip(stages, seq, strict=True)])
+        r = play_plan(plant, s0, u, lam, ta, dt)
+        if not r["safe"]:
+            continue
+        v = r["energy_J"] if objective == "energy" else r["heating_Cs"]
+        if v < best:
+            best, arg = v, seq
+    return best, arg, count
