@@ -66,7 +66,6 @@ instants, the boundary as the truth.
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -78,117 +77,147 @@ from solver.errors import SmahcInputError
 
 __all__ = [
     "DPResult",
-    "LumpedSmaPlant",
-    "PlantState",
+    "V2Plant",
     "enumerate_plans",
     "play_plan",
     "solve_dp",
+    "table_boundary",
 ]
 
 OBJECTIVES = ("energy", "heating")
 
 
 # --------------------------------------------------------------------------------------
-# A plant of our own: the lumped thermal model and the restrained-recovery model
+# The plant: smahc_env.sma_plant, with the phase step memoised
 # --------------------------------------------------------------------------------------
-@dataclass(frozen=True, slots=True)
-class PlantState:
-    """State of the fibres and the host.
-
-    Attributes
-    ----------
-    T_f, T_h : float
-        Fibre and host temperatures (deg C).
-    sma : solver.sma.SmaState
-        The fibres' phase state (``xi``, ``sigma`` in Pa, open reversals).
-    """
-
-    T_f: float
-    T_h: float
-    sma: object
-
-
 @dataclass(frozen=True, eq=False)
-class LumpedSmaPlant:
-    """The plant the DP plays: :mod:`solver.sma_thermal` (two nodes, deadbeat heater bounded
-    by ``P_max``) and :mod:`solver.sma` (the phase state at the fibre temperature).
+class V2Plant:
+    """The v2 actuator (:func:`smahc_env.sma_plant.plant_step`) with a boundary, as the DP
+    plays it.
+
+    :meth:`step` is :func:`~smahc_env.sma_plant.plant_step` composed of the same calls
+    (deadbeat power, exact two-node step, the phase step at the new fibre temperature) with
+    the phase step memoised on ``(SmaState, T_f)`` (it is a pure function of them, and the
+    DP reaches one phase state from many thermal states); ``tests/test_oracle_v2.py`` checks
+    that the two agree bit for bit.
 
     Attributes
     ----------
-    thermal : solver.sma_thermal.LumpedThermal
-    model : solver.sma.RecoveryModel
-    P_max : float
-        Heater limit (W/m^2).
+    params : smahc_env.sma_plant.PlantParams
     boundary : callable
-        ``boundary(T, sigma_r) -> lambda_s`` (deg C, Pa; floats), the safety rule.
-    laminate : str
-        Which temperature the laminate's thermal load (and the boundary's ``T``) sees:
-        ``"host"`` (``T_h``), ``"fibre"`` (``T_f``) or ``"mix"`` (the heat-capacity
-        weighted mean).
+        ``boundary(T_lam, sigma_r) -> lambda`` (deg C, Pa; floats): the safety rule's
+        boundary at the laminate's state (NaN: none, unsafe).
     """
 
-    thermal: object
-    model: object
-    P_max: float
+    params: object
     boundary: Callable[[float, float], float]
-    laminate: str = "host"
     _memo: dict = field(default_factory=dict, repr=False)
+    _model: object = field(default=None, repr=False)
 
     def __post_init__(self):
-        if self.laminate not in ("host", "fibre", "mix"):
-            raise SmahcInputError("laminate", f"must be host, fibre or mix (got "
-                                  f"{self.laminate!r})")
-        if not (math.isfinite(self.P_max) and self.P_max >= 0.0):
-            raise SmahcInputError("P_max", f"must be finite and >= 0 (got {self.P_max!r})")
+        object.__setattr__(self, "_model", _fast_model(self.params.model))
 
-    @property
-    def area(self) -> float:
-        """Panel area (m^2)."""
-        return float(self.thermal.area)
+    def initial(self, T: float):
+        """:func:`smahc_env.sma_plant.plant_initial_state`."""
+        from smahc_env.sma_plant import plant_initial_state
 
-    def initial(self, T: float) -> PlantState:
-        """Both nodes at ``T``, the fibres heated monotonically from ``T0`` (deg C)."""
-        from solver.sma import initial_state
+        return plant_initial_state(self.params, T)
 
-        return PlantState(T_f=float(T), T_h=float(T), sma=initial_state(self.model, float(T)))
+    @staticmethod
+    def temperature(s) -> float:
+        """The laminate's temperature ``T_lam`` (deg C): what the boundary and the heating
+        in C s see."""
+        return float(s.T_lam)
 
-    def temperature(self, s: PlantState) -> float:
-        """The laminate's temperature (deg C)."""
-        if self.laminate == "host":
-            return s.T_h
-        if self.laminate == "fibre":
-            return s.T_f
-        th = self.thermal
-        return (th.C_f * s.T_f + th.C_h * s.T_h) / (th.C_f + th.C_h)
-
-    def sigma(self, s: PlantState) -> float:
+    @staticmethod
+    def sigma(s) -> float:
         """Recovery stress (Pa)."""
         return float(s.sma.sigma)
 
-    def lambda_s(self, s: PlantState) -> float:
+    def lambda_s(self, s) -> float:
         """The boundary at the state."""
-        return float(self.boundary(self.temperature(s), self.sigma(s)))
+        return float(self.boundary(s.T_lam, float(s.sma.sigma)))
 
-    def step(self, s: PlantState, T_cmd: float, T_amb: float, dt: float
-             ) -> tuple[PlantState, float]:
-        """One control interval: the deadbeat power toward ``T_cmd`` (W/m^2, in ``[0,
-        P_max]``), the two nodes advanced exactly, the phase state stepped to the new fibre
-        temperature (memoised: the step is a pure function of the state and ``T``)."""
+    def step(self, s, T_cmd: float, T_amb: float, dt: float):
+        """One control interval: ``(state, power)`` as :func:`~smahc_env.sma_plant.plant_step`
+        (power in W, the whole panel; commands and ambient inside the tables)."""
+        from smahc_env.sma_plant import PlantState
         from solver.sma import step as sma_step
         from solver.sma_thermal import power_for_target, thermal_step
 
-        P = power_for_target(self.thermal, s.T_f, s.T_h, T_cmd, T_amb, dt, self.P_max)
-        Tf, Th = thermal_step(self.thermal, s.T_f, s.T_h, P, T_amb, dt)
-        m = self.model
-        Tf_sma = min(max(Tf, m.T0), m.T_max)
-        key = (s.sma, Tf_sma)
+        p = self.params
+        m = p.thermal
+        P = power_for_target(m, s.T_f, s.T_h, float(T_cmd), float(T_amb), float(dt), p.P_max)
+        T_f, T_h = thermal_step(m, s.T_f, s.T_h, P, float(T_amb), float(dt))
+        lo, hi = p.T_range
+        tol = 1e-9 * max(1.0, abs(hi))
+        if lo - tol <= T_f < lo:
+            T_f = lo
+        elif hi < T_f <= hi + tol:
+            T_f = hi
+        if not (lo <= T_f <= hi):
+            raise SmahcInputError("T_f", f"{T_f:g} C is outside the SMA tables [{lo:g}, "
+                                  f"{hi:g}] C")
+        key = (s.sma, T_f)
         nxt = self._memo.get(key)
         if nxt is None:
-            nxt = sma_step(m, s.sma, Tf_sma)
-            if len(self._memo) > 2_000_000:
+            nxt = sma_step(self._model, s.sma, T_f)
+            if len(self._memo) > 1_000_000:
                 self._memo.clear()
             self._memo[key] = nxt
-        return PlantState(T_f=Tf, T_h=Th, sma=nxt), P
+        return PlantState(T_f=float(T_f), T_h=float(T_h), sma=nxt), float(P * m.area)
+
+
+class _HashedTuple(tuple):
+    """A tuple that computes its hash once (the knots of the heating kinetics are hashed at
+    every evaluation by :func:`solver.sma._pchip`'s cache; equal values, equal results)."""
+
+    __slots__ = ()
+    _hashes: dict = {}
+
+    def __hash__(self):
+        h = _HashedTuple._hashes.get(id(self))
+        if h is None:
+            h = _HashedTuple._hashes[id(self)] = tuple.__hash__(self)
+        return h
+
+
+def _fast_model(model):
+    """The same :class:`solver.sma.RecoveryModel` (equal fields, so the same numbers) with
+    knots that hash once."""
+    import dataclasses
+
+    return dataclasses.replace(model, u_knots=_HashedTuple(model.u_knots),
+                               xi_knots=_HashedTuple(model.xi_knots))
+
+
+def table_boundary(table, T_ref: float, scale: float = 1.0) -> Callable[[float, float], float]:
+    """``(T_lam, sigma_r) -> scale * lambda_cr(T_lam - T_ref, sigma_r)`` from a
+    :class:`smahc_env.flutter_table.RecoveryFlutterTable` (bilinear, NaN outside), as a
+    scalar function (no numpy per call: the DP calls it once per control interval)."""
+    import bisect
+
+    dT = [float(x) for x in table.dT]
+    sg = [float(x) for x in table.sigma_r]
+    L = [[float(x) for x in row] for row in np.asarray(table.lambda_cr, dtype=float)]
+
+    def col(j: int, x: float) -> float:
+        i = min(bisect.bisect_right(dT, x) - 1, len(dT) - 2)
+        w = (x - dT[i]) / (dT[i + 1] - dT[i])
+        r = L[j]
+        return r[i] + w * (r[i + 1] - r[i])
+
+    def f(T: float, sigma: float) -> float:
+        x = T - T_ref
+        if not (dT[0] <= x <= dT[-1] and sg[0] <= sigma <= sg[-1]):
+            return math.nan
+        if len(sg) == 1:
+            return scale * col(0, x)
+        j = min(bisect.bisect_right(sg, sigma) - 1, len(sg) - 2)
+        w = (sigma - sg[j]) / (sg[j + 1] - sg[j])
+        return scale * ((1.0 - w) * col(j, x) + w * col(j + 1, x))
+
+    return f
 
 
 # --------------------------------------------------------------------------------------
@@ -269,7 +298,7 @@ def _block(plant, s, T_cmd, lam, ta, k0, k1, dt, objective):
         if not m >= 0.0:  # also NaN: no boundary there
             return None
         worst = min(worst, m)
-        E += plant.area * P * dt
+        E += P * dt
         H += dt * (plant.temperature(s) - ta[k + 1])
     return s, E, H, worst
 
@@ -278,14 +307,17 @@ def _stages(n: int, hold: int) -> list[tuple[int, int]]:
     return [(k, min(k + hold, n)) for k in range(0, n, hold)]
 
 
-def _commands(actions, ta_k: float, T_max: float) -> list[float]:
-    """The action set at an instant: the grid clipped to ``[T_amb, T_max]``, deduplicated."""
-    out = sorted({min(max(float(a), ta_k), max(T_max, ta_k)) for a in actions})
-    return out
+def _commands(actions, offsets, s, ta_k: float, T_max: float) -> list[float]:
+    """The action set at a state: the absolute commands and the fibre temperature plus each
+    offset, clipped to ``[T_amb, T_max]``, deduplicated, ascending."""
+    top = max(T_max, ta_k)
+    c = [float(a) for a in actions] + [s.T_f + float(o) for o in offsets]
+    return sorted({min(max(v, ta_k), top) for v in c})
 
 
 def solve_dp(plant, s0, lam, T_amb, dt: float, actions: Sequence[float], T_max: float, *,
-             hold: int = 1, cells: tuple[float, float, float] = (0.5, 0.25, 2e6),
+             offsets: Sequence[float] = (), hold: int = 1,
+             cells: tuple[float, float, float] = (0.5, 0.25, 2e6),
              objective: str = "energy", max_nodes: int = 200_000) -> DPResult:
     """The least-``objective`` safe command sequence (module docstring).
 
@@ -303,6 +335,10 @@ def solve_dp(plant, s0, lam, T_amb, dt: float, actions: Sequence[float], T_max: 
         Activation temperatures (deg C) to try; each is clipped to ``[T_amb,k, T_max]``.
     T_max : float
         Largest command (deg C).
+    offsets : sequence of float
+        Commands relative to the node's fibre temperature (deg C), tried too (the heater
+        is power-limited: a fibre moves a few degrees per stage, so a grid around it
+        resolves the reachable commands better than an absolute one).
     hold : int
         Control intervals per stage (the command held over them).
     cells : (float, float, float)
@@ -340,9 +376,8 @@ def solve_dp(plant, s0, lam, T_amb, dt: float, actions: Sequence[float], T_max: 
     expansions = 0
     for j, (k0, k1) in enumerate(_stages(n, hold)):
         best: dict = {}
-        cmds = _commands(actions, float(ta[k0]), T_max)
         for i, (cost, worst, s, _, _) in enumerate(layers[-1]):
-            for u in cmds:
+            for u in _commands(actions, offsets, s, float(ta[k0]), T_max):
                 r = _block(plant, s, u, lam, ta, k0, k1, dt, objective)
                 expansions += 1
                 if r is None:
@@ -400,29 +435,45 @@ def play_plan(plant, s0, T_cmd, lam, T_amb, dt: float) -> dict:
         states.append(s)
         margin[k] = plant.lambda_s(s) - lam[k + 1]
         H += dt * (plant.temperature(s) - ta[k + 1])
-    return {"states": states, "power": P, "energy_J": float(plant.area * dt * P.sum()),
+    return {"states": states, "power": P, "energy_J": float(dt * P.sum()),
             "heating_Cs": float(H), "margin": margin,
             "safe": bool(np.all(margin >= 0.0))}
 
 
 def enumerate_plans(plant, s0, lam, T_amb, dt: float, actions: Sequence[float],
-                    T_max: float, *, hold: int = 1, objective: str = "energy"
-                    ) -> tuple[float, tuple | None, int]:
-    """Brute force: every sequence of the action set over the stages, each played from
-    ``s0`` by :func:`play_plan` (independent of the DP's bookkeeping). Returns the least
-    objective (inf if none is safe), its stage commands and the number of sequences."""
+                    T_max: float, *, offsets: Sequence[float] = (), hold: int = 1,
+                    objective: str = "energy") -> tuple[float, tuple | None, int]:
+    """Brute force: every sequence of the action set over the stages, each sequence played
+    from ``s0`` by :func:`play_plan` (one command per interval, independent of the DP's
+    bookkeeping). With ``offsets`` the set depends on the state at the stage's start, so
+    the sequences are enumerated as a tree (each prefix played to find the next set).
+    Returns the least objective (inf if no sequence is safe), its stage commands and the
+    number of complete sequences."""
     lam, ta = _check_episode(lam, T_amb, hold)
     n = lam.size - 1
     stages = _stages(n, hold)
-    sets = [_commands(actions, float(ta[k0]), T_max) for k0, _ in stages]
     best, arg, count = math.inf, None, 0
-    for seq in itertools.product(*sets):
-        count += 1
-        u = np.concatenate([np.full(k1 - k0, c) for (k0, k1), c in zip(stages, seq, strict=True)])
-        r = play_plan(plant, s0, u, lam, ta, dt)
-        if not r["safe"]:
-            continue
-        v = r["energy_J"] if objective == "energy" else r["heating_Cs"]
-        if v < best:
-            best, arg = v, seq
+
+    def states_after(seq):
+        u = np.concatenate([np.full(k1 - k0, c) for (k0, k1), c in
+                            zip(stages[:len(seq)], seq, strict=True)])
+        lam_p, ta_p = lam[:u.size + 1], ta[:u.size + 1]
+        return play_plan(plant, s0, u, lam_p, ta_p, dt)
+
+    def visit(seq, s):
+        nonlocal best, arg, count
+        j = len(seq)
+        if j == len(stages):
+            count += 1
+            r = states_after(seq)
+            if r["safe"]:
+                v = r["energy_J"] if objective == "energy" else r["heating_Cs"]
+                if v < best:
+                    best, arg = v, tuple(seq)
+            return
+        for c in _commands(actions, offsets, s, float(ta[stages[j][0]]), T_max):
+            nxt = seq + [c]
+            visit(nxt, states_after(nxt)["states"][-1])
+
+    visit([], s0)
     return best, arg, count

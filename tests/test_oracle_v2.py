@@ -1,0 +1,121 @@
+"""The v2 oracle (:mod:`agents.oracle_v2`): the DP against brute force, its grid's
+convergence, its plans played by the plant itself.
+
+The plant is the v2 actuator of ``paper-smahc-plate`` (:mod:`smahc_env.sma_plant`: the
+lumped thermal model, the deadbeat heater bounded by 30 kW/m^2, Brinson's restrained
+recovery). The boundary is a synthetic ``lambda_s(T, sigma_r) = 540 - 8 (T - 21) + 3.2
+sigma_r / MPa`` (falls with the laminate's temperature, rises with the recovery stress, as
+the 2-D table does): the claims tested here are about the DP given a boundary, not about
+the boundary. The flight asks for ``lambda = 560`` after 0.1 s: with the laminate still at
+21 C that needs ``sigma_r >= 6.25 MPa``, and a fibre heated to ~25 C keeps its stress
+while it cools (the hysteresis), so the least energy is a short pulse, neither zero nor
+full heating.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.oracle_v2 import V2Plant, enumerate_plans, play_plan, solve_dp
+
+DT = 0.01
+T_MAX = 55.0
+
+
+def _boundary(T, sigma):
+    return 540.0 - 8.0 * (T - 21.0) + 3.2 * sigma / 1e6
+
+
+@pytest.fixture(scope="module")
+def plant():
+    from smahc_env.sma_plant import plant_params
+
+    return V2Plant(plant_params("paper-smahc-plate"), _boundary)
+
+
+def _episode(n, level=560.0, t_climb=0.1):
+    t = DT * np.arange(n + 1)
+    return np.where(t > t_climb + 1e-9, level, 450.0), np.full(n + 1, 21.0)
+
+
+@pytest.fixture(scope="module")
+def tiny(plant):
+    """Four stages of 5 intervals, commands {off, full, T_f, T_f + 2 C} (171 distinct
+    plans: at 21 C, ``T_f`` is off)."""
+    lam, ta = _episode(20)
+    s0 = plant.initial(21.0)
+    kw = dict(offsets=(0.0, 2.0), hold=5)
+    brute = {obj: enumerate_plans(plant, s0, lam, ta, DT, [21.0, T_MAX], T_MAX,
+                                  objective=obj, **kw) for obj in ("energy", "heating")}
+    return s0, lam, ta, kw, brute
+
+
+def test_adapter_is_the_plant(plant):
+    """``V2Plant.step`` (the phase step memoised, knots hashed once) equals
+    :func:`smahc_env.sma_plant.plant_step` bit for bit along heating to 55 C, cooling below
+    the martensite start line (``M_s + sigma_r / C_M`` = 24 C at 153 MPa) and reheating (an inner
+    loop; the host cools in its 5 s time constant): the DP plays exactly the plant."""
+    from smahc_env.sma_plant import plant_step
+
+    cmds = [T_MAX] * 30 + [21.0] * 180 + [35.0] * 20  # 1.5 s, 9 s, 1 s at 50 ms
+    ta = 21.0
+    a = b = plant.initial(21.0)
+    inner = False
+    for u in cmds:
+        a, pa = plant.step(a, u, ta, 0.05)
+        b, pb = plant_step(plant.params, b, u, ta, 0.05)
+        assert (a.T_f, a.T_h, a.sma, pa) == (b.T_f, b.T_h, b.sma, pb)
+        inner |= bool(b.sma.minima)
+    assert inner, "the path should open an inner loop"
+
+
+@pytest.mark.parametrize("objective", ["energy", "heating"])
+def test_dp_equals_brute_force(plant, tiny, objective):
+    """Without aggregation (cells 0) the DP's optimum equals the least objective of the
+    brute-force enumeration (every distinct command sequence, 171 of them, played from the start
+    by :func:`play_plan`, an independent path through the plant), to 1e-9 relative; with
+    coarse cells (2 C, 1 C, 20 MPa, states merged) it is never below it (every DP plan is a
+    real plan), and its plan is safe on replay."""
+    s0, lam, ta, kw, brute = tiny
+    best, arg, count = brute[objective]
+    assert count > 100 and math.isfinite(best) and best > 0.0  # 171 distinct plans
+    r = solve_dp(plant, s0, lam, ta, DT, [21.0, T_MAX], T_MAX, cells=(0.0, 0.0, 0.0),
+                 objective=objective, **kw)
+    val = r.energy_J if objective == "energy" else r.heating_Cs
+    assert r.feasible and val == pytest.approx(best, rel=1e-9)
+    coarse = solve_dp(plant, s0, lam, ta, DT, [21.0, T_MAX], T_MAX, cells=(2.0, 1.0, 20e6),
+                      objective=objective, **kw)
+    cval = coarse.energy_J if objective == "energy" else coarse.heating_Cs
+    assert cval >= best * (1 - 1e-12)
+    rep = play_plan(plant, s0, coarse.T_cmd, lam, ta, DT)
+    assert rep["safe"]
+
+
+def test_brute_force_optimum_is_a_pulse(tiny):
+    """The tiny case is not trivial: the least-energy plan heats (no plan without heating is
+    safe) and switches the heater off before the end (the stress held on cooling)."""
+    *_, brute = tiny
+    _, arg, _ = brute["energy"]
+    assert max(arg) > 21.0 and arg[-1] == 21.0  # (21, 23, 21, 21): one pulse
+
+
+def test_plan_safe_on_plant_step(plant):
+    """The DP's least-energy plan over 0.6 s (3 stages of 0.2 s, cells 1 C, 0.5 C, 5 MPa),
+    played by :func:`smahc_env.sma_plant.plant_step` itself: safe at every control
+    instant, and its energy (sum of power x dt) is the DP's to 1e-9."""
+    from smahc_env.sma_plant import plant_step
+
+    lam, ta = _episode(60, level=600.0)
+    s0 = plant.initial(21.0)
+    r = solve_dp(plant, s0, lam, ta, DT, [21.0, T_MAX], T_MAX, offsets=(-1.0, 0.0, 1.0, 3.0),
+                 hold=20, cells=(1.0, 0.5, 5e6))
+    assert r.feasible and r.energy_J > 0
+    s, E = s0, 0.0
+    for k, u in enumerate(r.T_cmd):
+        s, P = plant_step(plant.params, s, float(u), float(ta[k]), DT)
+        E += P * DT
+        assert _boundary(s.T_lam, s.sigma_r) >= lam[k + 1]
+    assert E == pytest.approx(r.energy_J, rel=1e-9)
