@@ -119,3 +119,29 @@ def test_plan_safe_on_plant_step(plant):
         E += P * DT
         assert _boundary(s.T_lam, s.sigma_r) >= lam[k + 1]
     assert E == pytest.approx(r.energy_J, rel=1e-9)
+
+
+def test_grid_convergence(plant):
+    """Halving the cells converges to the exhaustive optimum. A 0.3 s flight (450, 560 after
+    0.1 s, 600 after 0.2 s), stages of 50 ms, commands {off, full, T_f - 1, T_f, T_f + 1}:
+    the reference is the DP without aggregation (cells 0: every distinct plan, the brute
+    force of :func:`test_dp_equals_brute_force`; 6452 plans, 348.6 J when enumerated
+    directly). With cells ``(c, c/2, 5 c MPa)`` for ``c = 8, 4, 2, 1`` C the excess energy
+    never rises as ``c`` halves, is never negative (upper bounds), is positive on the
+    coarsest grid (the merge loses the better state: the test can fail) and zero at
+    ``c = 1`` (measured: 80.0, 80.0, 75.2, 0 J)."""
+    n = 30
+    t = DT * np.arange(n + 1)
+    lam = np.where(t > 0.2 + 1e-9, 600.0, np.where(t > 0.1 + 1e-9, 560.0, 450.0))
+    ta = np.full(n + 1, 21.0)
+    s0 = plant.initial(21.0)
+    kw = dict(offsets=(-1.0, 0.0, 1.0), hold=5)
+    ref = solve_dp(plant, s0, lam, ta, DT, [21.0, T_MAX], T_MAX, cells=(0.0, 0.0, 0.0), **kw)
+    excess = []
+    for c in (8.0, 4.0, 2.0, 1.0):
+        r = solve_dp(plant, s0, lam, ta, DT, [21.0, T_MAX], T_MAX, cells=(c, c / 2, c * 5e6),
+                     **kw)
+        excess.append(r.energy_J - ref.energy_J)
+    assert all(e >= -1e-9 for e in excess)
+    assert all(b <= a + 1e-9 for a, b in zip(excess, excess[1:], strict=False))
+    assert excess[0] > 1.0 and abs(excess[-1]) < 1e-9
