@@ -76,8 +76,12 @@ import numpy as np
 from solver.errors import SmahcInputError
 
 __all__ = [
+    "DEFAULT_DP",
     "DPResult",
+    "OracleV2Controller",
     "V2Plant",
+    "episode_from_env",
+    "oracle_v2_controller",
     "enumerate_plans",
     "play_plan",
     "solve_dp",
@@ -107,10 +111,18 @@ class V2Plant:
     boundary : callable
         ``boundary(T_lam, sigma_r) -> lambda`` (deg C, Pa; floats): the safety rule's
         boundary at the laminate's state (NaN: none, unsafe).
+    T_max : float or None
+        None: the plant alone (the command as given, the ambient at the interval's start
+        held over it). A float: the environment's rule (:class:`smahc_env.env_v2`): the
+        command becomes the action ``a`` of :func:`agents.base.action_for_temperature` with
+        the interval's starting ambient and ``T_max``, the environment turns ``a`` back into
+        its command, switches the heater off at ``a = -1``, and steps the plant with the
+        interval's mean ambient; the same operations, so a plan replays bit for bit.
     """
 
     params: object
     boundary: Callable[[float, float], float]
+    T_max: float | None = None
     _memo: dict = field(default_factory=dict, repr=False)
     _model: object = field(default=None, repr=False)
 
@@ -138,9 +150,22 @@ class V2Plant:
         """The boundary at the state."""
         return float(self.boundary(s.T_lam, float(s.sma.sigma)))
 
-    def step(self, s, T_cmd: float, T_amb: float, dt: float):
-        """One control interval: ``(state, power)`` as :func:`~smahc_env.sma_plant.plant_step`
-        (power in W, the whole panel; commands and ambient inside the tables)."""
+    def step(self, s, T_cmd: float, ta0: float, ta1: float, dt: float):
+        """One control interval from ambient ``ta0`` to ``ta1`` (deg C): ``(state, power)``
+        (power in W, the whole panel), by the rule of :attr:`T_max`."""
+        if self.T_max is None:
+            return self.plant_step(s, T_cmd, ta0, dt)
+        from .base import action_for_temperature
+
+        T_max = self.T_max
+        x = min(max(action_for_temperature(float(T_cmd), ta0, T_max), -1.0), 1.0)
+        Tc = ta0 + 0.5 * (x + 1.0) * (T_max - ta0) if T_max > ta0 else ta0
+        ta_h = 0.5 * (ta0 + ta1)
+        return self.plant_step(s, min(Tc, ta_h) if x <= -1.0 else Tc, ta_h, dt)
+
+    def plant_step(self, s, T_cmd: float, T_amb: float, dt: float):
+        """:func:`~smahc_env.sma_plant.plant_step` (commands and ambient inside the
+        tables), the phase step memoised."""
         from smahc_env.sma_plant import PlantState
         from solver.sma import step as sma_step
         from solver.sma_thermal import power_for_target, thermal_step
@@ -292,7 +317,7 @@ def _block(plant, s, T_cmd, lam, ta, k0, k1, dt, objective):
     E = H = 0.0
     worst = math.inf
     for k in range(k0, k1):
-        s, P = plant.step(s, T_cmd, float(ta[k]), dt)
+        s, P = plant.step(s, T_cmd, float(ta[k]), float(ta[k + 1]), dt)
         ls = plant.lambda_s(s)
         m = ls - lam[k + 1]
         if not m >= 0.0:  # also NaN: no boundary there
@@ -431,7 +456,7 @@ def play_plan(plant, s0, T_cmd, lam, T_amb, dt: float) -> dict:
     states, P, margin = [s0], np.empty(u.size), np.empty(u.size)
     H = 0.0
     for k in range(u.size):
-        s, P[k] = plant.step(s, float(u[k]), float(ta[k]), dt)
+        s, P[k] = plant.step(s, float(u[k]), float(ta[k]), float(ta[k + 1]), dt)
         states.append(s)
         margin[k] = plant.lambda_s(s) - lam[k + 1]
         H += dt * (plant.temperature(s) - ta[k + 1])
@@ -477,3 +502,75 @@ def enumerate_plans(plant, s0, lam, T_amb, dt: float, actions: Sequence[float],
 
     visit([], s0)
     return best, arg, count
+
+
+# --------------------------------------------------------------------------------------
+# On the environment
+# --------------------------------------------------------------------------------------
+#: The DP's settings for the benchmark (docs/benchmark.md, "The v2 oracle", has their
+#: convergence): stages of 0.2 s, commands {off, T_max, T_f - 2, T_f, T_f + 2}, cells
+#: 2 C x 1 C x 10 MPa.
+DEFAULT_DP = {"hold": 20, "offsets": (-2.0, 0.0, 2.0), "cells": (2.0, 1.0, 10e6)}
+
+
+def episode_from_env(env):
+    """``(plant, s0, lam, T_amb, dt, T_max)`` of the episode a v2 environment was just reset
+    to: the plant with the environment's rule and boundary (:meth:`PanelFlutterV2Env.lambda_s`),
+    its initial plant state, ``lambda`` and the true ambient at the control instants."""
+    base = env.unwrapped
+    if not hasattr(base, "plant_state") or not hasattr(base, "lambda_s"):
+        raise SmahcInputError("env", "the v2 oracle needs smahc/PanelFlutter-v2")
+    p = base.params
+    core = base.core
+    ta = getattr(base, "T_amb_trace", None)
+    ta = np.array(base._Tamb if ta is None else ta, dtype=float)
+    plant = V2Plant(base.plant, base.lambda_s, T_max=float(p.T_max))
+    return (plant, base.plant_state, np.array(core.SC[0, 0], dtype=float), ta,
+            float(p.control_dt), float(p.T_max))
+
+
+class OracleV2Controller:
+    """Plays the v2 oracle's plan open-loop (it reads the episode from the environment at
+    each reset and solves :func:`solve_dp`).
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        A ``smahc/PanelFlutter-v2`` environment (the one it is run on).
+    objective : {"energy", "heating"}
+    name : str
+    **dp
+        :func:`solve_dp` options (default :data:`DEFAULT_DP`).
+    """
+
+    def __init__(self, env, *, objective: str = "energy", name: str = "oracle", **dp):
+        self.env = env
+        self.objective = objective
+        self.dp = {**DEFAULT_DP, **dp}
+        self.name = name
+        self.env_overrides = {}
+        self.result: DPResult | None = None
+        self._k = 0
+
+    def reset(self, seed=None, info=None) -> None:
+        plant, s0, lam, ta, dt, T_max = episode_from_env(self.env)
+        self._ta, self._T_max = ta, T_max
+        self.result = solve_dp(plant, s0, lam, ta, dt, [float(ta.min()), T_max], T_max,
+                               objective=self.objective, **self.dp)
+        self._k = 0
+
+    def act(self, obs, info) -> np.ndarray:
+        from .base import action_for_temperature
+
+        r = self.result
+        if not r.feasible:  # no safe plan: full heating, the least unsafe guess
+            return np.array([1.0], dtype=np.float64)
+        k = min(self._k, r.T_cmd.size - 1)
+        self._k += 1
+        return np.array([action_for_temperature(float(r.T_cmd[k]), float(self._ta[k]),
+                                                self._T_max)], dtype=np.float64)
+
+
+def oracle_v2_controller(env, **kwargs) -> OracleV2Controller:
+    """``oracle`` on v2 bound to ``env`` (:class:`OracleV2Controller`)."""
+    return OracleV2Controller(env, **kwargs)

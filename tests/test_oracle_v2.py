@@ -65,7 +65,7 @@ def test_adapter_is_the_plant(plant):
     a = b = plant.initial(21.0)
     inner = False
     for u in cmds:
-        a, pa = plant.step(a, u, ta, 0.05)
+        a, pa = plant.step(a, u, ta, ta, 0.05)
         b, pb = plant_step(plant.params, b, u, ta, 0.05)
         assert (a.T_f, a.T_h, a.sma, pa) == (b.T_f, b.T_h, b.sma, pb)
         inner |= bool(b.sma.minima)
