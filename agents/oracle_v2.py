@@ -99,11 +99,10 @@ class V2Plant:
     """The v2 actuator (:func:`smahc_env.sma_plant.plant_step`) with a boundary, as the DP
     plays it.
 
-    :meth:`step` is :func:`~smahc_env.sma_plant.plant_step` composed of the same calls
-    (deadbeat power, exact two-node step, the phase step at the new fibre temperature) with
-    the phase step memoised on ``(SmaState, T_f)`` (it is a pure function of them, and the
-    DP reaches one phase state from many thermal states); ``tests/test_oracle_v2.py`` checks
-    that the two agree bit for bit.
+    :meth:`plant_step` is :func:`~smahc_env.sma_plant.plant_step` itself, called with the
+    recovery model's knots in tuples that hash once (:func:`solver.sma._pchip`'s cache
+    hashes them at every evaluation of the heating kinetics: a third of a step's time);
+    ``tests/test_oracle_v2.py`` checks that the two agree bit for bit.
 
     Attributes
     ----------
@@ -123,11 +122,13 @@ class V2Plant:
     params: object
     boundary: Callable[[float, float], float]
     T_max: float | None = None
-    _memo: dict = field(default_factory=dict, repr=False)
-    _model: object = field(default=None, repr=False)
+    _params: object = field(default=None, repr=False)
 
     def __post_init__(self):
-        object.__setattr__(self, "_model", _fast_model(self.params.model))
+        import dataclasses
+
+        object.__setattr__(self, "_params", dataclasses.replace(
+            self.params, model=_fast_model(self.params.model)))
 
     def initial(self, T: float):
         """:func:`smahc_env.sma_plant.plant_initial_state`."""
@@ -164,33 +165,11 @@ class V2Plant:
         return self.plant_step(s, min(Tc, ta_h) if x <= -1.0 else Tc, ta_h, dt)
 
     def plant_step(self, s, T_cmd: float, T_amb: float, dt: float):
-        """:func:`~smahc_env.sma_plant.plant_step` (commands and ambient inside the
-        tables), the phase step memoised."""
-        from smahc_env.sma_plant import PlantState
-        from solver.sma import step as sma_step
-        from solver.sma_thermal import power_for_target, thermal_step
+        """:func:`~smahc_env.sma_plant.plant_step` itself, on the same parameters with the
+        recovery model's knots hashed once (equal values: the same numbers, faster)."""
+        from smahc_env.sma_plant import plant_step
 
-        p = self.params
-        m = p.thermal
-        P = power_for_target(m, s.T_f, s.T_h, float(T_cmd), float(T_amb), float(dt), p.P_max)
-        T_f, T_h = thermal_step(m, s.T_f, s.T_h, P, float(T_amb), float(dt))
-        lo, hi = p.T_range
-        tol = 1e-9 * max(1.0, abs(hi))
-        if lo - tol <= T_f < lo:
-            T_f = lo
-        elif hi < T_f <= hi + tol:
-            T_f = hi
-        if not (lo <= T_f <= hi):
-            raise SmahcInputError("T_f", f"{T_f:g} C is outside the SMA tables [{lo:g}, "
-                                  f"{hi:g}] C")
-        key = (s.sma, T_f)
-        nxt = self._memo.get(key)
-        if nxt is None:
-            nxt = sma_step(self._model, s.sma, T_f)
-            if len(self._memo) > 1_000_000:
-                self._memo.clear()
-            self._memo[key] = nxt
-        return PlantState(T_f=float(T_f), T_h=float(T_h), sma=nxt), float(P * m.area)
+        return plant_step(self._params, s, float(T_cmd), float(T_amb), float(dt))
 
 
 class _HashedTuple(tuple):

@@ -145,3 +145,49 @@ def test_grid_convergence(plant):
     assert all(e >= -1e-9 for e in excess)
     assert all(b <= a + 1e-9 for a, b in zip(excess, excess[1:], strict=False))
     assert excess[0] > 1.0 and abs(excess[-1]) < 1e-9
+
+
+@pytest.fixture(scope="module")
+def env2(tmp_path_factory, heating_scenario):
+    """The tiny v2 panel of tests/test_env_v2.py (4 x 4, table at dT = 0, 10, 20 C, columns
+    every 50 MPa, ``T_max`` 41 C, the suite's shared cache) on the heating scenario of
+    tests/conftest.py, episodes of 1 s."""
+    from smahc_env.env_v2 import PanelFlutterV2Env
+
+    d = tmp_path_factory.getbasetemp() / "smahc_env_cache"
+    d.mkdir(exist_ok=True)
+    e = PanelFlutterV2Env(config_overrides={"mesh.nx": 4, "mesh.ny": 4},
+                          table={"dT": (0.0, 10.0, 20.0)}, T_max=41.0, episode_time=1.0,
+                          cache=str(d), sigma_r_grid=(0.0, 50e6, 100e6, 150e6, 200e6),
+                          scenario=heating_scenario)
+    yield e
+    e.close()
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_oracle_safe_in_the_environment(env2, seed):
+    """:class:`OracleV2Controller` played through ``smahc/PanelFlutter-v2`` itself (its
+    step: the action's round trip, the heater off at ``a = -1``, the mean ambient, the
+    boundary ``lambda_s(T_h, sigma_r)`` of its ``info["cost"]``): no step beyond the safety
+    rule, and the episode's electrical energy (sum of ``info["electrical_energy"]``) and
+    heating (``sum (T - T_amb) dt``) are the DP's to 1e-9 (the DP played the plant as the
+    environment does)."""
+    from agents.oracle_v2 import OracleV2Controller
+
+    obs, info = env2.reset(seed=seed)
+    ctrl = OracleV2Controller(env2, hold=10, cells=(2.0, 1.0, 10e6))
+    ctrl.reset(seed, info)
+    r = ctrl.result
+    assert r.feasible and r.energy_J > 0.0  # the climb needs heat: not a trivial plan
+    E = H = cost = 0.0
+    dt = env2.params.control_dt
+    while True:
+        obs, _, te, tr, info = env2.step(ctrl.act(obs, info))
+        E += info["electrical_energy"]
+        H += dt * (info["T"] - info["T_amb"])
+        cost += info["cost"]
+        if te or tr:
+            break
+    assert tr and not te and cost == 0.0
+    assert E == pytest.approx(r.energy_J, rel=1e-9, abs=1e-9)
+    assert H == pytest.approx(r.heating_Cs, rel=1e-9, abs=1e-12)
