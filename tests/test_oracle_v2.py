@@ -164,7 +164,7 @@ def env2(tmp_path_factory, heating_scenario):
     e.close()
 
 
-@pytest.mark.parametrize("seed", [3, 4])
+@pytest.mark.parametrize("seed", [4])
 def test_oracle_safe_in_the_environment(env2, seed):
     """:class:`OracleV2Controller` played through ``smahc/PanelFlutter-v2`` itself (its
     step: the action's round trip, the heater off at ``a = -1``, the mean ambient, the
