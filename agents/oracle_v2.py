@@ -52,10 +52,13 @@ itself still carries its exact state, so nothing is approximated in what is *pla
   enumeration of every command sequence, ``tests/test_oracle_v2.py``), and approaching it
   as the cells shrink (docs/benchmark.md, "The v2 oracle": the grid's convergence).
 
-The action set is a grid of activation temperatures between the ambient and ``T_max``
-(spacing ``dT_action``); with the plant's deadbeat heater a command reaches its temperature
-at the end of the interval when the power allows (the fibres' time constant is 0.11 s on the
-paper's plate), so the set spans the reachable fibre temperatures.
+The action set is a few absolute commands (off: the ambient, and ``T_max``) and a few
+offsets from the node's fibre temperature (``T_f - 2, T_f, T_f + 2`` C by default): the
+heater is power-limited (30 kW/m^2 moves the fibres by a few degrees per 0.2 s stage), so
+commands around ``T_f`` resolve the reachable ones. The environment's rule is part of the
+step (:class:`V2Plant` with ``T_max``: the action's round trip, the heater off at
+``a = -1``, the interval's mean ambient), so a plan replays in ``smahc/PanelFlutter-v2``
+bit for bit.
 
 Objectives: the electrical energy ``a b sum P dt`` (J) or, separately, the heating
 ``dt sum_k (T_k - T_amb,k)`` (C s, v1's measure, with the plant's temperature of the
