@@ -33,7 +33,8 @@ from .layout import (
     info_dict,
 )
 
-__all__ = ["PanelFlutterV2Env", "RecoveryRomArrays", "recovery_rom_arrays", "table_at",
+__all__ = ["PanelFlutterV2Env", "RecoveryRomArrays", "column_physics", "recovery_rom_arrays",
+           "table_at",
            "V2_OBSERVATION_LABELS", "DEFAULT_SIGMA_STEP"]
 
 #: Spacing (Pa) of the recovery-stress columns of the v2 flutter table (docs/benchmark.md,
@@ -124,9 +125,37 @@ class RecoveryRomArrays:
         return self.K1_0 + sigma_r * self.D1
 
 
-def recovery_rom_arrays(physics, dT_lo: float, dT_hi: float) -> RecoveryRomArrays:
+#: Version of :func:`recovery_rom_arrays`' numbers and cache file (bump on a change).
+ARRAYS_FORMAT_VERSION = 1
+
+
+def _arrays_path(cache, key: str):
+    if cache is False:
+        return None
+    from .flutter_table import table_cache_dir
+
+    return table_cache_dir(None if cache is True else cache) / f"v2-sigma-rom-{key}.npz"
+
+
+def _load_arrays(path, key: str, n: int, N: int):
+    """The cached ``(D1, Dr)`` if the file is this key's and well formed, else None."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["key"]) != key:
+                return None
+            D1, Dr = np.array(z["D1"], dtype=float), np.array(z["Dr"], dtype=float)
+    except (OSError, KeyError, ValueError):
+        return None
+    if D1.shape != (n, N, N) or Dr.shape != (n, N) or not (np.all(np.isfinite(D1))
+                                                          and np.all(np.isfinite(Dr))):
+        return None
+    return D1, Dr
+
+
+def recovery_rom_arrays(physics, dT_lo: float, dT_hi: float, cache=False) -> RecoveryRomArrays:
     """:class:`RecoveryRomArrays` of an environment's physics on ``[dT_lo, dT_hi]``
-    (widened to the enclosing grid nodes; memoised in the process).
+    (widened to the enclosing grid nodes; memoised in the process, and on disk with
+    `cache`).
 
     Parameters
     ----------
@@ -134,6 +163,12 @@ def recovery_rom_arrays(physics, dT_lo: float, dT_hi: float) -> RecoveryRomArray
         v1's physics of the panel (its ROM's basis and grid are kept).
     dT_lo, dT_hi : float
         Temperature rises the plant can reach (deg C).
+    cache : bool or str
+        As the env's ``cache``: the derivatives ``D1``, ``Dr`` in
+        ``v2-sigma-rom-<key>.npz`` beside the flutter tables, keyed by the configuration,
+        the ROM's key, its basis, the nodes, :func:`solver.rom.cache.fe_code_fingerprint`
+        and :data:`ARRAYS_FORMAT_VERSION`; a file of another key or malformed is
+        recomputed and rewritten (atomically).
     """
     from solver.config import config_hash, with_overrides
     from solver.materials import recovery_stress
@@ -144,11 +179,16 @@ def recovery_rom_arrays(physics, dT_lo: float, dT_hi: float) -> RecoveryRomArray
     i0 = max(int(np.searchsorted(g, dT_lo, side="right")) - 1, 0)
     i1 = min(int(np.searchsorted(g, dT_hi, side="left")), g.size - 1)
     rom = physics.rom
-    key = (config_hash(physics.config), rom.key, hashlib.sha256(rom.basis.tobytes()).hexdigest(),
-           i0, i1)
+    from solver.rom.cache import fe_code_fingerprint
+
+    key = hashlib.sha256("|".join((
+        config_hash(physics.config), rom.key, hashlib.sha256(rom.basis.tobytes()).hexdigest(),
+        g[i0:i1 + 1].tobytes().hex(), fe_code_fingerprint(), str(ARRAYS_FORMAT_VERSION),
+        repr(_SIGMA_PROBE))).encode()).hexdigest()
     hit = _memo.get(key)
     if hit is not None:
         return hit
+    path = _arrays_path(cache, key)
     cfg = physics.config
     sma = cfg.sma
     nodes = g[i0:i1 + 1]
@@ -156,22 +196,64 @@ def recovery_rom_arrays(physics, dT_lo: float, dT_hi: float) -> RecoveryRomArray
     # the laminate's stress along v1's path: the table's at T >= A_s, none below
     s_nom = np.array([float(recovery_stress(cfg.T_ref + d, sma.prestrain, sma.recovery))
                       if cfg.T_ref + d >= sma.A_s else 0.0 for d in nodes])
-    s1 = float(np.max(s_nom)) + _SIGMA_PROBE  # a probe well away from every node's stress
-    m1 = build_model(with_overrides(cfg, {"sma.sigma_r": s1}))
-    op = reduction_operators(m1, rom.basis)
     K1n, r0n = physics.K1g[sl], physics.r0g[sl]
-    D1 = np.empty_like(K1n)
-    Dr = np.empty_like(r0n)
-    for t, dT in enumerate(nodes):
-        co = coefficients_at(op, m1, float(dT))
-        K1s = 0.5 * (co.K1 + co.K1.T)  # the CubicSystem symmetrises K1 too
-        D1[t] = (K1s - K1n[t]) / (s1 - s_nom[t])
-        Dr[t] = (co.r0 - r0n[t]) / (s1 - s_nom[t])
+    got = None if path is None or not path.is_file() else _load_arrays(
+        path, key, nodes.size, K1n.shape[1])
+    if got is not None:
+        D1, Dr = got
+    else:
+        s1 = float(np.max(s_nom)) + _SIGMA_PROBE  # a probe well away from every node's
+        m1 = build_model(with_overrides(cfg, {"sma.sigma_r": s1}))
+        op = reduction_operators(m1, rom.basis)
+        D1 = np.empty_like(K1n)
+        Dr = np.empty_like(r0n)
+        for t, dT in enumerate(nodes):
+            co = coefficients_at(op, m1, float(dT))
+            K1s = 0.5 * (co.K1 + co.K1.T)  # the CubicSystem symmetrises K1 too
+            D1[t] = (K1s - K1n[t]) / (s1 - s_nom[t])
+            Dr[t] = (co.r0 - r0n[t]) / (s1 - s_nom[t])
+        if path is not None:
+            _save_arrays(path, key, D1, Dr)
     out = RecoveryRomArrays(nodes, K1n - s_nom[:, None, None] * D1, D1,
                             r0n - s_nom[:, None] * Dr, Dr, physics.Kstg[sl], physics.Kbg[sl],
                             rom.K2[sl], rom.K3[sl])
     _memo[key] = out
     return out
+
+
+def _save_arrays(path, key: str, D1, Dr) -> None:
+    import io
+    import warnings
+
+    from solver.io import write_atomic
+
+    buf = io.BytesIO()
+    np.savez(buf, key=np.array(key), D1=D1, Dr=Dr)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(path, buf.getvalue())
+    except OSError as exc:  # a read-only cache: keep going, say so
+        warnings.warn(f"could not write the v2 ROM arrays cache {path} ({exc})", stacklevel=3)
+
+
+def column_physics(physics, arrays: RecoveryRomArrays, sigma_r: float, table):
+    """v1's :class:`~smahc_env.physics.PanelPhysics` with the ROM's linear terms at a fixed
+    recovery stress `sigma_r` (Pa) on the kept nodes and `table` (that column's
+    :class:`FlutterTable`) as its table: what :func:`smahc_env.safety.excited_boundary`
+    needs for the rule along one column of the 2-D table."""
+    import dataclasses
+
+    rom = physics.rom
+    idx = [int(np.flatnonzero(rom.dT_grid == d)[0]) for d in arrays.T_grid]
+    K1, r0 = np.array(rom.K1), np.array(rom.r0)
+    K1g, r0g = np.array(physics.K1g), np.array(physics.r0g)
+    K1[idx] = K1g[idx] = arrays.K1(sigma_r)
+    r0[idx] = r0g[idx] = arrays.r0_0 + sigma_r * arrays.Dr
+    for x in (K1g, r0g):
+        x.setflags(write=False)
+    rom_s = dataclasses.replace(rom, K1=K1, r0=r0)
+    return dataclasses.replace(physics, rom=rom_s, table=table, K1g=K1g, r0g=r0g,
+                               _anchors={})
 
 
 #: The observation's components (``n_s`` sensors; the last three only with ``privileged``).
@@ -273,15 +355,17 @@ class PanelFlutterV2Env(gym.Env):
     margin, ``reward_heating`` and ``heating`` the power terms, ``T_measured`` and
     ``T_amb_measured``), and ``T_fibre``, ``T_fibre_measured`` (deg C), ``sigma_r`` (Pa),
     ``xi``, ``power`` (W, the whole panel, over the step), ``electrical_energy`` (J, this
-    step's: ``power * control_dt``; the episode's is their sum), ``lambda_s`` and ``cost``: 1.0 when
-    ``lambda > lambda_s(T, sigma_r)``, else 0.0. The safety rule on the 2-D table:
-    ``lambda_s(T, sigma_r) = lambda_cr(T, sigma_r) lambda_s1(T) / lambda_cr1(T)``, the 2-D
-    boundary lowered by v1's damped margin at the same ``T`` (:mod:`smahc_env.safety`,
-    the heating-curve panel's excited boundary; exact on the heating curve, an
-    approximation off it, NaN, hence cost 1, where either table has none).
+    step's: ``power * control_dt``; the episode's is their sum), ``lambda_s`` and
+    ``cost``: 1.0 when ``lambda > lambda_s(T, sigma_r)``, else 0.0. The safety rule on the
+    2-D table: v1's excited boundary (:mod:`smahc_env.safety`) computed along every
+    ``sigma_r`` column (the ROM's linear terms at that stress, :func:`column_physics`;
+    :attr:`safety_tables`, cached on disk), linear in ``sigma_r`` between columns; NaN,
+    hence cost 1, outside the grids. Without the excitation (no rule) ``lambda_s`` is
+    ``lambda_cr``.
 
     Not in v2 (yet): a native vector environment (the kernel holds one set of ROM arrays
-    per batch, and v2's ``sigma_r`` is per panel), domain randomisation.
+    per batch, and v2's ``sigma_r`` is per panel; Gymnasium's
+    ``vectorization_mode="sync"`` works), domain randomisation.
 
     ## Version History
 
@@ -318,8 +402,8 @@ class PanelFlutterV2Env(gym.Env):
         if cfg.sma is None:
             raise SmahcInputError("config", "v2 needs a panel with SMA fibres ([sma])")
         Pm = DEFAULT_P_MAX if P_max is None else P_max
-        if isinstance(Pm, bool) or not isinstance(Pm, int | float) or not math.isfinite(Pm) \
-                or Pm <= 0:
+        if isinstance(Pm, bool) or not isinstance(Pm, int | float | np.integer | np.floating) \
+                or not math.isfinite(Pm) or Pm <= 0:
             raise SmahcInputError("P_max", f"must be a positive finite power in W/m^2 (got "
                                            f"{P_max!r})")
         self.plant = plant_params(cfg, P_max=float(Pm))
@@ -331,7 +415,8 @@ class PanelFlutterV2Env(gym.Env):
                 raise SmahcInputError(name, f"{T:g} C is outside the SMA tables "
                                             f"[{lo:g}, {hi:g}] C")
         self.T_ref = float(ph.T_ref)
-        T_top = max(p.T_max, s_hi)
+        T_top = max(p.T_max, s_hi, lo if p.T_init is None else p.T_init)
+        self._T_top = T_top
         # the 2-D flutter table on v1's dT grid
         if sigma_r_grid is None:
             s_top = float(recovery_stress(T_top, cfg.sma.prestrain, cfg.sma.recovery))
@@ -345,7 +430,8 @@ class PanelFlutterV2Env(gym.Env):
         self._tab = (tuple(rt.dT.tolist()), tuple(rt.sigma_r.tolist()),
                      tuple(tuple(r) for r in rt.lambda_cr.tolist()))
         # the ROM's sigma_r-affine arrays, private copies the kernel reads
-        self.rom_arrays = ra = recovery_rom_arrays(ph, lo - self.T_ref, T_top - self.T_ref)
+        self.rom_arrays = ra = recovery_rom_arrays(ph, lo - self.T_ref, T_top - self.T_ref,
+                                                   cache=p.cache)
         self._K1 = np.array(ra.K1_0)
         self._r0 = np.array(ra.r0_0)
         args = list(core._serial_args)
@@ -367,8 +453,18 @@ class PanelFlutterV2Env(gym.Env):
         core.prm[PRM_TMAX] = self._T_hi
         core.prm[PRM_WH] = 0.0  # the heating term is the power's, added here
         self._wh = float(p.reward.heating)
-        self._safety1 = core.safety_table(None)
-        self._t1 = (tuple(ph.table.dT.tolist()), tuple(ph.table.lambda_cr.tolist()))
+        # the safety rule on every column of the 2-D table (cached on disk like v1's)
+        self.safety_tables = None
+        exc = p.excitation
+        if exc is not None and exc.correlation == 0.0:  # v1's condition for its rule
+            from .safety import SafetyRule, cached_excited_boundary
+
+            S, L = core._nominal_SL
+            self.safety_tables = tuple(
+                cached_excited_boundary(column_physics(ph, ra, float(sj), tj), S, L,
+                                        p.control_dt, p.episode_time, SafetyRule(),
+                                        cache=p.cache)
+                for sj, tj in zip(rt.sigma_r, rt.tables, strict=True))
         self.privileged = privileged
         ns = core.spec.n_sensors
         self._ns = ns
@@ -399,8 +495,10 @@ class PanelFlutterV2Env(gym.Env):
 
     @property
     def safety_table(self):
-        """v1's excited boundary of the heating-curve panel (:class:`SafetyTable`)."""
-        return self._safety1
+        """v1's excited boundary of the heating-curve panel (:class:`SafetyTable`; computed
+        on first use, cached on disk; None without the rule). v2's cost uses
+        :attr:`safety_tables`."""
+        return self.core.safety_table(None)
 
     nominal_safety_table = safety_table
 
@@ -419,13 +517,22 @@ class PanelFlutterV2Env(gym.Env):
         return self._state
 
     def lambda_s(self, T: float, sigma_r: float) -> float:
-        """The safety rule's boundary ``lambda_s(T, sigma_r)`` (class docstring)."""
-        lcr2 = table_at(*self._tab, float(T) - self.T_ref, float(sigma_r))
-        return float(lcr2 * self._ratio1(float(T)))
-
-    def _ratio1(self, T: float) -> float:
-        """``lambda_s1(T) / lambda_cr1(T)``: v1's rule over v1's table (NaN where none)."""
-        return self._safety1.at(T) / _lin(self._t1[0], self._t1[1], T - self.T_ref)
+        """The safety rule's boundary ``lambda_s(T, sigma_r)`` (class docstring): the
+        columns' excited boundaries at `T` (deg C), linear in `sigma_r` (Pa); NaN outside."""
+        T, s = float(T), float(sigma_r)
+        if self.safety_tables is None:
+            return table_at(*self._tab, T - self.T_ref, s)
+        sg = self._tab[1]
+        m = len(sg)
+        if not (sg[0] <= s <= sg[-1]):
+            return math.nan
+        st = self.safety_tables
+        if m == 1:
+            return float(st[0].at(T))
+        j = min(bisect.bisect_right(sg, s) - 1, m - 2)
+        w = (s - sg[j]) / (sg[j + 1] - sg[j])
+        lj = st[j].at(T)
+        return float(lj if w == 0.0 else (1.0 - w) * lj + w * st[j + 1].at(T))
 
     # ---- Gymnasium API -------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -436,7 +543,19 @@ class PanelFlutterV2Env(gym.Env):
                                   f"{seed!r})")
         super().reset(seed=seed)
         core = self.core
+        lo = self.plant.T_range[0]
+        T_init = (options or {}).get("T_init")
+        if T_init is not None and not (
+                isinstance(T_init, int | float | np.integer | np.floating)
+                and not isinstance(T_init, bool) and lo <= T_init <= self._T_top):
+            raise SmahcInputError("T_init", f"{T_init!r} is outside v2's temperatures "
+                                            f"[{lo:g}, {self._T_top:g}] C")
+        self._state = None  # until this reset succeeds, step() refuses
         core.reset_panel(0, self.np_random, options)
+        Ta = core.SC[0, 1]
+        if not (lo <= float(Ta.min()) and float(Ta.max()) <= self._T_top):
+            raise SmahcInputError("scenario T_amb", f"{float(Ta.min()):g}-{float(Ta.max()):g} C"
+                                  f" leaves v2's temperatures [{lo:g}, {self._T_top:g}] C")
         n_ep = core.n_episode
         self._fnoise = (self.np_random.standard_normal(n_ep + 1) * self._noise_T
                         if core.noise is not None else np.zeros(n_ep + 1))
@@ -499,8 +618,8 @@ class PanelFlutterV2Env(gym.Env):
         info["xi"] = st.xi
         info["power"] = power
         info["electrical_energy"] = power * self.params.control_dt
-        ls = lcr * self._ratio1(st.T_h)
-        info["lambda_s"] = float(ls)
+        ls = self.lambda_s(st.T_h, st.sigma_r)
+        info["lambda_s"] = ls
         info["cost"] = 0.0 if lam <= ls else 1.0
         if self.core.noise is not None:
             T_m, Ta_m, Tf_m = self._measured(kk, st, Ta)

@@ -3,8 +3,8 @@
 accounting, the ROM's exact affine dependence on ``sigma_r``, the 2-D table lookups.
 
 Environments are tiny (4 x 4 mesh, a three-point flutter table dT = 0, 10, 20 C, T_max =
-41 C), built once per module into the session's temporary cache (shared with
-tests/test_env_v1.py).
+41 C, 3 s episodes, three sigma_r columns), built once per module into the session's
+temporary cache (shared with tests/test_env_v1.py).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from solver.errors import SmahcInputError
 from solver.materials import recovery_stress
 
 V2 = "smahc/PanelFlutter-v2"
-#: the tiny env's 2-D table columns (Pa): 50 MPa apart, up to above the 41 C stress
-SIGMA_GRID = (0.0, 50e6, 100e6, 150e6, 200e6)
+#: the tiny env's 2-D table columns (Pa): 80 MPa apart, up to above the 41 C stress (156 MPa)
+SIGMA_GRID = (0.0, 80e6, 160e6)
 
 
 @pytest.fixture(scope="module")
@@ -35,11 +35,13 @@ def tiny(tmp_path_factory):
     d = tmp_path_factory.getbasetemp() / "smahc_env_cache"
     d.mkdir(exist_ok=True)
     return dict(config_overrides={"mesh.nx": 4, "mesh.ny": 4}, table={"dT": (0.0, 10.0, 20.0)},
-                T_max=41.0, episode_time=0.5, cache=str(d), sigma_r_grid=SIGMA_GRID)
+                T_max=41.0, episode_time=3.0, cache=str(d), sigma_r_grid=SIGMA_GRID)
 
 
 def _v1kw(tiny):
-    return {k: v for k, v in tiny.items() if k != "sigma_r_grid"}
+    """tests/test_env_v1.py's tiny v1 panel (its 0.5 s episodes: the same safety table)."""
+    kw = {k: v for k, v in tiny.items() if k != "sigma_r_grid"}
+    return {**kw, "episode_time": 0.5}
 
 
 @pytest.fixture(scope="module")
@@ -123,7 +125,7 @@ def test_hysteresis_through_the_env(tiny):
     no forward transformation until ``T_f <= M_s + sigma_r / C_M``, 4.9 + 150/8 = 24 C
     here), above the heating table at the same fibre temperature, and lambda_cr follows the
     state, not the temperature. Exact (1e-12 relative) on the held stress."""
-    env = PanelFlutterV2Env(**{**tiny, "episode_time": 2.0}, P_max=3.0e5)
+    env = PanelFlutterV2Env(**tiny, P_max=3.0e5)
     _, _, infos = _rollout(env, 2, n=200, actions=lambda k: 1.0 if k < 40 else -1.0)
     peak = infos[40]
     end = infos[-1]
@@ -139,6 +141,51 @@ def test_hysteresis_through_the_env(tiny):
     v1_lcr = float(env.flutter_table(end["T"]))
     assert abs(end["lambda_cr"] - v1_lcr) > 0.01 * v1_lcr
     assert end["lambda_cr"] == table_at(*env._tab, end["T"] - env.T_ref, end["sigma_r"])
+
+
+def test_structure_follows_the_held_stress(tiny):
+    """The ROM sees ``sigma_r``: from 41 C on the heating curve with the heater off at
+    ``lambda`` = 872 (below the 922 of the 41 C boundary), the laminate cools to 32 C in
+    3 s, where v1's boundary is 765 but the held 156 MPa give 1018; v2's panel stays quiet
+    (peak below 0.03 h after 0.5 s) while the same env with the ROM's arrays at the
+    heating curve's stress (the control) flutters (peak above 0.3 h)."""
+    cfg_kw = {**tiny, "T_init": 41.0,
+              "scenario": {"kind": "constant", "lam": 1.6, "T_amb": 21.0}}
+
+    class HeatingCurveArrays(PanelFlutterV2Env):
+        def _set_sigma(self, s):
+            sma = self.core.physics.config.sma
+            T = 41.0 if self._state is None else self._state.T_h
+            super()._set_sigma(float(recovery_stress(T, sma.prestrain, sma.recovery)))
+
+    peaks, ends = [], []
+    for cls in (PanelFlutterV2Env, HeatingCurveArrays):
+        env = cls(**cfg_kw)
+        _, _, infos = _rollout(env, 0, n=300, actions=lambda k: -1.0)
+        peaks.append(max(i["motion_peak"] for i in infos[51:]))
+        ends.append(infos[-1])
+    end = ends[0]
+    assert end["time"] == pytest.approx(3.0)
+    assert end["T"] < 33.0 and end["lambda_cr"] > end["lambda"] > float(env.flutter_table(end["T"]))
+    assert peaks[0] < 0.03 and peaks[1] > 0.3
+
+
+def test_cost_is_the_2d_rule(tiny, env2):
+    """``info["cost"]`` is ``lambda > lambda_s(T, sigma_r)`` of the columns' excited
+    boundaries; at ``(T_ref, 0)`` (the heating curve's start, the same ROM as v1's) the
+    column rule equals v1's rule to the bisection tolerance (1e-6); every rule lies below
+    its column's boundary (cap) and above 0.9 of it."""
+    assert len(env2.safety_tables) == len(SIGMA_GRID)
+    v1 = env2.safety_table.at(env2.T_ref)
+    assert env2.lambda_s(env2.T_ref, 0.0) == pytest.approx(v1, rel=2e-6)
+    for st in env2.safety_tables:
+        ok = np.isfinite(st.lambda_cr)
+        assert np.all(st.lambda_s[ok] <= st.lambda_cr[ok])
+        assert np.all(st.lambda_s[ok] >= 0.9 * st.lambda_cr[ok])
+    _, _, infos = _rollout(env2, 13, n=50)
+    for i in infos:
+        ls = env2.lambda_s(i["T"], i["sigma_r"])
+        assert i["lambda_s"] == ls and i["cost"] == (0.0 if i["lambda"] <= ls else 1.0)
 
 
 def test_bad_input_one_line_errors(tiny, env2):
@@ -161,6 +208,12 @@ def test_bad_input_one_line_errors(tiny, env2):
         assert ei.value.field == field and "\n" not in str(ei.value)
     with pytest.raises(SmahcInputError, match="T_init"):
         plant_initial_state(p, lo - 1.0)
+    for opts, field in (({"T_init": 45.0}, "T_init"),  # above the ROM nodes v2 built
+                        ({"scenario": {"kind": "constant", "lam": 0.5, "T_amb": 44.0}},
+                         "scenario T_amb")):
+        with pytest.raises(SmahcInputError) as ei:
+            env2.reset(seed=0, options=opts)
+        assert ei.value.field == field and "\n" not in str(ei.value)
     for kw, field in (({"scenario": {"kind": "constant", "lam": 300.0, "T_amb": 15.0}},
                        "scenario T_amb"), ({"thermal_tau": 1.0}, "thermal_tau"),
                       ({"P_max": -1.0}, "P_max"), ({"randomization": "train"},
@@ -221,6 +274,28 @@ def test_rom_arrays_exactly_affine_in_sigma_r(env2):
         i = int(np.flatnonzero(rom.dT_grid == dT)[0])
         ref = rom.K1[i]
         assert np.max(np.abs(ra.K1(s)[t] - ref)) <= 1e-10 * np.max(np.abs(ref))
+
+
+def test_rom_arrays_disk_cache(tiny, env2):
+    """The sigma_r derivatives are cached on disk: a new process (memo cleared) loads them
+    bit for bit; a damaged file is recomputed (the same arrays) and rewritten."""
+    from pathlib import Path
+
+    from smahc_env import env_v2
+
+    a = env2.rom_arrays
+    ph = env2.core.physics
+    files = sorted(Path(tiny["cache"]).glob("v2-sigma-rom-*.npz"))
+    assert files
+    env_v2._memo.clear()
+    b = env_v2.recovery_rom_arrays(ph, a.T_grid[0], a.T_grid[-1], cache=tiny["cache"])
+    assert b.D1.tobytes() == a.D1.tobytes() and b.K1_0.tobytes() == a.K1_0.tobytes()
+    for f in files:
+        f.write_bytes(b"damaged")
+    env_v2._memo.clear()
+    c = env_v2.recovery_rom_arrays(ph, a.T_grid[0], a.T_grid[-1], cache=tiny["cache"])
+    assert c.D1.tobytes() == a.D1.tobytes()
+    assert any(f.read_bytes()[:2] == b"PK" for f in files)  # rewritten (npz is a zip)
 
 
 def test_2d_table_lookup_and_heating_curve(env2):
