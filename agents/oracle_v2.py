@@ -88,14 +88,13 @@ __all__ = [
     "enumerate_plans",
     "play_plan",
     "solve_dp",
-    "table_boundary",
 ]
 
 OBJECTIVES = ("energy", "heating")
 
 
 # --------------------------------------------------------------------------------------
-# The plant: smahc_env.sma_plant, with the phase step memoised
+# The plant: smahc_env.sma_plant.plant_step, with the recovery model's knots hashed once
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class V2Plant:
@@ -196,35 +195,6 @@ def _fast_model(model):
 
     return dataclasses.replace(model, u_knots=_HashedTuple(model.u_knots),
                                xi_knots=_HashedTuple(model.xi_knots))
-
-
-def table_boundary(table, T_ref: float, scale: float = 1.0) -> Callable[[float, float], float]:
-    """``(T_lam, sigma_r) -> scale * lambda_cr(T_lam - T_ref, sigma_r)`` from a
-    :class:`smahc_env.flutter_table.RecoveryFlutterTable` (bilinear, NaN outside), as a
-    scalar function (no numpy per call: the DP calls it once per control interval)."""
-    import bisect
-
-    dT = [float(x) for x in table.dT]
-    sg = [float(x) for x in table.sigma_r]
-    L = [[float(x) for x in row] for row in np.asarray(table.lambda_cr, dtype=float)]
-
-    def col(j: int, x: float) -> float:
-        i = min(bisect.bisect_right(dT, x) - 1, len(dT) - 2)
-        w = (x - dT[i]) / (dT[i + 1] - dT[i])
-        r = L[j]
-        return r[i] + w * (r[i + 1] - r[i])
-
-    def f(T: float, sigma: float) -> float:
-        x = T - T_ref
-        if not (dT[0] <= x <= dT[-1] and sg[0] <= sigma <= sg[-1]):
-            return math.nan
-        if len(sg) == 1:
-            return scale * col(0, x)
-        j = min(bisect.bisect_right(sg, sigma) - 1, len(sg) - 2)
-        w = (sigma - sg[j]) / (sg[j + 1] - sg[j])
-        return scale * ((1.0 - w) * col(j, x) + w * col(j + 1, x))
-
-    return f
 
 
 # --------------------------------------------------------------------------------------

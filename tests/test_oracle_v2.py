@@ -54,7 +54,7 @@ def tiny(plant):
 
 
 def test_adapter_is_the_plant(plant):
-    """``V2Plant.step`` (the phase step memoised, knots hashed once) equals
+    """``V2Plant.step`` (``plant_step`` on the recovery model with knots hashed once) equals
     :func:`smahc_env.sma_plant.plant_step` bit for bit along heating to 55 C, cooling below
     the martensite start line (``M_s + sigma_r / C_M`` = 24 C at 153 MPa) and reheating (an inner
     loop; the host cools in its 5 s time constant): the DP plays exactly the plant."""
