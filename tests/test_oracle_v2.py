@@ -191,3 +191,36 @@ def test_oracle_safe_in_the_environment(env2, seed):
     assert tr and not te and cost == 0.0
     assert E == pytest.approx(r.energy_J, rel=1e-9, abs=1e-9)
     assert H == pytest.approx(r.heating_Cs, rel=1e-9, abs=1e-12)
+
+
+def test_held_stress_never_below_the_heating_table(plant):
+    """The premise of docs/benchmark.md ("The causal bound and the floor on v2"): every
+    branch of the model lies on or above the major heating branch, so along any plant
+    history ``sigma_r >= sigma_table(T_h)`` whenever the fibres are not colder than the host
+    (then v1's heating-curve boundary at ``T_h`` is inside v2's safe set). Random commands
+    held 1 s (off, 30, 40, 55 C, hold) under an ambient drifting in 21-28 C, 3 x 80 steps of
+    50 ms, and the cool-down of :func:`test_adapter_is_the_plant` (below the martensite
+    start line, an inner loop); equality (0 MPa) is reached on the heating branch itself."""
+    from smahc_env.sma_plant import plant_step
+    from solver.materials import recovery_stress
+
+    rng = np.random.default_rng(0)
+    worst, n = math.inf, 0
+    for _ in range(3):
+        s, ta, u = plant.initial(21.0), 21.0, 21.0
+        for k in range(80):
+            if k % 20 == 0:
+                u = float(rng.choice([21.0, 30.0, 40.0, 55.0, s.T_f]))
+                ta = float(np.clip(ta + rng.normal(0.0, 1.5), 21.0, 28.0))
+            s, _ = plant_step(plant.params, s, max(u, ta), ta, 0.05)
+            if s.T_f >= s.T_h:
+                n += 1
+                worst = min(worst, s.sigma_r - float(recovery_stress(s.T_h, 0.03)))
+    # and a cool-down through the martensite start line with an inner loop (as above)
+    s = plant.initial(21.0)
+    for u in [T_MAX] * 30 + [21.0] * 180 + [35.0] * 20:
+        s, _ = plant_step(plant.params, s, u, 21.0, 0.05)
+        if s.T_f >= s.T_h:
+            n += 1
+            worst = min(worst, s.sigma_r - float(recovery_stress(s.T_h, 0.03)))
+    assert n > 300 and worst >= -1.0  # Pa: equality on the heating branch, to round-off
