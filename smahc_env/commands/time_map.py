@@ -4,8 +4,9 @@
 [--perturbation A] [--large-perturbation A] [--record-every K] [--engine serial|lanes]
 [--max-steps N] [--jobs N]
 [--plot F.png] [--csv F] [--json]``
-    At every ``(dT, lambda)`` of the grid the certified ROM (one build over the ``dT`` range,
-    cached) is integrated from its aerostatic state plus a small perturbation
+    At every ``(dT, lambda)`` of the grid the certified ROM of that ``dT`` (a family over
+    the ``dT`` range, :func:`solver.rom.temperature_family.rom_family`, cached) is
+    integrated from its aerostatic state plus a small perturbation
     (:func:`solver.rom.time_map.time_map`: each point's record in one serial-kernel call,
     the points shared among threads; ``--engine lanes``: one lane-kernel batch per ``dT``) and
     classified; the frequency-domain map (:func:`solver.flutter.stability_map`, damped
@@ -15,7 +16,10 @@
     ``lco_amplitude[dT][lam]`` (``w/h``), ``eigen[dT][lam]``, ``sigma[dT][lam]`` (the eigen
     map's ``max Re Omega``, 1/s), ``agreement`` (``points``, ``band_points``,
     ``off_band_points``, ``off_band_agree``, ``fraction_off_band``, ``disagreements``), the
-    ROM's size and certificate, the eigen map's intervals. ``--large-perturbation A`` runs
+    ROM family (``family``: per member its ``dT`` range, ``N``, certificate status,
+    ``flagged``; ``member``, ``n_modes_dT``, ``certified`` per ``dT``; ``agreement.
+    uncertified``: the points of flagged members, counted apart), the eigen map's
+    intervals. ``--large-perturbation A`` runs
     every point again from a perturbation ``A`` (e.g. 0.5 h) and adds ``regime_large`` and
     ``bistable[dT][lam]`` (the two regimes differ: a subcritical limit cycle, a snap
     between branches; no frequency-domain tool shows these). ``--plot`` draws the eigen map
@@ -72,13 +76,14 @@ def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
     from solver import limits
     from solver.flutter import stability_map
     from solver.model import build_model
-    from solver.rom.time_map import agreement, check_grid, eigen_at, time_map, time_map_rom
+    from solver.rom.temperature_family import rom_family
+    from solver.rom.time_map import agreement, check_grid, eigen_at, time_map
 
     dTs, lams, _ = check_grid(dTs, lams, t_end, dt, perturbation, max_steps=max_steps)
     if large_perturbation is not None:
         limits.check_steps(t_end, dt, runs=2 * dTs.size * lams.size,
                            max_steps=limits.MAX_STEPS if max_steps is None else max_steps)
-    rom = time_map_rom(cfg, dTs, n_modes)
+    rom = rom_family(cfg, dTs, n_modes)
     tm = time_map(rom, dTs, lams, t_end=t_end, dt=dt, perturbation=perturbation,
                   record_every=record_every, max_steps=max_steps, engine=engine,
                   progress=progress)
@@ -88,7 +93,7 @@ def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
     eig = eigen_at(smap, lams, mu_over_M=float(cfg.aero.C_a), omega0=float(model.omega0))
     ag = agreement(tm, eig)
     num = lambda a: [[None if not np.isfinite(x) else float(x) for x in r] for r in a]  # noqa: E731
-    cert = rom.certificate or {}
+    worst = [m.to_dict()["worst_rel_diff"] for m in rom.members]
     out = {"config": cfg.name, "dT": [float(x) for x in dTs], "lam": [float(x) for x in lams],
            "regime": [list(r) for r in tm.regime], "growth_rate": num(tm.growth_rate),
            "lco_amplitude": num(tm.lco_amplitude), "eigen": [list(r) for r in eig.label],
@@ -96,9 +101,13 @@ def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
            "in_band": ag.in_band.tolist(), "static_converged": tm.static_converged.tolist(),
            "status": [list(r) for r in tm.status], "t_end": tm.t_end, "dt": tm.dt,
            "perturbation": tm.perturbation, "record_every": int(record_every),
-           "n_modes": tm.n_modes, "rom_key": rom.key,
-           "certificate_passed": bool(cert.get("passed", False)),
-           "certificate_worst_rel_diff": cert.get("worst_rel_diff"),
+           "n_modes": tm.n_modes, "rom_key": [m.rom.key for m in rom.members],
+           "certificate_passed": rom.passed,
+           "certificate_worst_rel_diff": max((w for w in worst if w is not None),
+                                             default=None),
+           "family": rom.to_dict(), "family_rule": rom.rule,
+           "member": tm.member.tolist(), "n_modes_dT": tm.n_modes_dT.tolist(),
+           "certified": tm.certified.tolist(),
            "intervals": smap.to_dict()["intervals"],
            "lambda_fold": smap.to_dict()["lambda_fold"], "criterion": "damped",
            "eigen_status": smap.to_dict()["status"],
@@ -201,21 +210,28 @@ def _human(r: dict) -> str:
     frac = ag["fraction_off_band"]
     cert = "passed" if r["certificate_passed"] else "FAILED"
     pct = "-" if frac is None else f"{100 * frac:.1f} %"
+    fam = "; ".join(f"{m['dT_lo']:g}-{m['dT_hi']:g} C: N = {m['N']}"
+                    + ("" if m["certificate_passed"] else " (FAILED)") for m in r["family"])
     lines = [f"{r['config']}: {len(r['dT'])} x {len(r['lam'])} points, t_end {r['t_end']:g} s, "
-             f"ROM N = {r['n_modes']} (certificate {cert})",
+             f"ROM family of {len(r['family'])} (certificate {cert}): {fam}",
              f"agreement off the band (|Re Omega| t_end < {ag['band_efolds']:g}): "
              f"{ag['off_band_agree']}/{ag['off_band_points']} ({pct}), "
              f"{ag['band_points']} in the band"]
+    unc = ag.get("uncertified") or {}
+    if unc.get("points"):
+        lines.append(f"not certified (dT = {unc['dT']} C, counted apart): "
+                     f"{unc['off_band_agree']}/{unc['off_band_points']} off the band agree")
     abbrev = {"stable": ".", "flutter": "F", "chaotic": "C", "snap": "S", "diverged": "X"}
     lines.append("regimes (rows dT, columns lambda; lower case: disagrees with the eigen map):")
     for i, d in enumerate(r["dT"]):
         row = []
         for j in range(len(r["lam"])):
             c = abbrev[r["regime"][i][j]]
-            bad = any(x["dT"] == d and x["lam"] == r["lam"][j] for x in ag["disagreements"])
+            bad = any(x["dT"] == d and x["lam"] == r["lam"][j]
+                      for x in ag["disagreements"] + unc.get("disagreements", []))
             row.append(c.lower() if bad and c != "." else ("o" if bad else c))
         lines.append(f"{d:7.1f}  {''.join(row)}")
-    for x in ag["disagreements"]:
+    for x in ag["disagreements"] + unc.get("disagreements", []):
         dist = "-" if x["distance"] is None else f"{x['distance']:.1f}"
         lines.append(f"  dT {x['dT']:g}, lambda {x['lam']:g}: time {x['regime']}, eigen "
                      f"{x['eigen']} (distance to an interval end {dist})")

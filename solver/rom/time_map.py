@@ -2,10 +2,13 @@ r"""The time-domain map: the certified ROM integrated at every point of a ``(dT,
 
 Contract
 --------
-* :func:`time_map_rom`: the certified ROM over a temperature range, built once (one
-  :func:`solver.rom.reduce.reduce_model` call, disk-cached) with the certificate at every
-  temperature of the map.
-* :func:`time_map`: at each ``(dT, lambda)`` the ROM's aerostatic state ``q_s`` (continued
+* :func:`time_map_rom`: a certified ROM over a temperature range (one
+  :func:`solver.rom.reduce.reduce_model` call, disk-cached) with the certificate at the
+  map temperatures it serves; :func:`solver.rom.temperature_family.rom_family` splits the
+  map's temperatures into ranges, one such ROM each, bisecting a range whose certificate
+  fails (``smahc time-map`` uses the family).
+* :func:`time_map`: at each ``(dT, lambda)`` (with a family: the member serving ``dT``)
+  the ROM's aerostatic state ``q_s`` (continued
   along ``lambda`` at each ``dT``), a perturbation of size ``perturbation`` along the fixed
   seeded direction of :func:`solver.rom.simulate.simulate`, the Newmark integration of all
   ``lambda`` of one ``dT`` (by default each panel's record in one call of the serial
@@ -20,7 +23,8 @@ Contract
 * :func:`agreement`: the two compared point by point, off the band where
   ``|sigma| t_end < BAND_EFOLDS`` (the record cannot resolve the sign of the growth;
   docs/validation.md, "The time-domain map"), with each disagreement and its distance to
-  the nearest interval end.
+  the nearest interval end; the temperatures no ROM could be certified at (a flagged
+  member of a family) counted apart.
 
 Regimes (:data:`REGIMES`)
 -------------------------
@@ -43,7 +47,7 @@ over the nodes in the settled part (NaN unless a limit cycle).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numba
 import numpy as np
@@ -119,7 +123,8 @@ def check_grid(dTs, lams, t_end: float, dt: float, perturbation: float, *,
 
 
 # ----------------------------------------------------------------------------- the ROM
-def time_map_rom(config, dTs, n_modes: int = 8, *, cache=True, certify_dT=None):
+def time_map_rom(config, dTs, n_modes: int = 8, *, cache=True, certify_dT=None,
+                 max_basis: int | None = None, dT_grid=None):
     """The certified ROM of a time map: one :func:`reduce_model` call over the range of ``dTs``.
 
     The coefficient grid is :func:`solver.rom.reduce.default_dT_grid` (-20 .. 200 C, the
@@ -136,6 +141,13 @@ def time_map_rom(config, dTs, n_modes: int = 8, *, cache=True, certify_dT=None):
     cache : bool or path
     certify_dT : array_like, optional
         Certify at these temperatures instead (default: every one of ``dTs``).
+    max_basis : int, optional
+        Largest basis of the enrichment (default
+        :data:`solver.rom.reduce.DEFAULT_MAX_BASIS`).
+    dT_grid : array_like, optional
+        The coefficient grid instead of the default (it must contain every ``dT``
+        certified; a coarse grid builds faster and interpolates the coefficients over
+        wider intervals).
 
     Returns
     -------
@@ -152,9 +164,12 @@ def time_map_rom(config, dTs, n_modes: int = 8, *, cache=True, certify_dT=None):
     lo = min(-20.0, float(np.floor(dTs.min() / 2.5) * 2.5) - 2.5)
     hi = max(200.0, float(np.ceil(dTs.max() / 2.5) * 2.5) + 2.5)
     grid = None if (lo == -20.0 and hi == 200.0) else default_dT_grid(cfg, lo, hi)
+    if dT_grid is not None:
+        grid = np.asarray(dT_grid, dtype=float)
+    kw = {} if max_basis is None else {"max_basis": int(max_basis)}
     return reduce_model(config, n_modes=n_modes, dT_grid=grid, cache=cache,
                         certify_dT=sorted(float(x) for x in
-                                          (dTs if certify_dT is None else certify_dT)))
+                                          (dTs if certify_dT is None else certify_dT)), **kw)
 
 
 # ----------------------------------------------------------------------------- result
@@ -183,9 +198,17 @@ class TimeMap:
     t_end, dt, perturbation : float
         Record length (s), time step (s), initial perturbation (~ ``w/h``).
     n_modes : int
-        ROM basis size ``N``.
+        ROM basis size ``N`` (the largest over the family's members).
     notes : tuple of str
         What happened at particular points (static state not converged, ...).
+    member : ndarray of int, shape (m,), optional
+        Index of the :class:`~solver.rom.temperature_family.RomFamily` member that served
+        each ``dT`` (0 for a single ROM).
+    n_modes_dT : ndarray of int, shape (m,), optional
+        Basis size of the ROM at each ``dT``.
+    certified : ndarray of bool, shape (m,), optional
+        The ROM at each ``dT`` passed its certificate (there); False marks a flagged
+        member's temperatures (:func:`agreement` counts them apart).
     """
 
     dT: np.ndarray
@@ -200,6 +223,9 @@ class TimeMap:
     perturbation: float
     n_modes: int
     notes: tuple = field(default=())
+    member: np.ndarray | None = None
+    n_modes_dT: np.ndarray | None = None
+    certified: np.ndarray | None = None
 
 
 def _static_states(rom, dT: float, lams: np.ndarray):
@@ -333,8 +359,11 @@ def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
 
     Parameters
     ----------
-    rom : ReducedModel
-        Its grid must contain every ``dT`` (:func:`time_map_rom`).
+    rom : ReducedModel or RomFamily
+        Its grid must contain every ``dT`` (:func:`time_map_rom`). A
+        :class:`~solver.rom.temperature_family.RomFamily`: each ``dT`` is integrated with
+        the member serving it (:meth:`RomFamily.member_index`), the member's rows of the
+        map computed as with that ROM alone.
     dTs : array_like, shape (m,)
         Temperature rises (deg C).
     lams : array_like, shape (k,)
@@ -366,19 +395,58 @@ def time_map(rom, dTs, lams, *, t_end: float = 0.5, dt: float = 1e-4,
     -------
     TimeMap
     """
-    from solver.rom.integrator import NewmarkStepper
-    from solver.rom.simulate import _classify, _node_index, growth_rate_of
-
     dTs, lams, n_steps = check_grid(dTs, lams, t_end, dt, perturbation, max_steps=max_steps)
     if isinstance(record_every, bool) or int(record_every) != record_every or record_every < 1:
         raise SmahcInputError("record_every", f"must be an integer >= 1 (got {record_every!r})")
-    record_every = int(record_every)
+    if engine not in ("serial", "lanes"):
+        raise SmahcInputError("engine", f"must be 'serial' or 'lanes' (got {engine!r})")
+    kw = {"t_end": t_end, "dt": dt, "perturbation": perturbation, "seed": seed,
+          "record_every": int(record_every), "n_steps": n_steps, "engine": engine}
+    members = getattr(rom, "members", None)
+    if members is None:
+        tm = _time_map_one(rom, dTs, lams, progress=progress, **kw)
+        cert = bool((rom.certificate or {}).get("passed", True))
+        return replace(tm, member=np.zeros(dTs.size, dtype=int),
+                       n_modes_dT=np.full(dTs.size, tm.n_modes, dtype=int),
+                       certified=np.full(dTs.size, cert))
+    idx = np.array([rom.member_index(float(d)) for d in dTs], dtype=int)
+    parts = {}
+    done = [0]
+    for i in sorted(set(idx.tolist())):
+        rows = np.flatnonzero(idx == i)
+
+        def step(n, base=done[0]):
+            if progress is not None:
+                progress(base + n)
+
+        parts[i] = (rows, _time_map_one(members[i].rom, dTs[rows], lams, progress=step, **kw))
+        done[0] += rows.size
+    m, k = dTs.size, lams.size
+    regime, status = [None] * m, [None] * m
+    growth, lco = np.full((m, k), np.nan), np.full((m, k), np.nan)
+    conv = np.zeros((m, k), dtype=bool)
+    notes: list[str] = []
+    for _i, (rows, tm) in parts.items():
+        for r_local, r in enumerate(rows):
+            regime[r], status[r] = tm.regime[r_local], tm.status[r_local]
+        growth[rows], lco[rows], conv[rows] = tm.growth_rate, tm.lco_amplitude, tm.static_converged
+        notes += list(tm.notes)
+    nN = np.array([members[i].N for i in idx], dtype=int)
+    cert = np.array([members[i].passed for i in idx], dtype=bool)
+    return TimeMap(dTs, lams, tuple(regime), growth, lco, conv, tuple(status), float(t_end),
+                   float(dt), float(perturbation), int(nN.max()), tuple(notes), idx, nN, cert)
+
+
+def _time_map_one(rom, dTs, lams, *, t_end, dt, perturbation, seed, record_every, n_steps,
+                  engine, progress) -> TimeMap:
+    """:func:`time_map` with one ROM (arguments checked)."""
+    from solver.rom.integrator import NewmarkStepper
+    from solver.rom.simulate import _classify, _node_index, growth_rate_of
+
     for d in dTs:
         rom.locate(float(d))  # inside the ROM's grid (raises naming dT otherwise)
     m, k, N = dTs.size, lams.size, rom.N
     system = rom.cubic_system()
-    if engine not in ("serial", "lanes"):
-        raise SmahcInputError("engine", f"must be 'serial' or 'lanes' (got {engine!r})")
     stepper = NewmarkStepper(system, rom.omega0 * dt, engine="lanes")
     serial = NewmarkStepper(system, rom.omega0 * dt, n_slots=1)
     serials = [serial] + [NewmarkStepper(system, rom.omega0 * dt, n_slots=1)
@@ -594,8 +662,9 @@ class Agreement:
     Attributes
     ----------
     points, band_points, unknown_points, off_band_points, off_band_agree : int
-        ``unknown_points``: where the eigen map has no state (not compared, not in the
-        band); ``off_band_points = points - band_points - unknown_points``.
+        Over the certified temperatures. ``unknown_points``: where the eigen map has no
+        state (not compared, not in the band);
+        ``off_band_points = points - band_points - unknown_points``.
     fraction_off_band : float
         ``off_band_agree / off_band_points`` (NaN with no point off the band).
     disagreements : tuple of dict
@@ -606,6 +675,12 @@ class Agreement:
         The band: ``|sigma| t_end < band_efolds``.
     in_band : ndarray of bool, shape (m, k)
     agree : ndarray of bool, shape (m, k)
+    uncertified : dict
+        The points at the temperatures of a flagged family member (no ROM certified there,
+        :attr:`TimeMap.certified`), counted apart and left out of every figure above:
+        ``dT``, ``points``, ``band_points``, ``unknown_points``, ``off_band_points``,
+        ``off_band_agree``, ``disagreements`` (the same fields). Empty counts when every
+        temperature is certified.
     """
 
     points: int
@@ -618,6 +693,7 @@ class Agreement:
     band_efolds: float
     in_band: np.ndarray
     agree: np.ndarray
+    uncertified: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {"points": self.points, "band_points": self.band_points,
@@ -625,7 +701,8 @@ class Agreement:
                 "off_band_points": self.off_band_points, "off_band_agree": self.off_band_agree,
                 "fraction_off_band": (None if not np.isfinite(self.fraction_off_band)
                                       else float(self.fraction_off_band)),
-                "band_efolds": self.band_efolds, "disagreements": list(self.disagreements)}
+                "band_efolds": self.band_efolds, "disagreements": list(self.disagreements),
+                "uncertified": dict(self.uncertified)}
 
 
 def agrees(eigen: str, regime: str, remote: str = "") -> bool:
@@ -649,9 +726,13 @@ def agrees(eigen: str, regime: str, remote: str = "") -> bool:
 def agreement(tm: TimeMap, eig: EigenAt, *, band_efolds: float = BAND_EFOLDS) -> Agreement:
     """Compare :class:`TimeMap` with :class:`EigenAt` off the band ``|sigma| t_end < band_efolds``.
 
-    A point with the eigen label ``unknown`` is not compared (``unknown_points``).
+    A point with the eigen label ``unknown`` is not compared (``unknown_points``). The
+    rows of temperatures where the ROM is not certified (``tm.certified`` False: a
+    flagged member of a ROM family) are counted apart (:attr:`Agreement.uncertified`).
     """
     m, k = tm.growth_rate.shape
+    cert = (np.ones(m, dtype=bool) if tm.certified is None
+            else np.asarray(tm.certified, dtype=bool))
     in_band = np.zeros((m, k), dtype=bool)
     unknown = np.array([[lab == "unknown" for lab in row] for row in eig.label], dtype=bool)
     ok = np.zeros((m, k), dtype=bool)
@@ -674,8 +755,18 @@ def agreement(tm: TimeMap, eig: EigenAt, *, band_efolds: float = BAND_EFOLDS) ->
                                             else float(tm.growth_rate[a_i, b])),
                             "distance": dist})
     off = ~in_band & ~unknown
-    n_off = int(off.sum())
-    n_ok = int((ok & off).sum())
-    return Agreement(m * k, int(in_band.sum()), int(unknown.sum()), n_off, n_ok,
-                     n_ok / n_off if n_off else float("nan"), tuple(dis), float(band_efolds),
-                     in_band, ok)
+    rows = cert[:, None] & np.ones((1, k), dtype=bool)
+    n_off = int((off & rows).sum())
+    n_ok = int((ok & off & rows).sum())
+    bad = set(tm.dT[~cert].tolist())
+    unc = {"dT": sorted(float(x) for x in bad), "points": int((~rows).sum()),
+           "band_points": int((in_band & ~rows).sum()),
+           "unknown_points": int((unknown & ~rows).sum()),
+           "off_band_points": int((off & ~rows).sum()),
+           "off_band_agree": int((ok & off & ~rows).sum()),
+           "disagreements": [d for d in dis if d["dT"] in bad]}
+    return Agreement(int(rows.sum()), int((in_band & rows).sum()),
+                     int((unknown & rows).sum()), n_off, n_ok,
+                     n_ok / n_off if n_off else float("nan"),
+                     tuple(d for d in dis if d["dT"] not in bad), float(band_efolds),
+                     in_band, ok, unc)
