@@ -8,8 +8,10 @@ serial,lanes``: each point's record in one serial-kernel call, or one lane-kerne
 40 panels per temperature) and the analysis of every record. Target: 60 s on 2 cores (the
 median of ``--repeats`` runs, each engine and ``record_every`` interleaved).
 
-Reported beside it: the certified ROM's build (one :func:`time_map_rom` call, certificate at
-the 25 temperatures; cold when the cache is empty, else the cached load), its size ``N``;
+Reported beside it: the build of the ROMs ``smahc time-map`` uses, the family of certified
+ROMs over the 25 temperatures (:func:`solver.rom.temperature_family.rom_family`: one ROM per
+range, a range whose certificate fails bisected; cold when the cache is empty), then the
+same family again from the cache, the members' ranges and sizes ``N``;
 with ``--eigen`` the eigen map at the same temperatures (:func:`solver.flutter.stability_map`,
 what ``smahc time-map`` also runs; ``scripts/bench_stability.py`` benchmarks it); with
 ``--bicubic`` the same time map on the converged mesh (12 x 12, bicubic membrane),
@@ -18,8 +20,8 @@ to 25).
 
 The machine is shared: the load average before and after each case is reported.
 
-``--certify 0,60,120`` certifies the ROM at those temperatures only (a faster build; the
-kernels' cost depends on the basis size ``N`` alone).
+``--certify 0,60,120`` uses one ROM certified at those temperatures only instead of the
+family (a faster build; the kernels' cost depends on the basis size ``N`` alone).
 
 Run: ``python scripts/bench_time_map.py [--repeats 3] [--record-every 1,5]
 [--engines serial,lanes] [--n-dT 25]
@@ -51,12 +53,24 @@ def _load() -> list[float]:
 
 def bench_case(cfg, dTs, lams, *, t_end, record_every, repeats, label, certify=None,
                engines=("serial",)) -> dict:
+    from solver.rom.temperature_family import rom_family
     from solver.rom.time_map import time_map, time_map_rom
 
     load0 = _load()
     t = time.perf_counter()
-    rom = time_map_rom(cfg, dTs, 8, certify_dT=certify)
+    if certify is None:
+        # what `smahc time-map` builds: the family of certified ROMs over dT
+        rom = rom_family(cfg, dTs, 8)
+    else:
+        rom = time_map_rom(cfg, dTs, 8, certify_dT=certify)
     build = time.perf_counter() - t
+    # a second build: every member (and every bisected range) from the cache
+    t = time.perf_counter()
+    if certify is None:
+        rom_family(cfg, dTs, 8, warn=False)
+    else:
+        time_map_rom(cfg, dTs, 8, certify_dT=certify)
+    load_s = time.perf_counter() - t
     # warm-up: the kernels' first call in this process (compiled code loaded from the cache)
     time_map(rom, dTs[:1], lams[:8], t_end=0.01, max_steps=10**9)
     res = {(e, k): [] for e in engines for k in record_every}
@@ -71,9 +85,13 @@ def bench_case(cfg, dTs, lams, *, t_end, record_every, repeats, label, certify=N
         for r in row:
             regimes[r] = regimes.get(r, 0) + 1
     steps = len(dTs) * len(lams) * int(np.ceil(t_end / 1e-4))
-    out = {"label": label, "N": rom.N, "rom_seconds": build,
+    fam = getattr(rom, "members", None)
+    out = {"label": label, "N": tm.n_modes, "rom_seconds": build, "rom_cached_seconds": load_s,
            "certified_at": "every temperature" if certify is None else list(certify),
-           "certificate_passed": bool((rom.certificate or {}).get("passed", False)),
+           "certificate_passed": (rom.passed if fam is not None else
+                                  bool((rom.certificate or {}).get("passed", False))),
+           "family": None if fam is None else rom.to_dict(),
+           "family_builds": None if fam is None else rom.builds,
            "temperatures": len(dTs), "lambdas": len(lams), "t_end": t_end,
            "panel_steps": steps, "regimes_last": regimes, "load_before": load0}
     for (e, k), walls in res.items():
@@ -101,7 +119,11 @@ def _say(args, key, r) -> None:
         return
     parts = [f"{k}: {v['seconds']:.1f} s ({v['panel_steps_per_s'] / 1e6:.2f} M panel-steps/s)"
              for k, v in r.items() if "record_every=" in k]
-    print(f"{key}: N = {r.get('N')}, ROM {r.get('rom_seconds', 0):.1f} s; " + "; ".join(parts)
+    fam = "" if not r.get("family") else " (family: " + ", ".join(
+        f"{m['dT_lo']:g}-{m['dT_hi']:g} C N = {m['N']}"
+        + ("" if m["certificate_passed"] else " FAILED") for m in r["family"]) + ")"
+    print(f"{key}: N = {r.get('N')}{fam}, ROM {r.get('rom_seconds', 0):.1f} s (cached "
+          f"{r.get('rom_cached_seconds', 0):.1f} s); " + "; ".join(parts)
           + f"; load {r['load_before']} -> {r['load_after']}", flush=True)
 
 
