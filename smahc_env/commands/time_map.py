@@ -77,7 +77,13 @@ def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
     from solver.flutter import stability_map
     from solver.model import build_model
     from solver.rom.temperature_family import rom_family
-    from solver.rom.time_map import agreement, check_grid, eigen_at, time_map
+    from solver.rom.time_map import (
+        agreement,
+        check_grid,
+        eigen_at,
+        fe_check_beyond_fold,
+        time_map,
+    )
 
     dTs, lams, _ = check_grid(dTs, lams, t_end, dt, perturbation, max_steps=max_steps)
     if large_perturbation is not None:
@@ -91,6 +97,8 @@ def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
     lam_max = max(1.0, 1.02 * float(lams.max()))
     smap = stability_map(model, dTs, lam_max=lam_max, n_modes=eigen_modes, tol=tol, jobs=jobs)
     eig = eigen_at(smap, lams, mu_over_M=float(cfg.aero.C_a), omega0=float(model.omega0))
+    # past a fold where the scan found no state: the FE's verdict at the ROM's state
+    eig, fe_notes = fe_check_beyond_fold(eig, rom, model, dTs, lams, tm=tm)
     ag = agreement(tm, eig)
     num = lambda a: [[None if not np.isfinite(x) else float(x) for x in r] for r in a]  # noqa: E731
     worst = [m.to_dict()["worst_rel_diff"] for m in rom.members]
@@ -113,7 +121,8 @@ def run_time_map(cfg, dTs, lams, *, t_end=0.5, dt=1e-4, n_modes=DEFAULT_MODES,
            "eigen_status": smap.to_dict()["status"],
            "lam_scanned": [None if s is None or not np.isfinite(s.lam_scanned)
                            else float(s.lam_scanned) for s in smap.scans],
-           "notes": list(tm.notes) + list(smap.log)}
+           "remote": [list(r) for r in eig.remote],
+           "notes": list(tm.notes) + list(smap.log) + list(fe_notes)}
     if large_perturbation is not None:
         # issue 31 item 3: a second, large perturbation; where the regimes differ the panel
         # has two attractors (a subcritical cycle, another static branch)

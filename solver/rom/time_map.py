@@ -55,7 +55,8 @@ import numpy as np
 from solver.errors import SmahcInputError
 
 __all__ = ["REGIMES", "EIGEN_LABELS", "BAND_EFOLDS", "TimeMap", "EigenAt", "Agreement",
-           "time_map_rom", "time_map", "eigen_at", "agreement", "check_grid"]
+           "time_map_rom", "time_map", "eigen_at", "fe_check_beyond_fold", "agreement",
+           "check_grid"]
 
 REGIMES = ("stable", "flutter", "chaotic", "snap", "diverged")
 EIGEN_LABELS = ("stable", "flutter", "beyond_fold", "divergence", "unknown")
@@ -642,6 +643,96 @@ def eigen_at(smap, lams, *, mu_over_M: float, omega0: float) -> EigenAt:
                     if x is not None and np.isfinite(x)})
         ends.append(tuple(e))
     return EigenAt(tuple(labels), sig, tuple(ends), tuple(remote))
+
+
+def fe_check_beyond_fold(eig: EigenAt, rom, model, dTs, lams, *, tm=None,
+                         im_tol: float = 1e-6) -> tuple[EigenAt, tuple]:
+    """The FE's verdict where the eigen map's scan has no state past a fold.
+
+    At a ``beyond_fold`` point with ``remote == "none"`` (the scan's continuation found no
+    branch there) the ROM's aerostatic state ``q_s`` (continued along ``lambda``, the
+    state the time domain starts from) is taken to the FE: Newton
+    (:func:`solver.static.solve_static`) from ``W_b = Phi q_s`` with the membrane DOFs
+    that solve ``f_m = 0`` for it (linear in ``W_m``). When it converges, the
+    FE eigenvalues there (:func:`solver.flutter.aeroelastic_eigs`, all of them) decide:
+    ``sigma = max Re Omega`` (1/s) of ``Omega^2 + g_a Omega + kbar = 0``; ``stable``
+    when ``sigma <= 0``, else ``divergence`` (that root real, ``kbar < 0``) or ``flutter``.
+    The point keeps its label ``beyond_fold``; ``remote`` and ``sigma`` become the FE's (so
+    the band applies to it). Where Newton fails the point is left as it was.
+
+    Parameters
+    ----------
+    eig : EigenAt
+    rom : ReducedModel or RomFamily
+        What the time map integrated (the member serving each ``dT``).
+    model : PanelModel
+        The FE model of the eigen map.
+    dTs, lams : array_like
+        The map's grid.
+    tm : TimeMap, optional
+        Only the points where the time map says ``stable`` are checked when given (a
+        point that leaves its state agrees with ``none`` already).
+    im_tol : float
+        ``|Im kbar| <= im_tol |kbar|`` counts as real.
+
+    Returns
+    -------
+    EigenAt
+    notes : tuple of str
+        One line per point checked: the ROM's and the FE state's ``max |w| / h`` and the
+        FE verdict.
+    """
+    import scipy.sparse.linalg as spla
+
+    from solver.flutter import aeroelastic_eigs
+    from solver.model import residual
+    from solver.static import solve_static
+
+    dTs = np.asarray(dTs, float).ravel()
+    lams = np.asarray(lams, float).ravel()
+    remote = [list(r) for r in (eig.remote or [("",) * lams.size] * dTs.size)]
+    sigma = np.array(eig.sigma, dtype=float, copy=True)
+    notes = []
+    mu = float(model.config.aero.C_a)
+    for a_i, dT in enumerate(dTs):
+        pts = [b for b in range(lams.size) if eig.label[a_i][b] == "beyond_fold"
+               and remote[a_i][b] == "none"
+               and (tm is None or tm.regime[a_i][b] == "stable")]
+        if not pts:
+            continue
+        r = rom.rom_at(float(dT)) if hasattr(rom, "rom_at") else rom
+        qs, ok = _static_states(r, float(dT), lams)
+        for b in pts:
+            lam = float(lams[b])
+            if not ok[b]:
+                continue
+            W0 = model.zeros()
+            W0[: model.n_b] = r.basis @ qs[b]
+            # the membrane DOFs of that bending state (f_m is linear in W_m: one solve),
+            # so that Newton starts next to the ROM's equilibrium, not across a branch
+            psi, J = residual(model, W0, float(dT), lam)
+            nb = model.n_b
+            W0[nb:] += spla.spsolve(J[nb:, nb:].tocsc(), -psi[nb:])
+            st = solve_static(model, float(dT), lam, W0=W0)
+            if not st.converged:
+                notes.append(f"dT = {dT:g}, lambda = {lam:g}: past the fold, no scan state; "
+                             f"FE Newton from the ROM state did not converge ({st.status})")
+                continue
+            kb = aeroelastic_eigs(model, st.W, float(dT), lam)
+            g = np.sqrt(lam * mu)
+            root = np.sqrt(g**2 - 4 * kb + 0j)
+            re = np.maximum((-g + root).real, (-g - root).real) / 2
+            j = int(np.argmax(re))
+            sig = float(model.omega0 * re[j])
+            real = abs(kb[j].imag) <= im_tol * abs(kb[j])
+            verdict = ("stable" if sig <= 0 else
+                       "divergence" if real and kb[j].real < 0 else "flutter")
+            remote[a_i][b], sigma[a_i, b] = verdict, sig
+            notes.append(f"dT = {dT:g}, lambda = {lam:g}: past the fold, no scan state; FE "
+                         f"state from the ROM's (max |w|/h {r.wmax_over_h(qs[b]):.3g} ROM, "
+                         f"{st.wmax_over_h:.3g} FE): {verdict} (sigma {sig:.4g} /s)")
+    return (replace(eig, sigma=sigma, remote=tuple(tuple(x) for x in remote)),
+            tuple(notes))
 
 
 def _branch_at(lam_states, branch, lam):
