@@ -179,3 +179,27 @@ def test_agreement_counts_flagged_temperatures_apart():
                                                                                 3, 1)
     assert [(x["dT"], x["lam"]) for x in u["disagreements"]] == [(200.0, 100.0),
                                                                  (200.0, 300.0)]
+
+
+@pytest.mark.slow
+def test_fe_check_gives_the_eigen_maps_verdict_at_the_rom_state(built):
+    """:func:`fe_check_beyond_fold` (FE Newton from the ROM's aerostatic state, then all FE
+    eigenvalues) at points the eigen map itself resolves, handed over as if its scan had
+    no state there (``beyond_fold``, remote ``none``): at 200 C, ``lambda`` = 100 (stable)
+    and 200 (unstable: a real root, ``divergence``), below the ROM branch's fold.
+    Reference: ``stability_map`` at 200 C (its own arc-length tracker and eigenproblems),
+    read by :func:`eigen_at`: the same verdict, and ``sigma`` within 2 % (the map
+    interpolates ``sigma`` linearly between its scan states) or 1 /s."""
+    from solver.flutter import stability_map
+    from solver.rom.time_map import EigenAt, eigen_at, fe_check_beyond_fold
+
+    model, fam, _ = built
+    lams = [100.0, 200.0]
+    ref = eigen_at(stability_map(model, [200.0], lam_max=260.0), lams,
+                   mu_over_M=float(model.config.aero.C_a), omega0=float(model.omega0))
+    assert ref.label[0][0] == "stable" and ref.label[0][1] != "stable", ref.label
+    fake = EigenAt((("beyond_fold",) * 2,), np.full((1, 2), np.nan), ((),), (("none",) * 2,))
+    got, notes = fe_check_beyond_fold(fake, fam, model, [200.0], lams)
+    assert got.remote[0] == ref.label[0] and len(notes) == 2, (got.remote, ref.label, notes)
+    assert np.all(np.abs(got.sigma[0] - ref.sigma[0])
+                  <= np.maximum(0.02 * np.abs(ref.sigma[0]), 1.0)), (got.sigma, ref.sigma)
