@@ -18,7 +18,8 @@ what ``smahc time-map`` also runs; ``scripts/bench_stability.py`` benchmarks it)
 ``--bicubic-dT`` restricting its temperatures (figures per temperature and extrapolated
 to 25).
 
-The machine is shared: the load average before and after each case is reported.
+The machine is shared: the load average before and after each case is reported, and the
+CPU time of the process over each run (both threads) beside the wall time.
 
 ``--certify 0,60,120`` uses one ROM certified at those temperatures only instead of the
 family (a faster build; the kernels' cost depends on the basis size ``N`` alone).
@@ -74,12 +75,14 @@ def bench_case(cfg, dTs, lams, *, t_end, record_every, repeats, label, certify=N
     # warm-up: the kernels' first call in this process (compiled code loaded from the cache)
     time_map(rom, dTs[:1], lams[:8], t_end=0.01, max_steps=10**9)
     res = {(e, k): [] for e in engines for k in record_every}
+    cpu = {key: [] for key in res}
     for _ in range(max(1, repeats)):
         for e, k in res:
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             tm = time_map(rom, dTs, lams, t_end=t_end, record_every=k, max_steps=10**9,
                           engine=e)
             res[e, k].append(time.perf_counter() - t)
+            cpu[e, k].append(time.process_time() - c)
     regimes: dict[str, int] = {}
     for row in tm.regime:
         for r in row:
@@ -97,6 +100,7 @@ def bench_case(cfg, dTs, lams, *, t_end, record_every, repeats, label, certify=N
     for (e, k), walls in res.items():
         med = statistics.median(walls)
         out[f"{e},record_every={k}"] = {"seconds": med, "all_seconds": walls,
+                                    "cpu_seconds": cpu[e, k],
                                     "panel_steps_per_s": steps / med}
     out["load_after"] = _load()
     return out
@@ -117,7 +121,8 @@ def bench_eigen(cfg, dTs, lam_max) -> dict:
 def _say(args, key, r) -> None:
     if args.json:
         return
-    parts = [f"{k}: {v['seconds']:.1f} s ({v['panel_steps_per_s'] / 1e6:.2f} M panel-steps/s)"
+    parts = [f"{k}: {v['seconds']:.1f} s ({v['panel_steps_per_s'] / 1e6:.2f} M panel-steps/s, "
+             f"CPU {statistics.median(v['cpu_seconds']):.1f} s of the process)"
              for k, v in r.items() if "record_every=" in k]
     fam = "" if not r.get("family") else " (family: " + ", ".join(
         f"{m['dT_lo']:g}-{m['dT_hi']:g} C N = {m['N']}"
