@@ -256,3 +256,22 @@ def test_lane_engine_matches_serial_engine(plain, tmap):
     ok = np.isfinite(ga)
     assert np.array_equal(ok, np.isfinite(gb))
     assert np.all(np.abs(ga[ok] - gb[ok]) <= 1e-6 * np.abs(ga[ok])), (ga, gb)
+
+
+@pytest.mark.slow
+def test_json_reports_the_rom_family(tmap):
+    """The JSON names the ROM family (issue 31: "a family over dT"): its members' ranges
+    cover the map's temperatures, each temperature's ``member``, ``n_modes_dT`` and
+    ``certified`` are that member's, and the points of no flagged member are set apart
+    (``agreement.uncertified`` empty when every member passed)."""
+    fam = tmap["family"]
+    assert fam and all({"dT_lo", "dT_hi", "N", "certificate_passed", "flagged"} <= set(m)
+                       for m in fam)
+    assert sorted(d for m in fam for d in m["dT"]) == sorted(tmap["dT"])
+    for d, i, n, c in zip(tmap["dT"], tmap["member"], tmap["n_modes_dT"], tmap["certified"],
+                          strict=True):
+        assert d in fam[i]["dT"] and n == fam[i]["N"] and c == fam[i]["certificate_passed"]
+    assert tmap["certificate_passed"] == all(m["certificate_passed"] for m in fam)
+    unc = tmap["agreement"]["uncertified"]
+    assert unc["points"] == sum(len(tmap["lam"]) for m in fam if m["flagged"]
+                                for _ in m["dT"])
