@@ -257,8 +257,8 @@ def write_time_map_rrd(path, cfg, out: dict, smap, *, n_modes: int = DEFAULT_MOD
     off the band and the bistable points as rings) and the motion at the points of
     :func:`choose_points`: rerun's native viewer has no selection callback into Python,
     so a click cannot choose what is shown; each chosen point is simulated again
-    (:func:`solver.rom.simulate.simulate` on the map's ROM, the same perturbation and
-    seed) and recorded as a child ``motion/<name>`` (the panel, ``w/h`` at
+    (:func:`solver.rom.simulate.simulate` on the ROM family's member at that ``dT``, the
+    same perturbation and seed) and recorded as a child ``motion/<name>`` (the panel, ``w/h`` at
     ``(0.75 a, 0.5 b)``, the static state).
 
     Returns
@@ -270,10 +270,11 @@ def write_time_map_rrd(path, cfg, out: dict, smap, *, n_modes: int = DEFAULT_MOD
     """
     from smahc_env.viz import PanelRecorder
     from solver.rom.simulate import simulate
-    from solver.rom.time_map import time_map_rom
+    from solver.rom.temperature_family import rom_family
 
     chosen = choose_points(out, points)
-    rom = time_map_rom(cfg, out["dT"], n_modes) if chosen else None
+    # the map's ROM family (the same cached members): each motion on its dT's member
+    family = rom_family(cfg, out["dT"], n_modes) if chosen else None
     d = smap.to_dict()
     ag = out["agreement"]
     bad = {(x["dT"], x["lam"]) for x in ag["disagreements"]}
@@ -289,8 +290,9 @@ def write_time_map_rrd(path, cfg, out: dict, smap, *, n_modes: int = DEFAULT_MOD
             selected=[(c["dT"], c["lam"], c["name"]) for c in chosen],
             title=f"{out['config']}: off-band agreement "
                   f"{'-' if frac is None else f'{100 * frac:.1f} %'}")
-        ny1, nx1, _ = rom.w_nodes.shape if rom is not None else (0, 0, 0)
         for c in chosen:
+            rom = family.rom_at(c["dT"])
+            ny1, nx1, _ = rom.w_nodes.shape
             r = simulate(rom, c["dT"], c["lam"], t_end=out["t_end"], dt=out["dt"],
                          perturbation=c["perturbation"])
             x = np.linspace(0, rom.a, nx1)

@@ -3,10 +3,12 @@ r"""The time-domain maps of the Figs. 10-11 series (issue 31) in the reproductio
 Contract
 --------
 :func:`time_map_job` is one job of the ``timemap`` stage: one series of Figs. 10-11 on one
-mesh (:class:`~smahc_env.reproduce.settings.MapMesh`), the certified ROM over its
-temperatures (:func:`solver.rom.time_map.time_map_rom`, disk-cached), the time map
+mesh (:class:`~smahc_env.reproduce.settings.MapMesh`), the certified ROM family over its
+temperatures (:func:`solver.rom.temperature_family.rom_family`, disk-cached), the time map
 (:func:`solver.rom.time_map.time_map`), the eigen map at the same points
-(:func:`solver.flutter.stability_map`, damped criterion) and their agreement off the band
+(:func:`solver.flutter.stability_map`, damped criterion, with the FE's verdict past a fold
+where its scan has no state: :func:`solver.rom.time_map.fe_check_beyond_fold`, as the
+command does) and their agreement off the band
 (:func:`solver.rom.time_map.agreement`), as JSON-able data. :func:`timemap_rows` gives the
 report's agreement rows (series, mesh, points off the band, agreeing, fraction, whether
 the 98 % of the issue is met); :func:`timemap_markdown` the report's section.
@@ -59,29 +61,33 @@ def time_map_job(spec: Mapping, overrides: Sequence, dTs: Sequence[float],
     dict
         ``series``, ``mesh``, ``label``, ``title``, ``dT``, ``lam``, ``regime``,
         ``eigen``, ``in_band``, ``agreement`` (:meth:`Agreement.to_dict`), ``n_modes``
-        (the ROM's ``N``), ``certificate_passed``, ``t_end``, ``intervals``,
+        (the largest ``N`` of the ROM family's ``members``), ``certificate_passed`` (every
+        member's), ``t_end``, ``intervals``,
         ``lambda_cr_damped``, ``lam_max``, ``seconds``.
     """
     from smahc_env.reproduce.maps import _config
     from solver.flutter import stability_map
     from solver.model import build_model
-    from solver.rom.time_map import agreement, eigen_at, time_map, time_map_rom
+    from solver.rom.temperature_family import rom_family
+    from solver.rom.time_map import agreement, eigen_at, fe_check_beyond_fold, time_map
 
     t0 = time.perf_counter()
     cfg = _config(spec, overrides)
-    rom = time_map_rom(cfg, dTs, n_modes)
+    rom = rom_family(cfg, dTs, n_modes)  # what `smahc time-map` builds
     tm = time_map(rom, dTs, lams, t_end=t_end)
     model = build_model(cfg)
     lam_max = max(1.0, 1.02 * float(max(lams)))
     smap = stability_map(model, tm.dT, lam_max=lam_max, n_modes=eigen_modes, tol=tol)
     eig = eigen_at(smap, tm.lam, mu_over_M=float(cfg.aero.C_a), omega0=float(model.omega0))
+    eig, _ = fe_check_beyond_fold(eig, rom, model, tm.dT, tm.lam, tm=tm)
     ag = agreement(tm, eig)
     d = smap.to_dict()
     return {"series": series, "mesh": mesh, "label": label, "title": title,
             "dT": [float(x) for x in tm.dT], "lam": [float(x) for x in tm.lam],
             "regime": [list(r) for r in tm.regime], "eigen": [list(r) for r in eig.label],
-            "in_band": ag.in_band.tolist(), "agreement": ag.to_dict(), "n_modes": int(rom.N),
-            "certificate_passed": bool((rom.certificate or {}).get("passed", False)),
+            "in_band": ag.in_band.tolist(), "agreement": ag.to_dict(),
+            "n_modes": max(int(m.N) for m in rom.members),
+            "members": len(rom.members), "certificate_passed": bool(rom.passed),
             "t_end": float(t_end), "intervals": d["intervals"],
             "lambda_cr_damped": d["lambda_cr_damped"], "lam_max": float(lam_max),
             "seconds": time.perf_counter() - t0}
