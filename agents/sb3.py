@@ -70,7 +70,7 @@ __all__ = [
 STRUCTURES = ("direct", "standby")
 _TOP_KEYS = {"algo", "env_id", "timesteps", "seed", "n_envs", "action_repeat", "time_limit_minutes",
              "parallel", "structure", "env", "normalize", "eval", "checkpoint", "algo_kwargs",
-             "policy"}
+             "policy", "shield"}
 
 
 # ----------------------------------------------------------------------------- config
@@ -120,6 +120,10 @@ class TrainConfig:
     env_id : str
         Registered environment version (:data:`smahc_env.ENV_VERSIONS`); ``env`` is applied
         on top of its keyword arguments. Default ``smahc/PanelFlutter-v1``.
+    shield : bool
+        Train (and evaluate the snapshots) with every control interval's action raised to
+        the floor's (:class:`agents.floor.Shield`; :mod:`agents.shielded`). ``"damping"`` in
+        ``env["observation"]`` adds the estimated damping (:mod:`agents.shielded`).
     """
 
     algo: str
@@ -138,6 +142,7 @@ class TrainConfig:
     policy: dict = field(default_factory=dict)
     source: str = ""
     env_id: str = "smahc/PanelFlutter-v1"
+    shield: bool = False
 
     def __post_init__(self):
         if self.algo not in ALGOS:
@@ -157,6 +162,8 @@ class TrainConfig:
         if self.structure not in STRUCTURES:
             raise SmahcInputError("structure", f"must be one of {STRUCTURES} (got "
                                   f"{self.structure!r})")
+        if not isinstance(self.shield, bool):
+            raise SmahcInputError("shield", f"must be true or false (got {self.shield!r})")
         if self.parallel is not None and not isinstance(self.parallel, bool):
             raise SmahcInputError("parallel", f"must be true, false or absent (got "
                                   f"{self.parallel!r})")
@@ -192,7 +199,7 @@ class TrainConfig:
         return {k: getattr(self, k) for k in (
             "algo", "env_id", "timesteps", "seed", "n_envs", "action_repeat", "time_limit_minutes",
             "parallel", "structure", "env", "normalize", "eval", "checkpoint", "algo_kwargs",
-            "policy", "source")}
+            "policy", "source", "shield")}
 
 
 def default_config_path(algo: str) -> Path:
@@ -312,8 +319,8 @@ def _standby_class():
 
         def __init__(self, venv):
             super().__init__(venv)
-            core = venv.venv
-            tab, p = core.core.nominal_physics.table, core.params
+            core = _panel_core(venv)
+            tab, p = core.nominal_physics.table, core.params
             self.ctrls = [ScheduledController(tab.T, tab.lambda_cr, T_max=p.T_max,
                                               control_dt=p.control_dt,
                                               thermal_tau=p.thermal_tau)
@@ -350,15 +357,37 @@ def build_train_env(cfg: TrainConfig, *, training: bool = True):
     from stable_baselines3.common.vec_env import VecNormalize
 
     from smahc_env import env_version_kwargs
+    from smahc_env.observations import DAMPING_ITEM
     from smahc_env.sb3 import SB3VecEnv
 
     kw = env_version_kwargs(cfg.env_id, cfg.env)
+    damping = DAMPING_ITEM in tuple(kw.get("observation") or ())
+    if damping:
+        kw["observation"] = tuple(x for x in kw["observation"] if x != DAMPING_ITEM)
+    keys = ("lambda", "T", "T_amb") if cfg.structure == "standby" else ()
+    if cfg.shield:
+        from .shielded import FLOOR_INFO_KEYS
+
+        keys = FLOOR_INFO_KEYS
+    venv = SB3VecEnv(num_envs=cfg.n_envs, parallel=cfg.parallel, info_keywords=keys, **kw)
+    if cfg.shield:
+        from smahc_env.env import PanelFlutterEnv
+
+        from .floor import FloorController
+        from .shielded import shield_vec_env
+
+        single = PanelFlutterEnv(**kw)
+        venv = shield_vec_env(venv, [FloorController.from_env(single)
+                                     for _ in range(cfg.n_envs)])
+        single.close()
+    if damping:
+        from .shielded import estimator_vec_env
+
+        core = _panel_core(venv)
+        venv = estimator_vec_env(venv, core.spec.n_sensors, core.params.control_dt,
+                                 core.params.obs_clip)
     if cfg.structure == "standby":
-        venv = SB3VecEnv(num_envs=cfg.n_envs, parallel=cfg.parallel,
-                         info_keywords=("lambda", "T", "T_amb"), **kw)
         venv = _standby_class()(venv)
-    else:
-        venv = SB3VecEnv(num_envs=cfg.n_envs, parallel=cfg.parallel, **kw)
     if cfg.action_repeat > 1:
         venv = _action_repeat_class()(venv, cfg.action_repeat)
     nkw = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
@@ -491,9 +520,15 @@ _CODE_VERSION: dict = {}
 
 
 def _observation(cfg: TrainConfig) -> tuple:
+    from smahc_env.observations import DAMPING_ITEM
     from smahc_env.params import make_params
 
-    return make_params(**cfg.env).observation
+    env = dict(cfg.env)
+    obs = tuple(env.get("observation") or ())
+    if DAMPING_ITEM not in obs:
+        return make_params(**env).observation
+    env["observation"] = tuple(x for x in obs if x != DAMPING_ITEM)
+    return (*make_params(**env).observation, DAMPING_ITEM)
 
 
 def _jsonable(x):
@@ -563,6 +598,10 @@ def train(cfg: TrainConfig, out_dir, *, progress: bool = True, verbose: int = 0)
                 sched = ScheduledController.from_env(env)
             self._c = SB3Controller(model, NormStats.from_vecnormalize(venv), action_repeat=ar,
                                     observation=obs_groups, scheduler=sched, name=cfg.algo)
+            if cfg.shield:
+                from .floor import FloorController, Shield
+
+                self._c = Shield(self._c, FloorController.from_env(env))
 
         def reset(self, seed=None, info=None):
             self._c.reset(seed, info)

@@ -12,9 +12,30 @@ from solver.errors import SmahcInputError
 
 from .batch import PanelBatch
 from .layout import O_LAM, O_REWARD, O_T, O_TAMB, O_TERMINATED, O_TRUNCATED, info_dict
+from .observations import DAMPING_ITEM
 from .params import make_params
 
 __all__ = ["PanelFlutterEnv"]
+
+
+def _split_damping(kwargs: dict):
+    """``(kwargs without DAMPING_ITEM in observation, True or None)``."""
+    obs = kwargs.get("observation")
+    if obs is None or isinstance(obs, str) or DAMPING_ITEM not in tuple(obs):
+        return kwargs, None
+    kw = dict(kwargs)
+    kw["observation"] = tuple(x for x in obs if x != DAMPING_ITEM)
+    return kw, True
+
+
+def _damping_estimator(spec, params):
+    """The estimator of the ``"damping"`` feature (needs the ``sensors`` group)."""
+    from .observations import damping_estimator
+
+    if "sensors" not in spec.items:
+        raise SmahcInputError("observation", f"{DAMPING_ITEM!r} is estimated from the "
+                              "sensors: add the 'sensors' group")
+    return damping_estimator(spec.n_sensors, params.control_dt)
 
 
 class PanelFlutterEnv(gym.Env):
@@ -63,12 +84,23 @@ class PanelFlutterEnv(gym.Env):
     | `lambda`      | 1     | `lambda / lambda_ref`                                    |
     | `lambda_rate` | 1     | `(d lambda/dt) / lambda_ref` (1/s), optional             |
     | `modal`       | 2 N   | `q`, `q' / velocity_scale`, optional                     |
+    | `damping`     | 1     | estimated decay per interval `alpha Delta`, optional (last) |
 
     Default: sensors at ``(a/4, b/2)``, ``(a/2, b/2)``, ``(3a/4, b/2)`` (moved to the
     nearest FE node), ``T``, ``T_amb``, ``lambda``: ``dim = 9``. ``lambda_ref`` is the
     unheated boundary ``lambda_cr(T_ref)`` (about 547). Every component is clipped to
     the box; observations are always finite (after a failed integration step, the last
     finite state).
+
+    ``"damping"`` (needs ``sensors``) appends one component, always last: the online
+    estimate of the least-damped pole's decay per control interval, ``alpha Delta =
+    -ln rho``, from a recursive least-squares AR(6) fit to the first differences of the
+    ``2 n_s`` noisy sensor components (deflections and velocities, exactly as observed), the
+    polynomial shared by the sensors, forgetting 0.99 per interval, 0 for the first 20
+    instants (:class:`smahc_env.observations.DampingEstimator`, which names the method and
+    its sources; :attr:`damping_estimator` holds its state). It reads only the observation,
+    so it is seeded by the episode's seed and causal; about 0.1 ms a step. Without
+    ``"damping"`` the observation is unchanged, bit for bit.
 
     ## Rewards
 
@@ -222,6 +254,8 @@ class PanelFlutterEnv(gym.Env):
       observations, rewards, terminations, truncations and every other info key are
       unchanged, bit for bit (v0, v1, v1 randomised, single and vector env). v0 has no
       cost.
+    * v1, later (issue 33, the flutter-margin estimator): the optional observation feature
+      ``"damping"``; the default observations are unchanged, bit for bit.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
@@ -230,6 +264,7 @@ class PanelFlutterEnv(gym.Env):
         if render_mode not in (None, "rgb_array"):
             raise SmahcInputError("render_mode", f"must be None or 'rgb_array' (got "
                                   f"{render_mode!r})")
+        kwargs, self._estimator = _split_damping(kwargs)
         self.params = make_params(**kwargs)
         self.core = PanelBatch(self.params, 1, parallel=False)
         self.render_mode = render_mode
@@ -237,6 +272,10 @@ class PanelFlutterEnv(gym.Env):
                          "render_fps": int(round(1.0 / self.params.control_dt))}
         self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.observation_space = self.core.spec.space()
+        if self._estimator is not None:
+            self._estimator = _damping_estimator(self.core.spec, self.params)
+            c = float(self.params.obs_clip)
+            self.observation_space = spaces.Box(-c, c, (self.core.spec.dim + 1,), np.float32)
         self._act = np.zeros(1)
         # the kernel and its whole argument tuple, bound once (no tuple built per step)
         self._kernel = self.core._kernel
@@ -287,7 +326,22 @@ class PanelFlutterEnv(gym.Env):
 
     @property
     def observation_labels(self) -> tuple:
+        if self._estimator is not None:
+            return (*self.core.spec.labels, DAMPING_ITEM)
         return self.core.spec.labels
+
+    @property
+    def damping_estimator(self):
+        """The :class:`smahc_env.observations.DampingEstimator` of the ``"damping"``
+        feature (None without it)."""
+        return self._estimator
+
+    def _damped(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` with the estimator fed its sensors and its feature appended."""
+        est = self._estimator
+        est.update(obs[: est.ns])
+        c = float(self.params.obs_clip)
+        return np.append(obs, np.float32(min(max(est.feature(), 0.0), c)))
 
     @property
     def sensor_positions(self) -> np.ndarray:
@@ -312,9 +366,18 @@ class PanelFlutterEnv(gym.Env):
             self._kernel_args = (self._act, *self.core._serial_args)
         if self._costed:
             self._safety = self.core.safety_table(0)
+        if self._estimator is not None:
+            self._estimator.reset()
+            return self._damped(self.core.observed((0,))[0]), self.core.info(0)
         return self.core.observed((0,))[0], self.core.info(0)
 
     def step(self, action):
+        if self._estimator is None:
+            return self._step(action)
+        obs, r, term, trunc, info = self._step(action)
+        return self._damped(obs), r, term, trunc, info
+
+    def _step(self, action):
         if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind in "fiub":
             x = action.item()
         else:
