@@ -326,6 +326,9 @@ class Shield:
     def act(self, obs, info) -> np.ndarray:
         a = float(np.asarray(self.inner.act(obs, info)).reshape(-1)[0])
         a = min(max(a, -1.0), 1.0) if math.isfinite(a) else 1.0
+        observe = getattr(self.floor, "observe", None)  # an identifying floor reads the sensors
+        if observe is not None:
+            observe(obs)
         u_floor = self.floor.command(info)
         ta = float(info.get("T_amb_measured", info["T_amb"]))
         a_floor = action_for_temperature(u_floor, ta, self.floor.T_max)

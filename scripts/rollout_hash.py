@@ -33,7 +33,9 @@ def _kw(cache):
 def _upd(h, x):
     import numpy as np
 
-    if isinstance(x, np.ndarray):
+    if isinstance(x, np.ndarray) and x.dtype == object:
+        h.update(repr(x.tolist()).encode())
+    elif isinstance(x, np.ndarray):
         h.update(np.ascontiguousarray(x).tobytes())
     elif isinstance(x, dict):
         for k in sorted(x):

@@ -1,0 +1,134 @@
+"""Held-out evaluation of the member-robust, identifying and member-known floors and of
+shielded agents (docs/benchmark.md, section 12).
+
+Usage::
+
+    python scripts/evaluate_identifying.py --controllers floor floor-identifying \
+        floor-member-known --randomization test --episodes 100 --seed 1000 \
+        --out out/identifying/test.json
+    python scripts/evaluate_identifying.py \
+        --controllers agent:agents/models/sac-shield-damping.json \
+        --randomization none test --episodes 100
+
+``agent:PATH`` is a trained agent run through ``Shield(agent, floor)`` with the member-robust
+floor of the environment (as it was trained). Prints one JSON line per (randomisation,
+controller): flutter-free fraction and its Wilson 95 % interval, the mean heating (C s),
+the largest amplitude, and for the identifying floor the members ruled out per episode.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+
+class _Shielded:
+    """Factory ``env -> Shield(agent, FloorController.from_env(env))``."""
+
+    def __init__(self, path: str):
+        from agents.saved import AgentSpec
+
+        self.spec = AgentSpec.locate(path)
+        self.env_overrides = dict(self.spec.env_overrides)
+        self.name = f"{self.spec.name}+shield"
+
+    def __call__(self, env):
+        from agents.floor import FloorController, Shield
+
+        return Shield(self.spec.controller(env), FloorController.from_env(env), name=self.name)
+
+
+class _Recording:
+    """Wraps an identifying floor's factory to keep, per episode, the members ruled out."""
+
+    def __init__(self):
+        self.ruled = []
+        self.name = "floor-identifying"
+        self.env_overrides = {}
+
+    def __call__(self, env):
+        from agents.identifying import IdentifyingFloor
+
+        ctrl = IdentifyingFloor.from_env(env)
+        rec = self.ruled
+        orig = ctrl.reset
+
+        def reset(seed=None, info=None):
+            if getattr(ctrl, "_k", 0) > 0:
+                rec.append([m for m, t in enumerate(ctrl.ruled_out_at) if t == t])
+            orig(seed, info)
+
+        ctrl.reset = reset
+        self.ctrl = ctrl
+        return ctrl
+
+    def finish(self):
+        c = self.ctrl
+        self.ruled.append([m for m, t in enumerate(c.ruled_out_at) if t == t])
+
+
+def factory(name: str):
+    if name == "floor":
+        return "floor"
+    if name == "floor-identifying":
+        return _Recording()
+    if name == "floor-member-known":
+        from agents.identifying import MemberKnownFloor
+
+        return MemberKnownFloor
+    if name.startswith("agent:"):
+        return _Shielded(name.split(":", 1)[1])
+    return name
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--controllers", nargs="+", default=["floor", "floor-identifying",
+                                                           "floor-member-known"])
+    ap.add_argument("--randomization", nargs="+", default=["test"])
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args(argv)
+    from agents.evaluate import evaluate
+
+    rows = []
+    for rnd in a.randomization:
+        kw = {} if rnd == "none" else {"randomization": rnd}
+        for c in a.controllers:
+            f = factory(c)
+            t0 = time.perf_counter()
+            res = evaluate(f, episodes=a.episodes, seed=a.seed, env_kwargs=kw, oracle=False)
+            s = res.summary()
+            row = {"randomization": rnd, "controller": c, "episodes": a.episodes,
+                   "seed": a.seed, "wall_time": time.perf_counter() - t0,
+                   **{k: s[k] for k in ("flutter_free_fraction", "flutter_free_ci95",
+                                        "heating_energy", "max_amplitude_over_h")},
+                   "heating_per_episode": [e.heating_energy for e in res.episodes],
+                   "flutter_free_per_episode": [e.flutter_free for e in res.episodes],
+                   "member": [e.drawn for e in res.episodes]}
+            if isinstance(f, _Recording):
+                f.finish()
+                row["ruled_out"] = f.ruled
+            rows.append(row)
+            print(json.dumps({k: v for k, v in row.items() if not k.endswith("episode")
+                              and k not in ("member", "ruled_out")}), flush=True)
+            if a.out:
+                from solver.io import write_atomic
+
+                Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+                write_atomic(a.out, json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
