@@ -35,7 +35,7 @@ if str(REPO) not in sys.path:
 STEPS = {"sac": 319_920, "ppo": 721_920}
 
 
-def config(algo: str, timesteps: int | None = None, eval_freq: int = 80_000,
+def config(algo: str, timesteps: int | None = None, eval_freq: int = 40_000,
            eval_episodes: int = 10, n_envs: int | None = None, env_extra: dict | None = None):
     from agents.sb3 import load_train_config
 
@@ -45,11 +45,14 @@ def config(algo: str, timesteps: int | None = None, eval_freq: int = 80_000,
                           "damping"]
     env["randomization"] = "train"
     env.update(env_extra or {})
-    return base.replace(timesteps=int(timesteps or STEPS[algo]), time_limit_minutes=None,
-                        env=env, shield=True, n_envs=n_envs,
-                        eval={"freq": int(eval_freq), "episodes": int(eval_episodes),
-                              "seed": 5000},
-                        checkpoint={"freq": int(eval_freq)})
+    from dataclasses import replace
+
+    cfg = base.replace(timesteps=int(timesteps or STEPS[algo]), env=env, shield=True,
+                       n_envs=n_envs,
+                       eval={"freq": int(eval_freq), "episodes": int(eval_episodes),
+                             "seed": 5000},
+                       checkpoint={"freq": int(eval_freq)})
+    return replace(cfg, time_limit_minutes=None)  # TrainConfig.replace skips None values
 
 
 def ship(run_dir: Path, algo: str, models_dir: Path, cmd: str) -> Path:
@@ -76,7 +79,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--algo", choices=("ppo", "sac"), default="sac")
     ap.add_argument("--timesteps", type=int, default=None)
-    ap.add_argument("--eval-freq", type=int, default=80_000)
+    ap.add_argument("--eval-freq", type=int, default=40_000)
     ap.add_argument("--out-root", default=str(REPO / "out" / "identifying-agents"))
     ap.add_argument("--models-dir", default=str(REPO / "agents" / "models"))
     ap.add_argument("--ship-only", action="store_true")
@@ -91,7 +94,7 @@ def main(argv=None) -> int:
     cmd = f"python scripts/train_identifying_agents.py --algo {a.algo}"
     if a.timesteps:
         cmd += f" --timesteps {a.timesteps}"
-    if a.eval_freq != 80_000:
+    if a.eval_freq != 40_000:
         cmd += f" --eval-freq {a.eval_freq}"
     if not a.ship_only:
         cfg = config(a.algo, a.timesteps, a.eval_freq)
