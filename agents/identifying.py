@@ -113,13 +113,17 @@ class IdentifyingFloor(FloorController):
         Instants of estimates before any member is ruled out.
     sigma, tau_c : float
         The estimator's error model (default :data:`ALPHA_ERROR`).
+    T_range : (float, float), optional
+        Temperatures (deg C) of the decay tables (default: the rule's nodes).
+    fractions : sequence of float
+        Fractions of ``lambda_s`` of the decay tables (:func:`decay_table`).
     **kwargs
         :class:`FloorController`'s (``scenario``, ``T_max``, ``control_dt``, ``tau``, ...).
     """
 
     def __init__(self, members, n_sensors: int, *, z: float = 4.0, n_min: int = 100,
                  sigma: float | None = None, tau_c: float | None = None, T_range=None,
-                 name: str = "floor-identifying", **kwargs):
+                 fractions=FRACTIONS, name: str = "floor-identifying", **kwargs):
         from smahc_env.observations import damping_estimator
 
         members = list(members)
@@ -132,7 +136,7 @@ class IdentifyingFloor(FloorController):
         self.n_min = int(n_min)
         self.sigma = float(ALPHA_ERROR["sigma"] if sigma is None else sigma)
         self.tau_c = float(ALPHA_ERROR["tau_c"] if tau_c is None else tau_c)
-        self.decay = [decay_table(ph, st, T_range) for st, ph in members]
+        self.decay = [decay_table(ph, st, T_range, fractions) for st, ph in members]
         self._robust = robust_boundary(self.tables)
         self.estimator = damping_estimator(int(n_sensors), float(kwargs["control_dt"]))
         self.ns = int(n_sensors)

@@ -50,15 +50,16 @@ class _Shielded:
 class _Recording:
     """Wraps an identifying floor's factory to keep, per episode, the members ruled out."""
 
-    def __init__(self):
+    def __init__(self, z: float = 4.0):
         self.ruled = []
-        self.name = "floor-identifying"
+        self.z = float(z)
+        self.name = "floor-identifying" if z == 4.0 else f"floor-identifying-z{z:g}"
         self.env_overrides = {}
 
     def __call__(self, env):
         from agents.identifying import IdentifyingFloor
 
-        ctrl = IdentifyingFloor.from_env(env)
+        ctrl = IdentifyingFloor.from_env(env, z=self.z)
         rec = self.ruled
         orig = ctrl.reset
 
@@ -81,6 +82,8 @@ def factory(name: str):
         return "floor"
     if name == "floor-identifying":
         return _Recording()
+    if name.startswith("floor-identifying:z="):  # another level of the test
+        return _Recording(float(name.split("=", 1)[1]))
     if name == "floor-member-known":
         from agents.identifying import MemberKnownFloor
 

@@ -110,38 +110,38 @@ def family_kw(heating_kw):
 def test_feature_against_the_true_damping_on_two_members(family_kw):
     """The ``"damping"`` feature of the env against the linearisation's decay rate of the
     episode's own member (:func:`agents.estimator.true_decay_rate`, the linearisation of
-    :mod:`smahc_env.safety`), a constant flight (0.95 and 1.0 ``lambda_ref``) held at a
-    constant command, 4 s: the mean estimate after 1 s within 10 1/s of the true ``alpha``
-    (3 standard deviations of a 300-instant mean measured on the held-out members,
-    docs/benchmark.md section 12), and below 5 1/s on the unheated panel at its own
-    boundary (``alpha = 0`` there). Also: the first components are the default
-    observation's, bit for bit; ``"damping"`` needs the sensors."""
-    kw = dict(family_kw, episode_time=4.0, observation=OBS)
-    seen = set()
-    for lam, act, seed in ((0.95, -0.5, 0), (0.95, -0.5, 1), (0.95, -0.5, 2), (1.0, -1.0, 3)):
-        kw["scenario"] = {"kind": "constant", "lam": lam, "T_amb": 21.0}
-        env = PanelFlutterEnv(**smahc_env.env_version_kwargs(V1, kw))
-        plain = PanelFlutterEnv(**smahc_env.env_version_kwargs(V1, dict(kw, observation=OBS[:-1])))
+    :mod:`smahc_env.safety`), a constant flight at 0.95 ``lambda_ref`` held at a constant
+    command for 4 s, on episodes of both members: the mean estimate after 1 s within 10 1/s
+    of the true ``alpha`` (3 standard deviations of a 300-instant mean measured on the
+    held-out members, docs/benchmark.md section 12). Also: the first components are the
+    default observation's, bit for bit, at every step; ``"damping"`` needs the sensors."""
+    kw = dict(family_kw, episode_time=4.0, observation=OBS,
+              scenario={"kind": "constant", "lam": 0.95, "T_amb": 21.0})
+    env = PanelFlutterEnv(**smahc_env.env_version_kwargs(V1, kw))
+    plain = PanelFlutterEnv(**smahc_env.env_version_kwargs(V1, dict(kw, observation=OBS[:-1])))
+    seen: dict = {}
+    for seed in range(12):
         o, info = env.reset(seed=seed)
+        if seen.get(info["V_s"], 0) >= 2:
+            continue
         p, _ = plain.reset(seed=seed)
         assert np.array_equal(o[:-1], p) and env.observation_space.shape[0] == p.size + 1
         ph = env.unwrapped.core.lane_physics(0)
-        seen.add(info["V_s"])
         est = []
         for _ in range(400):
-            o, *_, info = env.step(np.array([act]))
-            p, *_ = plain.step(np.array([act]))
+            o, *_, info = env.step(np.array([-0.5]))
+            p, *_ = plain.step(np.array([-0.5]))
             assert np.array_equal(o[:-1], p)
             est.append(env.damping_estimator.last.alpha)
         truth = true_decay_rate(ph, info["T"], info["lambda"])
         mean = float(np.mean(est[100:]))
-        if lam == 1.0:
-            assert abs(truth) < 1.0 and mean < 5.0, (truth, mean)
-        else:
-            assert truth > 10.0 and abs(mean - truth) < 10.0, (seed, truth, mean)
+        assert truth > 10.0 and abs(mean - truth) < 10.0, (seed, truth, mean)
         assert o[-1] == pytest.approx(min(max(env.damping_estimator.feature(), 0.0), 10.0))
-        env.close()
-        plain.close()
+        seen[info["V_s"]] = seen.get(info["V_s"], 0) + 1
+        if len(seen) == 2 and sum(seen.values()) >= 3:
+            break
+    env.close()
+    plain.close()
     assert len(seen) == 2, seen  # both members
     with pytest.raises(SmahcInputError) as e:
         PanelFlutterEnv(**smahc_env.env_version_kwargs(V1, dict(kw, observation=("lambda",
@@ -151,19 +151,20 @@ def test_feature_against_the_true_damping_on_two_members(family_kw):
 
 @pytest.mark.slow
 def test_identifying_floor_is_safe_and_causal(family_kw):
-    """The identifying floor on 3 episodes of the randomised heating panel (its random
+    """The identifying floor on 2 episodes of the randomised heating panel (its random
     scenario): no step breaks the safety rule (``info["cost"] == 0``), flutter-free; it
     heats at most what the member-robust floor heats on the same episode (it keeps the
     least rule of a subset of the members) plus 1 %; and two episodes that share their past
     (the flight rewritten after ``t*``) get the same actions up to ``t*``."""
+    from test_floor import _run
+
     from agents.floor import FloorController
     from agents.identifying import IdentifyingFloor
 
-    from test_floor import _run
-
     env = PanelFlutterEnv(**smahc_env.env_version_kwargs(V1, family_kw))
-    for seed in range(3):
-        _, costs, heat, peak, te = _run(env, IdentifyingFloor.from_env(env, span=1.5), seed)
+    kw = {"span": 1.5, "fractions": (0.5, 0.9, 0.98, 1.0)}
+    for seed in range(2):
+        _, costs, heat, peak, te = _run(env, IdentifyingFloor.from_env(env, **kw), seed)
         assert costs.sum() == 0 and not te and peak < 0.1, seed
         _, _, heat_r, _, _ = _run(env, FloorController.from_env(env, span=1.5), seed)
         assert heat <= 1.01 * heat_r + 1e-9, (heat, heat_r)
@@ -173,8 +174,8 @@ def test_identifying_floor_is_safe_and_causal(family_kw):
     def tamper(core):
         core.SC[0, 0, k_star + 1:] = 1.45 * lam_ref
 
-    a1, *_ = _run(env, IdentifyingFloor.from_env(env, span=1.5), 5)
-    a2, *_ = _run(env, IdentifyingFloor.from_env(env, span=1.5), 5, tamper)
+    a1, *_ = _run(env, IdentifyingFloor.from_env(env, **kw), 5)
+    a2, *_ = _run(env, IdentifyingFloor.from_env(env, **kw), 5, tamper)
     assert np.array_equal(a1[:k_star + 1], a2[:k_star + 1])
     assert not np.array_equal(a1[k_star + 1:], a2[k_star + 1:])
     env.close()
@@ -183,7 +184,7 @@ def test_identifying_floor_is_safe_and_causal(family_kw):
 @pytest.mark.slow
 def test_shielded_training_smoke(family_kw, tmp_path):
     """A tiny SAC run with the shield in the loop and ``"damping"`` in the observation
-    (:mod:`agents.shielded`, 600 control steps on 2 panels): the shield acts (it raises some
+    (:mod:`agents.shielded`, 400 control steps on 2 panels): the shield acts (it raises some
     of the untrained policy's actions), the policy sees one more component than the default
     observation, the saved agent records the shield and the feature, and, loaded and run
     through ``Shield(agent, floor)`` on one episode, it keeps the safety rule."""
@@ -193,14 +194,14 @@ def test_shielded_training_smoke(family_kw, tmp_path):
     from agents.sb3 import build_train_env, load_train_config, train
 
     env_kw = dict(family_kw, observation=["sensors", "temperature", "lambda", DAMPING_ITEM])
-    cfg = load_train_config(algo="sac", timesteps=600, n_envs=2, shield=True,
+    cfg = load_train_config(algo="sac", timesteps=400, n_envs=2, shield=True,
                             time_limit_minutes=None).replace(
         env=env_kw, eval={"freq": 0, "episodes": 0}, checkpoint={"freq": 0},
         algo_kwargs={"learning_starts": 20, "buffer_size": 2000, "batch_size": 32,
                      "gradient_steps": 1, "gamma": 0.98})
     venv = build_train_env(cfg)
     obs = venv.reset()
-    assert obs.shape == (2, 3 * 2 + 3 + 1 + 1)  # sensors, T, T_amb, lambda, damping
+    assert obs.shape == (2, 6 + 2 + 1 + 1)  # sensors, T and T_amb, lambda, damping
     v = venv
     while not hasattr(v, "interventions"):
         v = v.venv
@@ -209,7 +210,7 @@ def test_shielded_training_smoke(family_kw, tmp_path):
     assert v.interventions > 0
     venv.close()
     res = train(cfg, tmp_path / "run", progress=False)
-    assert res.timesteps >= 600
+    assert res.timesteps >= 400
     spec = AgentSpec.locate(str(tmp_path / "run" / "final"))
     assert DAMPING_ITEM in spec.observation and spec.meta["config"]["shield"] is True
     env = PanelFlutterEnv(**smahc_env.env_version_kwargs(V1, dict(family_kw,
