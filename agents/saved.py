@@ -335,8 +335,10 @@ class AgentSpec:
     def env_overrides(self) -> dict:
         return {"observation": self.observation}
 
-    def controller(self, env=None) -> SB3Controller:
-        """Load the model (CPU) and statistics; ``env`` only checks the observation size."""
+    def controller(self, env=None):
+        """Load the model (CPU) and statistics; ``env`` only checks the observation size.
+        An agent trained with the shield (``config.shield``, :mod:`agents.shielded`) comes
+        as ``Shield(agent, FloorController.from_env(env))``, as it was trained."""
         base = self.path.parent
         self.verify_files()
         import torch
@@ -365,8 +367,16 @@ class AgentSpec:
             from .baselines import ScheduledController
 
             scheduler = ScheduledController.from_env(env, **self.meta.get("scheduler", {}))
-        return SB3Controller(model, norm, action_repeat=self.action_repeat,
+        ctrl = SB3Controller(model, norm, action_repeat=self.action_repeat,
                              observation=self.observation, scheduler=scheduler, name=self.name)
+        if (self.meta.get("config") or {}).get("shield"):  # trained in the shield's loop
+            if env is None:
+                raise SmahcInputError("controller", f"{self.name}: a shielded agent needs the "
+                                      "environment (its floor)")
+            from .floor import FloorController, Shield
+
+            return Shield(ctrl, FloorController.from_env(env), name=self.name)
+        return ctrl
 
 
 def shipped_agents() -> dict[str, Path]:

@@ -44,7 +44,10 @@ class _Shielded:
     def __call__(self, env):
         from agents.floor import FloorController, Shield
 
-        return Shield(self.spec.controller(env), FloorController.from_env(env), name=self.name)
+        ctrl = self.spec.controller(env)
+        if isinstance(ctrl, Shield):  # a shielded agent comes with its shield
+            return ctrl
+        return Shield(ctrl, FloorController.from_env(env), name=self.name)
 
 
 class _Recording:

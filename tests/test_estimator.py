@@ -187,7 +187,8 @@ def test_shielded_training_smoke(family_kw, tmp_path):
     (:mod:`agents.shielded`, 400 control steps on 2 panels): the shield acts (it raises some
     of the untrained policy's actions), the policy sees one more component than the default
     observation, the saved agent records the shield and the feature, and, loaded and run
-    through ``Shield(agent, floor)`` on one episode, it keeps the safety rule."""
+    through the ``Shield(agent, floor)`` it comes with on one episode, it keeps the safety
+    rule."""
     pytest.importorskip("stable_baselines3")
     from agents.floor import FloorController, Shield
     from agents.saved import AgentSpec
@@ -217,7 +218,8 @@ def test_shielded_training_smoke(family_kw, tmp_path):
                                                                   observation=spec.observation)))
     from test_floor import _run
 
-    shield = Shield(spec.controller(env), FloorController.from_env(env, span=1.5))
+    shield = spec.controller(env)  # a shielded agent comes with its shield
+    assert isinstance(shield, Shield) and isinstance(shield.floor, FloorController)
     _, costs, _, peak, te = _run(env, shield, 0)
     assert costs.sum() == 0 and not te and peak < 0.1
     env.close()
