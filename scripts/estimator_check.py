@@ -99,11 +99,42 @@ def check(path: str, onset: float, k0: int = 100) -> dict:
     return out
 
 
+def step_response(seeds: int = 20) -> dict:
+    """The estimator's lag on a step of the damping: the synthetic process of
+    ``tests/test_estimator.py`` (a 35 Hz mode and a 60 1/s mode at 230 Hz, 6 noisy
+    channels), its mode's decay rate stepped from 30 to 12 1/s at instant 1000, the mean
+    over ``seeds`` runs: the instants to 50 % and 90 % of the step, and the levels read
+    before (700-1000) and 3-6 s after (1300-1600)."""
+    import numpy as np
+
+    sys.path.insert(0, str(REPO / "tests"))
+    from test_estimator import _sampled_modes
+
+    from smahc_env.observations import damping_estimator
+
+    runs = []
+    for s in range(seeds):
+        rng = np.random.default_rng(100 + s)
+        y = np.vstack([_sampled_modes([30.0, 60.0], [35.0, 230.0], 1000, 0.01, rng),
+                       _sampled_modes([12.0, 60.0], [35.0, 230.0], 600, 0.01, rng)])
+        est = damping_estimator(3, 0.01)
+        runs.append([est.update(r).alpha for r in y])
+    m = np.nanmean(np.array(runs), axis=0)
+    before, after = float(np.mean(m[700:1000])), float(np.mean(m[1300:1600]))
+    k50 = int(np.flatnonzero(m[1000:] < 0.5 * (before + after))[0])
+    k90 = int(np.flatnonzero(m[1000:] < before - 0.9 * (before - after))[0])
+    return {"true_before": 30.0, "true_after": 12.0, "read_before": before,
+            "read_after": after, "instants_to_50pct": k50, "instants_to_90pct": k90}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("files", nargs="+")
+    ap.add_argument("files", nargs="*")
     ap.add_argument("--onset", type=float, default=5.0)
+    ap.add_argument("--step", action="store_true", help="the synthetic step response")
     a = ap.parse_args(argv)
+    if a.step:
+        print(json.dumps(step_response(), indent=1), flush=True)
     for f in a.files:
         print(json.dumps(check(f, a.onset), indent=1), flush=True)
     return 0
