@@ -36,7 +36,8 @@ STEPS = {"sac": 319_920, "ppo": 721_920}
 
 
 def config(algo: str, timesteps: int | None = None, eval_freq: int = 40_000,
-           eval_episodes: int = 10, n_envs: int | None = None, env_extra: dict | None = None):
+           eval_episodes: int = 10, n_envs: int | None = None, env_extra: dict | None = None,
+           structure: str | None = None, time_limit_minutes: float | None = None):
     from agents.sb3 import load_train_config
 
     base = load_train_config(algo=algo)
@@ -48,18 +49,19 @@ def config(algo: str, timesteps: int | None = None, eval_freq: int = 40_000,
     from dataclasses import replace
 
     cfg = base.replace(timesteps=int(timesteps or STEPS[algo]), env=env, shield=True,
-                       n_envs=n_envs,
+                       n_envs=n_envs, structure=structure,
                        eval={"freq": int(eval_freq), "episodes": int(eval_episodes),
                              "seed": 5000},
                        checkpoint={"freq": int(eval_freq)})
-    return replace(cfg, time_limit_minutes=None)  # TrainConfig.replace skips None values
+    # TrainConfig.replace skips None values: no wall-clock limit unless one is asked for
+    return replace(cfg, time_limit_minutes=time_limit_minutes)
 
 
-def ship(run_dir: Path, algo: str, models_dir: Path, cmd: str) -> Path:
+def ship(run_dir: Path, algo: str, models_dir: Path, cmd: str, name: str | None = None) -> Path:
     src = run_dir / "best" if (run_dir / "best" / "agent.json").is_file() else run_dir / "final"
     meta = json.loads((src / "agent.json").read_text())
     res = json.loads((run_dir / "train_result.json").read_text())
-    name = f"{algo}-shield-damping"
+    name = name or f"{algo}-shield-damping"
     models_dir.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(src / "model.zip", models_dir / f"{name}.zip")
     shutil.copyfile(src / "obs_norm.json", models_dir / f"{name}.norm.json")
@@ -82,6 +84,11 @@ def main(argv=None) -> int:
     ap.add_argument("--eval-freq", type=int, default=40_000)
     ap.add_argument("--out-root", default=str(REPO / "out" / "identifying-agents"))
     ap.add_argument("--models-dir", default=str(REPO / "agents" / "models"))
+    ap.add_argument("--structure", choices=("direct", "standby"), default=None,
+                    help="default: the algorithm's TOML (standby)")
+    ap.add_argument("--time-limit", type=float, default=None,
+                    help="minutes (default: none; exploratory runs only)")
+    ap.add_argument("--name", default=None, help="run and model name (default <algo>)")
     ap.add_argument("--ship-only", action="store_true")
     ap.add_argument("--no-ship", action="store_true")
     a = ap.parse_args(argv)
@@ -90,19 +97,27 @@ def main(argv=None) -> int:
     from agents.sb3 import train
 
     torch.set_num_threads(1)
-    run_dir = Path(a.out_root) / a.algo
+    run_dir = Path(a.out_root) / (a.name or a.algo)
     cmd = f"python scripts/train_identifying_agents.py --algo {a.algo}"
+    if a.structure:
+        cmd += f" --structure {a.structure}"
+    if a.time_limit:
+        cmd += f" --time-limit {a.time_limit:g}"
+    if a.name:
+        cmd += f" --name {a.name}"
     if a.timesteps:
         cmd += f" --timesteps {a.timesteps}"
     if a.eval_freq != 40_000:
         cmd += f" --eval-freq {a.eval_freq}"
     if not a.ship_only:
-        cfg = config(a.algo, a.timesteps, a.eval_freq)
+        cfg = config(a.algo, a.timesteps, a.eval_freq, structure=a.structure,
+                     time_limit_minutes=a.time_limit)
         res = train(cfg, run_dir, progress=True)
         print(json.dumps({"timesteps": res.timesteps, "wall_time": res.wall_time,
                           "best": res.best}, indent=1), flush=True)
     if not a.no_ship:
-        print("shipped", ship(run_dir, a.algo, Path(a.models_dir), cmd), flush=True)
+        name = f"{a.name}-shield-damping" if a.name else None
+        print("shipped", ship(run_dir, a.algo, Path(a.models_dir), cmd, name), flush=True)
     return 0
 
 
