@@ -99,8 +99,8 @@ class PanelFlutterEnv(gym.Env):
     polynomial shared by the sensors, forgetting 0.99 per interval, 0 for the first 20
     instants (:class:`smahc_env.observations.DampingEstimator`, which names the method and
     its sources; :attr:`damping_estimator` holds its state). It reads only the observation,
-    so it is seeded by the episode's seed and causal; about 0.1 ms a step. Without
-    ``"damping"`` the observation is unchanged, bit for bit.
+    so it is seeded by the episode's seed and causal; 0.1-0.4 ms a step (docs/benchmark.md,
+    section 12). Without ``"damping"`` the observation is unchanged, bit for bit.
 
     ## Rewards
 

@@ -242,7 +242,16 @@ class DampingEstimate:
 
 
 class DampingEstimator:
-    """Recursive least-squares AR(p) fit to the sensors' first differences (module docstring).
+    """Online damping of the least-damped pole: a recursive least-squares AR(p) fit, with
+    exponential forgetting, to the first differences of the sensor channels, one polynomial
+    for all of them (they share the poles of the sampled panel ``Phi = exp(A Delta)``), an
+    intercept per channel; ``alpha = -ln(rho) / Delta`` from the largest root modulus
+    ``rho`` (``|z| = exp(-alpha Delta)`` survives the aliasing of the ~200 Hz modes at the
+    100 Hz control rate). Method: damping identification from random response as in flight
+    flutter testing (Ljung, *System Identification*, 2nd ed. 1999, sec. 11.2; Cooper,
+    Emmett & Wright, J. Aircraft 30(4), 1993); :mod:`agents.estimator` has the details,
+    docs/benchmark.md section 12 what it measures (bias, scatter, lag, its ceiling near 20
+    1/s).
 
     Parameters
     ----------
