@@ -329,11 +329,17 @@ def plot_time_map(path, out: dict, smap):
     draw_stability_map(ax, smap.dT, smap.to_dict()["intervals"], smap.lam_max,
                        lambda_cr=smap.lambda_cr("damped"), criterion="damped",
                        missing=[s is None for s in smap.scans])
-    regions = ax.get_legend()  # kept beside the regimes' legend drawn below
+    regions = ax.get_legend()  # moved outside the axes (it hid points at the right edge)
+    if regions is not None:
+        regions.remove()
+        regions = ax.legend(handles=regions.legend_handles,
+                            labels=[t.get_text() for t in regions.get_texts()], fontsize=7,
+                            loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.8)
     dT = np.array(out["dT"])
     lam = np.array(out["lam"])
     reg = np.array(out["regime"], dtype=object)
     band = np.array(out["in_band"], dtype=bool)
+    handles = []  # the regimes' legend: these markers only (the regions have their own)
     for name, (mk, col) in _STYLE.items():
         for inb in (False, True):
             sel = (reg == name) & (band == inb)
@@ -342,14 +348,16 @@ def plot_time_map(path, out: dict, smap):
             ii, jj = np.nonzero(sel)
             style = ({"c": col} if mk == "x" else
                      {"facecolors": "none" if inb else col, "edgecolors": col if inb else "k"})
-            ax.scatter(dT[ii], lam[jj], marker=mk, s=28, zorder=5, linewidths=0.7, **style,
-                       label=f"time: {name}" if not inb else None)
+            h = ax.scatter(dT[ii], lam[jj], marker=mk, s=70 if mk == "*" else 30, zorder=5,
+                           linewidths=0.7, **style, label=f"time: {name}" if not inb else None)
+            if not inb:
+                handles.append(h)
     if "bistable" in out and np.any(out["bistable"]):
         ii, jj = np.nonzero(np.array(out["bistable"], dtype=bool))
-        ax.scatter(dT[ii], lam[jj], marker="o", s=90, facecolors="none", edgecolors="magenta",
-                   linewidths=1.3, zorder=6,
-                   label=f"bistable (from {out['perturbation']:g} and "
-                         f"{out['large_perturbation']:g})")
+        handles.append(ax.scatter(
+            dT[ii], lam[jj], marker="o", s=90, facecolors="none", edgecolors="magenta",
+            linewidths=1.3, zorder=6,
+            label=f"bistable (from {out['perturbation']:g} and {out['large_perturbation']:g})"))
     ag = out["agreement"]
     frac = ag["fraction_off_band"]
     ax.set_xlabel(r"$\Delta T$ (C)")
@@ -357,7 +365,9 @@ def plot_time_map(path, out: dict, smap):
     ax.set_title(f"{out['config']}: time domain over the eigen map "
                  f"(off-band agreement {'-' if frac is None else f'{100 * frac:.1f} %'})",
                  fontsize=9)
-    ax.legend(fontsize=7, loc="upper left", framealpha=0.8)
+    if handles:
+        ax.legend(handles=handles, fontsize=7, loc="lower left", bbox_to_anchor=(1.01, 0.0),
+                  framealpha=0.8)
     if regions is not None:
         ax.add_artist(regions)
     p = save_figure(fig, path)
