@@ -330,6 +330,15 @@ def _scheduled_standby(env):
 
 
 def _oracle(env):
+    """v1's LP oracle (:class:`agents.oracle.OracleController`); on
+    ``smahc/PanelFlutter-v2`` the dynamic program over the SMA plant
+    (:class:`agents.oracle_v2.OracleV2Controller`: the LP does not hold there)."""
+    from smahc_env.env_v2 import PanelFlutterV2Env
+
+    if isinstance(getattr(env, "unwrapped", env), PanelFlutterV2Env):
+        from .oracle_v2 import OracleV2Controller
+
+        return OracleV2Controller(env)
     from .oracle import OracleController
 
     return OracleController(env)

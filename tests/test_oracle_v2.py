@@ -193,6 +193,24 @@ def test_oracle_safe_in_the_environment(env2, seed):
     assert H == pytest.approx(r.heating_Cs, rel=1e-9, abs=1e-12)
 
 
+def test_make_baseline_oracle_dispatches_on_v2(env2):
+    """``make_baseline("oracle", env)`` gives the v2 dynamic program on v2 (v1's LP assumes a
+    stress that retraces the heating curve), and still v1's LP oracle on v1."""
+    import gymnasium as gym
+
+    from agents.baselines import make_baseline
+    from agents.oracle import OracleController
+    from agents.oracle_v2 import OracleV2Controller
+
+    assert isinstance(make_baseline("oracle", env2), OracleV2Controller)
+    assert isinstance(make_baseline("oracle", gym.wrappers.TimeLimit(env2, 10)),
+                      OracleV2Controller)
+    from smahc_env.env import PanelFlutterEnv
+
+    v1 = PanelFlutterEnv.__new__(PanelFlutterEnv)  # the type decides; no panel is built
+    assert isinstance(make_baseline("oracle", v1), OracleController)
+
+
 def test_held_stress_never_below_the_heating_table(plant):
     """The premise of docs/benchmark.md ("The causal bound and the floor on v2"): every
     branch of the model lies on or above the major heating branch, so along any plant
