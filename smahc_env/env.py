@@ -38,6 +38,32 @@ def _damping_estimator(spec, params):
     return damping_estimator(spec.n_sensors, params.control_dt)
 
 
+def action_value(action) -> float:
+    """The scalar of a step's action (a number or an array of shape (1,)), unclipped.
+
+    Raises
+    ------
+    SmahcInputError
+        ``action`` complex, not numeric, of another size, or not finite.
+    """
+    if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind in "fiub":
+        x = action.item()
+    else:
+        if np.iscomplexobj(action):
+            raise SmahcInputError("action", f"must be real (got {action!r})")
+        try:
+            arr = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise SmahcInputError("action", f"must be a number or an array of shape (1,) "
+                                  f"(got {action!r})") from None
+        if arr.size != 1:
+            raise SmahcInputError("action", f"expected shape (1,), got {arr.shape}")
+        x = float(arr.reshape(-1)[0])
+    if not math.isfinite(x):
+        raise SmahcInputError("action", f"must be finite (got {x})")
+    return x
+
+
 class PanelFlutterEnv(gym.Env):
     r"""
     ## Description
@@ -378,22 +404,7 @@ class PanelFlutterEnv(gym.Env):
         return self._damped(obs), r, term, trunc, info
 
     def _step(self, action):
-        if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind in "fiub":
-            x = action.item()
-        else:
-            if np.iscomplexobj(action):
-                raise SmahcInputError("action", f"must be real (got {action!r})")
-            try:
-                arr = np.asarray(action, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise SmahcInputError("action", f"must be a number or an array of shape (1,) "
-                                      f"(got {action!r})") from None
-            if arr.size != 1:
-                raise SmahcInputError("action", f"expected shape (1,), got {arr.shape}")
-            x = float(arr.reshape(-1)[0])
-        if not math.isfinite(x):
-            raise SmahcInputError("action", f"must be finite (got {x})")
-        self._act[0] = x
+        self._act[0] = action_value(action)
         self._kernel(*self._kernel_args)
         o = self._out.tolist()
         if self._noisy:  # v1: the observation carries the sensor noise

@@ -638,23 +638,12 @@ class PanelFlutterV2Env(gym.Env):
                 st.T_f + float(self._fnoise[kk]))
 
     def step(self, action):
+        from .env import action_value
         from .sma_plant import plant_step
 
         if self._state is None:
             raise SmahcInputError("reset", "call reset() before step()")
-        if np.iscomplexobj(action):
-            raise SmahcInputError("action", f"must be real (got {action!r})")
-        try:
-            arr = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise SmahcInputError("action", f"must be a number or an array of shape (1,) "
-                                  f"(got {action!r})") from None
-        if arr.size != 1:
-            raise SmahcInputError("action", f"expected shape (1,), got {arr.shape}")
-        x = float(arr.reshape(-1)[0])
-        if not math.isfinite(x):
-            raise SmahcInputError("action", f"must be finite (got {x})")
-        x = min(max(x, -1.0), 1.0)
+        x = min(max(action_value(action), -1.0), 1.0)
         core = self.core
         p = self.params
         k = int(core.pan[0, P_K])
