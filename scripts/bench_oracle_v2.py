@@ -23,23 +23,8 @@ import json
 import sys
 import time
 
-import gymnasium as gym
 import numpy as np
-
-
-class Meter(gym.Wrapper):
-    """Sums ``electrical_energy`` (J) and ``cost`` over the episode."""
-
-    def reset(self, **kw):
-        self.energy = 0.0
-        self.cost = 0.0
-        return self.env.reset(**kw)
-
-    def step(self, a):
-        obs, r, te, tr, info = self.env.step(a)
-        self.energy += float(info["electrical_energy"])
-        self.cost += float(info["cost"])
-        return obs, r, te, tr, info
+from bench_v2 import Meter  # the same episode meter as the baselines (scripts/)
 
 
 def _cells(text: str) -> tuple[float, float, float]:
