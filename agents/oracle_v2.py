@@ -158,13 +158,13 @@ class V2Plant:
         (power in W, the whole panel), by the rule of :attr:`T_max`."""
         if self.T_max is None:
             return self.plant_step(s, T_cmd, ta0, dt)
+        from smahc_env.sma_plant import interval_command
+
         from .base import action_for_temperature
 
-        T_max = self.T_max
-        x = min(max(action_for_temperature(float(T_cmd), ta0, T_max), -1.0), 1.0)
-        Tc = ta0 + 0.5 * (x + 1.0) * (T_max - ta0) if T_max > ta0 else ta0
-        ta_h = 0.5 * (ta0 + ta1)
-        return self.plant_step(s, min(Tc, ta_h) if x <= -1.0 else Tc, ta_h, dt)
+        x = min(max(action_for_temperature(float(T_cmd), ta0, self.T_max), -1.0), 1.0)
+        _, command, ta_h = interval_command(x, ta0, ta1, self.T_max)
+        return self.plant_step(s, command, ta_h, dt)
 
     def plant_step(self, s, T_cmd: float, T_amb: float, dt: float):
         """:func:`~smahc_env.sma_plant.plant_step` itself, on the same parameters with the

@@ -639,7 +639,7 @@ class PanelFlutterV2Env(gym.Env):
 
     def step(self, action):
         from .env import action_value
-        from .sma_plant import plant_step
+        from .sma_plant import interval_command, plant_step
 
         if self._state is None:
             raise SmahcInputError("reset", "call reset() before step()")
@@ -649,13 +649,10 @@ class PanelFlutterV2Env(gym.Env):
         k = int(core.pan[0, P_K])
         kk = min(k, core.n_episode - 1)
         ta0, ta1 = float(self._Tamb[kk]), float(self._Tamb[kk + 1])
-        T_cmd = ta0 + 0.5 * (x + 1.0) * (p.T_max - ta0) if p.T_max > ta0 else ta0
+        # a = -1 ("no heating beyond ambient"): the heater is off
+        T_cmd, command, ta_h = interval_command(x, ta0, ta1, p.T_max)
         st0 = self._state
-        ta_h = 0.5 * (ta0 + ta1)
-        # a = -1 ("no heating beyond ambient"): the heater is off (the plant's rule for a
-        # command at or below the interval's ambient)
-        st1, power = plant_step(self.plant, st0, min(T_cmd, ta_h) if x <= -1.0 else T_cmd,
-                                ta_h, p.control_dt)
+        st1, power = plant_step(self.plant, st0, command, ta_h, p.control_dt)
         # the structure over the interval: the means of its ends (zero-order hold)
         T_mid = 0.5 * (st0.T_h + st1.T_h)
         self._set_sigma(0.5 * (st0.sigma_r + st1.sigma_r))

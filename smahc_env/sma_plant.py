@@ -54,6 +54,7 @@ __all__ = [
     "plant_params",
     "plant_initial_state",
     "plant_step",
+    "interval_command",
     "plant_lambda_cr",
 ]
 
@@ -185,6 +186,34 @@ def plant_initial_state(params: PlantParams, T: float) -> PlantState:
 
     Tf = _temperature(params, T, "T_init")
     return PlantState(T_f=Tf, T_h=Tf, sma=initial_state(params.model, Tf))
+
+
+def interval_command(x: float, T_amb0: float, T_amb1: float, T_max: float
+                     ) -> tuple[float, float, float]:
+    """The v2 environment's command for one control interval.
+
+    Parameters
+    ----------
+    x : float
+        The action, in [-1, 1].
+    T_amb0, T_amb1 : float
+        Ambient temperature at the interval's start and end (deg C).
+    T_max : float
+        Temperature of the full command ``x = 1`` (deg C).
+
+    Returns
+    -------
+    T_cmd : float
+        The activation temperature commanded, ``T_amb0 + (x + 1)/2 (T_max - T_amb0)``.
+    command : float
+        What :func:`plant_step` is given: ``T_cmd``, or at most the interval's mean ambient
+        when ``x = -1`` (the heater off: the plant's rule for a command at or below it).
+    T_amb : float
+        The interval's mean ambient ``(T_amb0 + T_amb1)/2``, the plant's ``T_amb``.
+    """
+    T_cmd = T_amb0 + 0.5 * (x + 1.0) * (T_max - T_amb0) if T_max > T_amb0 else T_amb0
+    T_amb = 0.5 * (T_amb0 + T_amb1)
+    return T_cmd, (min(T_cmd, T_amb) if x <= -1.0 else T_cmd), T_amb
 
 
 def plant_step(params: PlantParams, state: PlantState, action: float, T_amb: float,
