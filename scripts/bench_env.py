@@ -65,6 +65,20 @@ def _median_rate(fn, repeats: int) -> tuple[float, list[float]]:
     return statistics.median(rates), rates
 
 
+
+def _kernel_replay(env, act, ends, s0) -> float:
+    """Seconds to replay the same steps (``ends``: where an episode ended) as bare kernel
+    calls on ``env``, from ``reset(seed=s0)``: the step's cost without its Python."""
+    env.reset(seed=s0)
+    kernel, kargs = env._kernel, env._kernel_args
+    kargs[0][0] = float(act[0])
+    t0 = time.perf_counter()
+    for e in ends:
+        kernel(*kargs)
+        if e:
+            env.reset()
+    return time.perf_counter() - t0
+
 def bench_single(kwargs: dict, steps: int, repeats: int,
                  env_id: str = "smahc/PanelFlutter-v0") -> dict:
     import gymnasium as gym
@@ -98,15 +112,7 @@ def bench_single(kwargs: dict, steps: int, repeats: int,
             if e:
                 env.reset()
         s = time.perf_counter() - t0
-        env.reset(seed=s0)
-        kernel, kargs = env._kernel, env._kernel_args
-        kargs[0][0] = float(act[0])
-        t0 = time.perf_counter()
-        for e in ends:
-            kernel(*kargs)
-            if e:
-                env.reset()
-        per_kernel.append((time.perf_counter() - t0) / steps)
+        per_kernel.append(_kernel_replay(env, act, ends, s0) / steps)
         per_step.append(s / steps)
         return steps, s
 
@@ -189,15 +195,7 @@ def _profile_case(kwargs: dict, steps: int):
             if e:
                 env.reset()
         step = (time.perf_counter() - t0) / steps * 1e6
-        env.reset(seed=s0)
-        kernel, kargs = env._kernel, env._kernel_args
-        kargs[0][0] = float(act[0])
-        t0 = time.perf_counter()
-        for e in ends:
-            kernel(*kargs)
-            if e:
-                env.reset()
-        kern = (time.perf_counter() - t0) / steps * 1e6
+        kern = _kernel_replay(env, act, ends, s0) / steps * 1e6
         n_reset = 20
         t0 = time.perf_counter()
         for i in range(n_reset):
