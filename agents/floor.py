@@ -147,9 +147,6 @@ class FloorController:
         if scenario is not None and not isinstance(scenario, RandomPiecewiseScenario):
             raise SmahcInputError("scenario", "the floor needs a 'random' scenario or None "
                                   f"(got {getattr(scenario, 'kind', scenario)!r})")
-        t_lo, t_hi = (float(tau[0]), float(tau[1]))
-        if not (0 < t_lo <= t_hi and math.isfinite(t_hi)):
-            raise SmahcInputError("tau", f"must be a range 0 < low <= high (got {tau!r})")
         if not (0.0 < float(gain) <= 1.0):
             raise SmahcInputError("gain", f"must be in (0, 1] (got {gain})")
         for nm, v in (("T_margin", 0.0 if T_margin is None else T_margin), ("eps", eps),
@@ -163,14 +160,11 @@ class FloorController:
         self.scenario = scenario
         self.T_max = float(T_max)
         self.dt = float(control_dt)
-        self.e_fast = math.exp(-self.dt / t_lo)
-        self.e_slow = math.exp(-self.dt / t_hi)
-        self.tau_slow = t_hi
+        self.set_lag(tau)
         self.lambda_ref = float(lambda_ref)
         self.T_margin = None if T_margin is None else float(T_margin)
         self.noise_T = float(noise_T)
         self.gain = float(gain)
-        self.observer = t_lo == t_hi
         self.span = float(span)
         self.eps = float(eps)
         self.H = max(1, int(math.ceil(self.span / self.dt)))
@@ -203,6 +197,20 @@ class FloorController:
         scen = core.scenario if isinstance(core.scenario, RandomPiecewiseScenario) else None
         return cls(T, lam, scenario=scen, T_max=p.T_max, control_dt=p.control_dt,
                    lambda_ref=base.lambda_ref, **kwargs)
+
+    def set_lag(self, tau) -> None:
+        """Set the range ``(low, high)`` of the thermal lag (s) the floor is robust to
+        (``(tau, tau)``: a known lag, with the observer of the module docstring)."""
+        try:
+            t_lo, t_hi = (float(tau[0]), float(tau[1]))
+        except (TypeError, ValueError, IndexError):
+            raise SmahcInputError("tau", f"must be a (low, high) pair (got {tau!r})") from None
+        if not (0 < t_lo <= t_hi and math.isfinite(t_hi)):
+            raise SmahcInputError("tau", f"must be a range 0 < low <= high (got {tau!r})")
+        self.e_fast = math.exp(-self.dt / t_lo)
+        self.e_slow = math.exp(-self.dt / t_hi)
+        self.tau_slow = t_hi
+        self.observer = t_lo == t_hi
 
     def _scale(self) -> float:
         return self.lambda_ref if (self.scenario is None or self.scenario.relative) else 1.0
@@ -252,8 +260,7 @@ class FloorController:
         T = self._estimate(float(info.get("T_measured", info["T"])), ta)
         if self.scenario is None:  # no rules: any flight may come, full heating
             self._k += 1
-            self._u_prev = self.T_max
-            return self.T_max
+            return self._heat_fully()
         t = self._k * self.dt
         if self._k > 0:
             self._tracker.update(t, lam)
@@ -264,11 +271,21 @@ class FloorController:
         knots = self._tracker.knots(t)
         if knots is None:  # a ramp's rate not known yet: full heating
             self.last_target = math.nan
-            return self.T_max
+            return self._heat_fully()
         G = self.target(t, knots, off)
         self.last_target = G
         if not math.isfinite(G):
-            return self.T_max
+            return self._heat_fully()
+        return self._track(G, T, ta)
+
+    def _heat_fully(self) -> float:
+        """The command ``T_max`` (the observer told so)."""
+        self._u_prev = self.T_max
+        return self.T_max
+
+    def _track(self, G: float, T: float, ta: float) -> float:
+        """The least command that brings ``T_{k+1}`` to ``G`` from ``T`` over the lag range
+        (module docstring), between ``T_amb`` and ``T_max``."""
         u = max((G - e * T) / (1.0 - e) for e in (self.e_fast, self.e_slow))
         u = min(max(u, ta), self.T_max)
         self._u_prev = u
