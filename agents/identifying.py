@@ -47,7 +47,7 @@ from solver.errors import SmahcInputError
 
 from .floor import FloorController, robust_boundary
 
-__all__ = ["ALPHA_ERROR", "IdentifyingFloor", "MemberKnownFloor", "decay_table"]
+__all__ = ["ALPHA_ERROR", "IdentifyingFloor", "KnownFloor", "MemberKnownFloor", "decay_table"]
 
 #: the estimator's error measured on 24 held-out episodes (docs/benchmark.md, section 12):
 #: standard deviation (1/s) and the correlation length of its running mean (instants)
@@ -211,22 +211,255 @@ class IdentifyingFloor(FloorController):
         return super().act(obs, info)
 
 
-class MemberKnownFloor(FloorController):
-    """The floor with the episode's own member's rule (a reference, not a causal controller
-    an agent can be: it reads the environment's :attr:`safety_table` at each reset)."""
+class KnownFloor(FloorController):
+    """The floor told some of the episode's draws: a reference, not a causal controller an
+    agent can be (it reads the environment at each reset).
 
-    def __init__(self, env, name: str = "floor-member-known", **kwargs):
+    ``know`` is a subset of :data:`KNOWABLE`:
+
+    * ``"lag"``: the episode's ``thermal_tau`` (``info`` at reset): the floor's observer of
+      ``T`` and the exact lag instead of the preset's range;
+    * ``"offset"``: the ``T_amb`` offset, i.e. the true ambient ``info["T_amb"]`` instead of
+      ``T_amb_measured`` (the offset's running mean and the command's mapping are exact);
+    * ``"member"``: the member's safety rule (:attr:`~smahc_env.env.PanelFlutterEnv.
+      safety_table`) instead of the family's least.
+
+    The temperature ``T`` stays the measured one (``T_measured``) in every case.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+    know : iterable of str
+    name : str, optional
+        Default ``"floor-known-<know joined by +>"``.
+    **kwargs
+        :meth:`FloorController.from_env`'s.
+    """
+
+    #: what a :class:`KnownFloor` may be told
+    KNOWABLE = ("lag", "offset", "member")
+
+    def __init__(self, env, know=("member",), name: str | None = None, **kwargs):
+        know = tuple(know)
+        bad = [k for k in know if k not in self.KNOWABLE]
+        if bad or not know:
+            raise SmahcInputError("know", f"must be a non-empty subset of {self.KNOWABLE} "
+                                  f"(got {know!r})")
+        self.know = frozenset(know)
         self._env = env.unwrapped
         proto = FloorController.from_env(env, **kwargs)
-        st = self._env.nominal_safety_table
-        super().__init__(st.T, st.lambda_s, scenario=proto.scenario, T_max=proto.T_max,
-                         control_dt=proto.dt,
-                         tau=(proto.dt / -math.log(proto.e_fast), proto.tau_slow),
-                         lambda_ref=proto.lambda_ref, noise_T=proto.noise_T, name=name)
+        self._tau_range = (proto.dt / -math.log(proto.e_fast), proto.tau_slow)
+        kw = {k: v for k, v in kwargs.items() if k not in ("tau", "noise_T")}
+        super().__init__(proto.T_grid, proto.lam_grid, scenario=proto.scenario,
+                         T_max=proto.T_max, control_dt=proto.dt, tau=self._tau_range,
+                         lambda_ref=proto.lambda_ref, noise_T=proto.noise_T,
+                         name=name or "floor-known-" + "+".join(
+                             k for k in self.KNOWABLE if k in self.know), **kw)
+        self._robust = (proto.T_grid, proto.lam_grid)
 
     def reset(self, seed=None, info=None) -> None:
-        if hasattr(self, "_env"):
-            st = self._env.safety_table
-            self.T_grid = np.asarray(st.T, dtype=float)
-            self.lam_grid = np.asarray(st.lambda_s, dtype=float)
+        if hasattr(self, "_robust"):  # not during the constructor
+            if "member" in self.know:
+                st = self._env.safety_table
+                self.T_grid = np.asarray(st.T, dtype=float)
+                self.lam_grid = np.asarray(st.lambda_s, dtype=float)
+            if "lag" in self.know:
+                if info is None or "thermal_tau" not in info:
+                    raise SmahcInputError("info", "a floor told the lag needs the reset's info "
+                                          "with 'thermal_tau' (a randomised episode)")
+                tau = float(info["thermal_tau"])
+                self.set_lag((tau, tau))
         super().reset(seed, info)
+
+    def _told(self, info):
+        if "offset" in self.know:
+            return {**info, "T_amb_measured": float(info["T_amb"])}
+        return info
+
+    def command(self, info) -> float:
+        return super().command(self._told(info))
+
+    def act(self, obs, info) -> np.ndarray:
+        return super().act(obs, self._told(info))
+
+
+class MemberKnownFloor(KnownFloor):
+    """The floor with the episode's own member's rule (a reference, not a causal controller
+    an agent can be: it reads the environment's :attr:`safety_table` at each reset), still
+    robust to the lag: ``KnownFloor(env, know=("member",))``."""
+
+    def __init__(self, env, name: str = "floor-member-known", **kwargs):
+        super().__init__(env, know=("member",), name=name, **kwargs)
+
+
+class AdaptiveFloor(FloorController):
+    r"""The floor robust only over the thermal lag and ambient offset the temperature channel
+    still allows (:class:`agents.thermal_id.LagIdentifier`), and (``member_level``) over the
+    members a multiple-model test on the sensors has not ruled out
+    (:class:`agents.mmae.MemberIdentifier`).
+
+    At each instant, after the identifier has taken the last interval's command and this
+    instant's measurements, the confidence region ``Theta_k`` of ``(tau, d)`` gives
+
+    * the lag range of the backward requirement and of the continuations (its projection),
+    * for each ``theta`` of the region, the model's temperature ``T_k(theta)`` and its lag
+      ``e(theta)``: the command fraction ``s`` is the least that brings every one of them
+      to the next floor ``G_{k+1}`` through the environment's exact command rule,
+
+      .. math:: s = \max_{\theta \in \Theta_k} \frac{G_{k+1} - e\,T_k(\theta) - (1 - e)
+                \,T_{amb,k}(\theta)}{(1 - e)(T_{max} - T_{amb,k}(\theta))}, \quad
+                T_{amb,k}(\theta) = a(\lambda_k) + d,
+
+      clipped to ``[0, 1]`` (the action ``2 s - 1``),
+
+    so it needs no margin on the measured ``T``: the region is its uncertainty. Its safety
+    is statistical: the region's level (``lag_level``) and, with ``member_level``, the
+    member test's.
+
+    Parameters
+    ----------
+    T_grid, lam_grid : array_like
+        The boundary while no member is ruled out (the family's least).
+    tau_range, offset_range : (float, float)
+        The preset's ranges of the lag (s) and the offset (deg C).
+    lag_level : float
+        ``p`` of the lag identifier's region.
+    n_tau, n_offset : int
+        Its grid.
+    members : MemberIdentifier, optional
+        The member test; None: member-robust.
+    **kwargs
+        :class:`FloorController`'s (``scenario``, ``T_max``, ``control_dt``, ``lambda_ref``,
+        ``noise_T``, ...; ``tau`` is ``tau_range``).
+    """
+
+    def __init__(self, T_grid, lam_grid, *, tau_range, offset_range, lag_level: float = 1e-6,
+                 n_tau: int = 121, n_offset: int = 121, members=None,
+                 name: str = "floor-adaptive", **kwargs):
+        from .thermal_id import LagIdentifier
+
+        if kwargs.get("scenario") is None:
+            raise SmahcInputError("scenario", "the adaptive floor needs a 'random' scenario "
+                                  "(its ambient law)")
+        noise = float(kwargs.get("noise_T", 0.0))
+        if not noise > 0:
+            raise SmahcInputError("noise_T", f"the lag identifier needs a temperature noise > 0 "
+                                  f"(got {noise})")
+        self.lag_id = LagIdentifier(tau_range, offset_range, T_max=kwargs["T_max"],
+                                    control_dt=kwargs["control_dt"], noise_T=noise,
+                                    level=lag_level, n_tau=n_tau, n_offset=n_offset)
+        self.members = members
+        self._robust = (np.asarray(T_grid, dtype=float), np.asarray(lam_grid, dtype=float))
+        self._tau_range = tuple(tau_range)
+        super().__init__(T_grid, lam_grid, tau=tau_range, name=name, **kwargs)
+
+    @classmethod
+    def from_env(cls, env, *, member_level: float | None = None, **kwargs) -> AdaptiveFloor:
+        """Bound to ``env``: the member-robust boundary, the preset's lag and offset ranges,
+        the temperature noise; with ``member_level`` the member test
+        (:meth:`agents.mmae.MemberIdentifier.from_env`) at that level."""
+        base = env.unwrapped
+        p = base.params
+        rnd = p.randomization
+        tau = rnd.thermal_tau if (rnd is not None and rnd.thermal_tau is not None) \
+            else (p.thermal_tau, p.thermal_tau)
+        off = rnd.T_amb_offset if (rnd is not None and rnd.T_amb_offset is not None) \
+            else (0.0, 0.0)
+        proto = FloorController.from_env(env)
+        members = None
+        if member_level is not None:
+            from .mmae import MemberIdentifier
+
+            members = MemberIdentifier.from_env(env, level=member_level)
+            kwargs.setdefault("name", "floor-adaptive-member")
+        return cls(proto.T_grid, proto.lam_grid, tau_range=tau, offset_range=off,
+                   members=members, scenario=proto.scenario, T_max=proto.T_max,
+                   control_dt=proto.dt, lambda_ref=proto.lambda_ref, noise_T=proto.noise_T,
+                   **kwargs)
+
+    def reset(self, seed=None, info=None) -> None:
+        if hasattr(self, "_robust"):
+            self.T_grid, self.lam_grid = self._robust
+            self.set_lag(self._tau_range)
+            self._s = 1.0
+            self._ta_meas = math.nan
+            self._started = False
+            self.lag_estimate = None
+            if self.members is not None:
+                self.members.reset()
+        super().reset(seed, info)
+        if info is not None and hasattr(self, "_robust"):
+            self._start(info)
+
+    def _ambient_law(self, info) -> float:
+        return float(self.scenario.ambient(float(info["lambda"]) / self._scale()))
+
+    def _start(self, info) -> None:
+        self.lag_estimate = self.lag_id.reset(float(info["T_measured"]),
+                                              float(info["T_amb_measured"]),
+                                              self._ambient_law(info))
+        self._started = True
+
+    def command(self, info) -> float:
+        if "T_measured" not in info or "T_amb_measured" not in info:
+            raise SmahcInputError("info", "the adaptive floor needs the measured temperatures "
+                                  "(T_measured, T_amb_measured: v1 with sensor noise)")
+        if not self._started:
+            self._start(info)
+        elif self._k > 0:
+            self.lag_estimate = self.lag_id.update(self._s, float(info["T_measured"]),
+                                                   float(info["T_amb_measured"]),
+                                                   self._ambient_law(info))
+        if self.members is not None:
+            self._narrow_members(info)
+        self.set_lag(self.lag_estimate.tau_interval)
+        self._ta_meas = float(info["T_amb_measured"])
+        self._lam_rel = float(info["lambda"]) / self._scale()
+        return super().command(info)
+
+    def _narrow_members(self, info) -> None:
+        changed = self.members.update_from_info(info, self.lag_estimate)
+        if changed:
+            from .floor import robust_boundary
+
+            self.T_grid, self.lam_grid = robust_boundary(
+                [tb for tb, ok in zip(self.members.tables, self.members.admissible,
+                                      strict=True) if ok])
+
+    def _estimate(self, T_meas: float, ta: float) -> float:
+        return self.lag_estimate.T_low
+
+    def _heat_fully(self) -> float:
+        self._s = 1.0
+        return super()._heat_fully()
+
+    def _track(self, G: float, T: float, ta: float) -> float:
+        tau, off, Tk, e = self.lag_id.members()
+        a = float(self.scenario.ambient(self._lam_rel))
+        tam = a + off
+        span = self.T_max - tam
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = (G - e * Tk - (1.0 - e) * tam) / ((1.0 - e) * span)
+        s = np.where(span > 0, s, 0.0)
+        self._s = min(max(float(np.max(s)), 0.0), 1.0)
+        ta_m = self._ta_meas
+        u = ta_m + self._s * (self.T_max - ta_m) if self.T_max > ta_m else ta_m
+        self._u_prev = u
+        return u
+
+    def played(self, u: float) -> None:
+        ta = self._ta_meas
+        self._s = min(max((float(u) - ta) / (self.T_max - ta), 0.0), 1.0) \
+            if self.T_max > ta else 0.0
+        self._u_prev = float(u)
+
+    def observe(self, obs) -> None:
+        """Keep this instant's observation for the member test (call before
+        :meth:`command`; :meth:`act` and :class:`agents.floor.Shield` do)."""
+        if self.members is not None:
+            self.members.observe(obs)
+
+    def act(self, obs, info) -> np.ndarray:
+        self.observe(obs)
+        self.command(info)
+        return np.array([2.0 * self._s - 1.0], dtype=np.float64)

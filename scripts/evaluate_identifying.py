@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -80,6 +81,60 @@ class _Recording:
         self.ruled.append([m for m, t in enumerate(c.ruled_out_at) if t == t])
 
 
+class _AdaptiveRecording:
+    """Factory of the adaptive floor with the member test that keeps, per episode, the
+    member test's verdict against the truth (the flying member's index in the family, the
+    argmax of the likelihoods at 1, 2 and 3.99 s (the last command), the posterior of the flying member then,
+    the members ruled out and when) and the lag interval's coverage (instants at which the
+    true lag or offset lay outside the identifier's intervals)."""
+
+    CHECK = (100, 200, 399)  # 1, 2 s and the last instant (3.99 s)
+
+    def __init__(self, level: float):
+        self.level = float(level)
+        self.name = f"floor-adaptive:member={level:g}"
+        self.env_overrides = {}
+        self.records = []
+
+    def __call__(self, env):
+        import numpy as np
+
+        from agents.identifying import AdaptiveFloor
+
+        ctrl = AdaptiveFloor.from_env(env, member_level=self.level)
+        fam = [(m.volume_fraction, m.prestrain) for m in env.unwrapped.core.family]
+        recs = self.records
+        orig_reset, orig_command = ctrl.reset, ctrl.command
+        state = {}
+
+        def reset(seed=None, info=None):
+            orig_reset(seed, info)
+            if info is not None:
+                state.clear()
+                state.update(true=fam.index((float(info["V_s"]), float(info["prestrain"]))),
+                             tau=float(info["thermal_tau"]), off=float(info["T_amb_offset"]),
+                             best={}, post={}, miss_tau=0, miss_off=0, n=0)
+                recs.append(state.copy())
+
+        def command(info):
+            u = orig_command(info)
+            mi, est = ctrl.members, ctrl.lag_estimate
+            lo, hi = est.tau_interval
+            state["miss_tau"] += not (lo <= state["tau"] <= hi)
+            lo, hi = est.offset_interval
+            state["miss_off"] += not (lo <= state["off"] <= hi)
+            state["n"] += 1
+            if mi.k in self.CHECK:
+                state["best"][mi.k] = int(np.argmax(mi.ll))
+                state["post"][mi.k] = float(mi.posterior()[state["true"]])
+            state["ruled_out_at"] = list(mi.ruled_out_at)
+            recs[-1] = {**state, "best": dict(state["best"]), "post": dict(state["post"])}
+            return u
+
+        ctrl.reset, ctrl.command = reset, command
+        return ctrl
+
+
 def factory(name: str):
     if name == "floor":
         return "floor"
@@ -91,9 +146,41 @@ def factory(name: str):
         from agents.identifying import MemberKnownFloor
 
         return MemberKnownFloor
+    if name == "floor-adaptive":  # the lag and offset identified (member-robust)
+        from agents.identifying import AdaptiveFloor
+
+        return AdaptiveFloor.from_env
+    if name.startswith("floor-adaptive:member="):  # and the member test at that level
+        return _AdaptiveRecording(float(name.split("=", 1)[1]))
+    if name.startswith("floor-known:"):  # a reference told e.g. "lag+offset" (KnownFloor)
+        from agents.identifying import KnownFloor
+
+        know = tuple(name.split(":", 1)[1].split("+"))
+        return lambda env: KnownFloor(env, know=know)
     if name.startswith("agent:"):
         return _Shielded(name.split(":", 1)[1])
     return name
+
+
+def identification_summary(records) -> dict:
+    """Over the episodes: the fraction whose flying member had the largest likelihood at
+    1, 2 and 3.99 s, the episodes where it was ruled out, the mean number of members ruled out
+    at the end, the instants with the true lag / offset outside the identifier's
+    intervals."""
+    n = len(records)
+    out = {"episodes": n}
+    for k in _AdaptiveRecording.CHECK:
+        have = [r for r in records if k in r["best"]]
+        out[f"true_best_at_{k}"] = (sum(r["best"][k] == r["true"] for r in have), len(have))
+    out["true_ruled_out"] = sum(r.get("ruled_out_at", [math.nan] * 6)[r["true"]] ==
+                                r.get("ruled_out_at", [math.nan] * 6)[r["true"]]
+                                for r in records)
+    out["mean_ruled_out"] = sum(sum(t == t for t in r.get("ruled_out_at", []))
+                                for r in records) / max(n, 1)
+    out["instants"] = sum(r["n"] for r in records)
+    out["tau_outside"] = sum(r["miss_tau"] for r in records)
+    out["offset_outside"] = sum(r["miss_off"] for r in records)
+    return out
 
 
 def main(argv=None) -> int:
@@ -125,9 +212,13 @@ def main(argv=None) -> int:
             if isinstance(f, _Recording):
                 f.finish()
                 row["ruled_out"] = f.ruled
+            if isinstance(f, _AdaptiveRecording):
+                row["identification"] = f.records
+                row["identification_summary"] = identification_summary(f.records)
             rows.append(row)
             print(json.dumps({k: v for k, v in row.items() if not k.endswith("episode")
-                              and k not in ("member", "ruled_out")}), flush=True)
+                              and k not in ("member", "ruled_out", "identification")}),
+                  flush=True)
             if a.out:
                 from solver.io import write_atomic
 
