@@ -372,10 +372,10 @@ class AdaptiveFloor(FloorController):
 
             members = MemberIdentifier.from_env(env, level=member_level)
             kwargs.setdefault("name", "floor-adaptive-member")
+        kw = {"scenario": proto.scenario, "T_max": proto.T_max, "control_dt": proto.dt,
+              "lambda_ref": proto.lambda_ref, "noise_T": proto.noise_T, **kwargs}
         return cls(proto.T_grid, proto.lam_grid, tau_range=tau, offset_range=off,
-                   members=members, scenario=proto.scenario, T_max=proto.T_max,
-                   control_dt=proto.dt, lambda_ref=proto.lambda_ref, noise_T=proto.noise_T,
-                   **kwargs)
+                   members=members, **kw)
 
     def reset(self, seed=None, info=None) -> None:
         if hasattr(self, "_robust"):

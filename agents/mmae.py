@@ -138,7 +138,7 @@ class MemberIdentifier:
                 raise SmahcInputError(nm, f"must be finite and > 0 (got {v})")
         if not (0.0 < float(level) < 1.0):
             raise SmahcInputError("level", f"must be in (0, 1) (got {level})")
-        ns = self.models[0].S.shape[0]
+        ns = self.models[0].H.shape[0] // 2  # deflections, then velocities
         self.R = np.diag([float(noise_w) ** 2] * ns + [float(noise_v) ** 2] * ns)
         self.level = float(level)
         self.threshold = math.log(1.0 / self.level)

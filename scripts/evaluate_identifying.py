@@ -84,9 +84,9 @@ class _Recording:
 class _AdaptiveRecording:
     """Factory of the adaptive floor with the member test that keeps, per episode, the
     member test's verdict against the truth (the flying member's index in the family, the
-    argmax of the likelihoods at 1, 2 and 3.99 s (the last command), the posterior of the flying member then,
-    the members ruled out and when) and the lag interval's coverage (instants at which the
-    true lag or offset lay outside the identifier's intervals)."""
+    argmax of the likelihoods at 1, 2 and 3.99 s (the last command), the posterior of the
+    flying member then, the members ruled out and when) and the lag interval's coverage
+    (instants at which the true lag or offset lay outside the identifier's intervals)."""
 
     CHECK = (100, 200, 399)  # 1, 2 s and the last instant (3.99 s)
 
@@ -102,7 +102,9 @@ class _AdaptiveRecording:
         from agents.identifying import AdaptiveFloor
 
         ctrl = AdaptiveFloor.from_env(env, member_level=self.level)
-        fam = [(m.volume_fraction, m.prestrain) for m in env.unwrapped.core.family]
+        core, prm = env.unwrapped.core, env.unwrapped.params
+        fam = [] if core.family is None else [(m.volume_fraction, m.prestrain)
+                                              for m in core.family]
         recs = self.records
         orig_reset, orig_command = ctrl.reset, ctrl.command
         state = {}
@@ -111,8 +113,9 @@ class _AdaptiveRecording:
             orig_reset(seed, info)
             if info is not None:
                 state.clear()
-                state.update(true=fam.index((float(info["V_s"]), float(info["prestrain"]))),
-                             tau=float(info["thermal_tau"]), off=float(info["T_amb_offset"]),
+                true = fam.index((float(info["V_s"]), float(info["prestrain"]))) if fam else 0
+                state.update(true=true, tau=float(info.get("thermal_tau", prm.thermal_tau)),
+                             off=float(info.get("T_amb_offset", 0.0)),
                              best={}, post={}, miss_tau=0, miss_off=0, n=0)
                 recs.append(state.copy())
 
