@@ -157,7 +157,6 @@ def _simulate(model, n, rng, noise):
     return ys
 
 
-@pytest.mark.slow
 def test_member_test_picks_the_true_model_of_a_synthetic_linear_system():
     """Three kicked oscillators (90, 100, 110 rad/s: 10 % apart; decay 3 1/s; sampled at 100
     Hz), observed with noise: on 8 runs per true model the true one has the highest
@@ -191,7 +190,6 @@ def test_member_test_picks_the_true_model_of_a_synthetic_linear_system():
     assert false_out / runs <= 2 * p + 3 * math.sqrt(2 * p * (1 - 2 * p) / runs)
 
 
-@pytest.mark.slow
 def test_adaptive_floor_is_safe_identifies_and_is_causal(fam_env):
     """The adaptive floor with the member test on 2 episodes of the randomised heating
     panel: no step breaks the safety rule, flutter-free, at most the member-robust floor's
