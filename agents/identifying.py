@@ -354,10 +354,12 @@ class AdaptiveFloor(FloorController):
         super().__init__(T_grid, lam_grid, tau=tau_range, name=name, **kwargs)
 
     @classmethod
-    def from_env(cls, env, *, member_level: float | None = None, **kwargs) -> AdaptiveFloor:
+    def from_env(cls, env, *, member_level: float | None = None, member_burn_in=None,
+                 **kwargs) -> AdaptiveFloor:
         """Bound to ``env``: the member-robust boundary, the preset's lag and offset ranges,
         the temperature noise; with ``member_level`` the member test
-        (:meth:`agents.mmae.MemberIdentifier.from_env`) at that level."""
+        (:meth:`agents.mmae.MemberIdentifier.from_env`) at that level (and
+        ``member_burn_in``, default the identifier's)."""
         base = env.unwrapped
         p = base.params
         rnd = p.randomization
@@ -370,7 +372,8 @@ class AdaptiveFloor(FloorController):
         if member_level is not None:
             from .mmae import MemberIdentifier
 
-            members = MemberIdentifier.from_env(env, level=member_level)
+            mkw = {} if member_burn_in is None else {"burn_in": int(member_burn_in)}
+            members = MemberIdentifier.from_env(env, level=member_level, **mkw)
             kwargs.setdefault("name", "floor-adaptive-member")
         kw = {"scenario": proto.scenario, "T_max": proto.T_max, "control_dt": proto.dt,
               "lambda_ref": proto.lambda_ref, "noise_T": proto.noise_T, **kwargs}

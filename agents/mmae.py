@@ -121,13 +121,15 @@ class MemberIdentifier:
     level : float
         ``p`` of the test, in (0, 1).
     burn_in : int
-        Instants before the likelihoods are summed (the initial perturbation's transient).
+        Instants before the likelihoods are summed (0, the default: from the first interval
+        on; the initial perturbation's transient is the most informative part of an
+        episode, docs/benchmark.md, section 13).
     q0 : float
         Standard deviation of the initial ``q`` per mode (``w/h``); ``q'`` gets ``v_s q0``.
     """
 
     def __init__(self, models, tables, *, noise_w: float, noise_v: float, level: float = 1e-6,
-                 burn_in: int = 20, q0: float = 0.01):
+                 burn_in: int = 0, q0: float = 0.01):
         self.models = list(models)
         self.tables = list(tables)
         if not self.models or len(self.models) != len(self.tables):

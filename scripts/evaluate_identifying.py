@@ -90,9 +90,11 @@ class _AdaptiveRecording:
 
     CHECK = (100, 200, 399)  # 1, 2 s and the last instant (3.99 s)
 
-    def __init__(self, level: float):
+    def __init__(self, level: float, burn_in: int | None = None):
         self.level = float(level)
-        self.name = f"floor-adaptive:member={level:g}"
+        self.burn_in = burn_in
+        self.name = f"floor-adaptive:member={level:g}" + ("" if burn_in is None
+                                                          else f":burn={burn_in}")
         self.env_overrides = {}
         self.records = []
 
@@ -101,7 +103,8 @@ class _AdaptiveRecording:
 
         from agents.identifying import AdaptiveFloor
 
-        ctrl = AdaptiveFloor.from_env(env, member_level=self.level)
+        ctrl = AdaptiveFloor.from_env(env, member_level=self.level,
+                                      member_burn_in=self.burn_in)
         core, prm = env.unwrapped.core, env.unwrapped.params
         fam = [] if core.family is None else [(m.volume_fraction, m.prestrain)
                                               for m in core.family]
@@ -154,7 +157,8 @@ def factory(name: str):
 
         return AdaptiveFloor.from_env
     if name.startswith("floor-adaptive:member="):  # and the member test at that level
-        return _AdaptiveRecording(float(name.split("=", 1)[1]))
+        lvl, _, burn = name.split("=", 1)[1].partition(":burn=")  # :burn=B its burn-in
+        return _AdaptiveRecording(float(lvl), None if not burn else int(burn))
     if name.startswith("floor-known:"):  # a reference told e.g. "lag+offset" (KnownFloor)
         from agents.identifying import KnownFloor
 

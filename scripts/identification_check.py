@@ -31,7 +31,7 @@ if str(REPO) not in sys.path:
 CHECK = (50, 100, 200, 399)
 
 
-def run(episodes: int, seed: int, level: float, lag_level: float) -> dict:
+def run(episodes: int, seed: int, level: float, lag_level: float, burn_in: int = 0) -> dict:
     import gymnasium as gym
     import numpy as np
 
@@ -45,7 +45,7 @@ def run(episodes: int, seed: int, level: float, lag_level: float) -> dict:
     p, scen, lref = base.params, base.core.scenario, base.lambda_ref
     fam = [(m.volume_fraction, m.prestrain) for m in base.core.family]
     floor = FloorController.from_env(env)
-    mi = MemberIdentifier.from_env(env, level=level)
+    mi = MemberIdentifier.from_env(env, level=level, burn_in=burn_in)
     lag = LagIdentifier(p.randomization.thermal_tau, p.randomization.T_amb_offset,
                         T_max=p.T_max, control_dt=p.control_dt, noise_T=p.sensor_noise.T,
                         level=lag_level)
@@ -97,6 +97,7 @@ def run(episodes: int, seed: int, level: float, lag_level: float) -> dict:
     env.close()
     n = len(eps)
     summ = {"episodes": n, "seed": seed, "level": level, "lag_level": lag_level,
+            "burn_in": burn_in,
             "instants": steps,
             "tau_outside": sum(r["miss_tau"] for r in eps),
             "offset_outside": sum(r["miss_offset"] for r in eps),
@@ -125,9 +126,11 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--level", type=float, default=1e-6, help="p of the member test")
     ap.add_argument("--lag-level", type=float, default=1e-6, help="p of the lag region")
+    ap.add_argument("--burn-in", type=int, default=0, help="instants before the member "
+                    "test sums its likelihoods")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
-    res = run(a.episodes, a.seed, a.level, a.lag_level)
+    res = run(a.episodes, a.seed, a.level, a.lag_level, a.burn_in)
     print(json.dumps(res["summary"]), flush=True)
     if a.out:
         from solver.io import write_atomic
