@@ -1,4 +1,4 @@
-r"""The identifying floor: the member-robust floor narrowed by the estimated damping.
+r"""The identifying floors: the member-robust floor narrowed by what the sensors reveal.
 
 Under panel randomisation the floor (:class:`agents.floor.FloorController`) keeps the
 pointwise least safety rule ``min_m lambda_s,m(T)`` over the family's members, since the
@@ -34,7 +34,14 @@ of the heating it saves, measured on the held-out seeds.
 :class:`MemberKnownFloor` is the reference of what identification can gain at most: the
 floor with the episode's own member's rule (it reads the environment's
 :attr:`~smahc_env.env.PanelFlutterEnv.safety_table`, which an agent may not), still robust
-to the lag.
+to the lag; :class:`KnownFloor` the same told any of the lag, the ambient offset and the
+member.
+
+:class:`AdaptiveFloor` identifies what the references are told: the lag and the offset
+from the temperature channel (:class:`agents.thermal_id.LagIdentifier`, a likelihood
+region over a grid) and, optionally, the member from the sensors' likelihood under each
+member's linear model (:class:`agents.mmae.MemberIdentifier`, a Kalman filter per
+member), and keeps the floor robust only over what is left.
 """
 
 from __future__ import annotations

@@ -90,11 +90,14 @@ class _AdaptiveRecording:
 
     CHECK = (100, 200, 399)  # 1, 2 s and the last instant (3.99 s)
 
-    def __init__(self, level: float, burn_in: int | None = None):
+    def __init__(self, level: float, burn_in: int | None = None,
+                 lag_level: float | None = None):
         self.level = float(level)
         self.burn_in = burn_in
-        self.name = f"floor-adaptive:member={level:g}" + ("" if burn_in is None
-                                                          else f":burn={burn_in}")
+        self.lag_kw = {} if lag_level is None else {"lag_level": float(lag_level)}
+        self.name = (f"floor-adaptive:member={level:g}"
+                     + ("" if burn_in is None else f":burn={burn_in}")
+                     + ("" if lag_level is None else f":lag={lag_level:g}"))
         self.env_overrides = {}
         self.records = []
 
@@ -104,7 +107,7 @@ class _AdaptiveRecording:
         from agents.identifying import AdaptiveFloor
 
         ctrl = AdaptiveFloor.from_env(env, member_level=self.level,
-                                      member_burn_in=self.burn_in)
+                                      member_burn_in=self.burn_in, **self.lag_kw)
         core, prm = env.unwrapped.core, env.unwrapped.params
         fam = [] if core.family is None else [(m.volume_fraction, m.prestrain)
                                               for m in core.family]
@@ -157,8 +160,11 @@ def factory(name: str):
 
         return AdaptiveFloor.from_env
     if name.startswith("floor-adaptive:member="):  # and the member test at that level
-        lvl, _, burn = name.split("=", 1)[1].partition(":burn=")  # :burn=B its burn-in
-        return _AdaptiveRecording(float(lvl), None if not burn else int(burn))
+        # options ":burn=B" (the member test's burn-in), ":lag=P" (the lag region's level)
+        opts = dict(o.split("=", 1) for o in name.split(":")[1:])
+        return _AdaptiveRecording(float(opts["member"]),
+                                  int(opts["burn"]) if "burn" in opts else None,
+                                  float(opts["lag"]) if "lag" in opts else None)
     if name.startswith("floor-known:"):  # a reference told e.g. "lag+offset" (KnownFloor)
         from agents.identifying import KnownFloor
 
