@@ -258,3 +258,23 @@ def test_bad_input_names_the_field(fam_env):
     with pytest.raises(SmahcInputError) as e:
         AdaptiveFloor.from_env(fam_env, noise_T=0.0)
     assert e.value.field == "noise_T"
+
+
+def test_adaptive_floor_as_a_shield_keeps_random_actions_safe(fam_env):
+    """Uniformly random actions through :class:`agents.floor.Shield` with the adaptive floor
+    (the member test on): no step breaks the safety rule on 2 episodes of the randomised
+    heating panel, while the same random actions alone do on at least one (so the shield,
+    with the identifier following the actions actually played, is what keeps them safe)."""
+    from test_floor import _Random, _run
+
+    from agents.floor import Shield
+
+    unshielded = 0
+    for seed in range(2):
+        shield = Shield(_Random(), AdaptiveFloor.from_env(fam_env, member_level=1e-6,
+                                                          span=1.5, n_tau=21, n_offset=21))
+        _, costs, _, peak, te = _run(fam_env, shield, seed)
+        assert costs.sum() == 0 and not te and peak < 0.1, seed
+        _, costs, *_ = _run(fam_env, _Random(), seed)
+        unshielded += costs.sum() > 0
+    assert unshielded >= 1
