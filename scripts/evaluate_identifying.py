@@ -11,7 +11,8 @@ Usage::
         --randomization none test --episodes 100
 
 ``agent:PATH`` is a trained agent run through ``Shield(agent, floor)`` with the member-robust
-floor of the environment (as it was trained). Prints one JSON line per (randomisation,
+floor of the environment (as it was trained); ``agent+adaptive:PATH`` the same agent through
+the adaptive floor's shield (the lag, offset and member identified in flight). Prints one JSON line per (randomisation,
 controller): flutter-free fraction and its Wilson 95 % interval, the mean heating (C s),
 the largest amplitude, and for the identifying floor the members ruled out per episode.
 """
@@ -33,19 +34,27 @@ if str(REPO) not in sys.path:
 
 
 class _Shielded:
-    """Factory ``env -> Shield(agent, FloorController.from_env(env))``."""
+    """Factory ``env -> Shield(agent, FloorController.from_env(env))``; with ``adaptive``
+    the agent (its own shield removed) through ``AdaptiveFloor.from_env(env, member_level=
+    1e-6)``, the shipped setting of the identifying floor."""
 
-    def __init__(self, path: str):
+    def __init__(self, path: str, adaptive: bool = False):
         from agents.saved import AgentSpec
 
         self.spec = AgentSpec.locate(path)
+        self.adaptive = bool(adaptive)
         self.env_overrides = dict(self.spec.env_overrides)
-        self.name = f"{self.spec.name}+shield"
+        self.name = f"{self.spec.name}+{'adaptive-shield' if adaptive else 'shield'}"
 
     def __call__(self, env):
         from agents.floor import FloorController, Shield
 
         ctrl = self.spec.controller(env)
+        if self.adaptive:
+            from agents.identifying import AdaptiveFloor
+
+            inner = ctrl.inner if isinstance(ctrl, Shield) else ctrl
+            return Shield(inner, AdaptiveFloor.from_env(env, member_level=1e-6), name=self.name)
         if isinstance(ctrl, Shield):  # a shielded agent comes with its shield
             return ctrl
         return Shield(ctrl, FloorController.from_env(env), name=self.name)
@@ -172,6 +181,8 @@ def factory(name: str):
         return lambda env: KnownFloor(env, know=know)
     if name.startswith("agent:"):
         return _Shielded(name.split(":", 1)[1])
+    if name.startswith("agent+adaptive:"):  # the agent through the adaptive floor's shield
+        return _Shielded(name.split(":", 1)[1], adaptive=True)
     return name
 
 
