@@ -10,7 +10,7 @@ its FE damped boundary, a limit cycle of ~1 h; bicubic membrane):
 * ``lco/8x8``: :func:`solver.transient.simulate.simulate_full` for 0.5 s from the static
   state plus a 1e-2 h perturbation (the limit cycle grows and settles), target <= 60 s on
   the 2 shared cores; and the same run with the certified ROM (8 modes plus the flutter
-  shapes, :func:`smahc_env.commands.rom.load_rom`, built once beforehand; its build time is
+  shapes, :func:`smahc.commands.rom.load_rom`, built once beforehand; its build time is
   reported apart): the ROM's speed-up, and both limit-cycle amplitudes;
 * ``lco/12x12`` (``--lco-mesh 12``): the same pair of runs on the converged 12 x 12 mesh
   (``--lco-t-end``, default 0.5 s; no target: the speed-up is what it measures).
@@ -80,7 +80,7 @@ def bench_step(n: int, steps: int, repeats: int) -> dict:
 
 
 def bench_lco(n: int = 8, t_end: float = T_LCO) -> dict:
-    from smahc_env.commands.rom import load_rom
+    from smahc.commands.rom import load_rom
     from solver.config import with_overrides
     from solver.rom.simulate import simulate
     from solver.transient.simulate import simulate_full

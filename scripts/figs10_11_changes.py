@@ -1,7 +1,7 @@
 """What changed in Figs. 10-11 with the stability driver (issue 20): the table of
 ``docs/changes/issue-20.md``.
 
-For every boundary series of ``smahc reproduce --quick`` (:mod:`smahc_env.reproduce`: the
+For every boundary series of ``smahc reproduce --quick`` (:mod:`smahc.reproduce`: the
 paper's presets, the coalescence criterion over the lowest 4 eigenvalues, ``lam_step`` 50,
 ``lam_max`` 3000, ``tol`` 0.1, the quick temperature grids) the boundary of the former driver
 (``flutter_boundary(scan="grid")``, kept in the library) is compared with the current default
@@ -31,7 +31,7 @@ if str(ROOT) not in sys.path:
 def _series(settings, scan: str) -> dict:
     """Every Figs. 10-11 boundary series with ``flutter_boundary(scan=scan)``."""
     import solver.flutter as F
-    from smahc_env.reproduce.jobs import _FIG10, _FIG11
+    from smahc.reproduce.jobs import _FIG10, _FIG11
     from solver.io import dumps_json, to_jsonable
     from solver.series import boundary_series
 
@@ -99,7 +99,7 @@ def main(argv=None) -> int:
                     help="JSON file of the former driver's series (read if it exists, else "
                          "computed and written)")
     args = ap.parse_args(argv)
-    from smahc_env.reproduce import ReproduceSettings
+    from smahc.reproduce import ReproduceSettings
     from solver.flutter_kernels import blas_threads
 
     s = ReproduceSettings.quick()

@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "docs" / "img" / "sma-hysteresis.png"))
     args = ap.parse_args(argv)
 
-    from smahc_env.plots import _plt, save_figure
+    from smahc.plots import _plt, save_figure
     from solver.materials import recovery_stress
     from solver.sma import recovery_model, recovery_path
 

@@ -35,8 +35,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="write the grid and the branches as JSON")
     args = ap.parse_args(argv)
 
+    from smahc.plots import _plt, save_figure
     from smahc_env.flutter_table import recovery_flutter_table
-    from smahc_env.plots import _plt, save_figure
     from solver.config import load_config
     from solver.materials import recovery_stress
     from solver.sma import recovery_model, recovery_path

@@ -1,4 +1,4 @@
-"""smahc_env: the Gymnasium flutter-suppression benchmark and the ``smahc`` command line.
+"""smahc_env: the Gymnasium flutter-suppression benchmark (the environments and what they need).
 
 Importing this package registers ``smahc/PanelFlutter-v0``, ``smahc/PanelFlutter-v1`` and
 ``smahc/PanelFlutter-v2`` (SMA hysteresis, :mod:`smahc_env.env_v2`) with Gymnasium (it imports
@@ -18,9 +18,12 @@ Modules
 ``smahc_env.disturbance``  v1's excitation, sensor noise and domain randomisation
 ``smahc_env.family``       the panel family of that randomisation (one FE panel per V_s, prestrain)
 ``smahc_env.sb3``          a stable-baselines3 ``VecEnv`` over it
-``smahc_env.cli``          the ``smahc`` command (``main(argv) -> int``)
-``smahc_env.commands``     its subcommands and shared argument helpers
 ``smahc_env.viz``          rerun recordings (optional ``rerun-sdk``)
+
+The ``smahc`` command, the reproduction, the sweeps and the figures are the application
+package :mod:`smahc` (issue 35). Their old paths here (``smahc_env.cli``,
+``smahc_env.commands``, ``smahc_env.reproduce``, ``smahc_env.sweep``, ...) are deprecated
+aliases for one release (:mod:`smahc_env._moved`); this ``__init__`` imports none of them.
 """
 
 __all__: list[str] = ["DEFAULT_ENV_ID", "ENV_VERSIONS", "V2_ENV_ID", "env_version_kwargs"]

@@ -1,6 +1,6 @@
 """Helpers of the fuzz, limits and concurrency tests (not a test module).
 
-``run_cli(argv)`` calls :func:`smahc_env.cli.main` in this process with captured
+``run_cli(argv)`` calls :func:`smahc.cli.main` in this process with captured
 stdout/stderr; ``check_outcome(...)`` asserts the CLI's robustness property on one run;
 ``fuzz_settings(n)`` is a hypothesis ``settings`` with ``n`` examples, scaled by
 ``$SMAHC_FUZZ_SCALE`` (default 1; e.g. 20 for the long run in docs/reliability.md);
@@ -52,7 +52,7 @@ def run_cli(argv: list[str]) -> tuple[int, str, str]:
     An exception escaping ``main`` is returned as status ``-1`` with its traceback text on
     stderr (so the property fails with the traceback shown).
     """
-    from smahc_env.cli import main
+    from smahc.cli import main
 
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
@@ -115,7 +115,7 @@ def run_subprocess(argv: list[str], *, env_extra: dict | None = None, pre: str =
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO_ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     env.update(env_extra or {})
-    code = f"import sys\n{pre}\nfrom smahc_env.cli import main\nsys.exit(main(sys.argv[1:]))"
+    code = f"import sys\n{pre}\nfrom smahc.cli import main\nsys.exit(main(sys.argv[1:]))"
     return subprocess.run([sys.executable, "-c", code, *map(str, argv)], env=env, cwd=cwd,
                           capture_output=True, text=True, timeout=timeout)
 

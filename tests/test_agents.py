@@ -352,7 +352,7 @@ def test_learning_smoke_saves_and_reloads_with_normalisation(algo, tmp_path):
 
 # ----------------------------------------------------------------------------- CLI
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "smahc_env.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "smahc.cli", *args], capture_output=True,
                           text=True, timeout=600)
 
 
@@ -447,7 +447,7 @@ def test_cli_train_writes_a_loadable_agent(tmp_path, capsys):
     """``smahc train --json`` (in process) trains, prints one JSON object and the output
     directory is a valid ``--controller`` path."""
     from agents.saved import AgentSpec
-    from smahc_env.cli import main
+    from smahc.cli import main
 
     cfg_path = tmp_path / "ppo.toml"
     cfg_path.write_text(SMOKE_TOML.format(algo="ppo", algo_kwargs=SMOKE_ALGO["ppo"]))

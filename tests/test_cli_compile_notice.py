@@ -1,4 +1,4 @@
-"""The CLI's report of numba compilations (``smahc_env.commands.kernel_compile_notice``).
+"""The CLI's report of numba compilations (``smahc.commands.kernel_compile_notice``).
 
 A command that runs numba kernels (time integration, environments) compiles them on its
 first run after an install or a source change, for tens of seconds; the CLI says so on
@@ -17,8 +17,8 @@ from pathlib import Path
 import pytest
 from numba import njit
 
-from smahc_env.cli import build_parser
-from smahc_env.commands import kernel_compile_notice
+from smahc.cli import build_parser
+from smahc.commands import kernel_compile_notice
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -108,7 +108,7 @@ def test_first_simulation_from_an_empty_cache_says_what_it_compiles(tmp_path):
                SMAHC_CACHE_DIR=str(tmp_path / "rom"),
                PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH"))
                                           if p))
-    cmd = [sys.executable, "-m", "smahc_env.cli", "simulate", "paper-plate", "--dT", "0",
+    cmd = [sys.executable, "-m", "smahc.cli", "simulate", "paper-plate", "--dT", "0",
            "--lam", "400", "--t-end", "0.005", "--json"]
     runs = [subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
             for _ in range(2)]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from fe_fixtures import ss_aluminium_toml
 
-from smahc_env.cli import main
+from smahc.cli import main
 from solver.config import load_config
 from solver.model import build_model
 
@@ -244,7 +244,7 @@ def test_past_a_fold_static_modes_and_flutter_agree(capsys, plate_toml, tmp_path
     assert f["status"] == ["fold"]
     lam_fold = f["lambda_fold"][0]
 
-    from smahc_env.commands.fe import static_state_at
+    from smahc.commands.fe import static_state_at
 
     model = build_model(load_config(plate_toml))
     st, _ = static_state_at(model, 2.0, 0.0)  # the heated (buckled) state at lambda = 0
@@ -340,7 +340,7 @@ def test_evaluate_text_says_why_there_is_no_heating_ratio():
     """``smahc evaluate`` text printed "heating / oracle nan" when the oracle heats
     nothing; now a word, and the JSON keeps null. Checked on the text of summaries that
     differ only in the oracle's heating (0, absent, and 2.0 with a ratio)."""
-    from smahc_env.commands.agents import _human_evaluate
+    from smahc.commands.agents import _human_evaluate
 
     base = {"controller": "max", "episodes": 3, "seed": 0, "flutter_free_fraction": 1.0,
             "mean_amplitude_over_h": 0.01, "max_amplitude_over_h": float("nan"),
@@ -417,7 +417,7 @@ def test_shell1_dT65_boundary_next_to_a_fold_is_verified(capsys):
     and the dense full problem's lowest 4 ``kbar`` at each: the first state with a merged
     pair; the boundary must lie within ``tol = 0.1`` of it.
     """
-    from smahc_env.commands.fe import static_state_at
+    from smahc.commands.fe import static_state_at
     from solver.flutter import aeroelastic_eigs
     from solver.static import solve_static
 
@@ -449,7 +449,7 @@ def test_sweep_file_lambda_cr_follows_the_criterion(tmp_path):
     stored the coalescence value as ``lambda_cr``). Reference: the direct
     ``boundary_series`` call of the same configuration (its ``lambda_cr`` field is the
     coalescence value, ``lambda_cr_damped`` the damped one)."""
-    from smahc_env import sweep as S
+    from smahc import sweep as S
     from solver.series import boundary_series
 
     for crit in ("damped", "coalescence"):

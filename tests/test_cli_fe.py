@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from fe_fixtures import E_ALU, NU_ALU, RHO_ALU
 
-from smahc_env.cli import main
+from smahc.cli import main
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

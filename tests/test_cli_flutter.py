@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from fe_fixtures import ss_aluminium_toml
 
-from smahc_env.cli import main
+from smahc.cli import main
 from solver.config import load_config
 from solver.flutter import boundary_over_temperature
 from solver.model import build_model

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smahc_env.cli import COMMAND_MODULES, build_parser, main
-from smahc_env.commands import parse_temperature_spec
+from smahc.cli import COMMAND_MODULES, build_parser, main
+from smahc.commands import parse_temperature_spec
 from solver import __version__
 from solver.config import from_dict, load_config
 from solver.errors import SmahcInputError
@@ -156,7 +156,7 @@ def test_every_subcommand_has_json():
     assert {"presets", "show", "laminate"} <= set(sub.choices)
     for p in sub.choices.values():
         assert "--json" in p._option_string_actions
-    assert COMMAND_MODULES[0] == "smahc_env.commands.info"
+    assert COMMAND_MODULES[0] == "smahc.commands.info"
 
 
 def _console_script() -> Path:

@@ -55,7 +55,7 @@ print(json.dumps({"key": rom.key, "hash": h}))
 """
 
 SWEEP_JOB = WAIT + """
-from smahc_env.cli import main
+from smahc.cli import main
 sys.exit(main(sys.argv[2:]))
 """
 

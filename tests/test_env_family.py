@@ -273,7 +273,7 @@ def test_cli_benchmark_on_the_held_out_distribution_says_so(small, tmp_path):
         "kind": "ramp", "lam0": 0.8, "lam1": 1.03, "t0": 0.3, "t1": 0.4, "T_amb0": 21.0,
         "T_amb1": 21.0}})
     out = tmp_path / "bench"
-    args = [sys.executable, "-m", "smahc_env.cli", "benchmark", "--controllers", "max,oracle",
+    args = [sys.executable, "-m", "smahc.cli", "benchmark", "--controllers", "max,oracle",
             "--episodes", "3", "--transient", "0.1", "--env", env, "--randomization", "test",
             "--out", str(out), "--json"]
     p = subprocess.run(args, capture_output=True, text=True, timeout=600)

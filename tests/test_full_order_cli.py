@@ -1,6 +1,6 @@
 """``smahc simulate --order full`` and ``smahc validate --order full`` (issue 32).
 
-The CLI runs in-process (``smahc_env.cli.main``) on a clamped aluminium square, 4 x 4,
+The CLI runs in-process (``smahc.cli.main``) on a clamped aluminium square, 4 x 4,
 mu/M = 0.01. References: the ROM run's own JSON keys (the contract), the FE damped eigen
 boundary (frequency domain, an independent solver) for the physics of the regime, and
 the one-line / exit-2 rule for bad input (CONTRIBUTING.md).
@@ -12,7 +12,7 @@ import json
 
 import pytest
 
-from smahc_env.cli import main
+from smahc.cli import main
 
 ALU = ('name = "alu-cl"\n[panel]\na = 0.3\nb = 0.3\nh = 0.001\nboundary = "clamped"\n'
        'inplane = "immovable"\n[laminate]\nlayup = [0]\nmaterial = "al"\n[materials.al]\n'

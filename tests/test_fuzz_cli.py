@@ -9,7 +9,7 @@ and paths (missing directories, directories, unicode, no suffix).
 The FE and ROM commands run for real on a 4 x 4 bilinear panel (ROMs cached in a
 temporary ``$SMAHC_CACHE_DIR``); ``reproduce``, ``train``, ``evaluate``, ``benchmark``,
 ``compile`` and a ``sweep`` without ``--serial`` run everything up to the command itself
-(parsing and :func:`smahc_env.commands.preflight`), then a stub: their work takes minutes.
+(parsing and :func:`smahc.commands.preflight`), then a stub: their work takes minutes.
 Examples per command: ``EXAMPLES`` times ``$SMAHC_FUZZ_SCALE``.
 """
 
@@ -120,7 +120,7 @@ PLAUSIBLE = {
 
 
 def _parser_options():
-    from smahc_env.cli import build_parser
+    from smahc.cli import build_parser
 
     p = build_parser()
     sub = next(a for a in p._actions if a.__class__.__name__ == "_SubParsersAction")
@@ -152,8 +152,8 @@ def work(tmp_path_factory):
 
 @pytest.fixture(autouse=True)
 def _env(work, monkeypatch):
-    import smahc_env.cli as cli
-    from smahc_env.commands import format_human
+    import smahc.cli as cli
+    from smahc.commands import format_human
 
     monkeypatch.setenv("SMAHC_CACHE_DIR", str(work / "cache"))
     monkeypatch.chdir(work / "sub")

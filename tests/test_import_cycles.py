@@ -33,7 +33,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("solver", "smahc_env", "agents")
+PACKAGES = ("solver", "smahc_env", "agents", "smahc")
 
 
 def module_files(root: Path = ROOT) -> dict[str, Path]:

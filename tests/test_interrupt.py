@@ -58,7 +58,7 @@ def _session(sid: int) -> list[int]:
 def _start(argv, tmp_path):
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
                SMAHC_CACHE_DIR=str(tmp_path / "cache"), OPENBLAS_NUM_THREADS="1")
-    return subprocess.Popen([sys.executable, "-m", "smahc_env.cli", *map(str, argv)], env=env,
+    return subprocess.Popen([sys.executable, "-m", "smahc.cli", *map(str, argv)], env=env,
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
 
@@ -133,7 +133,7 @@ def test_dask_sweep_stops_on_ctrl_c(tmp_path):
     holds only complete, valid parts (fewer than six), no temporary file, no output
     file."""
     pytest.importorskip("distributed")
-    from smahc_env.sweep import part_checksum, parts_dir
+    from smahc.sweep import part_checksum, parts_dir
 
     (tmp_path / "tiny.toml").write_text(TINY)
     out = tmp_path / "s.csv"

@@ -166,7 +166,7 @@ def test_preflight_checks_the_device_not_its_directory(tmp_path, monkeypatch):
     Before: the device was refused, "cannot write in directory"."""
     import tempfile as tf
 
-    from smahc_env.commands import _check_output_file
+    from smahc.commands import _check_output_file
 
     dev = _chardev(tmp_path / "null", 3)
     real = tf.TemporaryFile

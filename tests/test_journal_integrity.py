@@ -21,7 +21,7 @@ import pytest
 from fe_fixtures import tiny_panel_toml
 from fuzz_support import run_cli
 
-from smahc_env import sweep as S
+from smahc import sweep as S
 
 TINY = tiny_panel_toml("tiny-journal")
 
@@ -95,7 +95,7 @@ def test_truncated_part(reference, tmp_path):
 def test_wrong_types_with_a_valid_checksum(reference, tmp_path):
     """A part whose checksum is right but whose values have the wrong types (a boundary
     as a string, a status as a number), as a hand-edited part re-signed with
-    :func:`smahc_env.sweep.part_checksum` would be, is refused by the type checks."""
+    :func:`smahc.sweep.part_checksum` would be, is refused by the type checks."""
 
     def retype(b):
         doc = json.loads(b)

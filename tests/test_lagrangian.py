@@ -170,7 +170,7 @@ def test_learning_smoke_runs_the_dual_and_saves_a_deterministic_agent(tmp_path):
     policy the episodes cost (the no-heating start crosses the rule on the climb), so ``nu``
     rose; the saved agent reloads and evaluates bit for bit the same twice."""
     from agents.evaluate import evaluate
-    from smahc_env.cli import main
+    from smahc.cli import main
 
     cfg_path = tmp_path / "lag.toml"
     cfg_path.write_text(SMOKE_TOML)

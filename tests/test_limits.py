@@ -159,8 +159,8 @@ def test_limits_one_line_exit_2(argv, field, tmp_path, monkeypatch):
 def test_max_steps_raises_the_limit():
     """``--max-steps`` is accepted by the time-integration commands (the preflight then
     lets 3e6 steps through; the command itself is not run here)."""
-    from smahc_env.cli import build_parser
-    from smahc_env.commands import preflight
+    from smahc.cli import build_parser
+    from smahc.commands import preflight
 
     args = build_parser().parse_args(["simulate", "paper-plate", "--lam", "100", "--t-end",
                                       "300", "--max-steps", "3000001"])
@@ -217,7 +217,7 @@ def test_import_error_deep_inside_names_the_extra(monkeypatch):
     def boom(args):
         raise ModuleNotFoundError("No module named 'torch'", name="torch")
 
-    import smahc_env.cli as cli
+    import smahc.cli as cli
 
     parser = cli.build_parser()
     parser._subparsers._group_actions[0].choices["presets"].set_defaults(func=boom)
@@ -263,7 +263,7 @@ def test_output_directories_of_reproduce_train_benchmark(tmp_path, monkeypatch):
 
 def test_memory_error_and_interrupt_are_one_line(monkeypatch):
     """A MemoryError past every check: one line, exit 2; Ctrl-C: one line, exit 130."""
-    import smahc_env.cli as cli
+    import smahc.cli as cli
 
     parser = cli.build_parser()
     sub = parser._subparsers._group_actions[0].choices["presets"]

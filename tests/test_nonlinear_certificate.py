@@ -19,7 +19,7 @@ import json
 
 import pytest
 
-from smahc_env.cli import main
+from smahc.cli import main
 
 ALU = ('name = "alu-cl"\n[panel]\na = 0.3\nb = 0.3\nh = 0.001\nboundary = "clamped"\n'
        'inplane = "immovable"\n[laminate]\nlayup = [0]\nmaterial = "al"\n[materials.al]\n'
@@ -57,7 +57,7 @@ def setup(tmp_path_factory):
 
 
 def _rom_amplitude(config, n_modes, lam):
-    from smahc_env.commands.rom import load_rom
+    from smahc.commands.rom import load_rom
     from solver.rom.simulate import simulate
 
     rom = load_rom(config, n_modes, 0.0)  # from the cache the certificate filled
@@ -177,8 +177,8 @@ def test_reproduce_fullorder_stage_quick(tmp_path):
     square, 4 x 4, 1.5 x the boundary) runs, the certificate enriches the default ROM, and
     the report has the section with the row's tolerance and outcome. The full level plans
     the family (flat plates, SMAHC plate, converged mesh, snap-through, shell window)."""
-    import smahc_env.reproduce as R
-    from smahc_env.reproduce.fullorder import CASES, job_specs
+    import smahc.reproduce as R
+    from smahc.reproduce.fullorder import CASES, job_specs
 
     res = R.run_reproduction(R.ReproduceSettings.quick(jobs=1), ["fullorder"])
     assert not res.errors, res.errors

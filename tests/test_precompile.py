@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from smahc_env.cli import main
+from smahc.cli import main
 from solver.errors import SmahcInputError
 from solver.rom.precompile import precompile
 
@@ -149,7 +149,7 @@ def test_compile_warms_every_engine_for_a_fresh_process(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"),
                PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH"))
                                           if p))
-    cli = [sys.executable, "-m", "smahc_env.cli", "compile", "--jobs", "2", "--json"]
+    cli = [sys.executable, "-m", "smahc.cli", "compile", "--jobs", "2", "--json"]
     first = _run(cli, env)
     assert first["compiled_any"] and first["jobs"] == 2
     parts = {p["part"]: p for p in first["parts"]}

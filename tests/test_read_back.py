@@ -120,7 +120,7 @@ def test_stability_scan_cache_refuses_damage(tmp_path):
     """``stability-scan-<key>.json`` (reproduce's map cache): a digit changed in the map
     fails the checksum; a JSON list (not an object: an AttributeError before the fix) and
     deep nesting (RecursionError) are refused; a valid file is read (control)."""
-    from smahc_env.reproduce import maps as M
+    from smahc.reproduce import maps as M
 
     key = "k" * 64
     body = {"lambda_cr": [583.25], "status": ["flutter"]}

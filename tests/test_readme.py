@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 TEXT = README.read_text(encoding="utf-8")
 
-CLI = [sys.executable, "-c", "import sys; from smahc_env.cli import main; sys.exit(main())"]
+CLI = [sys.executable, "-c", "import sys; from smahc.cli import main; sys.exit(main())"]
 
 
 def _blocks(text: str, lang: str) -> list[str]:
@@ -112,7 +112,7 @@ def test_readme_links_exist():
 
 def test_cli_table_lists_every_command():
     """One row per registered command, no row for a command that does not exist."""
-    from smahc_env.cli import build_parser
+    from smahc.cli import build_parser
 
     parser = build_parser()
     sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")

@@ -1,4 +1,4 @@
-"""Tests of ``smahc reproduce`` and :mod:`smahc_env.reproduce`.
+"""Tests of ``smahc reproduce`` and :mod:`smahc.reproduce`.
 
 The pipeline smoke test runs a reduced subset (hidden ``--only fig4,fig9``, 3-5 s). The
 whole ``--quick`` run (2-4 minutes on the shared 2 cores since issue 20's driver and maps) is
@@ -15,8 +15,8 @@ import re
 import numpy as np
 import pytest
 
-from smahc_env import reproduce as R
-from smahc_env.cli import main
+from smahc import reproduce as R
+from smahc.cli import main
 
 
 def _targets_md_rows(shared_dir):
@@ -148,7 +148,7 @@ def test_every_valued_row_fails_just_outside_its_tolerance(sign):
     frequencies, Leissa's clamped ones, the closed-form buckling rise, Timoshenko & Gere's
     5.30, Dowell's 512.6 and 343.3, 850, the paper's 22.5 and 137 C) passes at half its
     tolerance off and fails at 1.5 times it, on either side; a NaN fails."""
-    from smahc_env.reproduce.rows import _row_checks
+    from smahc.reproduce.rows import _row_checks
 
     inside = _row_checks(_classical_data(lambda tol: 1.0 + sign * 0.5 * tol))
     outside = _row_checks(_classical_data(lambda tol: 1.0 + sign * 1.5 * tol))
@@ -164,7 +164,7 @@ def test_newmark_and_trend_rows_fail_on_a_wrong_input():
     Fig. 5's check fails a shell that bifurcates (no deflection at the first step) and an
     H/h order that is reversed; Figs. 10-11's fails a SMAHC plate only 1.2 x the composite
     (criterion 1.5 x) and an H/h = 3 shell below the H/h = 1 one."""
-    from smahc_env.reproduce.rows import _row_checks
+    from smahc.reproduce.rows import _row_checks
 
     def nm(err, status="ok"):
         return {"newmark": {"available": True, "periods": 1000, "steps_per_period": 64,
@@ -324,7 +324,7 @@ def test_a_job_that_raises_is_reported_not_returned_as_numbers(monkeypatch):
     def boom(**kw):
         raise RuntimeError("synthetic failure")
 
-    monkeypatch.setattr("smahc_env.reproduce.jobs.classical_modes", boom)  # resolved by name
+    monkeypatch.setattr("smahc.reproduce.jobs.classical_modes", boom)  # resolved by name
     res = R.run_reproduction(R.ReproduceSettings.quick(jobs=1), ["buckling", "classical"])
     rows = {r.target.id: r.check for r in res.rows}
     assert rows["ss-modes"].outcome == "error" and "synthetic failure" in rows["ss-modes"].note

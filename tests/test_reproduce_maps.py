@@ -15,9 +15,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from smahc_env import reproduce as R
-from smahc_env.reproduce import maps as M
-from smahc_env.reproduce.settings import MapMesh
+from smahc import reproduce as R
+from smahc.reproduce import maps as M
+from smahc.reproduce.settings import MapMesh
 
 SMALL = (("mesh.nx", 4), ("mesh.ny", 4))
 SMALL_BICUBIC = SMALL + (("mesh.membrane", "bicubic"),)
@@ -44,7 +44,7 @@ def test_maps_are_stability_map_results_and_every_interval_reaches_the_report(fi
     damped boundary, both open at lam_max) and folds at 30 C (above the buckling
     temperature, 22.5 C in the paper). Every interval appears in report.md; fig10.png is
     drawn from the maps and the boundary plot moves to fig10-boundaries.png."""
-    from smahc_env.figures import write_figures
+    from smahc.figures import write_figures
     from solver.config import with_overrides
     from solver.flutter import stability_map
     from solver.io import dumps_json
@@ -123,7 +123,7 @@ def test_a_map_temperature_that_raises_is_an_error_temperature(monkeypatch):
             raise RuntimeError("synthetic map failure")
         return real(spec, overrides, dT, **kw)
 
-    monkeypatch.setattr("smahc_env.reproduce.jobs.map_point", flaky)  # resolved by name
+    monkeypatch.setattr("smahc.reproduce.jobs.map_point", flaky)  # resolved by name
     s = _settings()
     s = replace(s, map_meshes=s.map_meshes[:1])
     res = R.run_reproduction(s, ["fig10"])

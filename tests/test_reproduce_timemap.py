@@ -14,9 +14,9 @@ from dataclasses import replace
 
 import pytest
 
-from smahc_env import reproduce as R
-from smahc_env.reproduce import timemap as TM
-from smahc_env.reproduce.settings import MapMesh
+from smahc import reproduce as R
+from smahc.reproduce import timemap as TM
+from smahc.reproduce.settings import MapMesh
 
 SMALL = (("mesh.nx", 4), ("mesh.ny", 4))
 

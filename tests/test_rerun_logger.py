@@ -707,7 +707,7 @@ def test_eigenvalue_paths_in_the_complex_plane(tmp_path):
 def test_bad_rrd_option_one_line_exit_2(argv, reason, tmp_path, capsys):
     """A ``--rrd`` that cannot be written: exit 2, one stderr line naming ``--rrd`` and
     the reason, nothing computed or written."""
-    from smahc_env.cli import main
+    from smahc.cli import main
 
     (tmp_path / "f.txt").write_text("x")
     argv = [a.format(missing=tmp_path / "nope", tmp=tmp_path, file=tmp_path / "f.txt")

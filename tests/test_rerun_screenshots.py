@@ -1,8 +1,8 @@
 """Screenshot test of smahc's recordings in the real rerun viewer (slow; needs Xvfb).
 
 Each recording kind (simulation, episode, vector-env batch, flutter sweep) is written by
-the code the CLI uses (``smahc_env.commands.rom._write_rrd``, the Gymnasium wrappers,
-``smahc_env.commands.flutter._sweep_rrd``) on a tiny 4 x 4 panel, checked with
+the code the CLI uses (``smahc.commands.rom._write_rrd``, the Gymnasium wrappers,
+``smahc.commands.flutter._sweep_rrd``) on a tiny 4 x 4 panel, checked with
 ``rerun rrd verify``, and opened with ``rerun FILE --screenshot-to PNG --window-size
 1280x720`` under Xvfb (Mesa's software Vulkan driver). The image is then checked where the
 recording's own blueprint puts each view (its containers and shares, walked by
@@ -278,7 +278,7 @@ def _batch(path: Path):
 
 
 def _simulation(path: Path):
-    from smahc_env.commands.rom import _write_rrd
+    from smahc.commands.rom import _write_rrd
     from smahc_env.env import PanelFlutterEnv
     from solver.rom.simulate import simulate
 
@@ -290,7 +290,7 @@ def _simulation(path: Path):
 def _sweep(path: Path):
     from types import SimpleNamespace
 
-    from smahc_env.commands.flutter import _sweep, _sweep_rrd
+    from smahc.commands.flutter import _sweep, _sweep_rrd
     from solver.config import load_config
     from solver.flutter import flutter_boundary
     from solver.model import build_model

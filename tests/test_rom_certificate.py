@@ -245,7 +245,7 @@ def test_cli_rom_json_prints_certificate(tmp_path):
         '[aero]\nmu_over_M = 0.0\n')
     env = {"SMAHC_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(_root()),
            "OPENBLAS_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"}
-    p = subprocess.run([sys.executable, "-m", "smahc_env.cli", "rom", str(cfg), "--dT", "0",
+    p = subprocess.run([sys.executable, "-m", "smahc.cli", "rom", str(cfg), "--dT", "0",
                         "--modes", "6", "--json"], capture_output=True, text=True, env=env,
                        timeout=600)
     assert p.returncode == 0, p.stderr
@@ -253,7 +253,7 @@ def test_cli_rom_json_prints_certificate(tmp_path):
     c = out["certificate"]
     assert c["passed"] and c["entries"][0]["dT"] == 0.0
     assert abs(c["entries"][0]["rel_diff_damped"]) <= 5e-3
-    bad = subprocess.run([sys.executable, "-m", "smahc_env.cli", "rom", str(cfg), "--dT", "x"],
+    bad = subprocess.run([sys.executable, "-m", "smahc.cli", "rom", str(cfg), "--dT", "x"],
                          capture_output=True, text=True, env=env, timeout=120)
     assert bad.returncode == 2 and "--dT" in bad.stderr and "Traceback" not in bad.stderr
 
@@ -271,7 +271,7 @@ def test_cli_validate_reports_three_numbers_with_pairs(tmp_path):
         '[aero]\nmu_over_M = 0.0\n')
     env = {"SMAHC_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(_root()),
            "OPENBLAS_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"}
-    p = subprocess.run([sys.executable, "-m", "smahc_env.cli", "validate", str(cfg), "--dT", "0",
+    p = subprocess.run([sys.executable, "-m", "smahc.cli", "validate", str(cfg), "--dT", "0",
                         "--modes", "6", "--json"], capture_output=True, text=True, env=env,
                        timeout=900)
     assert p.returncode == 0, p.stderr
@@ -360,8 +360,8 @@ def test_env_rom_certificate_cache_is_keyed_by_the_code(poor_rom_and_table, tmp_
 def test_reproduce_stage_is_registered_and_reported():
     """`romfamily` is a reproduce stage (32 jobs, one per panel), left out of the default
     quick run, and its table lists every row with its outcome."""
-    import smahc_env.reproduce as R
-    from smahc_env.reproduce.romfamily import family_markdown
+    import smahc.reproduce as R
+    from smahc.reproduce.romfamily import family_markdown
 
     assert "romfamily" in R.STAGES
     jobs = R.plan_jobs(R.ReproduceSettings.quick(), ("romfamily",))

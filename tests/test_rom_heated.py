@@ -157,7 +157,7 @@ def test_rom_branch_ends_at_the_fold_instead_of_jumping(plain):
     state of opposite sign past it (the jump it refuses), and the certificate must report
     the fold (was: flutter on the remote branch, 8 % high on the 8 x 8 preset).
     """
-    from smahc_env.commands.rom import load_rom
+    from smahc.commands.rom import load_rom
     from solver.config import load_config
     from solver.rom.static import StaticBranch, rom_static_state_at
 

@@ -18,8 +18,8 @@ import json
 import numpy as np
 import pytest
 
-from smahc_env.cli import main
-from smahc_env.commands.rom import load_rom
+from smahc.cli import main
+from smahc.commands.rom import load_rom
 from solver.config import load_config, panel_config
 from solver.flutter import aeroelastic_eigs, flutter_boundary
 from solver.laminate import reference_frequency

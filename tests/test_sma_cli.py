@@ -13,8 +13,8 @@ import json
 import numpy as np
 import pytest
 
-from smahc_env.cli import main
-from smahc_env.commands.sma import parse_temperature_path
+from smahc.cli import main
+from smahc.commands.sma import parse_temperature_path
 from solver.sma import recovery_model, recovery_path
 
 

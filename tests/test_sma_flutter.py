@@ -15,7 +15,7 @@ import json
 import numpy as np
 import pytest
 
-from smahc_env.cli import main
+from smahc.cli import main
 from solver.config import config_hash, from_dict, load_config, with_overrides
 from solver.errors import ConfigError
 from solver.flutter import boundary_over_temperature

@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from smahc_env.cli import main
+from smahc.cli import main
 from solver.config import load_config
 from solver.flutter import stability_map
 from solver.model import build_model

@@ -13,7 +13,7 @@ import pytest
 from fe_fixtures import cached_model, isotropic_config, long_arch_config, plate_rigidity
 from scipy.optimize import brentq
 
-from smahc_env.commands.fe import static_state_at
+from smahc.commands.fe import static_state_at
 from solver.buckling import buckling_temperature
 from solver.model import internal_force, residual
 from solver.static import (

@@ -1,4 +1,4 @@
-"""Tests of ``smahc sweep`` and :mod:`smahc_env.sweep` (dask.distributed orchestration).
+"""Tests of ``smahc sweep`` and :mod:`smahc.sweep` (dask.distributed orchestration).
 
 Tiny meshes (``mesh.nx = mesh.ny = 4``) on the flat SMAHC plate keep each task well under
 a second. What is checked: typing and up-front validation of the parameters, task keys,
@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smahc_env import sweep as S
-from smahc_env.cli import main
+from smahc import sweep as S
+from smahc.cli import main
 from solver.errors import ConfigError, SmahcInputError
 
 BASE = "paper-smahc-plate"
@@ -239,7 +239,7 @@ def test_killed_sweep_resumes_with_only_the_missing_tasks(tmp_path):
     args = ["sweep", BASE, *sum((["--param", p] for p in params), []), "--dT", "0,20,40",
             "--out", str(out), "--serial", "--json"]
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    proc = subprocess.Popen([sys.executable, "-m", "smahc_env.cli", *args], env=env,
+    proc = subprocess.Popen([sys.executable, "-m", "smahc.cli", *args], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             cwd=Path(__file__).resolve().parents[1])
     parts = S.parts_dir(out)

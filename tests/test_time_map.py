@@ -423,7 +423,7 @@ def test_choose_points_one_per_regime_off_the_band():
     """:func:`choose_points`: one point per regime, off the band when the regime has such
     points (the one nearest the regime's centre), the asked-for point first (moved to the
     nearest grid point), the bistable point's large-perturbation motion last."""
-    from smahc_env.commands.time_map import choose_points
+    from smahc.commands.time_map import choose_points
 
     out = {"dT": [0.0, 10.0], "lam": [0.0, 100.0, 200.0, 300.0],
            "regime": [["chaotic", "stable", "stable", "flutter"],

@@ -49,7 +49,7 @@ REGIME_COLORS: dict[str, tuple[int, int, int, int]] = {
     "chaotic": (255, 127, 14, 255), "snap": (31, 119, 180, 255),
     "diverged": (0, 0, 0, 255)}
 
-#: eigen-map region -> RGBA of the raster (:data:`smahc_env.stability_plot.MAP_COLOURS`)
+#: eigen-map region -> RGBA of the raster (:data:`smahc.stability_plot.MAP_COLOURS`)
 REGION_COLORS: dict[str, tuple[int, int, int, int]] = {
     "none": (255, 255, 255, 255), "damped": (209, 73, 91, 255),
     "divergence": (106, 76, 147, 255), "fold": (215, 215, 215, 255),

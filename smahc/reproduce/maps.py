@@ -3,7 +3,7 @@ r"""The stability maps of Figs. 10-11: every unstable interval over ``(dT, lambd
 Contract
 --------
 Each series of Figs. 10-11 (the composite and SMAHC plates, the shells H/h = 1, 3) is mapped
-on each :class:`~smahc_env.reproduce.settings.MapMesh` of the settings (the paper's preset
+on each :class:`~smahc.reproduce.settings.MapMesh` of the settings (the paper's preset
 mesh and the converged 12 x 12 bicubic one, side by side) with
 :func:`solver.flutter.stability_map`: at every temperature the aerostatic state is scanned
 along ``lambda`` up to ``map_lam_max`` and every interval where it is unstable is kept

@@ -6,18 +6,18 @@ Every subcommand prints human-readable text, or with ``--json`` exactly one JSON
 stdout (NaN and inf as ``null``). Bad input (a configuration error, a bad argument, a missing
 file, a value beyond a :mod:`solver.limits` limit, a missing optional dependency, an
 output directory that does not exist) prints one line on stderr and exits with status 2,
-without a traceback (:func:`smahc_env.commands.preflight` checks the arguments of every
+without a traceback (:func:`smahc.commands.preflight` checks the arguments of every
 command before it runs); a solver that
 could not deliver a required converged value (:class:`~solver.errors.ConvergenceError`)
 exits with status 1 the same way; a result computed in full but holding such a value
-(:class:`smahc_env.commands.NotConvergedResult`) is printed first (docs/reliability.md,
+(:class:`smahc.commands.NotConvergedResult`) is printed first (docs/reliability.md,
 "Exit status").
 
 Adding a command (one line here)
 --------------------------------
-1. Write a module ``smahc_env/commands/<name>.py`` with::
+1. Write a module ``smahc/commands/<name>.py`` with::
 
-       from smahc_env.commands import (
+       from smahc.commands import (
            add_command, add_config_argument, config_from_args, temperature_spec_arg,
        )
 
@@ -33,7 +33,7 @@ Adding a command (one line here)
            add_config_argument(p)
            p.add_argument("--T", type=temperature_spec_arg("--T"), default=(21.0,))
 
-2. Add ``"smahc_env.commands.<name>"`` to :data:`COMMAND_MODULES` below.
+2. Add ``"smahc.commands.<name>"`` to :data:`COMMAND_MODULES` below.
 
 ``add_command`` adds ``--json``; a module that calls ``subparsers.add_parser`` directly gets
 ``--json`` added by :func:`build_parser` and must ``set_defaults(func=...)`` itself. Keep
@@ -57,15 +57,15 @@ from solver.errors import ConfigError, ConvergenceError, SmahcInputError
 __all__ = ["COMMAND_MODULES", "build_parser", "main"]
 
 #: Command modules, each with ``register(subparsers)``. Add one line per module.
-COMMAND_MODULES: tuple[str, ...] = ("smahc_env.commands.info", "smahc_env.commands.fe",
-                                       "smahc_env.commands.flutter",
-                                       "smahc_env.commands.sma",
-                                       "smahc_env.commands.rom",
-                                       "smahc_env.commands.time_map",
-                                       "smahc_env.commands.reproduce",
-                                       "smahc_env.commands.sweep",
-                                       "smahc_env.commands.agents",
-                                       "smahc_env.commands.compile")
+COMMAND_MODULES: tuple[str, ...] = ("smahc.commands.info", "smahc.commands.fe",
+                                   "smahc.commands.flutter",
+                                   "smahc.commands.sma",
+                                   "smahc.commands.rom",
+                                   "smahc.commands.time_map",
+                                   "smahc.commands.reproduce",
+                                   "smahc.commands.sweep",
+                                   "smahc.commands.agents",
+                                   "smahc.commands.compile")
 
 
 def _blas_threads():
@@ -84,13 +84,13 @@ def _blas_threads():
 
 
 def _kernel_notice(prog: str, enabled: bool):
-    """:func:`smahc_env.commands.kernel_compile_notice` for a command that runs numba
+    """:func:`smahc.commands.kernel_compile_notice` for a command that runs numba
     kernels; nothing otherwise (the other commands do not import numba)."""
     import contextlib
 
     if not enabled:
         return contextlib.nullcontext()
-    from smahc_env.commands import kernel_compile_notice
+    from smahc.commands import kernel_compile_notice
 
     return kernel_compile_notice(prog)
 
@@ -132,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _add_limit_options(p: argparse.ArgumentParser) -> None:
     """``--max-steps`` on every command with ``--t-end`` and ``--dt`` (time integration)."""
-    from smahc_env.commands import int_at_least
+    from smahc.commands import int_at_least
     from solver.limits import MAX_STEPS
 
     opts = p._option_string_actions
@@ -182,7 +182,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else 0
     prog = f"smahc {args.command}"
     try:
-        from smahc_env.commands import preflight
+        from smahc.commands import preflight
 
         preflight(args)
         from solver.limits import domain_notes
@@ -235,7 +235,7 @@ def _emit(args, result) -> None:
         else:
             human = getattr(args, "human", None)
             if human is None:
-                from smahc_env.commands import format_human
+                from smahc.commands import format_human
 
                 human = format_human
             sys.stdout.write(human(result).rstrip("\n") + "\n")

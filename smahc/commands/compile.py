@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from smahc_env.commands import add_command, int_at_least
+from smahc.commands import add_command, int_at_least
 
 __all__ = ["register"]
 

@@ -43,7 +43,7 @@ import json
 import math
 from dataclasses import replace
 
-from smahc_env.commands import add_command, finite_float, int_at_least, positive_float
+from smahc.commands import add_command, finite_float, int_at_least, positive_float
 
 __all__ = ["register"]
 

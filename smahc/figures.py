@@ -1,9 +1,9 @@
 """Figures of ``smahc reproduce``: the paper's Figs. 4-11 drawn from computed series.
 
-Every function takes the JSON-able series of :func:`smahc_env.reproduce.run_reproduction`
+Every function takes the JSON-able series of :func:`smahc.reproduce.run_reproduction`
 (``ReproduceResult.data`` entries: lists, ``None`` for NaN), draws one figure with
 matplotlib (Agg, imported lazily) and writes it atomically with
-:func:`smahc_env.plots.save_figure`. :func:`write_figures` draws every figure whose data
+:func:`smahc.plots.save_figure`. :func:`write_figures` draws every figure whose data
 is present.
 
 Boundary plots (Figs. 10-11) show each point's status: a line through the points with a
@@ -14,13 +14,13 @@ where the static state at ``lambda = 0`` did not converge, ``s`` at a divergence
 Points without a boundary are never drawn as numbers.
 
 When the stability maps of Figs. 10-11 are present (``map_<series>_<mesh>``:
-:mod:`smahc_env.reproduce.maps`), ``fig10.png`` and ``fig11.png`` are drawn from them
+:mod:`smahc.reproduce.maps`), ``fig10.png`` and ``fig11.png`` are drawn from them
 (:func:`map_figure`): one row per series, one column per mesh (the paper's preset mesh and
 the converged 12 x 12 bicubic one side by side), the regions of each map in the style of
-Dowell's stability diagrams (:func:`smahc_env.stability_plot.draw_stability_map`), the first
+Dowell's stability diagrams (:func:`smahc.stability_plot.draw_stability_map`), the first
 instability under the paper's coalescence criterion as a line, the preset mesh's
 ``flutter_boundary`` points (the rows' series, on their finer temperature grid) and the
-values the paper's text gives (:data:`smahc_env.reproduce.maps.PAPER_MARKS`) overlaid; the
+values the paper's text gives (:data:`smahc.reproduce.maps.PAPER_MARKS`) overlaid; the
 boundary plots above are then ``fig10-boundaries.png`` and ``fig11-boundaries.png``.
 """
 
@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from smahc_env.plots import save_figure
+from smahc.plots import save_figure
 
 __all__ = ["fig04", "fig05", "fig06", "fig07", "fig08", "fig09", "fig10", "fig11",
            "map_figure", "write_figures"]
@@ -209,7 +209,7 @@ def _meshes(data: Mapping, series) -> list[str]:
 
 def _map_panel(ax, m: Mapping | None, boundary: Mapping | None, marks, title: str,
                lam_max: float, xlim: tuple[float, float]) -> list:
-    from smahc_env.stability_plot import draw_stability_map
+    from smahc.stability_plot import draw_stability_map
 
     ax.set_title(title, fontsize=8)
     ax.grid(alpha=0.2)
@@ -254,7 +254,7 @@ def map_figure(path, title: str, data: Mapping[str, Mapping], series) -> Path:
     title : str
     data : Mapping
         The run's data: the maps ``map_<series>_<mesh>``
-        (:func:`smahc_env.reproduce.maps.merge_maps` layout) and the boundary series
+        (:func:`smahc.reproduce.maps.merge_maps` layout) and the boundary series
         ``<series>`` (overlaid on the preset mesh's panel).
     series : sequence of str
         Series names (e.g. :data:`FIG10_SERIES`); one row each where a map exists.
@@ -263,7 +263,7 @@ def map_figure(path, title: str, data: Mapping[str, Mapping], series) -> Path:
     -------
     pathlib.Path
     """
-    from smahc_env.reproduce.maps import PAPER_MARKS, map_key
+    from smahc.reproduce.maps import PAPER_MARKS, map_key
 
     plt = _plt()
     meshes = _meshes(data, series) or ["preset"]

@@ -2,7 +2,7 @@
 
 ``smahc reproduce [--out DIR] [--quick] [--jobs N] [--json]``
     Computes the paper's Figs. 4-11 and every row of the validation targets with the
-    reproduction (:mod:`smahc_env.reproduce`) and writes, atomically, under ``DIR`` (default
+    reproduction (:mod:`smahc.reproduce`) and writes, atomically, under ``DIR`` (default
     ``./smahc-reproduce``): ``fig04.png`` ... ``fig11.png`` (Figs. 10-11 drawn from stability
     maps, the preset mesh beside the converged 12 x 12 bicubic one; their boundary lines in
     ``fig10-boundaries.png``, ``fig11-boundaries.png``), ``results.json`` (every computed
@@ -17,7 +17,7 @@
     one object with the paths, the outcome counts and the rows.
 
 A hidden ``--only STAGE[,STAGE...]`` runs a subset of the stages
-(:data:`smahc_env.reproduce.STAGES`, e.g. ``fig4,fig9``); the report still lists every row,
+(:data:`smahc.reproduce.STAGES`, e.g. ``fig4,fig9``); the report still lists every row,
 the others as ``not computed``.
 """
 
@@ -28,7 +28,7 @@ import os
 import sys
 from pathlib import Path
 
-from smahc_env.commands import add_command
+from smahc.commands import add_command
 
 __all__ = ["register", "reproduce"]
 
@@ -52,7 +52,7 @@ def reproduce(out: str | Path = "smahc-reproduce", *, quick: bool = False,
     out : str or Path
         Output directory (created).
     quick : bool
-        Coarse grids (:meth:`smahc_env.reproduce.ReproduceSettings.quick`).
+        Coarse grids (:meth:`smahc.reproduce.ReproduceSettings.quick`).
     only : str, optional
         Comma-separated stages.
     jobs : int, optional
@@ -72,8 +72,8 @@ def reproduce(out: str | Path = "smahc-reproduce", *, quick: bool = False,
     solver.errors.SmahcInputError
         Unknown stage, or ``out`` exists and is not a directory.
     """
-    from smahc_env.figures import write_figures
-    from smahc_env.reproduce import (
+    from smahc.figures import write_figures
+    from smahc.reproduce import (
         ReproduceSettings,
         normalise_stages,
         plan_jobs,

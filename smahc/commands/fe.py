@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smahc_env.commands import (
+from smahc.commands import (
     add_command,
     add_config_argument,
     config_from_args,
@@ -183,7 +183,7 @@ def _static(args) -> dict:
            "iterations": [s.iterations for s in states],
            "status": [s.status for s in states], "log": log}
     if args.plot:
-        from smahc_env.plots import plot_static_path
+        from smahc.plots import plot_static_path
 
         plot_static_path(args.plot, dT, {"w_max/h": out["wmax_over_h"],
                                          "w_centre/h": out["w_center_over_h"]},

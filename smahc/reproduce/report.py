@@ -2,7 +2,7 @@
 
 Contract
 --------
-:func:`report_markdown` turns a :class:`~smahc_env.reproduce.settings.ReproduceResult` into
+:func:`report_markdown` turns a :class:`~smahc.reproduce.settings.ReproduceResult` into
 Markdown: every target row with value, tolerance, computed value and outcome, then the 563
 table, the flutter boundaries of Figs. 10-11 (with every unstable interval), every interval
 of every stability map of Figs. 10-11 (each series on each mesh), the Fig. 6 crossovers,
@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from smahc_env.reproduce.fullorder import fullorder_markdown
-from smahc_env.reproduce.romfamily import family_markdown
-from smahc_env.reproduce.settings import ReproduceResult
-from smahc_env.reproduce.targets import PAPER_563, _f, _pct, _rel
-from smahc_env.reproduce.timemap import timemap_markdown
+from smahc.reproduce.fullorder import fullorder_markdown
+from smahc.reproduce.romfamily import family_markdown
+from smahc.reproduce.settings import ReproduceResult
+from smahc.reproduce.targets import PAPER_563, _f, _pct, _rel
+from smahc.reproduce.timemap import timemap_markdown
 
 
 def _cell(text: Any) -> str:
@@ -67,7 +67,7 @@ def _iv_text(i: Mapping) -> str:
 
 def _map_lines(d: Mapping, settings=None) -> list[str]:
     """Every interval of every stability map of Figs. 10-11, both meshes (issue 20)."""
-    from smahc_env.reproduce.maps import map_seconds
+    from smahc.reproduce.maps import map_seconds
 
     keys = [k for k in d if k.startswith("map_") and isinstance(d[k], Mapping)
             and "intervals" in d[k]]

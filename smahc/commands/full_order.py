@@ -71,7 +71,7 @@ def simulate_command(args, cfg) -> dict:
            "order": "full", "n_dofs": int(model.n), "frequency_hz": r.frequency_hz,
            "diagnostics": r.diagnostics}
     if getattr(args, "plot", None):
-        from smahc_env.plots import plot_lines
+        from smahc.plots import plot_lines
 
         plot_lines(args.plot, r.t, {"w/h at (0.75a, 0.5b)": r.w_075}, xlabel="t (s)",
                    ylabel="w / h", title=f"{cfg.name or args.config} (full order): dT = "

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smahc_env.commands import (
+from smahc.commands import (
     add_command,
     add_config_argument,
     config_from_args,
@@ -96,7 +96,7 @@ def _flutter(args) -> dict:
         write_atomic(args.csv, "\n".join(lines) + "\n")
         out["csv"] = str(args.csv)
     if args.plot:
-        from smahc_env.plots import plot_lines
+        from smahc.plots import plot_lines
 
         plot_lines(args.plot, dTs, {"coalescence": np.array(out["lambda_cr_coalescence"],
                                                             float),
@@ -186,7 +186,7 @@ def _sweep_rrd(path, sw, result) -> dict:
 
 
 def _sweep_plots(sw, result, args) -> list[str]:
-    from smahc_env.plots import plot_lines
+    from smahc.plots import plot_lines
 
     dT, lams = sw.dT, sw.lam
     freq = np.sqrt(np.abs(sw.kbar.real)) * np.sign(sw.kbar.real)
@@ -222,7 +222,7 @@ def _fmt(v) -> str:
 
 
 def _stability_map(args) -> dict:
-    from smahc_env.stability_plot import plot_stability_map
+    from smahc.stability_plot import plot_stability_map
     from solver.flutter import stability_map
     from solver.model import build_model
 

@@ -15,7 +15,7 @@ import argparse
 
 import numpy as np
 
-from smahc_env.commands import add_command, add_config_argument, config_from_args, finite_float
+from smahc.commands import add_command, add_config_argument, config_from_args, finite_float
 
 __all__ = ["register"]
 

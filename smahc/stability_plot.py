@@ -5,7 +5,7 @@ form) on given axes (the command's figure and the reproduction's Figs. 10-11 sha
 :func:`plot_stability_map` draws a
 :class:`solver.flutter.stability_map.StabilityMap` (Dowell-style stability diagram: the
 regions of flutter under each criterion, divergence and beyond a fold, and the first
-instability under one criterion) and writes it with :func:`smahc_env.plots.save_figure`.
+instability under one criterion) and writes it with :func:`smahc.plots.save_figure`.
 
 Why a module: figure code belongs to the applications, not to the library (issue 23);
 the ``smahc stability-map`` command uses it.

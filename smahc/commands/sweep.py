@@ -11,12 +11,12 @@
     process with ``--serial`` (``--scheduler serial``). Each finished task is journaled in
     ``FILE.parts/``; a rerun computes only the missing ones (``--no-resume`` recomputes all).
     ``FILE`` (``.nc`` netCDF via h5netcdf, or ``.csv`` tidy) is written atomically at the end.
-    See :mod:`smahc_env.sweep`.
+    See :mod:`smahc.sweep`.
 """
 
 from __future__ import annotations
 
-from smahc_env.commands import (
+from smahc.commands import (
     add_command,
     add_config_argument,
     config_from_args,
@@ -35,7 +35,7 @@ __all__ = ["register"]
 
 
 def _sweep(args) -> dict:
-    from smahc_env.sweep import check_output_path, parts_dir, plan_sweep, run_sweep
+    from smahc.sweep import check_output_path, parts_dir, plan_sweep, run_sweep
     from solver.errors import SmahcInputError
 
     scheduler = "serial" if args.serial else (args.scheduler or "local")

@@ -4,7 +4,7 @@ Contract
 --------
 :func:`check_fig4_shape`, :func:`check_shells_no_buckling`, :func:`check_smahc_crossover`,
 :func:`check_plate_boundary_trend`, :func:`check_smahc_flutter_trend` each take the series
-(arrays over ``dT``) and return a :class:`~smahc_env.reproduce.targets.Check` with the
+(arrays over ``dT``) and return a :class:`~smahc.reproduce.targets.Check` with the
 outcome, the computed values and the criterion applied (its tolerance stated).
 
 Why a module of its own: the paper states these rows as trends, not numbers; each check is
@@ -17,7 +17,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from smahc_env.reproduce.targets import Check, _f
+from smahc.reproduce.targets import Check, _f
 
 
 def check_fig4_shape(dT, wmax) -> Check:

@@ -20,7 +20,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from smahc_env.reproduce.targets import PAPER_563
+from smahc.reproduce.targets import PAPER_563
 from solver.series import _model, _static_at, make_config
 
 

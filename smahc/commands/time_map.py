@@ -38,7 +38,7 @@ import argparse
 
 import numpy as np
 
-from smahc_env.commands import (
+from smahc.commands import (
     add_command,
     add_config_argument,
     config_from_args,
@@ -314,7 +314,7 @@ def write_time_map_rrd(path, cfg, out: dict, smap, *, n_modes: int = DEFAULT_MOD
 
 
 def plot_time_map(path, out: dict, smap):
-    """PNG: the eigen map (intervals, folds; :func:`smahc_env.stability_plot.draw_stability_map`)
+    """PNG: the eigen map (intervals, folds; :func:`smahc.stability_plot.draw_stability_map`)
     with the time-domain regimes as markers over it (open markers: in the band) and, with
     ``--large-perturbation``, the bistable points ringed in magenta."""
     import matplotlib
@@ -322,8 +322,8 @@ def plot_time_map(path, out: dict, smap):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from smahc_env.plots import save_figure
-    from smahc_env.stability_plot import draw_stability_map
+    from smahc.plots import save_figure
+    from smahc.stability_plot import draw_stability_map
 
     fig, ax = plt.subplots(figsize=(7.4, 4.8))
     draw_stability_map(ax, smap.dT, smap.to_dict()["intervals"], smap.lam_max,
@@ -377,7 +377,7 @@ def plot_time_map(path, out: dict, smap):
 
 def plot_amplitude_map(path, out: dict, smap):
     """PNG: the limit-cycle amplitude ``max |w|/h`` over ``(dT, lambda)``
-    (:func:`smahc_env.stability_plot.draw_amplitude_map`) with the eigen map's first
+    (:func:`smahc.stability_plot.draw_amplitude_map`) with the eigen map's first
     instability (damped) as a line; with ``--large-perturbation`` the amplitude from the
     small and from the large perturbation side by side, the bistable points ringed."""
     import matplotlib
@@ -385,8 +385,8 @@ def plot_amplitude_map(path, out: dict, smap):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from smahc_env.plots import save_figure
-    from smahc_env.stability_plot import draw_amplitude_map
+    from smahc.plots import save_figure
+    from smahc.stability_plot import draw_amplitude_map
 
     runs = [("perturbation", out["perturbation"], out["regime"], out["lco_amplitude"])]
     if "regime_large" in out:

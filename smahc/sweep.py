@@ -649,11 +649,11 @@ def _execute_dask(todo, on_done, scheduler: str, workers: int, log: list[str]):
 
 def _spawn_workers(cluster, n: int, timeout: float = 30.0) -> None:
     """Start the LocalCluster's ``n`` worker processes ignoring SIGINT (Ctrl-C is this
-    process's to handle, :mod:`smahc_env.processes`): the block lasts until the processes
+    process's to handle, :mod:`smahc.processes`): the block lasts until the processes
     exist, not until they are ready."""
     import multiprocessing as mp
 
-    from smahc_env.processes import children_ignore_sigint
+    from smahc.processes import children_ignore_sigint
 
     before = len(mp.active_children())
     with children_ignore_sigint():

@@ -1,8 +1,8 @@
 """Subcommands of the ``smahc`` CLI and the helpers they share.
 
 A command module has one function ``register(subparsers)`` that adds its subcommands with
-:func:`add_command` and is listed in :data:`smahc_env.cli.COMMAND_MODULES`. See the
-:mod:`smahc_env.cli` docstring for the pattern.
+:func:`add_command` and is listed in :data:`smahc.cli.COMMAND_MODULES`. See the
+:mod:`smahc.cli` docstring for the pattern.
 
 Helpers
 -------
@@ -65,7 +65,7 @@ MAX_TEMPERATURES = 100_000
 class NotConvergedResult(ConvergenceError):
     """A command's complete result in which a required value did not converge.
 
-    :func:`smahc_env.cli.main` prints ``result`` as it prints any result (text, or the JSON
+    :func:`smahc.cli.main` prints ``result`` as it prints any result (text, or the JSON
     object with ``--json``), then one line on stderr (``smahc CMD: error: WHAT: REASON``),
     and exits with status 1.
 
@@ -115,7 +115,7 @@ def add_command(
     Parameters
     ----------
     subparsers : argparse._SubParsersAction
-        What :func:`smahc_env.cli.build_parser` passes to ``register``.
+        What :func:`smahc.cli.build_parser` passes to ``register``.
     name : str
         Subcommand name.
     func : callable

@@ -13,7 +13,7 @@
 
 from __future__ import annotations
 
-from smahc_env.commands import (
+from smahc.commands import (
     add_command,
     add_config_argument,
     config_from_args,
@@ -105,7 +105,7 @@ def _sma(args) -> dict:
         write_atomic(args.csv, "\n".join(lines) + "\n")
         out["csv"] = str(args.csv)
     if args.plot:
-        from smahc_env.plots import plot_lines
+        from smahc.plots import plot_lines
 
         plot_lines(args.plot, path.T, {f"prestrain {prestrain * 100:g} %": path.sigma_r / 1e6},
                    xlabel="T (C)", ylabel=r"$\sigma_r$ (MPa)",

@@ -1,7 +1,7 @@
 """Reduced-order-model commands: ``smahc simulate``, ``validate``, ``rom``, ``lco``.
 
 ``smahc simulate CONFIG --dT X --lam L [--t-end S] [--dt S] [--modes N] [--plot FILE.png] [--json]``
-    (``--order full``: the full FE model, :mod:`smahc_env.commands.full_order`)
+    (``--order full``: the full FE model, :mod:`smahc.commands.full_order`)
     ``{"wmax_over_h", "growth_rate", "lco_amplitude_over_h", "regime", ...}``
     (regime: stable | flutter_lco | buckled_static | chaotic | diverged).
 ``smahc validate CONFIG --dT X [--modes N] [--order rom|full] [--json]``
@@ -30,7 +30,7 @@ import argparse
 
 import numpy as np
 
-from smahc_env.commands import (
+from smahc.commands import (
     add_command,
     add_config_argument,
     config_from_args,
@@ -86,7 +86,7 @@ def _simulate(args) -> dict:
 
     cfg = config_from_args(args)
     if args.order == "full":  # issue 32: the full FE model integrated in time
-        from smahc_env.commands.full_order import simulate_command
+        from smahc.commands.full_order import simulate_command
 
         return simulate_command(args, cfg)
     rom = load_rom(cfg, args.modes, args.dT)
@@ -98,7 +98,7 @@ def _simulate(args) -> dict:
            "regime": r.regime, "status": r.status, "static_converged": r.static_converged,
            "steps": r.steps, "dt": r.dt, "n_modes": rom.N, "notes": list(r.notes)}
     if args.plot:
-        from smahc_env.plots import plot_lines
+        from smahc.plots import plot_lines
 
         plot_lines(args.plot, r.t, {"w/h at (0.75a, 0.5b)": r.w_075}, xlabel="t (s)",
                    ylabel="w / h", title=f"{cfg.name or args.config}: dT = {args.dT:g} C, "
@@ -189,7 +189,7 @@ def _validate_order(args) -> dict:
     if args.order != "full":
         return _validate(args)
     # issue 32: the full-order onset beside the FE and ROM ones (mesh checked first)
-    from smahc_env.commands.full_order import add_full_onset, full_model
+    from smahc.commands.full_order import add_full_onset, full_model
 
     model = full_model(config_from_args(args))
     return add_full_onset(args, model, _validate(args))
@@ -220,7 +220,7 @@ def _rom(args) -> dict:
     cfg = config_from_args(args)
     nl = None
     if args.nonlinear:  # issue 32: limit cycles against full order (mesh checked first)
-        from smahc_env.commands.full_order import full_model
+        from smahc.commands.full_order import full_model
         from solver.transient.certificate import nonlinear_certificate, warn_if_failed
 
         model = full_model(cfg)
@@ -251,7 +251,7 @@ def _lco(args) -> dict:
     out = {"dT": args.dT, "lam": d.lam, "lco_amplitude_over_h": d.amplitude_over_h,
            "lco_amplitude_075": d.amplitude_075, "regime": list(d.regime), "n_modes": rom.N}
     if args.plot:
-        from smahc_env.plots import plot_lines
+        from smahc.plots import plot_lines
 
         plot_lines(args.plot, d.lam, {"max |w|/h": d.amplitude_over_h,
                                       "|w|/h at (0.75a, 0.5b)": d.amplitude_075},
@@ -321,7 +321,7 @@ def _tau_end(text: str) -> float:
 
 
 def register(subparsers) -> None:
-    from smahc_env.commands.full_order import add_order_argument
+    from smahc.commands.full_order import add_order_argument
 
     p = add_command(subparsers, "simulate", func=_simulate, kernels=True,
                     help="time integration of the reduced-order model at (dT, lambda)")

@@ -6,8 +6,8 @@ Contract
 option of a run and is recorded in ``results.json``; :class:`ReproduceResult` holds the
 computed series, every row's check, the timings and the jobs that raised.
 
-Why a module of its own: both the job plan (:mod:`smahc_env.reproduce.jobs`) and the report
-(:mod:`smahc_env.reproduce.report`) read these frozen dataclasses.
+Why a module of its own: both the job plan (:mod:`smahc.reproduce.jobs`) and the report
+(:mod:`smahc.reproduce.report`) read these frozen dataclasses.
 """
 
 from __future__ import annotations
@@ -97,10 +97,10 @@ class ReproduceSettings:
     map_lam_max, map_dlam_max : float
         End of the maps' scans and their largest step in ``lambda``.
     map_cache : bool
-        Keep each map temperature on disk (:mod:`smahc_env.reproduce.maps`) and reuse it.
+        Keep each map temperature on disk (:mod:`smahc.reproduce.maps`) and reuse it.
     timemap_meshes : tuple of MapMesh
         The meshes of the time-domain maps of the Figs. 10-11 series (stage ``timemap``,
-        :mod:`smahc_env.reproduce.timemap`) and their temperatures (empty: not mapped).
+        :mod:`smahc.reproduce.timemap`) and their temperatures (empty: not mapped).
     timemap_lam : tuple of float
         Their ``lambda`` grid.
     timemap_t_end : float

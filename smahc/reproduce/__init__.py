@@ -6,8 +6,8 @@ Contract
 :class:`ReproduceSettings` (``quick()`` or ``full()``) and evaluates every row of
 :data:`TARGETS` (``shared/reference/targets.md``): :class:`ReproduceResult`;
 :func:`report_markdown` writes its ``report.md``. ``smahc reproduce``
-(:mod:`smahc_env.commands.reproduce`) writes that report, ``results.json`` and the figures
-(:mod:`smahc_env.figures`).
+(:mod:`smahc.commands.reproduce`) writes that report, ``results.json`` and the figures
+(:mod:`smahc.figures`).
 
 Why here and not in the library: the stages, target checks, job plan and report are the
 application of the solver to the paper, not the solver. The pure computation they share with
@@ -15,27 +15,27 @@ application of the solver to the paper, not the solver. The pure computation the
 
 Modules, by stage
 -----------------
-:mod:`~smahc_env.reproduce.targets`
+:mod:`~smahc.reproduce.targets`
     :data:`TARGETS`, :data:`STAGES`, :class:`Check`, :class:`RowResult`.
-:mod:`~smahc_env.reproduce.settings`
+:mod:`~smahc.reproduce.settings`
     :class:`ReproduceSettings`, :class:`ReproduceResult`.
-:mod:`~smahc_env.reproduce.classical`
+:mod:`~smahc.reproduce.classical`
     The isotropic rows, the refinement study and the Newmark energy check.
-:mod:`~smahc_env.reproduce.paper`
+:mod:`~smahc.reproduce.paper`
     Figs. 7-9, the 563 row and the Fig. 6 crossover.
-:mod:`~smahc_env.reproduce.trends`
+:mod:`~smahc.reproduce.trends`
     The trend checks (``check_*``).
-:mod:`~smahc_env.reproduce.maps`
+:mod:`~smahc.reproduce.maps`
     The stability maps of Figs. 10-11 (every interval over ``(dT, lambda)``, the preset and
     the converged meshes), one job per temperature, merged; their cache.
-:mod:`~smahc_env.reproduce.timemap`
+:mod:`~smahc.reproduce.timemap`
     The time-domain maps of the Figs. 10-11 series (issue 31) and their agreement with the
     eigen maps, per series and mesh.
-:mod:`~smahc_env.reproduce.rows`
+:mod:`~smahc.reproduce.rows`
     :func:`evaluate_rows`.
-:mod:`~smahc_env.reproduce.jobs`
+:mod:`~smahc.reproduce.jobs`
     :func:`plan_jobs`, :func:`run_reproduction`.
-:mod:`~smahc_env.reproduce.report`
+:mod:`~smahc.reproduce.report`
     :func:`report_markdown`.
 
 Symbols
@@ -57,7 +57,7 @@ symbol          meaning                                                         
 
 from __future__ import annotations
 
-from smahc_env.reproduce.classical import (
+from smahc.reproduce.classical import (
     ISOTROPIC,
     biaxial_parameter,
     classical_buckling,
@@ -69,18 +69,18 @@ from smahc_env.reproduce.classical import (
     refinement_study,
     ss_rect_buckling_exact,
 )
-from smahc_env.reproduce.jobs import plan_jobs, run_reproduction
-from smahc_env.reproduce.paper import (
+from smahc.reproduce.jobs import plan_jobs, run_reproduction
+from smahc.reproduce.paper import (
     centreline_deflections,
     coalescence_curve,
     crossing,
     membrane_locking_study,
     refine_crossing,
 )
-from smahc_env.reproduce.report import report_markdown
-from smahc_env.reproduce.rows import evaluate_rows
-from smahc_env.reproduce.settings import MapMesh, ReproduceResult, ReproduceSettings
-from smahc_env.reproduce.targets import (
+from smahc.reproduce.report import report_markdown
+from smahc.reproduce.rows import evaluate_rows
+from smahc.reproduce.settings import MapMesh, ReproduceResult, ReproduceSettings
+from smahc.reproduce.targets import (
     STAGES,
     TARGETS,
     Check,
@@ -88,7 +88,7 @@ from smahc_env.reproduce.targets import (
     Target,
     normalise_stages,
 )
-from smahc_env.reproduce.trends import (
+from smahc.reproduce.trends import (
     check_fig4_shape,
     check_plate_boundary_trend,
     check_shells_no_buckling,

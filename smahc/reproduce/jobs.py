@@ -2,11 +2,11 @@
 
 Contract
 --------
-:func:`plan_jobs` turns :class:`~smahc_env.reproduce.settings.ReproduceSettings` and the
+:func:`plan_jobs` turns :class:`~smahc.reproduce.settings.ReproduceSettings` and the
 selected stages into independent :class:`_Job` s (a function named by string, its keyword
 arguments, a size in progress units); :func:`run_reproduction` runs them, records a job
 that raises in ``errors`` (its rows are ``"error"``), and evaluates every row:
-:class:`~smahc_env.reproduce.settings.ReproduceResult`.
+:class:`~smahc.reproduce.settings.ReproduceResult`.
 
 Why a module of its own: the jobs are pickled into a ``spawn`` process pool and resolved by
 name in :func:`_run_job`, so every job function is importable from here.
@@ -24,31 +24,31 @@ from typing import Any
 import numpy as np
 
 # the classical job functions are resolved by name (``_Job.func``) in _run_job
-from smahc_env.reproduce.classical import (  # noqa: F401
+from smahc.reproduce.classical import (  # noqa: F401
     classical_buckling,
     classical_flutter,
     classical_modes,
     newmark_energy_drift,
     refinement_study,
 )
-from smahc_env.reproduce.maps import (  # map_point is resolved by name in _run_job
+from smahc.reproduce.maps import (  # map_point is resolved by name in _run_job
     map_key,
     map_point,  # noqa: F401
     merge_maps,
     part_name,
     part_units,
 )
-from smahc_env.reproduce.paper import (
+from smahc.reproduce.paper import (
     centreline_deflections,
     coalescence_curve,
     crossing,
     membrane_locking_study,
     refine_crossing,
 )
-from smahc_env.reproduce.rows import evaluate_rows
-from smahc_env.reproduce.settings import ReproduceResult, ReproduceSettings
-from smahc_env.reproduce.targets import STAGES, normalise_stages
-from smahc_env.reproduce.timemap import (  # time_map_job is resolved by name in _run_job
+from smahc.reproduce.rows import evaluate_rows
+from smahc.reproduce.settings import ReproduceResult, ReproduceSettings
+from smahc.reproduce.targets import STAGES, normalise_stages
+from smahc.reproduce.timemap import (  # time_map_job is resolved by name in _run_job
     time_map_job,  # noqa: F401
     timemap_key,
 )
@@ -110,7 +110,7 @@ def plan_jobs(settings: ReproduceSettings, stages: Sequence[str]) -> list[_Job]:
         jobs += [_Job(f"romfamily_{i:02d}", "romfamily", "_rom_family_job", {"index": i}, 2)
                  for i in range(len(family_cases()))]
     if "fullorder" in want:  # issue 32: ROM against full order (one small case when quick)
-        from smahc_env.reproduce.fullorder import job_specs
+        from smahc.reproduce.fullorder import job_specs
 
         jobs += [_Job(n, "fullorder", "_full_order_job", kw, u) for n, kw, u in job_specs(s.level)]
     if "fig4" in want:
@@ -270,7 +270,7 @@ def _rom_family_job(**kw):
 
 
 def _full_order_job(**kw):
-    from smahc_env.reproduce.fullorder import run_case
+    from smahc.reproduce.fullorder import run_case
 
     return run_case(**kw)
 
@@ -312,7 +312,7 @@ def _on_sigterm(signum, frame):
 def _worker_init():
     """Pool worker setup: one BLAS thread; Ctrl-C (SIGINT to the terminal's process group)
     is the parent's to handle (it stops the pool, :func:`_stop_pool`; the workers are
-    spawned ignoring SIGINT, :func:`smahc_env.processes.children_ignore_sigint`, and
+    spawned ignoring SIGINT, :func:`smahc.processes.children_ignore_sigint`, and
     ignore it here too); SIGTERM ends the worker at once, after the cleanup of an atomic
     write in progress."""
     import signal
@@ -366,7 +366,7 @@ def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = N
     is recorded in ``errors`` and its rows are ``"error"``; the other jobs complete.
 
     The per-temperature jobs of the stability maps of Figs. 10-11 are merged into one series
-    per map (:func:`smahc_env.reproduce.maps.merge_maps`: ``map_<series>_<mesh>``, timings
+    per map (:func:`smahc.reproduce.maps.merge_maps`: ``map_<series>_<mesh>``, timings
     summed); a temperature whose job raised is an ``"error"`` temperature of its map (listed
     in ``errors``), which does not make the rows of its stage ``"error"``.
     """
@@ -390,7 +390,7 @@ def run_reproduction(settings: ReproduceSettings, only: Sequence[str] | None = N
 
         # heaviest first keeps the pool busy to the end
         order = sorted(jobs, key=lambda j: -j.units)
-        from smahc_env.processes import children_ignore_sigint
+        from smahc.processes import children_ignore_sigint
 
         ctx = mp.get_context("spawn")
         pool = ProcessPoolExecutor(max_workers=settings.jobs, mp_context=ctx,

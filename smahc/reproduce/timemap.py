@@ -3,7 +3,7 @@ r"""The time-domain maps of the Figs. 10-11 series (issue 31) in the reproductio
 Contract
 --------
 :func:`time_map_job` is one job of the ``timemap`` stage: one series of Figs. 10-11 on one
-mesh (:class:`~smahc_env.reproduce.settings.MapMesh`), the certified ROM family over its
+mesh (:class:`~smahc.reproduce.settings.MapMesh`), the certified ROM family over its
 temperatures (:func:`solver.rom.temperature_family.rom_family`, disk-cached), the time map
 (:func:`solver.rom.time_map.time_map`), the eigen map at the same points
 (:func:`solver.flutter.stability_map`, damped criterion, with the FE's verdict past a fold
@@ -65,7 +65,7 @@ def time_map_job(spec: Mapping, overrides: Sequence, dTs: Sequence[float],
         member's), ``t_end``, ``intervals``,
         ``lambda_cr_damped``, ``lam_max``, ``seconds``.
     """
-    from smahc_env.reproduce.maps import _config
+    from smahc.reproduce.maps import _config
     from solver.flutter import stability_map
     from solver.model import build_model
     from solver.rom.temperature_family import rom_family

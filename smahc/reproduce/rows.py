@@ -3,8 +3,8 @@
 Contract
 --------
 :func:`evaluate_rows` takes the run's data (job name -> JSON-able output) and returns a
-:class:`~smahc_env.reproduce.targets.RowResult` for every row of
-:data:`~smahc_env.reproduce.targets.TARGETS`: ``"pass"``, ``"fail"``, ``"differs"``,
+:class:`~smahc.reproduce.targets.RowResult` for every row of
+:data:`~smahc.reproduce.targets.TARGETS`: ``"pass"``, ``"fail"``, ``"differs"``,
 ``"not available"``, or ``"not computed"`` / ``"error"`` where a needed stage was not run or
 raised.
 
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from smahc_env.reproduce.targets import (
+from smahc.reproduce.targets import (
     PAPER_563,
     STAGES,
     TARGETS,
@@ -31,7 +31,7 @@ from smahc_env.reproduce.targets import (
     _rel,
     _within,
 )
-from smahc_env.reproduce.trends import (
+from smahc.reproduce.trends import (
     check_fig4_shape,
     check_plate_boundary_trend,
     check_shells_no_buckling,
