@@ -6,9 +6,9 @@ the path by :meth:`~PanelRecorder.close`, deleted by :meth:`~PanelRecorder.abort
 exception in its ``with`` block) and/or a live viewer; :meth:`~PanelRecorder.child` records
 another panel into the same file. It works on plain numpy arrays, so the simulation CLI
 (``smahc simulate --rrd``), the evaluation CLI (``smahc evaluate --rrd``) and the Gymnasium
-wrappers can all feed it. :class:`RecordingSummary` (frozen) is what it wrote. ``rerun`` is
-imported when a recorder is created (:mod:`smahc_env.viz._rerun`); importing this module
-needs numpy only.
+wrappers can all feed it. :class:`RecordingSummary` (frozen, :mod:`~smahc_env.viz.summary`)
+is what it wrote. ``rerun`` is imported when a recorder is created
+(:mod:`smahc_env.viz._rerun`); importing this module needs numpy only.
 
 Why: the recorder's lifecycle is here; what it logs is in its stream classes, one concept
 each: :mod:`~smahc_env.viz.streams_mesh` (the panel), :mod:`~smahc_env.viz.streams_series`
@@ -31,7 +31,6 @@ from __future__ import annotations
 import os
 import tempfile
 import weakref
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -44,45 +43,9 @@ from smahc_env.viz.streams_flutter import FlutterStream
 from smahc_env.viz.streams_map import MapStream
 from smahc_env.viz.streams_mesh import MeshStream
 from smahc_env.viz.streams_series import SeriesStream
+from smahc_env.viz.summary import RecordingSummary
 
 __all__ = ["PanelRecorder", "RecordingSummary"]
-
-
-@dataclass(frozen=True)
-class RecordingSummary:
-    """What a :class:`PanelRecorder` wrote, returned by ``close()`` / ``abort()``.
-
-    Attributes
-    ----------
-    path : str or None
-        Final ``.rrd`` path (``None`` for a live viewer only).
-    status : {"written", "aborted", "live", "shared"}
-        ``written``: the file was completed and renamed to ``path``; ``aborted``: nothing
-        was left at ``path`` (an exception, or ``abort()``); ``live``: viewer only;
-        ``shared``: a :meth:`PanelRecorder.child`, whose data the parent writes at ``path``.
-    application_id, recording_id : str
-        rerun identifiers of the recording.
-    n_mesh_frames : int
-        Mesh frames sent on ``panel/deformed`` (a parent: with its children's).
-    series_rows : tuple of (str, int)
-        Rows sent per scalar entity path, sorted by path.
-    entity_paths : tuple of str
-        Every entity path logged, sorted.
-    size_bytes : int or None
-        Size of the written file.
-    mesh_mode : {"columns", "rows"}
-        How mesh frames were sent.
-    """
-
-    path: str | None
-    status: Literal["written", "aborted", "live", "shared"]
-    application_id: str
-    recording_id: str
-    n_mesh_frames: int
-    series_rows: tuple[tuple[str, int], ...]
-    entity_paths: tuple[str, ...]
-    size_bytes: int | None
-    mesh_mode: str
 
 
 def _remove_quietly(path: str) -> None:

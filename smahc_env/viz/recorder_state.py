@@ -31,14 +31,12 @@ from __future__ import annotations
 
 import weakref
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from smahc_env.viz.geometry import PanelGrid
-
-if TYPE_CHECKING:  # pragma: no cover - typing only
-    from smahc_env.viz.recorder import PanelRecorder, RecordingSummary
+from smahc_env.viz.summary import RecordingSummary
 
 __all__ = ["TIMELINES", "RecorderState", "to_ns"]
 
@@ -79,8 +77,8 @@ class RecorderState:
     _mesh_every: int
     _flush_every: int
     _mesh_mode: str
-    _parent: PanelRecorder | None
-    _children: list[PanelRecorder]
+    _parent: RecorderState | None  # the parent PanelRecorder of a child
+    _children: list[RecorderState]  # its child PanelRecorders
     _application_id: str
     _recording_id: str
     _path: Path | None
@@ -152,5 +150,5 @@ class RecorderState:
             )
         return idx
 
-    def _all(self) -> list[PanelRecorder]:
+    def _all(self) -> list[RecorderState]:
         return [self, *self._children]
