@@ -30,10 +30,14 @@ what legitimately differs between two runs:
     UUID (the blueprint's container and view ids) renamed by its order of appearance.
 ``reproduce``
     ``smahc reproduce --quick --jobs 1``: its ``results.json`` (timings dropped) and its
-    ``report.md`` (lines of wall times removed), and the JSON it prints.
+    ``report.md`` (the wall times in it replaced by ``<time>``), the JSON it prints and the
+    names of the figures.
+``controls``
+    negative controls: the branch runs a slightly different case, and the comparison must
+    come out DIFFERENT (the normalisation hides no real difference).
 
 Prints one line per comparison (``EQUAL`` / ``DIFFERENT`` and the first differences) and
-exits 1 when any differs. Requires rerun-sdk for ``rrd``.
+exits 1 when any comparison is not as expected. Requires rerun-sdk for ``rrd``.
 """
 
 from __future__ import annotations
@@ -49,6 +53,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from pathlib import Path
 
 TINY_TOML = """name = "tiny-smahc"
@@ -209,15 +214,19 @@ class Report:
     def __init__(self):
         self.rows: list[dict] = []
 
-    def add(self, check, name, command, a, b, note=""):
+    def add(self, check, name, command, a, b, note="", expect_equal=True):
         equal = a == b
         diff = [] if equal else first_differences(a, b)
         self.rows.append({"check": check, "name": name, "command": command, "equal": equal,
+                          "expected": "equal" if expect_equal else "different",
+                          "ok": equal == expect_equal,
                           "digest": _digest(a) if equal else None, "differences": diff,
                           "note": note})
         status = "EQUAL    " if equal else "DIFFERENT"
+        if not expect_equal:
+            status += " (expected)" if not equal else " (a control must differ: FAIL)"
         print(f"{status} {check:10s} {name:22s} {note}", flush=True)
-        for d in diff:
+        for d in diff[: 5 if expect_equal else 1]:
             print(f"          {d}", flush=True)
 
 
@@ -272,45 +281,74 @@ def check_env(trees, rep: Report):
 
 
 # ------------------------------------------------------------------------------ recordings
-def canonical_rrd(path: Path) -> dict:
-    """Every chunk of an ``.rrd`` (recordings and blueprints) as normalised Python values."""
-    from rerun.chunk import RrdReader
-
-    reader = RrdReader(path)
-    names: dict[str, str] = {}
-
-    def rename(text: str) -> str:
-        return UUID.sub(lambda m: names.setdefault(m.group(0), f"<uuid{len(names)}>"), text)
+def _chunks(reader, store) -> list[dict]:
+    """The chunks of one store as plain values: entity, static flag, row count, columns
+    (the row ids, the ``log_time`` timeline and the recording's start time dropped). A UUID
+    held as 16 bytes (e.g. ``ViewportBlueprint:root_container``) becomes its string form
+    when that string names an entity of the store."""
+    chunks = list(reader.stream(store=store))
+    named = {u for c in chunks for u in UUID.findall(c.entity_path)}
 
     def value(v):
-        if isinstance(v, str):
-            return rename(v)
         if isinstance(v, bytes):
             return v.hex()
+        if (isinstance(v, list) and len(v) == 16
+                and all(isinstance(b, int) and 0 <= b < 256 for b in v)
+                and str(uuid.UUID(bytes=bytes(v))) in named):
+            return str(uuid.UUID(bytes=bytes(v)))
         if isinstance(v, list | tuple):
             return [value(u) for u in v]
         if isinstance(v, dict):
             return {k: value(u) for k, u in v.items()}
         if isinstance(v, float) and math.isnan(v):
             return "nan"
-        return v if v is None or isinstance(v, int | float | bool) else repr(v)
+        return v if v is None or isinstance(v, str | int | float | bool) else repr(v)
 
+    out = []
+    for c in chunks:
+        rb = c.to_record_batch()
+        cols = {name: value(rb.column(name).to_pylist()) for name in rb.schema.names
+                if name not in ("rerun.controls.RowId", "log_time", "RecordingInfo:start_time")}
+        out.append({"entity": c.entity_path, "static": c.is_static, "rows": rb.num_rows,
+                    "columns": cols})
+    return out
+
+
+def _rename_uuids(chunks: list[dict], rounds: int = 4) -> list[dict]:
+    """``chunks`` with every UUID (the blueprint's view and container ids, random per run)
+    renamed by what it names, and sorted: a UUID's signature is the hash of the chunks that
+    mention it, its own occurrences masked and the other UUIDs replaced by their signature
+    of the previous round (a container is known by its children); UUIDs are then numbered
+    in the order of their signatures. The order of the chunks in the file is not compared
+    (rerun's batcher does not keep it from run to run)."""
+    text = [json.dumps(c, sort_keys=True) for c in chunks]
+    ids = sorted({u for t in text for u in UUID.findall(t)})
+    sig = dict.fromkeys(ids, "")
+
+    def masked(t: str, me: str, previous: dict[str, str]) -> str:
+        return UUID.sub(lambda m: "<self>" if m.group(0) == me else previous[m.group(0)], t)
+
+    for _ in range(rounds):
+        sig = {u: hashlib.sha256("\n".join(sorted(masked(t, u, sig) for t in text if u in t))
+                                 .encode()).hexdigest()[:16] for u in ids}
+    # UUIDs that no content tells apart keep the order of their strings (a tie)
+    order = {u: f"<uuid{i}>" for i, u in enumerate(sorted(ids, key=lambda u: (sig[u], u)))}
+    renamed = [UUID.sub(lambda m: order[m.group(0)], t) for t in text]
+    return [json.loads(t) for t in sorted(renamed)]
+
+
+def canonical_rrd(path: Path) -> dict:
+    """Every chunk of an ``.rrd`` (recordings and blueprints) as normalised Python values:
+    the store ids dropped, the UUIDs renamed by content (:func:`_rename_uuids`), the chunks
+    sorted."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(path)
     out = {}
     for kind, stores in (("recording", reader.recordings()), ("blueprint", reader.blueprints())):
         for i, store in enumerate(stores):
-            chunks = []
-            for c in reader.stream(store=store):
-                rb = c.to_record_batch()
-                cols = {}
-                for name in rb.schema.names:
-                    if name in ("rerun.controls.RowId", "log_time",
-                                "RecordingInfo:start_time"):
-                        continue
-                    cols[name] = value(rb.column(name).to_pylist())
-                chunks.append({"entity": rename(c.entity_path), "static": c.is_static,
-                               "rows": rb.num_rows, "columns": cols})
             out[f"{kind}[{i}]"] = {"application_id": store.application_id,
-                                   "chunks": chunks}
+                                   "chunks": _rename_uuids(_chunks(reader, store))}
     return out
 
 
@@ -359,9 +397,28 @@ def check_reproduce(trees, rep: Report):
     rep.add("reproduce", "figure files", "the names of out/*.png", figs[0], figs[1])
 
 
+def check_controls(trees, rep: Report):
+    """Negative controls: the normalisation does not hide a real difference. The branch
+    runs a slightly different case (``lambda`` 601 instead of 600, ``dT`` 21 instead of 20);
+    each comparison must come out DIFFERENT."""
+    works = _paths(trees)
+    base, branch = trees
+    a = base.smahc(["flutter", "tiny.toml", "--dT", "0,10,20", "--json"])
+    b = branch.smahc(["flutter", "tiny.toml", "--dT", "0,10,21", "--json"])
+    rep.add("control", "flutter dT 20 vs 21", "smahc flutter tiny.toml --dT 0,10,20 | 0,10,21",
+            normalise(_json_out(a), works), normalise(_json_out(b), works),
+            expect_equal=False)
+    for t, lam in ((base, "600"), (branch, "601")):
+        t.smahc(["simulate", "tiny.toml", "--dT", "0", "--lam", lam, "--t-end", "0.05",
+                 "--rrd", "control.rrd", "--json"])
+    rep.add("control", "simulate.rrd lam 600 vs 601", "smahc simulate ... --rrd (lam 600 | 601)",
+            canonical_rrd(base.work / "control.rrd"), canonical_rrd(branch.work / "control.rrd"),
+            expect_equal=False)
+
+
 CHECKS = {"cli": check_cli, "env": check_env,
           "agents": lambda trees, rep: check_cli(trees, rep, AGENT_CASES, "agents"),
-          "rrd": check_rrd, "reproduce": check_reproduce}
+          "rrd": check_rrd, "reproduce": check_reproduce, "controls": check_controls}
 
 
 def main(argv=None) -> int:
@@ -384,11 +441,13 @@ def main(argv=None) -> int:
     rep = Report()
     for name in only:
         CHECKS[name](trees, rep)
-    n_diff = sum(not r["equal"] for r in rep.rows)
-    print(f"{len(rep.rows) - n_diff} equal, {n_diff} different", flush=True)
+    n_bad = sum(not r["ok"] for r in rep.rows)
+    n_eq = sum(r["equal"] for r in rep.rows)
+    print(f"{n_eq} equal, {len(rep.rows) - n_eq} different; {n_bad} not as expected",
+          flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rep.rows, indent=1) + "\n")
-    return 1 if n_diff else 0
+    return 1 if n_bad else 0
 
 
 if __name__ == "__main__":

@@ -3,10 +3,11 @@
 A fresh clone's path, copied from ``README.md``: the quick-start commands
 (``smahc flutter ...``, ``smahc simulate ...``, run through the CLI in a subprocess), the three
 Python examples (a flutter boundary, a simulation, the environment with a controller; each
-block executed as written in a fresh interpreter) and ``docs/configuration.md``'s Python
-block. The subprocesses share one ROM/flutter-table cache (``SMAHC_CACHE_DIR``), empty at
-the start of the module, so they build what a newcomer's first runs build (the second
-simulation of the same panel loads the first one's ROM, as it would for the newcomer);
+block executed as written in a fresh interpreter); the code blocks of ``docs/*.md`` are
+``tests/test_docs.py``'s. The subprocesses share one ROM/flutter-table cache
+(``SMAHC_CACHE_DIR``), empty at the start of the module, so they build what a newcomer's
+first runs build (the second simulation of the same panel loads the first one's ROM, as it
+would for the newcomer);
 numba's kernel cache is the checkout's own (``make test`` warms it first).
 
 What is checked beyond "it runs":
@@ -204,11 +205,3 @@ def test_python_example_env_with_controller(tmp_path):
     assert t == pytest.approx(0.5)
     assert lam < lam_cr, "the scheduled controller keeps lambda below lambda_cr(T)"
     assert peak < 1e-2
-
-
-def test_configuration_page_python_block(tmp_path):
-    """``docs/configuration.md``'s example (laminate state of a modified preset) runs."""
-    blocks = _blocks((ROOT / "docs" / "configuration.md").read_text(encoding="utf-8"),
-                     "python")
-    assert len(blocks) == 1
-    _run([sys.executable, "-c", blocks[0]], tmp_path, timeout=120)
