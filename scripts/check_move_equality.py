@@ -121,11 +121,11 @@ RRD_CASES: tuple[tuple[str, list[str]], ...] = (
                       "7", "--env", "{env}", "--rrd", "evaluate.rrd"]),
 )
 
-#: keys whose values are wall times or machine-dependent counts (dropped before comparing)
-TIMING_KEYS = re.compile(r"(^|_)(seconds|secs|time_s|wall|elapsed|timing|timings|duration|"
-                         r"load_s|compile_s|per_step_us|steps_per_s|rate|started|finished|"
-                         r"created|date|timestamp|pid|host|hostname|git_commit|git_dirty|"
-                         r"python|platform|cpu|cpus)($|_)")
+#: keys whose values are wall times or the checkout's commit (dropped before comparing;
+#: every key dropped is listed at the end of the run)
+TIMING_KEYS = re.compile(r"^(seconds|wall_seconds|load_seconds|wall_time|run_wall_time|"
+                         r"solve_time|timings|elapsed|git_commit|git_dirty)$")
+DROPPED: set[str] = set()
 UUID = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")
 
 
@@ -165,8 +165,9 @@ def normalise(x, works: tuple[tuple[str, str], ...]):
     pairs, longest first) replaced by their labels and floats kept exact (NaN as the string
     ``"nan"``)."""
     if isinstance(x, dict):
-        return {k: normalise(v, works) for k, v in sorted(x.items())
-                if not TIMING_KEYS.search(str(k))}
+        DROPPED.update(str(k) for k in x if TIMING_KEYS.search(str(k)))
+        return {k: (_log_times(normalise(v, works)) if k == "log" else normalise(v, works))
+                for k, v in sorted(x.items()) if not TIMING_KEYS.search(str(k))}
     if isinstance(x, list | tuple):
         return [normalise(v, works) for v in x]
     if isinstance(x, str):
@@ -176,6 +177,16 @@ def normalise(x, works: tuple[tuple[str, str], ...]):
     if isinstance(x, float) and math.isnan(x):
         return "nan"
     return x
+
+
+_SECONDS = re.compile(r"\b\d+(\.\d+)? s\b")
+
+
+def _log_times(lines):
+    """A command's ``log`` lines with their wall times (``0.4 s``) replaced by ``<t> s``."""
+    if isinstance(lines, list):
+        return [_SECONDS.sub("<t> s", x) if isinstance(x, str) else x for x in lines]
+    return lines
 
 
 def first_differences(a, b, path="", out=None, limit=5):
@@ -372,13 +383,18 @@ _REPORT_TIME = re.compile(r"(\d+(\.\d+)?\s*(s|min|seconds|minutes)\b|\d{4}-\d\d-
 
 
 def check_reproduce(trees, rep: Report):
-    works = _paths(trees)
     t0 = time.perf_counter()
     args = ["reproduce", "--quick", "--jobs", "1", "--out", "out"]
     rs = _both(trees, lambda t: t.smahc(args + ["--json"], timeout=3600))
+    compare_reproduce(trees, rep, rs, f"{time.perf_counter() - t0:.0f} s")
+
+
+def compare_reproduce(trees, rep: Report, rs, note=""):
+    """Compare what ``smahc reproduce`` printed (``rs``) and wrote under ``<work>/out``."""
+    works = _paths(trees)
     outs = [{"exit": r.returncode, "json": normalise(_json_out(r), works)} for r in rs]
     rep.add("reproduce", "stdout --json", "smahc reproduce --quick --jobs 1 --json", outs[0],
-            outs[1], f"{time.perf_counter() - t0:.0f} s")
+            outs[1], note)
     res = [normalise(json.loads((t.work / "out" / "results.json").read_text()), works)
            if (t.work / "out" / "results.json").exists() else None for t in trees]
     rep.add("reproduce", "results.json", "out/results.json, timings dropped", res[0], res[1])
@@ -441,6 +457,7 @@ def main(argv=None) -> int:
     rep = Report()
     for name in only:
         CHECKS[name](trees, rep)
+    print("keys dropped as wall times or commits:", ", ".join(sorted(DROPPED)) or "none")
     n_bad = sum(not r["ok"] for r in rep.rows)
     n_eq = sum(r["equal"] for r in rep.rows)
     print(f"{n_eq} equal, {len(rep.rows) - n_eq} different; {n_bad} not as expected",
