@@ -30,8 +30,8 @@ what legitimately differs between two runs:
     UUID (the blueprint's container and view ids) renamed by its order of appearance.
 ``reproduce``
     ``smahc reproduce --quick --jobs 1``: its ``results.json`` (timings dropped) and its
-    ``report.md`` (the wall times in it replaced by ``<time>``), the JSON it prints and the
-    names of the figures.
+    ``report.md`` (the wall times in it replaced by ``<time>``, its section of timings per
+    job dropped), the JSON it prints and the names of the figures.
 ``controls``
     negative controls: the branch runs a slightly different case, and the comparison must
     come out DIFFERENT (the normalisation hides no real difference).
@@ -123,7 +123,7 @@ RRD_CASES: tuple[tuple[str, list[str]], ...] = (
 
 #: keys whose values are wall times or the checkout's commit (dropped before comparing;
 #: every key dropped is listed at the end of the run)
-TIMING_KEYS = re.compile(r"^(seconds|wall_seconds|load_seconds|wall_time|run_wall_time|"
+TIMING_KEYS = re.compile(r"^(seconds|seconds_\w+|\w+_seconds|wall_time|run_wall_time|"
                          r"solve_time|timings|elapsed|git_commit|git_dirty)$")
 DROPPED: set[str] = set()
 UUID = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")
@@ -390,11 +390,13 @@ def check_reproduce(trees, rep: Report):
 
 
 def compare_reproduce(trees, rep: Report, rs, note=""):
-    """Compare what ``smahc reproduce`` printed (``rs``) and wrote under ``<work>/out``."""
+    """Compare what ``smahc reproduce`` printed (``rs``; None: not compared) and wrote under
+    ``<work>/out``."""
     works = _paths(trees)
-    outs = [{"exit": r.returncode, "json": normalise(_json_out(r), works)} for r in rs]
-    rep.add("reproduce", "stdout --json", "smahc reproduce --quick --jobs 1 --json", outs[0],
-            outs[1], note)
+    if rs is not None:
+        outs = [{"exit": r.returncode, "json": normalise(_json_out(r), works)} for r in rs]
+        rep.add("reproduce", "stdout --json", "smahc reproduce --quick --jobs 1 --json",
+                outs[0], outs[1], note)
     res = [normalise(json.loads((t.work / "out" / "results.json").read_text()), works)
            if (t.work / "out" / "results.json").exists() else None for t in trees]
     rep.add("reproduce", "results.json", "out/results.json, timings dropped", res[0], res[1])
@@ -404,8 +406,11 @@ def compare_reproduce(trees, rep: Report, rs, note=""):
         text = p.read_text() if p.exists() else ""
         for path, label in works:
             text = text.replace(path, label)
+        # the section of wall times per job (sorted by time): its lines dropped
+        text = re.sub(r"(## Timings[^\n]*\n)(.*?)(?=\n## |\Z)", r"\1<timings>\n", text,
+                      flags=re.S)
         reports.append([_REPORT_TIME.sub("<time>", line) if re.search(
-            r"wall|took|time|seconds|minutes", line, re.I) else line
+            r"wall|took|time|seconds|minutes|computation", line, re.I) else line
             for line in text.splitlines()])
     rep.add("reproduce", "report.md", "out/report.md, wall-time lines normalised",
             reports[0], reports[1])
