@@ -11,7 +11,7 @@ unstable interval per point, Figs. 10-11). The static state is continued in ``dT
 at most 5 C); a point whose static state fails is reported, never returned as a number.
 
 Why here: the series are pure computation used by the reproduction
-(:mod:`smahc_env.reproduce`) and by ``smahc sweep`` (:mod:`smahc_env.sweep`) alike, so they
+(:mod:`smahc.reproduce`) and by ``smahc sweep`` (:mod:`smahc.sweep`) alike, so they
 belong to the library; the figures, target checks and report built on them do not.
 """
 

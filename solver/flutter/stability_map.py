@@ -5,7 +5,7 @@ Contract: :func:`stability_map` runs
 state continued in ``dT``) and returns a :class:`StabilityMap` (one
 :class:`~solver.flutter.intervals.StabilityScan` per temperature, None where the static
 state at ``lambda = 0`` did not converge), with its JSON form and table rows. The figure of
-the map is application code (:mod:`smahc_env.stability_plot`).
+the map is application code (:mod:`smahc.stability_plot`).
 
 Why a module: the map is a loop over temperature around the single-temperature driver,
 like :func:`solver.flutter.boundary_over_temperature`.

@@ -24,7 +24,7 @@ iterate is kept in ``last_iterate``), so a failure is never mistaken for a numbe
   a remote branch past a fold refused: the branch ends there).
 * :func:`rom_static_state_at`: the state at ``(dT, lam)`` by continuation from
   ``dT = 0`` (or the grid's nearest temperature; steps <= 5 C, then ``lam`` steps <= 50), like
-  :func:`smahc_env.commands.fe.static_state_at`.
+  :func:`smahc.commands.fe.static_state_at`.
 """
 
 from __future__ import annotations
@@ -283,7 +283,7 @@ def rom_static_state_at(rom, dT: float, lam: float = 0.0, max_step: float = 5.0)
     ``dT = 0`` (from the grid temperature nearest to it when ``0`` lies outside
     ``rom.dT_grid``: a ROM built on ``[10, 10]`` starts at ``dT = 10`` from ``q = 0``),
     then ``lam`` in steps of at most 50 (no seed): the ROM twin of
-    :func:`smahc_env.commands.fe.static_state_at`.
+    :func:`smahc.commands.fe.static_state_at`.
 
     Returns
     -------
