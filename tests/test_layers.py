@@ -59,6 +59,11 @@ ALIASES = (
 )
 
 
+#: files whose text names the old paths because they describe the aliases
+TEXT_EXEMPT = ("smahc_env/__init__.py", "smahc_env/_moved.py", "tests/test_layers.py",
+               "scripts/check_move_equality.py")
+
+
 def _plant(tmp_path: Path, files: dict[str, str]) -> Path:
     for pkg in G.LAYERS:
         (tmp_path / pkg).mkdir(exist_ok=True)
@@ -167,8 +172,9 @@ def _python_files():
 def test_nothing_imports_an_old_path():
     """No module, test or script imports a deprecated path (the tests of the aliases
     themselves, ``tests/test_moved_aliases.py``, excepted), and no page of the
-    documentation names one (the records in ``docs/changes`` and ``docs/phase2`` keep
-    the names of their time)."""
+    documentation and no source's text names one (the records in ``docs/changes`` and
+    ``docs/phase2`` keep the names of their time; :data:`TEXT_EXEMPT` describes the
+    aliases)."""
     old = set(ALIASES)
     files = G.module_files()
     allowed = {ROOT / "tests" / "test_moved_aliases.py", *(files[a] for a in ALIASES)}
@@ -188,8 +194,12 @@ def test_nothing_imports_an_old_path():
                 bad.append(f"{path.relative_to(ROOT)}:{node.lineno} imports {hit[0]}")
     pattern = re.compile(r"smahc_env[./](cli|commands|reproduce|sweep|figures|plots"
                          r"|stability_plot|processes)\b")
+    # the text of every source (docstrings, strings, comments) too, but for the files that
+    # describe the aliases
+    describe = {ROOT / p for p in TEXT_EXEMPT} | allowed
+    sources = [p for p in _python_files() if p not in describe]
     for doc in [ROOT / "README.md", ROOT / "CONTRIBUTING.md", ROOT / "Makefile",
-                ROOT / ".ci" / "run", *sorted((ROOT / "docs").glob("*.md"))]:
+                ROOT / ".ci" / "run", *sorted((ROOT / "docs").glob("*.md")), *sources]:
         for i, line in enumerate(doc.read_text(encoding="utf-8").splitlines(), 1):
             if pattern.search(line):
                 bad.append(f"{doc.relative_to(ROOT)}:{i} names {pattern.search(line)[0]}")
