@@ -92,12 +92,16 @@ def _imports(tree: ast.AST):
     yield from walk(tree, False, False)
 
 
-@functools.lru_cache(maxsize=8)
 def import_edges(root: Path = ROOT, packages: tuple[str, ...] = LAYERS) -> tuple[Edge, ...]:
     """Every edge between the modules of ``packages`` (type-only and deferred included).
 
     Cached per ``(root, packages)`` (the sources are read once per process).
     """
+    return _edges(Path(root), tuple(packages))
+
+
+@functools.lru_cache(maxsize=8)
+def _edges(root: Path, packages: tuple[str, ...]) -> tuple[Edge, ...]:
     files = module_files(root, packages)
     edges: list[Edge] = []
     seen = set()

@@ -32,10 +32,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _graph_module():
+    """``scripts/architecture_graph.py``, loaded once per session (its edges are cached)."""
+    if "architecture_graph" in sys.modules:
+        return sys.modules["architecture_graph"]
     spec = importlib.util.spec_from_file_location(
         "architecture_graph", ROOT / "scripts" / "architecture_graph.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    sys.modules["architecture_graph"] = mod
     return mod
 
 
@@ -180,9 +184,12 @@ def test_nothing_imports_an_old_path():
     allowed = {ROOT / "tests" / "test_moved_aliases.py", *(files[a] for a in ALIASES)}
     bad = []
     for path in _python_files():
-        if path in allowed:
+        text = path.read_text(encoding="utf-8")
+        # an old path is imported by its dotted name (the text scan below sees it) or as
+        # ``from smahc_env import NAME``, which only the files holding that phrase can do
+        if path in allowed or "from smahc_env import" not in text:
             continue
-        tree = ast.parse(path.read_text(encoding="utf-8"))
+        tree = ast.parse(text)
         for node in ast.walk(tree):
             names = []
             if isinstance(node, ast.Import):
