@@ -231,7 +231,11 @@ def aliases(root: Path = ROOT) -> set[str]:
 
 
 def diagram(root: Path = ROOT) -> str:
-    """The mermaid diagram of the packages and subpackages and the imports between them."""
+    """The mermaid diagram of the packages and subpackages and the imports between them.
+
+    A node per package or subpackage (no module count: a new module changes the diagram
+    only when it adds an arrow between two nodes).
+    """
     files = module_files(root)
     skip = aliases(root) | {"smahc_env._moved"}
     subs = {m for m, p in files.items() if p.name == "__init__.py" and m.count(".") == 1
@@ -248,7 +252,7 @@ def diagram(root: Path = ROOT) -> str:
     for pkg in reversed(LAYERS):
         lines.append(f"    subgraph {pkg}_layer [{pkg}]")
         for g in sorted(g for g in groups if g.split(".")[0] == pkg):
-            lines.append(f'        {_node_id(g)}["{g}<br/>{groups[g]} modules"]')
+            lines.append(f'        {_node_id(g)}["{g}"]')
         lines.append("    end")
     for a, b in arrows:
         lines.append(f"    {_node_id(a)} --> {_node_id(b)}")

@@ -124,8 +124,8 @@ def test_walker_finds_a_type_only_cycle_between_layers(tmp_path):
 
 
 def test_planted_diagram(tmp_path):
-    """The diagram draws one node per package or subpackage with its module count and one
-    arrow per pair of nodes with an import between them, and leaves the aliases out."""
+    """The diagram draws one node per package or subpackage and one arrow per pair of nodes
+    with an import between them, and leaves the aliases out."""
     root = _plant(tmp_path, {
         "solver/rom/__init__.py": "",
         "solver/rom/x.py": "import solver\n",
@@ -135,7 +135,7 @@ def test_planted_diagram(tmp_path):
         "smahc/cli.py": "import agents.a\n",
     })
     d = G.diagram(root)
-    assert 'solver_rom["solver.rom<br/>2 modules"]' in d
+    assert 'solver_rom["solver.rom"]' in d and 'smahc_env["smahc_env"]' in d
     assert "agents --> solver_rom" in d and "solver_rom --> solver" in d
     assert "smahc --> agents" in d
     assert "smahc_env --> smahc" not in d, d
