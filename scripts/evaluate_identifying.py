@@ -12,9 +12,10 @@ Usage::
 
 ``agent:PATH`` is a trained agent run through ``Shield(agent, floor)`` with the member-robust
 floor of the environment (as it was trained); ``agent+adaptive:PATH`` the same agent through
-the adaptive floor's shield (the lag, offset and member identified in flight). Prints one JSON line per (randomisation,
-controller): flutter-free fraction and its Wilson 95 % interval, the mean heating (C s),
-the largest amplitude, and for the identifying floor the members ruled out per episode.
+the adaptive floor's shield (the lag, offset and member identified in flight). Prints one
+JSON line per (randomisation, controller): flutter-free fraction and its Wilson 95 %
+interval, the mean heating (C s), the largest amplitude, and for the identifying floor the
+members ruled out per episode.
 """
 
 from __future__ import annotations
