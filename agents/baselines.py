@@ -368,9 +368,16 @@ def _floor(env):
     return floor_controller(env)
 
 
+def _floor_adaptive(env):
+    from .identifying import AdaptiveFloor
+
+    return AdaptiveFloor.from_env(env, member_level=1e-6)
+
+
 #: Baseline name -> ``env -> Controller`` (``oracle``: :mod:`agents.oracle`, it reads the
 #: whole episode; ``mpc``, ``mpc-perfect``, ``mpc-structure``: :mod:`agents.mpc`; ``floor``:
-#: :mod:`agents.floor`).
+#: :mod:`agents.floor`; ``floor-adaptive``: :class:`agents.identifying.AdaptiveFloor`, the lag,
+#: offset and member identified in flight, the member test at ``p = 1e-6``).
 BASELINES = {
     "none": _none,
     "max": _max,
@@ -382,6 +389,7 @@ BASELINES = {
     "mpc-perfect": _mpc_perfect,
     "mpc-structure": _mpc_structure,
     "floor": _floor,
+    "floor-adaptive": _floor_adaptive,
 }
 
 
