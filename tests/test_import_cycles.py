@@ -33,26 +33,14 @@ broken by moving that type down into ``smahc_env.viz.summary``.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
+
+from script_loader import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _graph_module():
-    """``scripts/architecture_graph.py``, loaded once per session (its edges are cached)."""
-    if "architecture_graph" in sys.modules:
-        return sys.modules["architecture_graph"]
-    spec = importlib.util.spec_from_file_location(
-        "architecture_graph", ROOT / "scripts" / "architecture_graph.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    sys.modules["architecture_graph"] = mod
-    return mod
-
-
-G = _graph_module()
+G = load_script("architecture_graph")
 
 
 def test_walker_finds_a_planted_cycle(tmp_path):
