@@ -65,6 +65,9 @@ __all__ = [
     "make_params",
 ]
 
+#: The largest float32 (``numpy.finfo(numpy.float32).max``): the observation's dtype.
+FLOAT32_MAX = 3.4028234663852886e38
+
 #: Observation groups, in the order they appear in the observation vector.
 OBSERVATION_ITEMS = ("sensors", "temperature", "lambda", "lambda_rate", "modal")
 #: Default observation: sensor deflections and velocities, T and T_amb, lambda.
@@ -375,7 +378,11 @@ class EnvParams:
                                       "(fractions of a and b)")
         s(self, "sensors", sens)
         s(self, "velocity_scale", _real("velocity_scale", self.velocity_scale, positive=True))
-        s(self, "obs_clip", _real("obs_clip", self.obs_clip, positive=True))
+        clip = _real("obs_clip", self.obs_clip, positive=True)
+        if clip > FLOAT32_MAX:
+            raise SmahcInputError("obs_clip", f"must be at most {FLOAT32_MAX:.4g} (the "
+                                  f"observation is float32; got {clip:g})")
+        s(self, "obs_clip", clip)
         s(self, "perturbation", _real("perturbation", self.perturbation, nonnegative=True))
         s(self, "disturbance", _real("disturbance", self.disturbance, nonnegative=True))
         from .disturbance import make_excitation, make_noise, make_randomization

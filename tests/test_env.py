@@ -383,6 +383,8 @@ def test_reset_options_override_the_episode(tiny):
     ({"scenario": {"kind": "constant", "lam": float("nan")}}, "scenario.lam"),
     ({"render_mode": "human"}, "render_mode"),
     ({"T_max": 20.0}, "T_max"),
+    # found by the fuzz run of test_fuzz_env_params: gymnasium's Box raised a ValueError
+    ({"obs_clip": 1e308}, "obs_clip"),
 ])
 def test_bad_parameters_raise_one_clear_error(tiny, kwargs, field):
     with pytest.raises(SmahcInputError) as exc:
