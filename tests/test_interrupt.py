@@ -56,11 +56,19 @@ def _session(sid: int) -> list[int]:
 
 
 def _start(argv, tmp_path):
+    """The command in a new session, with SIGINT at its default disposition as in a
+    terminal (a test run started in the background of a shell without job control ignores
+    SIGINT, and an ignored signal stays ignored across ``exec``: the command would then
+    never see the Ctrl-C)."""
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
                SMAHC_CACHE_DIR=str(tmp_path / "cache"), OPENBLAS_NUM_THREADS="1")
-    return subprocess.Popen([sys.executable, "-m", "smahc.cli", *map(str, argv)], env=env,
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)  # SIG_DFL at exec
+    try:
+        return subprocess.Popen([sys.executable, "-m", "smahc.cli", *map(str, argv)], env=env,
+                                cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, start_new_session=True)
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def _interrupt_when(proc, ready, *, group: bool, timeout: float = 120.0):
