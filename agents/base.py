@@ -34,6 +34,7 @@ __all__ = [
     "action_for_temperature",
     "as_action",
     "check_env_overrides",
+    "temperature_for_action",
 ]
 
 #: Environment keyword arguments that change what the controller sees, not the panel.
@@ -99,6 +100,14 @@ def action_for_temperature(T_cmd: float, T_amb: float, T_max: float) -> float:
     if not span > 0.0:
         return -1.0
     return min(max(2.0 * (float(T_cmd) - float(T_amb)) / span - 1.0, -1.0), 1.0)
+
+
+def temperature_for_action(a: float, T_amb: float, T_max: float) -> float:
+    """The temperature (deg C) the action ``a`` commands: ``T_amb + (a + 1)/2 (T_max - T_amb)``
+    (``a`` clipped to ``[-1, 1]``; ``T_amb`` when ``T_max <= T_amb``): the inverse of
+    :func:`action_for_temperature`."""
+    a = min(max(float(a), -1.0), 1.0)
+    return float(T_amb) + 0.5 * (a + 1.0) * max(float(T_max) - float(T_amb), 0.0)
 
 
 def check_env_overrides(overrides: Mapping | None) -> dict:

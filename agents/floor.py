@@ -53,7 +53,7 @@ import numpy as np
 
 from solver.errors import SmahcInputError
 
-from .base import action_for_temperature
+from .base import action_for_temperature, temperature_for_action
 from .knots import KnotTracker, admissible_continuations
 from .oracle import safe_intervals
 
@@ -353,8 +353,7 @@ class Shield:
             self.interventions += 1
             a = a_floor
         else:  # the floor's observer follows the command actually played
-            self.floor.played(ta + 0.5 * (a + 1.0) * (self.floor.T_max - ta)
-                              if self.floor.T_max > ta else ta)
+            self.floor.played(temperature_for_action(a, ta, self.floor.T_max))
         return np.array([a], dtype=np.float64)
 
 

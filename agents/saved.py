@@ -30,7 +30,7 @@ import numpy as np
 
 from solver.errors import SmahcInputError
 
-from .base import as_action
+from .base import as_action, temperature_for_action
 
 __all__ = [
     "ALGOS",
@@ -217,9 +217,9 @@ class SB3Controller:
 
 
 def standby_temperature(a: float, T_amb: float, T_max: float) -> float:
-    """Stand-by temperature of the ``standby`` structure: ``T_amb + (a + 1)/2 (T_max - T_amb)``."""
-    a = min(max(a, -1.0), 1.0)
-    return T_amb + 0.5 * (a + 1.0) * max(T_max - T_amb, 0.0)
+    """Stand-by temperature of the ``standby`` structure: the temperature the action ``a``
+    commands (:func:`agents.base.temperature_for_action`)."""
+    return temperature_for_action(a, T_amb, T_max)
 
 
 def _algo_class(algo: str):

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from .base import action_for_temperature
+from .base import action_for_temperature, temperature_for_action
 
 __all__ = ["FLOOR_INFO_KEYS", "estimator_vec_env", "shield_vec_env"]
 
@@ -74,7 +74,7 @@ def shield_vec_env(venv, floors):
                     self.interventions += 1
                     x = af
                 else:
-                    f.played(ta + 0.5 * (x + 1.0) * (f.T_max - ta) if f.T_max > ta else ta)
+                    f.played(temperature_for_action(x, ta, f.T_max))
                 a[i, 0] = x
             self.venv.step_async(a)
 
